@@ -1,0 +1,21 @@
+//! Geometry shared by every stage: the camera model, rigid transforms,
+//! axis-aligned boxes and tapered capsules. Written once here and reused
+//! (STYLE.md); conventions are OpenCV calib3d's (world-to-camera R, t;
+//! x right, y down, z forward; pixel centres at integer coordinates).
+
+pub mod aabb;
+pub mod camera;
+pub mod capsule;
+pub mod rigid;
+
+pub use aabb::Aabb;
+pub use camera::{Camera, LensModel, Ray};
+pub use capsule::Capsule;
+pub use rigid::RigidTransform;
+
+/// World point, in session units (FORMATS.md: `units`, usually metres).
+pub type Point3 = nalgebra::Point3<f64>;
+/// 3-vector in session units.
+pub type Vector3 = nalgebra::Vector3<f64>;
+/// Pixel coordinates (x right, y down); pixel (i, j) has its centre at (i, j).
+pub type Point2 = nalgebra::Point2<f64>;

@@ -1,0 +1,20 @@
+//! vocap: markerless volumetric motion capture for any articulated creature.
+//!
+//! The method is Brostow's thesis "Novel Skeletal Representation for
+//! Articulated Creatures" (Georgia Tech, 2004). Frames from a ring of
+//! synchronized cameras are segmented, carved into a volume, meshed, and
+//! reduced to a Spine: a branching chain of oriented nodes through every limb.
+//!
+//! Every stage is a plain function or small struct from typed input to typed
+//! output; only `pipeline` (later) and the CLI deal with threads and files.
+//!
+//! - [`geometry`]: the camera model (OpenCV pinhole / fisheye), rigid
+//!   transforms, boxes and capsules: the geometry every stage shares.
+//! - [`session`]: the session directory and the anipose calibration file
+//!   (FORMATS.md sections 1 and 2).
+//! - [`source`]: frame sources yielding synchronized [`source::FrameSet`]s:
+//!   replay of a session directory and the built-in synthetic stage.
+
+pub mod geometry;
+pub mod session;
+pub mod source;
