@@ -1,0 +1,1 @@
+//! See the module list in `synthetic/mod.rs`.
