@@ -4,6 +4,7 @@
 //! timestamp and, when known, the driver's sequence number (STYLE.md, after
 //! GStreamer's timestamped buffers).
 
+pub mod replay;
 pub mod synthetic;
 
 use crate::geometry::Camera;

@@ -8,8 +8,8 @@
 //! ([`write`]) lays the file out as aniposelib's `CameraGroup.dump` does and
 //! writes floats so that they read back bit-exact.
 
-mod parse;
-mod write;
+pub(super) mod parse;
+pub(super) mod write;
 
 use crate::geometry::Camera;
 use std::path::{Path, PathBuf};

@@ -1,0 +1,177 @@
+//! Recording a session directory (FORMATS.md section 1): the manifest and
+//! calibration first, then frames, clean plates and timestamps as they
+//! come. Every method takes `&self` and touches only its own file, so
+//! cameras and frames can be written from many threads at once (rayon).
+//! Images are written to a temporary name and renamed, so a crash never
+//! leaves a truncated frame under a valid name.
+
+use super::directory::match_calibration;
+use super::timestamps::{TimestampRecord, to_csv};
+use super::{
+    BACKGROUND_DIR, CALIBRATION_FILE, Calibration, FRAMES_DIR, MANIFEST_FILE, SessionError,
+    SessionManifest, TIMESTAMPS_FILE, frame_file_name,
+};
+use image::codecs::png::{CompressionType, FilterType, PngEncoder};
+use image::{ExtendedColorType, ImageEncoder, RgbImage};
+use std::path::{Path, PathBuf};
+
+/// Writes one session directory. Create it with [`SessionWriter::create`],
+/// then write frames with [`SessionWriter::write_frame`] from any thread.
+#[derive(Debug, Clone)]
+pub struct SessionWriter {
+    root: PathBuf,
+    manifest: SessionManifest,
+}
+
+fn write_error(path: &Path) -> impl FnOnce(std::io::Error) -> SessionError + '_ {
+    move |source| SessionError::Write {
+        path: path.to_path_buf(),
+        source,
+    }
+}
+
+impl SessionWriter {
+    /// Create the session directory `dir` (and `frames/<camera>/`,
+    /// `background/`), write `session.toml` and `calibration.toml`. The
+    /// manifest is validated and must agree with the calibration (every
+    /// camera calibrated at its image size). Refuses a directory that
+    /// already holds a `session.toml`.
+    pub fn create(
+        dir: impl AsRef<Path>,
+        manifest: &SessionManifest,
+        calibration: &Calibration,
+    ) -> Result<Self, SessionError> {
+        let root = dir.as_ref().to_path_buf();
+        let manifest_path = root.join(MANIFEST_FILE);
+        let calibration_path = root.join(CALIBRATION_FILE);
+        manifest.validate(&manifest_path)?;
+        match_calibration(manifest, &manifest_path, calibration, &calibration_path)?;
+        if manifest_path.exists() {
+            return Err(SessionError::AlreadyExists {
+                path: manifest_path,
+            });
+        }
+        for c in &manifest.cameras {
+            let d = root.join(FRAMES_DIR).join(&c.name);
+            std::fs::create_dir_all(&d).map_err(write_error(&d))?;
+        }
+        let d = root.join(BACKGROUND_DIR);
+        std::fs::create_dir_all(&d).map_err(write_error(&d))?;
+        calibration.save(&calibration_path)?;
+        std::fs::write(&manifest_path, manifest.to_toml_string())
+            .map_err(write_error(&manifest_path))?;
+        tracing::info!(
+            "created session {} ({} cameras)",
+            root.display(),
+            manifest.cameras.len()
+        );
+        Ok(Self {
+            root,
+            manifest: manifest.clone(),
+        })
+    }
+
+    /// The session directory.
+    pub fn root(&self) -> &Path {
+        &self.root
+    }
+
+    /// The manifest written.
+    pub fn manifest(&self) -> &SessionManifest {
+        &self.manifest
+    }
+
+    fn camera_name(&self, camera: usize) -> Result<&str, SessionError> {
+        self.manifest
+            .cameras
+            .get(camera)
+            .map(|c| c.name.as_str())
+            .ok_or(SessionError::NoSuchCamera {
+                index: camera,
+                count: self.manifest.cameras.len(),
+            })
+    }
+
+    /// Where [`SessionWriter::write_frame`] puts a frame:
+    /// `frames/<camera>/<frame:06>.png`.
+    pub fn frame_path(&self, camera: usize, frame: usize) -> Result<PathBuf, SessionError> {
+        let name = self.camera_name(camera)?;
+        Ok(self
+            .root
+            .join(FRAMES_DIR)
+            .join(name)
+            .join(frame_file_name(frame, "png")))
+    }
+
+    /// Write camera `camera`'s frame `frame` as PNG (fast compression).
+    /// The image must have the camera's size. Returns the file written.
+    pub fn write_frame(
+        &self,
+        camera: usize,
+        frame: usize,
+        image: &RgbImage,
+    ) -> Result<PathBuf, SessionError> {
+        let path = self.frame_path(camera, frame)?;
+        self.write_png(camera, &path, image)?;
+        Ok(path)
+    }
+
+    /// Write camera `camera`'s clean plate `background/<camera>.png`.
+    pub fn write_background(
+        &self,
+        camera: usize,
+        image: &RgbImage,
+    ) -> Result<PathBuf, SessionError> {
+        let name = self.camera_name(camera)?;
+        let path = self.root.join(BACKGROUND_DIR).join(format!("{name}.png"));
+        self.write_png(camera, &path, image)?;
+        Ok(path)
+    }
+
+    /// Write `timestamps.csv` (header, then `records` in order). Every
+    /// record's camera must be a camera of the manifest.
+    pub fn write_timestamps(&self, records: &[TimestampRecord]) -> Result<PathBuf, SessionError> {
+        let path = self.root.join(TIMESTAMPS_FILE);
+        if let Some((i, r)) = records
+            .iter()
+            .enumerate()
+            .find(|(_, r)| self.manifest.camera_index(&r.camera).is_none())
+        {
+            return Err(SessionError::Timestamps {
+                path,
+                line: i + 2,
+                problem: format!("camera {:?} is not in {MANIFEST_FILE}", r.camera),
+            });
+        }
+        std::fs::write(&path, to_csv(records)).map_err(write_error(&path))?;
+        Ok(path)
+    }
+
+    fn write_png(&self, camera: usize, path: &Path, image: &RgbImage) -> Result<(), SessionError> {
+        let mc = &self.manifest.cameras[camera];
+        if image.dimensions() != (mc.width, mc.height) {
+            return Err(SessionError::ImageSize {
+                camera: mc.name.clone(),
+                path: path.to_path_buf(),
+                found: image.dimensions(),
+                expected: (mc.width, mc.height),
+            });
+        }
+        let mut tmp = path.as_os_str().to_owned();
+        tmp.push(".partial");
+        let tmp = PathBuf::from(tmp);
+        // Encode in memory, then one write: every I/O error is reported
+        // (a BufWriter would drop errors of its final flush).
+        let mut bytes = Vec::with_capacity(image.as_raw().len() / 2);
+        PngEncoder::new_with_quality(&mut bytes, CompressionType::Fast, FilterType::Sub)
+            .write_image(image.as_raw(), mc.width, mc.height, ExtendedColorType::Rgb8)
+            .map_err(|source| SessionError::Image {
+                camera: mc.name.clone(),
+                path: path.to_path_buf(),
+                source,
+            })?;
+        std::fs::write(&tmp, &bytes).map_err(write_error(&tmp))?;
+        std::fs::rename(&tmp, path).map_err(write_error(path))?;
+        Ok(())
+    }
+}

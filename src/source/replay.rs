@@ -1,0 +1,253 @@
+//! Replay of a recorded session directory as a [`FrameSource`]
+//! (FORMATS.md section 1).
+//!
+//! Without `timestamps.csv` the cameras are synchronous: frame set `i` is
+//! frame `i` of every camera, at nominal time `i / fps`. With it, each
+//! camera's `i` is its own capture counter and frame sets are formed by
+//! timestamp, as live: a tick every `1 / fps` from the first timestamp, and
+//! each camera contributes the frame nearest the tick within half a frame
+//! period (`tick - T/2 <= t < tick + T/2`), otherwise nothing. A frame that
+//! was dropped (no file) is `None` in its set. Frame sets with fewer than 2
+//! cameras are still yielded; the pipeline skips and reports them.
+
+use super::{CameraFrame, FrameSet, FrameSource, SourceError};
+use crate::geometry::Camera;
+use crate::session::Session;
+use rayon::prelude::*;
+use std::ops::Range;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// How to replay a session.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ReplayOptions {
+    /// Sleep between frame sets to keep the session's frame rate (as live);
+    /// default false (as fast as frames decode).
+    pub pace: bool,
+    /// Leave out the frame sets of the manifest's `empty_frames`; default
+    /// true (FORMATS.md: they are never processed).
+    pub skip_empty_frames: bool,
+    /// Only frame sets whose index lies in this range; default all.
+    pub frames: Option<Range<usize>>,
+}
+
+impl Default for ReplayOptions {
+    fn default() -> Self {
+        Self {
+            pace: false,
+            skip_empty_frames: true,
+            frames: None,
+        }
+    }
+}
+
+/// Which recorded frame a camera contributes to a frame set.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Member {
+    /// The camera's frame index (file name).
+    frame: usize,
+    /// Its capture time, ns.
+    timestamp_ns: u64,
+    /// Its driver sequence number.
+    sequence: Option<u64>,
+}
+
+/// A frame set before decoding.
+#[derive(Debug, Clone, PartialEq)]
+struct PlannedSet {
+    index: usize,
+    timestamp_ns: u64,
+    members: Vec<Option<Member>>,
+}
+
+/// Replays a [`Session`] frame set by frame set, decoding the images of a
+/// set in parallel.
+#[derive(Debug)]
+pub struct ReplaySource {
+    session: Session,
+    cameras: Vec<Camera>,
+    plan: Vec<PlannedSet>,
+    next: usize,
+    pace: bool,
+    /// Wall-clock start and session time of the first set yielded (pacing).
+    clock: Option<(Instant, u64)>,
+}
+
+/// Nominal time of frame `i` at `fps`, ns.
+fn nominal_ns(i: usize, fps: f64) -> u64 {
+    (i as f64 * 1e9 / fps).round() as u64
+}
+
+/// Frame set `i` = frame `i` of every camera (no timestamps.csv).
+fn plan_by_index(session: &Session) -> Vec<PlannedSet> {
+    let fps = session.fps();
+    (0..session.frame_count())
+        .map(|i| PlannedSet {
+            index: i,
+            timestamp_ns: nominal_ns(i, fps),
+            members: (0..session.camera_count())
+                .map(|c| {
+                    session.has_frame(c, i).then_some(Member {
+                        frame: i,
+                        timestamp_ns: nominal_ns(i, fps),
+                        sequence: None,
+                    })
+                })
+                .collect(),
+        })
+        .collect()
+}
+
+/// Frame sets formed by timestamp (timestamps.csv present).
+fn plan_by_timestamp(session: &Session) -> Vec<PlannedSet> {
+    let Some(ts) = session.timestamps() else {
+        return plan_by_index(session);
+    };
+    let (Some(t0), Some(t1)) = (ts.first_ns(), ts.last_ns()) else {
+        return Vec::new();
+    };
+    let period = 1e9 / session.fps();
+    // The tick whose half-open window [tick - T/2, tick + T/2) holds t.
+    let tick_of = |t: u64| ((t - t0) as f64 / period + 0.5).floor() as usize;
+    let ticks = tick_of(t1) + 1;
+    let tick_ns = |k: usize| t0 + (k as f64 * period).round() as u64;
+    let mut plan: Vec<PlannedSet> = (0..ticks)
+        .map(|k| PlannedSet {
+            index: k,
+            timestamp_ns: tick_ns(k),
+            members: vec![None; session.camera_count()],
+        })
+        .collect();
+    for c in 0..session.camera_count() {
+        let mut unstamped = session.frames_present(c);
+        for s in ts.camera(c) {
+            if !session.has_frame(c, s.frame) {
+                continue; // listed but dropped on the way to disk
+            }
+            unstamped -= 1;
+            let set = &mut plan[tick_of(s.timestamp_ns)];
+            let member = Member {
+                frame: s.frame,
+                timestamp_ns: s.timestamp_ns,
+                sequence: s.sequence,
+            };
+            let distance = |m: &Member| m.timestamp_ns.abs_diff(set.timestamp_ns);
+            match &set.members[c] {
+                // Two frames of one camera in one window: keep the nearer.
+                Some(old) if distance(old) <= distance(&member) => {}
+                _ => set.members[c] = Some(member),
+            }
+        }
+        if unstamped > 0 {
+            tracing::warn!(
+                "camera {:?}: {unstamped} frames have no line in timestamps.csv and are not replayed",
+                session.camera_name(c)
+            );
+        }
+    }
+    plan
+}
+
+impl ReplaySource {
+    /// Replay `session` (which must be calibrated) with `options`.
+    pub fn new(session: Session, options: ReplayOptions) -> Result<Self, SourceError> {
+        let cameras = session.cameras()?.to_vec();
+        let mut plan = if session.timestamps().is_some() {
+            plan_by_timestamp(&session)
+        } else {
+            plan_by_index(&session)
+        };
+        plan.retain(|s| {
+            !(options.skip_empty_frames && session.is_empty_frame(s.index))
+                && options.frames.as_ref().is_none_or(|r| r.contains(&s.index))
+        });
+        tracing::debug!(
+            "replaying {} frame sets of {}",
+            plan.len(),
+            session.root().display()
+        );
+        Ok(Self {
+            session,
+            cameras,
+            plan,
+            next: 0,
+            pace: options.pace,
+            clock: None,
+        })
+    }
+
+    /// The session being replayed.
+    pub fn session(&self) -> &Session {
+        &self.session
+    }
+
+    /// The frame sets still to come, as (set index, the frame index each
+    /// camera contributes or `None`), without decoding anything.
+    pub fn planned(&self) -> impl Iterator<Item = (usize, Vec<Option<usize>>)> + '_ {
+        self.plan[self.next..].iter().map(|s| {
+            (
+                s.index,
+                s.members.iter().map(|m| m.map(|m| m.frame)).collect(),
+            )
+        })
+    }
+
+    fn wait_for(&mut self, timestamp_ns: u64) {
+        let (start, t_start) = *self.clock.get_or_insert((Instant::now(), timestamp_ns));
+        let due = start + Duration::from_nanos(timestamp_ns.saturating_sub(t_start));
+        let now = Instant::now();
+        if due > now {
+            std::thread::sleep(due - now);
+        }
+    }
+}
+
+impl FrameSource for ReplaySource {
+    fn cameras(&self) -> &[Camera] {
+        &self.cameras
+    }
+
+    fn fps(&self) -> f64 {
+        self.session.fps()
+    }
+
+    fn remaining(&self) -> Option<usize> {
+        Some(self.plan.len() - self.next)
+    }
+
+    fn next_frame_set(&mut self) -> Result<Option<FrameSet>, SourceError> {
+        let Some(set) = self.plan.get(self.next).cloned() else {
+            return Ok(None);
+        };
+        self.next += 1;
+        let session = &self.session;
+        let frames = set
+            .members
+            .par_iter()
+            .enumerate()
+            .map(|(c, m)| {
+                let Some(m) = m else { return Ok(None) };
+                let image = session
+                    .load_frame(c, m.frame)
+                    .map_err(|e| SourceError::Frame {
+                        camera: session.camera_name(c).to_string(),
+                        frame: set.index,
+                        message: e.to_string(),
+                    })?;
+                Ok(image.map(|image| CameraFrame {
+                    image: Arc::new(image),
+                    timestamp_ns: m.timestamp_ns,
+                    sequence: m.sequence,
+                }))
+            })
+            .collect::<Result<Vec<_>, SourceError>>()?;
+        if self.pace {
+            self.wait_for(set.timestamp_ns);
+        }
+        Ok(Some(FrameSet {
+            index: set.index,
+            timestamp_ns: set.timestamp_ns,
+            frames,
+        }))
+    }
+}
