@@ -251,3 +251,172 @@ impl FrameSource for ReplaySource {
         }))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::session::testing;
+    use crate::session::{FrameTimestamp, SessionWriter, TimestampRecord};
+
+    fn replay(dir: &std::path::Path, options: ReplayOptions) -> ReplaySource {
+        ReplaySource::new(Session::open(dir).unwrap(), options).unwrap()
+    }
+
+    fn drain(source: &mut ReplaySource) -> Vec<FrameSet> {
+        let mut out = Vec::new();
+        while let Some(set) = source.next_frame_set().unwrap() {
+            out.push(set);
+        }
+        out
+    }
+
+    #[test]
+    fn without_timestamps_set_i_is_frame_i_of_every_camera() {
+        let dir = tempfile::tempdir().unwrap();
+        testing::write(dir.path(), 3, 4);
+        let mut source = replay(dir.path(), ReplayOptions::default());
+        assert_eq!(source.cameras().len(), 3);
+        assert_eq!(source.remaining(), Some(4));
+        let sets = drain(&mut source);
+        assert_eq!(source.remaining(), Some(0));
+        assert_eq!(sets.len(), 4);
+        for (i, set) in sets.iter().enumerate() {
+            assert_eq!(set.index, i);
+            assert_eq!(set.timestamp_ns, i as u64 * 100_000_000, "10 fps");
+            for (c, frame) in set.frames.iter().enumerate() {
+                let frame = frame.as_ref().unwrap();
+                assert_eq!(testing::identify(&frame.image), (c, i));
+            }
+        }
+    }
+
+    #[test]
+    fn a_dropped_frame_is_none_in_its_set() {
+        let dir = tempfile::tempdir().unwrap();
+        let w = testing::write(dir.path(), 3, 4);
+        std::fs::remove_file(w.frame_path(1, 2).unwrap()).unwrap();
+        let sets = drain(&mut replay(dir.path(), ReplayOptions::default()));
+        assert!(sets[2].frames[1].is_none());
+        assert_eq!(sets[2].present(), 2);
+        assert_eq!(sets[1].present(), 3);
+    }
+
+    #[test]
+    fn empty_frames_are_skipped_and_the_range_is_honoured() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut manifest = testing::manifest(2, Some(6));
+        manifest.session.empty_frames = Some([0, 1]);
+        let w = SessionWriter::create(dir.path(), &manifest, &testing::calibration(2)).unwrap();
+        for c in 0..2 {
+            for f in 0..6 {
+                w.write_frame(c, f, &testing::image(c, f)).unwrap();
+            }
+        }
+        let indices = |options| -> Vec<usize> {
+            replay(dir.path(), options)
+                .planned()
+                .map(|(i, _)| i)
+                .collect()
+        };
+        assert_eq!(indices(ReplayOptions::default()), [2, 3, 4, 5]);
+        let kept = ReplayOptions {
+            skip_empty_frames: false,
+            frames: Some(1..3),
+            ..ReplayOptions::default()
+        };
+        assert_eq!(indices(kept), [1, 2]);
+        let both = ReplayOptions {
+            frames: Some(1..4),
+            ..ReplayOptions::default()
+        };
+        assert_eq!(indices(both), [2, 3]);
+    }
+
+    #[test]
+    fn with_timestamps_frame_sets_are_formed_by_time() {
+        // 10 fps: ticks every 100 ms from the first timestamp (t0 = 1 s).
+        // cam00 is on time; cam01 starts a frame late and jitters by 30 ms;
+        // cam02 runs 45 ms late: still within half a period of its tick.
+        // cam01's frame 2 lands 60 ms after tick 3 and so belongs to tick 4.
+        let dir = tempfile::tempdir().unwrap();
+        let w = testing::write(dir.path(), 3, 4);
+        let ms = 1_000_000u64;
+        let t0 = 1_000 * ms;
+        let stamps: [&[u64]; 3] = [
+            &[0, 100, 200, 300],
+            &[130, 170, 360, 470],
+            &[45, 145, 245, 345],
+        ];
+        let mut records = Vec::new();
+        for (c, times) in stamps.iter().enumerate() {
+            for (frame, &t) in times.iter().enumerate() {
+                records.push(TimestampRecord {
+                    camera: format!("cam{c:02}"),
+                    stamp: FrameTimestamp {
+                        frame,
+                        timestamp_ns: t0 + t * ms,
+                        sequence: Some(frame as u64),
+                    },
+                });
+            }
+        }
+        w.write_timestamps(&records).unwrap();
+        let mut source = replay(dir.path(), ReplayOptions::default());
+        let plan: Vec<(usize, Vec<Option<usize>>)> = source.planned().collect();
+        assert_eq!(
+            plan,
+            vec![
+                (0, vec![Some(0), None, Some(0)]),
+                // cam01: 130 ms -> tick 1, 170 ms -> tick 2 (windows are
+                // [tick - 50 ms, tick + 50 ms)).
+                (1, vec![Some(1), Some(0), Some(1)]),
+                (2, vec![Some(2), Some(1), Some(2)]),
+                (3, vec![Some(3), None, Some(3)]),
+                (4, vec![None, Some(2), None]),
+                (5, vec![None, Some(3), None]),
+            ]
+        );
+        let sets = drain(&mut source);
+        assert_eq!(sets[3].timestamp_ns, t0 + 300 * ms);
+        let late = sets[1].frames[1].as_ref().unwrap();
+        assert_eq!(testing::identify(&late.image), (1, 0));
+        assert_eq!((late.timestamp_ns, late.sequence), (t0 + 130 * ms, Some(0)));
+    }
+
+    #[test]
+    fn paced_replay_yields_the_same_sets() {
+        let dir = tempfile::tempdir().unwrap();
+        testing::write(dir.path(), 2, 3);
+        let paced = ReplayOptions {
+            pace: true,
+            ..ReplayOptions::default()
+        };
+        let sets = drain(&mut replay(dir.path(), paced));
+        let indices: Vec<usize> = sets.iter().map(|s| s.index).collect();
+        assert_eq!(indices, [0, 1, 2]);
+    }
+
+    #[test]
+    fn an_uncalibrated_session_cannot_be_replayed() {
+        let dir = tempfile::tempdir().unwrap();
+        testing::write(dir.path(), 2, 2);
+        std::fs::remove_file(dir.path().join(crate::session::CALIBRATION_FILE)).unwrap();
+        let err = ReplaySource::new(Session::open(dir.path()).unwrap(), ReplayOptions::default())
+            .unwrap_err();
+        assert!(err.to_string().contains("calibration.toml"), "{err}");
+    }
+
+    #[test]
+    fn a_corrupt_frame_is_an_error_naming_camera_and_frame() {
+        let dir = tempfile::tempdir().unwrap();
+        let w = testing::write(dir.path(), 2, 3);
+        let mut source = replay(dir.path(), ReplayOptions::default());
+        std::fs::write(w.frame_path(1, 1).unwrap(), b"not a png").unwrap();
+        assert!(source.next_frame_set().unwrap().is_some());
+        let msg = source.next_frame_set().unwrap_err().to_string();
+        assert!(
+            msg.contains("cam01") && msg.contains("frame 1") && msg.contains("000001.png"),
+            "{msg}"
+        );
+    }
+}
