@@ -47,8 +47,17 @@ impl RigidTransform {
     }
 
     /// The rotation as a Rodrigues vector (axis times angle, angle in [0, pi]).
+    /// Computed through the unit quaternion with `atan2`, so it is accurate
+    /// to rounding at every angle (`Rotation3::scaled_axis` takes `acos` of
+    /// the trace and loses ~1e-9 near 0 and ~1e-11 near pi).
     pub fn rodrigues(&self) -> Vector3 {
-        self.rotation.scaled_axis()
+        let q = nalgebra::UnitQuaternion::from_rotation_matrix(&self.rotation);
+        let (w, v) = if q.w < 0.0 { (-q.w, -q.imag()) } else { (q.w, q.imag()) };
+        let s = v.norm();
+        if s == 0.0 {
+            return Vector3::zeros();
+        }
+        v * (2.0 * s.atan2(w) / s)
     }
 
     /// From a 3x3 rotation matrix (re-orthonormalized) and a translation.

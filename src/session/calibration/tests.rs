@@ -493,3 +493,20 @@ fn unreadable_file_names_the_path() {
         "{err}"
     );
 }
+
+#[test]
+fn poses_near_half_turns_and_identity_round_trip() {
+    let mut c = Calibration::load(fixture("aniposelib_4cam.toml")).unwrap();
+    let pi = std::f64::consts::PI;
+    let rvecs = [
+        [0.0, 0.0, 0.0],
+        [1e-9, -2e-9, 3e-10],
+        [pi - 1e-7, 0.0, 0.0],
+        [0.0, (pi - 1e-4) * 0.6, (pi - 1e-4) * 0.8],
+    ];
+    for (cam, r) in c.cameras.iter_mut().zip(rvecs) {
+        cam.pose = crate::geometry::RigidTransform::from_rodrigues(r.into(), cam.pose.translation);
+    }
+    let back = Calibration::from_toml_str(&c.to_toml_string(), Path::new("w.toml")).unwrap();
+    assert_same_calibration(&c, &back);
+}
