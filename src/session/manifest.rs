@@ -74,6 +74,15 @@ impl SessionManifest {
     /// Parse and validate manifest text; `source` names the file in errors.
     /// Unknown keys are logged with `tracing::warn!`, not rejected.
     pub fn from_toml_str(text: &str, source: &Path) -> Result<Self, SessionError> {
+        let (manifest, unknown) = Self::parse(text, source)?;
+        for key in unknown {
+            tracing::warn!(file = %source.display(), "unknown key `{key}` ignored");
+        }
+        Ok(manifest)
+    }
+
+    /// Parse and validate; also return the dotted paths of unknown keys.
+    fn parse(text: &str, source: &Path) -> Result<(Self, Vec<String>), SessionError> {
         let de = toml::de::Deserializer::parse(text).map_err(|e| SessionError::ManifestSyntax {
             path: source.to_path_buf(),
             line: e.span().map(|s| line_of(text, s.start)),
@@ -83,31 +92,33 @@ impl SessionManifest {
         let mut on_unknown = |p: serde_ignored::Path<'_>| unknown.push(p.to_string());
         let ignored = serde_ignored::Deserializer::new(de, &mut on_unknown);
         let manifest: Self = serde_path_to_error::deserialize(ignored).map_err(|e| {
-            let path = e.path().to_string();
+            let mut key = e.path().to_string();
             let inner = e.into_inner();
-            let line = inner.span().map(|s| line_of(text, s.start));
-            let message = inner.message().trim().to_string();
-            if message.contains("TOML parse error") || path == "." {
-                // Not attached to a key: the message says what is missing.
-                return SessionError::Manifest {
-                    path: source.to_path_buf(),
-                    key: "(top level)".into(),
-                    line,
-                    problem: message,
+            let mut problem = inner.message().trim().to_string();
+            let mut line = inner.span().map(|s| line_of(text, s.start));
+            // serde reports a missing key at its table: name the key itself.
+            let missing = problem
+                .strip_prefix("missing field `")
+                .and_then(|m| m.strip_suffix('`'))
+                .map(str::to_string);
+            if let Some(field) = missing {
+                key = if key == "." {
+                    field
+                } else {
+                    format!("{key}.{field}")
                 };
+                problem = "missing".into();
+                line = None; // the span is the enclosing table's
             }
             SessionError::Manifest {
                 path: source.to_path_buf(),
-                key: path,
+                key,
                 line,
-                problem: message,
+                problem,
             }
         })?;
-        for key in unknown {
-            tracing::warn!(file = %source.display(), "unknown key `{key}` ignored");
-        }
         manifest.validate(source)?;
-        Ok(manifest)
+        Ok((manifest, unknown))
     }
 
     /// Check the values: `fps > 0`, image sizes > 0, unique camera names that
@@ -303,9 +314,13 @@ max = [0.375, 0.375, 0.75]
     fn missing_and_mistyped_keys_name_file_and_key() {
         let msg = err(&GOOD.replace("fps = 30\n", ""));
         assert!(
-            msg.contains("take1/session.toml") && msg.contains("fps"),
+            msg.contains("take1/session.toml")
+                && msg.contains("`session.fps`")
+                && msg.contains("missing"),
             "{msg}"
         );
+        let msg = err(&GOOD.replace("[[cameras]]", "[[camera]]"));
+        assert!(msg.contains("`cameras`: missing"), "{msg}");
         let msg = err(&GOOD.replace("fps = 30", "fps = \"fast\""));
         assert!(
             msg.contains("take1/session.toml")
@@ -317,10 +332,7 @@ max = [0.375, 0.375, 0.75]
             "width = 640\nheight = 480\n\n[volume]",
             "width = \"wide\"\nheight = 480\n\n[volume]",
         ));
-        assert!(
-            msg.contains("`cameras[1].width`") || msg.contains("`cameras.1.width`"),
-            "{msg}"
-        );
+        assert!(msg.contains("`cameras[1].width`"), "{msg}");
         let msg = err("[session\nname = 1");
         assert!(
             msg.contains("take1/session.toml")

@@ -211,7 +211,7 @@ fn distortion_hint(found: usize, fisheye: bool) -> &'static str {
     match (found, fisheye) {
         (_, true) => "with fisheye = true: the fisheye model takes 4 [k1, k2, k3, k4]",
         (4, false) => {
-            "without fisheye = true: 4 coefficients are the fisheye model (add fisheye = true), \
+            "without fisheye = true: that is the fisheye model (add fisheye = true); \
              the pinhole model takes 5 [k1, k2, p1, p2, k3]"
         }
         _ => "but the pinhole model takes 5 [k1, k2, p1, p2, k3]",

@@ -38,6 +38,11 @@ pub(super) fn camera_table_index(key: &str) -> Option<u64> {
     digits.parse().ok()
 }
 
+/// `"1 value"`, `"3 values"`.
+fn plural(n: usize, what: &str) -> String {
+    format!("{n} {what}{}", if n == 1 { "" } else { "s" })
+}
+
 /// TOML type name of a value, for messages.
 fn type_name(v: &Value) -> &'static str {
     match v {
@@ -115,11 +120,7 @@ impl Ctx<'_> {
     fn numbers<const N: usize>(&self, key: &str, v: &Value) -> Result<[f64; N], CalibrationError> {
         let a = self.array(key, v)?;
         if a.len() != N {
-            return Err(self.wrong_shape(
-                key,
-                format!("{N} numbers"),
-                format!("{} values", a.len()),
-            ));
+            return Err(self.wrong_shape(key, format!("{N} numbers"), plural(a.len(), "value")));
         }
         let mut out = [0.0; N];
         for (i, x) in a.iter().enumerate() {
@@ -179,7 +180,7 @@ impl Ctx<'_> {
             return Err(self.wrong_shape(
                 "matrix",
                 "3 rows of 3 numbers".into(),
-                format!("{} rows", rows.len()),
+                plural(rows.len(), "row"),
             ));
         }
         let mut m = Matrix3::zeros();
@@ -193,7 +194,7 @@ impl Ctx<'_> {
                 return Err(self.wrong_shape(
                     "matrix",
                     "3 rows of 3 numbers".into(),
-                    format!("{} numbers in row {r}", row.len()),
+                    format!("{} in row {r}", plural(row.len(), "number")),
                 ));
             }
             for (c, x) in row.iter().enumerate() {

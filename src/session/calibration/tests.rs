@@ -346,7 +346,7 @@ fn matrix_of_wrong_shape_is_rejected() {
 #[test]
 fn vectors_of_wrong_length_are_rejected() {
     for (key, value, want) in [
-        ("size", "[640]", "expected 2 numbers, found 1 values"),
+        ("size", "[640]", "expected 2 numbers, found 1 value"),
         (
             "rotation",
             "[0.1, 0.2]",
