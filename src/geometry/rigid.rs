@@ -52,7 +52,11 @@ impl RigidTransform {
     /// the trace and loses ~1e-9 near 0 and ~1e-11 near pi).
     pub fn rodrigues(&self) -> Vector3 {
         let q = nalgebra::UnitQuaternion::from_rotation_matrix(&self.rotation);
-        let (w, v) = if q.w < 0.0 { (-q.w, -q.imag()) } else { (q.w, q.imag()) };
+        let (w, v) = if q.w < 0.0 {
+            (-q.w, -q.imag())
+        } else {
+            (q.w, q.imag())
+        };
         let s = v.norm();
         if s == 0.0 {
             return Vector3::zeros();
