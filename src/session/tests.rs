@@ -340,3 +340,44 @@ fn the_summary_reports_what_inspect_needs_in_aligned_columns() {
         "lens column misaligned:\n{text}"
     );
 }
+
+#[test]
+fn encoded_jpeg_frames_are_stored_unchanged_and_checked() {
+    let dir = tempfile::tempdir().unwrap();
+    let w = SessionWriter::create(
+        dir.path(),
+        &testing::manifest(2, None),
+        &testing::calibration(2),
+    )
+    .unwrap();
+    let jpeg = |img: &image::RgbImage| {
+        let mut bytes = Vec::new();
+        image::codecs::jpeg::JpegEncoder::new(&mut bytes)
+            .encode_image(img)
+            .unwrap();
+        bytes
+    };
+    let bytes = jpeg(&testing::image(1, 0));
+    let path = w.write_jpeg_frame(1, 0, &bytes).unwrap();
+    assert_eq!(std::fs::read(&path).unwrap(), bytes);
+    w.write_frame(0, 0, &testing::image(0, 0)).unwrap();
+    let s = Session::open(dir.path()).unwrap();
+    assert_eq!(s.load_frame(1, 0).unwrap().unwrap().dimensions(), (W, H));
+    let msg = w
+        .write_jpeg_frame(0, 1, &jpeg(&image::RgbImage::new(W, H + 1)))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        msg.contains("\"cam00\"") && msg.contains("000001.jpg") && msg.contains("8x7"),
+        "{msg}"
+    );
+    let msg = w
+        .write_jpeg_frame(0, 2, b"garbage")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        msg.contains("\"cam00\"") && msg.contains("000002.jpg"),
+        "{msg}"
+    );
+    assert!(!dir.path().join("frames/cam00/000002.jpg").exists());
+}

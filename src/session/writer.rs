@@ -116,6 +116,39 @@ impl SessionWriter {
         Ok(path)
     }
 
+    /// Store an already encoded JPEG (a camera's MJPEG frame, with Huffman
+    /// tables) as `frames/<camera>/<frame:06>.jpg`, unchanged. Its header
+    /// must decode and give the camera's size. Returns the file written.
+    pub fn write_jpeg_frame(
+        &self,
+        camera: usize,
+        frame: usize,
+        jpeg: &[u8],
+    ) -> Result<PathBuf, SessionError> {
+        let png = self.frame_path(camera, frame)?;
+        let path = png.with_extension("jpg");
+        let mc = &self.manifest.cameras[camera];
+        let image_error = |source| SessionError::Image {
+            camera: mc.name.clone(),
+            path: path.clone(),
+            source,
+        };
+        let found =
+            image::ImageReader::with_format(std::io::Cursor::new(jpeg), image::ImageFormat::Jpeg)
+                .into_dimensions()
+                .map_err(image_error)?;
+        if found != (mc.width, mc.height) {
+            return Err(SessionError::ImageSize {
+                camera: mc.name.clone(),
+                path,
+                found,
+                expected: (mc.width, mc.height),
+            });
+        }
+        self.write_atomically(&path, jpeg)?;
+        Ok(path)
+    }
+
     /// Write camera `camera`'s clean plate `background/<camera>.png`.
     pub fn write_background(
         &self,
@@ -157,9 +190,6 @@ impl SessionWriter {
                 expected: (mc.width, mc.height),
             });
         }
-        let mut tmp = path.as_os_str().to_owned();
-        tmp.push(".partial");
-        let tmp = PathBuf::from(tmp);
         // Encode in memory, then one write: every I/O error is reported
         // (a BufWriter would drop errors of its final flush).
         let mut bytes = Vec::with_capacity(image.as_raw().len() / 2);
@@ -170,8 +200,15 @@ impl SessionWriter {
                 path: path.to_path_buf(),
                 source,
             })?;
-        std::fs::write(&tmp, &bytes).map_err(write_error(&tmp))?;
-        std::fs::rename(&tmp, path).map_err(write_error(path))?;
-        Ok(())
+        self.write_atomically(path, &bytes)
+    }
+
+    /// Write `bytes` to `path.partial`, then rename it to `path`.
+    fn write_atomically(&self, path: &Path, bytes: &[u8]) -> Result<(), SessionError> {
+        let mut tmp = path.as_os_str().to_owned();
+        tmp.push(".partial");
+        let tmp = PathBuf::from(tmp);
+        std::fs::write(&tmp, bytes).map_err(write_error(&tmp))?;
+        std::fs::rename(&tmp, path).map_err(write_error(path))
     }
 }
