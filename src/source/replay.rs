@@ -25,7 +25,8 @@ pub struct ReplayOptions {
     /// default false (as fast as frames decode).
     pub pace: bool,
     /// Leave out the frame sets of the manifest's `empty_frames`; default
-    /// true (FORMATS.md: they are never processed).
+    /// true (FORMATS.md: they are never processed). Like `frames`, this
+    /// applies to frame set indices: with timestamps.csv, the tick index.
     pub skip_empty_frames: bool,
     /// Only frame sets whose index lies in this range; default all.
     pub frames: Option<Range<usize>>,
