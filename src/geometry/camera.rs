@@ -141,7 +141,8 @@ impl LensModel {
                     let f = fisheye_theta_d(c, theta) - theta_d;
                     let t2 = theta * theta;
                     let df = 1.0
-                        + t2 * (3.0 * c[0] + t2 * (5.0 * c[1] + t2 * (7.0 * c[2] + t2 * 9.0 * c[3])));
+                        + t2 * (3.0 * c[0]
+                            + t2 * (5.0 * c[1] + t2 * (7.0 * c[2] + t2 * 9.0 * c[3])));
                     if df.abs() < 1e-15 {
                         break;
                     }
@@ -366,7 +367,10 @@ mod tests {
                 let ray = cam.unproject(&px);
                 // A point along the ray must project back onto the pixel...
                 let back = cam.project(&ray.at(1.7)).unwrap();
-                assert!((back - px).norm() < 1e-6, "{lens:?} pixel {px} came back {back}");
+                assert!(
+                    (back - px).norm() < 1e-6,
+                    "{lens:?} pixel {px} came back {back}"
+                );
                 // ...and the ray to a projected point must point at it.
                 let world = ray.at(2.3);
                 let px2 = cam.project(&world).unwrap();

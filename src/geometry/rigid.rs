@@ -117,12 +117,17 @@ mod tests {
         // (1,0,0) rotates to (0,1,0), then shifts by (1,0,0).
         let p = t.apply(&Point3::new(1.0, 0.0, 0.0));
         assert!((p - Point3::new(1.0, 1.0, 0.0)).norm() < 1e-12);
-        assert!((t.rodrigues() - Vector3::new(0.0, 0.0, std::f64::consts::FRAC_PI_2)).norm() < 1e-12);
+        assert!(
+            (t.rodrigues() - Vector3::new(0.0, 0.0, std::f64::consts::FRAC_PI_2)).norm() < 1e-12
+        );
     }
 
     #[test]
     fn inverse_and_compose() {
-        let t = RigidTransform::from_rodrigues(Vector3::new(0.3, -0.2, 0.9), Vector3::new(0.5, -1.0, 2.0));
+        let t = RigidTransform::from_rodrigues(
+            Vector3::new(0.3, -0.2, 0.9),
+            Vector3::new(0.5, -1.0, 2.0),
+        );
         let p = Point3::new(0.1, 0.2, 0.3);
         let q = t.inverse().apply(&t.apply(&p));
         assert!((q - p).norm() < 1e-12);
