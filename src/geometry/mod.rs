@@ -6,6 +6,7 @@
 pub mod aabb;
 pub mod camera;
 pub mod capsule;
+pub mod ray_capsule;
 pub mod rigid;
 
 pub use aabb::Aabb;

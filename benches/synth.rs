@@ -1,0 +1,2 @@
+//! Placeholder while the renderer is written.
+fn main() {}

@@ -1,0 +1,336 @@
+//! The synthetic renderer: ray casting tapered-capsule creatures through
+//! the distorted camera model (the same [`Camera`] the rest of vocap uses)
+//! over a cluttered, noisy background (DESIGN.md, the synthetic stage).
+//!
+//! Each pixel's colour comes from the ray through its centre (OpenCV
+//! convention, [`Camera::unproject`]): the nearest bone it hits,
+//! Lambert-shaded, or else the camera's static background; then every
+//! pixel gets independent sensor noise of at most [`NOISE_AMPLITUDE`]
+//! levels per channel. Body colours are kept at least [`MIN_CONTRAST`]
+//! away from the background behind them (see [`shade`]), so thresholding
+//! the difference to the clean plate at 20/255 (thesis 4.2) recovers the
+//! silhouettes exactly.
+//!
+//! Speed: per camera, the world ray direction of every pixel (f32) and the
+//! normalized-coordinate bounds of every 16x16 tile are computed once in
+//! [`Renderer::new`]. Per frame, each bone's bounding sphere is projected
+//! to a normalized rectangle, each tile tests only the bones whose
+//! rectangle overlaps it, and tiles without candidates just copy the
+//! background; noise is a counter-based hash of (seed, camera, frame,
+//! pixel); rows of tiles (and cameras) run in parallel with rayon.
+
+pub mod background;
+pub mod noise;
+pub mod shade;
+#[cfg(test)]
+mod tests;
+
+pub use background::{BACKGROUND_MAX, BACKGROUND_MIN};
+pub use shade::MIN_CONTRAST;
+
+use super::Bone;
+use crate::geometry::ray_capsule::{CapsuleFromOrigin, capsule_bounding_sphere};
+use crate::geometry::{Camera, Point2, Point3, Vector3};
+use image::{GrayImage, RgbImage};
+use nalgebra::Rotation3;
+use rayon::prelude::*;
+
+/// Largest per-channel sensor noise, 8-bit levels: every rendered pixel is
+/// its noise-free value plus an independent uniform integer in
+/// `[-NOISE_AMPLITUDE, NOISE_AMPLITUDE]` per channel.
+pub const NOISE_AMPLITUDE: i16 = 4;
+
+/// Side of the square tiles used for culling, pixels.
+const TILE: usize = 16;
+
+/// Stream labels keeping frame noise and clean-plate noise independent.
+const FRAME_STREAM: u64 = 0xF4A3E;
+const PLATE_STREAM: u64 = 0x91A7E;
+
+/// What is precomputed for one camera.
+struct View {
+    width: usize,
+    height: usize,
+    /// Camera centre (world): the origin of every ray.
+    origin: Point3,
+    /// World-to-camera rotation.
+    rotation: Rotation3<f64>,
+    /// World unit direction of the ray through each pixel centre, row major.
+    directions: Vec<[f32; 3]>,
+    /// Per tile (row major, `tiles_x` per row): bounds
+    /// `[x_min, x_max, y_min, y_max]` of the normalized undistorted
+    /// coordinates `(x/z, y/z)` of the tile's pixel rays.
+    tile_bounds: Vec<[f64; 4]>,
+    tiles_x: usize,
+    /// Noise-free background, interleaved RGB, row major.
+    background: Vec<u8>,
+}
+
+impl View {
+    fn new(camera: &Camera, seed: u64, index: usize) -> Self {
+        let (w, h) = (camera.width as usize, camera.height as usize);
+        let rotation = camera.pose.rotation;
+        let mut directions = vec![[0f32; 3]; w * h];
+        directions.par_chunks_mut(w.max(1)).enumerate().for_each(|(y, row)| {
+            for (x, d) in row.iter_mut().enumerate() {
+                let ray = camera.unproject(&Point2::new(x as f64, y as f64));
+                let v = ray.direction.into_inner();
+                *d = [v.x as f32, v.y as f32, v.z as f32];
+            }
+        });
+        let tiles_x = w.div_ceil(TILE);
+        let tiles_y = h.div_ceil(TILE);
+        let mut tile_bounds = vec![[f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY]; tiles_x * tiles_y];
+        // Bounds from the f32 directions the renderer actually uses, so the
+        // culling is conservative for exactly those rays.
+        for y in 0..h {
+            for x in 0..w {
+                let d = directions[y * w + x];
+                let c = rotation * Vector3::new(d[0] as f64, d[1] as f64, d[2] as f64);
+                let (nx, ny) = (c.x / c.z, c.y / c.z);
+                let b = &mut tile_bounds[(y / TILE) * tiles_x + x / TILE];
+                b[0] = b[0].min(nx);
+                b[1] = b[1].max(nx);
+                b[2] = b[2].min(ny);
+                b[3] = b[3].max(ny);
+            }
+        }
+        Self {
+            width: w,
+            height: h,
+            origin: camera.centre(),
+            rotation,
+            directions,
+            tile_bounds,
+            tiles_x,
+            background: background::static_background(camera.width, camera.height, seed, index),
+        }
+    }
+}
+
+/// A bone prepared for one camera and one frame.
+struct Prepared {
+    caster: CapsuleFromOrigin,
+    /// Normalized-coordinate rectangle `[x_min, x_max, y_min, y_max]`
+    /// containing the image of the bone's bounding sphere.
+    rect: [f64; 4],
+    colour: [u8; 3],
+}
+
+impl Prepared {
+    /// `None` when the bone cannot appear in this camera.
+    fn new(bone: &Bone, view: &View) -> Option<Self> {
+        let (centre, radius) = capsule_bounding_sphere(&bone.capsule);
+        let c = view.rotation * (centre - view.origin);
+        let rect = if c.z > radius * (1.0 + 1e-9) + 1e-12 {
+            // Exact extent of the sphere's image: the tangent planes
+            // through the camera's y (then x) axis.
+            let span = |u: f64| {
+                let den = c.z * c.z - radius * radius;
+                let root = radius * (u * u + den).sqrt();
+                ((u * c.z - root) / den, (u * c.z + root) / den)
+            };
+            let (x0, x1) = span(c.x);
+            let (y0, y1) = span(c.y);
+            let eps = 1e-9;
+            [x0 - eps, x1 + eps, y0 - eps, y1 + eps]
+        } else if c.z + radius <= 0.0 {
+            return None;
+        } else {
+            // The sphere straddles the camera plane: anywhere.
+            [f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY]
+        };
+        Some(Self {
+            caster: CapsuleFromOrigin::new(&bone.capsule, &view.origin),
+            rect,
+            colour: bone.colour,
+        })
+    }
+
+    #[inline]
+    fn overlaps(&self, tile: &[f64; 4]) -> bool {
+        self.rect[0] <= tile[1] && tile[0] <= self.rect[1] && self.rect[2] <= tile[3] && tile[2] <= self.rect[3]
+    }
+}
+
+/// True when a bone can be rendered: finite axis ends and non-negative,
+/// finite radii.
+fn renderable(bone: &Bone) -> bool {
+    let c = &bone.capsule;
+    c.a.iter().chain(c.b.iter()).all(|v| v.is_finite())
+        && c.radius_a.is_finite()
+        && c.radius_b.is_finite()
+        && c.radius_a >= 0.0
+        && c.radius_b >= 0.0
+}
+
+/// The renderer of one stage: the cameras and everything about them that
+/// does not change between frames (ray tables, culling tiles, static
+/// backgrounds). Build it once; rendering borrows it immutably and may run
+/// from many threads.
+pub struct Renderer {
+    cameras: Vec<Camera>,
+    seed: u64,
+    views: Vec<View>,
+}
+
+impl std::fmt::Debug for Renderer {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Renderer")
+            .field("cameras", &self.cameras.len())
+            .field("seed", &self.seed)
+            .finish_non_exhaustive()
+    }
+}
+
+impl Renderer {
+    /// Prepare the stage seen by `cameras`. `seed` fixes the backgrounds
+    /// and, with each frame's seed, the sensor noise.
+    pub fn new(cameras: Vec<Camera>, seed: u64) -> Self {
+        let views = cameras
+            .par_iter()
+            .enumerate()
+            .map(|(i, cam)| View::new(cam, seed, i))
+            .collect();
+        tracing::debug!(cameras = cameras.len(), seed, "synthetic renderer ready");
+        Self { cameras, seed, views }
+    }
+
+    /// The cameras, in rendering order.
+    pub fn cameras(&self) -> &[Camera] {
+        &self.cameras
+    }
+
+    /// Camera `camera`'s image of `bones`, with the sensor noise of
+    /// `frame_seed` (a frame index, typically).
+    ///
+    /// # Panics
+    /// When `camera >= self.cameras().len()`, like slice indexing.
+    pub fn render(&self, camera: usize, bones: &[Bone], frame_seed: u64) -> RgbImage {
+        let key = noise::stream_key(self.seed, &[FRAME_STREAM, camera as u64, frame_seed]);
+        self.draw(camera, bones, key, None)
+    }
+
+    /// As [`Renderer::render`], plus the true silhouette: 255 where the ray
+    /// through the pixel centre hits a bone, 0 elsewhere (the ground truth
+    /// of segmentation).
+    ///
+    /// # Panics
+    /// When `camera >= self.cameras().len()`.
+    pub fn render_with_mask(&self, camera: usize, bones: &[Bone], frame_seed: u64) -> (RgbImage, GrayImage) {
+        let view = &self.views[camera];
+        let mut mask = vec![0u8; view.width * view.height];
+        let key = noise::stream_key(self.seed, &[FRAME_STREAM, camera as u64, frame_seed]);
+        let image = self.draw(camera, bones, key, Some(&mut mask));
+        let mask = GrayImage::from_raw(view.width as u32, view.height as u32, mask)
+            .expect("mask buffer has width * height bytes");
+        (image, mask)
+    }
+
+    /// Camera `camera`'s clean plate: the background alone, with its own
+    /// sensor noise drawn from `seed`, independent of every frame's noise.
+    ///
+    /// # Panics
+    /// When `camera >= self.cameras().len()`.
+    pub fn clean_plate(&self, camera: usize, seed: u64) -> RgbImage {
+        let key = noise::stream_key(self.seed, &[PLATE_STREAM, camera as u64, seed]);
+        self.draw(camera, &[], key, None)
+    }
+
+    /// The noise-free background of camera `camera`.
+    ///
+    /// # Panics
+    /// When `camera >= self.cameras().len()`.
+    pub fn background(&self, camera: usize) -> RgbImage {
+        let view = &self.views[camera];
+        RgbImage::from_raw(view.width as u32, view.height as u32, view.background.clone())
+            .expect("background buffer has width * height * 3 bytes")
+    }
+
+    /// Every camera's image of `bones` for session frame `frame` (frame
+    /// seed = `frame`), in camera order, rendered in parallel.
+    pub fn render_frame_set(&self, bones: &[Bone], frame: usize) -> Vec<RgbImage> {
+        (0..self.cameras.len())
+            .into_par_iter()
+            .map(|c| self.render(c, bones, frame as u64))
+            .collect()
+    }
+
+    /// Render camera `camera` with the noise stream `key`, writing the
+    /// silhouette into `mask` when given.
+    fn draw(&self, camera: usize, bones: &[Bone], key: u64, mask: Option<&mut [u8]>) -> RgbImage {
+        let view = &self.views[camera];
+        let prepared: Vec<Prepared> = bones
+            .iter()
+            .filter(|b| {
+                let ok = renderable(b);
+                if !ok {
+                    tracing::warn!(bone = %b.name, camera = %self.cameras[camera].name, "skipping a bone with non-finite or negative geometry");
+                }
+                ok
+            })
+            .filter_map(|b| Prepared::new(b, view))
+            .collect();
+        let (w, h) = (view.width, view.height);
+        let mut pixels = vec![0u8; w * h * 3];
+        let light = shade::light_direction();
+        let band = |ty: usize, out: &mut [u8], mut mask: Option<&mut [u8]>| {
+            let mut candidates: Vec<usize> = Vec::with_capacity(prepared.len());
+            let y0 = ty * TILE;
+            let rows = out.len() / (3 * w);
+            for tx in 0..view.tiles_x {
+                let tile = &view.tile_bounds[ty * view.tiles_x + tx];
+                candidates.clear();
+                candidates.extend((0..prepared.len()).filter(|&k| prepared[k].overlaps(tile)));
+                let (x0, x1) = (tx * TILE, ((tx + 1) * TILE).min(w));
+                for r in 0..rows {
+                    let y = y0 + r;
+                    for x in x0..x1 {
+                        let index = y * w + x;
+                        let bg = &view.background[index * 3..index * 3 + 3];
+                        let bg = [bg[0], bg[1], bg[2]];
+                        let mut colour = bg;
+                        if !candidates.is_empty() {
+                            let d = view.directions[index];
+                            let dir = Vector3::new(d[0] as f64, d[1] as f64, d[2] as f64);
+                            let mut best: Option<(f64, usize, _)> = None;
+                            for &k in &candidates {
+                                if let Some((t, part)) = prepared[k].caster.distance(&dir)
+                                    && best.is_none_or(|(bt, _, _)| t < bt)
+                                {
+                                    best = Some((t, k, part));
+                                }
+                            }
+                            if let Some((t, k, part)) = best {
+                                let n = prepared[k].caster.normal(&dir, t, part);
+                                colour = shade::ensure_contrast(shade::lambert(prepared[k].colour, &n, &light), bg);
+                                if let Some(m) = mask.as_deref_mut() {
+                                    m[r * w + x] = 255;
+                                }
+                            }
+                        }
+                        let n = noise::pixel_noise(noise::hash_at(key, index as u64), NOISE_AMPLITUDE);
+                        let o = &mut out[(r * w + x) * 3..(r * w + x) * 3 + 3];
+                        for c in 0..3 {
+                            o[c] = (colour[c] as i16 + n[c]).clamp(0, 255) as u8;
+                        }
+                    }
+                }
+            }
+        };
+        if w > 0 && h > 0 {
+            match mask {
+                Some(m) => pixels
+                    .par_chunks_mut(w * 3 * TILE)
+                    .zip(m.par_chunks_mut(w * TILE))
+                    .enumerate()
+                    .for_each(|(ty, (out, m))| band(ty, out, Some(m))),
+                None => pixels
+                    .par_chunks_mut(w * 3 * TILE)
+                    .enumerate()
+                    .for_each(|(ty, out)| band(ty, out, None)),
+            }
+        }
+        RgbImage::from_raw(w as u32, h as u32, pixels).expect("image buffer has width * height * 3 bytes")
+    }
+}
