@@ -300,7 +300,9 @@ mod tests {
         assert!((hit.normal - Vector3::new(0.0, 0.0, -1.0)).norm() < 1e-12);
         // Off-centre: ray at height 0.3 along x hits at x = -0.4.
         let c = capsule([0.0, 0.0, 0.0], [0.0, 0.0, 0.0], 0.5, 0.5);
-        let hit = c.intersect_ray(&ray([-3.0, 0.3, 0.0], [1.0, 0.0, 0.0])).unwrap();
+        let hit = c
+            .intersect_ray(&ray([-3.0, 0.3, 0.0], [1.0, 0.0, 0.0]))
+            .unwrap();
         assert!((hit.distance - 2.6).abs() < 1e-12);
         assert!((hit.normal - Vector3::new(-0.8, 0.6, 0.0)).norm() < 1e-12);
     }
@@ -309,17 +311,23 @@ mod tests {
     fn a_cylinder_is_hit_on_its_side_and_its_caps() {
         // Axis along x from 0 to 2, radius 0.25.
         let c = capsule([0.0, 0.0, 0.0], [2.0, 0.0, 0.0], 0.25, 0.25);
-        let hit = c.intersect_ray(&ray([1.0, 0.0, 3.0], [0.0, 0.0, -1.0])).unwrap();
+        let hit = c
+            .intersect_ray(&ray([1.0, 0.0, 3.0], [0.0, 0.0, -1.0]))
+            .unwrap();
         assert!((hit.distance - 2.75).abs() < 1e-12);
         assert_eq!(hit.part, CapsulePart::Side);
         assert!((hit.normal - Vector3::z()).norm() < 1e-12);
         // Along the axis: the hemispherical cap at a, at x = -0.25.
-        let hit = c.intersect_ray(&ray([-5.0, 0.0, 0.0], [1.0, 0.0, 0.0])).unwrap();
+        let hit = c
+            .intersect_ray(&ray([-5.0, 0.0, 0.0], [1.0, 0.0, 0.0]))
+            .unwrap();
         assert!((hit.distance - 4.75).abs() < 1e-12);
         assert_eq!(hit.part, CapsulePart::CapA);
         assert!((hit.normal + Vector3::x()).norm() < 1e-12);
         // From beyond b, the cap at b.
-        let hit = c.intersect_ray(&ray([7.0, 0.1, 0.0], [-1.0, 0.0, 0.0])).unwrap();
+        let hit = c
+            .intersect_ray(&ray([7.0, 0.1, 0.0], [-1.0, 0.0, 0.0]))
+            .unwrap();
         assert_eq!(hit.part, CapsulePart::CapB);
         let expected = 7.0 - 2.0 - (0.25f64 * 0.25 - 0.01).sqrt();
         assert!((hit.distance - expected).abs() < 1e-12);
@@ -332,7 +340,9 @@ mod tests {
         // where the side's height is h(1): the side's supporting line at
         // offset w cos(phi) + s sin(phi) = ra, so w = (0.3 - 0.1 s)/cos(phi).
         let c = capsule([0.0, 0.0, 0.0], [2.0, 0.0, 0.0], 0.3, 0.1);
-        let hit = c.intersect_ray(&ray([1.0, 0.0, 2.0], [0.0, 0.0, -1.0])).unwrap();
+        let hit = c
+            .intersect_ray(&ray([1.0, 0.0, 2.0], [0.0, 0.0, -1.0]))
+            .unwrap();
         let cos_phi = (1.0f64 - 0.01).sqrt();
         // For a vertical line at x = 1 the contact satisfies
         // z cos(phi) + 1 * sin(phi) = 0.3 with normal (sin, 0, cos).
@@ -344,11 +354,23 @@ mod tests {
     #[test]
     fn rays_that_pass_by_or_point_away_miss() {
         let c = capsule([0.0, 0.0, 0.0], [1.0, 0.0, 0.0], 0.2, 0.1);
-        assert!(c.intersect_ray(&ray([0.5, 0.0, 2.0], [0.0, 1.0, 0.0])).is_none());
-        assert!(c.intersect_ray(&ray([0.5, 0.0, 2.0], [0.0, 0.0, 1.0])).is_none());
-        assert!(c.intersect_ray(&ray([-3.0, 0.5, 0.0], [1.0, 0.0, 0.0])).is_none());
+        assert!(
+            c.intersect_ray(&ray([0.5, 0.0, 2.0], [0.0, 1.0, 0.0]))
+                .is_none()
+        );
+        assert!(
+            c.intersect_ray(&ray([0.5, 0.0, 2.0], [0.0, 0.0, 1.0]))
+                .is_none()
+        );
+        assert!(
+            c.intersect_ray(&ray([-3.0, 0.5, 0.0], [1.0, 0.0, 0.0]))
+                .is_none()
+        );
         // Steep ray along the axis direction but offset beyond the radius.
-        assert!(c.intersect_ray(&ray([-3.0, 0.0, 0.21], [1.0, 0.0, 0.0])).is_none());
+        assert!(
+            c.intersect_ray(&ray([-3.0, 0.0, 0.21], [1.0, 0.0, 0.0]))
+                .is_none()
+        );
     }
 
     #[test]
@@ -372,17 +394,28 @@ mod tests {
         let hit = hit.expect("a ray just inside the radius hits");
         assert!((hit.distance - 3.0).abs() < 1e-3);
         assert!(hit.normal.z > 0.999);
-        assert!(c.intersect_ray(&ray([1.0, -3.0, 0.25 + 1e-7], [0.0, 1.0, 0.0])).is_none());
+        assert!(
+            c.intersect_ray(&ray([1.0, -3.0, 0.25 + 1e-7], [0.0, 1.0, 0.0]))
+                .is_none()
+        );
         // Same at the spherical cap of a sphere.
         let s = capsule([0.0; 3], [0.0; 3], 1.0, 1.0);
-        assert!(s.intersect_ray(&ray([-5.0, 1.0 - 1e-7, 0.0], [1.0, 0.0, 0.0])).is_some());
-        assert!(s.intersect_ray(&ray([-5.0, 1.0 + 1e-7, 0.0], [1.0, 0.0, 0.0])).is_none());
+        assert!(
+            s.intersect_ray(&ray([-5.0, 1.0 - 1e-7, 0.0], [1.0, 0.0, 0.0]))
+                .is_some()
+        );
+        assert!(
+            s.intersect_ray(&ray([-5.0, 1.0 + 1e-7, 0.0], [1.0, 0.0, 0.0]))
+                .is_none()
+        );
     }
 
     #[test]
     fn a_sphere_inside_the_other_is_just_the_big_sphere() {
         let c = capsule([0.0, 0.0, 0.0], [0.1, 0.0, 0.0], 0.5, 0.2);
-        let hit = c.intersect_ray(&ray([0.0, 0.0, 3.0], [0.0, 0.0, -1.0])).unwrap();
+        let hit = c
+            .intersect_ray(&ray([0.0, 0.0, 3.0], [0.0, 0.0, -1.0]))
+            .unwrap();
         assert!((hit.distance - 2.5).abs() < 1e-12);
         assert_eq!(hit.part, CapsulePart::CapA);
     }
@@ -390,12 +423,17 @@ mod tests {
     #[test]
     fn from_inside_there_is_no_entering_hit() {
         let c = capsule([0.0, 0.0, 0.0], [1.0, 0.0, 0.0], 0.2, 0.1);
-        assert!(c.intersect_ray(&ray([0.5, 0.0, 0.0], [0.0, 0.0, 1.0])).is_none());
+        assert!(
+            c.intersect_ray(&ray([0.5, 0.0, 0.0], [0.0, 0.0, 1.0]))
+                .is_none()
+        );
     }
 
     /// Deterministic pseudo-random numbers in [0, 1) for the sweep below.
     fn unit(k: u64) -> f64 {
-        let mut z = k.wrapping_add(0x9E37_79B9_7F4A_7C15).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        let mut z = k
+            .wrapping_add(0x9E37_79B9_7F4A_7C15)
+            .wrapping_mul(0xBF58_476D_1CE4_E5B9);
         z = (z ^ (z >> 31)).wrapping_mul(0x94D0_49BB_1331_11EB);
         (z >> 11) as f64 / (1u64 << 53) as f64
     }

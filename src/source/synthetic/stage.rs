@@ -89,7 +89,10 @@ impl StageConfig {
         if self.width < 16 || self.height < 16 {
             return Err(invalid(
                 "width/height",
-                format!("{}x{} is too small (at least 16x16)", self.width, self.height),
+                format!(
+                    "{}x{} is too small (at least 16x16)",
+                    self.width, self.height
+                ),
             ));
         }
         let v = &self.volume;
@@ -159,7 +162,10 @@ pub fn stage_cameras(config: &StageConfig) -> Result<Vec<Camera>, StageError> {
         for corner in config.volume.corners() {
             let p = pose.apply(&corner);
             if p.z <= 0.05 {
-                return Err(invalid("ring_diameter", "the volume is not in front of every camera"));
+                return Err(invalid(
+                    "ring_diameter",
+                    "the volume is not in front of every camera",
+                ));
             }
             ex = ex.max((p.x / p.z).abs());
             ey = ey.max((p.y / p.z).abs());
@@ -220,13 +226,23 @@ mod tests {
                 let (w, h) = (cam.width as f64, cam.height as f64);
                 for corner in config.volume.corners() {
                     let px = cam.project(&corner).unwrap();
-                    assert!(cam.in_image(&px), "{}: corner {corner:?} at {px:?}", cam.name);
-                    let margin = (px.x / w).min(1.0 - px.x / w).min(px.y / h).min(1.0 - px.y / h);
+                    assert!(
+                        cam.in_image(&px),
+                        "{}: corner {corner:?} at {px:?}",
+                        cam.name
+                    );
+                    let margin = (px.x / w)
+                        .min(1.0 - px.x / w)
+                        .min(px.y / h)
+                        .min(1.0 - px.y / h);
                     assert!(margin > 0.02, "{}: corner {corner:?} at {px:?}", cam.name);
                     tightest = tightest.min(margin);
                 }
             }
-            assert!(tightest < 0.06, "margin {tightest} of the image is not modest");
+            assert!(
+                tightest < 0.06,
+                "margin {tightest} of the image is not modest"
+            );
         }
     }
 
@@ -242,13 +258,22 @@ mod tests {
             assert!((cam.cx() - 319.5).abs() <= 3.0 && (cam.cy() - 239.5).abs() <= 3.0);
             let c = cam.centre();
             let horizontal = (c.x * c.x + c.y * c.y).sqrt();
-            assert!((horizontal - 1.5).abs() < 1e-9, "{}: off the ring", cam.name);
+            assert!(
+                (horizontal - 1.5).abs() < 1e-9,
+                "{}: off the ring",
+                cam.name
+            );
             assert!((0.4..=2.0).contains(&c.z));
             // World up is image up.
             let up = cam.project(&(centre + Vector3::z() * 0.1)).unwrap();
             assert!(up.y < px.y);
             for other in &cameras[..i] {
-                assert!((other.centre() - c).norm() > 0.3, "{} and {}", other.name, cam.name);
+                assert!(
+                    (other.centre() - c).norm() > 0.3,
+                    "{} and {}",
+                    other.name,
+                    cam.name
+                );
             }
             let [k1, k2, p1, p2, k3] = match cam.lens {
                 LensModel::Pinhole { coefficients } => coefficients,
@@ -263,7 +288,11 @@ mod tests {
         assert!(heights.iter().any(|&z| (1.4..1.8).contains(&z)));
         assert!(heights.iter().any(|&z| z > 1.8));
         // One focal length, scaled with the resolution.
-        assert!(cameras.iter().all(|c| c.fx() == cameras[0].fx() && c.fy() == c.fx()));
+        assert!(
+            cameras
+                .iter()
+                .all(|c| c.fx() == cameras[0].fx() && c.fy() == c.fx())
+        );
         let small_cams = stage_cameras(&StageConfig {
             width: 160,
             height: 120,

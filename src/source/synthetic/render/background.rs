@@ -32,7 +32,12 @@ impl Shape {
             Shape::Disc { cx, cy, r } => (cx - r, cy - r, cx + r, cy + r),
         };
         let clip = |v: f64, n: usize| v.clamp(0.0, n as f64) as usize;
-        (clip(x0.floor(), w), clip(y0.floor(), h), clip(x1.ceil() + 1.0, w), clip(y1.ceil() + 1.0, h))
+        (
+            clip(x0.floor(), w),
+            clip(y0.floor(), h),
+            clip(x1.ceil() + 1.0, w),
+            clip(y1.ceil() + 1.0, h),
+        )
     }
 
     fn contains(&self, x: f64, y: f64) -> bool {
@@ -59,7 +64,8 @@ pub fn static_background(width: u32, height: u32, seed: u64, camera: usize) -> V
     for y in 0..h {
         let s = y as f64 / (h.max(2) - 1) as f64;
         for x in 0..w {
-            let wave = 8.0 * (std::f64::consts::TAU * waves * x as f64 / w as f64 + wave_phase).sin();
+            let wave =
+                8.0 * (std::f64::consts::TAU * waves * x as f64 / w as f64 + wave_phase).sin();
             for c in 0..3 {
                 img[(y * w + x) * 3 + c] = top[c] + (bottom[c] - top[c]) * s + wave;
             }
@@ -96,7 +102,10 @@ pub fn static_background(width: u32, height: u32, seed: u64, camera: usize) -> V
         }
     }
     img.iter()
-        .map(|&v| v.round().clamp(BACKGROUND_MIN as f64, BACKGROUND_MAX as f64) as u8)
+        .map(|&v| {
+            v.round()
+                .clamp(BACKGROUND_MIN as f64, BACKGROUND_MAX as f64) as u8
+        })
         .collect()
 }
 
@@ -108,7 +117,10 @@ mod tests {
     fn the_background_is_muted_cluttered_and_deterministic() {
         let bg = static_background(160, 120, 3, 2);
         assert_eq!(bg.len(), 160 * 120 * 3);
-        assert!(bg.iter().all(|&v| (BACKGROUND_MIN..=BACKGROUND_MAX).contains(&v)));
+        assert!(
+            bg.iter()
+                .all(|&v| (BACKGROUND_MIN..=BACKGROUND_MAX).contains(&v))
+        );
         assert_eq!(bg, static_background(160, 120, 3, 2));
         assert_ne!(bg, static_background(160, 120, 3, 1));
         assert_ne!(bg, static_background(160, 120, 4, 2));

@@ -12,7 +12,7 @@
 //! silhouettes exactly.
 //!
 //! Speed: per camera, the world ray direction of every pixel (f32) and the
-//! normalized-coordinate bounds of every 16x16 tile are computed once in
+//! normalized-coordinate bounds of every 8x8 tile are computed once in
 //! [`Renderer::new`]. Per frame, each bone's bounding sphere is projected
 //! to a normalized rectangle, each tile tests only the bones whose
 //! rectangle overlaps it, and tiles without candidates just copy the
@@ -35,13 +35,19 @@ use image::{GrayImage, RgbImage};
 use nalgebra::Rotation3;
 use rayon::prelude::*;
 
-/// Largest per-channel sensor noise, 8-bit levels: every rendered pixel is
-/// its noise-free value plus an independent uniform integer in
-/// `[-NOISE_AMPLITUDE, NOISE_AMPLITUDE]` per channel.
-pub const NOISE_AMPLITUDE: i16 = 4;
+/// Largest per-channel sensor noise, 8-bit levels: every rendered channel
+/// value is its noise-free value plus an independent draw from
+/// [`noise::NOISE_LEVELS`], within `[-NOISE_AMPLITUDE, NOISE_AMPLITUDE]`.
+pub use noise::NOISE_AMPLITUDE;
+
+// The noisy background never clamps, so a pixel's noise can be recovered
+// as (noisy - clean) when a body is drawn over it.
+const _: () = assert!(
+    BACKGROUND_MIN as i16 >= NOISE_AMPLITUDE && BACKGROUND_MAX as i16 + NOISE_AMPLITUDE <= 255
+);
 
 /// Side of the square tiles used for culling, pixels.
-const TILE: usize = 16;
+const TILE: usize = 8;
 
 /// Stream labels keeping frame noise and clean-plate noise independent.
 const FRAME_STREAM: u64 = 0xF4A3E;
@@ -62,6 +68,8 @@ struct View {
     /// coordinates `(x/z, y/z)` of the tile's pixel rays.
     tile_bounds: Vec<[f64; 4]>,
     tiles_x: usize,
+    /// Union of the tile bounds of each row of tiles (a band).
+    band_bounds: Vec<[f64; 4]>,
     /// Noise-free background, interleaved RGB, row major.
     background: Vec<u8>,
 }
@@ -71,16 +79,27 @@ impl View {
         let (w, h) = (camera.width as usize, camera.height as usize);
         let rotation = camera.pose.rotation;
         let mut directions = vec![[0f32; 3]; w * h];
-        directions.par_chunks_mut(w.max(1)).enumerate().for_each(|(y, row)| {
-            for (x, d) in row.iter_mut().enumerate() {
-                let ray = camera.unproject(&Point2::new(x as f64, y as f64));
-                let v = ray.direction.into_inner();
-                *d = [v.x as f32, v.y as f32, v.z as f32];
-            }
-        });
+        directions
+            .par_chunks_mut(w.max(1))
+            .enumerate()
+            .for_each(|(y, row)| {
+                for (x, d) in row.iter_mut().enumerate() {
+                    let ray = camera.unproject(&Point2::new(x as f64, y as f64));
+                    let v = ray.direction.into_inner();
+                    *d = [v.x as f32, v.y as f32, v.z as f32];
+                }
+            });
         let tiles_x = w.div_ceil(TILE);
         let tiles_y = h.div_ceil(TILE);
-        let mut tile_bounds = vec![[f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY]; tiles_x * tiles_y];
+        let mut tile_bounds = vec![
+            [
+                f64::INFINITY,
+                f64::NEG_INFINITY,
+                f64::INFINITY,
+                f64::NEG_INFINITY
+            ];
+            tiles_x * tiles_y
+        ];
         // Bounds from the f32 directions the renderer actually uses, so the
         // culling is conservative for exactly those rays.
         for y in 0..h {
@@ -95,6 +114,27 @@ impl View {
                 b[3] = b[3].max(ny);
             }
         }
+        let band_bounds = tile_bounds
+            .chunks(tiles_x.max(1))
+            .map(|row| {
+                row.iter().fold(
+                    [
+                        f64::INFINITY,
+                        f64::NEG_INFINITY,
+                        f64::INFINITY,
+                        f64::NEG_INFINITY,
+                    ],
+                    |u, b| {
+                        [
+                            u[0].min(b[0]),
+                            u[1].max(b[1]),
+                            u[2].min(b[2]),
+                            u[3].max(b[3]),
+                        ]
+                    },
+                )
+            })
+            .collect();
         Self {
             width: w,
             height: h,
@@ -103,6 +143,7 @@ impl View {
             directions,
             tile_bounds,
             tiles_x,
+            band_bounds,
             background: background::static_background(camera.width, camera.height, seed, index),
         }
     }
@@ -114,6 +155,9 @@ struct Prepared {
     /// Normalized-coordinate rectangle `[x_min, x_max, y_min, y_max]`
     /// containing the image of the bone's bounding sphere.
     rect: [f64; 4],
+    /// Lower bound of the distance from the camera to any point of the
+    /// bone (its bounding sphere's near side).
+    near: f64,
     colour: [u8; 3],
 }
 
@@ -138,18 +182,27 @@ impl Prepared {
             return None;
         } else {
             // The sphere straddles the camera plane: anywhere.
-            [f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY]
+            [
+                f64::NEG_INFINITY,
+                f64::INFINITY,
+                f64::NEG_INFINITY,
+                f64::INFINITY,
+            ]
         };
         Some(Self {
             caster: CapsuleFromOrigin::new(&bone.capsule, &view.origin),
             rect,
+            near: (c.norm() - radius).max(0.0),
             colour: bone.colour,
         })
     }
 
     #[inline]
     fn overlaps(&self, tile: &[f64; 4]) -> bool {
-        self.rect[0] <= tile[1] && tile[0] <= self.rect[1] && self.rect[2] <= tile[3] && tile[2] <= self.rect[3]
+        self.rect[0] <= tile[1]
+            && tile[0] <= self.rect[1]
+            && self.rect[2] <= tile[3]
+            && tile[2] <= self.rect[3]
     }
 }
 
@@ -193,7 +246,11 @@ impl Renderer {
             .map(|(i, cam)| View::new(cam, seed, i))
             .collect();
         tracing::debug!(cameras = cameras.len(), seed, "synthetic renderer ready");
-        Self { cameras, seed, views }
+        Self {
+            cameras,
+            seed,
+            views,
+        }
     }
 
     /// The cameras, in rendering order.
@@ -217,7 +274,12 @@ impl Renderer {
     ///
     /// # Panics
     /// When `camera >= self.cameras().len()`.
-    pub fn render_with_mask(&self, camera: usize, bones: &[Bone], frame_seed: u64) -> (RgbImage, GrayImage) {
+    pub fn render_with_mask(
+        &self,
+        camera: usize,
+        bones: &[Bone],
+        frame_seed: u64,
+    ) -> (RgbImage, GrayImage) {
         let view = &self.views[camera];
         let mut mask = vec![0u8; view.width * view.height];
         let key = noise::stream_key(self.seed, &[FRAME_STREAM, camera as u64, frame_seed]);
@@ -243,8 +305,12 @@ impl Renderer {
     /// When `camera >= self.cameras().len()`.
     pub fn background(&self, camera: usize) -> RgbImage {
         let view = &self.views[camera];
-        RgbImage::from_raw(view.width as u32, view.height as u32, view.background.clone())
-            .expect("background buffer has width * height * 3 bytes")
+        RgbImage::from_raw(
+            view.width as u32,
+            view.height as u32,
+            view.background.clone(),
+        )
+        .expect("background buffer has width * height * 3 bytes")
     }
 
     /// Every camera's image of `bones` for session frame `frame` (frame
@@ -271,48 +337,81 @@ impl Renderer {
             })
             .filter_map(|b| Prepared::new(b, view))
             .collect();
+        // Nearest first, so a pixel stops testing once its hit is nearer
+        // than every remaining bone can be.
+        let mut prepared = prepared;
+        prepared.sort_by(|p, q| p.near.total_cmp(&q.near));
         let (w, h) = (view.width, view.height);
         let mut pixels = vec![0u8; w * h * 3];
         let light = shade::light_direction();
+        // One band = one row of tiles. First the noisy background over the
+        // whole band, then the bodies over the tiles that may show one.
         let band = |ty: usize, out: &mut [u8], mut mask: Option<&mut [u8]>| {
-            let mut candidates: Vec<usize> = Vec::with_capacity(prepared.len());
             let y0 = ty * TILE;
             let rows = out.len() / (3 * w);
+            for r in 0..rows {
+                let y = y0 + r;
+                let src = &view.background[y * w * 3..(y + 1) * w * 3];
+                noise::add_row_noise(key, y as u64, src, &mut out[r * w * 3..(r + 1) * w * 3]);
+            }
+            if prepared.is_empty() {
+                return;
+            }
+            let in_band: Vec<usize> = (0..prepared.len())
+                .filter(|&k| prepared[k].overlaps(&view.band_bounds[ty]))
+                .collect();
+            if in_band.is_empty() {
+                return;
+            }
+            let mut candidates: Vec<usize> = Vec::with_capacity(in_band.len());
             for tx in 0..view.tiles_x {
                 let tile = &view.tile_bounds[ty * view.tiles_x + tx];
                 candidates.clear();
-                candidates.extend((0..prepared.len()).filter(|&k| prepared[k].overlaps(tile)));
+                candidates.extend(
+                    in_band
+                        .iter()
+                        .copied()
+                        .filter(|&k| prepared[k].overlaps(tile)),
+                );
+                if candidates.is_empty() {
+                    continue;
+                }
                 let (x0, x1) = (tx * TILE, ((tx + 1) * TILE).min(w));
                 for r in 0..rows {
                     let y = y0 + r;
                     for x in x0..x1 {
                         let index = y * w + x;
-                        let bg = &view.background[index * 3..index * 3 + 3];
-                        let bg = [bg[0], bg[1], bg[2]];
-                        let mut colour = bg;
-                        if !candidates.is_empty() {
-                            let d = view.directions[index];
-                            let dir = Vector3::new(d[0] as f64, d[1] as f64, d[2] as f64);
-                            let mut best: Option<(f64, usize, _)> = None;
-                            for &k in &candidates {
-                                if let Some((t, part)) = prepared[k].caster.distance(&dir)
-                                    && best.is_none_or(|(bt, _, _)| t < bt)
-                                {
-                                    best = Some((t, k, part));
-                                }
+                        let d = view.directions[index];
+                        let dir = Vector3::new(d[0] as f64, d[1] as f64, d[2] as f64);
+                        let mut best: Option<(f64, usize, _)> = None;
+                        for &k in &candidates {
+                            if best.is_some_and(|(bt, _, _)| prepared[k].near > bt) {
+                                break;
                             }
-                            if let Some((t, k, part)) = best {
-                                let n = prepared[k].caster.normal(&dir, t, part);
-                                colour = shade::ensure_contrast(shade::lambert(prepared[k].colour, &n, &light), bg);
-                                if let Some(m) = mask.as_deref_mut() {
-                                    m[r * w + x] = 255;
-                                }
+                            if let Some((t, part)) = prepared[k].caster.distance(&dir)
+                                && best.is_none_or(|(bt, _, _)| t < bt)
+                            {
+                                best = Some((t, k, part));
                             }
                         }
-                        let n = noise::pixel_noise(noise::hash_at(key, index as u64), NOISE_AMPLITUDE);
+                        let Some((t, k, part)) = best else { continue };
+                        let bg = &view.background[index * 3..index * 3 + 3];
+                        let bg = [bg[0], bg[1], bg[2]];
+                        let n = prepared[k].caster.normal(&dir, t, part);
+                        let colour = shade::ensure_contrast(
+                            shade::lambert(prepared[k].colour, &n, &light),
+                            bg,
+                        );
+                        // Same noise as the background had here (the
+                        // background never clamps: it stays within
+                        // BACKGROUND_MIN..=BACKGROUND_MAX).
                         let o = &mut out[(r * w + x) * 3..(r * w + x) * 3 + 3];
                         for c in 0..3 {
-                            o[c] = (colour[c] as i16 + n[c]).clamp(0, 255) as u8;
+                            let noise = o[c] as i16 - bg[c] as i16;
+                            o[c] = (colour[c] as i16 + noise).clamp(0, 255) as u8;
+                        }
+                        if let Some(m) = mask.as_deref_mut() {
+                            m[r * w + x] = 255;
                         }
                     }
                 }
@@ -331,6 +430,7 @@ impl Renderer {
                     .for_each(|(ty, out)| band(ty, out, None)),
             }
         }
-        RgbImage::from_raw(w as u32, h as u32, pixels).expect("image buffer has width * height * 3 bytes")
+        RgbImage::from_raw(w as u32, h as u32, pixels)
+            .expect("image buffer has width * height * 3 bytes")
     }
 }

@@ -20,9 +20,9 @@ const GAMMA: u64 = 0x9E37_79B9_7F4A_7C15;
 /// A key for one independent stream of random numbers, derived from a seed
 /// and any number of labels (camera index, frame seed, purpose).
 pub fn stream_key(seed: u64, labels: &[u64]) -> u64 {
-    labels
-        .iter()
-        .fold(mix64(seed ^ GAMMA), |k, &l| mix64(k ^ mix64(l.wrapping_add(GAMMA))))
+    labels.iter().fold(mix64(seed ^ GAMMA), |k, &l| {
+        mix64(k ^ mix64(l.wrapping_add(GAMMA)))
+    })
 }
 
 /// The `counter`-th 64-bit value of the stream `key`.
@@ -62,16 +62,27 @@ impl Stream {
     }
 }
 
-/// Per-channel sensor noise of one pixel: three integers uniform in
-/// `[-amplitude, amplitude]` taken from the bytes of `hash`
-/// (`amplitude <= 127`).
+/// The sensor noise distribution: a 4-bit hash nibble indexes this table,
+/// giving a symmetric, zero-mean, roughly triangular-topped distribution
+/// over `[-4, 4]` 8-bit levels (variance 5.25).
+pub const NOISE_LEVELS: [i16; 16] = [-4, -3, -3, -2, -2, -1, -1, 0, 0, 1, 1, 2, 2, 3, 3, 4];
+
+/// Largest absolute value in [`NOISE_LEVELS`].
+pub const NOISE_AMPLITUDE: i16 = 4;
+
+/// Write `dst[i] = src[i] + noise_i` (clamped to 0..=255) for one row of
+/// interleaved channel bytes, the noise of byte `i` being the `i`-th value
+/// of stream `key`'s row `row` (16 bytes per hash: one nibble each).
 #[inline]
-pub fn pixel_noise(hash: u64, amplitude: i16) -> [i16; 3] {
-    let levels = 2 * amplitude as u32 + 1;
-    [0, 1, 2].map(|c| {
-        let byte = ((hash >> (8 * c)) & 0xFF) as u32;
-        ((byte * levels) >> 8) as i16 - amplitude
-    })
+pub fn add_row_noise(key: u64, row: u64, src: &[u8], dst: &mut [u8]) {
+    let row_key = hash_at(key, row);
+    for (j, (s, d)) in src.chunks(16).zip(dst.chunks_mut(16)).enumerate() {
+        let h = hash_at(row_key, j as u64);
+        for (k, (&s, d)) in s.iter().zip(d.iter_mut()).enumerate() {
+            let n = NOISE_LEVELS[((h >> (4 * k)) & 15) as usize];
+            *d = (s as i16 + n).clamp(0, 255) as u8;
+        }
+    }
 }
 
 #[cfg(test)]
@@ -79,18 +90,41 @@ mod tests {
     use super::*;
 
     #[test]
-    fn noise_covers_exactly_the_amplitude_range() {
+    fn noise_is_bounded_symmetric_and_zero_mean() {
+        assert_eq!(NOISE_LEVELS.iter().sum::<i16>(), 0);
+        assert_eq!(
+            NOISE_LEVELS.iter().map(|n| n.abs()).max(),
+            Some(NOISE_AMPLITUDE)
+        );
+        let src = vec![100u8; 48_000];
+        let mut dst = vec![0u8; 48_000];
+        add_row_noise(42, 3, &src, &mut dst);
         let mut seen = [0usize; 9];
-        for i in 0..20_000u64 {
-            for n in pixel_noise(hash_at(42, i), 4) {
-                assert!((-4..=4).contains(&n));
-                seen[(n + 4) as usize] += 1;
-            }
+        for &d in &dst {
+            let n = d as i16 - 100;
+            assert!((-4..=4).contains(&n));
+            seen[(n + 4) as usize] += 1;
         }
-        // Roughly uniform: every level within 20% of its share.
+        // Each level near its share of the table (1/16 at the ends, 2/16
+        // elsewhere).
         for (level, &count) in seen.iter().enumerate() {
-            assert!((count as f64 - 60_000.0 / 9.0).abs() < 0.2 * 60_000.0 / 9.0, "level {level}: {count}");
+            let share = if level == 0 || level == 8 { 1.0 } else { 2.0 } / 16.0;
+            let expected = share * dst.len() as f64;
+            assert!(
+                (count as f64 - expected).abs() < 0.1 * expected,
+                "level {level}: {count}"
+            );
         }
+        // Other rows and keys give other noise; the same gives the same.
+        let mut again = vec![0u8; 48_000];
+        add_row_noise(42, 3, &src, &mut again);
+        assert_eq!(dst, again);
+        add_row_noise(42, 4, &src, &mut again);
+        assert_ne!(dst, again);
+        // Values at the ends of the range clamp instead of wrapping.
+        let mut edge = [0u8; 2];
+        add_row_noise(1, 0, &[0, 255], &mut edge);
+        assert!(edge[0] <= 4 && edge[1] >= 251);
     }
 
     #[test]

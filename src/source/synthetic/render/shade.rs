@@ -59,7 +59,11 @@ pub fn ensure_contrast(colour: [u8; 3], background: [u8; 3]) -> [u8; 3] {
         (up, _) => up,
     };
     let mut out = colour;
-    out[best] = if up { (bg + m) as u8 } else { (bg - m).max(0) as u8 };
+    out[best] = if up {
+        (bg + m) as u8
+    } else {
+        (bg - m).max(0) as u8
+    };
     out
 }
 
@@ -68,17 +72,28 @@ mod tests {
     use super::*;
 
     fn contrast(a: [u8; 3], b: [u8; 3]) -> i16 {
-        (0..3).map(|c| (a[c] as i16 - b[c] as i16).abs()).max().unwrap()
+        (0..3)
+            .map(|c| (a[c] as i16 - b[c] as i16).abs())
+            .max()
+            .unwrap()
     }
 
     #[test]
     fn every_colour_ends_up_far_enough_from_every_background() {
-        for bg in [[72u8, 72, 72], [168, 168, 168], [120, 90, 150], [0, 255, 128]] {
+        for bg in [
+            [72u8, 72, 72],
+            [168, 168, 168],
+            [120, 90, 150],
+            [0, 255, 128],
+        ] {
             for r in (0..=255).step_by(15) {
                 for g in (0..=255).step_by(15) {
                     for b in (0..=255).step_by(15) {
                         let out = ensure_contrast([r as u8, g as u8, b as u8], bg);
-                        assert!(contrast(out, bg) >= MIN_CONTRAST as i16, "{r} {g} {b} on {bg:?}");
+                        assert!(
+                            contrast(out, bg) >= MIN_CONTRAST as i16,
+                            "{r} {g} {b} on {bg:?}"
+                        );
                     }
                 }
             }
@@ -87,9 +102,15 @@ mod tests {
 
     #[test]
     fn colours_that_already_stand_out_are_untouched() {
-        assert_eq!(ensure_contrast([200, 40, 40], [120, 120, 120]), [200, 40, 40]);
+        assert_eq!(
+            ensure_contrast([200, 40, 40], [120, 120, 120]),
+            [200, 40, 40]
+        );
         // Close in every channel: only the most different one moves.
-        assert_eq!(ensure_contrast([130, 118, 121], [120, 120, 120]), [174, 118, 121]);
+        assert_eq!(
+            ensure_contrast([130, 118, 121], [120, 120, 120]),
+            [174, 118, 121]
+        );
     }
 
     #[test]

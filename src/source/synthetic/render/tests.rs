@@ -33,14 +33,45 @@ fn bone(name: &str, a: [f64; 3], b: [f64; 3], ra: f64, rb: f64, colour: [u8; 3])
 /// colours that include greys and near-background tones.
 fn creature() -> Vec<Bone> {
     let mut bones = vec![
-        bone("torso.0", [-0.15, 0.0, 0.35], [0.1, 0.0, 0.38], 0.08, 0.07, [120, 120, 120]),
-        bone("head.0", [0.1, 0.0, 0.38], [0.2, 0.0, 0.5], 0.05, 0.04, [100, 110, 95]),
+        bone(
+            "torso.0",
+            [-0.15, 0.0, 0.35],
+            [0.1, 0.0, 0.38],
+            0.08,
+            0.07,
+            [120, 120, 120],
+        ),
+        bone(
+            "head.0",
+            [0.1, 0.0, 0.38],
+            [0.2, 0.0, 0.5],
+            0.05,
+            0.04,
+            [100, 110, 95],
+        ),
     ];
     let colours = [[20, 20, 20], [250, 250, 250], [200, 60, 40], [60, 160, 200]];
-    for (i, (x, y)) in [(-0.12, 0.06), (-0.12, -0.06), (0.07, 0.06), (0.07, -0.06)].into_iter().enumerate() {
+    for (i, (x, y)) in [(-0.12, 0.06), (-0.12, -0.06), (0.07, 0.06), (0.07, -0.06)]
+        .into_iter()
+        .enumerate()
+    {
         let knee = [x + 0.03, y * 1.8, 0.18];
-        bones.push(bone(&format!("leg{i}.0"), [x, y, 0.33], knee, 0.03, 0.025, colours[i]));
-        bones.push(bone(&format!("leg{i}.1"), knee, [x, y * 2.0, 0.03], 0.025, 0.02, colours[i]));
+        bones.push(bone(
+            &format!("leg{i}.0"),
+            [x, y, 0.33],
+            knee,
+            0.03,
+            0.025,
+            colours[i],
+        ));
+        bones.push(bone(
+            &format!("leg{i}.1"),
+            knee,
+            [x, y * 2.0, 0.03],
+            0.025,
+            0.02,
+            colours[i],
+        ));
     }
     bones
 }
@@ -50,21 +81,36 @@ fn pixel(img: &RgbImage, x: u32, y: u32) -> [u8; 3] {
 }
 
 fn max_channel_diff(a: [u8; 3], b: [u8; 3]) -> i16 {
-    (0..3).map(|c| (a[c] as i16 - b[c] as i16).abs()).max().unwrap()
+    (0..3)
+        .map(|c| (a[c] as i16 - b[c] as i16).abs())
+        .max()
+        .unwrap()
 }
 
 #[test]
 fn a_bone_at_the_volume_centre_is_seen_by_every_camera_at_its_projected_centre() {
     let (renderer, config) = stage();
     let c = config.volume.centre();
-    let ball = [bone("ball.0", c.into(), c.into(), 0.05, 0.05, [200, 40, 40])];
+    let ball = [bone(
+        "ball.0",
+        c.into(),
+        c.into(),
+        0.05,
+        0.05,
+        [200, 40, 40],
+    )];
     for (i, cam) in renderer.cameras().iter().enumerate() {
         let (_, mask) = renderer.render_with_mask(i, &ball, 0);
         let px = cam.project(&c).unwrap();
         let (x, y) = (px.x.round() as u32, px.y.round() as u32);
         for (dx, dy) in [(0, 0), (1, 0), (0, 1), (-1, 0), (0, -1)] {
             let (xx, yy) = ((x as i32 + dx) as u32, (y as i32 + dy) as u32);
-            assert_eq!(mask.get_pixel(xx, yy).0[0], 255, "{}: ({xx}, {yy})", cam.name);
+            assert_eq!(
+                mask.get_pixel(xx, yy).0[0],
+                255,
+                "{}: ({xx}, {yy})",
+                cam.name
+            );
         }
         // ...and nowhere near the image border.
         assert_eq!(mask.get_pixel(0, 0).0[0], 0);
@@ -86,7 +132,10 @@ fn an_empty_stage_renders_the_background_within_noise() {
             worst_plate = worst_plate.max(max_channel_diff(p.0, q.0));
             sum += (0..3).map(|c| p.0[c] as i64 - b.0[c] as i64).sum::<i64>();
         }
-        assert_eq!(worst_bg, NOISE_AMPLITUDE, "camera {cam}: noise must be present and bounded");
+        assert_eq!(
+            worst_bg, NOISE_AMPLITUDE,
+            "camera {cam}: noise must be present and bounded"
+        );
         assert!(worst_plate <= 2 * NOISE_AMPLITUDE);
         let mean = sum as f64 / (img.len() as f64);
         assert!(mean.abs() < 0.1, "camera {cam}: noise mean {mean}");
@@ -125,8 +174,22 @@ fn silhouettes_agree_with_an_independent_forward_projection() {
     // pixel of the projection of the capsule grown by 1.5 footprints.
     let (renderer, _) = stage();
     let bones = [
-        bone("arm.0", [-0.1, 0.05, 0.3], [0.1, -0.03, 0.42], 0.06, 0.04, [200, 60, 40]),
-        bone("arm.1", [0.1, -0.03, 0.42], [0.2, 0.1, 0.55], 0.04, 0.025, [200, 60, 40]),
+        bone(
+            "arm.0",
+            [-0.1, 0.05, 0.3],
+            [0.1, -0.03, 0.42],
+            0.06,
+            0.04,
+            [200, 60, 40],
+        ),
+        bone(
+            "arm.1",
+            [0.1, -0.03, 0.42],
+            [0.2, 0.1, 0.55],
+            0.04,
+            0.025,
+            [200, 60, 40],
+        ),
     ];
     for (i, cam) in renderer.cameras().iter().enumerate() {
         let (_, mask) = renderer.render_with_mask(i, &bones, 0);
@@ -147,13 +210,28 @@ fn silhouettes_agree_with_an_independent_forward_projection() {
                 let (x, y) = (px.x.round() as i64, px.y.round() as i64);
                 if (0..w).contains(&x) && (0..h).contains(&y) {
                     inside_checked += 1;
-                    assert_eq!(mask.get_pixel(x as u32, y as u32).0[0], 255, "{}: inner point {p:?} at ({x}, {y})", cam.name);
+                    assert_eq!(
+                        mask.get_pixel(x as u32, y as u32).0[0],
+                        255,
+                        "{}: inner point {p:?} at ({x}, {y})",
+                        cam.name
+                    );
                 }
             }
             for p in sphere_samples(&b.capsule, margin, 60, 4000) {
                 let px = cam.project(&p).unwrap();
                 let (x, y) = (px.x.round() as i64, px.y.round() as i64);
-                for (dx, dy) in [(0, 0), (1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (1, -1), (-1, 1), (-1, -1)] {
+                for (dx, dy) in [
+                    (0, 0),
+                    (1, 0),
+                    (-1, 0),
+                    (0, 1),
+                    (0, -1),
+                    (1, 1),
+                    (1, -1),
+                    (-1, 1),
+                    (-1, -1),
+                ] {
                     let (xx, yy) = (x + dx, y + dy);
                     if (0..w).contains(&xx) && (0..h).contains(&yy) {
                         cover[(yy * w + xx) as usize] = true;
@@ -166,7 +244,13 @@ fn silhouettes_agree_with_an_independent_forward_projection() {
         for (k, m) in mask.pixels().enumerate() {
             if m.0[0] == 255 {
                 body += 1;
-                assert!(cover[k], "{}: body pixel ({}, {}) outside the grown capsule", cam.name, k as i64 % w, k as i64 / w);
+                assert!(
+                    cover[k],
+                    "{}: body pixel ({}, {}) outside the grown capsule",
+                    cam.name,
+                    k as i64 % w,
+                    k as i64 / w
+                );
             }
         }
         assert!(body > 40, "{}: only {body} body pixels", cam.name);
@@ -191,8 +275,14 @@ fn body_pixels_stand_out_from_the_clean_plate_and_background_pixels_do_not() {
             }
         }
         assert!(body > 150, "camera {cam}: {body} body pixels");
-        assert!(weakest_body >= 45, "camera {cam}: a body pixel differs by only {weakest_body}");
-        assert!(strongest_bg <= 8, "camera {cam}: a background pixel differs by {strongest_bg}");
+        assert!(
+            weakest_body >= 45,
+            "camera {cam}: a body pixel differs by only {weakest_body}"
+        );
+        assert!(
+            strongest_bg <= 8,
+            "camera {cam}: a background pixel differs by {strongest_bg}"
+        );
         // So thresholding at 20/255 recovers the silhouette exactly.
     }
 }
@@ -205,8 +295,22 @@ fn the_nearest_bone_hides_the_ones_behind_it() {
     let towards = (cam.centre() - centre).normalize();
     let front = centre + towards * 0.15;
     let bones = [
-        bone("back.0", centre.into(), centre.into(), 0.08, 0.08, [40, 40, 220]),
-        bone("front.0", front.into(), front.into(), 0.04, 0.04, [220, 40, 40]),
+        bone(
+            "back.0",
+            centre.into(),
+            centre.into(),
+            0.08,
+            0.08,
+            [40, 40, 220],
+        ),
+        bone(
+            "front.0",
+            front.into(),
+            front.into(),
+            0.04,
+            0.04,
+            [220, 40, 40],
+        ),
     ];
     let img = renderer.render(0, &bones, 0);
     let px = cam.project(&front).unwrap();
@@ -216,7 +320,10 @@ fn the_nearest_bone_hides_the_ones_behind_it() {
     let side = centre + towards.cross(&Vector3::z()).normalize() * 0.07;
     let px = cam.project(&side).unwrap();
     let [r, _, b] = pixel(&img, px.x.round() as u32, px.y.round() as u32);
-    assert!(b > r + 30, "back sphere rim should be blue, got r {r} b {b}");
+    assert!(
+        b > r + 30,
+        "back sphere rim should be blue, got r {r} b {b}"
+    );
 }
 
 #[test]
@@ -228,28 +335,74 @@ fn culling_changes_nothing() {
     let mut bones = creature();
     let mut rng = noise::Stream::new(99);
     for k in 0..30 {
-        let a = [rng.range(-0.6, 0.6), rng.range(-0.6, 0.6), rng.range(-0.1, 0.9)];
-        let b = [a[0] + rng.range(-0.2, 0.2), a[1] + rng.range(-0.2, 0.2), a[2] + rng.range(-0.2, 0.2)];
-        bones.push(bone(&format!("r{k}"), a, b, rng.range(0.005, 0.06), rng.range(0.005, 0.06), [90, 200, 90]));
+        let a = [
+            rng.range(-0.6, 0.6),
+            rng.range(-0.6, 0.6),
+            rng.range(-0.1, 0.9),
+        ];
+        let b = [
+            a[0] + rng.range(-0.2, 0.2),
+            a[1] + rng.range(-0.2, 0.2),
+            a[2] + rng.range(-0.2, 0.2),
+        ];
+        bones.push(bone(
+            &format!("r{k}"),
+            a,
+            b,
+            rng.range(0.005, 0.06),
+            rng.range(0.005, 0.06),
+            [90, 200, 90],
+        ));
     }
     // Close to camera 0, straddling its image plane, and behind it.
     let toward = (Point3::new(0.0, 0.0, 0.4) - cam0).normalize();
     let side = toward.cross(&Vector3::z()).normalize();
     let near = cam0 + toward * 0.3;
-    bones.push(bone("near", near.into(), (near + side * 0.1).into(), 0.05, 0.05, [250, 250, 0]));
-    let (s0, s1) = (cam0 - toward * 0.3 + side * 0.2, cam0 + toward * 0.5 + side * 0.2);
-    bones.push(bone("straddle", s0.into(), s1.into(), 0.04, 0.04, [250, 0, 250]));
+    bones.push(bone(
+        "near",
+        near.into(),
+        (near + side * 0.1).into(),
+        0.05,
+        0.05,
+        [250, 250, 0],
+    ));
+    let (s0, s1) = (
+        cam0 - toward * 0.3 + side * 0.2,
+        cam0 + toward * 0.5 + side * 0.2,
+    );
+    bones.push(bone(
+        "straddle",
+        s0.into(),
+        s1.into(),
+        0.04,
+        0.04,
+        [250, 0, 250],
+    ));
     let behind = cam0 - toward * 0.5;
-    bones.push(bone("behind", behind.into(), behind.into(), 0.2, 0.2, [0, 250, 250]));
+    bones.push(bone(
+        "behind",
+        behind.into(),
+        behind.into(),
+        0.2,
+        0.2,
+        [0, 250, 250],
+    ));
 
     for (i, view) in renderer.views.iter().enumerate() {
         let (_, mask) = renderer.render_with_mask(i, &bones, 0);
-        let casters: Vec<CapsuleFromOrigin> = bones.iter().map(|b| CapsuleFromOrigin::new(&b.capsule, &view.origin)).collect();
+        let casters: Vec<CapsuleFromOrigin> = bones
+            .iter()
+            .map(|b| CapsuleFromOrigin::new(&b.capsule, &view.origin))
+            .collect();
         for (k, d) in view.directions.iter().enumerate() {
             let dir = Vector3::new(d[0] as f64, d[1] as f64, d[2] as f64);
             let hit = casters.iter().any(|c| c.distance(&dir).is_some());
             let (x, y) = ((k % view.width) as u32, (k / view.width) as u32);
-            assert_eq!(mask.get_pixel(x, y).0[0] == 255, hit, "camera {i}, pixel ({x}, {y})");
+            assert_eq!(
+                mask.get_pixel(x, y).0[0] == 255,
+                hit,
+                "camera {i}, pixel ({x}, {y})"
+            );
         }
     }
 }
@@ -272,23 +425,39 @@ fn rendering_is_a_function_of_the_seeds() {
 fn every_frame_has_its_own_noise() {
     let (renderer, _) = stage();
     let fraction_differing = |a: &RgbImage, b: &RgbImage| {
-        a.as_raw().iter().zip(b.as_raw()).filter(|(x, y)| x != y).count() as f64 / a.as_raw().len() as f64
+        a.as_raw()
+            .iter()
+            .zip(b.as_raw())
+            .filter(|(x, y)| x != y)
+            .count() as f64
+            / a.as_raw().len() as f64
     };
     let f0 = renderer.render(1, &[], 0);
     let f1 = renderer.render(1, &[], 1);
     let plate = renderer.clean_plate(1, 0);
     // Independent uniform noise over 9 levels agrees 1/9 of the time.
-    for (what, other) in [("next frame", &f1), ("clean plate", &plate), ("other camera", &renderer.render(2, &[], 0))] {
+    for (what, other) in [
+        ("next frame", &f1),
+        ("clean plate", &plate),
+        ("other camera", &renderer.render(2, &[], 0)),
+    ] {
         let d = fraction_differing(&f0, other);
         assert!(d > 0.8, "{what}: only {d} of the bytes differ");
     }
     // The noise of one camera and frame is not correlated with the next
     // frame's: the correlation of the two noise fields is near zero.
     let bg = renderer.background(1);
-    let noise = |img: &RgbImage| img.as_raw().iter().zip(bg.as_raw()).map(|(&p, &b)| p as f64 - b as f64).collect::<Vec<_>>();
+    let noise = |img: &RgbImage| {
+        img.as_raw()
+            .iter()
+            .zip(bg.as_raw())
+            .map(|(&p, &b)| p as f64 - b as f64)
+            .collect::<Vec<_>>()
+    };
     let (n0, n1) = (noise(&f0), noise(&f1));
     let dot: f64 = n0.iter().zip(&n1).map(|(a, b)| a * b).sum();
-    let norm = (n0.iter().map(|a| a * a).sum::<f64>() * n1.iter().map(|b| b * b).sum::<f64>()).sqrt();
+    let norm =
+        (n0.iter().map(|a| a * a).sum::<f64>() * n1.iter().map(|b| b * b).sum::<f64>()).sqrt();
     assert!((dot / norm).abs() < 0.02, "correlation {}", dot / norm);
 }
 
@@ -296,8 +465,22 @@ fn every_frame_has_its_own_noise() {
 fn broken_bones_are_skipped_not_fatal() {
     let (renderer, _) = stage();
     let mut bones = creature();
-    bones.push(bone("nan", [f64::NAN, 0.0, 0.3], [0.0, 0.0, 0.3], 0.05, 0.05, [0, 0, 0]));
-    bones.push(bone("negative", [0.0, 0.0, 0.3], [0.1, 0.0, 0.3], -0.05, 0.05, [0, 0, 0]));
+    bones.push(bone(
+        "nan",
+        [f64::NAN, 0.0, 0.3],
+        [0.0, 0.0, 0.3],
+        0.05,
+        0.05,
+        [0, 0, 0],
+    ));
+    bones.push(bone(
+        "negative",
+        [0.0, 0.0, 0.3],
+        [0.1, 0.0, 0.3],
+        -0.05,
+        0.05,
+        [0, 0, 0],
+    ));
     let img = renderer.render(0, &bones, 0);
     assert_eq!(img, renderer.render(0, &creature(), 0));
 }
