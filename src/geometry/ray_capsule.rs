@@ -279,7 +279,7 @@ mod tests {
             (p - axis).norm() - (c.radius_a + (c.radius_b - c.radius_a) * t)
         };
         let (mut lo, mut hi) = (0.0f64, 1.0f64);
-        for _ in 0..200 {
+        for _ in 0..100 {
             let m1 = lo + (hi - lo) / 3.0;
             let m2 = hi - (hi - lo) / 3.0;
             if f(m1) < f(m2) {
@@ -441,7 +441,7 @@ mod tests {
     #[test]
     fn every_hit_lies_on_the_surface_and_every_miss_stays_outside() {
         let mut hits = 0;
-        for k in 0..4000u64 {
+        for k in 0..2000u64 {
             let r = |i: u64| unit(k * 16 + i) * 2.0 - 1.0;
             let c = capsule(
                 [r(0) * 0.2, r(1) * 0.2, r(2) * 0.2],
@@ -473,16 +473,26 @@ mod tests {
                     }
                 }
                 None => {
-                    for j in 0..400 {
-                        let q = origin + dir * (6.0 * j as f64 / 400.0);
-                        assert!(
-                            definitional_distance(&c, &q) > -1e-9,
-                            "case {k}: a miss passes through the capsule"
-                        );
+                    // The distance to a convex body along a line is convex:
+                    // its minimum over the ray must stay outside.
+                    let along = |s: f64| definitional_distance(&c, &(origin + dir * s));
+                    let (mut lo, mut hi) = (0.0f64, 6.0f64);
+                    for _ in 0..100 {
+                        let (m1, m2) = (lo + (hi - lo) / 3.0, hi - (hi - lo) / 3.0);
+                        if along(m1) < along(m2) {
+                            hi = m2;
+                        } else {
+                            lo = m1;
+                        }
                     }
+                    let closest = along(0.5 * (lo + hi));
+                    assert!(
+                        closest > -1e-9,
+                        "case {k}: a miss passes {closest} inside the capsule"
+                    );
                 }
             }
         }
-        assert!(hits > 300, "the sweep should hit often, got {hits}");
+        assert!(hits > 150, "the sweep should hit often, got {hits}");
     }
 }

@@ -158,12 +158,14 @@ struct Prepared {
     /// Lower bound of the distance from the camera to any point of the
     /// bone (its bounding sphere's near side).
     near: f64,
+    /// Index of the bone in the caller's slice, plus one.
+    label: u32,
     colour: [u8; 3],
 }
 
 impl Prepared {
     /// `None` when the bone cannot appear in this camera.
-    fn new(bone: &Bone, view: &View) -> Option<Self> {
+    fn new(bone: &Bone, label: u32, view: &View) -> Option<Self> {
         let (centre, radius) = capsule_bounding_sphere(&bone.capsule);
         let c = view.rotation * (centre - view.origin);
         let rect = if c.z > radius * (1.0 + 1e-9) + 1e-12 {
@@ -193,6 +195,7 @@ impl Prepared {
             caster: CapsuleFromOrigin::new(&bone.capsule, &view.origin),
             rect,
             near: (c.norm() - radius).max(0.0),
+            label,
             colour: bone.colour,
         })
     }
@@ -281,12 +284,33 @@ impl Renderer {
         frame_seed: u64,
     ) -> (RgbImage, GrayImage) {
         let view = &self.views[camera];
-        let mut mask = vec![0u8; view.width * view.height];
-        let key = noise::stream_key(self.seed, &[FRAME_STREAM, camera as u64, frame_seed]);
-        let image = self.draw(camera, bones, key, Some(&mut mask));
+        let (image, labels) = self.render_with_labels(camera, bones, frame_seed);
+        let mask = labels
+            .iter()
+            .map(|&l| if l > 0 { 255 } else { 0 })
+            .collect();
         let mask = GrayImage::from_raw(view.width as u32, view.height as u32, mask)
             .expect("mask buffer has width * height bytes");
         (image, mask)
+    }
+
+    /// As [`Renderer::render`], plus which bone each pixel shows: `k + 1`
+    /// where the ray through the pixel centre first hits `bones[k]`, 0 on
+    /// the background (row major, `width * height` labels).
+    ///
+    /// # Panics
+    /// When `camera >= self.cameras().len()`.
+    pub fn render_with_labels(
+        &self,
+        camera: usize,
+        bones: &[Bone],
+        frame_seed: u64,
+    ) -> (RgbImage, Vec<u32>) {
+        let view = &self.views[camera];
+        let mut labels = vec![0u32; view.width * view.height];
+        let key = noise::stream_key(self.seed, &[FRAME_STREAM, camera as u64, frame_seed]);
+        let image = self.draw(camera, bones, key, Some(&mut labels));
+        (image, labels)
     }
 
     /// Camera `camera`'s clean plate: the background alone, with its own
@@ -323,19 +347,27 @@ impl Renderer {
     }
 
     /// Render camera `camera` with the noise stream `key`, writing the
-    /// silhouette into `mask` when given.
-    fn draw(&self, camera: usize, bones: &[Bone], key: u64, mask: Option<&mut [u8]>) -> RgbImage {
+    /// bone labels (see [`Renderer::render_with_labels`]) into `labels`
+    /// when given.
+    fn draw(
+        &self,
+        camera: usize,
+        bones: &[Bone],
+        key: u64,
+        labels: Option<&mut [u32]>,
+    ) -> RgbImage {
         let view = &self.views[camera];
         let prepared: Vec<Prepared> = bones
             .iter()
-            .filter(|b| {
+            .enumerate()
+            .filter(|(_, b)| {
                 let ok = renderable(b);
                 if !ok {
                     tracing::warn!(bone = %b.name, camera = %self.cameras[camera].name, "skipping a bone with non-finite or negative geometry");
                 }
                 ok
             })
-            .filter_map(|b| Prepared::new(b, view))
+            .filter_map(|(k, b)| Prepared::new(b, k as u32 + 1, view))
             .collect();
         // Nearest first, so a pixel stops testing once its hit is nearer
         // than every remaining bone can be.
@@ -346,7 +378,7 @@ impl Renderer {
         let light = shade::light_direction();
         // One band = one row of tiles. First the noisy background over the
         // whole band, then the bodies over the tiles that may show one.
-        let band = |ty: usize, out: &mut [u8], mut mask: Option<&mut [u8]>| {
+        let band = |ty: usize, out: &mut [u8], mut labels: Option<&mut [u32]>| {
             let y0 = ty * TILE;
             let rows = out.len() / (3 * w);
             for r in 0..rows {
@@ -410,15 +442,15 @@ impl Renderer {
                             let noise = o[c] as i16 - bg[c] as i16;
                             o[c] = (colour[c] as i16 + noise).clamp(0, 255) as u8;
                         }
-                        if let Some(m) = mask.as_deref_mut() {
-                            m[r * w + x] = 255;
+                        if let Some(l) = labels.as_deref_mut() {
+                            l[r * w + x] = prepared[k].label;
                         }
                     }
                 }
             }
         };
         if w > 0 && h > 0 {
-            match mask {
+            match labels {
                 Some(m) => pixels
                     .par_chunks_mut(w * 3 * TILE)
                     .zip(m.par_chunks_mut(w * TILE))

@@ -389,22 +389,32 @@ fn culling_changes_nothing() {
     ));
 
     for (i, view) in renderer.views.iter().enumerate() {
-        let (_, mask) = renderer.render_with_mask(i, &bones, 0);
+        let (_, labels) = renderer.render_with_labels(i, &bones, 0);
         let casters: Vec<CapsuleFromOrigin> = bones
             .iter()
             .map(|b| CapsuleFromOrigin::new(&b.capsule, &view.origin))
             .collect();
+        let mut body = 0;
         for (k, d) in view.directions.iter().enumerate() {
             let dir = Vector3::new(d[0] as f64, d[1] as f64, d[2] as f64);
-            let hit = casters.iter().any(|c| c.distance(&dir).is_some());
-            let (x, y) = ((k % view.width) as u32, (k / view.width) as u32);
-            assert_eq!(
-                mask.get_pixel(x, y).0[0] == 255,
-                hit,
-                "camera {i}, pixel ({x}, {y})"
-            );
+            let nearest = casters
+                .iter()
+                .enumerate()
+                .filter_map(|(j, c)| c.distance(&dir).map(|(t, _)| (t, j as u32 + 1)))
+                .min_by(|a, b| a.0.total_cmp(&b.0))
+                .map_or(0, |(_, label)| label);
+            let (x, y) = (k % view.width, k / view.width);
+            assert_eq!(labels[k], nearest, "camera {i}, pixel ({x}, {y})");
+            body += (nearest > 0) as usize;
         }
+        assert!(body > 100, "camera {i}: {body} body pixels");
     }
+    // The bone right in front of camera 0 is seen there, the one behind it
+    // nowhere.
+    let (_, labels) = renderer.render_with_labels(0, &bones, 0);
+    let n = bones.len() as u32;
+    assert!(labels.contains(&(n - 2)), "the near bone is seen");
+    assert!(!labels.contains(&n), "the bone behind the camera is not");
 }
 
 #[test]
