@@ -235,7 +235,7 @@ impl Camera {
     }
 
     /// Inverse of the camera matrix: pixel to normalized distorted coordinates.
-    fn from_pixel(&self, px: &Point2) -> Vector2<f64> {
+    fn pixel_to_normalized(&self, px: &Point2) -> Vector2<f64> {
         let y = (px.y - self.cy()) / self.fy();
         let x = (px.x - self.cx() - self.skew() * y) / self.fx();
         Vector2::new(x, y)
@@ -261,7 +261,7 @@ impl Camera {
     /// Normalized undistorted coordinates `(x/z, y/z)` of the ray through a
     /// pixel (`cv::undistortPoints` without `P`).
     pub fn undistort_pixel(&self, px: &Point2) -> Vector2<f64> {
-        self.lens.undistort(self.from_pixel(px))
+        self.lens.undistort(self.pixel_to_normalized(px))
     }
 
     /// Viewing direction through a pixel, in camera coordinates (unit).
