@@ -141,7 +141,8 @@ impl LensModel {
                     let f = fisheye_theta_d(c, theta) - theta_d;
                     let t2 = theta * theta;
                     let df = 1.0
-                        + t2 * (3.0 * c[0] + t2 * (5.0 * c[1] + t2 * (7.0 * c[2] + t2 * 9.0 * c[3])));
+                        + t2 * (3.0 * c[0]
+                            + t2 * (5.0 * c[1] + t2 * (7.0 * c[2] + t2 * 9.0 * c[3])));
                     if df.abs() < 1e-15 {
                         break;
                     }
@@ -234,7 +235,7 @@ impl Camera {
     }
 
     /// Inverse of the camera matrix: pixel to normalized distorted coordinates.
-    fn from_pixel(&self, px: &Point2) -> Vector2<f64> {
+    fn pixel_to_normalized(&self, px: &Point2) -> Vector2<f64> {
         let y = (px.y - self.cy()) / self.fy();
         let x = (px.x - self.cx() - self.skew() * y) / self.fx();
         Vector2::new(x, y)
@@ -260,7 +261,7 @@ impl Camera {
     /// Normalized undistorted coordinates `(x/z, y/z)` of the ray through a
     /// pixel (`cv::undistortPoints` without `P`).
     pub fn undistort_pixel(&self, px: &Point2) -> Vector2<f64> {
-        self.lens.undistort(self.from_pixel(px))
+        self.lens.undistort(self.pixel_to_normalized(px))
     }
 
     /// Viewing direction through a pixel, in camera coordinates (unit).
@@ -366,7 +367,10 @@ mod tests {
                 let ray = cam.unproject(&px);
                 // A point along the ray must project back onto the pixel...
                 let back = cam.project(&ray.at(1.7)).unwrap();
-                assert!((back - px).norm() < 1e-6, "{lens:?} pixel {px} came back {back}");
+                assert!(
+                    (back - px).norm() < 1e-6,
+                    "{lens:?} pixel {px} came back {back}"
+                );
                 // ...and the ray to a projected point must point at it.
                 let world = ray.at(2.3);
                 let px2 = cam.project(&world).unwrap();
