@@ -1,8 +1,15 @@
 //! Tapered capsules: the primitive the synthetic creatures are built from
 //! (DESIGN.md, the synthetic stage) and the bones of the ground truth
 //! (FORMATS.md section 4).
+//!
+//! A tapered capsule ("round cone") is the convex hull of two spheres. It is
+//! also the union of the spheres swept along its axis with a linearly
+//! interpolated radius, which is what makes its distance queries exact and
+//! cheap: every query reduces to the 2D profile in the plane through the
+//! axis and the query point (coordinates `y` along the axis from `a`, `x`
+//! radially away from it).
 
-use super::Point3;
+use super::{Aabb, Point3, Vector3};
 
 /// A tapered capsule: the convex hull of a sphere of radius `radius_a` at
 /// `a` and a sphere of radius `radius_b` at `b` (world coordinates, session
@@ -17,4 +24,626 @@ pub struct Capsule {
     pub radius_a: f64,
     /// Radius at `b`.
     pub radius_b: f64,
+}
+
+/// Axis lengths below this (session units) are treated as a single sphere.
+const DEGENERATE_AXIS: f64 = 1e-12;
+
+/// Iterations of the golden-section search in [`Capsule::surface_distance`]:
+/// the bracket shrinks by 0.618 each step, so 80 steps reach `1e-16` of the
+/// axis, far below any length vocap measures.
+const GOLDEN_ITERATIONS: usize = 80;
+
+impl Capsule {
+    /// The capsule from `a` (radius `radius_a`) to `b` (radius `radius_b`).
+    pub fn new(a: Point3, b: Point3, radius_a: f64, radius_b: f64) -> Self {
+        Self {
+            a,
+            b,
+            radius_a,
+            radius_b,
+        }
+    }
+
+    /// Length of the axis `|b - a|`, session units.
+    pub fn length(&self) -> f64 {
+        (self.b - self.a).norm()
+    }
+
+    /// The axis point at parameter `t` (`0` at `a`, `1` at `b`; not clamped).
+    pub fn axis_point(&self, t: f64) -> Point3 {
+        self.a + (self.b - self.a) * t
+    }
+
+    /// Radius of the swept sphere centred at axis parameter `t` (clamped to
+    /// `[0, 1]`): `radius_a + t (radius_b - radius_a)`. This is the bone
+    /// radius of FORMATS.md 4 ("the bone radius at the nearest axis point").
+    pub fn radius_at(&self, t: f64) -> f64 {
+        let t = t.clamp(0.0, 1.0);
+        self.radius_a + t * (self.radius_b - self.radius_a)
+    }
+
+    /// The axis parameter in `[0, 1]` of the axis point nearest to `p` (the
+    /// orthogonal projection onto the segment `a b`, clamped).
+    pub fn closest_axis_param(&self, p: &Point3) -> f64 {
+        let ba = self.b - self.a;
+        let l2 = ba.norm_squared();
+        if l2 < DEGENERATE_AXIS * DEGENERATE_AXIS {
+            return 0.0;
+        }
+        ((p - self.a).dot(&ba) / l2).clamp(0.0, 1.0)
+    }
+
+    /// Exact signed Euclidean distance from `p` to the surface: negative
+    /// inside, zero on the surface, positive outside (session units).
+    ///
+    /// This is Inigo Quilez's round-cone distance ("sdRoundCone",
+    /// iquilezles.org, distance functions), written in the axis profile:
+    /// with `s = (r_a - r_b) / L` the sine of the cone's half angle, the
+    /// tangent line between the two profile circles has unit normal
+    /// `n = (s, c)` in `(y, x)`; the point's coordinate along that tangent,
+    /// `k = y c - x s`, decides whether the nearest surface point is on the
+    /// sphere at `a` (`k < 0`), the sphere at `b` (`k > L c`) or the side
+    /// (exactly `n . (y, x) - r_a`). When one end sphere contains the other
+    /// the capsule is that sphere.
+    pub fn sdf(&self, p: &Point3) -> f64 {
+        let Some(profile) = self.profile() else {
+            return self.larger_end_sphere_sdf(p);
+        };
+        let (y, x) = profile.coordinates(p);
+        let k = y * profile.cos - x * profile.sin;
+        if k < 0.0 {
+            (y * y + x * x).sqrt() - self.radius_a
+        } else if k > profile.length * profile.cos {
+            ((y - profile.length).powi(2) + x * x).sqrt() - self.radius_b
+        } else {
+            y * profile.sin + x * profile.cos - self.radius_a
+        }
+    }
+
+    /// True when `p` is inside the solid or on its surface.
+    pub fn contains(&self, p: &Point3) -> bool {
+        self.sdf(p) <= 0.0
+    }
+
+    /// The smallest axis-aligned box containing the capsule (the boxes of
+    /// its two end spheres, merged).
+    pub fn bounding_box(&self) -> Aabb {
+        let (a, b, ra, rb) = (self.a, self.b, self.radius_a, self.radius_b);
+        Aabb::new(
+            [0, 1, 2].map(|i| (a[i] - ra).min(b[i] - rb)),
+            [0, 1, 2].map(|i| (a[i] + ra).max(b[i] + rb)),
+        )
+    }
+
+    /// The smallest sphere containing the capsule, as `(centre, radius)`:
+    /// the larger end sphere when it contains the other, otherwise the
+    /// sphere through the two far poles, radius `(L + r_a + r_b) / 2`.
+    pub fn bounding_sphere(&self) -> (Point3, f64) {
+        let l = self.length();
+        let (ra, rb) = (self.radius_a, self.radius_b);
+        if l + rb <= ra {
+            return (self.a, ra);
+        }
+        if l + ra <= rb {
+            return (self.b, rb);
+        }
+        let radius = 0.5 * (l + ra + rb);
+        let u = (self.b - self.a) / l;
+        (self.a + u * (radius - ra), radius)
+    }
+
+    /// Distance between the two solids (session units): the exact Euclidean
+    /// gap between their surfaces when they are disjoint, `0` when they
+    /// touch, and negative when they overlap (then minus the deepest overlap
+    /// of two swept spheres, a measure of interpenetration that is not the
+    /// exact penetration depth).
+    ///
+    /// Both capsules are unions of swept spheres, so the gap is the minimum
+    /// over axis parameters `(s, t)` of `|c1(s) - c2(t)| - r1(s) - r2(t)`,
+    /// a convex function on the unit square. The inner minimum over `t` has
+    /// a closed form ([`Capsule::swept_sphere_distance`]) and the outer one
+    /// is a golden-section search, exact to `1e-12` of the axis length.
+    pub fn surface_distance(&self, other: &Capsule) -> f64 {
+        let g = |s: f64| other.swept_sphere_distance(&self.axis_point(s)) - self.radius_at(s);
+        let (mut lo, mut hi) = (0.0_f64, 1.0_f64);
+        let ratio = 0.5 * (5f64.sqrt() - 1.0);
+        let mut m1 = hi - ratio * (hi - lo);
+        let mut m2 = lo + ratio * (hi - lo);
+        let (mut g1, mut g2) = (g(m1), g(m2));
+        for _ in 0..GOLDEN_ITERATIONS {
+            if g1 <= g2 {
+                hi = m2;
+                m2 = m1;
+                g2 = g1;
+                m1 = hi - ratio * (hi - lo);
+                g1 = g(m1);
+            } else {
+                lo = m1;
+                m1 = m2;
+                g1 = g2;
+                m2 = lo + ratio * (hi - lo);
+                g2 = g(m2);
+            }
+        }
+        g(0.0).min(g(1.0)).min(g1).min(g2)
+    }
+
+    /// `min over t in [0, 1] of |p - c(t)| - r(t)`: the distance from `p`
+    /// to the nearest swept sphere. Outside the capsule this equals
+    /// [`Capsule::sdf`]; inside it is minus the depth of `p` in the sphere
+    /// that holds it deepest (negative, but not the distance to the
+    /// surface). Convex in `p`, which [`Capsule::surface_distance`] needs.
+    pub fn swept_sphere_distance(&self, p: &Point3) -> f64 {
+        let Some(profile) = self.profile() else {
+            return self.larger_end_sphere_sdf(p);
+        };
+        let (y, x) = profile.coordinates(p);
+        // Stationary point of sqrt((y - t L)^2 + x^2) - r(t): the direction
+        // to the axis point makes the cone's half angle with the axis.
+        let t = ((y - x * profile.sin / profile.cos) / profile.length).clamp(0.0, 1.0);
+        ((y - t * profile.length).powi(2) + x * x).sqrt() - self.radius_at(t)
+    }
+
+    /// Deterministic points on the surface, no two neighbours farther apart
+    /// than `spacing` along the profile or around the axis, so every surface
+    /// point lies within `spacing / sqrt(2)` of a sample (up to chord
+    /// curvature). The profile (sphere cap at `a`, conical side, sphere cap
+    /// at `b`) is walked by arc length and each profile point revolved
+    /// around the axis; the poles are single points. Empty when `spacing`
+    /// is not positive and finite.
+    pub fn surface_samples(&self, spacing: f64) -> Vec<Point3> {
+        let mut out = Vec::new();
+        if !(spacing > 0.0 && spacing.is_finite()) {
+            return out;
+        }
+        let (origin, u, e1, e2, profile_points) = match self.profile() {
+            Some(profile) => (
+                self.a,
+                profile.axis,
+                profile.e1,
+                profile.e2,
+                profile.boundary_points(self.radius_a, self.radius_b, spacing),
+            ),
+            None => {
+                // A single sphere: its profile is a half circle.
+                let (centre, r) = if self.radius_a >= self.radius_b {
+                    (self.a, self.radius_a)
+                } else {
+                    (self.b, self.radius_b)
+                };
+                let u = Vector3::z();
+                let (e1, e2) = orthonormal_pair(&u);
+                let steps = ((std::f64::consts::PI * r / spacing).ceil() as usize).max(1);
+                let points = (0..=steps)
+                    .map(|i| {
+                        let phi = std::f64::consts::PI * (1.0 - i as f64 / steps as f64);
+                        (r * phi.cos(), r * phi.sin())
+                    })
+                    .collect();
+                (centre, u, e1, e2, points)
+            }
+        };
+        for (y, x) in profile_points {
+            let around = ((std::f64::consts::TAU * x / spacing).ceil() as usize).max(1);
+            for j in 0..around {
+                let phi = std::f64::consts::TAU * j as f64 / around as f64;
+                out.push(origin + u * y + (e1 * phi.cos() + e2 * phi.sin()) * x);
+            }
+        }
+        out
+    }
+
+    /// Deterministic points covering the solid: every point of the capsule
+    /// (end caps included) lies within `spacing` of a sample. The samples
+    /// are the world-aligned lattice of step `0.6 spacing` inside the
+    /// capsule together with [`Capsule::surface_samples`] at `0.6 spacing`
+    /// (a solid point's nearest lattice point is within `0.52 spacing`; if
+    /// that one is outside, the surface is crossed on the way, and a surface
+    /// sample is within `0.43 spacing` of the crossing). The lattice is
+    /// anchored at the world origin, so neighbouring capsules share it.
+    /// Empty when `spacing` is not positive and finite.
+    pub fn volume_samples(&self, spacing: f64) -> Vec<Point3> {
+        if !(spacing > 0.0 && spacing.is_finite()) {
+            return Vec::new();
+        }
+        let step = 0.6 * spacing;
+        let mut out = self.surface_samples(step);
+        let bounds = self.bounding_box();
+        let range = |i: usize| {
+            let lo = (bounds.min[i] / step).ceil() as i64;
+            let hi = (bounds.max[i] / step).floor() as i64;
+            lo..=hi
+        };
+        for i in range(0) {
+            for j in range(1) {
+                for k in range(2) {
+                    let p = Point3::new(i as f64 * step, j as f64 * step, k as f64 * step);
+                    if self.contains(&p) {
+                        out.push(p);
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    /// The axis profile, `None` when one end sphere contains the other (or
+    /// the axis has no length), where the capsule is a single sphere.
+    fn profile(&self) -> Option<Profile> {
+        let ba = self.b - self.a;
+        let length = ba.norm();
+        let dr = self.radius_a - self.radius_b;
+        if length < DEGENERATE_AXIS || dr.abs() >= length {
+            return None;
+        }
+        let axis = ba / length;
+        let sin = dr / length;
+        let (e1, e2) = orthonormal_pair(&axis);
+        Some(Profile {
+            axis,
+            e1,
+            e2,
+            length,
+            sin,
+            cos: (1.0 - sin * sin).sqrt(),
+            origin: self.a,
+        })
+    }
+
+    /// Signed distance to the larger end sphere (the degenerate capsule).
+    fn larger_end_sphere_sdf(&self, p: &Point3) -> f64 {
+        if self.radius_a >= self.radius_b {
+            (p - self.a).norm() - self.radius_a
+        } else {
+            (p - self.b).norm() - self.radius_b
+        }
+    }
+}
+
+/// The capsule's profile plane data: axis frame and the cone's half angle.
+struct Profile {
+    /// Unit axis `a -> b`.
+    axis: Vector3,
+    /// Unit vectors completing the axis to an orthonormal frame.
+    e1: Vector3,
+    e2: Vector3,
+    /// Axis length L.
+    length: f64,
+    /// Sine and cosine of the half angle, `sin = (r_a - r_b) / L`.
+    sin: f64,
+    cos: f64,
+    /// The axis start `a`.
+    origin: Point3,
+}
+
+impl Profile {
+    /// Profile coordinates `(y, x)` of `p`: along the axis from `a`, and the
+    /// (non-negative) distance from the axis line.
+    fn coordinates(&self, p: &Point3) -> (f64, f64) {
+        let d = p - self.origin;
+        let y = d.dot(&self.axis);
+        let x = (d - self.axis * y).norm();
+        (y, x)
+    }
+
+    /// Points `(y, x)` of the profile's upper boundary from the pole at `a`
+    /// to the pole at `b`, consecutive points at most `spacing` apart along
+    /// the curve.
+    fn boundary_points(&self, ra: f64, rb: f64, spacing: f64) -> Vec<(f64, f64)> {
+        use std::f64::consts::PI;
+        // Angle (from +y) of the outward normal on the tangent line.
+        let beta = self.cos.atan2(self.sin);
+        let mut points = Vec::new();
+        // Circle arc (both ends included) of the cap centred at y = `centre`.
+        let arc = |points: &mut Vec<(f64, f64)>, centre: f64, r: f64, from: f64, to: f64| {
+            let steps = (((to - from).abs() * r / spacing).ceil() as usize).max(1);
+            for i in 0..=steps {
+                let phi = from + (to - from) * i as f64 / steps as f64;
+                points.push((centre + r * phi.cos(), r * phi.sin()));
+            }
+        };
+        // Cap at a: from the pole (angle pi) down to the tangent point.
+        arc(&mut points, 0.0, ra, PI, beta);
+        // Side: the tangent segment between the two tangent points.
+        let (y0, x0) = (ra * beta.cos(), ra * beta.sin());
+        let (y1, x1) = (self.length + rb * beta.cos(), rb * beta.sin());
+        let side = ((y1 - y0).hypot(x1 - x0) / spacing).ceil() as usize;
+        for i in 1..side {
+            let f = i as f64 / side as f64;
+            points.push((y0 + (y1 - y0) * f, x0 + (x1 - x0) * f));
+        }
+        // Cap at b: from its tangent point to the pole (angle 0).
+        arc(&mut points, self.length, rb, beta, 0.0);
+        points
+    }
+}
+
+/// Two unit vectors that complete the unit vector `u` to an orthonormal
+/// frame `(u, e1, e2)`.
+fn orthonormal_pair(u: &Vector3) -> (Vector3, Vector3) {
+    let helper = if u.x.abs() < 0.9 {
+        Vector3::x()
+    } else {
+        Vector3::y()
+    };
+    let e1 = u.cross(&helper).normalize();
+    let e2 = u.cross(&e1);
+    (e1, e2)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A capsule along +x from the origin, radius 2 at `a` and 1 at `b`,
+    /// axis length 4: sin of the half angle 1/4.
+    fn cone() -> Capsule {
+        Capsule::new(Point3::origin(), Point3::new(4.0, 0.0, 0.0), 2.0, 1.0)
+    }
+
+    /// Brute-force distance to the union of swept spheres.
+    fn brute_distance(c: &Capsule, p: &Point3) -> f64 {
+        (0..=200_000)
+            .map(|i| {
+                let t = i as f64 / 200_000.0;
+                (p - c.axis_point(t)).norm() - c.radius_at(t)
+            })
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    /// Deterministic pseudo-random numbers in [0, 1) (xorshift).
+    fn rng(seed: &mut u64) -> f64 {
+        *seed ^= *seed << 13;
+        *seed ^= *seed >> 7;
+        *seed ^= *seed << 17;
+        (*seed >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    #[test]
+    fn sdf_matches_hand_computed_values() {
+        let c = cone();
+        // Beyond the pole at a: distance to sphere a.
+        assert!((c.sdf(&Point3::new(-3.0, 0.0, 0.0)) - 1.0).abs() < 1e-12);
+        // Beyond the pole at b.
+        assert!((c.sdf(&Point3::new(6.0, 0.0, 0.0)) - 1.0).abs() < 1e-12);
+        // Centre of sphere a: both its cap and the side (tangent to it) are
+        // r_a = 2 away.
+        assert!((c.sdf(&Point3::origin()) + 2.0).abs() < 1e-12);
+        // Beside the side: the tangent line is n.(y, x) = 2 with
+        // n = (1/4, sqrt(15)/4). Point (2, 3): 0.5 + 3 sqrt(15)/4 - 2.
+        let expected = 0.5 + 3.0 * 15f64.sqrt() / 4.0 - 2.0;
+        assert!((c.sdf(&Point3::new(2.0, 3.0, 0.0)) - expected).abs() < 1e-12);
+        // Same point rotated about the axis: same distance.
+        assert!((c.sdf(&Point3::new(2.0, 0.0, -3.0)) - expected).abs() < 1e-12);
+        // A surface point: the tangent point on sphere b.
+        let tb = Point3::new(4.0 + 0.25, 15f64.sqrt() / 4.0, 0.0);
+        assert!(c.sdf(&tb).abs() < 1e-12);
+    }
+
+    #[test]
+    fn sdf_outside_equals_distance_to_the_swept_spheres() {
+        let c = Capsule::new(
+            Point3::new(0.1, -0.2, 0.3),
+            Point3::new(0.5, 0.4, 0.2),
+            0.05,
+            0.12,
+        );
+        let mut seed = 7;
+        for _ in 0..200 {
+            let p = Point3::new(
+                rng(&mut seed) - 0.2,
+                rng(&mut seed) - 0.6,
+                rng(&mut seed) - 0.3,
+            );
+            let exact = c.sdf(&p);
+            if exact > 0.0 {
+                assert!((exact - brute_distance(&c, &p)).abs() < 1e-6, "at {p}");
+                assert!(
+                    (exact - c.swept_sphere_distance(&p)).abs() < 1e-12,
+                    "at {p}"
+                );
+            } else {
+                assert!(
+                    brute_distance(&c, &p) <= 1e-9,
+                    "inside point {p} must lie in a swept sphere"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn sdf_inside_is_minus_the_distance_to_the_surface_samples() {
+        let c = cone();
+        let surface = c.surface_samples(0.01);
+        for p in [
+            Point3::new(1.0, 0.5, 0.0),
+            Point3::new(3.5, 0.0, 0.3),
+            Point3::new(-1.0, 0.2, 0.2),
+        ] {
+            let nearest = surface
+                .iter()
+                .map(|s| (s - p).norm())
+                .fold(f64::INFINITY, f64::min);
+            assert!(c.sdf(&p) < 0.0);
+            assert!(
+                (c.sdf(&p) + nearest).abs() < 0.01,
+                "at {p}: {} vs {nearest}",
+                c.sdf(&p)
+            );
+        }
+    }
+
+    #[test]
+    fn a_sphere_inside_the_other_end_makes_a_sphere() {
+        let c = Capsule::new(Point3::origin(), Point3::new(0.5, 0.0, 0.0), 1.0, 0.2);
+        assert!((c.sdf(&Point3::new(0.0, 3.0, 0.0)) - 2.0).abs() < 1e-12);
+        assert_eq!(c.bounding_sphere(), (Point3::origin(), 1.0));
+        let point = Capsule::new(Point3::origin(), Point3::origin(), 0.3, 0.3);
+        assert!((point.sdf(&Point3::new(1.0, 0.0, 0.0)) - 0.7).abs() < 1e-12);
+        assert!(!point.surface_samples(0.05).is_empty());
+    }
+
+    #[test]
+    fn radius_and_axis_parameter() {
+        let c = cone();
+        assert_eq!(c.radius_at(0.0), 2.0);
+        assert_eq!(c.radius_at(0.5), 1.5);
+        assert_eq!(c.radius_at(2.0), 1.0);
+        assert_eq!(c.closest_axis_param(&Point3::new(1.0, 5.0, 0.0)), 0.25);
+        assert_eq!(c.closest_axis_param(&Point3::new(-1.0, 0.0, 0.0)), 0.0);
+        assert_eq!(c.closest_axis_param(&Point3::new(9.0, 1.0, 1.0)), 1.0);
+    }
+
+    #[test]
+    fn bounding_box_and_sphere_enclose_the_solid() {
+        let c = cone();
+        assert_eq!(
+            c.bounding_box(),
+            Aabb::new([-2.0, -2.0, -2.0], [5.0, 2.0, 2.0])
+        );
+        let (centre, radius) = c.bounding_sphere();
+        // (L + r_a + r_b) / 2 = 3.5, centred 1.5 from a.
+        assert!((radius - 3.5).abs() < 1e-12);
+        assert!((centre - Point3::new(1.5, 0.0, 0.0)).norm() < 1e-12);
+        for p in c.surface_samples(0.1) {
+            assert!((p - centre).norm() <= radius + 1e-9);
+            assert!(c.bounding_box().inflated(1e-9).contains(&p));
+        }
+    }
+
+    #[test]
+    fn surface_distance_of_parallel_and_crossing_capsules() {
+        // Two parallel unit-radius capsules 3 apart: a gap of 1.
+        let c1 = Capsule::new(Point3::origin(), Point3::new(2.0, 0.0, 0.0), 1.0, 1.0);
+        let c2 = Capsule::new(
+            Point3::new(0.0, 3.0, 0.0),
+            Point3::new(2.0, 3.0, 0.0),
+            1.0,
+            1.0,
+        );
+        assert!((c1.surface_distance(&c2) - 1.0).abs() < 1e-9);
+        // Crossing above each other: axes 1 apart in z, radii 0.2 and 0.3.
+        let c3 = Capsule::new(
+            Point3::new(1.0, -1.0, 1.0),
+            Point3::new(1.0, 1.0, 1.0),
+            0.2,
+            0.3,
+        );
+        let c4 = Capsule::new(
+            Point3::new(0.0, 0.0, 0.0),
+            Point3::new(2.0, 0.0, 0.0),
+            0.2,
+            0.2,
+        );
+        // Along c3 (y in [-1, 1]) the gap is sqrt(1 + y^2) - (0.25 + 0.05 y)
+        // - 0.2, smallest where y / sqrt(1 + y^2) = 0.05: sqrt(1 - 0.05^2) - 0.45.
+        let expected = (1.0 - 0.05f64 * 0.05).sqrt() - 0.45;
+        assert!((c3.surface_distance(&c4) - expected).abs() < 1e-9);
+        assert!((c4.surface_distance(&c3) - expected).abs() < 1e-9);
+        // Overlapping: negative.
+        let c5 = Capsule::new(
+            Point3::new(1.0, 0.0, -1.0),
+            Point3::new(1.0, 0.0, 1.0),
+            0.1,
+            0.1,
+        );
+        assert!(c4.surface_distance(&c5) < 0.0);
+    }
+
+    #[test]
+    fn surface_distance_matches_sampled_surfaces() {
+        let mut seed = 99;
+        for _ in 0..20 {
+            let mut p = || Point3::new(rng(&mut seed), rng(&mut seed), rng(&mut seed));
+            let c1 = Capsule::new(p(), p(), 0.05, 0.1);
+            let c2 = Capsule::new(p() + Vector3::x(), p() + Vector3::x(), 0.08, 0.03);
+            let s1 = c1.surface_samples(0.004);
+            let sampled = s1.iter().map(|q| c2.sdf(q)).fold(f64::INFINITY, f64::min);
+            let exact = c1.surface_distance(&c2);
+            assert!(
+                exact <= sampled + 1e-9,
+                "the exact gap cannot exceed a sampled one"
+            );
+            assert!(sampled - exact < 0.004, "{sampled} vs {exact}");
+        }
+    }
+
+    #[test]
+    fn surface_samples_lie_on_the_surface_and_cover_it() {
+        let c = Capsule::new(
+            Point3::new(0.0, 0.0, 0.1),
+            Point3::new(0.05, 0.1, 0.3),
+            0.03,
+            0.015,
+        );
+        let spacing = 0.004;
+        let samples = c.surface_samples(spacing);
+        assert!(samples.iter().all(|p| c.sdf(p).abs() < 1e-12));
+        // Random surface points (projected from random directions).
+        let mut seed = 3;
+        let centre = c.axis_point(0.5);
+        for _ in 0..300 {
+            let d = Vector3::new(
+                rng(&mut seed) - 0.5,
+                rng(&mut seed) - 0.5,
+                rng(&mut seed) - 0.5,
+            );
+            let mut q = centre + d * (0.2 / d.norm());
+            // March inward onto the surface (sdf is exact, so this converges).
+            for _ in 0..100 {
+                let s = c.sdf(&q);
+                q -= (q - centre).normalize() * s.min((q - centre).norm() * 0.5);
+            }
+            let nearest = samples
+                .iter()
+                .map(|s| (s - q).norm())
+                .fold(f64::INFINITY, f64::min);
+            assert!(
+                nearest <= spacing,
+                "surface point {q} is {nearest} from every sample"
+            );
+        }
+        // Both poles are sampled.
+        let u = (c.b - c.a).normalize();
+        for pole in [c.a - u * c.radius_a, c.b + u * c.radius_b] {
+            assert!(samples.iter().any(|s| (s - pole).norm() < 1e-12));
+        }
+    }
+
+    #[test]
+    fn volume_samples_cover_the_solid_end_caps_included() {
+        let c = Capsule::new(
+            Point3::new(0.01, 0.02, 0.05),
+            Point3::new(0.09, 0.0, 0.07),
+            0.02,
+            0.01,
+        );
+        let spacing = 0.005;
+        let samples = c.volume_samples(spacing);
+        assert!(samples.iter().all(|p| c.sdf(p) < 1e-12));
+        let mut seed = 11;
+        let bounds = c.bounding_box();
+        let mut checked = 0;
+        while checked < 400 {
+            let p = Point3::new(
+                bounds.min[0] + rng(&mut seed) * (bounds.max[0] - bounds.min[0]),
+                bounds.min[1] + rng(&mut seed) * (bounds.max[1] - bounds.min[1]),
+                bounds.min[2] + rng(&mut seed) * (bounds.max[2] - bounds.min[2]),
+            );
+            if !c.contains(&p) {
+                continue;
+            }
+            checked += 1;
+            let nearest = samples
+                .iter()
+                .map(|s| (s - p).norm())
+                .fold(f64::INFINITY, f64::min);
+            assert!(
+                nearest <= spacing,
+                "solid point {p} is {nearest} from every sample"
+            );
+        }
+        assert!(c.volume_samples(0.0).is_empty() && c.volume_samples(f64::NAN).is_empty());
+    }
 }
