@@ -1,0 +1,175 @@
+//! Measurements of a creature pose against the fairness rule of the
+//! synthetic stage (DESIGN.md, "The synthetic stage"): the default voxel,
+//! distances to the body, how far a limb tip protrudes, and the gaps
+//! between limbs.
+//!
+//! Definitions used throughout (and by the truth's `visible` flag):
+//!
+//! - The *default voxel* `v` of a frame is the longest side of that frame's
+//!   bounding box (all bones) divided by [`DEFAULT_GRID`] (the carving
+//!   stage's default resolution, DESIGN.md 3).
+//! - The *body* is the union of the bones with `limb == None`; the *body
+//!   distance* of a point is the minimum of their signed distances.
+//! - The *outside part* of a limb is the set of its surface points whose
+//!   body distance exceeds one voxel. Measured on the capsules' surface
+//!   samples at spacing `v / 4`.
+//! - A tip's *protrusion* is its body distance plus its end-cap radius: how
+//!   far the end cap reaches beyond the body surface.
+
+use super::super::{Bone, CreaturePose};
+use crate::geometry::{Aabb, Point3};
+
+/// Voxels along the longest side of the subject's box in the carving
+/// stage's default grid (DESIGN.md 3, thesis 4.2).
+pub const DEFAULT_GRID: usize = 128;
+
+/// Spacing of the surface samples of the outside-part test, in voxels.
+const SAMPLE_SPACING_VOXELS: f64 = 0.25;
+
+/// Pairs whose sampled gap is beyond this many voxels are reported at this
+/// value: the test only needs to know they clear the rule.
+const GAP_CUTOFF_VOXELS: f64 = 4.0;
+
+/// The box of all bones of `pose` (world coordinates).
+pub fn pose_bounds(pose: &CreaturePose) -> Aabb {
+    let mut bounds = Aabb::empty();
+    for bone in &pose.bones {
+        let b = bone.capsule.bounding_box();
+        bounds.grow(&Point3::from(b.min));
+        bounds.grow(&Point3::from(b.max));
+    }
+    bounds
+}
+
+/// The default voxel edge of `pose`'s frame: the longest side of its box
+/// divided by [`DEFAULT_GRID`], session units.
+pub fn default_voxel(pose: &CreaturePose) -> f64 {
+    let size = pose_bounds(pose).size();
+    size[0].max(size[1]).max(size[2]) / DEFAULT_GRID as f64
+}
+
+/// Signed distance from `p` to the body (the bones that are no limb);
+/// `+inf` for a creature without body bones.
+pub fn body_distance(bones: &[Bone], p: &Point3) -> f64 {
+    bones
+        .iter()
+        .filter(|b| b.limb.is_none())
+        .map(|b| b.capsule.sdf(p))
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// How far the end cap of limb tip `limb` reaches beyond the body surface
+/// (its body distance plus the end-cap radius), session units; negative
+/// when the whole cap is buried. `None` when the limb has no bone.
+pub fn tip_protrusion(bones: &[Bone], limb: usize) -> Option<f64> {
+    let last = bones.iter().rev().find(|b| b.limb == Some(limb))?;
+    Some(body_distance(bones, &last.capsule.b) + last.capsule.radius_b)
+}
+
+/// The protrusion (session units) from which a tip counts as visible: its
+/// end cap must clear the body by at least its own radius and by at least
+/// two voxels (the resolution at which a carving can show it).
+pub fn visibility_threshold(tip_radius: f64, voxel: f64) -> f64 {
+    tip_radius.max(2.0 * voxel)
+}
+
+/// The fairness figures of one pose (DESIGN.md, "The synthetic stage").
+#[derive(Debug, Clone, PartialEq)]
+pub struct Fairness {
+    /// The frame's default voxel, session units.
+    pub voxel: f64,
+    /// Smallest distance between whole bones of different limbs (body
+    /// included), session units; negative where two limbs interpenetrate.
+    pub limb_clearance: f64,
+    /// Smallest gap between the outside parts of different limbs, session
+    /// units, a conservative lower bound (the sampled gap minus the
+    /// sampling tolerance), reported as at most `4 v`.
+    pub outside_gap: f64,
+    /// Names of the two bones that realize `limb_clearance`.
+    pub tightest: Option<(String, String)>,
+    /// Names of the two bones that realize `outside_gap`, when any pair
+    /// comes closer than the cutoff.
+    pub closest: Option<(String, String)>,
+}
+
+impl Fairness {
+    /// The outside gap in voxels; the rule asks for at least 2.
+    pub fn gap_voxels(&self) -> f64 {
+        self.outside_gap / self.voxel
+    }
+}
+
+/// Measure `pose` against the fairness rule: the clearance between whole
+/// limb bones and the gap between the outside parts of different limbs.
+///
+/// Each pair of bones of different limbs is first measured exactly
+/// ([`crate::geometry::Capsule::surface_distance`]); a pair at least the
+/// cutoff apart needs nothing more. Closer pairs are measured between their
+/// outside surface samples (spacing `s = v / 4`, so every surface point is
+/// within `s / sqrt 2` of a sample): the gap reported is the smallest
+/// sample distance minus `sqrt 2 s`, which cannot exceed the true gap.
+pub fn fairness(pose: &CreaturePose) -> Fairness {
+    let voxel = default_voxel(pose);
+    let cutoff = GAP_CUTOFF_VOXELS * voxel;
+    let spacing = SAMPLE_SPACING_VOXELS * voxel;
+    let tolerance = std::f64::consts::SQRT_2 * spacing;
+    let limbs: Vec<&Bone> = pose.bones.iter().filter(|b| b.limb.is_some()).collect();
+    let mut report = Fairness {
+        voxel,
+        limb_clearance: f64::INFINITY,
+        outside_gap: cutoff,
+        tightest: None,
+        closest: None,
+    };
+    // Outside surface samples per limb bone, computed when first needed.
+    let mut outside: Vec<Option<Vec<Point3>>> = vec![None; limbs.len()];
+    let outside_samples = |bone: &Bone| -> Vec<Point3> {
+        bone.capsule
+            .surface_samples(spacing)
+            .into_iter()
+            .filter(|p| body_distance(&pose.bones, p) > voxel)
+            .collect()
+    };
+    for i in 0..limbs.len() {
+        for j in i + 1..limbs.len() {
+            let (bi, bj) = (limbs[i], limbs[j]);
+            if bi.limb == bj.limb {
+                continue;
+            }
+            let d = bi.capsule.surface_distance(&bj.capsule);
+            if d < report.limb_clearance {
+                report.limb_clearance = d;
+                report.tightest = Some((bi.name.clone(), bj.name.clone()));
+            }
+            if d >= cutoff {
+                continue;
+            }
+            // Only samples that could be within the cutoff of the other bone.
+            let reach = cutoff + tolerance;
+            for k in [i, j] {
+                if outside[k].is_none() {
+                    outside[k] = Some(outside_samples(limbs[k]));
+                }
+            }
+            let near = |k: usize, other: &Bone| -> Vec<Point3> {
+                let samples = outside[k].as_deref().unwrap_or(&[]);
+                samples.iter().copied().filter(|p| other.capsule.sdf(p) < reach).collect()
+            };
+            let near_j = near(i, bj);
+            if near_j.is_empty() {
+                continue;
+            }
+            let near_i = near(j, bi);
+            let sampled = near_j
+                .iter()
+                .flat_map(|p| near_i.iter().map(move |q| (p - q).norm()))
+                .fold(f64::INFINITY, f64::min);
+            let gap = sampled - tolerance;
+            if gap < report.outside_gap {
+                report.outside_gap = gap;
+                report.closest = Some((bi.name.clone(), bj.name.clone()));
+            }
+        }
+    }
+    report
+}

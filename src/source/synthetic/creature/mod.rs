@@ -1,0 +1,223 @@
+//! The synthetic creatures (DESIGN.md, "The synthetic stage"): kinematic
+//! trees of tapered capsules animated by smooth periodic functions of
+//! time, with exact ground truth (bone axes, radii, named limb tips).
+//!
+//! Four creatures echo the thesis' subjects (chapter 5): a starfish, a
+//! camel-like quadruped with a hump that is body and not a limb, a biped
+//! whose arms tuck into the torso (the thesis' adult human showed 4 of 5
+//! tips), and an 11-limbed tarantula with legs a few pixels thick.
+//!
+//! Coordinates: world frame, metres, z up, floor at z = 0; every creature
+//! stands or lies on the floor centred on the origin, facing +x, inside the
+//! capture volume `[-0.375, 0.375]^2 x [0, 0.75]` at scale 1.
+//!
+//! - `kinematics`: joint chains (forward and two-bone inverse kinematics)
+//!   to capsules, and the animation functions, shared by all creatures.
+//! - `measure`: the default voxel, body distance, tip protrusion and the
+//!   fairness figures (gaps between limbs).
+//! - `starfish`, `quadruped`, `biped`, `tarantula`: one creature each.
+
+pub mod kinematics;
+pub mod measure;
+
+mod biped;
+mod quadruped;
+mod starfish;
+mod tarantula;
+
+#[cfg(test)]
+mod tests;
+
+use super::{Bone, CreaturePose, LimbTip};
+use crate::geometry::Aabb;
+use kinematics::Chain;
+use std::fmt;
+use std::str::FromStr;
+
+/// The built-in creatures of the synthetic stage.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum CreatureKind {
+    /// Central disc and five tapering arms curling and waving (5 tips).
+    Starfish,
+    /// Camel-like: four walking legs, neck and head, a hump on the back
+    /// that is body, not a limb (5 tips).
+    Quadruped,
+    /// Torso, head, two walking legs, two arms that alternately punch out
+    /// and tuck into the torso (4 or 5 visible tips).
+    Biped,
+    /// Cephalothorax, abdomen, eight walking legs, two pedipalps (11 tips).
+    Tarantula,
+}
+
+impl CreatureKind {
+    /// Every creature, in a fixed order.
+    pub const ALL: [CreatureKind; 4] = [
+        CreatureKind::Starfish,
+        CreatureKind::Quadruped,
+        CreatureKind::Biped,
+        CreatureKind::Tarantula,
+    ];
+
+    /// The lowercase name (`starfish`, ...), as in the truth's `creature`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            CreatureKind::Starfish => "starfish",
+            CreatureKind::Quadruped => "quadruped",
+            CreatureKind::Biped => "biped",
+            CreatureKind::Tarantula => "tarantula",
+        }
+    }
+
+    /// A one-line description (for `--help`).
+    pub fn description(&self) -> &'static str {
+        match self {
+            CreatureKind::Starfish => starfish::DESCRIPTION,
+            CreatureKind::Quadruped => quadruped::DESCRIPTION,
+            CreatureKind::Biped => biped::DESCRIPTION,
+            CreatureKind::Tarantula => tarantula::DESCRIPTION,
+        }
+    }
+
+    /// The limb tip names, in the fixed order of [`CreaturePose::tips`].
+    pub fn tip_names(&self) -> &'static [&'static str] {
+        match self {
+            CreatureKind::Starfish => &starfish::TIP_NAMES,
+            CreatureKind::Quadruped => &quadruped::TIP_NAMES,
+            CreatureKind::Biped => &biped::TIP_NAMES,
+            CreatureKind::Tarantula => &tarantula::TIP_NAMES,
+        }
+    }
+
+    /// The creature's parts at `time_s` seconds, scale 1: body chains
+    /// (`limb: None`) and one chain per limb, limb `k` ending in tip `k`.
+    fn chains(&self, time_s: f64) -> Vec<Chain> {
+        match self {
+            CreatureKind::Starfish => starfish::chains(time_s),
+            CreatureKind::Quadruped => quadruped::chains(time_s),
+            CreatureKind::Biped => biped::chains(time_s),
+            CreatureKind::Tarantula => tarantula::chains(time_s),
+        }
+    }
+}
+
+impl fmt::Display for CreatureKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for CreatureKind {
+    type Err = CreatureError;
+
+    /// Parse a lowercase creature name (surrounding whitespace and case are
+    /// ignored).
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let wanted = s.trim().to_ascii_lowercase();
+        CreatureKind::ALL
+            .into_iter()
+            .find(|k| k.name() == wanted)
+            .ok_or_else(|| CreatureError::UnknownKind(s.to_string()))
+    }
+}
+
+/// Errors choosing or building a creature.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum CreatureError {
+    /// The name is not one of [`CreatureKind::ALL`].
+    #[error("unknown creature `{0}`: expected one of starfish, quadruped, biped, tarantula")]
+    UnknownKind(String),
+    /// The scale is not a positive finite number.
+    #[error("creature scale {0} must be a positive finite number")]
+    BadScale(f64),
+}
+
+/// An animated synthetic creature: a kind and a uniform scale about its
+/// centre on the floor (the world origin).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Creature {
+    kind: CreatureKind,
+    scale: f64,
+}
+
+impl Creature {
+    /// The creature `kind` enlarged `scale` times about the origin (every
+    /// length, radii included); `scale = 1` is the designed size that fits
+    /// the capture volume. Rejects a scale that is not positive and finite.
+    pub fn new(kind: CreatureKind, scale: f64) -> Result<Self, CreatureError> {
+        if !(scale > 0.0 && scale.is_finite()) {
+            return Err(CreatureError::BadScale(scale));
+        }
+        Ok(Self { kind, scale })
+    }
+
+    /// Which creature this is.
+    pub fn kind(&self) -> CreatureKind {
+        self.kind
+    }
+
+    /// The uniform scale (1 = designed size).
+    pub fn scale(&self) -> f64 {
+        self.scale
+    }
+
+    /// The limb tip names, in the fixed order of [`CreaturePose::tips`].
+    pub fn tip_names(&self) -> Vec<String> {
+        self.kind.tip_names().iter().map(|s| s.to_string()).collect()
+    }
+
+    /// The creature at `time_s` seconds (any real time; every animation is
+    /// periodic): its bones (body first, world coordinates, metres) and its
+    /// limb tips in the fixed order. A tip is the centre of its limb's last
+    /// end cap; it is visible when that cap protrudes from the body by at
+    /// least [`measure::visibility_threshold`] (its radius, and two default
+    /// voxels of this frame), so a tucked tip is marked not visible.
+    pub fn pose(&self, time_s: f64) -> CreaturePose {
+        let chains = self.kind.chains(time_s);
+        let s = self.scale;
+        let scaled = |mut bone: Bone| {
+            let c = &mut bone.capsule;
+            c.a = (c.a.coords * s).into();
+            c.b = (c.b.coords * s).into();
+            c.radius_a *= s;
+            c.radius_b *= s;
+            bone
+        };
+        let mut bones: Vec<Bone> = Vec::new();
+        for limb_chains in [false, true] {
+            for chain in chains.iter().filter(|c| c.limb.is_some() == limb_chains) {
+                bones.extend(chain.bones().into_iter().map(scaled));
+            }
+        }
+        let mut pose = CreaturePose {
+            bones,
+            tips: Vec::new(),
+        };
+        let voxel = measure::default_voxel(&pose);
+        pose.tips = self
+            .kind
+            .tip_names()
+            .iter()
+            .enumerate()
+            .map(|(k, name)| {
+                let last = pose.bones.iter().rev().find(|b| b.limb == Some(k));
+                let (position, radius) = last
+                    .map(|b| (b.capsule.b, b.capsule.radius_b))
+                    .unwrap_or((Default::default(), 0.0));
+                let protrusion = measure::tip_protrusion(&pose.bones, k).unwrap_or(0.0);
+                LimbTip {
+                    name: name.to_string(),
+                    position,
+                    visible: protrusion >= measure::visibility_threshold(radius, voxel),
+                }
+            })
+            .collect();
+        pose
+    }
+
+    /// The box of the rest pose, the pose at time 0 where every animation
+    /// starts (world coordinates, metres). Its diagonal is the creature
+    /// size that accuracy figures are normalized by (FORMATS.md 4).
+    pub fn rest_bounds(&self) -> Aabb {
+        measure::pose_bounds(&self.pose(0.0))
+    }
+}

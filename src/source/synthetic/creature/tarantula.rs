@@ -1,0 +1,102 @@
+//! The tarantula, about 12 cm across its legs at scale 1: a cephalothorax
+//! (body); an abdomen that is a limb (a protruding rear segment, tip = its
+//! end); eight three-segment legs, knees up, walking in place in the
+//! alternating tetrapod gait of spiders (L1 R2 L3 R4 against R1 L2 R3 L4);
+//! two short pedipalps. Eleven tips, the thesis' creature that permutation
+//! matching could not handle (thesis 5). The legs are only ~5 mm thick, a
+//! few pixels at 640x480, as in the thesis' footage.
+
+use super::kinematics::{Chain, bend, forward, lift, palette, two_bone_ik, wave};
+use crate::geometry::{Point3, Vector3};
+use std::f64::consts::{PI, TAU};
+
+/// One line for `--help`.
+pub(super) const DESCRIPTION: &str =
+    "tarantula, ~12 cm leg span, legs ~5 mm thick: eight walking legs, two pedipalps, an abdomen (11 tips)";
+
+/// Tip names: left legs front to back, right legs, pedipalps, abdomen.
+pub(super) const TIP_NAMES: [&str; 11] = [
+    "leg_l1", "leg_l2", "leg_l3", "leg_l4", "leg_r1", "leg_r2", "leg_r3", "leg_r4", "palp_l", "palp_r",
+    "abdomen",
+];
+
+/// Height of the leg roots above the floor, metres.
+const ROOT_HEIGHT: f64 = 0.012;
+/// Leg `i` (front to back): azimuth from +x (radians, mirrored on the
+/// right), x of its root beside the body axis, and the radial distance of
+/// its foot from the body centre, metres.
+const LEG_AZIMUTH: [f64; 4] = [0.65, 1.18, 1.82, 2.4];
+const LEG_ROOT_X: [f64; 4] = [0.012, 0.0045, -0.003, -0.0095];
+const FOOT_REACH: [f64; 4] = [0.062, 0.064, 0.062, 0.064];
+/// Distance of the leg roots from the body axis, metres (inside the body).
+const ROOT_Y: f64 = 0.0055;
+/// Femur, tibia and tarsus lengths, metres.
+const FEMUR: f64 = 0.03;
+const TIBIA: f64 = 0.028;
+const TARSUS: f64 = 0.016;
+/// Elevation of the tarsus (pointing down to the floor), radians.
+const TARSUS_ELEVATION: f64 = -1.2;
+/// Leg radius at each joint, root first, metres: 5 mm thick at the knee,
+/// narrower where the legs crowd together at the body.
+const LEG_RADII: [f64; 4] = [0.002, 0.0025, 0.002, 0.0016];
+/// Gait period (s), azimuth swing of a foot (rad) and its lift (m).
+const GAIT_PERIOD: f64 = 1.0;
+const SWING: f64 = 0.10;
+const STEP_HEIGHT: f64 = 0.012;
+/// Body centre (x) the feet are placed around, metres.
+const CENTRE_X: f64 = 0.003;
+
+/// The tarantula's parts at `t` seconds: cephalothorax, legs, palps, abdomen.
+pub(super) fn chains(t: f64) -> Vec<Chain> {
+    let colour = |i: usize| palette(i, 12, 15.0);
+    let mut chains = vec![Chain::new(
+        "cephalothorax",
+        vec![Point3::new(-0.004, 0.0, ROOT_HEIGHT), Point3::new(0.010, 0.0, ROOT_HEIGHT)],
+        vec![0.0095, 0.0085],
+        colour(0),
+        None,
+    )];
+    for k in 0..8 {
+        let (side, i) = if k < 4 { (1.0, k) } else { (-1.0, k - 4) };
+        let azimuth = side * LEG_AZIMUTH[i];
+        let root = Point3::new(LEG_ROOT_X[i], side * ROOT_Y, ROOT_HEIGHT);
+        // Tetrapod gait: L1 R2 L3 R4 in phase, the other four opposite.
+        let group = (i + usize::from(side < 0.0)) % 2;
+        let phase = TAU * t / GAIT_PERIOD + PI * group as f64;
+        let foot_azimuth = azimuth + side * SWING * phase.cos();
+        let (c, s) = (foot_azimuth.cos(), foot_azimuth.sin());
+        let foot = Point3::new(
+            CENTRE_X + FOOT_REACH[i] * c,
+            FOOT_REACH[i] * s,
+            LEG_RADII[3] + STEP_HEIGHT * lift(phase),
+        );
+        let tarsus = Vector3::new(c, s, 0.0) * (TARSUS * TARSUS_ELEVATION.cos())
+            + Vector3::z() * (TARSUS * TARSUS_ELEVATION.sin());
+        let ankle = foot - tarsus;
+        let (knee, ankle) = two_bone_ik(&root, &ankle, FEMUR, TIBIA, &Vector3::z());
+        chains.push(Chain::new(
+            TIP_NAMES[k],
+            vec![root, knee, ankle, ankle + tarsus],
+            LEG_RADII.to_vec(),
+            colour(1 + k),
+            Some(k),
+        ));
+    }
+    // Pedipalps: both sway to the same side (a constant angle apart) and
+    // dip out of phase.
+    for (k, side) in [(8, 1.0), (9, -1.0)] {
+        let palp = forward(
+            Point3::new(0.0165, side * 0.003, 0.011),
+            bend(side * 0.25 + 0.08 * wave(t, 1.3, 0.0), -0.2 + 0.12 * wave(t, 0.9, side * 0.8)),
+            &[(bend(0.0, 0.0), 0.009), (bend(0.0, -0.4), 0.007)],
+        );
+        chains.push(Chain::new(TIP_NAMES[k], palp, vec![0.0018, 0.0016, 0.0014], colour(1 + k), Some(k)));
+    }
+    let abdomen = forward(
+        Point3::new(-0.0155, 0.0, 0.014),
+        bend(PI + 0.08 * wave(t, 3.1, 0.0), -0.05 + 0.05 * wave(t, 2.3, 1.0)),
+        &[(bend(0.0, 0.0), 0.011), (bend(0.0, 0.1), 0.016)],
+    );
+    chains.push(Chain::new("abdomen", abdomen, vec![0.003, 0.0065, 0.0115], colour(11), Some(10)));
+    chains
+}
