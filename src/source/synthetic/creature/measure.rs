@@ -173,3 +173,81 @@ pub fn fairness(pose: &CreaturePose) -> Fairness {
     }
     report
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::Capsule;
+
+    fn bone(name: &str, a: [f64; 3], b: [f64; 3], r: f64, limb: Option<usize>) -> Bone {
+        Bone {
+            name: name.to_string(),
+            capsule: Capsule::new(Point3::from(a), Point3::from(b), r, r),
+            colour: [200, 40, 40],
+            limb,
+        }
+    }
+
+    /// A 1.28 m long body (so the voxel is 1 cm) with two parallel limbs
+    /// leaving it sideways, their surfaces `gap` apart.
+    fn two_limbs(gap: f64) -> CreaturePose {
+        let r = 0.02;
+        let y = r + 0.5 * gap;
+        CreaturePose {
+            bones: vec![
+                bone("body.1", [-0.62, 0.0, 0.1], [0.62, 0.0, 0.1], 0.05, None),
+                bone("a.1", [0.0, y, 0.1], [0.0, y, 0.5], r, Some(0)),
+                bone("b.1", [0.0, -y, 0.1], [0.0, -y, 0.5], r, Some(1)),
+            ],
+            tips: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn the_default_voxel_is_the_longest_side_over_128() {
+        let pose = two_limbs(0.03);
+        assert!((default_voxel(&pose) - 1.34 / 128.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn fairness_measures_the_gap_between_limbs_from_below() {
+        for gap in [0.015, 0.025, 0.035] {
+            let r = fairness(&two_limbs(gap));
+            assert!((r.limb_clearance - gap).abs() < 1e-9);
+            // A lower bound within the sampling tolerance of the true gap.
+            assert!(r.outside_gap <= gap + 1e-12 && r.outside_gap > gap - 0.4 * r.voxel, "{gap}: {r:?}");
+        }
+        let touching = fairness(&two_limbs(-0.01));
+        assert!(touching.limb_clearance < 0.0);
+    }
+
+    #[test]
+    fn limbs_close_only_inside_the_body_are_fair() {
+        // Two limbs nearly touching where they start inside the body, then
+        // splaying apart: the outside parts are far apart.
+        let pose = CreaturePose {
+            bones: vec![
+                bone("body.1", [-0.6, 0.0, 0.0], [0.6, 0.0, 0.0], 0.1, None),
+                bone("a.1", [0.0, 0.021, 0.0], [0.0, 0.3, 0.3], 0.02, Some(0)),
+                bone("b.1", [0.0, -0.021, 0.0], [0.0, -0.3, 0.3], 0.02, Some(1)),
+            ],
+            tips: Vec::new(),
+        };
+        let r = fairness(&pose);
+        assert!(r.limb_clearance < 0.5 * r.voxel);
+        assert!(r.gap_voxels() >= 4.0 - 1e-9, "{r:?}");
+    }
+
+    #[test]
+    fn protrusion_and_visibility_threshold() {
+        let bones = vec![
+            bone("body.1", [0.0, 0.0, 0.0], [1.0, 0.0, 0.0], 0.1, None),
+            bone("a.1", [0.5, 0.0, 0.0], [0.5, 0.0, 0.3], 0.02, Some(0)),
+        ];
+        // Tip 0.3 up, body surface at 0.1, cap radius 0.02.
+        assert!((tip_protrusion(&bones, 0).unwrap() - 0.22).abs() < 1e-12);
+        assert!(tip_protrusion(&bones, 1).is_none());
+        assert_eq!(visibility_threshold(0.02, 0.004), 0.02);
+        assert_eq!(visibility_threshold(0.001, 0.004), 0.008);
+    }
+}

@@ -16,7 +16,7 @@ pub(super) const TIP_NAMES: [&str; 5] = ["arm0", "arm1", "arm2", "arm3", "arm4"]
 /// Height of the arm roots and of the rim's axis above the floor, metres.
 const ARM_HEIGHT: f64 = 0.032;
 /// Distance of the arm roots from the centre (inside the dome), metres.
-const ARM_ROOT: f64 = 0.052;
+const ARM_ROOT: f64 = 0.05;
 /// Arm segment lengths, root first, metres.
 const SEGMENTS: [f64; 4] = [0.042, 0.045, 0.04, 0.035];
 /// Arm radius at each joint, root first, metres (tapering to the tip).
