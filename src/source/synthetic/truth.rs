@@ -232,14 +232,21 @@ impl Truth {
             message,
         };
         if !(self.fps > 0.0 && self.fps.is_finite()) {
-            return Err(invalid("fps".into(), format!("{} is not a positive frame rate", self.fps)));
+            return Err(invalid(
+                "fps".into(),
+                format!("{} is not a positive frame rate", self.fps),
+            ));
         }
         let finite = |v: &[f64; 3]| v.iter().all(|x| x.is_finite());
         for (i, frame) in self.frames.iter().enumerate() {
             if frame.tips.len() != self.tip_names.len() {
                 return Err(invalid(
                     format!("frames[{i}].tips"),
-                    format!("{} tips, expected {} (tip_names)", frame.tips.len(), self.tip_names.len()),
+                    format!(
+                        "{} tips, expected {} (tip_names)",
+                        frame.tips.len(),
+                        self.tip_names.len()
+                    ),
                 ));
             }
             for (k, (tip, name)) in frame.tips.iter().zip(&self.tip_names).enumerate() {
@@ -250,17 +257,26 @@ impl Truth {
                     ));
                 }
                 if !finite(&tip.position) {
-                    return Err(invalid(format!("frames[{i}].tips[{k}].position"), "not finite".into()));
+                    return Err(invalid(
+                        format!("frames[{i}].tips[{k}].position"),
+                        "not finite".into(),
+                    ));
                 }
             }
             for (k, bone) in frame.bones.iter().enumerate() {
                 if !(finite(&bone.a) && finite(&bone.b)) {
-                    return Err(invalid(format!("frames[{i}].bones[{k}]"), "axis end not finite".into()));
+                    return Err(invalid(
+                        format!("frames[{i}].bones[{k}]"),
+                        "axis end not finite".into(),
+                    ));
                 }
                 if !(bone.radius_a >= 0.0 && bone.radius_b >= 0.0) {
                     return Err(invalid(
                         format!("frames[{i}].bones[{k}]"),
-                        format!("radii {} and {} must be non-negative", bone.radius_a, bone.radius_b),
+                        format!(
+                            "radii {} and {} must be non-negative",
+                            bone.radius_a, bone.radius_b
+                        ),
                     ));
                 }
             }
@@ -286,9 +302,17 @@ mod tests {
         let path = dir.path().join("demo.truth.json");
         truth.save(&path).unwrap();
         // Exact, not approximate: every f64 survives the text.
-        assert!(Truth::load(&path).unwrap() == truth, "the loaded truth differs");
+        assert!(
+            Truth::load(&path).unwrap() == truth,
+            "the loaded truth differs"
+        );
         // The biped tucks an arm within these frames: visibility survives.
-        assert!(truth.frames.iter().any(|f| f.tips.iter().any(|t| !t.visible)));
+        assert!(
+            truth
+                .frames
+                .iter()
+                .any(|f| f.tips.iter().any(|t| !t.visible))
+        );
     }
 
     #[test]
@@ -305,7 +329,12 @@ mod tests {
         assert_eq!(tip["name"], "arm0");
         assert_eq!(tip["position"].as_array().unwrap().len(), 3);
         assert!(tip["visible"].is_boolean());
-        let bone = frame["bones"].as_array().unwrap().iter().find(|b| b["name"] == "arm0.1").unwrap();
+        let bone = frame["bones"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|b| b["name"] == "arm0.1")
+            .unwrap();
         for key in ["a", "b"] {
             assert_eq!(bone[key].as_array().unwrap().len(), 3);
         }
@@ -315,7 +344,10 @@ mod tests {
             k.sort();
             k
         };
-        assert_eq!(keys(&value), ["creature", "format", "fps", "frames", "tip_names", "units"]);
+        assert_eq!(
+            keys(&value),
+            ["creature", "format", "fps", "frames", "tip_names", "units"]
+        );
         assert_eq!(keys(frame), ["bones", "frame", "tips"]);
         assert_eq!(keys(tip), ["name", "position", "visible"]);
         assert_eq!(keys(bone), ["a", "b", "name", "radius_a", "radius_b"]);
@@ -343,24 +375,40 @@ mod tests {
         value["format"] = "vocap.spine/1".into();
         let err = Truth::from_json(&value.to_string(), path).unwrap_err();
         assert!(matches!(err, TruthError::Format { .. }));
-        assert!(err.to_string().contains("bad.truth.json") && err.to_string().contains("vocap.spine/1"));
+        assert!(
+            err.to_string().contains("bad.truth.json") && err.to_string().contains("vocap.spine/1")
+        );
 
         let mut value = serde_json::to_value(starfish_truth()).unwrap();
         value["frames"][2]["tips"][1]["name"] = "arm9".into();
-        let err = Truth::from_json(&value.to_string(), path).unwrap_err().to_string();
-        assert!(err.contains("bad.truth.json") && err.contains("frames[2].tips[1].name"), "{err}");
+        let err = Truth::from_json(&value.to_string(), path)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("bad.truth.json") && err.contains("frames[2].tips[1].name"),
+            "{err}"
+        );
 
         let mut value = serde_json::to_value(starfish_truth()).unwrap();
         value.as_object_mut().unwrap().remove("fps");
-        let err = Truth::from_json(&value.to_string(), path).unwrap_err().to_string();
-        assert!(err.contains("bad.truth.json") && err.contains("fps"), "{err}");
+        let err = Truth::from_json(&value.to_string(), path)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("bad.truth.json") && err.contains("fps"),
+            "{err}"
+        );
 
         let mut value = serde_json::to_value(starfish_truth()).unwrap();
         value["frames"][0]["bones"][0]["radius_a"] = (-1.0).into();
-        let err = Truth::from_json(&value.to_string(), path).unwrap_err().to_string();
+        let err = Truth::from_json(&value.to_string(), path)
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("frames[0].bones[0]"), "{err}");
 
-        let err = Truth::load(Path::new("/nonexistent/x.truth.json")).unwrap_err().to_string();
+        let err = Truth::load(Path::new("/nonexistent/x.truth.json"))
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("/nonexistent/x.truth.json"), "{err}");
     }
 }

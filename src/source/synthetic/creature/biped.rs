@@ -10,8 +10,7 @@ use crate::geometry::{Point3, Vector3};
 use std::f64::consts::{FRAC_PI_2, PI, TAU};
 
 /// One line for `--help`.
-pub(super) const DESCRIPTION: &str =
-    "biped, ~70 cm tall: head, two walking legs, two arms that alternately punch out and tuck in (4-5 visible tips)";
+pub(super) const DESCRIPTION: &str = "biped, ~70 cm tall: head, two walking legs, two arms that alternately punch out and tuck in (4-5 visible tips)";
 
 /// Tip names: head, arms (left, right), legs (left, right); left is +y.
 pub(super) const TIP_NAMES: [&str; 5] = ["head", "arm_l", "arm_r", "leg_l", "leg_r"];
@@ -65,11 +64,20 @@ pub(super) fn chains(t: f64) -> Vec<Chain> {
         Point3::new(0.0, 0.0, 0.575),
         bend(0.0, FRAC_PI_2),
         &[
-            (bend(0.15 * wave(t, 3.3, 0.0), 0.12 * wave(t, 2.1, 0.4)), 0.035),
+            (
+                bend(0.15 * wave(t, 3.3, 0.0), 0.12 * wave(t, 2.1, 0.4)),
+                0.035,
+            ),
             (bend(0.0, 0.0), 0.045),
         ],
     );
-    chains.push(Chain::new("head", head, vec![0.028, 0.03, 0.055], colour(1), Some(0)));
+    chains.push(Chain::new(
+        "head",
+        head,
+        vec![0.028, 0.03, 0.055],
+        colour(1),
+        Some(0),
+    ));
     for (k, side) in [(1, 1.0), (2, -1.0)] {
         let e = extension(t, side);
         let shoulder = Point3::new(0.0, side * SHOULDER_Y, SHOULDER_Z);
@@ -81,14 +89,30 @@ pub(super) fn chains(t: f64) -> Vec<Chain> {
             bend(side * PUNCH_AZIMUTH, elevation),
             &[(bend(0.0, 0.0), UPPER_ARM), (bend(0.0, elbow), FOREARM)],
         );
-        chains.push(Chain::new(TIP_NAMES[k], arm, ARM_RADII.to_vec(), colour(1 + k), Some(k)));
+        chains.push(Chain::new(
+            TIP_NAMES[k],
+            arm,
+            ARM_RADII.to_vec(),
+            colour(1 + k),
+            Some(k),
+        ));
     }
     for (k, side) in [(3, 1.0), (4, -1.0)] {
         let hip = Point3::new(0.0, side * HIP_Y, HIP_Z);
         let phase = TAU * t / GAIT_PERIOD + if side > 0.0 { 0.0 } else { PI };
-        let target = Point3::new(STRIDE * phase.cos(), hip.y, LEG_RADII[2] + STEP_HEIGHT * lift(phase));
+        let target = Point3::new(
+            STRIDE * phase.cos(),
+            hip.y,
+            LEG_RADII[2] + STEP_HEIGHT * lift(phase),
+        );
         let (knee, foot) = two_bone_ik(&hip, &target, THIGH, SHIN, &Vector3::x());
-        chains.push(Chain::new(TIP_NAMES[k], vec![hip, knee, foot], LEG_RADII.to_vec(), colour(1 + k), Some(k)));
+        chains.push(Chain::new(
+            TIP_NAMES[k],
+            vec![hip, knee, foot],
+            LEG_RADII.to_vec(),
+            colour(1 + k),
+            Some(k),
+        ));
     }
     chains
 }

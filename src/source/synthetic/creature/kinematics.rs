@@ -40,7 +40,11 @@ impl Chain {
         colour: [u8; 3],
         limb: Option<usize>,
     ) -> Self {
-        debug_assert_eq!(joints.len(), radii.len(), "chain {name}: one radius per joint");
+        debug_assert_eq!(
+            joints.len(),
+            radii.len(),
+            "chain {name}: one radius per joint"
+        );
         Self {
             name: name.to_string(),
             joints,
@@ -79,7 +83,11 @@ pub fn bend(yaw: f64, pitch: f64) -> Rotation3<f64> {
 /// joint rotation). Each segment `(rotation, length)` first rotates the
 /// running frame by its joint rotation, then advances `length` metres along
 /// the new local x.
-pub fn forward(origin: Point3, base: Rotation3<f64>, segments: &[(Rotation3<f64>, f64)]) -> Vec<Point3> {
+pub fn forward(
+    origin: Point3,
+    base: Rotation3<f64>,
+    segments: &[(Rotation3<f64>, f64)],
+) -> Vec<Point3> {
     let mut frame = base;
     let mut p = origin;
     let mut joints = vec![p];
@@ -97,7 +105,13 @@ pub fn forward(origin: Point3, base: Rotation3<f64>, segments: &[(Rotation3<f64>
 /// perpendicular to the chain picks the knee side). An unreachable target
 /// is approached along the same line (the chain straightens or folds).
 /// Returns `(knee, end)`; `end == target` when the target is reachable.
-pub fn two_bone_ik(root: &Point3, target: &Point3, l1: f64, l2: f64, bend_toward: &Vector3) -> (Point3, Point3) {
+pub fn two_bone_ik(
+    root: &Point3,
+    target: &Point3,
+    l1: f64,
+    l2: f64,
+    bend_toward: &Vector3,
+) -> (Point3, Point3) {
     let to_target = target - root;
     let reach = to_target.norm();
     let u = if reach > 1e-12 {
@@ -111,7 +125,11 @@ pub fn two_bone_ik(root: &Point3, target: &Point3, l1: f64, l2: f64, bend_toward
     let height = (l1 * l1 - along * along).max(0.0).sqrt();
     let side = bend_toward - u * bend_toward.dot(&u);
     let w = side.try_normalize(1e-12).unwrap_or_else(|| {
-        let helper = if u.z.abs() < 0.9 { Vector3::z() } else { Vector3::x() };
+        let helper = if u.z.abs() < 0.9 {
+            Vector3::z()
+        } else {
+            Vector3::x()
+        };
         (helper - u * helper.dot(&u)).normalize()
     });
     (root + u * along + w * height, root + u * d)
@@ -173,14 +191,22 @@ mod tests {
         let joints = forward(
             Point3::origin(),
             Rotation3::identity(),
-            &[(bend(0.0, 0.0), 1.0), (bend(0.0, FRAC_PI_2), 1.0), (bend(FRAC_PI_2, 0.0), 0.5)],
+            &[
+                (bend(0.0, 0.0), 1.0),
+                (bend(0.0, FRAC_PI_2), 1.0),
+                (bend(FRAC_PI_2, 0.0), 0.5),
+            ],
         );
         assert!((joints[1] - Point3::new(1.0, 0.0, 0.0)).norm() < 1e-12);
         assert!((joints[2] - Point3::new(1.0, 0.0, 1.0)).norm() < 1e-12);
         // Yaw after pitching up turns about the bone's own local z.
         assert!((joints[3] - joints[2]).norm() - 0.5 < 1e-12);
         // A yaw of a quarter turn from +x points along +y.
-        let side = forward(Point3::origin(), bend(FRAC_PI_2, 0.0), &[(bend(0.0, 0.0), 2.0)]);
+        let side = forward(
+            Point3::origin(),
+            bend(FRAC_PI_2, 0.0),
+            &[(bend(0.0, 0.0), 2.0)],
+        );
         assert!((side[1] - Point3::new(0.0, 2.0, 0.0)).norm() < 1e-12);
     }
 
@@ -208,8 +234,12 @@ mod tests {
             assert!((0.0..=1.0).contains(&lift(t)));
         }
         // Biased up, it rests near 1 more than half the time.
-        let high = (0..1000).filter(|&i| dwell(i as f64 * 0.002, 2.0, 0.0, 4.0, 0.3) > 0.9).count();
-        let low = (0..1000).filter(|&i| dwell(i as f64 * 0.002, 2.0, 0.0, 4.0, 0.3) < 0.1).count();
+        let high = (0..1000)
+            .filter(|&i| dwell(i as f64 * 0.002, 2.0, 0.0, 4.0, 0.3) > 0.9)
+            .count();
+        let low = (0..1000)
+            .filter(|&i| dwell(i as f64 * 0.002, 2.0, 0.0, 4.0, 0.3) < 0.1)
+            .count();
         assert!(high > 500 && low > 200, "{high} high, {low} low");
     }
 
@@ -218,7 +248,10 @@ mod tests {
         let colours: Vec<_> = (0..12).map(|i| palette(i, 12, 10.0)).collect();
         for (i, c) in colours.iter().enumerate() {
             let (max, min) = (*c.iter().max().unwrap(), *c.iter().min().unwrap());
-            assert!(max >= 200 && max - min >= 120, "colour {i} {c:?} is too grey or dark");
+            assert!(
+                max >= 200 && max - min >= 120,
+                "colour {i} {c:?} is too grey or dark"
+            );
             for d in &colours[..i] {
                 assert_ne!(c, d);
             }

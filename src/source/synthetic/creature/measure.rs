@@ -153,7 +153,11 @@ pub fn fairness(pose: &CreaturePose) -> Fairness {
             }
             let near = |k: usize, other: &Bone| -> Vec<Point3> {
                 let samples = outside[k].as_deref().unwrap_or(&[]);
-                samples.iter().copied().filter(|p| other.capsule.sdf(p) < reach).collect()
+                samples
+                    .iter()
+                    .copied()
+                    .filter(|p| other.capsule.sdf(p) < reach)
+                    .collect()
             };
             let near_j = near(i, bj);
             if near_j.is_empty() {
@@ -215,7 +219,10 @@ mod tests {
             let r = fairness(&two_limbs(gap));
             assert!((r.limb_clearance - gap).abs() < 1e-9);
             // A lower bound within the sampling tolerance of the true gap.
-            assert!(r.outside_gap <= gap + 1e-12 && r.outside_gap > gap - 0.4 * r.voxel, "{gap}: {r:?}");
+            assert!(
+                r.outside_gap <= gap + 1e-12 && r.outside_gap > gap - 0.4 * r.voxel,
+                "{gap}: {r:?}"
+            );
         }
         let touching = fairness(&two_limbs(-0.01));
         assert!(touching.limb_clearance < 0.0);

@@ -162,7 +162,11 @@ impl Creature {
 
     /// The limb tip names, in the fixed order of [`CreaturePose::tips`].
     pub fn tip_names(&self) -> Vec<String> {
-        self.kind.tip_names().iter().map(|s| s.to_string()).collect()
+        self.kind
+            .tip_names()
+            .iter()
+            .map(|s| s.to_string())
+            .collect()
     }
 
     /// The creature at `time_s` seconds (any real time; every animation is

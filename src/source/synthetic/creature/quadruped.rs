@@ -9,8 +9,7 @@ use crate::geometry::{Point3, Vector3};
 use std::f64::consts::{PI, TAU};
 
 /// One line for `--help`.
-pub(super) const DESCRIPTION: &str =
-    "camel-like quadruped, ~60 cm tall: four walking legs, neck and head, a hump that is not a limb (5 tips)";
+pub(super) const DESCRIPTION: &str = "camel-like quadruped, ~60 cm tall: four walking legs, neck and head, a hump that is not a limb (5 tips)";
 
 /// Tip names: the head, then the legs (front left, front right, hind left,
 /// hind right).
@@ -38,14 +37,20 @@ pub(super) fn chains(t: f64) -> Vec<Chain> {
     let mut chains = vec![
         Chain::new(
             "torso",
-            vec![Point3::new(-0.165, 0.0, 0.40), Point3::new(0.055, 0.0, 0.41)],
+            vec![
+                Point3::new(-0.165, 0.0, 0.40),
+                Point3::new(0.055, 0.0, 0.41),
+            ],
             vec![0.085, 0.08],
             colour(0),
             None,
         ),
         Chain::new(
             "hump",
-            vec![Point3::new(-0.095, 0.0, 0.485), Point3::new(-0.045, 0.0, 0.495)],
+            vec![
+                Point3::new(-0.095, 0.0, 0.485),
+                Point3::new(-0.045, 0.0, 0.495),
+            ],
             vec![0.055, 0.045],
             colour(1),
             None,
@@ -62,12 +67,22 @@ pub(super) fn chains(t: f64) -> Vec<Chain> {
             (bend(0.0, -1.75 + 0.12 * wave(t, GAIT_PERIOD, 1.5)), 0.085),
         ],
     );
-    chains.push(Chain::new("head", neck, vec![0.04, 0.032, 0.028, 0.03], colour(2), Some(0)));
+    chains.push(Chain::new(
+        "head",
+        neck,
+        vec![0.04, 0.032, 0.028, 0.03],
+        colour(2),
+        Some(0),
+    ));
     // Legs: a pace, left legs together, right legs half a cycle later.
     for (k, name) in TIP_NAMES.iter().enumerate().skip(1) {
         let front = k <= 2;
         let side = if k % 2 == 1 { 1.0 } else { -1.0 };
-        let hip = Point3::new(if front { FRONT_X } else { HIND_X }, side * HALF_TRACK, HIP_HEIGHT);
+        let hip = Point3::new(
+            if front { FRONT_X } else { HIND_X },
+            side * HALF_TRACK,
+            HIP_HEIGHT,
+        );
         let phase = TAU * t / GAIT_PERIOD + if side > 0.0 { 0.0 } else { PI };
         let foot = Point3::new(
             hip.x + STRIDE * phase.cos(),
@@ -77,7 +92,13 @@ pub(super) fn chains(t: f64) -> Vec<Chain> {
         // Front knees bend forward, hind knees backward.
         let knee_side = Vector3::x() * if front { 1.0 } else { -1.0 };
         let (knee, foot) = two_bone_ik(&hip, &foot, THIGH, SHIN, &knee_side);
-        chains.push(Chain::new(name, vec![hip, knee, foot], LEG_RADII.to_vec(), colour(2 + k), Some(k)));
+        chains.push(Chain::new(
+            name,
+            vec![hip, knee, foot],
+            LEG_RADII.to_vec(),
+            colour(2 + k),
+            Some(k),
+        ));
     }
     chains
 }

@@ -66,7 +66,13 @@ pub(super) fn chains(t: f64) -> Vec<Chain> {
             })
             .collect();
         let joints = forward(root, bend(a, -0.04), &segments);
-        chains.push(Chain::new(name, joints, ARM_RADII.to_vec(), palette(k + 1, 6, 20.0), Some(k)));
+        chains.push(Chain::new(
+            name,
+            joints,
+            ARM_RADII.to_vec(),
+            palette(k + 1, 6, 20.0),
+            Some(k),
+        ));
     }
     chains
 }

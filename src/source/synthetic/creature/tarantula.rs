@@ -11,13 +11,12 @@ use crate::geometry::{Point3, Vector3};
 use std::f64::consts::{PI, TAU};
 
 /// One line for `--help`.
-pub(super) const DESCRIPTION: &str =
-    "tarantula, ~12 cm leg span, legs ~5 mm thick: eight walking legs, two pedipalps, an abdomen (11 tips)";
+pub(super) const DESCRIPTION: &str = "tarantula, ~12 cm leg span, legs ~5 mm thick: eight walking legs, two pedipalps, an abdomen (11 tips)";
 
 /// Tip names: left legs front to back, right legs, pedipalps, abdomen.
 pub(super) const TIP_NAMES: [&str; 11] = [
-    "leg_l1", "leg_l2", "leg_l3", "leg_l4", "leg_r1", "leg_r2", "leg_r3", "leg_r4", "palp_l", "palp_r",
-    "abdomen",
+    "leg_l1", "leg_l2", "leg_l3", "leg_l4", "leg_r1", "leg_r2", "leg_r3", "leg_r4", "palp_l",
+    "palp_r", "abdomen",
 ];
 
 /// Height of the leg roots above the floor, metres.
@@ -51,12 +50,15 @@ pub(super) fn chains(t: f64) -> Vec<Chain> {
     let colour = |i: usize| palette(i, 12, 15.0);
     let mut chains = vec![Chain::new(
         "cephalothorax",
-        vec![Point3::new(-0.004, 0.0, ROOT_HEIGHT), Point3::new(0.010, 0.0, ROOT_HEIGHT)],
+        vec![
+            Point3::new(-0.004, 0.0, ROOT_HEIGHT),
+            Point3::new(0.010, 0.0, ROOT_HEIGHT),
+        ],
         vec![0.0095, 0.0085],
         colour(0),
         None,
     )];
-    for k in 0..8 {
+    for (k, name) in TIP_NAMES.iter().enumerate().take(8) {
         let (side, i) = if k < 4 { (1.0, k) } else { (-1.0, k - 4) };
         let azimuth = side * LEG_AZIMUTH[i];
         let root = Point3::new(LEG_ROOT_X[i], side * ROOT_Y, ROOT_HEIGHT);
@@ -75,7 +77,7 @@ pub(super) fn chains(t: f64) -> Vec<Chain> {
         let ankle = foot - tarsus;
         let (knee, ankle) = two_bone_ik(&root, &ankle, FEMUR, TIBIA, &Vector3::z());
         chains.push(Chain::new(
-            TIP_NAMES[k],
+            name,
             vec![root, knee, ankle, ankle + tarsus],
             LEG_RADII.to_vec(),
             colour(1 + k),
@@ -87,16 +89,34 @@ pub(super) fn chains(t: f64) -> Vec<Chain> {
     for (k, side) in [(8, 1.0), (9, -1.0)] {
         let palp = forward(
             Point3::new(0.0165, side * 0.003, 0.011),
-            bend(side * 0.25 + 0.08 * wave(t, 1.3, 0.0), -0.2 + 0.12 * wave(t, 0.9, side * 0.8)),
+            bend(
+                side * 0.25 + 0.08 * wave(t, 1.3, 0.0),
+                -0.2 + 0.12 * wave(t, 0.9, side * 0.8),
+            ),
             &[(bend(0.0, 0.0), 0.009), (bend(0.0, -0.4), 0.007)],
         );
-        chains.push(Chain::new(TIP_NAMES[k], palp, vec![0.0018, 0.0016, 0.0014], colour(1 + k), Some(k)));
+        chains.push(Chain::new(
+            TIP_NAMES[k],
+            palp,
+            vec![0.0018, 0.0016, 0.0014],
+            colour(1 + k),
+            Some(k),
+        ));
     }
     let abdomen = forward(
         Point3::new(-0.0155, 0.0, 0.014),
-        bend(PI + 0.08 * wave(t, 3.1, 0.0), -0.05 + 0.05 * wave(t, 2.3, 1.0)),
+        bend(
+            PI + 0.08 * wave(t, 3.1, 0.0),
+            -0.05 + 0.05 * wave(t, 2.3, 1.0),
+        ),
         &[(bend(0.0, 0.0), 0.011), (bend(0.0, 0.1), 0.016)],
     );
-    chains.push(Chain::new("abdomen", abdomen, vec![0.003, 0.0065, 0.0115], colour(11), Some(10)));
+    chains.push(Chain::new(
+        "abdomen",
+        abdomen,
+        vec![0.003, 0.0065, 0.0115],
+        colour(11),
+        Some(10),
+    ));
     chains
 }

@@ -25,7 +25,11 @@ fn frames(c: &Creature) -> Vec<CreaturePose> {
 #[test]
 #[ignore = "diagnostic: prints the fairness figures of every creature"]
 fn print_fairness_figures() {
-    for (kind, scale) in CreatureKind::ALL.iter().map(|k| (*k, 1.0)).chain([(CreatureKind::Tarantula, 3.0)]) {
+    for (kind, scale) in CreatureKind::ALL
+        .iter()
+        .map(|k| (*k, 1.0))
+        .chain([(CreatureKind::Tarantula, 3.0)])
+    {
         let c = creature(kind, scale);
         let poses = frames(&c);
         let mut worst_gap = (f64::INFINITY, None);
@@ -41,7 +45,10 @@ fn print_fairness_figures() {
                 worst_gap = (fair.gap_voxels(), Some((f, fair.closest.clone())));
             }
             if fair.limb_clearance / fair.voxel < clearance.0 {
-                clearance = (fair.limb_clearance / fair.voxel, Some((f, fair.tightest.clone())));
+                clearance = (
+                    fair.limb_clearance / fair.voxel,
+                    Some((f, fair.tightest.clone())),
+                );
             }
             *counts.entry(pose.visible_tips()).or_insert(0) += 1;
             min_z = min_z.min(pose_bounds(pose).min[2]);
@@ -85,11 +92,13 @@ fn print_fairness_figures() {
     }
 }
 
-
 /// The sequences every claim is checked on: each creature at scale 1, and
 /// the tarantula at scale 3.
 fn checked_creatures() -> Vec<Creature> {
-    let mut all: Vec<Creature> = CreatureKind::ALL.iter().map(|k| creature(*k, 1.0)).collect();
+    let mut all: Vec<Creature> = CreatureKind::ALL
+        .iter()
+        .map(|k| creature(*k, 1.0))
+        .collect();
     all.push(creature(CreatureKind::Tarantula, 3.0));
     all
 }
@@ -168,14 +177,29 @@ fn tucked_tips_lie_at_the_body_surface_and_visible_tips_protrude() {
                 let d = body_distance(&pose.bones, &tip.position);
                 let protrusion = tip_protrusion(&pose.bones, k).expect("every limb has a bone");
                 if tip.visible {
-                    assert!(d >= 0.0 && protrusion >= 2.0 * v, "{} frame {f}: visible {} does not protrude", c.kind(), tip.name);
+                    assert!(
+                        d >= 0.0 && protrusion >= 2.0 * v,
+                        "{} frame {f}: visible {} does not protrude",
+                        c.kind(),
+                        tip.name
+                    );
                 } else {
-                    assert!(d <= v, "{} frame {f}: tucked {} is {:.2} voxels out", c.kind(), tip.name, d / v);
+                    assert!(
+                        d <= v,
+                        "{} frame {f}: tucked {} is {:.2} voxels out",
+                        c.kind(),
+                        tip.name,
+                        d / v
+                    );
                 }
             }
         }
         if c.kind() != CreatureKind::Biped {
-            assert!(poses.iter().all(|p| p.tips.iter().all(|t| t.visible)), "{}: a tip hides", c.kind());
+            assert!(
+                poses.iter().all(|p| p.tips.iter().all(|t| t.visible)),
+                "{}: a tip hides",
+                c.kind()
+            );
         }
     }
     // The biped's arms: each hides and shows; when most deeply tucked the
@@ -184,18 +208,37 @@ fn tucked_tips_lie_at_the_body_surface_and_visible_tips_protrude() {
     let biped = creature(CreatureKind::Biped, 1.0);
     let poses = frames(&biped);
     for k in [1, 2] {
-        assert!(poses.iter().any(|p| !p.tips[k].visible) && poses.iter().any(|p| p.tips[k].visible));
+        assert!(
+            poses.iter().any(|p| !p.tips[k].visible) && poses.iter().any(|p| p.tips[k].visible)
+        );
         let protrusion = |p: &CreaturePose| tip_protrusion(&p.bones, k).unwrap() / default_voxel(p);
-        let deepest = poses.iter().min_by(|a, b| protrusion(a).total_cmp(&protrusion(b))).unwrap();
+        let deepest = poses
+            .iter()
+            .min_by(|a, b| protrusion(a).total_cmp(&protrusion(b)))
+            .unwrap();
         let v = default_voxel(deepest);
-        assert!(limb_reach(deepest, k, v / 2.0) <= v, "a tucked arm shows in a silhouette");
-        assert!(poses.iter().map(protrusion).fold(f64::NEG_INFINITY, f64::max) > 10.0);
+        assert!(
+            limb_reach(deepest, k, v / 2.0) <= v,
+            "a tucked arm shows in a silhouette"
+        );
+        assert!(
+            poses
+                .iter()
+                .map(protrusion)
+                .fold(f64::NEG_INFINITY, f64::max)
+                > 10.0
+        );
     }
 }
 
 #[test]
 fn each_creature_has_its_number_of_tips() {
-    let expected = [(CreatureKind::Starfish, 5), (CreatureKind::Quadruped, 5), (CreatureKind::Biped, 5), (CreatureKind::Tarantula, 11)];
+    let expected = [
+        (CreatureKind::Starfish, 5),
+        (CreatureKind::Quadruped, 5),
+        (CreatureKind::Biped, 5),
+        (CreatureKind::Tarantula, 11),
+    ];
     for (kind, count) in expected {
         let c = creature(kind, 1.0);
         assert_eq!(c.tip_names().len(), count);
@@ -222,7 +265,8 @@ fn every_bone_and_tip_stays_inside_the_capture_volume() {
         for (f, pose) in frames(&c).iter().enumerate() {
             let b = pose_bounds(pose);
             assert!(
-                volume.inflated(1e-12).contains(&Point3::from(b.min)) && volume.inflated(1e-12).contains(&Point3::from(b.max)),
+                volume.inflated(1e-12).contains(&Point3::from(b.min))
+                    && volume.inflated(1e-12).contains(&Point3::from(b.max)),
                 "{} x{} frame {f}: bones leave the volume: {b:?}",
                 c.kind(),
                 c.scale()
@@ -240,19 +284,35 @@ fn animation_is_continuous_and_moves_every_tip() {
         for f in 1..poses.len() {
             for (a, b) in poses[f - 1].tips.iter().zip(&poses[f].tips) {
                 let step = (a.position - b.position).norm();
-                assert!(step < 0.06 * size, "{} frame {f}: {} jumps {step} m", c.kind(), a.name);
+                assert!(
+                    step < 0.06 * size,
+                    "{} frame {f}: {} jumps {step} m",
+                    c.kind(),
+                    a.name
+                );
             }
         }
         // Over 4 s every tip travels at least 1 % of the creature's size.
         for k in 0..poses[0].tips.len() {
             let start = poses[0].tips[k].position;
-            let range = poses.iter().map(|p| (p.tips[k].position - start).norm()).fold(0.0, f64::max);
-            assert!(range > 0.01 * size, "{}: {} barely moves ({range} m)", c.kind(), poses[0].tips[k].name);
+            let range = poses
+                .iter()
+                .map(|p| (p.tips[k].position - start).norm())
+                .fold(0.0, f64::max);
+            assert!(
+                range > 0.01 * size,
+                "{}: {} barely moves ({range} m)",
+                c.kind(),
+                poses[0].tips[k].name
+            );
         }
         // Continuous in time, not only at frames: a microsecond moves nothing.
         let (p, q) = (c.pose(1.234), c.pose(1.234 + 1e-6));
         for (a, b) in p.bones.iter().zip(&q.bones) {
-            assert!((a.capsule.a - b.capsule.a).norm() < 1e-5 && (a.capsule.b - b.capsule.b).norm() < 1e-5);
+            assert!(
+                (a.capsule.a - b.capsule.a).norm() < 1e-5
+                    && (a.capsule.b - b.capsule.b).norm() < 1e-5
+            );
         }
     }
 }
@@ -261,24 +321,45 @@ fn animation_is_continuous_and_moves_every_tip() {
 fn creatures_have_their_designed_sizes_and_stand_on_the_floor_at_the_centre() {
     let size = |k| creature(k, 1.0).rest_bounds();
     let star = size(CreatureKind::Starfish).size();
-    assert!((0.40..=0.50).contains(&star[0].max(star[1])), "starfish {star:?}");
+    assert!(
+        (0.40..=0.50).contains(&star[0].max(star[1])),
+        "starfish {star:?}"
+    );
     let biped = size(CreatureKind::Biped).size();
     assert!((0.65..=0.75).contains(&biped[2]), "biped {biped:?}");
     let spider = size(CreatureKind::Tarantula).size();
-    assert!((0.10..=0.14).contains(&spider[0].max(spider[1])), "tarantula {spider:?}");
+    assert!(
+        (0.10..=0.14).contains(&spider[0].max(spider[1])),
+        "tarantula {spider:?}"
+    );
     let camel = size(CreatureKind::Quadruped).size();
     assert!(camel.iter().all(|s| *s < 0.75), "quadruped {camel:?}");
     for kind in CreatureKind::ALL {
         let b = size(kind);
         let centre = b.centre();
         let half = 0.5 * b.size()[0].max(b.size()[1]);
-        assert!(centre.x.abs() < 0.2 * half && centre.y.abs() < 0.2 * half, "{kind} is off centre: {centre}");
-        assert!(b.min[2].abs() < 1e-3, "{kind} does not touch the floor: {}", b.min[2]);
+        assert!(
+            centre.x.abs() < 0.2 * half && centre.y.abs() < 0.2 * half,
+            "{kind} is off centre: {centre}"
+        );
+        assert!(
+            b.min[2].abs() < 1e-3,
+            "{kind} does not touch the floor: {}",
+            b.min[2]
+        );
     }
     // The tarantula's legs are a few millimetres thick.
     let pose = creature(CreatureKind::Tarantula, 1.0).pose(0.0);
-    let thickest = pose.bones.iter().filter(|b| b.name.starts_with("leg_")).map(|b| 2.0 * b.capsule.radius_a.max(b.capsule.radius_b)).fold(0.0, f64::max);
-    assert!((0.004..=0.006).contains(&thickest), "leg thickness {thickest}");
+    let thickest = pose
+        .bones
+        .iter()
+        .filter(|b| b.name.starts_with("leg_"))
+        .map(|b| 2.0 * b.capsule.radius_a.max(b.capsule.radius_b))
+        .fold(0.0, f64::max);
+    assert!(
+        (0.004..=0.006).contains(&thickest),
+        "leg thickness {thickest}"
+    );
 }
 
 #[test]
@@ -294,7 +375,10 @@ fn scale_enlarges_the_creature_about_its_centre_on_the_floor() {
         assert_eq!(a.visible, b.visible);
     }
     for bad in [0.0, -1.0, f64::NAN, f64::INFINITY] {
-        assert!(matches!(Creature::new(CreatureKind::Biped, bad), Err(CreatureError::BadScale(_))));
+        assert!(matches!(
+            Creature::new(CreatureKind::Biped, bad),
+            Err(CreatureError::BadScale(_))
+        ));
     }
 }
 
@@ -303,11 +387,18 @@ fn the_hump_is_body_not_a_limb() {
     let camel = creature(CreatureKind::Quadruped, 1.0);
     assert!(!camel.tip_names().iter().any(|n| n.contains("hump")));
     for pose in frames(&camel).iter().step_by(10) {
-        let hump: Vec<_> = pose.bones.iter().filter(|b| b.name.starts_with("hump.")).collect();
+        let hump: Vec<_> = pose
+            .bones
+            .iter()
+            .filter(|b| b.name.starts_with("hump."))
+            .collect();
         assert!(!hump.is_empty() && hump.iter().all(|b| b.limb.is_none()));
         let top = |b: &Bone| b.capsule.bounding_box().max[2];
         let torso = pose.bones.iter().find(|b| b.name == "torso.1").unwrap();
-        assert!(hump.iter().map(|b| top(b)).fold(0.0, f64::max) > top(torso) + 0.04, "the hump is a visible bump");
+        assert!(
+            hump.iter().map(|b| top(b)).fold(0.0, f64::max) > top(torso) + 0.04,
+            "the hump is a visible bump"
+        );
     }
 }
 
@@ -317,15 +408,26 @@ fn bones_are_named_by_part_and_body_comes_first() {
         let c = creature(kind, 1.0);
         let pose = c.pose(0.3);
         let first_limb = pose.bones.iter().position(|b| b.limb.is_some()).unwrap();
-        assert!(pose.bones[first_limb..].iter().all(|b| b.limb.is_some()), "{kind}: body first");
+        assert!(
+            pose.bones[first_limb..].iter().all(|b| b.limb.is_some()),
+            "{kind}: body first"
+        );
         for b in &pose.bones[first_limb..] {
             let part = b.name.rsplit_once('.').unwrap().0;
-            assert_eq!(part, c.tip_names()[b.limb.unwrap()], "{kind}: limb bones are named after their tip");
+            assert_eq!(
+                part,
+                c.tip_names()[b.limb.unwrap()],
+                "{kind}: limb bones are named after their tip"
+            );
         }
         let mut names: Vec<_> = pose.bones.iter().map(|b| &b.name).collect();
         names.sort();
         names.dedup();
-        assert_eq!(names.len(), pose.bones.len(), "{kind}: bone names are unique");
+        assert_eq!(
+            names.len(),
+            pose.bones.len(),
+            "{kind}: bone names are unique"
+        );
     }
 }
 
@@ -335,12 +437,24 @@ fn parts_have_distinct_saturated_colours() {
         let pose = creature(kind, 1.0).pose(0.0);
         let mut by_part = std::collections::BTreeMap::new();
         for b in &pose.bones {
-            let (max, min) = (*b.colour.iter().max().unwrap(), *b.colour.iter().min().unwrap());
-            assert!(max >= 150 && max - min >= 100, "{kind} {}: {:?} is too grey or dark", b.name, b.colour);
+            let (max, min) = (
+                *b.colour.iter().max().unwrap(),
+                *b.colour.iter().min().unwrap(),
+            );
+            assert!(
+                max >= 150 && max - min >= 100,
+                "{kind} {}: {:?} is too grey or dark",
+                b.name,
+                b.colour
+            );
             by_part.insert(b.limb, b.colour);
         }
         let colours: std::collections::BTreeSet<_> = by_part.values().collect();
-        assert_eq!(colours.len(), by_part.len(), "{kind}: each limb and the body have their own colour");
+        assert_eq!(
+            colours.len(),
+            by_part.len(),
+            "{kind}: each limb and the body have their own colour"
+        );
     }
 }
 
@@ -350,7 +464,13 @@ fn creature_names_parse_and_print() {
         assert_eq!(kind.to_string().parse::<CreatureKind>(), Ok(kind));
         assert!(!kind.description().is_empty());
     }
-    assert_eq!(" Tarantula ".parse::<CreatureKind>(), Ok(CreatureKind::Tarantula));
+    assert_eq!(
+        " Tarantula ".parse::<CreatureKind>(),
+        Ok(CreatureKind::Tarantula)
+    );
     let err = "dragon".parse::<CreatureKind>().unwrap_err().to_string();
-    assert!(err.contains("dragon") && CreatureKind::ALL.iter().all(|k| err.contains(k.name())), "{err}");
+    assert!(
+        err.contains("dragon") && CreatureKind::ALL.iter().all(|k| err.contains(k.name())),
+        "{err}"
+    );
 }
