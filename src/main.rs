@@ -1,1 +1,265 @@
-fn main() {}
+//! The `vocap` command line: argument parsing and reporting only; every
+//! stage lives in the library.
+
+use anyhow::{Context, Result, bail};
+use clap::{Args, Parser, Subcommand};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+use vocap::session::{Session, SessionSummary};
+use vocap::source::FrameSource;
+use vocap::source::replay::{ReplayOptions, ReplaySource};
+use vocap::source::synthetic::creature::CreatureKind;
+use vocap::source::synthetic::stage::StageConfig;
+use vocap::source::synthetic::{SynthOptions, synthesize_session};
+
+/// Markerless volumetric motion capture for any articulated creature.
+///
+/// vocap carves a subject's volume from synchronized cameras and extracts its
+/// Spine (Brostow 2004). Start with `vocap demo`.
+#[derive(Parser)]
+#[command(name = "vocap", version, about, long_about)]
+struct Cli {
+    /// More log output (-v: debug, -vv: trace). RUST_LOG overrides.
+    #[arg(short, long, action = clap::ArgAction::Count, global = true)]
+    verbose: u8,
+    /// Only warnings and errors, no progress bars.
+    #[arg(short, long, global = true)]
+    quiet: bool,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Try vocap on the built-in synthetic twenty-camera stage: render a
+    /// creature into a session directory, replay it, print the summary.
+    Demo(DemoArgs),
+    /// Write a synthetic session (and its ground truth beside it).
+    Synth(SynthArgs),
+    /// Print a session's summary: cameras, resolution, frames present and
+    /// dropped per camera, calibration RMS, capture volume.
+    Inspect(InspectArgs),
+}
+
+/// What the synthetic stage renders (shared by `demo` and `synth`).
+#[derive(Args, Clone)]
+struct StageArgs {
+    /// Creature: starfish, quadruped, biped or tarantula.
+    #[arg(long, default_value = "quadruped")]
+    creature: CreatureKind,
+    /// Number of frame sets to render.
+    #[arg(long, default_value_t = 60)]
+    frames: usize,
+    /// Number of cameras on the ring (the thesis' stage has 20).
+    #[arg(long, default_value_t = 20)]
+    cameras: usize,
+    /// Image size WIDTHxHEIGHT in pixels.
+    #[arg(long, default_value = "640x480", value_parser = parse_size)]
+    size: (u32, u32),
+    /// Enlarge the creature by this factor (e.g. 3 for a tarantula you can see).
+    #[arg(long, default_value_t = 1.0)]
+    scale: f64,
+    /// Frames per second of the session.
+    #[arg(long, default_value_t = 30.0)]
+    fps: f64,
+    /// Random seed of cameras, clutter and noise (same seed, same session).
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+}
+
+#[derive(Args)]
+struct DemoArgs {
+    #[command(flatten)]
+    stage: StageArgs,
+    /// Session directory to write (default: <temp>/vocap-demo, replaced).
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+#[derive(Args)]
+struct SynthArgs {
+    #[command(flatten)]
+    stage: StageArgs,
+    /// Session directory to create; the truth goes to <OUT>.truth.json.
+    #[arg(long)]
+    out: PathBuf,
+    /// Replace OUT if it already exists.
+    #[arg(long)]
+    force: bool,
+}
+
+#[derive(Args)]
+struct InspectArgs {
+    /// Session directory (holding session.toml).
+    session: PathBuf,
+}
+
+fn parse_size(s: &str) -> Result<(u32, u32), String> {
+    let (w, h) = s
+        .split_once(['x', 'X'])
+        .ok_or_else(|| format!("`{s}`: expected WIDTHxHEIGHT, e.g. 640x480"))?;
+    let w: u32 = w
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{s}`: bad width `{w}`"))?;
+    let h: u32 = h
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{s}`: bad height `{h}`"))?;
+    if !(16..=8192).contains(&w) || !(16..=8192).contains(&h) {
+        return Err(format!("`{s}`: width and height must be 16..8192 pixels"));
+    }
+    Ok((w, h))
+}
+
+fn main() {
+    let cli = Cli::parse();
+    init_logging(cli.verbose, cli.quiet);
+    let result = match cli.command {
+        Command::Demo(args) => demo(args, cli.quiet),
+        Command::Synth(args) => synth(args, cli.quiet),
+        Command::Inspect(args) => inspect(&args.session),
+    };
+    if let Err(e) = result {
+        eprintln!("error: {e:#}");
+        std::process::exit(1);
+    }
+}
+
+fn init_logging(verbose: u8, quiet: bool) {
+    let level = match (quiet, verbose) {
+        (true, _) => "warn",
+        (false, 0) => "info",
+        (false, 1) => "debug",
+        _ => "trace",
+    };
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(format!("vocap={level},warn")));
+    tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
+        .with_target(false)
+        .compact()
+        .init();
+}
+
+fn synth_options(stage: &StageArgs, quiet: bool) -> Result<SynthOptions> {
+    if stage.frames == 0 {
+        bail!("--frames must be at least 1");
+    }
+    if !(2..=64).contains(&stage.cameras) {
+        bail!("--cameras must be between 2 and 64 (got {})", stage.cameras);
+    }
+    if !(stage.scale > 0.0 && stage.scale.is_finite()) {
+        bail!("--scale must be a positive number (got {})", stage.scale);
+    }
+    if !(stage.fps > 0.0 && stage.fps.is_finite()) {
+        bail!("--fps must be a positive number (got {})", stage.fps);
+    }
+    Ok(SynthOptions {
+        creature: stage.creature,
+        scale: stage.scale,
+        frames: stage.frames,
+        fps: stage.fps,
+        stage: StageConfig {
+            cameras: stage.cameras,
+            width: stage.size.0,
+            height: stage.size.1,
+            seed: stage.seed,
+            ..StageConfig::default()
+        },
+        progress: !quiet,
+    })
+}
+
+fn synth(args: SynthArgs, quiet: bool) -> Result<()> {
+    let options = synth_options(&args.stage, quiet)?;
+    prepare_out(&args.out, args.force)?;
+    let report = synthesize_session(&options, &args.out)
+        .with_context(|| format!("writing synthetic session {}", args.out.display()))?;
+    println!("{report}");
+    Ok(())
+}
+
+/// Refuse to overwrite an existing directory unless asked to.
+fn prepare_out(out: &Path, force: bool) -> Result<()> {
+    if out.exists() {
+        if !force {
+            bail!(
+                "{} already exists; choose another --out or pass --force to replace it",
+                out.display()
+            );
+        }
+        std::fs::remove_dir_all(out).with_context(|| format!("removing {}", out.display()))?;
+    }
+    Ok(())
+}
+
+fn inspect(dir: &Path) -> Result<()> {
+    let session = Session::open(dir)?;
+    println!("{}", SessionSummary::new(&session));
+    Ok(())
+}
+
+fn demo(args: DemoArgs, quiet: bool) -> Result<()> {
+    let started = Instant::now();
+    let options = synth_options(&args.stage, quiet)?;
+    let out = args
+        .out
+        .unwrap_or_else(|| std::env::temp_dir().join("vocap-demo"));
+    if out.exists() {
+        // The demo directory is ours to replace; refuse anything else.
+        if !out.join("session.toml").exists() {
+            bail!(
+                "{} exists and is not a vocap session; choose another --out",
+                out.display()
+            );
+        }
+        std::fs::remove_dir_all(&out).with_context(|| format!("removing {}", out.display()))?;
+    }
+    println!(
+        "vocap demo: a synthetic {} on a {}-camera stage at {}x{}, {} frames",
+        options.creature,
+        options.stage.cameras,
+        options.stage.width,
+        options.stage.height,
+        options.frames
+    );
+    let report = synthesize_session(&options, &out)
+        .with_context(|| format!("writing synthetic session {}", out.display()))?;
+
+    let session = Session::open(&out)?;
+    println!("\n{}", SessionSummary::new(&session));
+
+    let replay_started = Instant::now();
+    let mut source = ReplaySource::new(session, ReplayOptions::default())?;
+    let (mut sets, mut frames) = (0usize, 0usize);
+    while let Some(set) = source.next_frame_set()? {
+        sets += 1;
+        frames += set.present();
+    }
+    let replay_s = replay_started.elapsed().as_secs_f64();
+
+    println!("\nTimings");
+    println!(
+        "  render    {:>8.2} s  {:>7.1} frame sets/s",
+        report.render_s,
+        options.frames as f64 / report.render_s.max(1e-9)
+    );
+    println!("  write     {:>8.2} s", report.write_s);
+    println!(
+        "  replay    {:>8.2} s  {:>7.1} frame sets/s ({frames} images in {sets} frame sets)",
+        replay_s,
+        sets as f64 / replay_s.max(1e-9)
+    );
+    println!("  total     {:>8.2} s", started.elapsed().as_secs_f64());
+    println!("\nProduced");
+    println!("  session   {}", out.display());
+    println!("  truth     {}", report.truth_path.display());
+    println!(
+        "\nNext: `vocap inspect {}`; the later stages (carving, skeleton, Spine) will run here too.",
+        out.display()
+    );
+    Ok(())
+}

@@ -91,7 +91,7 @@ impl CapsuleFromOrigin {
         } else {
             None
         };
-        let (centre, radius) = capsule_bounding_sphere(capsule);
+        let (centre, radius) = capsule.bounding_sphere();
         let bound_oc = centre - origin;
         Self {
             origin: *origin,
@@ -228,15 +228,6 @@ fn sphere_entry(m: f64, c2: f64, r: f64) -> Option<f64> {
     }
     let t = -m - h.sqrt();
     (t >= 0.0).then_some(t)
-}
-
-/// A sphere containing the whole capsule: centred at the middle of the axis,
-/// radius half the axis length plus the larger radius (world, session
-/// units). Used to cull capsules against cameras and rays.
-pub fn capsule_bounding_sphere(capsule: &Capsule) -> (Point3, f64) {
-    let centre = nalgebra::center(&capsule.a, &capsule.b);
-    let radius = 0.5 * (capsule.b - capsule.a).norm() + capsule.radius_a.max(capsule.radius_b);
-    (centre, radius)
 }
 
 impl Capsule {

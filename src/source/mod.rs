@@ -32,7 +32,8 @@ pub struct FrameSet {
     pub index: usize,
     /// Nominal time of the set, nanoseconds on the session clock.
     pub timestamp_ns: u64,
-    /// One entry per camera, in calibration order.
+    /// One entry per camera, in the session's camera order (the
+    /// `[[cameras]]` of session.toml; [`FrameSource::cameras`]).
     pub frames: Vec<Option<CameraFrame>>,
 }
 

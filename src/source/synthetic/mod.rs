@@ -13,11 +13,19 @@
 //! - `stage`: the ring of cameras around the capture volume.
 //! - `render`: ray casting the capsules through the distorted camera model
 //!   over a cluttered, noisy background.
+//! - `source`: the stage as an in-memory [`crate::source::FrameSource`].
+//! - `recording`: the stage written as a session directory plus its truth
+//!   (`vocap synth`, `vocap demo`).
 
 pub mod creature;
+pub mod recording;
 pub mod render;
+pub mod source;
 pub mod stage;
 pub mod truth;
+
+pub use recording::{SynthOptions, SynthReport, synthesize_session};
+pub use source::SyntheticSource;
 
 use crate::geometry::{Capsule, Point3};
 

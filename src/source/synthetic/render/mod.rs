@@ -29,7 +29,7 @@ pub use background::{BACKGROUND_MAX, BACKGROUND_MIN};
 pub use shade::MIN_CONTRAST;
 
 use super::Bone;
-use crate::geometry::ray_capsule::{CapsuleFromOrigin, capsule_bounding_sphere};
+use crate::geometry::ray_capsule::CapsuleFromOrigin;
 use crate::geometry::{Camera, Point2, Point3, Vector3};
 use image::{GrayImage, RgbImage};
 use nalgebra::Rotation3;
@@ -166,7 +166,7 @@ struct Prepared {
 impl Prepared {
     /// `None` when the bone cannot appear in this camera.
     fn new(bone: &Bone, label: u32, view: &View) -> Option<Self> {
-        let (centre, radius) = capsule_bounding_sphere(&bone.capsule);
+        let (centre, radius) = bone.capsule.bounding_sphere();
         let c = view.rotation * (centre - view.origin);
         let rect = if c.z > radius * (1.0 + 1e-9) + 1e-12 {
             // Exact extent of the sphere's image: the tangent planes
