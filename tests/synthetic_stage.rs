@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::{convex_hull, fill_convex, iou, s, vocap_ok};
+use common::{iou, projected_silhouette, s, vocap_ok};
 use vocap::session::Session;
 use vocap::source::FrameSource;
 use vocap::source::replay::{ReplayOptions, ReplaySource};
@@ -12,32 +12,6 @@ use vocap::source::synthetic::truth::Truth;
 
 /// Foreground threshold of the segmentation stage (thesis 4.2: 20/255).
 const THRESHOLD: i16 = 20;
-
-/// Silhouette of the truth's capsules in one camera, built only from the
-/// forward camera model: dense surface samples of each capsule are
-/// projected with `Camera::project`, and the pixel centres inside the
-/// convex hull of each capsule's projected samples are foreground (a
-/// capsule is convex; lens distortion bends its outline by far less than a
-/// pixel over one bone).
-fn projected_mask(
-    camera: &vocap::geometry::Camera,
-    truth: &vocap::source::synthetic::truth::TruthFrame,
-) -> Vec<bool> {
-    let (w, h) = (camera.width as usize, camera.height as usize);
-    let mut mask = vec![false; w * h];
-    for bone in &truth.bones {
-        let capsule = bone.capsule();
-        let spacing = 0.25 * capsule.radius_a.min(capsule.radius_b);
-        let projected: Vec<[f64; 2]> = capsule
-            .surface_samples(spacing)
-            .iter()
-            .filter_map(|p| camera.project(p))
-            .map(|p| [p.x, p.y])
-            .collect();
-        fill_convex(&convex_hull(&projected), w, h, &mut mask);
-    }
-    mask
-}
 
 #[test]
 fn every_creature_renders_its_truth_in_every_camera() {
@@ -68,6 +42,7 @@ fn every_creature_renders_its_truth_in_every_camera() {
             .collect();
         let mut source = ReplaySource::new(session, ReplayOptions::default()).unwrap();
         let mut sets = 0;
+        let mut worst_iou = f64::INFINITY;
         while let Some(set) = source.next_frame_set().unwrap() {
             sets += 1;
             let frame = &truth.frames[set.index];
@@ -98,7 +73,8 @@ fn every_creature_renders_its_truth_in_every_camera() {
                     .zip(plate.pixels())
                     .map(|(a, b)| (0..3).any(|k| (a[k] as i16 - b[k] as i16).abs() > THRESHOLD))
                     .collect();
-                let truth_mask = projected_mask(camera, frame);
+                let capsules: Vec<_> = frame.bones.iter().map(|b| b.capsule()).collect();
+                let truth_mask = projected_silhouette(camera, &capsules);
                 let fg = truth_mask.iter().filter(|&&m| m).count();
                 assert!(
                     fg > 0 && fg < truth_mask.len(),
@@ -106,6 +82,7 @@ fn every_creature_renders_its_truth_in_every_camera() {
                     camera.name
                 );
                 let score = iou(&differs, &truth_mask);
+                worst_iou = worst_iou.min(score);
                 assert!(
                     score >= 0.98,
                     "{creature} frame {} camera {}: IoU {score:.4} (rendered {} px, truth {fg} px)",
@@ -116,5 +93,6 @@ fn every_creature_renders_its_truth_in_every_camera() {
             }
         }
         assert_eq!(sets, 4, "{creature}: replayed frame sets");
+        eprintln!("{creature}: lowest foreground IoU over 4 frames x 6 cameras: {worst_iou:.4}");
     }
 }

@@ -5,6 +5,7 @@
 
 use std::path::Path;
 use std::process::{Command, Output};
+use vocap::geometry::{Camera, Capsule, Point2, Vector3};
 
 /// Run the real `vocap` binary with `args`; panics with its output when it
 /// fails and `expect_success` is set.
@@ -79,38 +80,93 @@ pub fn convex_hull(points: &[[f64; 2]]) -> Vec<[f64; 2]> {
     hull
 }
 
-/// Fill the pixels whose centres lie inside a convex counter-clockwise
-/// polygon into `mask` (row-major, `width` x `height`).
-pub fn fill_convex(poly: &[[f64; 2]], width: usize, height: usize, mask: &mut [bool]) {
-    if poly.len() < 3 {
-        return;
-    }
-    let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
-    for q in poly {
-        x0 = x0.min(q[0]);
-        y0 = y0.min(q[1]);
-        x1 = x1.max(q[0]);
-        y1 = y1.max(q[1]);
-    }
-    let clamp = |v: f64, n: usize| v.max(0.0).min(n as f64 - 1.0) as usize;
-    let (i0, i1) = (clamp(x0.ceil(), width), clamp(x1.floor(), width));
-    let (j0, j1) = (clamp(y0.ceil(), height), clamp(y1.floor(), height));
-    if x1 < 0.0 || y1 < 0.0 || x0 > width as f64 - 1.0 || y0 > height as f64 - 1.0 {
-        return;
-    }
-    for j in j0..=j1 {
-        for i in i0..=i1 {
-            let (x, y) = (i as f64, j as f64);
-            let inside = (0..poly.len()).all(|k| {
-                let a = poly[k];
-                let b = poly[(k + 1) % poly.len()];
-                (b[0] - a[0]) * (y - a[1]) - (b[1] - a[1]) * (x - a[0]) >= 0.0
-            });
-            if inside {
-                mask[j * width + i] = true;
+/// True when `p` lies inside (or on) a convex counter-clockwise polygon.
+pub fn inside_convex(poly: &[[f64; 2]], p: [f64; 2]) -> bool {
+    poly.len() >= 3
+        && (0..poly.len()).all(|k| {
+            let a = poly[k];
+            let b = poly[(k + 1) % poly.len()];
+            (b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0]) >= 0.0
+        })
+}
+
+/// Ground-truth silhouette of capsules in one camera, by forward
+/// projection of dense samples: for each capsule, the rims (tangent
+/// circles seen from the camera centre) of 33 spheres along its axis,
+/// which lie in the capsule's solid and whose hull is the capsule's
+/// outline, are projected by the pinhole part of the camera model into
+/// normalized image coordinates, where a capsule's projection is exactly
+/// convex (perspective maps the convex hull of the two end spheres to the
+/// convex hull of their images). A pixel is foreground when its centre,
+/// mapped through the lens model into normalized coordinates, falls in
+/// some capsule's hull. Independent of the renderer's ray casting.
+pub fn projected_silhouette(camera: &Camera, capsules: &[Capsule]) -> Vec<bool> {
+    const SPHERES: usize = 32;
+    const RIM: usize = 512;
+    let (w, h) = (camera.width as usize, camera.height as usize);
+    let centre = camera.centre();
+    let hulls: Vec<(Vec<[f64; 2]>, [f64; 4])> = capsules
+        .iter()
+        .filter_map(|c| {
+            let mut pts = Vec::with_capacity((SPHERES + 1) * RIM);
+            for k in 0..=SPHERES {
+                let t = k as f64 / SPHERES as f64;
+                let s = c.a + (c.b - c.a) * t;
+                let r = c.radius_a + (c.radius_b - c.radius_a) * t;
+                let to_cam = centre - s;
+                let d = to_cam.norm();
+                if d <= r {
+                    return None; // camera inside the capsule: not a stage case
+                }
+                let axis = to_cam / d;
+                let rim_centre = s + axis * (r * r / d);
+                let rim_radius = r * (d * d - r * r).sqrt() / d;
+                let u = axis
+                    .cross(&if axis.x.abs() < 0.9 {
+                        Vector3::x()
+                    } else {
+                        Vector3::y()
+                    })
+                    .normalize();
+                let v = axis.cross(&u);
+                for m in 0..RIM {
+                    let phi = std::f64::consts::TAU * m as f64 / RIM as f64;
+                    let p = rim_centre + (u * phi.cos() + v * phi.sin()) * rim_radius;
+                    let q = camera.pose.apply(&p);
+                    if q.z <= 0.0 {
+                        return None;
+                    }
+                    pts.push([q.x / q.z, q.y / q.z]);
+                }
             }
+            let hull = convex_hull(&pts);
+            let mut bb = [f64::MAX, f64::MAX, f64::MIN, f64::MIN];
+            for q in &hull {
+                bb = [
+                    bb[0].min(q[0]),
+                    bb[1].min(q[1]),
+                    bb[2].max(q[0]),
+                    bb[3].max(q[1]),
+                ];
+            }
+            Some((hull, bb))
+        })
+        .collect();
+    let mut mask = vec![false; w * h];
+    for j in 0..h {
+        for i in 0..w {
+            let n = camera.undistort_pixel(&Point2::new(i as f64, j as f64));
+            let p = [n.x, n.y];
+            mask[j * w + i] = hulls.iter().any(|(hull, bb)| {
+                p[0] >= bb[0]
+                    && p[0] <= bb[2]
+                    && p[1] >= bb[1]
+                    && p[1] <= bb[3]
+                    && inside_convex(hull, p)
+            });
         }
     }
+    mask
 }
 
 /// Intersection over union of two masks; 0 when both are empty.
@@ -128,14 +184,14 @@ pub fn iou(a: &[bool], b: &[bool]) -> f64 {
 }
 
 #[test]
-fn hull_and_fill_of_a_square() {
+fn hull_of_a_square_and_points_inside() {
     let pts = [[0.5, 0.5], [3.5, 0.5], [3.5, 2.5], [0.5, 2.5], [2.0, 1.0]];
     let hull = convex_hull(&pts);
     assert_eq!(hull.len(), 4);
-    let mut mask = vec![false; 5 * 4];
-    fill_convex(&hull, 5, 4, &mut mask);
-    // Pixel centres (1..=3, 1..=2) are inside.
-    assert_eq!(mask.iter().filter(|&&m| m).count(), 6);
-    assert!(mask[1 * 5 + 1] && mask[2 * 5 + 3] && !mask[0]);
-    assert_eq!(iou(&mask, &mask), 1.0);
+    assert!(inside_convex(&hull, [1.0, 1.0]));
+    assert!(inside_convex(&hull, [3.0, 2.0]));
+    assert!(!inside_convex(&hull, [0.0, 0.0]));
+    assert!(!inside_convex(&hull, [4.0, 1.0]));
+    let mask = [true, false, true];
+    assert!((iou(&mask, &[true, true, true]) - 2.0 / 3.0).abs() < 1e-12);
 }

@@ -414,7 +414,10 @@ impl Renderer {
                     for x in x0..x1 {
                         let index = y * w + x;
                         let d = view.directions[index];
-                        let dir = Vector3::new(d[0] as f64, d[1] as f64, d[2] as f64);
+                        // Renormalize in f64: the casting formulas assume a
+                        // unit direction, and an f32 unit vector is off by
+                        // ~1e-7, which moves silhouettes by ~10 um.
+                        let dir = Vector3::new(d[0] as f64, d[1] as f64, d[2] as f64).normalize();
                         let mut best: Option<(f64, usize, _)> = None;
                         for &k in &candidates {
                             if best.is_some_and(|(bt, _, _)| prepared[k].near > bt) {
