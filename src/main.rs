@@ -63,7 +63,7 @@ struct StageArgs {
     #[arg(long, default_value_t = 30.0)]
     fps: f64,
     /// Random seed of cameras, clutter and noise (same seed, same session).
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 0)]
     seed: u64,
 }
 
@@ -121,9 +121,23 @@ fn main() {
         Command::Inspect(args) => inspect(&args.session),
     };
     if let Err(e) = result {
-        eprintln!("error: {e:#}");
+        eprintln!("error: {}", one_line(&e));
         std::process::exit(1);
     }
+}
+
+/// The error and its causes on one line, leaving out a cause whose text the
+/// message already quotes (library errors often include their source).
+fn one_line(e: &anyhow::Error) -> String {
+    let mut line = e.to_string();
+    for cause in e.chain().skip(1) {
+        let cause = cause.to_string();
+        if !line.contains(&cause) {
+            line.push_str(": ");
+            line.push_str(&cause);
+        }
+    }
+    line
 }
 
 fn init_logging(verbose: u8, quiet: bool) {

@@ -1,0 +1,225 @@
+//! The real `vocap` binary on small synthetic sessions and on bad input:
+//! every failure is one clear line naming the file, camera or key.
+
+mod common;
+
+use common::{s, vocap_err, vocap_ok};
+use std::fs;
+use std::path::Path;
+
+/// A small synthetic session (3 cameras at 64x48, 2 frames) in `dir`.
+fn small_session(dir: &Path) {
+    vocap_ok(&[
+        "--quiet",
+        "synth",
+        "--creature",
+        "starfish",
+        "--frames",
+        "2",
+        "--cameras",
+        "3",
+        "--size",
+        "64x48",
+        "--out",
+        s(dir),
+    ]);
+}
+
+#[test]
+fn demo_writes_a_session_and_says_where() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("demo");
+    let stdout = vocap_ok(&[
+        "--quiet",
+        "demo",
+        "--frames",
+        "3",
+        "--cameras",
+        "4",
+        "--size",
+        "160x120",
+        "--out",
+        s(&out),
+    ]);
+    assert!(out.join("session.toml").is_file());
+    assert!(tmp.path().join("demo.truth.json").is_file());
+    for cam in ["cam00", "cam01", "cam02", "cam03"] {
+        assert!(
+            out.join("frames").join(cam).join("000002.png").is_file(),
+            "{cam}"
+        );
+        assert!(
+            out.join("background").join(format!("{cam}.png")).is_file(),
+            "{cam}"
+        );
+    }
+    // The summary table, the timings and where the outputs are.
+    assert!(stdout.contains("cam03"), "{stdout}");
+    assert!(stdout.contains("frame sets/s"), "{stdout}");
+    assert!(stdout.contains(s(&out)), "{stdout}");
+    assert!(stdout.contains("12 images in 3 frame sets"), "{stdout}");
+    // A second run replaces its own previous output.
+    vocap_ok(&[
+        "--quiet",
+        "demo",
+        "--frames",
+        "2",
+        "--cameras",
+        "4",
+        "--size",
+        "160x120",
+        "--out",
+        s(&out),
+    ]);
+}
+
+#[test]
+fn inspect_reports_frames_and_drops_per_camera() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("s");
+    small_session(&dir);
+    fs::remove_file(dir.join("frames/cam01/000001.png")).unwrap();
+    let stdout = vocap_ok(&["inspect", s(&dir)]);
+    let line = stdout
+        .lines()
+        .find(|l| l.starts_with("cam01"))
+        .expect("cam01 row");
+    let cols: Vec<&str> = line.split_whitespace().collect();
+    assert_eq!(&cols[..4], &["cam01", "64x48", "1", "1"], "{line}");
+    let line = stdout
+        .lines()
+        .find(|l| l.starts_with("cam00"))
+        .expect("cam00 row");
+    let cols: Vec<&str> = line.split_whitespace().collect();
+    assert_eq!(&cols[..4], &["cam00", "64x48", "2", "0"], "{line}");
+}
+
+#[test]
+fn synth_refuses_bad_options_naming_them() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("x");
+    let o = s(&out);
+    let err = vocap_err(&["synth", "--creature", "dragon", "--out", o]);
+    assert!(err.contains("dragon") && err.contains("tarantula"), "{err}");
+    let err = vocap_err(&["synth", "--size", "0x0", "--out", o]);
+    assert!(err.contains("0x0"), "{err}");
+    let err = vocap_err(&["synth", "--size", "abc", "--out", o]);
+    assert!(err.contains("WIDTHxHEIGHT"), "{err}");
+    let err = vocap_err(&["synth", "--frames", "0", "--out", o]);
+    assert!(err.contains("--frames"), "{err}");
+    let err = vocap_err(&["synth", "--cameras", "1", "--out", o]);
+    assert!(err.contains("--cameras"), "{err}");
+    let err = vocap_err(&["synth", "--scale=-2", "--out", o]);
+    assert!(err.contains("--scale"), "{err}");
+    assert!(!out.exists(), "nothing written on bad options");
+    // An existing directory is not overwritten without --force.
+    small_session(&out);
+    let err = vocap_err(&[
+        "synth",
+        "--frames",
+        "1",
+        "--cameras",
+        "3",
+        "--size",
+        "64x48",
+        "--out",
+        o,
+    ]);
+    assert!(
+        err.contains("already exists") && err.contains("--force"),
+        "{err}"
+    );
+    assert!(
+        out.join("frames/cam00/000001.png").exists(),
+        "the old session is intact"
+    );
+}
+
+#[test]
+fn inspect_names_the_culprit_of_bad_sessions() {
+    let tmp = tempfile::tempdir().unwrap();
+
+    // No such directory / no manifest.
+    let missing = tmp.path().join("nope");
+    let err = vocap_err(&["inspect", s(&missing)]);
+    assert!(err.contains("session.toml"), "{err}");
+    assert_eq!(err.trim().lines().count(), 1, "one line: {err}");
+
+    // Malformed TOML in session.toml: file named, with the line.
+    let dir = tmp.path().join("syntax");
+    small_session(&dir);
+    fs::write(dir.join("session.toml"), "[session\nname = 1\n").unwrap();
+    let err = vocap_err(&["inspect", s(&dir)]);
+    assert!(
+        err.contains("session.toml") && err.contains("line 1"),
+        "{err}"
+    );
+
+    // A missing key.
+    let dir = tmp.path().join("missing-key");
+    small_session(&dir);
+    let text = fs::read_to_string(dir.join("session.toml")).unwrap();
+    let text: String = text
+        .lines()
+        .filter(|l| !l.starts_with("fps"))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    fs::write(dir.join("session.toml"), text).unwrap();
+    let err = vocap_err(&["inspect", s(&dir)]);
+    assert!(err.contains("session.toml") && err.contains("fps"), "{err}");
+
+    // A 2x3 camera matrix in calibration.toml: table and key named.
+    let dir = tmp.path().join("matrix");
+    small_session(&dir);
+    let calib = fs::read_to_string(dir.join("calibration.toml")).unwrap();
+    let start = calib.find("matrix = ").unwrap();
+    let end = start + calib[start..].find('\n').unwrap();
+    let calib = format!(
+        "{}matrix = [[100.0, 0.0, 32.0], [0.0, 100.0, 24.0]]{}",
+        &calib[..start],
+        &calib[end..]
+    );
+    fs::write(dir.join("calibration.toml"), calib).unwrap();
+    let err = vocap_err(&["inspect", s(&dir)]);
+    assert!(
+        err.contains("calibration.toml") && err.contains("cam_0") && err.contains("matrix"),
+        "{err}"
+    );
+
+    // A camera missing from the calibration.
+    let dir = tmp.path().join("uncalibrated");
+    small_session(&dir);
+    let calib = fs::read_to_string(dir.join("calibration.toml")).unwrap();
+    let start = calib.find("[cam_2]").unwrap();
+    let end = calib.find("[metadata]").unwrap();
+    fs::write(
+        dir.join("calibration.toml"),
+        format!("{}{}", &calib[..start], &calib[end..]),
+    )
+    .unwrap();
+    let err = vocap_err(&["inspect", s(&dir)]);
+    assert!(
+        err.contains("cam02") && err.contains("calibration.toml"),
+        "{err}"
+    );
+
+    // A frame of the wrong size: camera and file named.
+    let dir = tmp.path().join("size");
+    small_session(&dir);
+    image::RgbImage::new(32, 24)
+        .save(dir.join("frames/cam01/000000.png"))
+        .unwrap();
+    let err = vocap_err(&["inspect", s(&dir)]);
+    assert!(
+        err.contains("cam01") && err.contains("000000.png") && err.contains("32x24"),
+        "{err}"
+    );
+
+    // A corrupt frame file: named, no panic.
+    let dir = tmp.path().join("garbage");
+    small_session(&dir);
+    fs::write(dir.join("frames/cam02/000001.png"), b"not a png at all").unwrap();
+    let err = vocap_err(&["inspect", s(&dir)]);
+    assert!(err.contains("000001.png"), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+}
