@@ -20,7 +20,10 @@ fn the_example_calibration_is_the_default_stage() {
             a.name
         );
         assert!(
-            a.pose.rotation.angle_to(&b.pose.rotation) < 1e-12,
+            (a.pose.rotation.matrix() - b.pose.rotation.matrix())
+                .abs()
+                .max()
+                < 1e-12,
             "{}",
             a.name
         );
