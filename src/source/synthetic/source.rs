@@ -81,3 +81,43 @@ impl FrameSource for SyntheticSource {
         }))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::source::synthetic::creature::CreatureKind;
+    use crate::source::synthetic::stage::{StageConfig, stage_cameras};
+
+    #[test]
+    fn yields_every_frame_set_with_its_timestamp_and_the_recorded_images() {
+        let stage = StageConfig {
+            cameras: 3,
+            width: 64,
+            height: 48,
+            ..StageConfig::default()
+        };
+        let renderer = Arc::new(Renderer::new(stage_cameras(&stage).unwrap(), 7));
+        let creature = Creature::new(CreatureKind::Biped, 1.0).unwrap();
+        let mut source = SyntheticSource::new(creature.clone(), renderer.clone(), 25.0, 3);
+        assert_eq!(source.cameras().len(), 3);
+        assert_eq!(source.remaining(), Some(3));
+        let mut seen = 0;
+        while let Some(set) = source.next_frame_set().unwrap() {
+            assert_eq!(set.index, seen);
+            assert_eq!(set.timestamp_ns, seen as u64 * 40_000_000);
+            assert_eq!(set.present(), 3);
+            let expected =
+                renderer.render_frame_set(&creature.pose(seen as f64 / 25.0).bones, seen);
+            for (frame, image) in set.frames.iter().zip(&expected) {
+                let frame = frame.as_ref().unwrap();
+                assert_eq!(frame.sequence, Some(seen as u64));
+                assert_eq!(frame.timestamp_ns, set.timestamp_ns);
+                assert!(*frame.image == *image, "same pose and seed, same image");
+            }
+            seen += 1;
+            assert_eq!(source.remaining(), Some(3 - seen));
+        }
+        assert_eq!(seen, 3);
+        assert!(source.next_frame_set().unwrap().is_none());
+    }
+}
