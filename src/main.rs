@@ -62,6 +62,13 @@ struct StageArgs {
     /// Frames per second of the session.
     #[arg(long, default_value_t = 30.0)]
     fps: f64,
+    /// Render the empty stage for the first N frames (listed as the
+    /// session's empty_frames; their median is a background).
+    #[arg(long, default_value_t = 0, value_name = "N")]
+    empty_frames: usize,
+    /// Do not write the clean plates background/<cam>.png.
+    #[arg(long)]
+    no_backgrounds: bool,
     /// Random seed of cameras, clutter and noise (same seed, same session).
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -183,6 +190,8 @@ fn synth_options(stage: &StageArgs, quiet: bool) -> Result<SynthOptions> {
             seed: stage.seed,
             ..StageConfig::default()
         },
+        empty_frames: stage.empty_frames,
+        backgrounds: !stage.no_backgrounds,
         progress: !quiet,
     })
 }
@@ -257,6 +266,10 @@ fn demo(args: DemoArgs, quiet: bool) -> Result<()> {
 
     println!("\nTimings");
     println!(
+        "  setup     {:>8.2} s  (ray tables, backgrounds)",
+        report.setup_s
+    );
+    println!(
         "  render    {:>8.2} s  {:>7.1} frame sets/s",
         report.render_s,
         options.frames as f64 / report.render_s.max(1e-9)
@@ -271,6 +284,16 @@ fn demo(args: DemoArgs, quiet: bool) -> Result<()> {
     println!("\nProduced");
     println!("  session   {}", out.display());
     println!("  truth     {}", report.truth_path.display());
+    let tips: Vec<String> = report
+        .visible_tips
+        .iter()
+        .map(|(tips, n)| format!("{tips} tips in {n} frames"))
+        .collect();
+    println!(
+        "  the truth has {} visible limb tips ({})",
+        report.creature,
+        tips.join(", ")
+    );
     println!(
         "\nNext: `vocap inspect {}`; the later stages (carving, skeleton, Spine) will run here too.",
         out.display()

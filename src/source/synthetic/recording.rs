@@ -29,6 +29,13 @@ pub struct SynthOptions {
     pub fps: f64,
     /// The camera stage (count, resolution, ring, volume, seed).
     pub stage: StageConfig,
+    /// Frames rendered with the subject absent before it appears: frames
+    /// `0..empty_frames` show the empty stage and are listed as the
+    /// manifest's `empty_frames` (their temporal median is a background,
+    /// thesis 4.2); the creature's clock starts at frame `empty_frames`.
+    pub empty_frames: usize,
+    /// Write the clean plates `background/<cam>.png` (default true).
+    pub backgrounds: bool,
     /// Show a progress bar on stderr.
     pub progress: bool,
 }
@@ -41,6 +48,8 @@ impl Default for SynthOptions {
             frames: 60,
             fps: 30.0,
             stage: StageConfig::default(),
+            empty_frames: 0,
+            backgrounds: true,
             progress: false,
         }
     }
@@ -75,8 +84,10 @@ pub struct SynthReport {
     pub truth_path: PathBuf,
     /// Creature name.
     pub creature: String,
-    /// Frame sets written.
+    /// Frame sets written (including empty ones).
     pub frames: usize,
+    /// Of which the first ones show the empty stage.
+    pub empty_frames: usize,
     /// Cameras.
     pub cameras: usize,
     /// Image size.
@@ -108,6 +119,13 @@ impl fmt::Display for SynthReport {
             "synthetic {}: {} frame sets x {} cameras at {}x{}",
             self.creature, self.frames, self.cameras, self.width, self.height
         )?;
+        if self.empty_frames > 0 {
+            writeln!(
+                f,
+                "  empty stage        frames 0..{} (subject absent)",
+                self.empty_frames - 1
+            )?;
+        }
         let hist: Vec<String> = self
             .visible_tips
             .iter()
@@ -143,6 +161,12 @@ pub fn synthesize_session(options: &SynthOptions, dir: &Path) -> Result<SynthRep
     if options.frames == 0 {
         return Err(SynthError::Options("frames must be at least 1".into()));
     }
+    if options.empty_frames >= options.frames {
+        return Err(SynthError::Options(format!(
+            "{} empty frames leave none of the {} frames for the subject",
+            options.empty_frames, options.frames
+        )));
+    }
     if !(options.fps.is_finite() && options.fps > 0.0) {
         return Err(SynthError::Options(format!(
             "fps must be positive, got {}",
@@ -166,7 +190,7 @@ pub fn synthesize_session(options: &SynthOptions, dir: &Path) -> Result<SynthRep
             fps: options.fps,
             frames: Some(options.frames),
             units: "m".into(),
-            empty_frames: None,
+            empty_frames: (options.empty_frames > 0).then(|| [0, options.empty_frames - 1]),
         },
         cameras: cameras
             .iter()
@@ -186,6 +210,9 @@ pub fn synthesize_session(options: &SynthOptions, dir: &Path) -> Result<SynthRep
     let mut write_s = 0.0;
     let started = Instant::now();
     (0..n_cams).into_par_iter().try_for_each(|c| {
+        if !options.backgrounds {
+            return Ok(());
+        }
         writer
             .write_background(c, &renderer.clean_plate(c, options.stage.seed))
             .map(drop)
@@ -208,9 +235,11 @@ pub fn synthesize_session(options: &SynthOptions, dir: &Path) -> Result<SynthRep
     let mut render_s = 0.0;
     let mut poses = Vec::with_capacity(options.frames);
     for i in 0..options.frames {
-        let pose = creature.pose(i as f64 / options.fps);
+        let subject = i >= options.empty_frames;
+        let pose = creature.pose((i as f64 - options.empty_frames as f64) / options.fps);
         let t = Instant::now();
-        let images = renderer.render_frame_set(&pose.bones, i);
+        let bones: &[_] = if subject { &pose.bones } else { &[] };
+        let images = renderer.render_frame_set(bones, i);
         render_s += t.elapsed().as_secs_f64();
         let t = Instant::now();
         images
@@ -218,7 +247,9 @@ pub fn synthesize_session(options: &SynthOptions, dir: &Path) -> Result<SynthRep
             .enumerate()
             .try_for_each(|(c, image)| writer.write_frame(c, i, image).map(drop))?;
         write_s += t.elapsed().as_secs_f64();
-        poses.push((i, pose));
+        if subject {
+            poses.push((i, pose));
+        }
         bar.inc(1);
     }
     bar.finish_and_clear();
@@ -241,6 +272,7 @@ pub fn synthesize_session(options: &SynthOptions, dir: &Path) -> Result<SynthRep
         truth_path: truth_file,
         creature: options.creature.to_string(),
         frames: options.frames,
+        empty_frames: options.empty_frames,
         cameras: n_cams,
         width: options.stage.width,
         height: options.stage.height,
