@@ -290,7 +290,7 @@ fn demo(args: DemoArgs, quiet: bool) -> Result<()> {
         .map(|(tips, n)| format!("{tips} tips in {n} frames"))
         .collect();
     println!(
-        "  the truth has {} visible limb tips ({})",
+        "  the {} shows {} (the true number of visible limb tips)",
         report.creature,
         tips.join(", ")
     );
