@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::{iou, projected_silhouette, s, vocap_ok};
+use common::{convex_hull, inside_convex, iou, projected_silhouette, s, vocap_ok};
 use vocap::session::Session;
 use vocap::source::FrameSource;
 use vocap::source::replay::{ReplayOptions, ReplaySource};
@@ -95,4 +95,17 @@ fn every_creature_renders_its_truth_in_every_camera() {
         assert_eq!(sets, 4, "{creature}: replayed frame sets");
         eprintln!("{creature}: lowest foreground IoU over 4 frames x 6 cameras: {worst_iou:.4}");
     }
+}
+
+#[test]
+fn hull_of_a_square_and_points_inside() {
+    let pts = [[0.5, 0.5], [3.5, 0.5], [3.5, 2.5], [0.5, 2.5], [2.0, 1.0]];
+    let hull = convex_hull(&pts);
+    assert_eq!(hull.len(), 4);
+    assert!(inside_convex(&hull, [1.0, 1.0]));
+    assert!(inside_convex(&hull, [3.0, 2.0]));
+    assert!(!inside_convex(&hull, [0.0, 0.0]));
+    assert!(!inside_convex(&hull, [4.0, 1.0]));
+    let mask = [true, false, true];
+    assert!((iou(&mask, &[true, true, true]) - 2.0 / 3.0).abs() < 1e-12);
 }

@@ -44,6 +44,13 @@ impl FrameSet {
     }
 }
 
+/// Nominal capture time of frame set `index` at `fps` frames per second,
+/// nanoseconds from the first frame: the clock of synchronous sessions
+/// (FORMATS.md 1: no timestamps.csv) and of the synthetic stage.
+pub fn nominal_timestamp_ns(index: usize, fps: f64) -> u64 {
+    (index as f64 * 1e9 / fps).round() as u64
+}
+
 /// Errors of a frame source, naming the camera, frame or file concerned.
 #[derive(Debug, thiserror::Error)]
 pub enum SourceError {

@@ -10,7 +10,7 @@
 //! was dropped (no file) is `None` in its set. Frame sets with fewer than 2
 //! cameras are still yielded; the pipeline skips and reports them.
 
-use super::{CameraFrame, FrameSet, FrameSource, SourceError};
+use super::{CameraFrame, FrameSet, FrameSource, SourceError, nominal_timestamp_ns};
 use crate::geometry::Camera;
 use crate::session::Session;
 use rayon::prelude::*;
@@ -74,23 +74,18 @@ pub struct ReplaySource {
     clock: Option<(Instant, u64)>,
 }
 
-/// Nominal time of frame `i` at `fps`, ns.
-fn nominal_ns(i: usize, fps: f64) -> u64 {
-    (i as f64 * 1e9 / fps).round() as u64
-}
-
 /// Frame set `i` = frame `i` of every camera (no timestamps.csv).
 fn plan_by_index(session: &Session) -> Vec<PlannedSet> {
     let fps = session.fps();
     (0..session.frame_count())
         .map(|i| PlannedSet {
             index: i,
-            timestamp_ns: nominal_ns(i, fps),
+            timestamp_ns: nominal_timestamp_ns(i, fps),
             members: (0..session.camera_count())
                 .map(|c| {
                     session.has_frame(c, i).then_some(Member {
                         frame: i,
-                        timestamp_ns: nominal_ns(i, fps),
+                        timestamp_ns: nominal_timestamp_ns(i, fps),
                         sequence: None,
                     })
                 })

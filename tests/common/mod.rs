@@ -10,12 +10,11 @@ use vocap::geometry::{Camera, Capsule, Point2, Vector3};
 /// Run the real `vocap` binary with `args`; panics with its output when it
 /// fails and `expect_success` is set.
 pub fn vocap(args: &[&str]) -> Output {
-    let out = Command::new(env!("CARGO_BIN_EXE_vocap"))
+    Command::new(env!("CARGO_BIN_EXE_vocap"))
         .args(args)
         .env("NO_COLOR", "1")
         .output()
-        .expect("run the vocap binary");
-    out
+        .expect("run the vocap binary")
 }
 
 /// Run `vocap` and require success, returning stdout.
@@ -181,17 +180,4 @@ pub fn iou(a: &[bool], b: &[bool]) -> f64 {
     } else {
         inter as f64 / union as f64
     }
-}
-
-#[test]
-fn hull_of_a_square_and_points_inside() {
-    let pts = [[0.5, 0.5], [3.5, 0.5], [3.5, 2.5], [0.5, 2.5], [2.0, 1.0]];
-    let hull = convex_hull(&pts);
-    assert_eq!(hull.len(), 4);
-    assert!(inside_convex(&hull, [1.0, 1.0]));
-    assert!(inside_convex(&hull, [3.0, 2.0]));
-    assert!(!inside_convex(&hull, [0.0, 0.0]));
-    assert!(!inside_convex(&hull, [4.0, 1.0]));
-    let mask = [true, false, true];
-    assert!((iou(&mask, &[true, true, true]) - 2.0 / 3.0).abs() < 1e-12);
 }

@@ -4,7 +4,7 @@
 use super::creature::Creature;
 use super::render::Renderer;
 use crate::geometry::Camera;
-use crate::source::{CameraFrame, FrameSet, FrameSource, SourceError};
+use crate::source::{CameraFrame, FrameSet, FrameSource, SourceError, nominal_timestamp_ns};
 use std::sync::Arc;
 
 /// Renders `frames` frame sets of a creature on a stage, frame i posed at
@@ -36,11 +36,6 @@ impl SyntheticSource {
     }
 }
 
-/// Nominal capture time of frame `i` at `fps`, nanoseconds.
-pub fn frame_timestamp_ns(i: usize, fps: f64) -> u64 {
-    (i as f64 * 1e9 / fps).round() as u64
-}
-
 impl FrameSource for SyntheticSource {
     fn cameras(&self) -> &[Camera] {
         self.renderer.cameras()
@@ -61,7 +56,7 @@ impl FrameSource for SyntheticSource {
         let index = self.next;
         self.next += 1;
         let pose = self.creature.pose(index as f64 / self.fps);
-        let timestamp_ns = frame_timestamp_ns(index, self.fps);
+        let timestamp_ns = nominal_timestamp_ns(index, self.fps);
         let frames = self
             .renderer
             .render_frame_set(&pose.bones, index)
@@ -98,7 +93,7 @@ mod tests {
         };
         let renderer = Arc::new(Renderer::new(stage_cameras(&stage).unwrap(), 7));
         let creature = Creature::new(CreatureKind::Biped, 1.0).unwrap();
-        let mut source = SyntheticSource::new(creature.clone(), renderer.clone(), 25.0, 3);
+        let mut source = SyntheticSource::new(creature, renderer.clone(), 25.0, 3);
         assert_eq!(source.cameras().len(), 3);
         assert_eq!(source.remaining(), Some(3));
         let mut seen = 0;
