@@ -3,6 +3,7 @@
 
 use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand};
+use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 use vocap::session::{Session, SessionSummary};
@@ -10,7 +11,7 @@ use vocap::source::FrameSource;
 use vocap::source::replay::{ReplayOptions, ReplaySource};
 use vocap::source::synthetic::creature::CreatureKind;
 use vocap::source::synthetic::stage::StageConfig;
-use vocap::source::synthetic::{SynthOptions, synthesize_session};
+use vocap::source::synthetic::{SynthOptions, SynthReport, synthesize_session};
 
 /// Markerless volumetric motion capture for any articulated creature.
 ///
@@ -19,10 +20,10 @@ use vocap::source::synthetic::{SynthOptions, synthesize_session};
 #[derive(Parser)]
 #[command(name = "vocap", version, about, long_about)]
 struct Cli {
-    /// More log output (-v: debug, -vv: trace). RUST_LOG overrides.
+    /// More log output (-v: info, -vv: debug, -vvv: trace). RUST_LOG overrides.
     #[arg(short, long, action = clap::ArgAction::Count, global = true)]
     verbose: u8,
-    /// Only warnings and errors, no progress bars.
+    /// Only errors, no progress bars.
     #[arg(short, long, global = true)]
     quiet: bool,
     #[command(subcommand)]
@@ -57,7 +58,7 @@ struct StageArgs {
     #[arg(long, default_value = "640x480", value_parser = parse_size)]
     size: (u32, u32),
     /// Enlarge the creature by this factor (e.g. 3 for a tarantula you can see).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
     scale: f64,
     /// Frames per second of the session.
     #[arg(long, default_value_t = 30.0)]
@@ -149,9 +150,10 @@ fn one_line(e: &anyhow::Error) -> String {
 
 fn init_logging(verbose: u8, quiet: bool) {
     let level = match (quiet, verbose) {
-        (true, _) => "warn",
-        (false, 0) => "info",
-        (false, 1) => "debug",
+        (true, _) => "error",
+        (false, 0) => "warn",
+        (false, 1) => "info",
+        (false, 2) => "debug",
         _ => "trace",
     };
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()
@@ -165,7 +167,7 @@ fn init_logging(verbose: u8, quiet: bool) {
         .init();
 }
 
-fn synth_options(stage: &StageArgs, quiet: bool) -> Result<SynthOptions> {
+fn synth_options(stage: &StageArgs) -> Result<SynthOptions> {
     if stage.frames == 0 {
         bail!("--frames must be at least 1");
     }
@@ -192,31 +194,95 @@ fn synth_options(stage: &StageArgs, quiet: bool) -> Result<SynthOptions> {
         },
         empty_frames: stage.empty_frames,
         backgrounds: !stage.no_backgrounds,
-        progress: !quiet,
     })
 }
 
 fn synth(args: SynthArgs, quiet: bool) -> Result<()> {
-    let options = synth_options(&args.stage, quiet)?;
+    let options = synth_options(&args.stage)?;
     prepare_out(&args.out, args.force)?;
-    let report = synthesize_session(&options, &args.out)
-        .with_context(|| format!("writing synthetic session {}", args.out.display()))?;
+    let report = synthesize(&options, &args.out, quiet)?;
     println!("{report}");
+    println!("{}", report.outputs());
     Ok(())
 }
 
-/// Refuse to overwrite an existing directory unless asked to.
+/// Refuse to overwrite an existing path unless asked to; with `force`,
+/// replace it only when it is a synthetic session (see
+/// [`remove_synthetic_session`]).
 fn prepare_out(out: &Path, force: bool) -> Result<()> {
     if out.exists() {
         if !force {
             bail!(
-                "{} already exists; choose another --out or pass --force to replace it",
+                "{} already exists; choose another --out (or --force to replace a synthetic session there)",
                 out.display()
             );
         }
-        std::fs::remove_dir_all(out).with_context(|| format!("removing {}", out.display()))?;
+        remove_synthetic_session(out)?;
     }
     Ok(())
+}
+
+/// Delete `dir` and its truth file, but only when it is a session that
+/// vocap synthesized (manifest name `synthetic-*`): never a recording,
+/// never another directory, never the working directory or its parents.
+fn remove_synthetic_session(dir: &Path) -> Result<()> {
+    if !dir.is_dir() {
+        bail!(
+            "{} exists and is not a directory; choose another --out",
+            dir.display()
+        );
+    }
+    let target = dir
+        .canonicalize()
+        .with_context(|| format!("resolving {}", dir.display()))?;
+    let cwd = std::env::current_dir()
+        .and_then(|c| c.canonicalize())
+        .context("resolving the working directory")?;
+    if cwd.starts_with(&target) {
+        bail!(
+            "refusing to replace {}: it is the working directory or one of its parents",
+            dir.display()
+        );
+    }
+    let manifest = dir.join(vocap::session::MANIFEST_FILE);
+    let name = vocap::session::SessionManifest::load(&manifest)
+        .map(|m| m.session.name)
+        .map_err(|_| {
+            anyhow::anyhow!(
+                "{} exists and is not a vocap session; choose another --out",
+                dir.display()
+            )
+        })?;
+    if !name.starts_with("synthetic-") {
+        bail!(
+            "{} holds the session `{name}`, not a synthetic one; vocap replaces only synthetic sessions, choose another --out",
+            dir.display()
+        );
+    }
+    std::fs::remove_dir_all(&target).with_context(|| format!("removing {}", dir.display()))?;
+    if let Some(truth) = vocap::source::synthetic::recording::truth_path(&target) {
+        let _ = std::fs::remove_file(truth);
+    }
+    Ok(())
+}
+
+/// Run the synthesis with a progress bar (unless quiet).
+fn synthesize(options: &SynthOptions, out: &Path, quiet: bool) -> Result<SynthReport> {
+    let bar = if quiet {
+        ProgressBar::hidden()
+    } else {
+        let bar = ProgressBar::new(options.frames as u64);
+        bar.set_style(
+            ProgressStyle::with_template("rendering [{bar:30}] {pos}/{len} frame sets ({eta})")
+                .expect("valid template")
+                .progress_chars("=> "),
+        );
+        bar
+    };
+    let report = synthesize_session(options, out, &|n| bar.set_position(n as u64))
+        .with_context(|| format!("writing synthetic session {}", out.display()))?;
+    bar.finish_and_clear();
+    Ok(report)
 }
 
 fn inspect(dir: &Path) -> Result<()> {
@@ -227,19 +293,13 @@ fn inspect(dir: &Path) -> Result<()> {
 
 fn demo(args: DemoArgs, quiet: bool) -> Result<()> {
     let started = Instant::now();
-    let options = synth_options(&args.stage, quiet)?;
+    let options = synth_options(&args.stage)?;
     let out = args
         .out
         .unwrap_or_else(|| std::env::temp_dir().join("vocap-demo"));
     if out.exists() {
-        // The demo directory is ours to replace; refuse anything else.
-        if !out.join("session.toml").exists() {
-            bail!(
-                "{} exists and is not a vocap session; choose another --out",
-                out.display()
-            );
-        }
-        std::fs::remove_dir_all(&out).with_context(|| format!("removing {}", out.display()))?;
+        // A previous demo (a synthetic session) is replaced; nothing else.
+        remove_synthetic_session(&out)?;
     }
     println!(
         "vocap demo: a synthetic {} on a {}-camera stage at {}x{}, {} frames",
@@ -249,8 +309,7 @@ fn demo(args: DemoArgs, quiet: bool) -> Result<()> {
         options.stage.height,
         options.frames
     );
-    let report = synthesize_session(&options, &out)
-        .with_context(|| format!("writing synthetic session {}", out.display()))?;
+    let report = synthesize(&options, &out, quiet)?;
 
     let session = Session::open(&out)?;
     println!("\n{}", SessionSummary::new(&session));
@@ -264,38 +323,19 @@ fn demo(args: DemoArgs, quiet: bool) -> Result<()> {
     }
     let replay_s = replay_started.elapsed().as_secs_f64();
 
-    println!("\nTimings");
+    println!("\n{report}");
     println!(
-        "  setup     {:>8.2} s  (ray tables, backgrounds)",
-        report.setup_s
-    );
-    println!(
-        "  render    {:>8.2} s  {:>7.1} frame sets/s",
-        report.render_s,
-        options.frames as f64 / report.render_s.max(1e-9)
-    );
-    println!("  write     {:>8.2} s", report.write_s);
-    println!(
-        "  replay    {:>8.2} s  {:>7.1} frame sets/s ({frames} images in {sets} frame sets)",
+        "  replay             {:>7.2} s  ({:.1} frame sets/s; {frames} images in {sets} frame sets)",
         replay_s,
         sets as f64 / replay_s.max(1e-9)
     );
-    println!("  total     {:>8.2} s", started.elapsed().as_secs_f64());
-    println!("\nProduced");
-    println!("  session   {}", out.display());
-    println!("  truth     {}", report.truth_path.display());
-    let tips: Vec<String> = report
-        .visible_tips
-        .iter()
-        .map(|(tips, n)| format!("{tips} tips in {n} frames"))
-        .collect();
     println!(
-        "  the {} shows {} (the true number of visible limb tips)",
-        report.creature,
-        tips.join(", ")
+        "  total              {:>7.2} s",
+        started.elapsed().as_secs_f64()
     );
+    println!("\nProduced\n{}", report.outputs());
     println!(
-        "\nNext: `vocap inspect {}`; the later stages (carving, skeleton, Spine) will run here too.",
+        "\nNext: `vocap inspect {}` shows this table again; the later stages (carving, skeleton, Spine) will run here too.",
         out.display()
     );
     Ok(())

@@ -10,7 +10,6 @@ use crate::session::{
     Calibration, CalibrationMetadata, ManifestCamera, SessionError, SessionInfo, SessionManifest,
     SessionWriter,
 };
-use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 use std::fmt;
 use std::path::{Path, PathBuf};
@@ -29,15 +28,14 @@ pub struct SynthOptions {
     pub fps: f64,
     /// The camera stage (count, resolution, ring, volume, seed).
     pub stage: StageConfig,
-    /// Frames rendered with the subject absent before it appears: frames
-    /// `0..empty_frames` show the empty stage and are listed as the
-    /// manifest's `empty_frames` (their temporal median is a background,
-    /// thesis 4.2); the creature's clock starts at frame `empty_frames`.
+    /// Frames rendered with the subject absent: frames `0..empty_frames`
+    /// show the empty stage and are listed as the manifest's `empty_frames`
+    /// (their temporal median is a background, thesis 4.2). The creature's
+    /// clock runs regardless: frame i always shows the pose at `i / fps`
+    /// (the truth's convention), so the first visible pose is not t = 0.
     pub empty_frames: usize,
     /// Write the clean plates `background/<cam>.png` (default true).
     pub backgrounds: bool,
-    /// Show a progress bar on stderr.
-    pub progress: bool,
 }
 
 impl Default for SynthOptions {
@@ -50,7 +48,6 @@ impl Default for SynthOptions {
             stage: StageConfig::default(),
             empty_frames: 0,
             backgrounds: true,
-            progress: false,
         }
     }
 }
@@ -73,6 +70,27 @@ pub enum SynthError {
     /// Bad options.
     #[error("synthetic session: {0}")]
     Options(String),
+    /// The creature would leave the capture volume the cameras frame.
+    #[error(
+        "the {creature} at scale {scale} leaves the capture volume at frame {frame} \
+         (bone {bone} reaches {reach}); the stage frames {volume}: use a scale up to about {max_scale:.2}"
+    )]
+    OutsideVolume {
+        /// Creature name.
+        creature: String,
+        /// Requested scale.
+        scale: f64,
+        /// First frame where it happens.
+        frame: usize,
+        /// The bone that leaves.
+        bone: String,
+        /// Where it reaches (world, m).
+        reach: String,
+        /// The capture volume.
+        volume: String,
+        /// The largest scale that stays inside over these frames.
+        max_scale: f64,
+    },
 }
 
 /// What was written, and how long it took.
@@ -103,12 +121,25 @@ pub struct SynthReport {
     pub render_s: f64,
     /// Seconds spent encoding and writing images.
     pub write_s: f64,
+    /// Bytes of images written (frames and clean plates).
+    pub bytes: u64,
 }
 
 impl SynthReport {
     /// Rendering throughput, frame sets per second.
     pub fn render_rate(&self) -> f64 {
         self.frames as f64 / self.render_s.max(1e-9)
+    }
+
+    /// The histogram of true visible tips, e.g. `4 tips in 74 frames, 5 tips
+    /// in 46 frames`.
+    pub fn tip_histogram(&self) -> String {
+        let parts: Vec<String> = self
+            .visible_tips
+            .iter()
+            .map(|(t, n)| format!("{t} tips in {n} frames"))
+            .collect();
+        parts.join(", ")
     }
 }
 
@@ -122,16 +153,15 @@ impl fmt::Display for SynthReport {
         if self.empty_frames > 0 {
             writeln!(
                 f,
-                "  empty stage        frames 0..{} (subject absent)",
+                "  empty stage        frames 0 to {} (subject absent)",
                 self.empty_frames - 1
             )?;
         }
-        let hist: Vec<String> = self
-            .visible_tips
-            .iter()
-            .map(|(t, n)| format!("{t} tips: {n} frames"))
-            .collect();
-        writeln!(f, "  true visible tips  {}", hist.join(", "))?;
+        writeln!(
+            f,
+            "  truth              {} (true number of visible limb tips)",
+            self.tip_histogram()
+        )?;
         writeln!(f, "  setup              {:>7.2} s", self.setup_s)?;
         writeln!(
             f,
@@ -139,27 +169,125 @@ impl fmt::Display for SynthReport {
             self.render_s,
             self.render_rate()
         )?;
-        writeln!(f, "  encode + write     {:>7.2} s", self.write_s)?;
-        writeln!(f, "  session            {}", self.session_dir.display())?;
-        write!(f, "  truth              {}", self.truth_path.display())
+        write!(
+            f,
+            "  encode + write     {:>7.2} s  ({:.0} MB)",
+            self.write_s,
+            self.bytes as f64 / 1e6
+        )
+    }
+}
+
+impl SynthReport {
+    /// Where the outputs are, one line each.
+    pub fn outputs(&self) -> String {
+        format!(
+            "  session            {}\n  truth file         {}",
+            self.session_dir.display(),
+            self.truth_path.display()
+        )
     }
 }
 
 /// The truth file of a session directory: `<dir>.truth.json` beside it
-/// (FORMATS.md 4: never inside the session).
-pub fn truth_path(session_dir: &Path) -> PathBuf {
-    let name = session_dir
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "session".into());
-    session_dir.with_file_name(format!("{name}.truth.json"))
+/// (FORMATS.md 4: never inside the session). Relative paths such as `.`
+/// are resolved against the working directory first; `None` for a
+/// directory without a name (the filesystem root).
+pub fn truth_path(session_dir: &Path) -> Option<PathBuf> {
+    let dir = std::path::absolute(session_dir).ok()?;
+    // `absolute` keeps `..` components: resolve them lexically.
+    let mut clean = PathBuf::new();
+    for part in dir.components() {
+        match part {
+            std::path::Component::ParentDir => {
+                clean.pop();
+            }
+            std::path::Component::CurDir => {}
+            other => clean.push(other),
+        }
+    }
+    let name = clean.file_name()?.to_string_lossy().into_owned();
+    Some(clean.with_file_name(format!("{name}.truth.json")))
+}
+
+/// Check that every bone of `poses` stays inside `volume`; otherwise the
+/// error says where it leaves and the largest scale that fits.
+fn check_inside_volume(
+    options: &SynthOptions,
+    poses: &[(usize, super::CreaturePose)],
+) -> Result<(), SynthError> {
+    let volume = options.stage.volume;
+    let mut first: Option<(usize, String, String)> = None;
+    let mut bounds = crate::geometry::Aabb::empty();
+    for (i, pose) in poses {
+        for bone in &pose.bones {
+            let b = bone.capsule.bounding_box();
+            bounds.grow(&b.min.into());
+            bounds.grow(&b.max.into());
+            let inside = (0..3).all(|k| b.min[k] >= volume.min[k] && b.max[k] <= volume.max[k]);
+            if !inside && first.is_none() {
+                let reach = format!(
+                    "({:.3}, {:.3}, {:.3}) to ({:.3}, {:.3}, {:.3}) m",
+                    b.min[0], b.min[1], b.min[2], b.max[0], b.max[1], b.max[2]
+                );
+                first = Some((*i, bone.name.clone(), reach));
+            }
+        }
+    }
+    let Some((frame, bone, reach)) = first else {
+        return Ok(());
+    };
+    // Scaling is about the creature's centre on the floor (x, y = centre,
+    // z = 0): the largest factor that keeps the bounds inside.
+    let (cx, cy) = (
+        0.5 * (volume.min[0] + volume.max[0]),
+        0.5 * (volume.min[1] + volume.max[1]),
+    );
+    let mut max_scale = f64::INFINITY;
+    for (k, c) in [(0, cx), (1, cy), (2, 0.0)] {
+        if bounds.max[k] > c {
+            max_scale = max_scale.min((volume.max[k] - c) / (bounds.max[k] - c));
+        }
+        if bounds.min[k] < c {
+            max_scale = max_scale.min((c - volume.min[k]) / (c - bounds.min[k]));
+        }
+    }
+    Err(SynthError::OutsideVolume {
+        creature: options.creature.to_string(),
+        scale: options.scale,
+        frame,
+        bone,
+        reach,
+        volume: format!(
+            "({:.3}, {:.3}, {:.3}) to ({:.3}, {:.3}, {:.3}) m",
+            volume.min[0],
+            volume.min[1],
+            volume.min[2],
+            volume.max[0],
+            volume.max[1],
+            volume.max[2]
+        ),
+        max_scale: max_scale * options.scale,
+    })
 }
 
 /// Render `options` into a new session directory `dir` (which must not
-/// hold a session yet) and write its truth beside it.
-pub fn synthesize_session(options: &SynthOptions, dir: &Path) -> Result<SynthReport, SynthError> {
+/// hold a session yet) and write its truth beside it. `on_frame` is called
+/// after each frame set is written (with the number written so far), for
+/// progress display.
+pub fn synthesize_session(
+    options: &SynthOptions,
+    dir: &Path,
+    on_frame: &dyn Fn(usize),
+) -> Result<SynthReport, SynthError> {
     if options.frames == 0 {
         return Err(SynthError::Options("frames must be at least 1".into()));
+    }
+    if !options.backgrounds && options.empty_frames == 0 {
+        return Err(SynthError::Options(
+            "without clean plates the session has no background: keep them or add empty frames"
+                .into(),
+        ));
     }
     if options.empty_frames >= options.frames {
         return Err(SynthError::Options(format!(
@@ -173,8 +301,14 @@ pub fn synthesize_session(options: &SynthOptions, dir: &Path) -> Result<SynthRep
             options.fps
         )));
     }
+    let truth_file = truth_path(dir)
+        .ok_or_else(|| SynthError::Options(format!("{} cannot hold a session", dir.display())))?;
     let setup = Instant::now();
     let creature = Creature::new(options.creature, options.scale)?;
+    let poses: Vec<(usize, super::CreaturePose)> = (0..options.frames)
+        .map(|i| (i, creature.pose(i as f64 / options.fps)))
+        .collect();
+    check_inside_volume(options, &poses[options.empty_frames..])?;
     let cameras = stage_cameras(&options.stage)?;
     let calibration = Calibration {
         cameras: cameras.clone(),
@@ -209,57 +343,50 @@ pub fn synthesize_session(options: &SynthOptions, dir: &Path) -> Result<SynthRep
 
     let mut write_s = 0.0;
     let started = Instant::now();
-    (0..n_cams).into_par_iter().try_for_each(|c| {
-        if !options.backgrounds {
-            return Ok(());
-        }
-        writer
-            .write_background(c, &renderer.clean_plate(c, options.stage.seed))
-            .map(drop)
-    })?;
+    let mut bytes: u64 = if options.backgrounds {
+        (0..n_cams)
+            .into_par_iter()
+            .map(|c| {
+                let path =
+                    writer.write_background(c, &renderer.clean_plate(c, options.stage.seed))?;
+                Ok(std::fs::metadata(path).map(|m| m.len()).unwrap_or(0))
+            })
+            .collect::<Result<Vec<u64>, SynthError>>()?
+            .iter()
+            .sum()
+    } else {
+        0
+    };
     write_s += started.elapsed().as_secs_f64();
 
-    let bar = if options.progress {
-        let bar = ProgressBar::new(options.frames as u64);
-        bar.set_style(
-            ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} frame sets ({eta})")
-                .expect("valid template")
-                .progress_chars("=> "),
-        );
-        bar.set_prefix("rendering");
-        bar
-    } else {
-        ProgressBar::hidden()
-    };
-
     let mut render_s = 0.0;
-    let mut poses = Vec::with_capacity(options.frames);
-    for i in 0..options.frames {
-        let subject = i >= options.empty_frames;
-        let pose = creature.pose((i as f64 - options.empty_frames as f64) / options.fps);
+    for (i, pose) in &poses {
+        let subject = *i >= options.empty_frames;
         let t = Instant::now();
         let bones: &[_] = if subject { &pose.bones } else { &[] };
-        let images = renderer.render_frame_set(bones, i);
+        let images = renderer.render_frame_set(bones, *i);
         render_s += t.elapsed().as_secs_f64();
         let t = Instant::now();
-        images
+        let written: Vec<PathBuf> = images
             .par_iter()
             .enumerate()
-            .try_for_each(|(c, image)| writer.write_frame(c, i, image).map(drop))?;
+            .map(|(c, image)| writer.write_frame(c, *i, image))
+            .collect::<Result<_, _>>()?;
+        bytes += written
+            .iter()
+            .filter_map(|p| std::fs::metadata(p).ok())
+            .map(|m| m.len())
+            .sum::<u64>();
         write_s += t.elapsed().as_secs_f64();
-        if subject {
-            poses.push((i, pose));
-        }
-        bar.inc(1);
+        on_frame(i + 1);
     }
-    bar.finish_and_clear();
+    let poses: Vec<_> = poses.into_iter().skip(options.empty_frames).collect();
 
     let mut hist = std::collections::BTreeMap::new();
     for (_, pose) in &poses {
         *hist.entry(pose.visible_tips()).or_insert(0usize) += 1;
     }
     let truth = Truth::new(&creature, options.fps, poses);
-    let truth_file = truth_path(dir);
     truth.save(&truth_file)?;
     tracing::info!(
         "wrote {} frame sets of {} cameras to {}",
@@ -280,6 +407,7 @@ pub fn synthesize_session(options: &SynthOptions, dir: &Path) -> Result<SynthRep
         setup_s,
         render_s,
         write_s,
+        bytes,
     })
 }
 
@@ -291,11 +419,21 @@ mod tests {
     fn truth_goes_beside_the_session() {
         assert_eq!(
             truth_path(Path::new("/data/camel-walk")),
-            PathBuf::from("/data/camel-walk.truth.json")
+            Some(PathBuf::from("/data/camel-walk.truth.json"))
         );
+        let cwd = std::env::current_dir().unwrap();
         assert_eq!(
             truth_path(Path::new("out/s1/")),
-            PathBuf::from("out/s1.truth.json")
+            Some(cwd.join("out/s1.truth.json"))
         );
+        // `.` and `..` name real directories: the truth goes beside them,
+        // never inside.
+        let here = truth_path(Path::new(".")).unwrap();
+        assert_eq!(here.parent(), cwd.parent());
+        assert_eq!(
+            truth_path(Path::new("a/b/..")),
+            Some(cwd.join("a.truth.json"))
+        );
+        assert_eq!(truth_path(Path::new("/")), None);
     }
 }
