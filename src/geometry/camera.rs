@@ -91,7 +91,11 @@ impl LensModel {
     /// Invert [`LensModel::distort`]: normalized distorted coordinates to
     /// normalized undistorted ones. Like `cv::undistortPoints` but iterated
     /// to convergence (fixed-point start, Newton refinement), so the round
-    /// trip is exact to ~1e-12 wherever the model is invertible.
+    /// trip is exact to ~1e-12 wherever the model is monotonic, which for a
+    /// real lens covers the whole image (tested for |k1| <= 0.3). Outside
+    /// that region (strong distortion far beyond the image) the result is
+    /// the last iterate and not meaningful; fisheye angles are kept below
+    /// 90 degrees.
     pub fn undistort(&self, d: Vector2<f64>) -> Vector2<f64> {
         match self {
             LensModel::Pinhole { coefficients: c } => {
@@ -152,6 +156,9 @@ impl LensModel {
                         break;
                     }
                 }
+                // Rays at or beyond 90 degrees from the axis have no
+                // pinhole direction (z <= 0): keep theta just inside.
+                let theta = theta.clamp(0.0, std::f64::consts::FRAC_PI_2 - 1e-9);
                 let r = theta.tan();
                 d * (r / theta_d)
             }
