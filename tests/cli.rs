@@ -145,81 +145,57 @@ fn inspect_names_the_culprit_of_bad_sessions() {
     assert!(err.contains("session.toml"), "{err}");
     assert_eq!(err.trim().lines().count(), 1, "one line: {err}");
 
-    // Malformed TOML in session.toml: file named, with the line.
-    let dir = tmp.path().join("syntax");
-    small_session(&dir);
-    fs::write(dir.join("session.toml"), "[session\nname = 1\n").unwrap();
-    let err = vocap_err(&["inspect", s(&dir)]);
-    assert!(
-        err.contains("session.toml") && err.contains("line 1"),
-        "{err}"
-    );
-
-    // A missing key.
-    let dir = tmp.path().join("missing-key");
-    small_session(&dir);
-    let text = fs::read_to_string(dir.join("session.toml")).unwrap();
-    let text: String = text
-        .lines()
-        .filter(|l| !l.starts_with("fps"))
-        .map(|l| format!("{l}\n"))
-        .collect();
-    fs::write(dir.join("session.toml"), text).unwrap();
-    let err = vocap_err(&["inspect", s(&dir)]);
-    assert!(err.contains("session.toml") && err.contains("fps"), "{err}");
-
-    // A 2x3 camera matrix in calibration.toml: table and key named.
-    let dir = tmp.path().join("matrix");
-    small_session(&dir);
-    let calib = fs::read_to_string(dir.join("calibration.toml")).unwrap();
-    let start = calib.find("matrix = ").unwrap();
-    let end = start + calib[start..].find('\n').unwrap();
-    let calib = format!(
-        "{}matrix = [[100.0, 0.0, 32.0], [0.0, 100.0, 24.0]]{}",
-        &calib[..start],
-        &calib[end..]
-    );
-    fs::write(dir.join("calibration.toml"), calib).unwrap();
-    let err = vocap_err(&["inspect", s(&dir)]);
-    assert!(
-        err.contains("calibration.toml") && err.contains("cam_0") && err.contains("matrix"),
-        "{err}"
-    );
-
-    // A camera missing from the calibration.
-    let dir = tmp.path().join("uncalibrated");
-    small_session(&dir);
-    let calib = fs::read_to_string(dir.join("calibration.toml")).unwrap();
-    let start = calib.find("[cam_2]").unwrap();
-    let end = calib.find("[metadata]").unwrap();
-    fs::write(
-        dir.join("calibration.toml"),
-        format!("{}{}", &calib[..start], &calib[end..]),
-    )
-    .unwrap();
-    let err = vocap_err(&["inspect", s(&dir)]);
-    assert!(
-        err.contains("cam02") && err.contains("calibration.toml"),
-        "{err}"
-    );
-
-    // A frame of the wrong size: camera and file named.
-    let dir = tmp.path().join("size");
-    small_session(&dir);
-    image::RgbImage::new(32, 24)
-        .save(dir.join("frames/cam01/000000.png"))
-        .unwrap();
-    let err = vocap_err(&["inspect", s(&dir)]);
-    assert!(
-        err.contains("cam01") && err.contains("000000.png") && err.contains("32x24"),
-        "{err}"
-    );
-
-    // A corrupt frame file: named, no panic.
-    let dir = tmp.path().join("garbage");
-    small_session(&dir);
-    fs::write(dir.join("frames/cam02/000001.png"), b"not a png at all").unwrap();
-    let err = vocap_err(&["inspect", s(&dir)]);
-    assert!(err.contains("000001.png"), "{err}");
-    assert!(!err.contains("panicked"), "{err}");
+    // Each case: a small session broken one way; `inspect` must fail with
+    // one line naming every culprit.
+    let case = |name: &str, expect: &[&str], spoil: &dyn Fn(&Path)| {
+        let dir = tmp.path().join(name);
+        small_session(&dir);
+        spoil(&dir);
+        let err = vocap_err(&["inspect", s(&dir)]);
+        for e in expect {
+            assert!(err.contains(e), "{name}: expected `{e}` in: {err}");
+        }
+        assert_eq!(err.trim().lines().count(), 1, "{name}: one line: {err}");
+        assert!(!err.contains("panicked"), "{name}: {err}");
+    };
+    let edit = |dir: &Path, file: &str, f: &dyn Fn(String) -> String| {
+        let text = fs::read_to_string(dir.join(file)).unwrap();
+        fs::write(dir.join(file), f(text)).unwrap();
+    };
+    case("syntax", &["session.toml", "line 1"], &|d| {
+        fs::write(d.join("session.toml"), "[session\nname = 1\n").unwrap()
+    });
+    case("missing-key", &["session.toml", "fps"], &|d| {
+        edit(d, "session.toml", &|t| {
+            t.lines()
+                .filter(|l| !l.starts_with("fps"))
+                .map(|l| format!("{l}\n"))
+                .collect()
+        })
+    });
+    case("matrix", &["calibration.toml", "cam_0", "matrix"], &|d| {
+        edit(d, "calibration.toml", &|t| {
+            let start = t.find("matrix = ").unwrap();
+            let end = start + t[start..].find('\n').unwrap();
+            format!(
+                "{}matrix = [[100.0, 0.0, 32.0], [0.0, 100.0, 24.0]]{}",
+                &t[..start],
+                &t[end..]
+            )
+        })
+    });
+    case("uncalibrated", &["cam02", "calibration.toml"], &|d| {
+        edit(d, "calibration.toml", &|t| {
+            let (start, end) = (t.find("[cam_2]").unwrap(), t.find("[metadata]").unwrap());
+            format!("{}{}", &t[..start], &t[end..])
+        })
+    });
+    case("size", &["cam01", "000000.png", "32x24"], &|d| {
+        image::RgbImage::new(32, 24)
+            .save(d.join("frames/cam01/000000.png"))
+            .unwrap()
+    });
+    case("garbage", &["cam02", "000001.png"], &|d| {
+        fs::write(d.join("frames/cam02/000001.png"), b"not a png at all").unwrap()
+    });
 }
