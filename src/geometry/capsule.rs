@@ -9,6 +9,7 @@
 //! axis and the query point (coordinates `y` along the axis from `a`, `x`
 //! radially away from it).
 
+use super::basis::perpendicular_pair;
 use super::{Aabb, Point3, Vector3};
 
 /// A tapered capsule: the convex hull of a sphere of radius `radius_a` at
@@ -61,17 +62,6 @@ impl Capsule {
     pub fn radius_at(&self, t: f64) -> f64 {
         let t = t.clamp(0.0, 1.0);
         self.radius_a + t * (self.radius_b - self.radius_a)
-    }
-
-    /// The axis parameter in `[0, 1]` of the axis point nearest to `p` (the
-    /// orthogonal projection onto the segment `a b`, clamped).
-    pub fn closest_axis_param(&self, p: &Point3) -> f64 {
-        let ba = self.b - self.a;
-        let l2 = ba.norm_squared();
-        if l2 < DEGENERATE_AXIS * DEGENERATE_AXIS {
-            return 0.0;
-        }
-        ((p - self.a).dot(&ba) / l2).clamp(0.0, 1.0)
     }
 
     /// Exact signed Euclidean distance from `p` to the surface: negative
@@ -213,7 +203,7 @@ impl Capsule {
                     (self.b, self.radius_b)
                 };
                 let u = Vector3::z();
-                let (e1, e2) = orthonormal_pair(&u);
+                let (e1, e2) = perpendicular_pair(&u);
                 let steps = ((std::f64::consts::PI * r / spacing).ceil() as usize).max(1);
                 let points = (0..=steps)
                     .map(|i| {
@@ -234,40 +224,6 @@ impl Capsule {
         out
     }
 
-    /// Deterministic points covering the solid: every point of the capsule
-    /// (end caps included) lies within `spacing` of a sample. The samples
-    /// are the world-aligned lattice of step `0.6 spacing` inside the
-    /// capsule together with [`Capsule::surface_samples`] at `0.6 spacing`
-    /// (a solid point's nearest lattice point is within `0.52 spacing`; if
-    /// that one is outside, the surface is crossed on the way, and a surface
-    /// sample is within `0.43 spacing` of the crossing). The lattice is
-    /// anchored at the world origin, so neighbouring capsules share it.
-    /// Empty when `spacing` is not positive and finite.
-    pub fn volume_samples(&self, spacing: f64) -> Vec<Point3> {
-        if !(spacing > 0.0 && spacing.is_finite()) {
-            return Vec::new();
-        }
-        let step = 0.6 * spacing;
-        let mut out = self.surface_samples(step);
-        let bounds = self.bounding_box();
-        let range = |i: usize| {
-            let lo = (bounds.min[i] / step).ceil() as i64;
-            let hi = (bounds.max[i] / step).floor() as i64;
-            lo..=hi
-        };
-        for i in range(0) {
-            for j in range(1) {
-                for k in range(2) {
-                    let p = Point3::new(i as f64 * step, j as f64 * step, k as f64 * step);
-                    if self.contains(&p) {
-                        out.push(p);
-                    }
-                }
-            }
-        }
-        out
-    }
-
     /// The axis profile, `None` when one end sphere contains the other (or
     /// the axis has no length), where the capsule is a single sphere.
     fn profile(&self) -> Option<Profile> {
@@ -279,7 +235,7 @@ impl Capsule {
         }
         let axis = ba / length;
         let sin = dr / length;
-        let (e1, e2) = orthonormal_pair(&axis);
+        let (e1, e2) = perpendicular_pair(&axis);
         Some(Profile {
             axis,
             e1,
@@ -357,19 +313,6 @@ impl Profile {
         arc(&mut points, self.length, rb, beta, 0.0);
         points
     }
-}
-
-/// Two unit vectors that complete the unit vector `u` to an orthonormal
-/// frame `(u, e1, e2)`.
-fn orthonormal_pair(u: &Vector3) -> (Vector3, Vector3) {
-    let helper = if u.x.abs() < 0.9 {
-        Vector3::x()
-    } else {
-        Vector3::y()
-    };
-    let e1 = u.cross(&helper).normalize();
-    let e2 = u.cross(&e1);
-    (e1, e2)
 }
 
 #[cfg(test)]

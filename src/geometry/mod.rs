@@ -4,6 +4,7 @@
 //! x right, y down, z forward; pixel centres at integer coordinates).
 
 pub mod aabb;
+pub mod basis;
 pub mod camera;
 pub mod capsule;
 pub mod ray_capsule;

@@ -110,14 +110,11 @@ fn a_sphere_inside_the_other_end_makes_a_sphere() {
 }
 
 #[test]
-fn radius_and_axis_parameter() {
+fn radius_is_interpolated_along_the_axis_and_clamped() {
     let c = cone();
     assert_eq!(c.radius_at(0.0), 2.0);
     assert_eq!(c.radius_at(0.5), 1.5);
     assert_eq!(c.radius_at(2.0), 1.0);
-    assert_eq!(c.closest_axis_param(&Point3::new(1.0, 5.0, 0.0)), 0.25);
-    assert_eq!(c.closest_axis_param(&Point3::new(-1.0, 0.0, 0.0)), 0.0);
-    assert_eq!(c.closest_axis_param(&Point3::new(9.0, 1.0, 1.0)), 1.0);
 }
 
 #[test]
@@ -234,40 +231,4 @@ fn surface_samples_lie_on_the_surface_and_cover_it() {
     for pole in [c.a - u * c.radius_a, c.b + u * c.radius_b] {
         assert!(samples.iter().any(|s| (s - pole).norm() < 1e-12));
     }
-}
-
-#[test]
-fn volume_samples_cover_the_solid_end_caps_included() {
-    let c = Capsule::new(
-        Point3::new(0.01, 0.02, 0.05),
-        Point3::new(0.09, 0.0, 0.07),
-        0.02,
-        0.01,
-    );
-    let spacing = 0.005;
-    let samples = c.volume_samples(spacing);
-    assert!(samples.iter().all(|p| c.sdf(p) < 1e-12));
-    let mut seed = 11;
-    let bounds = c.bounding_box();
-    let mut checked = 0;
-    while checked < 400 {
-        let p = Point3::new(
-            bounds.min[0] + rng(&mut seed) * (bounds.max[0] - bounds.min[0]),
-            bounds.min[1] + rng(&mut seed) * (bounds.max[1] - bounds.min[1]),
-            bounds.min[2] + rng(&mut seed) * (bounds.max[2] - bounds.min[2]),
-        );
-        if !c.contains(&p) {
-            continue;
-        }
-        checked += 1;
-        let nearest = samples
-            .iter()
-            .map(|s| (s - p).norm())
-            .fold(f64::INFINITY, f64::min);
-        assert!(
-            nearest <= spacing,
-            "solid point {p} is {nearest} from every sample"
-        );
-    }
-    assert!(c.volume_samples(0.0).is_empty() && c.volume_samples(f64::NAN).is_empty());
 }
