@@ -5,9 +5,9 @@
 //! showed 4 of its 5 tips (thesis 3.3). The arms never tuck both at once,
 //! so 4 or 5 tips are visible in every frame.
 
-use super::kinematics::{Chain, bend, dwell, forward, lift, palette, two_bone_ik, wave};
+use super::kinematics::{Chain, Gait, bend, dwell, forward, leg_reaching, palette, wave};
 use crate::geometry::{Point3, Vector3};
-use std::f64::consts::{FRAC_PI_2, PI, TAU};
+use std::f64::consts::{FRAC_PI_2, PI};
 
 /// One line for `--help`.
 pub(super) const DESCRIPTION: &str = "biped, ~70 cm tall: head, two walking legs, two arms that alternately punch out and tuck in (4-5 visible tips)";
@@ -27,8 +27,9 @@ const ARM_RADII: [f64; 3] = [0.024, 0.021, 0.019];
 const PUNCH_AZIMUTH: f64 = 0.7;
 /// Elevation of a tucked (hanging) upper arm, radians (nearly straight down).
 const TUCKED_ELEVATION: f64 = -1.47;
-/// Punch cycle period, seconds; fraction bias and sharpness of the dwell.
-const PUNCH_PERIOD: f64 = 2.4;
+/// Punches of each arm per animation cycle (every 2 s); fraction bias and
+/// sharpness of the dwell.
+const PUNCHES: u32 = 2;
 const PUNCH_BIAS: f64 = 0.35;
 const PUNCH_SHARPNESS: f64 = 3.0;
 /// Hip joints: half their separation and height; thigh and shin lengths.
@@ -38,16 +39,22 @@ const THIGH: f64 = 0.15;
 const SHIN: f64 = 0.15;
 /// Leg radius at hip, knee and foot, metres.
 const LEG_RADII: [f64; 3] = [0.034, 0.027, 0.022];
-/// Gait period (s), stride half-length and step height (m).
-const GAIT_PERIOD: f64 = 1.4;
+/// The gait: three steps per animation cycle (1.33 s each), feet lifted
+/// up to 6 cm; the foot's stride half-length, metres.
+const GAIT: Gait = Gait {
+    steps: 3,
+    step_height: 0.06,
+};
 const STRIDE: f64 = 0.04;
-const STEP_HEIGHT: f64 = 0.06;
+/// Head turns (yaw) and nods (pitch) per animation cycle.
+const HEAD_TURNS: u32 = 1;
+const HEAD_NODS: u32 = 2;
 
 /// How far arm `side` (+1 left, -1 right) is extended at `t`: 0 tucked,
 /// 1 punched out. The right arm runs half a cycle behind the left.
 fn extension(t: f64, side: f64) -> f64 {
     let phase = if side > 0.0 { 0.0 } else { PI };
-    dwell(t, PUNCH_PERIOD, phase, PUNCH_SHARPNESS, PUNCH_BIAS)
+    dwell(t, PUNCHES, phase, PUNCH_SHARPNESS, PUNCH_BIAS)
 }
 
 /// The biped's parts at `t` seconds: torso, head, arms, legs.
@@ -65,7 +72,10 @@ pub(super) fn chains(t: f64) -> Vec<Chain> {
         bend(0.0, FRAC_PI_2),
         &[
             (
-                bend(0.15 * wave(t, 3.3, 0.0), 0.12 * wave(t, 2.1, 0.4)),
+                bend(
+                    0.15 * wave(t, HEAD_TURNS, 0.0),
+                    0.12 * wave(t, HEAD_NODS, 0.4),
+                ),
                 0.035,
             ),
             (bend(0.0, 0.0), 0.045),
@@ -99,16 +109,12 @@ pub(super) fn chains(t: f64) -> Vec<Chain> {
     }
     for (k, side) in [(3, 1.0), (4, -1.0)] {
         let hip = Point3::new(0.0, side * HIP_Y, HIP_Z);
-        let phase = TAU * t / GAIT_PERIOD + if side > 0.0 { 0.0 } else { PI };
-        let target = Point3::new(
-            STRIDE * phase.cos(),
-            hip.y,
-            LEG_RADII[2] + STEP_HEIGHT * lift(phase),
-        );
-        let (knee, foot) = two_bone_ik(&hip, &target, THIGH, SHIN, &Vector3::x());
+        let rest = Point3::new(0.0, hip.y, LEG_RADII[2]);
+        let offset = if side > 0.0 { 0.0 } else { PI };
+        let foot = GAIT.foot(&rest, &(Vector3::x() * STRIDE), t, offset);
         chains.push(Chain::new(
             TIP_NAMES[k],
-            vec![hip, knee, foot],
+            leg_reaching(hip, &foot, THIGH, SHIN, &Vector3::x()),
             LEG_RADII.to_vec(),
             colour(1 + k),
             Some(k),

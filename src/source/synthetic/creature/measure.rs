@@ -18,6 +18,7 @@
 
 use super::super::{Bone, CreaturePose};
 use crate::geometry::{Aabb, Point3};
+use std::collections::HashMap;
 
 /// Voxels along the longest side of the subject's box in the carving
 /// stage's default grid (DESIGN.md 3, thesis 4.2).
@@ -58,11 +59,18 @@ pub fn body_distance(bones: &[Bone], p: &Point3) -> f64 {
         .fold(f64::INFINITY, f64::min)
 }
 
+/// The distal bone of limb `limb`: its last bone in `bones` (chains list
+/// their bones proximal first), whose end `b` is the limb tip. `None` when
+/// the limb has no bone.
+pub fn last_bone(bones: &[Bone], limb: usize) -> Option<&Bone> {
+    bones.iter().rev().find(|b| b.limb == Some(limb))
+}
+
 /// How far the end cap of limb tip `limb` reaches beyond the body surface
 /// (its body distance plus the end-cap radius), session units; negative
 /// when the whole cap is buried. `None` when the limb has no bone.
 pub fn tip_protrusion(bones: &[Bone], limb: usize) -> Option<f64> {
-    let last = bones.iter().rev().find(|b| b.limb == Some(limb))?;
+    let last = last_bone(bones, limb)?;
     Some(body_distance(bones, &last.capsule.b) + last.capsule.radius_b)
 }
 
@@ -78,8 +86,9 @@ pub fn visibility_threshold(tip_radius: f64, voxel: f64) -> f64 {
 pub struct Fairness {
     /// The frame's default voxel, session units.
     pub voxel: f64,
-    /// Smallest distance between whole bones of different limbs (body
-    /// included), session units; negative where two limbs interpenetrate.
+    /// Smallest distance between whole bones of different limbs, their
+    /// parts buried in the body included (body bones are not compared),
+    /// session units; negative where two limbs interpenetrate.
     pub limb_clearance: f64,
     /// Smallest gap between the outside parts of different limbs, session
     /// units, a conservative lower bound (the sampled gap minus the
@@ -121,15 +130,8 @@ pub fn fairness(pose: &CreaturePose) -> Fairness {
         tightest: None,
         closest: None,
     };
-    // Outside surface samples per limb bone, computed when first needed.
-    let mut outside: Vec<Option<Vec<Point3>>> = vec![None; limbs.len()];
-    let outside_samples = |bone: &Bone| -> Vec<Point3> {
-        bone.capsule
-            .surface_samples(spacing)
-            .into_iter()
-            .filter(|p| body_distance(&pose.bones, p) > voxel)
-            .collect()
-    };
+    // Surface samples per limb bone, computed when first needed.
+    let mut samples: Vec<Option<Vec<Point3>>> = vec![None; limbs.len()];
     for i in 0..limbs.len() {
         for j in i + 1..limbs.len() {
             let (bi, bj) = (limbs[i], limbs[j]);
@@ -147,16 +149,23 @@ pub fn fairness(pose: &CreaturePose) -> Fairness {
             // Only samples that could be within the cutoff of the other bone.
             let reach = cutoff + tolerance;
             for k in [i, j] {
-                if outside[k].is_none() {
-                    outside[k] = Some(outside_samples(limbs[k]));
+                if samples[k].is_none() {
+                    samples[k] = Some(limbs[k].capsule.surface_samples(spacing));
                 }
             }
+            // The outside samples of limb bone `k` within `reach` of `other`
+            // (its bounding sphere first, the cheap test).
             let near = |k: usize, other: &Bone| -> Vec<Point3> {
-                let samples = outside[k].as_deref().unwrap_or(&[]);
-                samples
+                let (centre, radius) = other.capsule.bounding_sphere();
+                let ball = (radius + reach).powi(2);
+                samples[k]
+                    .as_deref()
+                    .unwrap_or(&[])
                     .iter()
                     .copied()
+                    .filter(|p| (p - centre).norm_squared() < ball)
                     .filter(|p| other.capsule.sdf(p) < reach)
+                    .filter(|p| body_distance(&pose.bones, p) > voxel)
                     .collect()
             };
             let near_j = near(i, bj);
@@ -164,10 +173,7 @@ pub fn fairness(pose: &CreaturePose) -> Fairness {
                 continue;
             }
             let near_i = near(j, bi);
-            let sampled = near_j
-                .iter()
-                .flat_map(|p| near_i.iter().map(move |q| (p - q).norm()))
-                .fold(f64::INFINITY, f64::min);
+            let sampled = nearest_within(&near_j, &near_i, reach);
             let gap = sampled - tolerance;
             if gap < report.outside_gap {
                 report.outside_gap = gap;
@@ -176,6 +182,36 @@ pub fn fairness(pose: &CreaturePose) -> Fairness {
         }
     }
     report
+}
+
+/// The smallest distance between a point of `a` and a point of `b` when
+/// it is below `reach`, `+inf` when no pair is that close. The points of
+/// `b` are hashed into cubes of side `reach`, so each point of `a` is
+/// compared only with those in its own and the 26 neighbouring cubes.
+fn nearest_within(a: &[Point3], b: &[Point3], reach: f64) -> f64 {
+    let cell = |p: &Point3| [0, 1, 2].map(|i| (p[i] / reach).floor() as i64);
+    let mut grid: HashMap<[i64; 3], Vec<Point3>> = HashMap::new();
+    for q in b {
+        grid.entry(cell(q)).or_default().push(*q);
+    }
+    let mut best = f64::INFINITY;
+    for p in a {
+        let [x, y, z] = cell(p);
+        for dx in -1..=1 {
+            for dy in -1..=1 {
+                for dz in -1..=1 {
+                    let Some(points) = grid.get(&[x + dx, y + dy, z + dz]) else {
+                        continue;
+                    };
+                    for q in points {
+                        best = best.min((p - q).norm_squared());
+                    }
+                }
+            }
+        }
+    }
+    let best = best.sqrt();
+    if best < reach { best } else { f64::INFINITY }
 }
 
 #[cfg(test)]
@@ -243,6 +279,30 @@ mod tests {
         let r = fairness(&pose);
         assert!(r.limb_clearance < 0.5 * r.voxel);
         assert!(r.gap_voxels() >= 4.0 - 1e-9, "{r:?}");
+    }
+
+    #[test]
+    fn the_nearest_pair_within_reach_matches_brute_force() {
+        let grid = |n: usize, offset: f64| -> Vec<Point3> {
+            (0..n * n * n)
+                .map(|k| {
+                    let (i, j, l) = (k % n, (k / n) % n, k / (n * n));
+                    Point3::new(
+                        i as f64 * 0.013,
+                        j as f64 * 0.017 + offset,
+                        l as f64 * 0.011,
+                    )
+                })
+                .collect()
+        };
+        let (a, b) = (grid(6, 0.0), grid(5, 0.1234));
+        let brute = a
+            .iter()
+            .flat_map(|p| b.iter().map(move |q| (p - q).norm()))
+            .fold(f64::INFINITY, f64::min);
+        assert!((nearest_within(&a, &b, 0.05) - brute).abs() < 1e-15);
+        assert_eq!(nearest_within(&a, &b, 0.5 * brute), f64::INFINITY);
+        assert_eq!(nearest_within(&a, &[], 1.0), f64::INFINITY);
     }
 
     #[test]

@@ -1,6 +1,8 @@
 //! The synthetic creatures (DESIGN.md, "The synthetic stage"): kinematic
 //! trees of tapered capsules animated by smooth periodic functions of
 //! time, with exact ground truth (bone axes, radii, named limb tips).
+//! Every animation loops with the common cycle [`CYCLE_S`] (4 s): each
+//! motion repeats a whole number of times per cycle.
 //!
 //! Four creatures echo the thesis' subjects (chapter 5): a starfish, a
 //! camel-like quadruped with a hump that is body and not a limb, a biped
@@ -19,6 +21,8 @@
 
 pub mod kinematics;
 pub mod measure;
+
+pub use kinematics::CYCLE_S;
 
 mod biped;
 mod quadruped;
@@ -169,8 +173,9 @@ impl Creature {
             .collect()
     }
 
-    /// The creature at `time_s` seconds (any real time; every animation is
-    /// periodic): its bones (body first, world coordinates, metres) and its
+    /// The creature at `time_s` seconds (any real time; the animation loops
+    /// every [`CYCLE_S`] seconds, so `pose(t + CYCLE_S)` equals `pose(t)`
+    /// up to rounding): its bones (body first, world coordinates, metres) and its
     /// limb tips in the fixed order. A tip is the centre of its limb's last
     /// end cap; it is visible when that cap protrudes from the body by at
     /// least [`measure::visibility_threshold`] (its radius, and two default
@@ -203,7 +208,7 @@ impl Creature {
             .iter()
             .enumerate()
             .map(|(k, name)| {
-                let last = pose.bones.iter().rev().find(|b| b.limb == Some(k));
+                let last = measure::last_bone(&pose.bones, k);
                 let (position, radius) = last
                     .map(|b| (b.capsule.b, b.capsule.radius_b))
                     .unwrap_or((Default::default(), 0.0));

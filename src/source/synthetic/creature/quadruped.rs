@@ -4,9 +4,9 @@
 //! neck and head that bob (one limb, tip = the head). About 50 cm long and
 //! 60 cm tall at scale 1.
 
-use super::kinematics::{Chain, bend, forward, lift, palette, two_bone_ik, wave};
+use super::kinematics::{Chain, Gait, bend, forward, leg_reaching, palette, wave};
 use crate::geometry::{Point3, Vector3};
-use std::f64::consts::{PI, TAU};
+use std::f64::consts::PI;
 
 /// One line for `--help`.
 pub(super) const DESCRIPTION: &str = "camel-like quadruped, ~60 cm tall: four walking legs, neck and head, a hump that is not a limb (5 tips)";
@@ -26,10 +26,15 @@ const THIGH: f64 = 0.18;
 const SHIN: f64 = 0.18;
 /// Leg radius at hip, knee and foot, metres.
 const LEG_RADII: [f64; 3] = [0.03, 0.022, 0.018];
-/// Gait period (s), foot stride half-length and lift height (m).
-const GAIT_PERIOD: f64 = 1.2;
+/// The gait: three steps per animation cycle (1.33 s each), feet lifted
+/// up to 5 cm; the foot's stride half-length, metres.
+const GAIT: Gait = Gait {
+    steps: 3,
+    step_height: 0.05,
+};
 const STRIDE: f64 = 0.05;
-const STEP_HEIGHT: f64 = 0.05;
+/// Sideways turns of the head per animation cycle.
+const HEAD_TURNS: u32 = 1;
 
 /// The quadruped's parts at `t` seconds: torso and hump, head, legs.
 pub(super) fn chains(t: f64) -> Vec<Chain> {
@@ -57,14 +62,14 @@ pub(super) fn chains(t: f64) -> Vec<Chain> {
         ),
     ];
     // Neck rising forward from the chest, head pointing forward and down.
-    let bob = wave(t, GAIT_PERIOD, 0.5);
+    let bob = wave(t, GAIT.steps, 0.5);
     let neck = forward(
         Point3::new(0.055, 0.0, 0.44),
         bend(0.0, 0.95 + 0.10 * bob),
         &[
             (bend(0.0, 0.0), 0.10),
-            (bend(0.12 * wave(t, 3.0, 0.0), 0.15), 0.09),
-            (bend(0.0, -1.75 + 0.12 * wave(t, GAIT_PERIOD, 1.5)), 0.085),
+            (bend(0.12 * wave(t, HEAD_TURNS, 0.0), 0.15), 0.09),
+            (bend(0.0, -1.75 + 0.12 * wave(t, GAIT.steps, 1.5)), 0.085),
         ],
     );
     chains.push(Chain::new(
@@ -83,18 +88,14 @@ pub(super) fn chains(t: f64) -> Vec<Chain> {
             side * HALF_TRACK,
             HIP_HEIGHT,
         );
-        let phase = TAU * t / GAIT_PERIOD + if side > 0.0 { 0.0 } else { PI };
-        let foot = Point3::new(
-            hip.x + STRIDE * phase.cos(),
-            hip.y,
-            LEG_RADII[2] + STEP_HEIGHT * lift(phase),
-        );
+        let rest = Point3::new(hip.x, hip.y, LEG_RADII[2]);
+        let offset = if side > 0.0 { 0.0 } else { PI };
+        let foot = GAIT.foot(&rest, &(Vector3::x() * STRIDE), t, offset);
         // Front knees bend forward, hind knees backward.
         let knee_side = Vector3::x() * if front { 1.0 } else { -1.0 };
-        let (knee, foot) = two_bone_ik(&hip, &foot, THIGH, SHIN, &knee_side);
         chains.push(Chain::new(
             name,
-            vec![hip, knee, foot],
+            leg_reaching(hip, &foot, THIGH, SHIN, &knee_side),
             LEG_RADII.to_vec(),
             colour(2 + k),
             Some(k),

@@ -2,7 +2,7 @@
 //! and five tapering four-segment arms that curl upward and wave sideways,
 //! each out of phase with its neighbours. About 45 cm across at scale 1.
 
-use super::kinematics::{Chain, bend, forward, palette, wave};
+use super::kinematics::{Chain, bend, cycle_phase, forward, palette, wave};
 use crate::geometry::Point3;
 use std::f64::consts::TAU;
 
@@ -26,9 +26,9 @@ const CURL: [f64; 4] = [0.10, 0.35, 0.45, 0.5];
 /// Sideways wave amplitude at the root and at the other joints, radians.
 const WAVE_ROOT: f64 = 0.22;
 const WAVE_JOINT: f64 = 0.08;
-/// Curl and wave periods, seconds.
-const CURL_PERIOD: f64 = 2.6;
-const WAVE_PERIOD: f64 = 1.9;
+/// Curls and sideways waves per animation cycle (periods 2 s and 1.33 s).
+const CURLS: u32 = 2;
+const WAVES: u32 = 3;
 /// Radius of the rim's vertices from the centre, and the rim's radius.
 const RIM_VERTEX: f64 = 0.07;
 const RIM_RADIUS: f64 = 0.032;
@@ -55,8 +55,8 @@ pub(super) fn chains(t: f64) -> Vec<Chain> {
     ];
     for (k, name) in TIP_NAMES.iter().enumerate() {
         let phase = azimuth(k);
-        let curl = 0.5 - 0.5 * (TAU * t / CURL_PERIOD + phase).cos();
-        let sway = wave(t, WAVE_PERIOD, phase + 0.7);
+        let curl = 0.5 - 0.5 * (cycle_phase(t, CURLS) + phase).cos();
+        let sway = wave(t, WAVES, phase + 0.7);
         let a = azimuth(k);
         let root = Point3::new(ARM_ROOT * a.cos(), ARM_ROOT * a.sin(), ARM_HEIGHT);
         let segments: Vec<_> = (0..4)

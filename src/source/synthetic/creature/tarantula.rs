@@ -6,9 +6,9 @@
 //! matching could not handle (thesis 5). The legs are only ~5 mm thick, a
 //! few pixels at 640x480, as in the thesis' footage.
 
-use super::kinematics::{Chain, bend, forward, lift, palette, two_bone_ik, wave};
+use super::kinematics::{Chain, Gait, bend, forward, leg_reaching, palette, wave};
 use crate::geometry::{Point3, Vector3};
-use std::f64::consts::{PI, TAU};
+use std::f64::consts::PI;
 
 /// One line for `--help`.
 pub(super) const DESCRIPTION: &str = "tarantula, ~12 cm leg span, legs ~5 mm thick: eight walking legs, two pedipalps, an abdomen (11 tips)";
@@ -38,10 +38,19 @@ const TARSUS_ELEVATION: f64 = -1.2;
 /// Leg radius at each joint, root first, metres: 5 mm thick at the knee,
 /// narrower where the legs crowd together at the body.
 const LEG_RADII: [f64; 4] = [0.002, 0.0025, 0.002, 0.0016];
-/// Gait period (s), azimuth swing of a foot (rad) and its lift (m).
-const GAIT_PERIOD: f64 = 1.0;
+/// The gait: four steps per animation cycle (1 s each), feet lifted up to
+/// 12 mm; each foot swings this far either side of its rest azimuth
+/// (radians, along the tangent of its circle about the body centre).
+const GAIT: Gait = Gait {
+    steps: 4,
+    step_height: 0.012,
+};
 const SWING: f64 = 0.10;
-const STEP_HEIGHT: f64 = 0.012;
+/// Per animation cycle: pedipalp sways and dips, abdomen sways and lifts.
+const PALP_SWAYS: u32 = 3;
+const PALP_DIPS: u32 = 4;
+const ABDOMEN_SWAYS: u32 = 1;
+const ABDOMEN_LIFTS: u32 = 2;
 /// Body centre (x) the feet are placed around, metres.
 const CENTRE_X: f64 = 0.003;
 
@@ -64,21 +73,23 @@ pub(super) fn chains(t: f64) -> Vec<Chain> {
         let root = Point3::new(LEG_ROOT_X[i], side * ROOT_Y, ROOT_HEIGHT);
         // Tetrapod gait: L1 R2 L3 R4 in phase, the other four opposite.
         let group = (i + usize::from(side < 0.0)) % 2;
-        let phase = TAU * t / GAIT_PERIOD + PI * group as f64;
-        let foot_azimuth = azimuth + side * SWING * phase.cos();
-        let (c, s) = (foot_azimuth.cos(), foot_azimuth.sin());
-        let foot = Point3::new(
+        let (c, s) = (azimuth.cos(), azimuth.sin());
+        let rest = Point3::new(
             CENTRE_X + FOOT_REACH[i] * c,
             FOOT_REACH[i] * s,
-            LEG_RADII[3] + STEP_HEIGHT * lift(phase),
+            LEG_RADII[3],
         );
-        let tarsus = Vector3::new(c, s, 0.0) * (TARSUS * TARSUS_ELEVATION.cos())
+        let half_stride = Vector3::new(-s, c, 0.0) * (side * SWING * FOOT_REACH[i]);
+        let foot = GAIT.foot(&rest, &half_stride, t, PI * group as f64);
+        // The tarsus points down to the floor along the leg's direction.
+        let outward = Vector3::new(foot.x - CENTRE_X, foot.y, 0.0).normalize();
+        let tarsus = outward * (TARSUS * TARSUS_ELEVATION.cos())
             + Vector3::z() * (TARSUS * TARSUS_ELEVATION.sin());
-        let ankle = foot - tarsus;
-        let (knee, ankle) = two_bone_ik(&root, &ankle, FEMUR, TIBIA, &Vector3::z());
+        let mut joints = leg_reaching(root, &(foot - tarsus), FEMUR, TIBIA, &Vector3::z());
+        joints.push(joints[2] + tarsus);
         chains.push(Chain::new(
             name,
-            vec![root, knee, ankle, ankle + tarsus],
+            joints,
             LEG_RADII.to_vec(),
             colour(1 + k),
             Some(k),
@@ -90,8 +101,8 @@ pub(super) fn chains(t: f64) -> Vec<Chain> {
         let palp = forward(
             Point3::new(0.0165, side * 0.003, 0.011),
             bend(
-                side * 0.25 + 0.08 * wave(t, 1.3, 0.0),
-                -0.2 + 0.12 * wave(t, 0.9, side * 0.8),
+                side * 0.25 + 0.08 * wave(t, PALP_SWAYS, 0.0),
+                -0.2 + 0.12 * wave(t, PALP_DIPS, side * 0.8),
             ),
             &[(bend(0.0, 0.0), 0.009), (bend(0.0, -0.4), 0.007)],
         );
@@ -106,8 +117,8 @@ pub(super) fn chains(t: f64) -> Vec<Chain> {
     let abdomen = forward(
         Point3::new(-0.0155, 0.0, 0.014),
         bend(
-            PI + 0.08 * wave(t, 3.1, 0.0),
-            -0.05 + 0.05 * wave(t, 2.3, 1.0),
+            PI + 0.08 * wave(t, ABDOMEN_SWAYS, 0.0),
+            -0.05 + 0.05 * wave(t, ABDOMEN_LIFTS, 1.0),
         ),
         &[(bend(0.0, 0.0), 0.011), (bend(0.0, 0.1), 0.016)],
     );

@@ -1,13 +1,19 @@
-//! Claims about the creatures, checked over every frame of 4 s at 30 fps.
+//! Claims about the creatures. Every animation loops with the cycle
+//! [`CYCLE_S`] (checked below), so the claims checked densely over one
+//! cycle hold at every time, whatever the frame rate or length of a
+//! recording.
 
+use super::kinematics::CYCLE_S;
 use super::measure::{body_distance, default_voxel, fairness, pose_bounds, tip_protrusion};
 use super::*;
 use crate::geometry::Point3;
 use rayon::prelude::*;
 
-/// Frames per second and duration of the checked sequences.
+/// Frames per second of the default recording (`vocap synth`).
 const FPS: f64 = 30.0;
-const FRAMES: usize = 120;
+/// Samples per second of the dense checks over one cycle: every frame of a
+/// recording at 30 or 60 fps (or any divisor) is one of them.
+const DENSE_RATE: f64 = 60.0;
 
 /// The capture volume of the twenty-camera stage, metres.
 fn capture_volume() -> Aabb {
@@ -18,20 +24,34 @@ fn creature(kind: CreatureKind, scale: f64) -> Creature {
     Creature::new(kind, scale).expect("valid scale")
 }
 
+/// One animation cycle at `rate` samples per second, from time 0.
+fn cycle_at(c: &Creature, rate: f64) -> Vec<CreaturePose> {
+    let count = (CYCLE_S * rate).round() as usize;
+    (0..count).map(|i| c.pose(i as f64 / rate)).collect()
+}
+
+/// The frames of one cycle of a 30 fps recording.
 fn frames(c: &Creature) -> Vec<CreaturePose> {
-    (0..FRAMES).map(|i| c.pose(i as f64 / FPS)).collect()
+    cycle_at(c, FPS)
+}
+
+/// One cycle sampled densely (every 1/60 s), followed by the frames of
+/// one cycle at 25 and 24 fps (rates whose frames fall between those).
+fn dense(c: &Creature) -> Vec<CreaturePose> {
+    let mut poses = cycle_at(c, DENSE_RATE);
+    poses.extend(cycle_at(c, 25.0));
+    poses.extend(cycle_at(c, 24.0));
+    poses
 }
 
 #[test]
 #[ignore = "diagnostic: prints the fairness figures of every creature"]
 fn print_fairness_figures() {
-    for (kind, scale) in CreatureKind::ALL
-        .iter()
-        .map(|k| (*k, 1.0))
-        .chain([(CreatureKind::Tarantula, 3.0)])
-    {
-        let c = creature(kind, scale);
-        let poses = frames(&c);
+    for kind in CreatureKind::ALL {
+        let started = std::time::Instant::now();
+        let c = creature(kind, 1.0);
+        let poses = dense(&c);
+        let reports: Vec<_> = poses.par_iter().map(fairness).collect();
         let mut worst_gap = (f64::INFINITY, None);
         let mut clearance = (f64::INFINITY, None);
         let mut counts = std::collections::BTreeMap::new();
@@ -39,8 +59,7 @@ fn print_fairness_figures() {
         let mut min_z = f64::INFINITY;
         let mut hidden_max_protrusion: f64 = f64::NEG_INFINITY;
         let mut visible_min_protrusion = f64::INFINITY;
-        for (f, pose) in poses.iter().enumerate() {
-            let fair = fairness(pose);
+        for (f, (pose, fair)) in poses.iter().zip(&reports).enumerate() {
             if fair.gap_voxels() < worst_gap.0 {
                 worst_gap = (fair.gap_voxels(), Some((f, fair.closest.clone())));
             }
@@ -69,17 +88,20 @@ fn print_fairness_figures() {
                     hidden_max_protrusion = hidden_max_protrusion.max(reach / v);
                 }
             }
-            if f > 0 {
-                for (a, b) in poses[f - 1].tips.iter().zip(&pose.tips) {
-                    max_step = max_step.max((a.position - b.position).norm());
-                }
+        }
+        let frames = frames(&c);
+        for f in 1..frames.len() {
+            for (a, b) in frames[f - 1].tips.iter().zip(&frames[f].tips) {
+                max_step = max_step.max((a.position - b.position).norm());
             }
         }
         let rest = c.rest_bounds();
         println!(
-            "{kind} x{scale}: gap {:.2} vox at {:?}; clearance {:.2} vox at {:?}; tips {counts:?}; \
+            "{kind} ({} poses, {:.1} s): gap {:.2} vox at {:?}; clearance {:.2} vox at {:?}; tips {counts:?}; \
              max tip step {:.4} m ({:.3} of diag); min z {min_z:.4}; rest {:?} size {:?}; \
              visible min protrusion {visible_min_protrusion:.1} vox; hidden limb reach {hidden_max_protrusion:.2} vox",
+            poses.len(),
+            started.elapsed().as_secs_f64(),
             worst_gap.0,
             worst_gap.1,
             clearance.0,
@@ -92,15 +114,14 @@ fn print_fairness_figures() {
     }
 }
 
-/// The sequences every claim is checked on: each creature at scale 1, and
-/// the tarantula at scale 3.
+/// The creatures every claim is checked on, each at scale 1 (a scale
+/// enlarges the voxel with the pose, so every claim in voxels carries
+/// over: see `scale_enlarges_the_creature_about_its_centre_on_the_floor`).
 fn checked_creatures() -> Vec<Creature> {
-    let mut all: Vec<Creature> = CreatureKind::ALL
+    CreatureKind::ALL
         .iter()
         .map(|k| creature(*k, 1.0))
-        .collect();
-    all.push(creature(CreatureKind::Tarantula, 3.0));
-    all
+        .collect()
 }
 
 /// The largest body distance over a limb's surface: how far it reaches out.
@@ -116,25 +137,52 @@ fn limb_reach(pose: &CreaturePose, limb: usize, spacing: f64) -> f64 {
 #[test]
 fn limbs_never_interpenetrate_and_keep_two_voxels_apart_outside_the_body() {
     for c in checked_creatures() {
-        let poses = frames(&c);
+        let poses = dense(&c);
         let reports: Vec<_> = poses.par_iter().map(fairness).collect();
         for (f, r) in reports.iter().enumerate() {
             assert!(
                 r.limb_clearance > 0.0,
-                "{} x{} frame {f}: bones {:?} interpenetrate ({:.2} voxels)",
+                "{} pose {f}: bones {:?} interpenetrate ({:.2} voxels)",
                 c.kind(),
-                c.scale(),
                 r.tightest,
                 r.limb_clearance / r.voxel
             );
             assert!(
                 r.gap_voxels() >= 2.0,
-                "{} x{} frame {f}: outside the body, bones {:?} are only {:.2} voxels apart",
+                "{} pose {f}: outside the body, bones {:?} are only {:.2} voxels apart",
                 c.kind(),
-                c.scale(),
                 r.closest,
                 r.gap_voxels()
             );
+        }
+    }
+}
+
+#[test]
+fn every_creature_loops_with_the_common_cycle() {
+    // Times before the start (frames with the subject absent), inside the
+    // first cycle and far beyond it: one and many cycles later, the same
+    // pose, and the dense checks of one cycle cover them all.
+    for c in checked_creatures() {
+        for t in [-5.55, -0.2, 0.0, 0.731, 2.0, 3.99, 97.3, 1234.5678] {
+            let p = c.pose(t);
+            for later in [CYCLE_S, 3.0 * CYCLE_S, -CYCLE_S] {
+                let q = c.pose(t + later);
+                for (a, b) in p.bones.iter().zip(&q.bones) {
+                    assert!(
+                        (a.capsule.a - b.capsule.a).norm() < 1e-9
+                            && (a.capsule.b - b.capsule.b).norm() < 1e-9,
+                        "{} bone {} differs at {t} s and {} s",
+                        c.kind(),
+                        a.name,
+                        t + later
+                    );
+                }
+                assert_eq!(
+                    p.tips.iter().map(|t| t.visible).collect::<Vec<_>>(),
+                    q.tips.iter().map(|t| t.visible).collect::<Vec<_>>()
+                );
+            }
         }
     }
 }
@@ -170,7 +218,7 @@ fn widening_the_legs_or_shrinking_the_disc_breaks_the_gap_rule() {
 #[test]
 fn tucked_tips_lie_at_the_body_surface_and_visible_tips_protrude() {
     for c in checked_creatures() {
-        let poses = frames(&c);
+        let poses = dense(&c);
         for (f, pose) in poses.iter().enumerate() {
             let v = default_voxel(pose);
             for (k, tip) in pose.tips.iter().enumerate() {
@@ -179,14 +227,14 @@ fn tucked_tips_lie_at_the_body_surface_and_visible_tips_protrude() {
                 if tip.visible {
                     assert!(
                         d >= 0.0 && protrusion >= 2.0 * v,
-                        "{} frame {f}: visible {} does not protrude",
+                        "{} pose {f}: visible {} does not protrude",
                         c.kind(),
                         tip.name
                     );
                 } else {
                     assert!(
                         d <= v,
-                        "{} frame {f}: tucked {} is {:.2} voxels out",
+                        "{} pose {f}: tucked {} is {:.2} voxels out",
                         c.kind(),
                         tip.name,
                         d / v
@@ -206,7 +254,7 @@ fn tucked_tips_lie_at_the_body_surface_and_visible_tips_protrude() {
     // whole arm lies within a voxel of the torso; punched out it protrudes
     // by more than ten voxels.
     let biped = creature(CreatureKind::Biped, 1.0);
-    let poses = frames(&biped);
+    let poses = dense(&biped);
     for k in [1, 2] {
         assert!(
             poses.iter().any(|p| !p.tips[k].visible) && poses.iter().any(|p| p.tips[k].visible)
@@ -243,7 +291,7 @@ fn each_creature_has_its_number_of_tips() {
         let c = creature(kind, 1.0);
         assert_eq!(c.tip_names().len(), count);
         let mut visible = std::collections::BTreeSet::new();
-        for pose in frames(&c) {
+        for pose in dense(&c) {
             assert_eq!(pose.tips.len(), count);
             let names: Vec<_> = pose.tips.iter().map(|t| t.name.clone()).collect();
             assert_eq!(names, c.tip_names(), "{kind}: tips keep their order");
@@ -262,14 +310,13 @@ fn each_creature_has_its_number_of_tips() {
 fn every_bone_and_tip_stays_inside_the_capture_volume() {
     let volume = capture_volume();
     for c in checked_creatures() {
-        for (f, pose) in frames(&c).iter().enumerate() {
+        for (f, pose) in dense(&c).iter().enumerate() {
             let b = pose_bounds(pose);
             assert!(
                 volume.inflated(1e-12).contains(&Point3::from(b.min))
                     && volume.inflated(1e-12).contains(&Point3::from(b.max)),
-                "{} x{} frame {f}: bones leave the volume: {b:?}",
-                c.kind(),
-                c.scale()
+                "{} pose {f}: bones leave the volume: {b:?}",
+                c.kind()
             );
             assert!(pose.tips.iter().all(|t| volume.contains(&t.position)));
         }
@@ -292,7 +339,7 @@ fn animation_is_continuous_and_moves_every_tip() {
                 );
             }
         }
-        // Over 4 s every tip travels at least 1 % of the creature's size.
+        // Over a cycle every tip travels at least 1 % of the creature's size.
         for k in 0..poses[0].tips.len() {
             let start = poses[0].tips[k].position;
             let range = poses
