@@ -5,7 +5,8 @@
 
 use std::path::Path;
 use std::process::{Command, Output};
-use vocap::geometry::{Camera, Capsule, Point2, Vector3};
+use vocap::geometry::basis::perpendicular_pair;
+use vocap::geometry::{Camera, Capsule, Point2};
 
 /// Run the real `vocap` binary with `args`; panics with its output when it
 /// fails and `expect_success` is set.
@@ -120,14 +121,7 @@ pub fn projected_silhouette(camera: &Camera, capsules: &[Capsule]) -> Vec<bool> 
                 let axis = to_cam / d;
                 let rim_centre = s + axis * (r * r / d);
                 let rim_radius = r * (d * d - r * r).sqrt() / d;
-                let u = axis
-                    .cross(&if axis.x.abs() < 0.9 {
-                        Vector3::x()
-                    } else {
-                        Vector3::y()
-                    })
-                    .normalize();
-                let v = axis.cross(&u);
+                let (u, v) = perpendicular_pair(&axis);
                 for m in 0..RIM {
                     let phi = std::f64::consts::TAU * m as f64 / RIM as f64;
                     let p = rim_centre + (u * phi.cos() + v * phi.sin()) * rim_radius;
