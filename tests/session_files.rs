@@ -46,16 +46,9 @@ fn the_summary_shows_rms_volume_and_drops() {
     let cam02 = text.lines().find(|l| l.starts_with("cam02")).unwrap();
     let cam03 = text.lines().find(|l| l.starts_with("cam03")).unwrap();
     let cells = |l: &str| l.split_whitespace().map(String::from).collect::<Vec<_>>();
-    assert_eq!(
-        cells(cam02)[2..4],
-        ["2".to_string(), "1".to_string()],
-        "{cam02}"
-    );
-    assert_eq!(
-        cells(cam03)[2..4],
-        ["3".to_string(), "2".to_string()],
-        "{cam03}"
-    );
+    // frames, missing files, sequence gaps.
+    assert_eq!(cells(cam02)[2..5], ["2", "1", "0"], "{cam02}");
+    assert_eq!(cells(cam03)[2..5], ["3", "0", "2"], "{cam03}");
 }
 
 #[test]

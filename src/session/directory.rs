@@ -4,8 +4,8 @@
 //! frame is decoded.
 
 use super::{
-    BACKGROUND_DIR, CALIBRATION_FILE, Calibration, FRAMES_DIR, MANIFEST_FILE, SessionError,
-    SessionManifest, TIMESTAMPS_FILE, Timestamps,
+    BACKGROUND_DIR, CALIBRATION_FILE, Calibration, FRAMES_DIR, MANIFEST_FILE, MAX_FRAMES,
+    SessionError, SessionManifest, TIMESTAMPS_FILE, Timestamps,
 };
 use crate::geometry::Camera;
 use image::RgbImage;
@@ -16,7 +16,11 @@ use std::path::{Path, PathBuf};
 /// How many frames one camera lost.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct DropCounts {
-    /// Frame indices below the frame count with no file for this camera.
+    /// Frame indices with no file for this camera: below the frame count
+    /// without `timestamps.csv` (frame set i needs frame i of every
+    /// camera); with it, only up to the camera's last frame on disk or
+    /// listed (each camera's counter is its own, and one that stopped
+    /// earlier dropped nothing).
     pub missing_files: usize,
     /// Frames the driver dropped: gaps in `sequence` of `timestamps.csv`.
     pub sequence_gaps: u64,
@@ -38,8 +42,9 @@ pub struct Session {
     calibration: Option<Calibration>,
     /// The calibrated cameras in manifest order (empty without calibration).
     cameras: Vec<Camera>,
-    /// `frames[camera][frame]`: the file, `None` when dropped.
-    frames: Vec<Vec<Option<PathBuf>>>,
+    /// `frames[camera]`: frame index -> file, indices below `frame_count`;
+    /// a dropped frame has no entry (sparse: memory follows the files).
+    frames: Vec<BTreeMap<usize, PathBuf>>,
     backgrounds: Vec<Option<PathBuf>>,
     timestamps: Option<Timestamps>,
     frame_count: usize,
@@ -130,6 +135,13 @@ fn scan_camera(camera: &str, dir: &Path) -> Result<BTreeMap<usize, PathBuf>, Ses
     }
     for (name, path) in read_dir(dir)? {
         match frame_index(&name) {
+            Some(i) if i >= MAX_FRAMES => {
+                return Err(SessionError::FrameIndexTooLarge {
+                    camera: camera.to_string(),
+                    path,
+                    frame: i,
+                });
+            }
             Some(i) => {
                 if let Some(first) = files.insert(i, path.clone()) {
                     return Err(SessionError::DuplicateFrame {
@@ -151,10 +163,26 @@ impl Session {
     /// calibration when present (its cameras must cover the manifest's at
     /// the same image sizes), every frame and background file (the size in
     /// its header must be the camera's; headers are read in parallel) and
-    /// `timestamps.csv` when present.
+    /// `timestamps.csv` when present. `dir` may also be the session's
+    /// `session.toml` itself.
     pub fn open(dir: impl AsRef<Path>) -> Result<Self, SessionError> {
-        let root = dir.as_ref().to_path_buf();
+        let given = dir.as_ref();
+        let root = match given.parent() {
+            Some(parent)
+                if given.is_file() && given.file_name() == Some(MANIFEST_FILE.as_ref()) =>
+            {
+                if parent.as_os_str().is_empty() {
+                    PathBuf::from(".")
+                } else {
+                    parent.to_path_buf()
+                }
+            }
+            _ => given.to_path_buf(),
+        };
         let manifest_path = root.join(MANIFEST_FILE);
+        if root.is_dir() && !manifest_path.exists() {
+            return Err(SessionError::NotASession { path: root });
+        }
         let manifest = SessionManifest::load(&manifest_path)?;
         let calibration_path = root.join(CALIBRATION_FILE);
         let (calibration, cameras) = if calibration_path.exists() {
@@ -196,9 +224,12 @@ impl Session {
             }
             None => highest.map_or(0, |h| h + 1),
         };
-        let frames: Vec<Vec<Option<PathBuf>>> = scanned
+        let frames: Vec<BTreeMap<usize, PathBuf>> = scanned
             .into_iter()
-            .map(|mut files| (0..frame_count).map(|i| files.remove(&i)).collect())
+            .map(|mut files| {
+                files.split_off(&frame_count);
+                files
+            })
             .collect();
 
         let background_dir = root.join(BACKGROUND_DIR);
@@ -249,9 +280,8 @@ impl Session {
         let files: Vec<(usize, &Path)> = (0..self.camera_count())
             .flat_map(|c| {
                 self.frames[c]
-                    .iter()
-                    .chain(std::iter::once(&self.backgrounds[c]))
-                    .flatten()
+                    .values()
+                    .chain(self.backgrounds[c].iter())
                     .map(move |p| (c, p.as_path()))
             })
             .collect();
@@ -270,25 +300,7 @@ impl Session {
             path: path.to_path_buf(),
             source,
         })?;
-        self.check_size(camera, path, found)
-    }
-
-    fn check_size(
-        &self,
-        camera: usize,
-        path: &Path,
-        found: (u32, u32),
-    ) -> Result<(), SessionError> {
-        let mc = &self.manifest.cameras[camera];
-        if found != (mc.width, mc.height) {
-            return Err(SessionError::ImageSize {
-                camera: mc.name.clone(),
-                path: path.to_path_buf(),
-                found,
-                expected: (mc.width, mc.height),
-            });
-        }
-        Ok(())
+        self.manifest.cameras[camera].check_size(path, found)
     }
 
     /// Decode an image file as 8-bit RGB and check its size.
@@ -300,7 +312,7 @@ impl Session {
                 source,
             })?
             .into_rgb8();
-        self.check_size(camera, path, image.dimensions())?;
+        self.manifest.cameras[camera].check_size(path, image.dimensions())?;
         Ok(image)
     }
 
@@ -372,7 +384,7 @@ impl Session {
     /// The file of one camera's frame, `None` when it was dropped or the
     /// indices are out of range.
     pub fn frame_path(&self, camera: usize, frame: usize) -> Option<&Path> {
-        self.frames.get(camera)?.get(frame)?.as_deref()
+        self.frames.get(camera)?.get(&frame).map(PathBuf::as_path)
     }
 
     /// True when the camera has a file for that frame.
@@ -382,16 +394,38 @@ impl Session {
 
     /// Number of frames camera `camera` has on disk.
     pub fn frames_present(&self, camera: usize) -> usize {
+        self.frames.get(camera).map_or(0, BTreeMap::len)
+    }
+
+    /// The frame indices camera `camera` has on disk, ascending.
+    pub fn frame_indices(&self, camera: usize) -> impl DoubleEndedIterator<Item = usize> + '_ {
         self.frames
             .get(camera)
-            .map_or(0, |f| f.iter().flatten().count())
+            .into_iter()
+            .flat_map(|f| f.keys().copied())
     }
 
     /// Frames camera `camera` lost, on disk and (with timestamps) by the
-    /// driver.
+    /// driver; see [`DropCounts`] for what counts as missing.
     pub fn dropped(&self, camera: usize) -> DropCounts {
+        let present = self.frames_present(camera);
+        let missing_files = match &self.timestamps {
+            None => self.frame_count - present,
+            Some(t) => {
+                let last_file = self.frame_indices(camera).next_back();
+                let last_listed = t
+                    .camera(camera)
+                    .iter()
+                    .rev()
+                    .map(|s| s.frame)
+                    .find(|&f| f < self.frame_count);
+                last_file
+                    .max(last_listed)
+                    .map_or(0, |last| last + 1 - present)
+            }
+        };
         DropCounts {
-            missing_files: self.frame_count - self.frames_present(camera),
+            missing_files,
             sequence_gaps: self
                 .timestamps
                 .as_ref()

@@ -6,9 +6,9 @@
 //! optional fields), missing or mistyped keys and out-of-range values are
 //! errors naming the file and the key.
 
-use super::SessionError;
 use super::calibration::parse::line_of;
 use super::calibration::write::fmt_f64;
+use super::{MAX_FRAMES, SessionError, plain_serde_message, valid_camera_name};
 use crate::geometry::Aabb;
 use serde::{Deserialize, Serialize};
 use std::collections::HashSet;
@@ -60,6 +60,22 @@ pub struct ManifestCamera {
     pub height: u32,
 }
 
+impl ManifestCamera {
+    /// Refuse an image `path` of size `found` (width, height) that is not
+    /// this camera's, naming camera and file.
+    pub fn check_size(&self, path: &Path, found: (u32, u32)) -> Result<(), SessionError> {
+        if found != (self.width, self.height) {
+            return Err(SessionError::ImageSize {
+                camera: self.name.clone(),
+                path: path.to_path_buf(),
+                found,
+                expected: (self.width, self.height),
+            });
+        }
+        Ok(())
+    }
+}
+
 impl SessionManifest {
     /// Read and validate a `session.toml`.
     pub fn load(path: impl AsRef<Path>) -> Result<Self, SessionError> {
@@ -94,7 +110,7 @@ impl SessionManifest {
         let manifest: Self = serde_path_to_error::deserialize(ignored).map_err(|e| {
             let mut key = e.path().to_string();
             let inner = e.into_inner();
-            let mut problem = inner.message().trim().to_string();
+            let mut problem = plain_serde_message(inner.message().trim());
             let mut line = inner.span().map(|s| line_of(text, s.start));
             // serde reports a missing key at its table: name the key itself.
             let missing = problem
@@ -148,6 +164,12 @@ impl SessionManifest {
                 "must name a length unit (\"m\", \"mm\")".into(),
             ));
         }
+        if let Some(n) = s.frames.filter(|&n| n > MAX_FRAMES) {
+            return Err(err(
+                "session.frames".into(),
+                format!("{n} is beyond the limit of {MAX_FRAMES} frames"),
+            ));
+        }
         if let Some([a, b]) = s.empty_frames {
             if a > b {
                 return Err(err(
@@ -167,11 +189,10 @@ impl SessionManifest {
         }
         let mut names = HashSet::new();
         for (i, c) in self.cameras.iter().enumerate() {
-            if c.name.is_empty() || c.name.contains(['/', '\\']) || c.name == "." || c.name == ".."
-            {
+            if let Err(problem) = valid_camera_name(&c.name) {
                 return Err(err(
                     format!("cameras[{i}].name"),
-                    format!("{:?} cannot name a directory frames/<name>/", c.name),
+                    format!("{:?} {problem}", c.name),
                 ));
             }
             if !names.insert(c.name.as_str()) {
@@ -333,6 +354,12 @@ max = [0.375, 0.375, 0.75]
             "width = \"wide\"\nheight = 480\n\n[volume]",
         ));
         assert!(msg.contains("`cameras[1].width`"), "{msg}");
+        let msg = err(&GOOD.replace("frames = 120", "frames = -3"));
+        assert!(
+            msg.contains("`session.frames`") && msg.contains("a non-negative integer"),
+            "{msg}"
+        );
+        assert!(!msg.contains("usize"), "{msg}");
         let msg = err("[session\nname = 1");
         assert!(
             msg.contains("take1/session.toml")
@@ -365,6 +392,10 @@ max = [0.375, 0.375, 0.75]
                 "volume",
             ),
             ("units = \"m\"", "units = \"\"", "session.units"),
+            ("frames = 120", "frames = 10000000000", "session.frames"),
+            ("name = \"cam01\"", "name = \"cam,01\"", "cameras[1].name"),
+            ("name = \"cam01\"", "name = \" cam01\"", "cameras[1].name"),
+            ("name = \"cam01\"", "name = \"cam01\\t\"", "cameras[1].name"),
         ] {
             let msg = err(&GOOD.replacen(from, to, 1));
             assert!(

@@ -42,6 +42,52 @@ pub fn frame_file_name(frame: usize, ext: &str) -> String {
     format!("{frame:06}.{ext}")
 }
 
+/// The most frames a session may hold (10^7: over 90 hours at 30 fps):
+/// frame indices lie below it. A higher `frames` in `session.toml` or a
+/// file name with a higher index is refused: it is a typo or a stray file,
+/// and frame sets are planned over the whole index range.
+pub const MAX_FRAMES: usize = 10_000_000;
+
+/// Why `name` cannot name a camera, or `Ok` when it can. A camera name
+/// names `frames/<name>/` and `background/<name>.png` and is the first
+/// field of `timestamps.csv`, so it must be non-empty, must not be `.` or
+/// `..`, and must hold no `/`, `\`, `,` or control character and no
+/// leading or trailing whitespace. Used by `session.toml` and
+/// `calibration.toml` alike.
+pub fn valid_camera_name(name: &str) -> Result<(), &'static str> {
+    if name.is_empty() {
+        Err("is empty")
+    } else if name.contains(['/', '\\']) || name == "." || name == ".." {
+        Err("cannot name a directory frames/<name>/")
+    } else if name.contains(',') || name.chars().any(char::is_control) {
+        Err("cannot hold a comma or control character (it is a field of timestamps.csv)")
+    } else if name.trim() != name {
+        Err("has leading or trailing whitespace")
+    } else {
+        Ok(())
+    }
+}
+
+/// A serde message with Rust type names replaced by what a user reads:
+/// "expected usize" becomes "expected a non-negative integer".
+pub(crate) fn plain_serde_message(message: &str) -> String {
+    let mut out = message.to_string();
+    for (rust, plain) in [
+        ("usize", "a non-negative integer"),
+        ("u64", "a non-negative integer"),
+        ("u32", "a non-negative integer"),
+        ("u16", "a non-negative integer"),
+        ("u8", "a non-negative integer"),
+        ("i64", "an integer"),
+        ("i32", "an integer"),
+        ("f64", "a number"),
+        ("f32", "a number"),
+    ] {
+        out = out.replace(&format!("expected {rust}"), &format!("expected {plain}"));
+    }
+    out
+}
+
 /// Errors opening, validating or writing a session directory. Each names
 /// the file, camera or frame concerned.
 #[derive(Debug, thiserror::Error)]
@@ -189,6 +235,26 @@ pub enum SessionError {
         frame: usize,
         /// The session's frame count.
         frames: usize,
+    },
+    /// A directory without `session.toml`.
+    #[error("{} is not a vocap session directory (no {})", path.display(), MANIFEST_FILE)]
+    NotASession {
+        /// The directory.
+        path: PathBuf,
+    },
+    /// A frame file whose index is not below [`MAX_FRAMES`].
+    #[error(
+        "camera {camera:?}: {} has frame index {frame}, beyond the limit of {MAX_FRAMES} \
+         frames; remove or rename it",
+        path.display()
+    )]
+    FrameIndexTooLarge {
+        /// The camera name.
+        camera: String,
+        /// The file.
+        path: PathBuf,
+        /// Its index.
+        frame: usize,
     },
     /// [`SessionWriter::create`] refuses to overwrite a session.
     #[error("{} already exists: refusing to overwrite a recorded session", path.display())]

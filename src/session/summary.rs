@@ -16,8 +16,12 @@ pub struct CameraSummary {
     pub height: u32,
     /// Frames on disk.
     pub frames_present: usize,
-    /// Frames lost: missing files plus gaps in the driver's sequence.
-    pub dropped: u64,
+    /// Frame files missing on disk (column `missing`; see
+    /// [`super::DropCounts::missing_files`]).
+    pub missing: usize,
+    /// Frames the driver dropped: gaps in `sequence` of `timestamps.csv`
+    /// (column `seq gaps`).
+    pub sequence_gaps: u64,
     /// Whether `background/<camera>.png` exists.
     pub background: bool,
     /// `"pinhole"` or `"fisheye"`; `None` without calibration.
@@ -61,12 +65,14 @@ impl SessionSummary {
             .map(|c| {
                 let mc = &m.cameras[c];
                 let cam = calibration.and_then(|cal| cal.camera(&mc.name));
+                let drops = session.dropped(c);
                 CameraSummary {
                     name: mc.name.clone(),
                     width: mc.width,
                     height: mc.height,
                     frames_present: session.frames_present(c),
-                    dropped: session.dropped(c).total(),
+                    missing: drops.missing_files,
+                    sequence_gaps: drops.sequence_gaps,
                     background: session.background_path(c).is_some(),
                     lens: cam.map(|cam| {
                         if cam.lens.is_fisheye() {
@@ -135,7 +141,8 @@ impl fmt::Display for SessionSummary {
             "camera".to_string(),
             "resolution".into(),
             "frames".into(),
-            "dropped".into(),
+            "missing".into(),
+            "seq gaps".into(),
             "background".into(),
             "lens".into(),
             format!("centre ({})", self.units),
@@ -145,13 +152,14 @@ impl fmt::Display for SessionSummary {
                 c.name.clone(),
                 format!("{}x{}", c.width, c.height),
                 c.frames_present.to_string(),
-                c.dropped.to_string(),
+                c.missing.to_string(),
+                c.sequence_gaps.to_string(),
                 if c.background { "yes" } else { "no" }.into(),
                 c.lens.unwrap_or("-").into(),
                 c.centre.map_or("-".into(), point),
             ]);
         }
-        let widths: Vec<usize> = (0..7)
+        let widths: Vec<usize> = (0..rows[0].len())
             .map(|i| rows.iter().map(|r| r[i].chars().count()).max().unwrap_or(0))
             .collect();
         for row in &rows {
@@ -162,6 +170,17 @@ impl fmt::Display for SessionSummary {
                 .collect();
             writeln!(f, "{}", cells.join("  ").trim_end())?;
         }
+        let missing = if self.timestamps {
+            "frame files absent up to the camera's last frame on disk or in timestamps.csv"
+        } else {
+            "frame files absent below the frame count"
+        };
+        writeln!(f)?;
+        writeln!(f, "missing: {missing}")?;
+        writeln!(
+            f,
+            "seq gaps: frames the driver dropped (gaps in timestamps.csv `sequence`)"
+        )?;
         Ok(())
     }
 }

@@ -247,7 +247,12 @@ fn without_calibration_the_session_opens_but_cannot_be_processed() {
 #[test]
 fn the_writer_refuses_wrong_sizes_and_existing_sessions() {
     let dir = tempfile::tempdir().unwrap();
-    let w = testing::write(dir.path(), 2, 1);
+    let w = SessionWriter::create(
+        dir.path(),
+        &testing::manifest(2, None),
+        &testing::calibration(2),
+    )
+    .unwrap();
     let msg = w
         .write_frame(1, 7, &image::RgbImage::new(3, 3))
         .unwrap_err()
@@ -308,7 +313,10 @@ fn the_summary_reports_what_inspect_needs_in_aligned_columns() {
     let s = Session::open(dir.path()).unwrap();
     let summary = SessionSummary::new(&s);
     assert_eq!(summary.cameras[2].frames_present, 3);
-    assert_eq!(summary.cameras[2].dropped, 1);
+    assert_eq!(
+        (summary.cameras[2].missing, summary.cameras[2].sequence_gaps),
+        (1, 0)
+    );
     assert!(summary.cameras[0].background && !summary.cameras[1].background);
     assert_eq!(summary.cameras[1].lens, Some("fisheye"));
     let c = summary.cameras[0].centre.unwrap();
@@ -327,6 +335,7 @@ fn the_summary_reports_what_inspect_needs_in_aligned_columns() {
     let rows: Vec<&str> = text
         .lines()
         .skip_while(|l| !l.starts_with("camera"))
+        .take_while(|l| !l.is_empty())
         .collect();
     assert_eq!(rows.len(), 4);
     let column = |l: &str| {
@@ -380,4 +389,167 @@ fn encoded_jpeg_frames_are_stored_unchanged_and_checked() {
         "{msg}"
     );
     assert!(!dir.path().join("frames/cam00/000002.jpg").exists());
+}
+
+#[test]
+fn a_stray_file_with_a_huge_frame_index_is_refused_naming_it() {
+    let dir = tempfile::tempdir().unwrap();
+    testing::write(dir.path(), 2, 2);
+    let stray = dir.path().join("frames/cam00/1000000000000.png");
+    std::fs::write(&stray, b"not read").unwrap();
+    let msg = open_err(dir.path());
+    assert!(
+        msg.contains("\"cam00\"") && msg.contains("1000000000000.png"),
+        "{msg}"
+    );
+    std::fs::remove_file(&stray).unwrap();
+    // Just below the limit: opens, without a dense table of that size.
+    let edge = dir.path().join("frames/cam01/9999999.png");
+    testing::image(1, 0).save(&edge).unwrap();
+    let s = Session::open(dir.path()).unwrap();
+    assert_eq!(s.frame_count(), 2, "beyond frames = 2: ignored");
+}
+
+#[test]
+fn an_absurd_frames_key_is_refused_naming_the_key() {
+    let dir = tempfile::tempdir().unwrap();
+    testing::write(dir.path(), 2, 2);
+    let path = dir.path().join(MANIFEST_FILE);
+    let text = std::fs::read_to_string(&path).unwrap();
+    std::fs::write(&path, text.replace("frames = 2", "frames = 10000000000")).unwrap();
+    let msg = open_err(dir.path());
+    assert!(
+        msg.contains("session.toml") && msg.contains("`session.frames`"),
+        "{msg}"
+    );
+}
+
+fn stamp(camera: &str, frame: usize, timestamp_ns: u64) -> TimestampRecord {
+    TimestampRecord {
+        camera: camera.into(),
+        stamp: FrameTimestamp {
+            frame,
+            timestamp_ns,
+            sequence: Some(frame as u64),
+        },
+    }
+}
+
+#[test]
+fn with_timestamps_a_camera_that_stopped_early_dropped_nothing() {
+    // cam01's counter ends at 1 (listed and on disk), cam00 records 0..4;
+    // cam01's frame 0 is listed but its file was lost.
+    let dir = tempfile::tempdir().unwrap();
+    let w = SessionWriter::create(
+        dir.path(),
+        &testing::manifest(2, None),
+        &testing::calibration(2),
+    )
+    .unwrap();
+    let mut records = Vec::new();
+    for f in 0..5 {
+        w.write_frame(0, f, &testing::image(0, f)).unwrap();
+        records.push(stamp("cam00", f, 1_000 + f as u64 * 100));
+    }
+    w.write_frame(1, 1, &testing::image(1, 1)).unwrap();
+    records.push(stamp("cam01", 0, 1_010));
+    records.push(stamp("cam01", 1, 1_110));
+    w.write_timestamps(&records).unwrap();
+    let s = Session::open(dir.path()).unwrap();
+    assert_eq!(s.frame_count(), 5);
+    assert_eq!(s.dropped(1).missing_files, 1, "frame 0 only, not 2..5");
+    assert_eq!(s.dropped(0).missing_files, 0);
+    let text = SessionSummary::new(&s).to_string();
+    let cells: Vec<&str> = text
+        .lines()
+        .find(|l| l.starts_with("cam01"))
+        .unwrap()
+        .split_whitespace()
+        .collect();
+    assert_eq!(cells[2..5], ["1", "1", "0"], "{text}");
+    assert!(
+        text.contains("missing: ") && text.contains("seq gaps: "),
+        "{text}"
+    );
+    // Without timestamps.csv frame set i needs frame i: 4 are missing.
+    std::fs::remove_file(dir.path().join(TIMESTAMPS_FILE)).unwrap();
+    let s = Session::open(dir.path()).unwrap();
+    assert_eq!(s.dropped(1).missing_files, 4);
+}
+
+#[test]
+fn timestamps_of_a_camera_removed_from_the_manifest_are_ignored() {
+    let dir = tempfile::tempdir().unwrap();
+    let w = testing::write(dir.path(), 2, 2);
+    std::fs::write(
+        dir.path().join(TIMESTAMPS_FILE),
+        "camera,frame,timestamp_ns,sequence\ncam00,0,10,0\ncam07,0,11,0\ncam01,0,12,0\n",
+    )
+    .unwrap();
+    let s = Session::open(dir.path()).unwrap();
+    assert_eq!(s.timestamps().unwrap().camera(1)[0].timestamp_ns, 12);
+    // The writer still refuses to write such a line.
+    assert!(w.write_timestamps(&[stamp("cam07", 0, 0)]).is_err());
+}
+
+#[test]
+fn the_writer_refuses_frames_beyond_the_manifest_frames() {
+    let dir = tempfile::tempdir().unwrap();
+    let w = testing::write(dir.path(), 2, 3);
+    let msg = w
+        .write_frame(1, 3, &testing::image(1, 3))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        msg.contains("\"cam01\"") && msg.contains("frame 3") && msg.contains("3 frames"),
+        "{msg}"
+    );
+    assert!(!w.frame_path(1, 3).unwrap().exists());
+    let jpeg = {
+        let mut bytes = Vec::new();
+        image::codecs::jpeg::JpegEncoder::new(&mut bytes)
+            .encode_image(&testing::image(0, 5))
+            .unwrap();
+        bytes
+    };
+    let msg = w.write_jpeg_frame(0, 5, &jpeg).unwrap_err().to_string();
+    assert!(
+        msg.contains("\"cam00\"") && msg.contains("frame 5"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn camera_names_that_break_timestamps_csv_are_refused_by_the_writer() {
+    for bad in ["cam,00", " cam00", "cam00 "] {
+        let dir = tempfile::tempdir().unwrap();
+        let mut manifest = testing::manifest(2, None);
+        let mut calibration = testing::calibration(2);
+        manifest.cameras[0].name = bad.into();
+        calibration.cameras[0].name = bad.into();
+        let msg = SessionWriter::create(dir.path(), &manifest, &calibration)
+            .unwrap_err()
+            .to_string();
+        assert!(msg.contains("`cameras[0].name`"), "{bad:?}: {msg}");
+    }
+    assert!(valid_camera_name("cam00").is_ok());
+    assert!(valid_camera_name("cam\n00").is_err());
+}
+
+#[test]
+fn a_session_opens_from_its_manifest_path_and_other_directories_are_named() {
+    let dir = tempfile::tempdir().unwrap();
+    testing::write(dir.path(), 2, 2);
+    let s = Session::open(dir.path().join(MANIFEST_FILE)).unwrap();
+    assert_eq!(s.root(), dir.path());
+    assert_eq!(s.frame_count(), 2);
+    let other = tempfile::tempdir().unwrap();
+    let msg = open_err(other.path());
+    assert_eq!(
+        msg,
+        format!(
+            "{} is not a vocap session directory (no session.toml)",
+            other.path().display()
+        )
+    );
 }

@@ -6,7 +6,7 @@
 //! empty); a gap in `sequence` is a frame the driver dropped.
 
 use super::SessionError;
-use std::collections::HashMap;
+use std::collections::{BTreeMap, HashMap};
 use std::fmt::Write;
 use std::path::Path;
 
@@ -52,8 +52,10 @@ impl Timestamps {
     }
 
     /// Parse CSV text; `path` names the file in errors. Rejects a missing or
-    /// wrong header, unknown cameras, non-numeric fields and a frame listed
-    /// twice, naming the line.
+    /// wrong header, non-numeric fields and a frame listed twice, naming the
+    /// line. Lines of cameras that are not in `cameras` are ignored with a
+    /// warning (as unknown `frames/` directories are), so a camera removed
+    /// from `session.toml` leaves the session openable.
     pub fn parse(text: &str, path: &Path, cameras: &[&str]) -> Result<Self, SessionError> {
         let err = |line: usize, problem: String| SessionError::Timestamps {
             path: path.to_path_buf(),
@@ -63,6 +65,8 @@ impl Timestamps {
         let index: HashMap<&str, usize> =
             cameras.iter().enumerate().map(|(i, &c)| (c, i)).collect();
         let mut per_camera = vec![Vec::new(); cameras.len()];
+        // Unknown camera -> (first line, number of lines).
+        let mut unknown: BTreeMap<&str, (usize, usize)> = BTreeMap::new();
         let mut lines = text
             .lines()
             .enumerate()
@@ -96,9 +100,10 @@ impl Timestamps {
                     ),
                 ));
             }
-            let camera = *index
-                .get(fields[0])
-                .ok_or_else(|| err(n, format!("camera {:?} is not in session.toml", fields[0])))?;
+            let Some(&camera) = index.get(fields[0]) else {
+                unknown.entry(fields[0]).or_insert((n, 0)).1 += 1;
+                continue;
+            };
             let number = |i: usize, what: &str| {
                 fields[i].parse::<u64>().map_err(|_| {
                     err(
@@ -121,6 +126,12 @@ impl Timestamps {
                     sequence,
                 },
             ));
+        }
+        for (camera, (first, count)) in unknown {
+            tracing::warn!(
+                "{}: camera {camera:?} (line {first}, {count} lines) is not in session.toml; ignored",
+                path.display()
+            );
         }
         let mut out = Vec::with_capacity(cameras.len());
         for (c, mut stamps) in per_camera.into_iter().enumerate() {
@@ -219,6 +230,16 @@ mod tests {
     }
 
     #[test]
+    fn lines_of_a_camera_not_in_the_manifest_are_ignored() {
+        let t =
+            parse("camera,frame,timestamp_ns,sequence\na,0,10,1\nz,1,20,2\nz,2,30,3\nb,0,11,\n")
+                .unwrap();
+        assert_eq!(t.camera(0).len(), 1);
+        assert_eq!(t.camera(1).len(), 1);
+        assert_eq!(t.last_ns(), Some(11), "z's stamps are not counted");
+    }
+
+    #[test]
     fn csv_round_trips() {
         let records = vec![
             TimestampRecord {
@@ -248,7 +269,6 @@ mod tests {
         let h = "camera,frame,timestamp_ns,sequence\n";
         for (text, line, want) in [
             ("frame,camera\n".to_string(), 1, "header"),
-            (format!("{h}a,0,10,1\nz,1,20,2\n"), 3, "\"z\""),
             (format!("{h}a,x,10,1\n"), 2, "frame \"x\""),
             (format!("{h}a,0,-5,1\n"), 2, "timestamp_ns"),
             (format!("{h}a,0,10,1,9\n"), 2, "found 5"),

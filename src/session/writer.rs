@@ -8,8 +8,8 @@
 use super::directory::match_calibration;
 use super::timestamps::{TimestampRecord, to_csv};
 use super::{
-    BACKGROUND_DIR, CALIBRATION_FILE, Calibration, FRAMES_DIR, MANIFEST_FILE, SessionError,
-    SessionManifest, TIMESTAMPS_FILE, frame_file_name,
+    BACKGROUND_DIR, CALIBRATION_FILE, Calibration, FRAMES_DIR, MANIFEST_FILE, MAX_FRAMES,
+    SessionError, SessionManifest, TIMESTAMPS_FILE, frame_file_name,
 };
 use image::codecs::png::{CompressionType, FilterType, PngEncoder};
 use image::{ExtendedColorType, ImageEncoder, RgbImage};
@@ -92,6 +92,21 @@ impl SessionWriter {
             })
     }
 
+    /// Refuse a frame index that [`super::Session::open`] would ignore: at
+    /// or beyond the manifest's `frames` (or [`MAX_FRAMES`] without it).
+    fn check_frame(&self, camera: usize, frame: usize) -> Result<(), SessionError> {
+        let name = self.camera_name(camera)?;
+        let frames = self.manifest.frames().unwrap_or(MAX_FRAMES);
+        if frame >= frames {
+            return Err(SessionError::FrameOutOfRange {
+                camera: name.to_string(),
+                frame,
+                frames,
+            });
+        }
+        Ok(())
+    }
+
     /// Where [`SessionWriter::write_frame`] puts a frame:
     /// `frames/<camera>/<frame:06>.png`.
     pub fn frame_path(&self, camera: usize, frame: usize) -> Result<PathBuf, SessionError> {
@@ -104,13 +119,15 @@ impl SessionWriter {
     }
 
     /// Write camera `camera`'s frame `frame` as PNG (fast compression).
-    /// The image must have the camera's size. Returns the file written.
+    /// The image must have the camera's size and `frame` must lie below
+    /// the manifest's `frames`. Returns the file written.
     pub fn write_frame(
         &self,
         camera: usize,
         frame: usize,
         image: &RgbImage,
     ) -> Result<PathBuf, SessionError> {
+        self.check_frame(camera, frame)?;
         let path = self.frame_path(camera, frame)?;
         self.write_png(camera, &path, image)?;
         Ok(path)
@@ -118,13 +135,15 @@ impl SessionWriter {
 
     /// Store an already encoded JPEG (a camera's MJPEG frame, with Huffman
     /// tables) as `frames/<camera>/<frame:06>.jpg`, unchanged. Its header
-    /// must decode and give the camera's size. Returns the file written.
+    /// must decode and give the camera's size, and `frame` must lie below
+    /// the manifest's `frames`. Returns the file written.
     pub fn write_jpeg_frame(
         &self,
         camera: usize,
         frame: usize,
         jpeg: &[u8],
     ) -> Result<PathBuf, SessionError> {
+        self.check_frame(camera, frame)?;
         let png = self.frame_path(camera, frame)?;
         let path = png.with_extension("jpg");
         let mc = &self.manifest.cameras[camera];
@@ -137,14 +156,7 @@ impl SessionWriter {
             image::ImageReader::with_format(std::io::Cursor::new(jpeg), image::ImageFormat::Jpeg)
                 .into_dimensions()
                 .map_err(image_error)?;
-        if found != (mc.width, mc.height) {
-            return Err(SessionError::ImageSize {
-                camera: mc.name.clone(),
-                path,
-                found,
-                expected: (mc.width, mc.height),
-            });
-        }
+        mc.check_size(&path, found)?;
         self.write_atomically(&path, jpeg)?;
         Ok(path)
     }
@@ -182,14 +194,7 @@ impl SessionWriter {
 
     fn write_png(&self, camera: usize, path: &Path, image: &RgbImage) -> Result<(), SessionError> {
         let mc = &self.manifest.cameras[camera];
-        if image.dimensions() != (mc.width, mc.height) {
-            return Err(SessionError::ImageSize {
-                camera: mc.name.clone(),
-                path: path.to_path_buf(),
-                found: image.dimensions(),
-                expected: (mc.width, mc.height),
-            });
-        }
+        mc.check_size(path, image.dimensions())?;
         // Encode in memory, then one write: every I/O error is reported
         // (a BufWriter would drop errors of its final flush).
         let mut bytes = Vec::with_capacity(image.as_raw().len() / 2);

@@ -227,22 +227,15 @@ impl Ctx<'_> {
         let name = v
             .as_str()
             .ok_or_else(|| self.wrong_type("name", "a string", v))?;
-        let problem = if name.is_empty() {
-            Some("is empty")
-        } else if name.contains(['/', '\\']) || name == "." || name == ".." {
-            Some("cannot name a directory frames/<name>/")
-        } else {
-            None
-        };
-        match problem {
-            Some(problem) => Err(CalibrationError::InvalidName {
+        crate::session::valid_camera_name(name).map_err(|problem| {
+            CalibrationError::InvalidName {
                 path: self.path.to_path_buf(),
                 table: self.table.to_string(),
                 name: name.to_string(),
                 problem,
-            }),
-            None => Ok(name.to_string()),
-        }
+            }
+        })?;
+        Ok(name.to_string())
     }
 
     fn camera(&self, t: &Table) -> Result<Camera, CalibrationError> {

@@ -479,7 +479,7 @@ fn non_positive_focal_length_or_size_is_rejected() {
 
 #[test]
 fn camera_names_must_name_a_directory() {
-    for bad in ["", "../up", "a/b"] {
+    for bad in ["", "../up", "a/b", "cam,0", " cam0", "cam0 "] {
         let msg = parse_err(&cam_table(0, bad, &[]));
         assert_names(&msg, &["[cam_0]", "`name`"]);
     }
