@@ -16,6 +16,10 @@ use std::sync::Arc;
 pub struct CameraFrame {
     /// The decoded image (8-bit RGB), shared so stages can hold it cheaply.
     pub image: Arc<RgbImage>,
+    /// The camera's own frame index: the `i` of `frames/<cam>/<i>.png`.
+    /// Equal to the frame set index without timestamps.csv and in the
+    /// synthetic stage; with timestamps.csv, the camera's capture counter.
+    pub frame: usize,
     /// Capture time in nanoseconds on the session clock.
     pub timestamp_ns: u64,
     /// The camera's own frame counter (V4L2 sequence), when known; a gap is a
@@ -59,7 +63,8 @@ pub enum SourceError {
     Frame {
         /// Camera name.
         camera: String,
-        /// Session frame index.
+        /// The camera's own frame index (its file `frames/<cam>/<frame>.png`),
+        /// which with timestamps.csv may differ from the frame set index.
         frame: usize,
         /// What went wrong (file and cause).
         message: String,

@@ -8,12 +8,17 @@
 //! each camera contributes the frame nearest the tick within half a frame
 //! period (`tick - T/2 <= t < tick + T/2`), otherwise nothing. A frame that
 //! was dropped (no file) is `None` in its set. Frame sets with fewer than 2
-//! cameras are still yielded; the pipeline skips and reports them.
+//! cameras are still yielded; the pipeline skips and reports them. With
+//! timestamps, only ticks that some camera's frame falls in are frame sets
+//! (the plan is as large as the file, whatever the stamps span), and when
+//! two frames of one camera fall in one tick the farther one is discarded,
+//! counted ([`ReplaySource::discarded_frames`]) and warned about.
 
 use super::{CameraFrame, FrameSet, FrameSource, SourceError, nominal_timestamp_ns};
 use crate::geometry::Camera;
-use crate::session::Session;
+use crate::session::{Session, TIMESTAMPS_FILE};
 use rayon::prelude::*;
+use std::collections::BTreeMap;
 use std::ops::Range;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -61,13 +66,50 @@ struct PlannedSet {
     members: Vec<Option<Member>>,
 }
 
+/// The frame sets to replay, in order.
+#[derive(Debug, Clone, PartialEq)]
+enum Plan {
+    /// Frame set `i` = frame `i` of every camera (no timestamps.csv): only
+    /// the set indices are stored, members are looked up when needed.
+    ByIndex(Vec<usize>),
+    /// Frame sets formed by timestamp.
+    ByTimestamp(Vec<PlannedSet>),
+}
+
+impl Plan {
+    fn len(&self) -> usize {
+        match self {
+            Plan::ByIndex(v) => v.len(),
+            Plan::ByTimestamp(v) => v.len(),
+        }
+    }
+
+    fn retain(&mut self, keep: impl Fn(usize) -> bool) {
+        match self {
+            Plan::ByIndex(v) => v.retain(|&i| keep(i)),
+            Plan::ByTimestamp(v) => v.retain(|s| keep(s.index)),
+        }
+    }
+
+    /// The `k`-th set of the plan.
+    fn get(&self, k: usize, session: &Session) -> Option<PlannedSet> {
+        match self {
+            Plan::ByIndex(v) => v.get(k).map(|&i| indexed_set(session, i)),
+            Plan::ByTimestamp(v) => v.get(k).cloned(),
+        }
+    }
+}
+
 /// Replays a [`Session`] frame set by frame set, decoding the images of a
 /// set in parallel.
 #[derive(Debug)]
 pub struct ReplaySource {
     session: Session,
     cameras: Vec<Camera>,
-    plan: Vec<PlannedSet>,
+    plan: Plan,
+    /// Per camera: frames discarded because a nearer frame of the same
+    /// camera fell in the same tick window.
+    discarded: Vec<usize>,
     next: usize,
     pace: bool,
     /// Wall-clock start and session time of the first set yielded (pacing).
@@ -75,64 +117,100 @@ pub struct ReplaySource {
 }
 
 /// Frame set `i` = frame `i` of every camera (no timestamps.csv).
-fn plan_by_index(session: &Session) -> Vec<PlannedSet> {
-    let fps = session.fps();
-    (0..session.frame_count())
-        .map(|i| PlannedSet {
-            index: i,
-            timestamp_ns: nominal_timestamp_ns(i, fps),
-            members: (0..session.camera_count())
-                .map(|c| {
-                    session.has_frame(c, i).then_some(Member {
-                        frame: i,
-                        timestamp_ns: nominal_timestamp_ns(i, fps),
-                        sequence: None,
-                    })
+fn indexed_set(session: &Session, i: usize) -> PlannedSet {
+    let timestamp_ns = nominal_timestamp_ns(i, session.fps());
+    PlannedSet {
+        index: i,
+        timestamp_ns,
+        members: (0..session.camera_count())
+            .map(|c| {
+                session.has_frame(c, i).then_some(Member {
+                    frame: i,
+                    timestamp_ns,
+                    sequence: None,
                 })
-                .collect(),
-        })
-        .collect()
+            })
+            .collect(),
+    }
 }
 
-/// Frame sets formed by timestamp (timestamps.csv present).
-fn plan_by_timestamp(session: &Session) -> Vec<PlannedSet> {
+/// Frame sets formed by timestamp (timestamps.csv present), only for the
+/// ticks some frame falls in, and per camera the number of frames
+/// discarded for a nearer one in the same tick.
+fn plan_by_timestamp(session: &Session) -> (Vec<PlannedSet>, Vec<usize>) {
+    let cameras = session.camera_count();
+    let mut discarded = vec![0; cameras];
     let Some(ts) = session.timestamps() else {
-        return plan_by_index(session);
+        return (Vec::new(), discarded);
     };
     let (Some(t0), Some(t1)) = (ts.first_ns(), ts.last_ns()) else {
-        return Vec::new();
+        return (Vec::new(), discarded);
     };
     let period = 1e9 / session.fps();
     // The tick whose half-open window [tick - T/2, tick + T/2) holds t.
     let tick_of = |t: u64| ((t - t0) as f64 / period + 0.5).floor() as usize;
-    let ticks = tick_of(t1) + 1;
-    let tick_ns = |k: usize| t0 + (k as f64 * period).round() as u64;
-    let mut plan: Vec<PlannedSet> = (0..ticks)
-        .map(|k| PlannedSet {
-            index: k,
-            timestamp_ns: tick_ns(k),
-            members: vec![None; session.camera_count()],
-        })
-        .collect();
-    for c in 0..session.camera_count() {
+    let tick_ns = |k: usize| t0.saturating_add((k as f64 * period).round() as u64);
+    let listed = (0..cameras).map(|c| ts.camera(c).len()).max().unwrap_or(0);
+    let span = tick_of(t1).saturating_add(1);
+    if span > 10 * listed.max(1) {
+        let stamps = (0..cameras).flat_map(|c| ts.camera(c).iter().map(move |s| (c, s)));
+        let name = |(c, s): (usize, &crate::session::FrameTimestamp)| {
+            format!(
+                "camera {:?} frame {} at {} ns",
+                session.camera_name(c),
+                s.frame,
+                s.timestamp_ns
+            )
+        };
+        let first = stamps.clone().min_by_key(|(_, s)| s.timestamp_ns).map(name);
+        let last = stamps.max_by_key(|(_, s)| s.timestamp_ns).map(name);
+        tracing::warn!(
+            "{TIMESTAMPS_FILE}: the timestamps span {span} frame periods but a camera lists at \
+             most {listed} frames; is a timestamp wrong? earliest: {}, latest: {}",
+            first.unwrap_or_default(),
+            last.unwrap_or_default()
+        );
+    }
+    let mut plan: BTreeMap<usize, PlannedSet> = BTreeMap::new();
+    for c in 0..cameras {
         let mut unstamped = session.frames_present(c);
         for s in ts.camera(c) {
             if !session.has_frame(c, s.frame) {
                 continue; // listed but dropped on the way to disk
             }
             unstamped -= 1;
-            let set = &mut plan[tick_of(s.timestamp_ns)];
+            let k = tick_of(s.timestamp_ns);
+            let set = plan.entry(k).or_insert_with(|| PlannedSet {
+                index: k,
+                timestamp_ns: tick_ns(k),
+                members: vec![None; cameras],
+            });
             let member = Member {
                 frame: s.frame,
                 timestamp_ns: s.timestamp_ns,
                 sequence: s.sequence,
             };
             let distance = |m: &Member| m.timestamp_ns.abs_diff(set.timestamp_ns);
-            match &set.members[c] {
-                // Two frames of one camera in one window: keep the nearer.
-                Some(old) if distance(old) <= distance(&member) => {}
-                _ => set.members[c] = Some(member),
-            }
+            // Two frames of one camera in one window: keep the nearer.
+            let lost = match set.members[c] {
+                Some(old) if distance(&old) <= distance(&member) => member,
+                Some(old) => {
+                    set.members[c] = Some(member);
+                    old
+                }
+                None => {
+                    set.members[c] = Some(member);
+                    continue;
+                }
+            };
+            discarded[c] += 1;
+            tracing::warn!(
+                "camera {:?}: frame {} is discarded: frame {} is nearer the tick of frame set {k} \
+                 (both fall in its window)",
+                session.camera_name(c),
+                lost.frame,
+                set.members[c].map_or(0, |m| m.frame),
+            );
         }
         if unstamped > 0 {
             tracing::warn!(
@@ -141,21 +219,25 @@ fn plan_by_timestamp(session: &Session) -> Vec<PlannedSet> {
             );
         }
     }
-    plan
+    (plan.into_values().collect(), discarded)
 }
 
 impl ReplaySource {
     /// Replay `session` (which must be calibrated) with `options`.
     pub fn new(session: Session, options: ReplayOptions) -> Result<Self, SourceError> {
         let cameras = session.cameras()?.to_vec();
-        let mut plan = if session.timestamps().is_some() {
-            plan_by_timestamp(&session)
+        let (mut plan, discarded) = if session.timestamps().is_some() {
+            let (sets, discarded) = plan_by_timestamp(&session);
+            (Plan::ByTimestamp(sets), discarded)
         } else {
-            plan_by_index(&session)
+            (
+                Plan::ByIndex((0..session.frame_count()).collect()),
+                vec![0; session.camera_count()],
+            )
         };
-        plan.retain(|s| {
-            !(options.skip_empty_frames && session.is_empty_frame(s.index))
-                && options.frames.as_ref().is_none_or(|r| r.contains(&s.index))
+        plan.retain(|i| {
+            !(options.skip_empty_frames && session.is_empty_frame(i))
+                && options.frames.as_ref().is_none_or(|r| r.contains(&i))
         });
         tracing::debug!(
             "replaying {} frame sets of {}",
@@ -166,6 +248,7 @@ impl ReplaySource {
             session,
             cameras,
             plan,
+            discarded,
             next: 0,
             pace: options.pace,
             clock: None,
@@ -180,12 +263,21 @@ impl ReplaySource {
     /// The frame sets still to come, as (set index, the frame index each
     /// camera contributes or `None`), without decoding anything.
     pub fn planned(&self) -> impl Iterator<Item = (usize, Vec<Option<usize>>)> + '_ {
-        self.plan[self.next..].iter().map(|s| {
-            (
+        (self.next..self.plan.len()).filter_map(|k| {
+            let s = self.plan.get(k, &self.session)?;
+            Some((
                 s.index,
                 s.members.iter().map(|m| m.map(|m| m.frame)).collect(),
-            )
+            ))
         })
+    }
+
+    /// Per camera (in camera order), how many of its frames are not
+    /// replayed because a nearer frame of the same camera fell in the same
+    /// tick window (with timestamps.csv; always 0 without). Each is also
+    /// warned about, naming camera and frame.
+    pub fn discarded_frames(&self) -> &[usize] {
+        &self.discarded
     }
 
     fn wait_for(&mut self, timestamp_ns: u64) {
@@ -212,7 +304,7 @@ impl FrameSource for ReplaySource {
     }
 
     fn next_frame_set(&mut self) -> Result<Option<FrameSet>, SourceError> {
-        let Some(set) = self.plan.get(self.next).cloned() else {
+        let Some(set) = self.plan.get(self.next, &self.session) else {
             return Ok(None);
         };
         self.next += 1;
@@ -227,11 +319,12 @@ impl FrameSource for ReplaySource {
                     .load_frame(c, m.frame)
                     .map_err(|e| SourceError::Frame {
                         camera: session.camera_name(c).to_string(),
-                        frame: set.index,
+                        frame: m.frame,
                         message: e.to_string(),
                     })?;
                 Ok(image.map(|image| CameraFrame {
                     image: Arc::new(image),
+                    frame: m.frame,
                     timestamp_ns: m.timestamp_ns,
                     sequence: m.sequence,
                 }))
@@ -377,6 +470,102 @@ mod tests {
         let late = sets[1].frames[1].as_ref().unwrap();
         assert_eq!(testing::identify(&late.image), (1, 0));
         assert_eq!((late.timestamp_ns, late.sequence), (t0 + 130 * ms, Some(0)));
+        assert_eq!(
+            (sets[1].index, late.frame),
+            (1, 0),
+            "the camera's own index"
+        );
+        assert_eq!(source.discarded_frames(), [0, 0, 0]);
+    }
+
+    /// Write `timestamps.csv` for `stamps[c][frame]` (ns).
+    fn write_stamps(w: &SessionWriter, stamps: &[&[u64]]) {
+        let mut records = Vec::new();
+        for (c, times) in stamps.iter().enumerate() {
+            for (frame, &t) in times.iter().enumerate() {
+                records.push(TimestampRecord {
+                    camera: format!("cam{c:02}"),
+                    stamp: FrameTimestamp {
+                        frame,
+                        timestamp_ns: t,
+                        sequence: Some(frame as u64),
+                    },
+                });
+            }
+        }
+        w.write_timestamps(&records).unwrap();
+    }
+
+    #[test]
+    fn one_wrong_timestamp_does_not_make_the_plan_span_the_epoch() {
+        // Epoch-scale stamps at 10 fps, and one 0: the span is ~1.7e10
+        // frame periods, the plan holds only the ticks with frames.
+        let dir = tempfile::tempdir().unwrap();
+        let w = testing::write(dir.path(), 2, 3);
+        let t = 1_700_000_000_000_000_000u64;
+        let ms = 1_000_000u64;
+        write_stamps(
+            &w,
+            &[
+                &[t, t + 100 * ms, t + 200 * ms],
+                &[0, t + 100 * ms, t + 200 * ms],
+            ],
+        );
+        let mut source = replay(dir.path(), ReplayOptions::default());
+        let plan: Vec<Vec<Option<usize>>> = source.planned().map(|(_, m)| m).collect();
+        assert_eq!(
+            plan,
+            [
+                vec![None, Some(0)],
+                vec![Some(0), None],
+                vec![Some(1), Some(1)],
+                vec![Some(2), Some(2)],
+            ]
+        );
+        assert_eq!(source.remaining(), Some(4));
+        let sets = drain(&mut source);
+        assert_eq!(sets[3].present(), 2);
+        assert!(sets[3].timestamp_ns.abs_diff(t + 200 * ms) < 1_000_000);
+    }
+
+    #[test]
+    fn two_frames_of_one_camera_in_one_tick_keep_the_nearer_and_count_the_other() {
+        // cam01's frames 1 (100 ms) and 2 (130 ms) both fall in tick 1.
+        let dir = tempfile::tempdir().unwrap();
+        let w = testing::write(dir.path(), 2, 4);
+        let ms = 1_000_000u64;
+        write_stamps(
+            &w,
+            &[
+                &[0, 100 * ms, 200 * ms, 300 * ms],
+                &[0, 100 * ms, 130 * ms, 300 * ms],
+            ],
+        );
+        let source = replay(dir.path(), ReplayOptions::default());
+        let plan: Vec<(usize, Vec<Option<usize>>)> = source.planned().collect();
+        assert_eq!(plan[1], (1, vec![Some(1), Some(1)]));
+        assert_eq!(plan[2], (2, vec![Some(2), None]));
+        assert_eq!(source.discarded_frames(), [0, 1]);
+    }
+
+    #[test]
+    fn with_timestamps_a_corrupt_frame_is_named_by_the_cameras_own_index() {
+        // cam01 starts a frame late: its frame 0 is in frame set 1.
+        let dir = tempfile::tempdir().unwrap();
+        let w = testing::write(dir.path(), 2, 3);
+        let ms = 1_000_000u64;
+        write_stamps(
+            &w,
+            &[&[0, 100 * ms, 200 * ms], &[100 * ms, 200 * ms, 300 * ms]],
+        );
+        let mut source = replay(dir.path(), ReplayOptions::default());
+        std::fs::write(w.frame_path(1, 0).unwrap(), b"not a png").unwrap();
+        assert!(source.next_frame_set().unwrap().is_some());
+        let msg = source.next_frame_set().unwrap_err().to_string();
+        assert!(
+            msg.starts_with("camera cam01, frame 0:") && msg.contains("000000.png"),
+            "{msg}"
+        );
     }
 
     #[test]

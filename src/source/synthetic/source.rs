@@ -64,6 +64,7 @@ impl FrameSource for SyntheticSource {
             .map(|image| {
                 Some(CameraFrame {
                     image: Arc::new(image),
+                    frame: index,
                     timestamp_ns,
                     sequence: Some(index as u64),
                 })
