@@ -28,12 +28,20 @@ pub enum TruthError {
         /// The underlying error.
         source: std::io::Error,
     },
-    /// The file is not valid JSON or misses / mistypes a field (serde's
-    /// message names the field, line and column).
-    #[error("{}: {source}", path.display())]
+    /// The file is not valid JSON or misses / mistypes a field: names the
+    /// field's JSON path (when known), line and column.
+    #[error(
+        "{}{}: {}",
+        path.display(),
+        field.as_ref().map(|f| format!(": field `{f}`")).unwrap_or_default(),
+        crate::session::plain_serde_message(&source.to_string())
+    )]
     Json {
         /// The truth file.
         path: PathBuf,
+        /// The field, as a JSON path (`frames[3].tips[1].visible`), when
+        /// known.
+        field: Option<String>,
         /// The underlying error.
         source: serde_json::Error,
     },
@@ -182,6 +190,7 @@ impl Truth {
     pub fn save(&self, path: &Path) -> Result<(), TruthError> {
         let text = serde_json::to_string_pretty(self).map_err(|source| TruthError::Json {
             path: path.to_path_buf(),
+            field: None,
             source,
         })?;
         std::fs::write(path, text).map_err(|source| TruthError::Io {
@@ -203,22 +212,34 @@ impl Truth {
     /// errors. The `format` is checked before any other field, so a file
     /// of another format is reported as such.
     pub fn from_json(text: &str, path: &Path) -> Result<Self, TruthError> {
-        let json_error = |source| TruthError::Json {
-            path: path.to_path_buf(),
-            source,
-        };
+        // As serde_json::from_str (line and column in the message), and
+        // naming the field's path.
+        fn parse<T: serde::de::DeserializeOwned>(text: &str, path: &Path) -> Result<T, TruthError> {
+            let json_error = |field: Option<String>, source| TruthError::Json {
+                path: path.to_path_buf(),
+                field,
+                source,
+            };
+            let mut de = serde_json::Deserializer::from_str(text);
+            let value = serde_path_to_error::deserialize(&mut de).map_err(|e| {
+                let field = e.path().to_string();
+                json_error((field != ".").then_some(field), e.into_inner())
+            })?;
+            de.end().map_err(|e| json_error(None, e))?;
+            Ok(value)
+        }
         #[derive(Deserialize)]
         struct Header {
             format: String,
         }
-        let header: Header = serde_json::from_str(text).map_err(json_error)?;
+        let header: Header = parse(text, path)?;
         if header.format != TRUTH_FORMAT {
             return Err(TruthError::Format {
                 path: path.to_path_buf(),
                 found: header.format,
             });
         }
-        let truth: Truth = serde_json::from_str(text).map_err(json_error)?;
+        let truth: Truth = parse(text, path)?;
         truth.validate(path)?;
         Ok(truth)
     }
@@ -405,6 +426,32 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(err.contains("frames[0].bones[0]"), "{err}");
+
+        let mut value = serde_json::to_value(starfish_truth()).unwrap();
+        value["frames"][1]["tips"][0]["visible"] = "yes".into();
+        let err = Truth::from_json(&value.to_string(), path)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("bad.truth.json") && err.contains("`frames[1].tips[0].visible`"),
+            "{err}"
+        );
+
+        let mut value = serde_json::to_value(starfish_truth()).unwrap();
+        value["frames"][2]["frame"] = (-2).into();
+        let err = Truth::from_json(&value.to_string(), path)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("`frames[2].frame`") && err.contains("a non-negative integer"),
+            "{err}"
+        );
+        assert!(!err.contains("usize"), "{err}");
+
+        let err = Truth::from_json("{\"format\": ", path)
+            .unwrap_err()
+            .to_string();
+        assert!(err.starts_with("bad.truth.json: "), "{err}");
 
         let err = Truth::load(Path::new("/nonexistent/x.truth.json"))
             .unwrap_err()
