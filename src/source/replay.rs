@@ -172,7 +172,7 @@ fn plan_by_timestamp(session: &Session) -> (Vec<PlannedSet>, Vec<usize>) {
         );
     }
     let mut plan: BTreeMap<usize, PlannedSet> = BTreeMap::new();
-    for c in 0..cameras {
+    for (c, discarded) in discarded.iter_mut().enumerate() {
         let mut unstamped = session.frames_present(c);
         for s in ts.camera(c) {
             if !session.has_frame(c, s.frame) {
@@ -203,7 +203,7 @@ fn plan_by_timestamp(session: &Session) -> (Vec<PlannedSet>, Vec<usize>) {
                     continue;
                 }
             };
-            discarded[c] += 1;
+            *discarded += 1;
             tracing::warn!(
                 "camera {:?}: frame {} is discarded: frame {} is nearer the tick of frame set {k} \
                  (both fall in its window)",
