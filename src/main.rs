@@ -37,8 +37,9 @@ enum Command {
     Demo(DemoArgs),
     /// Write a synthetic session (and its ground truth beside it).
     Synth(SynthArgs),
-    /// Print a session's summary: cameras, resolution, frames present and
-    /// dropped per camera, calibration RMS, capture volume.
+    /// Print a session's summary: cameras, resolution, frames present,
+    /// missing and dropped by the driver per camera, calibration RMS,
+    /// capture volume.
     Inspect(InspectArgs),
 }
 
