@@ -46,7 +46,10 @@ enum Command {
 /// What the synthetic stage renders (shared by `demo` and `synth`).
 #[derive(Args, Clone)]
 struct StageArgs {
-    /// Creature: starfish, quadruped, biped or tarantula.
+    /// Creature: starfish (5 arms), quadruped (camel-like: 4 legs, neck and
+    /// head, a hump that is not a limb), biped (arms punch and tuck: 4 or 5
+    /// tips) or tarantula (8 legs, 2 pedipalps, abdomen: 11 tips, ~12 cm
+    /// across; try --scale 3).
     #[arg(long, default_value = "quadruped")]
     creature: CreatureKind,
     /// Number of frame sets to render.
