@@ -14,7 +14,13 @@
 //!   (FORMATS.md sections 1 and 2).
 //! - [`source`]: frame sources yielding synchronized [`source::FrameSet`]s:
 //!   replay of a session directory and the built-in synthetic stage.
+//! - [`segment`]: background segmentation into per-camera silhouettes.
+//! - [`carve`]: bounding volume and silhouette carving into an occupancy grid.
+//! - [`surface`]: Gaussian prefilter and marching cubes into a mesh.
 
+pub mod carve;
 pub mod geometry;
+pub mod segment;
 pub mod session;
 pub mod source;
+pub mod surface;
