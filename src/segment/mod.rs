@@ -2,6 +2,89 @@
 //! pixels whose colour differs from the background by more than a
 //! threshold, cleaned by blob-size filtering and hole filling, with their
 //! 2D bounding box.
+//!
+//! - [`background`]: the background of each camera, from a clean plate or
+//!   the per-pixel temporal median of empty frames.
+//! - [`segmenter`]: the stage itself, [`Segmenter::process`]: `FrameSet ->
+//!   Masks` (threshold, blob filter, hole filling, bounding box).
+//! - `components`: connected components of a mask on scanline runs (the
+//!   blob filter and hole filling), private.
+//!
+//! Connectivity: foreground components are 8-connected and background
+//! components 4-connected (the dual pair, so a diagonal chain of foreground
+//! pixels, e.g. a thin leg drawn at a slant, is one blob and also closes a
+//! hole).
+
+pub mod background;
+mod components;
+pub mod segmenter;
+#[cfg(test)]
+mod tests;
+
+pub use background::Background;
+pub use segmenter::{SegmentConfig, Segmenter};
+
+/// Errors of segmentation, each naming the camera (and frame) concerned.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum SegmentError {
+    /// A frame's image size differs from its camera's background.
+    #[error(
+        "camera {camera}, frame {frame}: image is {found_width}x{found_height} pixels but the background is {width}x{height}"
+    )]
+    FrameSize {
+        /// Camera name.
+        camera: String,
+        /// The camera's own frame index.
+        frame: usize,
+        /// Background width, pixels.
+        width: u32,
+        /// Background height, pixels.
+        height: u32,
+        /// Frame width, pixels.
+        found_width: u32,
+        /// Frame height, pixels.
+        found_height: u32,
+    },
+    /// The frame set has a different number of cameras than the segmenter
+    /// has backgrounds.
+    #[error(
+        "frame set {frame}: {found} cameras but the segmenter has backgrounds for {expected} ({cameras})"
+    )]
+    CameraCount {
+        /// Session frame index.
+        frame: usize,
+        /// Number of backgrounds (cameras) of the segmenter.
+        expected: usize,
+        /// Number of cameras in the frame set.
+        found: usize,
+        /// The segmenter's camera names, comma separated.
+        cameras: String,
+    },
+    /// A temporal median was asked of no frames.
+    #[error("camera {camera}: no empty frames to take the background median of")]
+    NoEmptyFrames {
+        /// Camera name.
+        camera: String,
+    },
+    /// The empty frames of a camera's median differ in size.
+    #[error(
+        "camera {camera}: empty frame {index} is {found_width}x{found_height} pixels but empty frame 0 is {width}x{height}"
+    )]
+    EmptyFrameSize {
+        /// Camera name.
+        camera: String,
+        /// Position of the offending frame in the list given.
+        index: usize,
+        /// Width of the first frame, pixels.
+        width: u32,
+        /// Height of the first frame, pixels.
+        height: u32,
+        /// Width of the offending frame, pixels.
+        found_width: u32,
+        /// Height of the offending frame, pixels.
+        found_height: u32,
+    },
+}
 
 /// An inclusive pixel rectangle `[x0, x1] x [y0, y1]`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
