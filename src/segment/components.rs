@@ -210,7 +210,7 @@ pub(super) struct Cleaning {
 }
 
 /// The blob filter and hole filling in place on a row-major 0/1 `mask`
-/// with its per-pixel background difference `diff`:
+/// with `diff(i)` the background difference of pixel `i`:
 ///
 /// 1. 8-connected foreground components of at least `min_area` pixels are
 ///    kept; so, repeatedly, is any smaller one within `reach` pixels of a
@@ -225,7 +225,7 @@ pub(super) struct Cleaning {
 /// Returns the bounding box of the resulting foreground.
 pub(super) fn clean(
     mask: &mut [u8],
-    diff: &[u8],
+    diff: impl Fn(usize) -> u8,
     width: usize,
     height: usize,
     cleaning: Cleaning,
@@ -264,9 +264,8 @@ pub(super) fn clean(
             }
             if !border[l] {
                 let start = r.y as usize * width;
-                sum[l] += diff[start + r.x0 as usize..start + r.x1 as usize]
-                    .iter()
-                    .map(|&d| d as u64)
+                sum[l] += (start + r.x0 as usize..start + r.x1 as usize)
+                    .map(|i| diff(i) as u64)
                     .sum::<u64>();
                 pixels[l] += (r.x1 - r.x0) as u64;
             }
@@ -329,7 +328,8 @@ mod tests {
         (data, w, rows.len())
     }
 
-    /// Blobs of `min_area`, no reach; holes filled whatever their colour.
+    /// Blobs of `min_area`, no reach; holes filled whatever their colour
+    /// (the tests' difference is 1 everywhere).
     fn cleaning(min_area: usize, fill_holes: bool) -> Cleaning {
         Cleaning {
             min_area,
@@ -337,12 +337,6 @@ mod tests {
             fill_holes,
             hole_difference: 0,
         }
-    }
-
-    /// A difference image that is 1 everywhere (every hole "looks like
-    /// the subject" for `hole_difference` 0).
-    fn ones(n: usize) -> Vec<u8> {
-        vec![1; n]
     }
 
     #[test]
@@ -387,7 +381,7 @@ mod tests {
     #[test]
     fn small_blobs_are_dropped_and_large_ones_kept() {
         let (mut m, w, h) = mask(&["##.....", "##.....", "......#", "......."]);
-        let bbox = clean(&mut m, &ones(w * h), w, h, cleaning(3, true));
+        let bbox = clean(&mut m, |_| 1, w, h, cleaning(3, true));
         let (expected, _, _) = mask(&["##.....", "##.....", ".......", "......."]);
         assert_eq!(m, expected);
         assert_eq!(
@@ -410,7 +404,7 @@ mod tests {
             ".####..", //
             ".......",
         ]);
-        clean(&mut m, &ones(w * h), w, h, cleaning(1, true));
+        clean(&mut m, |_| 1, w, h, cleaning(1, true));
         let (expected, _, _) = mask(&[
             ".......", //
             ".#####.", //
@@ -432,7 +426,7 @@ mod tests {
             ".##.#.", //
             "......",
         ]);
-        clean(&mut m, &ones(w * h), w, h, cleaning(1, true));
+        clean(&mut m, |_| 1, w, h, cleaning(1, true));
         assert_eq!(m[2 * w + 2], 1, "enclosed pixel filled");
         assert_eq!(m[3 * w + 3], 0, "diagonal notch stays open");
     }
@@ -441,14 +435,14 @@ mod tests {
     fn holes_stay_when_filling_is_off() {
         let (mut m, w, h) = mask(&["#####", "#...#", "#####"]);
         let before = m.clone();
-        clean(&mut m, &ones(w * h), w, h, cleaning(1, false));
+        clean(&mut m, |_| 1, w, h, cleaning(1, false));
         assert_eq!(m, before);
     }
 
     #[test]
     fn an_empty_mask_has_no_box() {
         let mut m = vec![0u8; 12];
-        assert_eq!(clean(&mut m, &ones(12), 4, 3, cleaning(1, true)), None);
+        assert_eq!(clean(&mut m, |_| 1, 4, 3, cleaning(1, true)), None);
         assert!(m.iter().all(|&v| v == 0));
     }
 }

@@ -169,21 +169,17 @@ impl Segmenter {
         }
         let (w, h) = (width as usize, height as usize);
         let mut data = vec![0u8; w * h];
-        let mut diff = vec![0u8; w * h];
-        difference_mask(
-            image.as_raw(),
-            plate.as_raw(),
-            self.config.threshold,
-            &mut diff,
-            &mut data,
-        );
+        let (frame, background) = (image.as_raw(), plate.as_raw());
+        difference_mask(frame, background, self.config.threshold, &mut data);
         let cleaning = components::Cleaning {
             min_area: self.config.blob_area(width, height),
             reach: self.config.blob_reach,
             fill_holes: self.config.fill_holes,
             hole_difference: self.config.hole_difference,
         };
-        let bbox = components::clean(&mut data, &diff, w, h, cleaning);
+        let diff =
+            |i: usize| pixel_difference(&frame[i * 3..i * 3 + 3], &background[i * 3..i * 3 + 3]);
+        let bbox = components::clean(&mut data, diff, w, h, cleaning);
         Ok(Silhouette {
             width,
             height,
@@ -193,16 +189,18 @@ impl Segmenter {
     }
 }
 
-/// Per pixel `i` of the interleaved RGB buffers `frame` and `background`:
-/// `diff[i]` = the largest absolute channel difference, and `out[i]` = 1
-/// where it exceeds `threshold`, else 0.
-fn difference_mask(
-    frame: &[u8],
-    background: &[u8],
-    threshold: u8,
-    diff: &mut [u8],
-    out: &mut [u8],
-) {
+/// The largest absolute channel difference of two RGB pixels.
+#[inline]
+fn pixel_difference(a: &[u8], b: &[u8]) -> u8 {
+    a[0].abs_diff(b[0])
+        .max(a[1].abs_diff(b[1]))
+        .max(a[2].abs_diff(b[2]))
+}
+
+/// `out[i] = 1` where the largest absolute channel difference between
+/// pixel `i` of the interleaved RGB buffers `frame` and `background`
+/// exceeds `threshold`, else 0.
+fn difference_mask(frame: &[u8], background: &[u8], threshold: u8, out: &mut [u8]) {
     /// Pixels per block: the differences of a block's bytes are computed
     /// in one flat, vectorizable loop, then reduced per pixel.
     const BLOCK: usize = 32;
@@ -212,24 +210,17 @@ fn difference_mask(
         let f = &frame[b * BLOCK * 3..(b + 1) * BLOCK * 3];
         let g = &background[b * BLOCK * 3..(b + 1) * BLOCK * 3];
         for ((d, &x), &y) in bytes.iter_mut().zip(f).zip(g) {
-            *d = x.abs_diff(y);
+            *d = (x.abs_diff(y) > threshold) as u8;
         }
-        let range = b * BLOCK..(b + 1) * BLOCK;
-        for ((o, m), d) in out[range.clone()]
+        for (o, d) in out[b * BLOCK..(b + 1) * BLOCK]
             .iter_mut()
-            .zip(&mut diff[range])
             .zip(bytes.chunks_exact(3))
         {
-            *m = d[0].max(d[1]).max(d[2]);
-            *o = (*m > threshold) as u8;
+            *o = d[0] | d[1] | d[2];
         }
     }
     for i in blocks * BLOCK..out.len() {
-        let d = (0..3)
-            .map(|c| frame[i * 3 + c].abs_diff(background[i * 3 + c]))
-            .max()
-            .expect("three channels");
-        diff[i] = d;
+        let d = pixel_difference(&frame[i * 3..i * 3 + 3], &background[i * 3..i * 3 + 3]);
         out[i] = (d > threshold) as u8;
     }
 }
@@ -250,12 +241,10 @@ mod tests {
         frame[9] = 121;
         frame[3 * 65] = 0;
         let mut out = vec![9u8; n];
-        let mut diff = vec![9u8; n];
-        difference_mask(&frame, &background, 20, &mut diff, &mut out);
-        assert_eq!(
-            (diff[0], diff[1], diff[2], diff[3], diff[65]),
-            (0, 20, 21, 21, 100)
-        );
+        difference_mask(&frame, &background, 20, &mut out);
+        let d =
+            |i: usize| pixel_difference(&frame[i * 3..i * 3 + 3], &background[i * 3..i * 3 + 3]);
+        assert_eq!((d(0), d(1), d(2), d(3), d(65)), (0, 20, 21, 21, 100));
         let fg: Vec<usize> = (0..n).filter(|&i| out[i] == 1).collect();
         assert_eq!(fg, vec![2, 3, 65]);
         assert!(out.iter().all(|&v| v <= 1));
