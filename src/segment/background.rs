@@ -99,7 +99,7 @@ fn median_of(values: &mut [u8]) -> u8 {
         return upper;
     }
     let lower = *values[..mid].iter().max().expect("even n >= 2");
-    ((lower as u16 + upper as u16 + 1) / 2) as u8
+    (lower as u16 + upper as u16).div_ceil(2) as u8
 }
 
 #[cfg(test)]

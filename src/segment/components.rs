@@ -143,13 +143,13 @@ impl Runs {
         let mut id = vec![u32::MAX; n];
         let mut count = 0usize;
         let mut labels = vec![0u32; n];
-        for k in 0..n {
+        for (k, label) in labels.iter_mut().enumerate() {
             let root = find(&mut parent, k as u32) as usize;
             if id[root] == u32::MAX {
                 id[root] = count as u32;
                 count += 1;
             }
-            labels[k] = id[root];
+            *label = id[root];
         }
         (labels, count)
     }
