@@ -440,6 +440,48 @@ mod tests {
     }
 
     #[test]
+    fn small_fragments_near_a_kept_blob_are_kept_in_a_chain() {
+        // A body, a fragment two pixels off it, another two pixels off that
+        // fragment (a thin leg), and a far speck.
+        let (mut m, w, h) = mask(&[
+            "###.......#", //
+            "###.#......", //
+            "###...#....", //
+        ]);
+        let reach = Cleaning {
+            reach: 2,
+            ..cleaning(4, false)
+        };
+        clean(&mut m, |_| 1, w, h, reach);
+        let (expected, _, _) = mask(&[
+            "###........", //
+            "###.#......", //
+            "###...#....", //
+        ]);
+        assert_eq!(m, expected);
+        // Without reach, the fragments go too.
+        let (mut m, _, _) = mask(&["###.......#", "###.#......", "###...#...."]);
+        clean(&mut m, |_| 1, w, h, cleaning(4, false));
+        assert_eq!(m.iter().filter(|&&v| v == 1).count(), 9);
+    }
+
+    #[test]
+    fn a_hole_is_filled_only_when_it_differs_from_the_background() {
+        let rows = ["#####", "#...#", "#####"];
+        let look = |d: u8| {
+            let (mut m, w, h) = mask(&rows);
+            let fill = Cleaning {
+                hole_difference: 10,
+                ..cleaning(1, true)
+            };
+            clean(&mut m, |_| d, w, h, fill);
+            m.iter().filter(|&&v| v == 1).count()
+        };
+        assert_eq!(look(15), 15, "subject-coloured hole filled");
+        assert_eq!(look(10), 12, "background-coloured hole stays");
+    }
+
+    #[test]
     fn an_empty_mask_has_no_box() {
         let mut m = vec![0u8; 12];
         assert_eq!(clean(&mut m, |_| 1, 4, 3, cleaning(1, true)), None);

@@ -334,3 +334,30 @@ fn a_frame_set_with_the_wrong_camera_count_is_an_error() {
     ));
     assert!(err.to_string().contains("cam00"));
 }
+
+#[test]
+fn without_blob_reach_the_default_area_would_cut_the_tarantulas_legs() {
+    // The claim behind `blob_reach`: at 640x480 the tarantula's thinnest
+    // leg segments are detached fragments smaller than the default blob
+    // area, so the area filter alone loses them on some camera.
+    let renderer = Renderer::new(stage_cameras(&StageConfig::default()).unwrap(), 5);
+    let no_reach = Segmenter::new(
+        SegmentConfig {
+            blob_reach: 0,
+            ..SegmentConfig::default()
+        },
+        Vec::new(),
+    );
+    let pose = Creature::new(CreatureKind::Tarantula, 1.0)
+        .unwrap()
+        .pose(0.0);
+    let worst = (0..20)
+        .map(|c| {
+            let cam = &renderer.cameras()[c];
+            let (image, truth) = renderer.render_with_mask(c, &pose.bones, 3);
+            let plate = Background::from_plate(cam.name.clone(), renderer.clean_plate(c, 77));
+            iou(&no_reach.segment(&image, &plate, 3).unwrap(), &truth)
+        })
+        .fold(1.0, f64::min);
+    assert!(worst < 0.99, "worst IoU without reach {worst:.4}");
+}
