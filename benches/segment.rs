@@ -3,7 +3,8 @@
 //! segmented against clean plates with the default configuration.
 //! Throughput is in frame sets per second; the target is under 10 ms per
 //! frame set (> 100 frame sets/s) on a 2-core machine, well under half of
-//! the 33 ms per-frame budget.
+//! the 33 ms per-frame budget. Also: one camera's background as the
+//! temporal median of ten empty 640x480 frames (a one-off at start-up).
 //!
 //! Run: `cargo bench --bench segment`.
 
@@ -52,6 +53,12 @@ fn bench_segment(c: &mut Criterion) {
     group.throughput(Throughput::Elements(1));
     group.bench_function("frame_set_20x640x480", |b| {
         b.iter(|| black_box(segmenter.process(black_box(&set)).expect("sizes match")))
+    });
+    // The background of one camera from ten empty frames.
+    let empty: Vec<_> = (0..10).map(|i| renderer.render(0, &[], i)).collect();
+    let refs: Vec<_> = empty.iter().collect();
+    group.bench_function("median_10x640x480", |b| {
+        b.iter(|| black_box(Background::median("cam00", black_box(&refs)).expect("same sizes")))
     });
     group.finish();
 }

@@ -30,7 +30,10 @@ impl Background {
     /// averaged (rounding half up). Errors when `frames` is empty or the
     /// frames differ in size (naming the camera and the frame's position).
     ///
-    /// Cost: one small sort per channel byte; rows run in parallel.
+    /// Cost: up to [`NETWORK_MAX`] frames, an odd-even transposition
+    /// sorting network applied to whole rows at once (branch-free min/max
+    /// that the compiler vectorizes), n^2/2 compare-exchanges per byte;
+    /// beyond, one selection per byte. Rows run in parallel.
     pub fn median(camera: impl Into<String>, frames: &[&RgbImage]) -> Result<Self, SegmentError> {
         let camera = camera.into();
         let Some(first) = frames.first() else {
@@ -63,12 +66,16 @@ impl Background {
                         .iter()
                         .map(|f| &f.as_raw()[start..start + row_bytes])
                         .collect();
-                    let mut values = vec![0u8; n];
-                    for (i, out) in row.iter_mut().enumerate() {
-                        for (v, s) in values.iter_mut().zip(&sources) {
-                            *v = s[i];
+                    if n <= NETWORK_MAX {
+                        row.copy_from_slice(&sorted_rows_median(&sources));
+                    } else {
+                        let mut values = vec![0u8; n];
+                        for (i, out) in row.iter_mut().enumerate() {
+                            for (v, s) in values.iter_mut().zip(&sources) {
+                                *v = s[i];
+                            }
+                            *out = median_of(&mut values);
                         }
-                        *out = median_of(&mut values);
                     }
                 });
         }
@@ -87,6 +94,41 @@ impl Background {
     pub fn image(&self) -> &RgbImage {
         &self.image
     }
+}
+
+/// Up to this many frames the median uses a sorting network over whole
+/// rows; beyond, a selection per byte.
+pub const NETWORK_MAX: usize = 64;
+
+/// Per byte, the median of the same byte of every row in `rows` (all of
+/// equal length, at least one): odd-even transposition sort of the rows
+/// as columns, element-wise, then the middle row(s).
+fn sorted_rows_median(rows: &[&[u8]]) -> Vec<u8> {
+    let n = rows.len();
+    let len = rows[0].len();
+    let mut buf: Vec<u8> = rows.concat();
+    for round in 0..n {
+        let mut i = round % 2;
+        while i + 1 < n {
+            let (lo, hi) = buf[i * len..(i + 2) * len].split_at_mut(len);
+            for (a, b) in lo.iter_mut().zip(hi.iter_mut()) {
+                let (x, y) = (*a, *b);
+                *a = x.min(y);
+                *b = x.max(y);
+            }
+            i += 2;
+        }
+    }
+    let upper = &buf[(n / 2) * len..(n / 2 + 1) * len];
+    if n % 2 == 1 {
+        return upper.to_vec();
+    }
+    let lower = &buf[(n / 2 - 1) * len..(n / 2) * len];
+    lower
+        .iter()
+        .zip(upper)
+        .map(|(&l, &u)| (l as u16 + u as u16).div_ceil(2) as u8)
+        .collect()
 }
 
 /// Median of a non-empty slice (reordered in place); the rounded-up mean
@@ -109,6 +151,40 @@ mod tests {
 
     fn flat(w: u32, h: u32, v: [u8; 3]) -> RgbImage {
         RgbImage::from_pixel(w, h, Rgb(v))
+    }
+
+    #[test]
+    fn median_by_network_and_by_selection_agree_with_a_full_sort() {
+        // 65 frames (selection) and their first 64, 7 and 6 (network)
+        // against a full sort, on bytes that vary per frame and position.
+        let frames: Vec<RgbImage> = (0..65u32)
+            .map(|k| {
+                RgbImage::from_fn(5, 2, |x, y| {
+                    Rgb([
+                        (k * 37 + x * 11 + y * 5) as u8 % 251,
+                        (k * k) as u8,
+                        (200 - k * 3) as u8,
+                    ])
+                })
+            })
+            .collect();
+        for n in [6, 7, 64, 65] {
+            let refs: Vec<&RgbImage> = frames[..n].iter().collect();
+            let bg = Background::median("cam", &refs).unwrap();
+            for i in 0..30 {
+                let mut v: Vec<u8> = refs.iter().map(|f| f.as_raw()[i]).collect();
+                v.sort_unstable();
+                assert_eq!(
+                    bg.image().as_raw()[i],
+                    if n % 2 == 1 {
+                        v[n / 2]
+                    } else {
+                        (v[n / 2 - 1] as u16 + v[n / 2] as u16).div_ceil(2) as u8
+                    },
+                    "n {n}, byte {i}"
+                );
+            }
+        }
     }
 
     #[test]
