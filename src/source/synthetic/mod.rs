@@ -14,9 +14,11 @@
 //! - `render`: ray casting the capsules through the distorted camera model
 //!   over a cluttered, noisy background.
 //! - `source`: the stage as an in-memory [`crate::source::FrameSource`].
+//! - `accuracy`: reconstructions scored against the truth.
 //! - `recording`: the stage written as a session directory plus its truth
 //!   (`vocap synth`, `vocap demo`).
 
+pub mod accuracy;
 pub mod creature;
 pub mod recording;
 pub mod render;
