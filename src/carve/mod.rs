@@ -1,6 +1,40 @@
 //! Bounding volume and silhouette carving (thesis 4.2; DESIGN.md stages
 //! 2-3): the visual hull of the subject on a voxel lattice aligned to the
 //! capture volume.
+//!
+//! A voxel survives when its centre falls on foreground in every camera
+//! that sees it (sees = projects inside the image, [`footprint::pixel_of`]),
+//! or in all but at most [`CarveConfig::tolerate`] of them. Each frame:
+//!
+//! 1. `bounds`: the bounding volume, the capture volume shrunk face by
+//!    face by binary search while the removed slab certainly projects
+//!    outside the 2D bbox of more than `tolerate` cameras; plus one voxel.
+//! 2. `hierarchy`: octree carving of that box against per-camera
+//!    summed-area tables, with lattice lookup tables at the leaves; the
+//!    straightforward per-voxel carving (`per_voxel`) is kept as the
+//!    reference it must equal exactly.
+//! 3. Camera consistency ([`CameraConsistency`]): which camera alone
+//!    carves voxels every other camera keeps (a miscalibrated camera).
+//!
+//! - `footprint`: conservative pixel footprints of cells under distortion.
+//! - `lattice`: the session lattice and its voxel-to-pixel tables.
+//! - `sat`: summed-area tables of silhouettes.
+
+mod bounds;
+pub mod footprint;
+mod hierarchy;
+pub mod lattice;
+mod per_voxel;
+pub mod sat;
+mod stage;
+#[cfg(test)]
+mod tests;
+
+pub use lattice::{IndexRange, Lattice};
+pub use stage::{
+    CameraConsistency, CarveConfig, CarveError, Carver, Carving, DEFAULT_INCONSISTENCY,
+    MAX_RESOLUTION,
+};
 
 use crate::geometry::Point3;
 

@@ -1,0 +1,106 @@
+//! The per-frame bounding volume (thesis 4.2: shrink a large box until it
+//! just encloses the 2D boxes).
+//!
+//! Method: start from the capture volume. For each of the six faces in
+//! turn, binary-search how far the face can move inward such that the slab
+//! it sweeps is *removable*: its conservative footprint
+//! ([`Footprint::of_box`]) lies inside the image and misses the 2D bbox of
+//! more than `tolerate` cameras, so every point of the slab is seen on
+//! background by more than `tolerate` cameras and cannot survive carving.
+//! Removability only grows as a slab shrinks, so the search is sound; the
+//! rounds repeat (each face's slab narrows as the others move) until no
+//! face moves. The result contains every voxel centre carving can keep.
+
+use super::footprint::Footprint;
+use super::stage::Usable;
+use crate::geometry::Aabb;
+
+/// Search precision, as a fraction of the capture volume's longest side.
+const PRECISION: f64 = 1.0 / 4096.0;
+/// Most rounds over the six faces.
+const MAX_ROUNDS: usize = 6;
+
+/// True when camera `u` certainly sees every point of `slab` outside its
+/// 2D bbox.
+fn rejects(u: &Usable<'_>, slab: &Aabb) -> bool {
+    let Footprint::Rect { x0, y0, x1, y1 } = Footprint::of_box(u.camera, u.bound, &slab.corners())
+    else {
+        return false;
+    };
+    let (w, h) = (u.camera.width as i64, u.camera.height as i64);
+    if x0 < 0 || y0 < 0 || x1 >= w || y1 >= h {
+        return false;
+    }
+    match u.silhouette.bbox {
+        None => true,
+        Some(b) => x1 < b.x0 as i64 || x0 > b.x1 as i64 || y1 < b.y0 as i64 || y0 > b.y1 as i64,
+    }
+}
+
+/// True when more than `tolerate` cameras reject all of `slab`.
+fn removable(usable: &[Usable<'_>], slab: &Aabb, tolerate: usize) -> bool {
+    let mut count = 0;
+    for u in usable {
+        if rejects(u, slab) {
+            count += 1;
+            if count > tolerate {
+                return true;
+            }
+        }
+    }
+    false
+}
+
+/// The tightest box found that contains every point that more than
+/// `tolerate` of `usable` cameras do not certainly reject, inside
+/// `volume`; `None` when the whole volume is removable (empty frame).
+pub(crate) fn bounding_volume(
+    usable: &[Usable<'_>],
+    volume: &Aabb,
+    tolerate: usize,
+) -> Option<Aabb> {
+    if removable(usable, volume, tolerate) {
+        return None;
+    }
+    let s = volume.size();
+    let eps = s[0].max(s[1]).max(s[2]) * PRECISION;
+    let mut b = *volume;
+    for _ in 0..MAX_ROUNDS {
+        let mut moved = false;
+        for axis in 0..3 {
+            for upper in [false, true] {
+                // Largest inward move t with the swept slab removable.
+                let (mut ok, mut bad) = (0.0, b.max[axis] - b.min[axis]);
+                let slab = |t: f64| {
+                    let mut slab = b;
+                    if upper {
+                        slab.min[axis] = b.max[axis] - t;
+                    } else {
+                        slab.max[axis] = b.min[axis] + t;
+                    }
+                    slab
+                };
+                while bad - ok > eps {
+                    let mid = 0.5 * (ok + bad);
+                    if removable(usable, &slab(mid), tolerate) {
+                        ok = mid;
+                    } else {
+                        bad = mid;
+                    }
+                }
+                if ok > 0.0 {
+                    moved = true;
+                    if upper {
+                        b.max[axis] -= ok;
+                    } else {
+                        b.min[axis] += ok;
+                    }
+                }
+            }
+        }
+        if !moved {
+            break;
+        }
+    }
+    Some(b)
+}

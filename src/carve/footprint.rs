@@ -1,0 +1,209 @@
+//! Conservative image footprints of axis-aligned cells (thesis 4.2): the
+//! pixel rectangle that certainly contains the pixel of every point of a
+//! box, for a camera with lens distortion. Used by the bounding-volume
+//! search and by the hierarchical carver.
+//!
+//! Method: a box entirely in front of a camera projects (before the lens)
+//! to the convex hull `P` of its 8 projected corners in normalized
+//! coordinates. For the lens map `D` with second derivative bounded by
+//! `M` (operator norm, pixels per normalized unit squared) over a region
+//! containing `P`, Taylor's theorem about the corners' centroid `c` gives
+//! `D(q) in hull(D(corners)) + ball(M R^2)` with `R = max |corner - c|`.
+//! So the bbox of the 8 distorted corners, widened by `M R^2` (plus a
+//! rounding guard), encloses every point's pixel. `M` is measured once per
+//! camera by finite differences over the image extended by half its size
+//! on every side; footprints reaching beyond that region are `Unknown`.
+
+use crate::geometry::{Camera, Point3};
+use nalgebra::Vector2;
+
+/// Guard against floating-point rounding between a corner's projection
+/// and a voxel centre's, pixels.
+const ROUNDING_GUARD_PX: f64 = 1e-3;
+/// Fraction of the image size by which the measured lens region extends
+/// beyond the image on every side.
+const REGION_MARGIN: f64 = 0.5;
+/// Safety factor on the sampled second-derivative bound.
+const CURVATURE_SAFETY: f64 = 2.0;
+
+/// The lens-curvature bound of one camera (see the module doc).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LensBound {
+    /// Bound on the lens map's second derivative, pixels per normalized
+    /// unit squared (0 for an ideal pinhole).
+    pub curvature_px: f64,
+}
+
+impl LensBound {
+    /// Measure the bound for `camera` over its image extended by half the
+    /// image size on every side.
+    pub fn new(camera: &Camera) -> Self {
+        let coefficients_zero = camera.lens.coefficients().iter().all(|&k| k == 0.0);
+        if coefficients_zero && !camera.lens.is_fisheye() {
+            return Self { curvature_px: 0.0 };
+        }
+        let (w, h) = (camera.width as f64, camera.height as f64);
+        let (mut lo, mut hi) = (
+            Vector2::repeat(f64::INFINITY),
+            Vector2::repeat(f64::NEG_INFINITY),
+        );
+        for a in 0..=8 {
+            for b in 0..=8 {
+                let px = crate::geometry::Point2::new(
+                    -REGION_MARGIN * w + (1.0 + 2.0 * REGION_MARGIN) * w * a as f64 / 8.0,
+                    -REGION_MARGIN * h + (1.0 + 2.0 * REGION_MARGIN) * h * b as f64 / 8.0,
+                );
+                let n = camera.undistort_pixel(&px);
+                lo = lo.inf(&n);
+                hi = hi.sup(&n);
+            }
+        }
+        let scale = camera.fx().abs().max(camera.fy().abs()) + camera.skew().abs();
+        let step = 1e-3 * (hi - lo).max();
+        let d = |p: Vector2<f64>| camera.lens.distort(p);
+        let mut worst: f64 = 0.0;
+        const N: usize = 24;
+        for a in 0..=N {
+            for b in 0..=N {
+                let p = lo + (hi - lo).component_mul(&Vector2::new(a as f64, b as f64)) / N as f64;
+                let ex = Vector2::new(step, 0.0);
+                let ey = Vector2::new(0.0, step);
+                let dxx = (d(p + ex) - 2.0 * d(p) + d(p - ex)) / (step * step);
+                let dyy = (d(p + ey) - 2.0 * d(p) + d(p - ey)) / (step * step);
+                let dxy = (d(p + ex + ey) - d(p + ex - ey) - d(p - ex + ey) + d(p - ex - ey))
+                    / (4.0 * step * step);
+                let frobenius =
+                    (dxx.norm_squared() + dyy.norm_squared() + 2.0 * dxy.norm_squared()).sqrt();
+                if frobenius.is_finite() {
+                    worst = worst.max(frobenius);
+                }
+            }
+        }
+        Self {
+            curvature_px: CURVATURE_SAFETY * worst * scale,
+        }
+    }
+}
+
+/// Where a cell lands in one camera's image.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Footprint {
+    /// The cell is not entirely in front of the camera, or its footprint
+    /// leaves the region where the lens bound holds: nothing is known.
+    Unknown,
+    /// Every point's pixel lies in the inclusive rectangle
+    /// `[x0, x1] x [y0, y1]` (pixel indices, may exceed the image).
+    Rect {
+        /// Leftmost pixel column.
+        x0: i64,
+        /// Top pixel row.
+        y0: i64,
+        /// Rightmost pixel column (inclusive).
+        x1: i64,
+        /// Bottom pixel row (inclusive).
+        y1: i64,
+    },
+}
+
+impl Footprint {
+    /// The footprint of the box with corners `corners` (world) in `camera`.
+    pub fn of_box(camera: &Camera, bound: &LensBound, corners: &[Point3; 8]) -> Self {
+        let mut normalized = [Vector2::zeros(); 8];
+        let (mut lo, mut hi) = (
+            Vector2::repeat(f64::INFINITY),
+            Vector2::repeat(f64::NEG_INFINITY),
+        );
+        for (n, corner) in normalized.iter_mut().zip(corners) {
+            let p = camera.pose.apply(corner);
+            let Some(px) = camera.project_camera_point(&p) else {
+                return Footprint::Unknown;
+            };
+            *n = Vector2::new(p.x / p.z, p.y / p.z);
+            let px = Vector2::new(px.x, px.y);
+            lo = lo.inf(&px);
+            hi = hi.sup(&px);
+        }
+        let centroid = normalized.iter().sum::<Vector2<f64>>() / 8.0;
+        let r2 = normalized
+            .iter()
+            .map(|n| (n - centroid).norm_squared())
+            .fold(0.0, f64::max);
+        let widen = bound.curvature_px * r2 + ROUNDING_GUARD_PX;
+        let (w, h) = (camera.width as f64, camera.height as f64);
+        let (lo, hi) = (lo.add_scalar(-widen), hi.add_scalar(widen));
+        let inside_region = lo.x >= -REGION_MARGIN * w
+            && lo.y >= -REGION_MARGIN * h
+            && hi.x <= (1.0 + REGION_MARGIN) * w
+            && hi.y <= (1.0 + REGION_MARGIN) * h;
+        if !inside_region
+            || !(lo.x.is_finite() && hi.x.is_finite() && lo.y.is_finite() && hi.y.is_finite())
+        {
+            return Footprint::Unknown;
+        }
+        Footprint::Rect {
+            x0: (lo.x + 0.5).floor() as i64,
+            y0: (lo.y + 0.5).floor() as i64,
+            x1: (hi.x + 0.5).floor() as i64,
+            y1: (hi.y + 0.5).floor() as i64,
+        }
+    }
+}
+
+/// The pixel index (`y * width + x`) that world point `p` falls in for
+/// `camera` (the pixel whose centre is nearest its projection), or `None`
+/// when the camera does not see it (behind it or outside the image). The
+/// one rule every carving path uses.
+#[inline]
+pub fn pixel_of(camera: &Camera, p: &Point3) -> Option<u32> {
+    let px = camera.project(p)?;
+    let x = (px.x + 0.5).floor();
+    let y = (px.y + 0.5).floor();
+    if x >= 0.0 && y >= 0.0 && x < camera.width as f64 && y < camera.height as f64 {
+        Some(y as u32 * camera.width + x as u32)
+    } else {
+        None
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::source::synthetic::stage::{StageConfig, stage_cameras};
+
+    #[test]
+    fn every_point_of_a_box_falls_inside_its_footprint() {
+        let cameras = stage_cameras(&StageConfig::default()).unwrap();
+        for cam in &cameras {
+            let bound = LensBound::new(cam);
+            assert!(bound.curvature_px > 0.0, "stage lenses are distorted");
+            for (lo, size) in [([-0.3, -0.2, 0.1], 0.4), ([0.1, 0.0, 0.3], 0.05)] {
+                let b = crate::geometry::Aabb::new(lo, [lo[0] + size, lo[1] + size, lo[2] + size]);
+                let Footprint::Rect { x0, y0, x1, y1 } =
+                    Footprint::of_box(cam, &bound, &b.corners())
+                else {
+                    panic!("{} sees the box", cam.name);
+                };
+                for a in 0..=10 {
+                    for bb in 0..=10 {
+                        for c in 0..=10 {
+                            let t = |i: usize, k: usize| lo[k] + size * i as f64 / 10.0;
+                            let p = Point3::new(t(a, 0), t(bb, 1), t(c, 2));
+                            let px = cam.project(&p).unwrap();
+                            let (x, y) = ((px.x + 0.5).floor() as i64, (px.y + 0.5).floor() as i64);
+                            assert!(x >= x0 && x <= x1 && y >= y0 && y <= y1, "{} {p}", cam.name);
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn points_outside_the_image_have_no_pixel() {
+        let cameras = stage_cameras(&StageConfig::default()).unwrap();
+        let cam = &cameras[0];
+        assert!(pixel_of(cam, &Point3::new(0.0, 0.0, 0.3)).is_some());
+        assert_eq!(pixel_of(cam, &cam.centre()), None);
+        assert_eq!(pixel_of(cam, &Point3::new(0.0, 0.0, 100.0)), None);
+    }
+}

@@ -1,0 +1,460 @@
+//! The carving stage: [`Carver`] with its [`CarveConfig`], the per-frame
+//! [`Carving`] and the [`CarveError`]s (thesis 4.2, DESIGN.md stages 2-3).
+
+use super::footprint::LensBound;
+use super::lattice::Lattice;
+use super::sat::SummedArea;
+use super::{Occupancy, bounds, hierarchy, per_voxel};
+use crate::geometry::{Aabb, Camera};
+use crate::segment::{Masks, Silhouette};
+use serde::{Deserialize, Serialize};
+
+/// Largest allowed [`CarveConfig::resolution`].
+pub const MAX_RESOLUTION: usize = 512;
+/// Default [`Carving::inconsistent_cameras`] threshold: 5% of the voxels
+/// the other cameras keep.
+pub const DEFAULT_INCONSISTENCY: f64 = 0.05;
+
+/// Configuration of the carving stage.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct CarveConfig {
+    /// Voxels along the longest side of the first non-empty frame's
+    /// bounding volume, which fixes the session's voxel (default 128, the
+    /// thesis' choice; 1 to 512). Ignored when `voxel` is given.
+    pub resolution: usize,
+    /// Explicit voxel edge, session units (default none: from
+    /// `resolution`).
+    pub voxel: Option<f64>,
+    /// How many seeing cameras may put a voxel on background and still not
+    /// carve it (default 0: every camera that sees it must agree).
+    pub tolerate: usize,
+    /// Cameras (session order) left out of carving, e.g. those
+    /// [`Carving::inconsistent_cameras`] flagged (default none).
+    pub exclude: Vec<usize>,
+}
+
+impl Default for CarveConfig {
+    fn default() -> Self {
+        Self {
+            resolution: 128,
+            voxel: None,
+            tolerate: 0,
+            exclude: Vec::new(),
+        }
+    }
+}
+
+/// How often one camera alone disagrees with the others.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct CameraConsistency {
+    /// Camera index, session order.
+    pub camera: usize,
+    /// Of the voxels every other camera keeps, the fraction this camera
+    /// carves away (0 to 1; 0 when the others keep nothing).
+    pub rejected_fraction: f64,
+}
+
+/// The carving of one frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Carving {
+    /// Session frame index.
+    pub frame: usize,
+    /// Nominal time of the frame set, ns.
+    pub timestamp_ns: u64,
+    /// The visual hull on the lattice sub-block covering `bounds` (empty,
+    /// dims `[0, 0, 0]`, when nothing is carved).
+    pub occupancy: Occupancy,
+    /// The bounding volume: the tightest box found around the hull of the
+    /// 2D bboxes, plus one voxel, clipped to the capture volume (world,
+    /// session units); [`Aabb::empty`] for an empty frame.
+    pub bounds: Aabb,
+    /// Per camera used (not excluded, with a silhouette), its agreement.
+    pub consistency: Vec<CameraConsistency>,
+}
+
+impl Carving {
+    /// The cameras whose `rejected_fraction` exceeds `threshold` (e.g.
+    /// [`DEFAULT_INCONSISTENCY`]), worst first: candidates for
+    /// [`CarveConfig::exclude`].
+    pub fn inconsistent_cameras(&self, threshold: f64) -> Vec<usize> {
+        let mut bad: Vec<_> = self
+            .consistency
+            .iter()
+            .filter(|c| c.rejected_fraction > threshold)
+            .collect();
+        bad.sort_by(|a, b| b.rejected_fraction.total_cmp(&a.rejected_fraction));
+        bad.iter().map(|c| c.camera).collect()
+    }
+}
+
+/// Why a frame cannot be carved or a carver built.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum CarveError {
+    /// A configuration value is out of range.
+    #[error("carve configuration: `{field}` {problem}")]
+    Config {
+        /// The [`CarveConfig`] field (or `volume`, `cameras`).
+        field: &'static str,
+        /// What is wrong with it.
+        problem: String,
+    },
+    /// The masks do not have one entry per camera.
+    #[error("frame {frame}: {silhouettes} silhouettes for {cameras} cameras")]
+    SilhouetteCount {
+        /// Session frame index.
+        frame: usize,
+        /// Entries in the masks.
+        silhouettes: usize,
+        /// Cameras of the carver.
+        cameras: usize,
+    },
+    /// Fewer than two usable cameras: no hull can be carved.
+    #[error(
+        "frame {frame}: only {usable} usable camera(s) (silhouette present, not excluded); carving needs at least 2"
+    )]
+    TooFewCameras {
+        /// Session frame index.
+        frame: usize,
+        /// Cameras with a silhouette and not excluded.
+        usable: usize,
+    },
+    /// A silhouette does not match its camera.
+    #[error("frame {frame}, camera {camera} ({name}): {problem}")]
+    BadSilhouette {
+        /// Session frame index.
+        frame: usize,
+        /// Camera index.
+        camera: usize,
+        /// Camera name.
+        name: String,
+        /// What is wrong.
+        problem: String,
+    },
+}
+
+/// One camera taking part in a frame's carving.
+pub(crate) struct Usable<'a> {
+    /// Camera index, session order.
+    pub index: usize,
+    pub camera: &'a Camera,
+    pub bound: &'a LensBound,
+    pub silhouette: &'a Silhouette,
+}
+
+/// Voxel tallies for the consistency report.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct Tally {
+    /// Voxels no camera rejects.
+    pub kept: u64,
+    /// Per camera index, voxels that camera alone rejects.
+    pub alone: Vec<u64>,
+}
+
+impl Tally {
+    pub fn new(cameras: usize) -> Self {
+        Self {
+            kept: 0,
+            alone: vec![0; cameras],
+        }
+    }
+
+    pub fn merge(&mut self, other: &Tally) {
+        self.kept += other.kept;
+        for (a, b) in self.alone.iter_mut().zip(&other.alone) {
+            *a += b;
+        }
+    }
+
+    /// Count `n` voxels with `rejections` rejections, the first by
+    /// `first`.
+    #[inline]
+    pub fn add(&mut self, n: u64, rejections: usize, first: usize) {
+        match rejections {
+            0 => self.kept += n,
+            1 => self.alone[first] += n,
+            _ => {}
+        }
+    }
+}
+
+/// The silhouette-carving stage (thesis 4.2): bounding volume, then the
+/// visual hull on the session lattice. Keeps the lattice (fixed by the
+/// first non-empty frame) and its lookup tables between frames.
+#[derive(Debug)]
+pub struct Carver {
+    config: CarveConfig,
+    cameras: Vec<Camera>,
+    bounds: Vec<LensBound>,
+    volume: Aabb,
+    lattice: Option<Lattice>,
+}
+
+/// Which carving path to run.
+#[derive(Clone, Copy)]
+enum Method {
+    Hierarchical,
+    PerVoxel,
+}
+
+impl Carver {
+    /// A carver for `cameras` (session order) over the capture volume
+    /// `volume` (world, session units). Checks the configuration.
+    pub fn new(
+        config: CarveConfig,
+        cameras: Vec<Camera>,
+        volume: Aabb,
+    ) -> Result<Self, CarveError> {
+        let invalid = |field, problem: String| Err(CarveError::Config { field, problem });
+        if !(1..=MAX_RESOLUTION).contains(&config.resolution) {
+            return invalid(
+                "resolution",
+                format!("{} must be 1 to {MAX_RESOLUTION}", config.resolution),
+            );
+        }
+        if let Some(&bad) = config.exclude.iter().find(|&&c| c >= cameras.len()) {
+            return invalid(
+                "exclude",
+                format!("camera {bad} does not exist ({} cameras)", cameras.len()),
+            );
+        }
+        if volume.is_empty() || volume.min.iter().chain(&volume.max).any(|v| !v.is_finite()) {
+            return invalid("volume", format!("{volume:?} is empty or not finite"));
+        }
+        let lattice = match config.voxel {
+            Some(v) => Some(Lattice::new(&volume, v, cameras.len())?),
+            None => None,
+        };
+        let bounds = cameras.iter().map(LensBound::new).collect();
+        Ok(Self {
+            config,
+            cameras,
+            bounds,
+            volume,
+            lattice,
+        })
+    }
+
+    /// The configuration in use.
+    pub fn config(&self) -> &CarveConfig {
+        &self.config
+    }
+
+    /// Leave `cameras` out of every later carving (replaces the previous
+    /// list; indices in session order).
+    pub fn set_exclude(&mut self, cameras: Vec<usize>) -> Result<(), CarveError> {
+        if let Some(&bad) = cameras.iter().find(|&&c| c >= self.cameras.len()) {
+            return Err(CarveError::Config {
+                field: "exclude",
+                problem: format!(
+                    "camera {bad} does not exist ({} cameras)",
+                    self.cameras.len()
+                ),
+            });
+        }
+        self.config.exclude = cameras;
+        Ok(())
+    }
+
+    /// The session lattice, once fixed (by `voxel` or the first non-empty
+    /// frame).
+    pub fn lattice(&self) -> Option<&Lattice> {
+        self.lattice.as_ref()
+    }
+
+    /// Carve one frame hierarchically (octree against summed-area tables).
+    pub fn process(&mut self, masks: &Masks) -> Result<Carving, CarveError> {
+        self.run(masks, Method::Hierarchical)
+    }
+
+    /// Carve one frame the straightforward way: every voxel centre of the
+    /// bounding volume projected into every camera. Same result as
+    /// [`Carver::process`], exactly; the reference for tests and benches.
+    pub fn process_per_voxel(&mut self, masks: &Masks) -> Result<Carving, CarveError> {
+        self.run(masks, Method::PerVoxel)
+    }
+
+    fn run(&mut self, masks: &Masks, method: Method) -> Result<Carving, CarveError> {
+        let usable = usable(&self.cameras, &self.bounds, &self.config.exclude, masks)?;
+        carve_frame(
+            &self.config,
+            &self.cameras,
+            &usable,
+            &self.volume,
+            &mut self.lattice,
+            masks,
+            method,
+        )
+    }
+}
+
+/// The cameras of `masks` that take part in carving, after checking every
+/// silhouette against its camera.
+fn usable<'a>(
+    cameras: &'a [Camera],
+    bounds: &'a [LensBound],
+    exclude: &[usize],
+    masks: &'a Masks,
+) -> Result<Vec<Usable<'a>>, CarveError> {
+    let frame = masks.frame;
+    if masks.silhouettes.len() != cameras.len() {
+        return Err(CarveError::SilhouetteCount {
+            frame,
+            silhouettes: masks.silhouettes.len(),
+            cameras: cameras.len(),
+        });
+    }
+    let mut usable = Vec::new();
+    for (index, (sil, camera)) in masks.silhouettes.iter().zip(cameras).enumerate() {
+        let Some(silhouette) = sil else { continue };
+        let bad = |problem: String| CarveError::BadSilhouette {
+            frame,
+            camera: index,
+            name: camera.name.clone(),
+            problem,
+        };
+        if (silhouette.width, silhouette.height) != (camera.width, camera.height) {
+            return Err(bad(format!(
+                "silhouette is {}x{}, the camera {}x{}",
+                silhouette.width, silhouette.height, camera.width, camera.height
+            )));
+        }
+        if silhouette.data.len() != camera.width as usize * camera.height as usize {
+            return Err(bad(format!(
+                "silhouette has {} bytes, expected {}",
+                silhouette.data.len(),
+                camera.width as usize * camera.height as usize
+            )));
+        }
+        if let Some(b) = silhouette.bbox
+            && (b.x0 > b.x1 || b.y0 > b.y1 || b.x1 >= camera.width || b.y1 >= camera.height)
+        {
+            return Err(bad(format!("bbox {b:?} is inverted or leaves the image")));
+        }
+        if exclude.contains(&index) {
+            continue;
+        }
+        usable.push(Usable {
+            index,
+            camera,
+            bound: &bounds[index],
+            silhouette,
+        });
+    }
+    if usable.len() < 2 {
+        return Err(CarveError::TooFewCameras {
+            frame,
+            usable: usable.len(),
+        });
+    }
+    Ok(usable)
+}
+
+/// Bounding volume, lattice (fixed here on the first non-empty frame) and
+/// carving of one frame.
+fn carve_frame(
+    config: &CarveConfig,
+    cameras: &[Camera],
+    usable: &[Usable<'_>],
+    volume: &Aabb,
+    slot: &mut Option<Lattice>,
+    masks: &Masks,
+    method: Method,
+) -> Result<Carving, CarveError> {
+    let tolerate = config.tolerate;
+    let tight = bounds::bounding_volume(usable, volume, tolerate);
+    let empty = |consistency| Carving {
+        frame: masks.frame,
+        timestamp_ns: masks.timestamp_ns,
+        occupancy: Occupancy {
+            origin: crate::geometry::Point3::from(volume.min),
+            voxel: slot.as_ref().map_or(0.0, |l| l.voxel()),
+            dims: [0, 0, 0],
+            data: Vec::new(),
+        },
+        bounds: Aabb::empty(),
+        consistency,
+    };
+    let Some(tight) = tight else {
+        let consistency = usable
+            .iter()
+            .map(|u| CameraConsistency {
+                camera: u.index,
+                rejected_fraction: 0.0,
+            })
+            .collect();
+        tracing::debug!(
+            frame = masks.frame,
+            "empty bounding volume: nothing to carve"
+        );
+        return Ok(empty(consistency));
+    };
+    if slot.is_none() {
+        let s = tight.size();
+        let longest = s[0].max(s[1]).max(s[2]).max(f64::MIN_POSITIVE);
+        let voxel = longest / config.resolution as f64;
+        tracing::info!(
+            frame = masks.frame,
+            voxel,
+            "session lattice fixed by the first non-empty frame"
+        );
+        *slot = Some(Lattice::new(volume, voxel, cameras.len())?);
+    }
+    let lattice = slot.as_ref().expect("lattice fixed above");
+    let voxel = lattice.voxel();
+    let bounds = clip(&tight.inflated(voxel), volume);
+    let range = lattice.range_of(&bounds);
+    let mut tally = Tally::new(cameras.len());
+    let data = match method {
+        Method::Hierarchical => {
+            let sats: Vec<SummedArea> = usable
+                .iter()
+                .map(|u| SummedArea::new(u.silhouette))
+                .collect();
+            hierarchy::carve(
+                lattice, cameras, usable, &sats, &range, tolerate, &mut tally,
+            )
+        }
+        Method::PerVoxel => per_voxel::carve(lattice, usable, &range, tolerate, &mut tally),
+    };
+    let occupancy = Occupancy {
+        origin: lattice.corner(range.lo),
+        voxel,
+        dims: range.dims(),
+        data,
+    };
+    let consistency = consistency(usable, &tally);
+    Ok(Carving {
+        frame: masks.frame,
+        timestamp_ns: masks.timestamp_ns,
+        occupancy,
+        bounds,
+        consistency,
+    })
+}
+
+/// `b` clipped to `volume`.
+fn clip(b: &Aabb, volume: &Aabb) -> Aabb {
+    Aabb::new(
+        [0, 1, 2].map(|a| b.min[a].max(volume.min[a])),
+        [0, 1, 2].map(|a| b.max[a].min(volume.max[a])),
+    )
+}
+
+fn consistency(usable: &[Usable<'_>], tally: &Tally) -> Vec<CameraConsistency> {
+    usable
+        .iter()
+        .map(|u| {
+            let alone = tally.alone[u.index];
+            let total = tally.kept + alone;
+            CameraConsistency {
+                camera: u.index,
+                rejected_fraction: if total == 0 {
+                    0.0
+                } else {
+                    alone as f64 / total as f64
+                },
+            }
+        })
+        .collect()
+}
