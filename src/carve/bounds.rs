@@ -37,6 +37,29 @@ fn rejects(u: &Usable<'_>, slab: &Aabb) -> bool {
     }
 }
 
+/// Pieces per side into which a slab is split when it is not removable
+/// whole: each piece may then be rejected by different cameras.
+const SPLIT: usize = 4;
+
+/// True when `slab` is removable whole, or each of its `SPLIT^2` pieces
+/// across `axis` is.
+fn removable_split(usable: &[Usable<'_>], slab: &Aabb, tolerate: usize, axis: usize) -> bool {
+    if removable(usable, slab, tolerate) {
+        return true;
+    }
+    let (u, v) = ((axis + 1) % 3, (axis + 2) % 3);
+    let piece = |i: usize, a: usize| {
+        let t = |k: usize| slab.min[a] + (slab.max[a] - slab.min[a]) * k as f64 / SPLIT as f64;
+        (t(i), t(i + 1))
+    };
+    (0..SPLIT * SPLIT).all(|n| {
+        let mut p = *slab;
+        (p.min[u], p.max[u]) = piece(n % SPLIT, u);
+        (p.min[v], p.max[v]) = piece(n / SPLIT, v);
+        removable(usable, &p, tolerate)
+    })
+}
+
 /// True when more than `tolerate` cameras reject all of `slab`.
 fn removable(usable: &[Usable<'_>], slab: &Aabb, tolerate: usize) -> bool {
     let mut count = 0;
@@ -82,7 +105,7 @@ pub(crate) fn bounding_volume(
                 };
                 while bad - ok > eps {
                     let mid = 0.5 * (ok + bad);
-                    if removable(usable, &slab(mid), tolerate) {
+                    if removable_split(usable, &slab(mid), tolerate, axis) {
                         ok = mid;
                     } else {
                         bad = mid;
@@ -101,6 +124,10 @@ pub(crate) fn bounding_volume(
         if !moved {
             break;
         }
+    }
+    // Every slab was removable: nothing survives in what is left either.
+    if (0..3).all(|a| b.max[a] - b.min[a] <= 2.0 * eps) {
+        return None;
     }
     Some(b)
 }

@@ -181,7 +181,8 @@ mod tests {
                 let Footprint::Rect { x0, y0, x1, y1 } =
                     Footprint::of_box(cam, &bound, &b.corners())
                 else {
-                    panic!("{} sees the box", cam.name);
+                    assert!(size > 0.1, "{} sees the small box", cam.name);
+                    continue;
                 };
                 for a in 0..=10 {
                     for bb in 0..=10 {

@@ -1,1 +1,283 @@
+//! Carving claims on the synthetic stage: 20 cameras at 320x240, exact
+//! masks from the renderer, the true solid from the bones' capsules.
 
+use super::*;
+use crate::geometry::{Aabb, Camera, RigidTransform};
+use crate::segment::{Masks, PixelBox, Silhouette};
+use crate::source::synthetic::Bone;
+use crate::source::synthetic::creature::measure::pose_bounds;
+use crate::source::synthetic::creature::{Creature, CreatureKind};
+use crate::source::synthetic::render::Renderer;
+use crate::source::synthetic::stage::{StageConfig, stage_cameras};
+use nalgebra::{Rotation3, Vector3};
+
+fn stage() -> (Vec<Camera>, Aabb) {
+    let config = StageConfig {
+        width: 320,
+        height: 240,
+        ..StageConfig::default()
+    };
+    (stage_cameras(&config).unwrap(), config.volume)
+}
+
+/// The exact silhouette of `bones` in every camera of `cameras`.
+pub(super) fn render_masks(cameras: &[Camera], bones: &[Bone], frame: usize) -> Masks {
+    let renderer = Renderer::new(cameras.to_vec(), 7);
+    let silhouettes = (0..cameras.len())
+        .map(|c| {
+            let (_, mask) = renderer.render_with_mask(c, bones, frame as u64);
+            let (width, height) = mask.dimensions();
+            let data: Vec<u8> = mask.into_raw().iter().map(|&v| (v != 0) as u8).collect();
+            let mut bbox: Option<PixelBox> = None;
+            for (i, _) in data.iter().enumerate().filter(|(_, v)| **v != 0) {
+                let (x, y) = (i as u32 % width, i as u32 / width);
+                let b = bbox.get_or_insert(PixelBox {
+                    x0: x,
+                    y0: y,
+                    x1: x,
+                    y1: y,
+                });
+                b.x0 = b.x0.min(x);
+                b.y0 = b.y0.min(y);
+                b.x1 = b.x1.max(x);
+                b.y1 = b.y1.max(y);
+            }
+            Some(Silhouette {
+                width,
+                height,
+                data,
+                bbox,
+            })
+        })
+        .collect();
+    Masks {
+        frame,
+        timestamp_ns: 0,
+        silhouettes,
+    }
+}
+
+/// The true occupancy on `occ`'s block: voxel centres inside some bone.
+/// Also returns how many true voxels of the lattice lie outside the block.
+fn truth(occ: &Occupancy, bones: &[Bone]) -> Vec<u8> {
+    let mut t = vec![0u8; occ.data.len()];
+    for bone in bones {
+        let b = bone.capsule.bounding_box();
+        let lo = [0, 1, 2].map(|a| {
+            (((b.min[a] - occ.origin[a]) / occ.voxel).floor().max(0.0) as usize).min(occ.dims[a])
+        });
+        let hi = [0, 1, 2].map(|a| {
+            (((b.max[a] - occ.origin[a]) / occ.voxel).ceil().max(0.0) as usize).min(occ.dims[a])
+        });
+        for k in lo[2]..hi[2] {
+            for j in lo[1]..hi[1] {
+                for i in lo[0]..hi[0] {
+                    if bone.capsule.sdf(&occ.centre(i, j, k)) < 0.0 {
+                        t[occ.index(i, j, k)] = 1;
+                    }
+                }
+            }
+        }
+    }
+    t
+}
+
+/// (fraction of true voxels carved away, IoU).
+fn score(occ: &Occupancy, truth: &[u8]) -> (f64, f64) {
+    let (mut both, mut either, mut missed, mut solid) = (0usize, 0usize, 0usize, 0usize);
+    for (&o, &t) in occ.data.iter().zip(truth) {
+        both += (o & t) as usize;
+        either += (o | t) as usize;
+        solid += t as usize;
+        missed += (t == 1 && o == 0) as usize;
+    }
+    (missed as f64 / solid as f64, both as f64 / either as f64)
+}
+
+fn contains_box(outer: &Aabb, inner: &Aabb) -> bool {
+    (0..3).all(|a| outer.min[a] <= inner.min[a] && outer.max[a] >= inner.max[a])
+}
+
+#[test]
+fn the_hull_contains_the_creature_and_fits_it_tightly() {
+    let (cameras, volume) = stage();
+    for (kind, t) in [
+        (CreatureKind::Quadruped, 0.7),
+        (CreatureKind::Starfish, 1.3),
+    ] {
+        let pose = Creature::new(kind, 1.0).unwrap().pose(t);
+        let masks = render_masks(&cameras, &pose.bones, 3);
+        let mut carver = Carver::new(CarveConfig::default(), cameras.clone(), volume).unwrap();
+        let carving = carver.process(&masks).unwrap();
+        let occ = &carving.occupancy;
+        let true_box = pose_bounds(&pose);
+        assert!(
+            contains_box(&carving.bounds, &true_box),
+            "{kind}: {:?} misses {true_box:?}",
+            carving.bounds
+        );
+        let slack = (0..3)
+            .flat_map(|a| {
+                [
+                    true_box.min[a] - carving.bounds.min[a],
+                    carving.bounds.max[a] - true_box.max[a],
+                ]
+            })
+            .fold(0.0, f64::max)
+            / occ.voxel;
+        assert!(
+            slack <= 4.0,
+            "{kind}: bounding volume {slack:.2} voxels beyond the creature"
+        );
+        let dims_longest = *occ.dims.iter().max().unwrap();
+        assert!(
+            (128..=131).contains(&dims_longest),
+            "{kind}: {:?}",
+            occ.dims
+        );
+        let (missed, iou) = score(occ, &truth(occ, &pose.bones));
+        eprintln!(
+            "{kind}: IoU {iou:.3}, true voxels carved {:.5}, slack {slack:.2} voxels, dims {:?}",
+            missed, occ.dims
+        );
+        assert!(
+            missed < 0.002,
+            "{kind}: {missed} of the true solid carved away"
+        );
+        assert!(iou >= 0.85, "{kind}: IoU {iou}");
+    }
+}
+
+#[test]
+fn hierarchical_carving_equals_per_voxel_carving() {
+    let (cameras, volume) = stage();
+    let pose = Creature::new(CreatureKind::Quadruped, 1.0)
+        .unwrap()
+        .pose(2.1);
+    let mut masks = render_masks(&cameras, &pose.bones, 5);
+    for tolerate in [0, 1] {
+        if tolerate == 1 {
+            let s = masks.silhouettes[4].as_mut().unwrap();
+            let half = s.data.len() / 2;
+            s.data[..half].fill(0);
+        }
+        let config = CarveConfig {
+            tolerate,
+            ..CarveConfig::default()
+        };
+        let mut carver = Carver::new(config, cameras.clone(), volume).unwrap();
+        let fast = carver.process(&masks).unwrap();
+        let slow = carver.process_per_voxel(&masks).unwrap();
+        assert!(fast.occupancy.count() > 10_000);
+        assert_eq!(fast.occupancy, slow.occupancy, "tolerate {tolerate}");
+        assert_eq!(fast.consistency, slow.consistency, "tolerate {tolerate}");
+        assert!(carver.lattice().unwrap().table_bytes() > 0);
+    }
+}
+
+#[test]
+fn a_rotated_camera_is_the_one_flagged_inconsistent() {
+    let (cameras, volume) = stage();
+    let pose = Creature::new(CreatureKind::Quadruped, 1.0)
+        .unwrap()
+        .pose(1.0);
+    let mut moved = cameras.clone();
+    let bad = 7;
+    let tilt = Rotation3::from_axis_angle(&Vector3::x_axis(), 2f64.to_radians());
+    moved[bad].pose = RigidTransform::new(tilt, Vector3::zeros()).compose(&moved[bad].pose);
+    let masks = render_masks(&moved, &pose.bones, 1);
+    let mut carver = Carver::new(CarveConfig::default(), cameras.clone(), volume).unwrap();
+    let carving = carver.process(&masks).unwrap();
+    let flagged = carving.inconsistent_cameras(DEFAULT_INCONSISTENCY);
+    eprintln!("consistency: {:?}", carving.consistency);
+    assert_eq!(flagged, vec![bad]);
+    carver.set_exclude(flagged).unwrap();
+    let cleaned = carver.process(&masks).unwrap();
+    assert!(cleaned.occupancy.count() > carving.occupancy.count());
+    assert!(cleaned.consistency.iter().all(|c| c.camera != bad));
+}
+
+#[test]
+fn tolerating_one_camera_survives_a_blank_mask() {
+    let (cameras, volume) = stage();
+    let pose = Creature::new(CreatureKind::Starfish, 1.0)
+        .unwrap()
+        .pose(0.4);
+    let mut masks = render_masks(&cameras, &pose.bones, 2);
+    let s = masks.silhouettes[11].as_mut().unwrap();
+    s.data.fill(0);
+    s.bbox = None;
+    let mut strict = Carver::new(CarveConfig::default(), cameras.clone(), volume).unwrap();
+    assert_eq!(strict.process(&masks).unwrap().occupancy.count(), 0);
+    let config = CarveConfig {
+        tolerate: 1,
+        ..CarveConfig::default()
+    };
+    let mut lenient = Carver::new(config, cameras, volume).unwrap();
+    let carving = lenient.process(&masks).unwrap();
+    let reference = lenient.process_per_voxel(&masks).unwrap();
+    assert_eq!(carving.occupancy, reference.occupancy);
+    assert!(contains_box(&carving.bounds, &pose_bounds(&pose)));
+    let (missed, iou) = score(&carving.occupancy, &truth(&carving.occupancy, &pose.bones));
+    assert!(missed < 0.002 && iou > 0.8, "missed {missed}, IoU {iou}");
+}
+
+#[test]
+fn empty_masks_carve_nothing_and_bad_masks_name_the_culprit() {
+    let (cameras, volume) = stage();
+    let blank = Silhouette {
+        width: 320,
+        height: 240,
+        data: vec![0; 320 * 240],
+        bbox: None,
+    };
+    let mut masks = Masks {
+        frame: 9,
+        timestamp_ns: 0,
+        silhouettes: vec![Some(blank.clone()); cameras.len()],
+    };
+    let mut carver = Carver::new(CarveConfig::default(), cameras.clone(), volume).unwrap();
+    let carving = carver.process(&masks).unwrap();
+    assert_eq!(carving.occupancy.count(), 0);
+    assert!(carving.bounds.is_empty());
+    assert!(
+        carver.lattice().is_none(),
+        "an empty frame does not fix the lattice"
+    );
+
+    masks.silhouettes[3] = Some(Silhouette {
+        width: 640,
+        height: 480,
+        data: vec![0; 640 * 480],
+        bbox: None,
+    });
+    let err = carver.process(&masks).unwrap_err().to_string();
+    assert!(
+        err.contains("frame 9") && err.contains("camera 3") && err.contains("cam03"),
+        "{err}"
+    );
+
+    let mut one = vec![None; cameras.len()];
+    one[0] = Some(blank);
+    let err = carver
+        .process(&Masks {
+            frame: 4,
+            timestamp_ns: 0,
+            silhouettes: one,
+        })
+        .unwrap_err();
+    assert_eq!(
+        err,
+        CarveError::TooFewCameras {
+            frame: 4,
+            usable: 1
+        }
+    );
+    assert!(err.to_string().contains("frame 4"));
+
+    let bad = CarveConfig {
+        resolution: 0,
+        ..CarveConfig::default()
+    };
+    assert!(Carver::new(bad, cameras, volume).is_err());
+}
