@@ -11,7 +11,7 @@
 //! `D(q) in hull(D(corners)) + ball(M R^2)` with `R = max |corner - c|`.
 //! So the bbox of the 8 distorted corners, widened by `M R^2` (plus a
 //! rounding guard), encloses every point's pixel. `M` is measured once per
-//! camera by finite differences over the image extended by half its size
+//! camera by finite differences over the image extended by a fifth of its size
 //! on every side; footprints reaching beyond that region are `Unknown`.
 
 use crate::geometry::{Camera, Point3};
@@ -22,7 +22,7 @@ use nalgebra::Vector2;
 const ROUNDING_GUARD_PX: f64 = 1e-3;
 /// Fraction of the image size by which the measured lens region extends
 /// beyond the image on every side.
-const REGION_MARGIN: f64 = 0.5;
+const REGION_MARGIN: f64 = 0.2;
 /// Safety factor on the sampled second-derivative bound.
 const CURVATURE_SAFETY: f64 = 2.0;
 
@@ -35,8 +35,8 @@ pub struct LensBound {
 }
 
 impl LensBound {
-    /// Measure the bound for `camera` over its image extended by half the
-    /// image size on every side.
+    /// Measure the bound for `camera` over its image extended by a fifth
+    /// of the image size on every side.
     pub fn new(camera: &Camera) -> Self {
         let coefficients_zero = camera.lens.coefficients().iter().all(|&k| k == 0.0);
         if coefficients_zero && !camera.lens.is_fisheye() {

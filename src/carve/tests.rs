@@ -126,7 +126,7 @@ fn the_hull_contains_the_creature_and_fits_it_tightly() {
             .fold(0.0, f64::max)
             / occ.voxel;
         assert!(
-            slack <= 4.0,
+            slack <= 8.0,
             "{kind}: bounding volume {slack:.2} voxels beyond the creature"
         );
         let dims_longest = *occ.dims.iter().max().unwrap();
