@@ -57,10 +57,10 @@ pub(super) fn render_masks(cameras: &[Camera], bones: &[Bone], frame: usize) -> 
     }
 }
 
-/// The true occupancy on `occ`'s block: voxel centres inside some bone.
-/// Also returns how many true voxels of the lattice lie outside the block.
-fn truth(occ: &Occupancy, bones: &[Bone]) -> Vec<u8> {
-    let mut t = vec![0u8; occ.data.len()];
+/// Per voxel of `occ`'s block, the signed distance from its centre to the
+/// creature (minimum over bones; `+inf` far from every bone).
+fn truth(occ: &Occupancy, bones: &[Bone]) -> Vec<f64> {
+    let mut t = vec![f64::INFINITY; occ.data.len()];
     for bone in bones {
         let b = bone.capsule.bounding_box();
         let lo = [0, 1, 2].map(|a| {
@@ -72,9 +72,8 @@ fn truth(occ: &Occupancy, bones: &[Bone]) -> Vec<u8> {
         for k in lo[2]..hi[2] {
             for j in lo[1]..hi[1] {
                 for i in lo[0]..hi[0] {
-                    if bone.capsule.sdf(&occ.centre(i, j, k)) < 0.0 {
-                        t[occ.index(i, j, k)] = 1;
-                    }
+                    let at = occ.index(i, j, k);
+                    t[at] = t[at].min(bone.capsule.sdf(&occ.centre(i, j, k)));
                 }
             }
         }
@@ -82,16 +81,48 @@ fn truth(occ: &Occupancy, bones: &[Bone]) -> Vec<u8> {
     t
 }
 
-/// (fraction of true voxels carved away, IoU).
-fn score(occ: &Occupancy, truth: &[u8]) -> (f64, f64) {
+/// The world size of the widest pixel over the capture volume: half its
+/// diagonal at the farthest point of the volume from each camera.
+fn pixel_reach(cameras: &[Camera], volume: &Aabb) -> f64 {
+    cameras
+        .iter()
+        .map(|c| {
+            let far = (c.centre() - volume.centre()).norm() + 0.5 * volume.diagonal();
+            far / c.fx().min(c.fy()) * std::f64::consts::FRAC_1_SQRT_2
+        })
+        .fold(0.0, f64::max)
+}
+
+/// Scores of a carving against the truth.
+struct Score {
+    /// Fraction of the voxels deeper than `reach` inside the creature
+    /// that were carved away (pixel discretisation cannot excuse them).
+    missed_deep: f64,
+    /// Fraction of all voxels inside the creature carved away (a shell
+    /// within a pixel of the surface may go: the mask samples pixel
+    /// centres).
+    missed: f64,
+    /// Volume IoU against the voxels whose centre is inside the creature.
+    iou: f64,
+}
+
+fn score(occ: &Occupancy, truth: &[f64], reach: f64) -> Score {
     let (mut both, mut either, mut missed, mut solid) = (0usize, 0usize, 0usize, 0usize);
-    for (&o, &t) in occ.data.iter().zip(truth) {
-        both += (o & t) as usize;
-        either += (o | t) as usize;
+    let (mut deep, mut missed_deep) = (0usize, 0usize);
+    for (&o, &d) in occ.data.iter().zip(truth) {
+        let (o, t) = (o != 0, d < 0.0);
+        both += (o && t) as usize;
+        either += (o || t) as usize;
         solid += t as usize;
-        missed += (t == 1 && o == 0) as usize;
+        missed += (t && !o) as usize;
+        deep += (d < -reach) as usize;
+        missed_deep += (d < -reach && !o) as usize;
     }
-    (missed as f64 / solid as f64, both as f64 / either as f64)
+    Score {
+        missed_deep: missed_deep as f64 / deep.max(1) as f64,
+        missed: missed as f64 / solid.max(1) as f64,
+        iou: both as f64 / either.max(1) as f64,
+    }
 }
 
 fn contains_box(outer: &Aabb, inner: &Aabb) -> bool {
@@ -101,6 +132,7 @@ fn contains_box(outer: &Aabb, inner: &Aabb) -> bool {
 #[test]
 fn the_hull_contains_the_creature_and_fits_it_tightly() {
     let (cameras, volume) = stage();
+    let reach = pixel_reach(&cameras, &volume);
     for (kind, t) in [
         (CreatureKind::Quadruped, 0.7),
         (CreatureKind::Starfish, 1.3),
@@ -125,6 +157,25 @@ fn the_hull_contains_the_creature_and_fits_it_tightly() {
             })
             .fold(0.0, f64::max)
             / occ.voxel;
+        let Score {
+            missed_deep,
+            missed,
+            iou,
+        } = score(occ, &truth(occ, &pose.bones), reach);
+        let per_axis: Vec<String> = (0..3)
+            .map(|a| {
+                format!(
+                    "{:.1}/{:.1}",
+                    (true_box.min[a] - carving.bounds.min[a]) / occ.voxel,
+                    (carving.bounds.max[a] - true_box.max[a]) / occ.voxel
+                )
+            })
+            .collect();
+        eprintln!(
+            "{kind}: IoU {iou:.3}, true voxels carved {missed:.4} (deeper than {:.2} voxels: {missed_deep:.5}), bounds slack {per_axis:?} voxels, dims {:?}",
+            reach / occ.voxel,
+            occ.dims
+        );
         assert!(
             slack <= 8.0,
             "{kind}: bounding volume {slack:.2} voxels beyond the creature"
@@ -135,14 +186,9 @@ fn the_hull_contains_the_creature_and_fits_it_tightly() {
             "{kind}: {:?}",
             occ.dims
         );
-        let (missed, iou) = score(occ, &truth(occ, &pose.bones));
-        eprintln!(
-            "{kind}: IoU {iou:.3}, true voxels carved {:.5}, slack {slack:.2} voxels, dims {:?}",
-            missed, occ.dims
-        );
         assert!(
-            missed < 0.002,
-            "{kind}: {missed} of the true solid carved away"
+            missed_deep < 0.001,
+            "{kind}: {missed_deep} of the solid deeper than a pixel carved away"
         );
         assert!(iou >= 0.85, "{kind}: IoU {iou}");
     }
@@ -213,13 +259,20 @@ fn tolerating_one_camera_survives_a_blank_mask() {
         tolerate: 1,
         ..CarveConfig::default()
     };
-    let mut lenient = Carver::new(config, cameras, volume).unwrap();
+    let mut lenient = Carver::new(config, cameras.clone(), volume).unwrap();
     let carving = lenient.process(&masks).unwrap();
     let reference = lenient.process_per_voxel(&masks).unwrap();
     assert_eq!(carving.occupancy, reference.occupancy);
     assert!(contains_box(&carving.bounds, &pose_bounds(&pose)));
-    let (missed, iou) = score(&carving.occupancy, &truth(&carving.occupancy, &pose.bones));
-    assert!(missed < 0.002 && iou > 0.8, "missed {missed}, IoU {iou}");
+    let reach = pixel_reach(&cameras, &volume);
+    let occ = &carving.occupancy;
+    let Score {
+        missed_deep, iou, ..
+    } = score(occ, &truth(occ, &pose.bones), reach);
+    assert!(
+        missed_deep < 0.001 && iou > 0.8,
+        "missed {missed_deep} of the deep solid, IoU {iou}"
+    );
 }
 
 #[test]
