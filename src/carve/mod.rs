@@ -19,6 +19,7 @@
 //! - `footprint`: conservative pixel footprints of cells under distortion.
 //! - `lattice`: the session lattice and its voxel-to-pixel tables.
 //! - `sat`: summed-area tables of silhouettes.
+//! - `synthetic`: exact masks of the synthetic stage (tests, benches).
 
 mod bounds;
 pub mod footprint;
@@ -27,6 +28,7 @@ pub mod lattice;
 mod per_voxel;
 pub mod sat;
 mod stage;
+pub mod synthetic;
 #[cfg(test)]
 mod tests;
 

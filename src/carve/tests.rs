@@ -1,9 +1,10 @@
 //! Carving claims on the synthetic stage: 20 cameras at 320x240, exact
 //! masks from the renderer, the true solid from the bones' capsules.
 
+use super::synthetic::exact_masks;
 use super::*;
 use crate::geometry::{Aabb, Camera, RigidTransform};
-use crate::segment::{Masks, PixelBox, Silhouette};
+use crate::segment::{Masks, Silhouette};
 use crate::source::synthetic::Bone;
 use crate::source::synthetic::creature::measure::pose_bounds;
 use crate::source::synthetic::creature::{Creature, CreatureKind};
@@ -21,40 +22,8 @@ fn stage() -> (Vec<Camera>, Aabb) {
 }
 
 /// The exact silhouette of `bones` in every camera of `cameras`.
-pub(super) fn render_masks(cameras: &[Camera], bones: &[Bone], frame: usize) -> Masks {
-    let renderer = Renderer::new(cameras.to_vec(), 7);
-    let silhouettes = (0..cameras.len())
-        .map(|c| {
-            let (_, mask) = renderer.render_with_mask(c, bones, frame as u64);
-            let (width, height) = mask.dimensions();
-            let data: Vec<u8> = mask.into_raw().iter().map(|&v| (v != 0) as u8).collect();
-            let mut bbox: Option<PixelBox> = None;
-            for (i, _) in data.iter().enumerate().filter(|(_, v)| **v != 0) {
-                let (x, y) = (i as u32 % width, i as u32 / width);
-                let b = bbox.get_or_insert(PixelBox {
-                    x0: x,
-                    y0: y,
-                    x1: x,
-                    y1: y,
-                });
-                b.x0 = b.x0.min(x);
-                b.y0 = b.y0.min(y);
-                b.x1 = b.x1.max(x);
-                b.y1 = b.y1.max(y);
-            }
-            Some(Silhouette {
-                width,
-                height,
-                data,
-                bbox,
-            })
-        })
-        .collect();
-    Masks {
-        frame,
-        timestamp_ns: 0,
-        silhouettes,
-    }
+fn render_masks(cameras: &[Camera], bones: &[Bone], frame: usize) -> Masks {
+    exact_masks(&Renderer::new(cameras.to_vec(), 7), bones, frame)
 }
 
 /// Per voxel of `occ`'s block, the signed distance from its centre to the
