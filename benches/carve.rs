@@ -42,6 +42,9 @@ fn carve(c: &mut Criterion) {
     group.bench_function("hierarchical_20x640x480", |b| {
         b.iter(|| black_box(carver.process(black_box(&masks)).expect("carving")))
     });
+    group.bench_function("bounding_volume_20x640x480", |b| {
+        b.iter(|| black_box(carver.bounding_volume(black_box(&masks)).expect("bounds")))
+    });
     group.bench_function("per_voxel_20x640x480", |b| {
         b.iter(|| {
             black_box(

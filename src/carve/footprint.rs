@@ -105,46 +105,80 @@ pub enum Footprint {
     },
 }
 
+/// One world point seen by one camera: its pixel (after the lens) and its
+/// normalized coordinates (before the lens).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CornerView {
+    /// Pixel coordinates.
+    pub px: [f64; 2],
+    /// Normalized image coordinates `(x / z, y / z)`, camera frame.
+    pub n: [f64; 2],
+}
+
+impl CornerView {
+    /// How `camera` sees `world`; `None` when it is not in front.
+    #[inline]
+    pub fn of(camera: &Camera, world: &Point3) -> Option<Self> {
+        let p = camera.pose.apply(world);
+        let px = camera.project_camera_point(&p)?;
+        Some(Self {
+            px: [px.x, px.y],
+            n: [p.x / p.z, p.y / p.z],
+        })
+    }
+}
+
 impl Footprint {
     /// The footprint of the box with corners `corners` (world) in `camera`.
     pub fn of_box(camera: &Camera, bound: &LensBound, corners: &[Point3; 8]) -> Self {
-        let mut normalized = [Vector2::zeros(); 8];
-        let (mut lo, mut hi) = (
-            Vector2::repeat(f64::INFINITY),
-            Vector2::repeat(f64::NEG_INFINITY),
+        let views = corners.map(|c| CornerView::of(camera, &c));
+        Self::of_views(camera, bound, &views)
+    }
+
+    /// The footprint of a box from how `camera` sees its 8 corners
+    /// (`None`: a corner not in front, so the footprint is unknown).
+    #[inline]
+    pub fn of_views(camera: &Camera, bound: &LensBound, views: &[Option<CornerView>; 8]) -> Self {
+        let (mut lx, mut ly, mut hx, mut hy) = (
+            f64::INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NEG_INFINITY,
         );
-        for (n, corner) in normalized.iter_mut().zip(corners) {
-            let p = camera.pose.apply(corner);
-            let Some(px) = camera.project_camera_point(&p) else {
+        let (mut sx, mut sy) = (0.0, 0.0);
+        for v in views {
+            let Some(v) = v else {
                 return Footprint::Unknown;
             };
-            *n = Vector2::new(p.x / p.z, p.y / p.z);
-            let px = Vector2::new(px.x, px.y);
-            lo = lo.inf(&px);
-            hi = hi.sup(&px);
+            lx = lx.min(v.px[0]);
+            ly = ly.min(v.px[1]);
+            hx = hx.max(v.px[0]);
+            hy = hy.max(v.px[1]);
+            sx += v.n[0];
+            sy += v.n[1];
         }
-        let centroid = normalized.iter().sum::<Vector2<f64>>() / 8.0;
-        let r2 = normalized
+        let (cx, cy) = (sx / 8.0, sy / 8.0);
+        let r2 = views
             .iter()
-            .map(|n| (n - centroid).norm_squared())
+            .flatten()
+            .map(|v| (v.n[0] - cx).powi(2) + (v.n[1] - cy).powi(2))
             .fold(0.0, f64::max);
         let widen = bound.curvature_px * r2 + ROUNDING_GUARD_PX;
         let (w, h) = (camera.width as f64, camera.height as f64);
-        let (lo, hi) = (lo.add_scalar(-widen), hi.add_scalar(widen));
-        let inside_region = lo.x >= -REGION_MARGIN * w
-            && lo.y >= -REGION_MARGIN * h
-            && hi.x <= (1.0 + REGION_MARGIN) * w
-            && hi.y <= (1.0 + REGION_MARGIN) * h;
-        if !inside_region
-            || !(lo.x.is_finite() && hi.x.is_finite() && lo.y.is_finite() && hi.y.is_finite())
-        {
+        let (lx, ly, hx, hy) = (lx - widen, ly - widen, hx + widen, hy + widen);
+        let inside_region = lx >= -REGION_MARGIN * w
+            && ly >= -REGION_MARGIN * h
+            && hx <= (1.0 + REGION_MARGIN) * w
+            && hy <= (1.0 + REGION_MARGIN) * h;
+        // NaN fails every comparison above, so it lands here too.
+        if !inside_region {
             return Footprint::Unknown;
         }
         Footprint::Rect {
-            x0: (lo.x + 0.5).floor() as i64,
-            y0: (lo.y + 0.5).floor() as i64,
-            x1: (hi.x + 0.5).floor() as i64,
-            y1: (hi.y + 0.5).floor() as i64,
+            x0: (lx + 0.5).floor() as i64,
+            y0: (ly + 0.5).floor() as i64,
+            x1: (hx + 0.5).floor() as i64,
+            y1: (hy + 0.5).floor() as i64,
         }
     }
 }

@@ -16,8 +16,8 @@
 //! [`LEAF_CELL`] voxels test their voxel centres through the lattice's
 //! lookup tables. The result equals the per-voxel carving exactly.
 
-use super::footprint::Footprint;
-use super::lattice::{IndexRange, LUT_BLOCK, Lattice, UNSEEN};
+use super::footprint::{CornerView, Footprint};
+use super::lattice::{IndexRange, LUT_BLOCK, Lattice, MAX_CELL_BLOCKS, UNSEEN};
 use super::sat::SummedArea;
 use super::stage::{Tally, Usable};
 use crate::geometry::Camera;
@@ -25,9 +25,10 @@ use rayon::prelude::*;
 
 /// Edge of a top cell, voxels (a power of two).
 pub const TOP_CELL: usize = 32;
-/// Edge of a leaf cell, voxels (a power of two dividing [`LUT_BLOCK`]).
-pub const LEAF_CELL: usize = 4;
-const _: () = assert!(LUT_BLOCK % LEAF_CELL == 0 && TOP_CELL % LEAF_CELL == 0);
+/// Edge of a leaf cell, voxels: one lookup-table block, so every cell's
+/// corners are block corners, projected once per session.
+pub const LEAF_CELL: usize = LUT_BLOCK;
+const _: () = assert!(TOP_CELL == LUT_BLOCK * MAX_CELL_BLOCKS);
 
 /// What one camera says about a whole cell.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -37,9 +38,9 @@ enum Verdict {
     Undecided,
 }
 
-fn classify(u: &Usable<'_>, sat: &SummedArea, range: &IndexRange, lattice: &Lattice) -> Verdict {
-    let corners = lattice.range_corners(range);
-    let Footprint::Rect { x0, y0, x1, y1 } = Footprint::of_box(u.camera, u.bound, &corners) else {
+/// Camera `u`'s verdict on a cell whose corners it sees as `views`.
+fn classify(u: &Usable<'_>, sat: &SummedArea, views: &[Option<CornerView>; 8]) -> Verdict {
+    let Footprint::Rect { x0, y0, x1, y1 } = Footprint::of_views(u.camera, u.bound, views) else {
         return Verdict::Undecided;
     };
     let (w, h) = (u.camera.width as i64, u.camera.height as i64);
@@ -117,10 +118,18 @@ fn visit(
     if range.is_empty() {
         return;
     }
+    // The whole aligned cube's corners (block corners); its verdicts hold
+    // for the clipped range inside it.
+    let corners: [&[Option<CornerView>]; 8] = std::array::from_fn(|n| {
+        let b = [0, 1, 2].map(|a| (lo[a] + if n >> a & 1 == 1 { size } else { 0 }) / LUT_BLOCK);
+        ctx.lattice.block_corner(ctx.cameras, b)
+    });
     let mut rej: Vec<usize> = rejects.to_vec();
     let mut und = Vec::with_capacity(undecided.len());
     for &c in undecided {
-        match classify(&ctx.usable[c], &ctx.sats[c], &range, ctx.lattice) {
+        let index = ctx.usable[c].index;
+        let views = corners.map(|v| v[index]);
+        match classify(&ctx.usable[c], &ctx.sats[c], &views) {
             Verdict::Reject => {
                 rej.push(c);
                 if rej.len() >= ctx.stop {

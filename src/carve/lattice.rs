@@ -12,16 +12,20 @@
 //! percent of it). [`Lattice::table_bytes`] reports the current figure.
 
 use super::CarveError;
-use super::footprint::pixel_of;
+use super::footprint::{CornerView, pixel_of};
 use crate::geometry::{Aabb, Camera, Point3};
 use std::sync::OnceLock;
 
 /// Edge of a lookup-table block, voxels.
 pub const LUT_BLOCK: usize = 8;
+/// Widest aligned cell, in blocks, whose corners [`Lattice::block_corner`]
+/// serves (cells may overhang the lattice's far faces by up to this).
+pub const MAX_CELL_BLOCKS: usize = 4;
 /// Lookup-table entry of a voxel the camera does not see.
 pub const UNSEEN: u32 = u32::MAX;
-/// Largest lattice extent along one axis, voxels.
-pub const MAX_DIM: usize = 8192;
+/// Largest lattice extent along one axis, voxels (bounds the bookkeeping:
+/// two lazy slots per block, ~48 MB at 1024^3).
+pub const MAX_DIM: usize = 1024;
 
 /// A half-open range of lattice indices `[lo, hi)` per axis.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -60,6 +64,9 @@ pub struct Lattice {
     blocks: [usize; 3],
     cameras: usize,
     tables: Vec<OnceLock<Box<[u32]>>>,
+    /// Per block corner (lattice point `LUT_BLOCK * b`), how each camera
+    /// sees it; built on first use.
+    corners: Vec<OnceLock<Box<[Option<CornerView>]>>>,
 }
 
 impl Lattice {
@@ -87,6 +94,12 @@ impl Lattice {
         let tables = (0..blocks.iter().product::<usize>())
             .map(|_| OnceLock::new())
             .collect();
+        let corners = (0..blocks
+            .iter()
+            .map(|b| b + MAX_CELL_BLOCKS + 1)
+            .product::<usize>())
+            .map(|_| OnceLock::new())
+            .collect();
         Ok(Self {
             origin: Point3::from(volume.min),
             voxel,
@@ -94,6 +107,7 @@ impl Lattice {
             blocks,
             cameras,
             tables,
+            corners,
         })
     }
 
@@ -178,13 +192,32 @@ impl Lattice {
         })
     }
 
+    /// How every camera sees block corner `b` (lattice point
+    /// `LUT_BLOCK * b`, each coordinate at most the block count plus
+    /// [`MAX_CELL_BLOCKS`]). Built on
+    /// first use. `cameras` must be the lattice's cameras.
+    pub(crate) fn block_corner(&self, cameras: &[Camera], b: [usize; 3]) -> &[Option<CornerView>] {
+        let n = self.blocks.map(|v| v + MAX_CELL_BLOCKS + 1);
+        let id = (b[2] * n[1] + b[1]) * n[0] + b[0];
+        self.corners[id].get_or_init(|| {
+            let p = self.corner(b.map(|v| v * LUT_BLOCK));
+            cameras.iter().map(|c| CornerView::of(c, &p)).collect()
+        })
+    }
+
     /// Bytes held by the lookup tables built so far.
     pub fn table_bytes(&self) -> usize {
         self.tables
             .iter()
             .filter_map(|t| t.get())
             .map(|t| t.len() * std::mem::size_of::<u32>())
-            .sum()
+            .sum::<usize>()
+            + self
+                .corners
+                .iter()
+                .filter_map(|t| t.get())
+                .map(|t| t.len() * std::mem::size_of::<Option<CornerView>>())
+                .sum::<usize>()
     }
 }
 
@@ -203,6 +236,6 @@ mod tests {
         let c = lattice.centre([0, 0, 0]);
         assert!((c - Point3::new(-0.495, -0.495, 0.005)).norm() < 1e-12);
         assert!(Lattice::new(&volume, 0.0, 2).is_err());
-        assert!(Lattice::new(&volume, 1e-6, 2).is_err());
+        assert!(Lattice::new(&volume, 1e-4, 2).is_err());
     }
 }

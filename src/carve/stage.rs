@@ -262,6 +262,18 @@ impl Carver {
         self.lattice.as_ref()
     }
 
+    /// The frame's tight bounding volume alone (before the one-voxel
+    /// margin; world, session units): `None` when nothing can survive
+    /// carving. Checks the masks like [`Carver::process`].
+    pub fn bounding_volume(&self, masks: &Masks) -> Result<Option<Aabb>, CarveError> {
+        let usable = usable(&self.cameras, &self.bounds, &self.config.exclude, masks)?;
+        Ok(bounds::bounding_volume(
+            &usable,
+            &self.volume,
+            self.config.tolerate,
+        ))
+    }
+
     /// Carve one frame hierarchically (octree against summed-area tables).
     pub fn process(&mut self, masks: &Masks) -> Result<Carving, CarveError> {
         self.run(masks, Method::Hierarchical)
