@@ -1,5 +1,5 @@
 //! Geometry shared by every stage: the camera model, rigid transforms,
-//! axis-aligned boxes and tapered capsules. Written once here and reused
+//! axis-aligned boxes, tapered capsules and triangle meshes. Written once here and reused
 //! (STYLE.md); conventions are OpenCV calib3d's (world-to-camera R, t;
 //! x right, y down, z forward; pixel centres at integer coordinates).
 
@@ -7,12 +7,14 @@ pub mod aabb;
 pub mod basis;
 pub mod camera;
 pub mod capsule;
+pub mod mesh;
 pub mod ray_capsule;
 pub mod rigid;
 
 pub use aabb::Aabb;
 pub use camera::{Camera, LensModel, Ray};
 pub use capsule::Capsule;
+pub use mesh::Mesh;
 pub use rigid::RigidTransform;
 
 /// World point, in session units (FORMATS.md: `units`, usually metres).

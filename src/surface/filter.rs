@@ -1,0 +1,195 @@
+//! The separable Gaussian prefilter of the occupancy (thesis 4.2: "a
+//! separable Gaussian of kernel 5"): the binary visual hull becomes a smooth
+//! field in `[0, 1]` whose 0.5 level is the surface. Only the occupied
+//! block's bounding box plus a margin is filtered, never the whole volume.
+
+use crate::carve::Occupancy;
+use rayon::prelude::*;
+
+/// A scalar field on a block of the occupancy lattice: sample `(i, j, k)`
+/// lies at the centre of occupancy voxel `(i, j, k) + offset`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Field {
+    /// Occupancy voxel of sample (0, 0, 0); negative where the block
+    /// extends beyond the occupancy.
+    pub offset: [i64; 3],
+    /// Samples along x, y, z.
+    pub dims: [usize; 3],
+    /// Values, x fastest.
+    pub values: Vec<f32>,
+}
+
+/// The normalized 1D Gaussian of `size` taps (odd) and standard deviation
+/// `sigma` (voxels).
+pub fn gaussian_kernel(size: usize, sigma: f32) -> Vec<f32> {
+    let r = (size / 2) as i64;
+    let w: Vec<f32> = (-r..=r)
+        .map(|x| (-((x * x) as f32) / (2.0 * sigma * sigma)).exp())
+        .collect();
+    let sum: f32 = w.iter().sum();
+    w.into_iter().map(|v| v / sum).collect()
+}
+
+/// The inclusive voxel bounds `(min, max)` of the occupied voxels, or `None`
+/// when nothing is occupied.
+pub fn occupied_bounds(occ: &Occupancy) -> Option<([usize; 3], [usize; 3])> {
+    let [nx, ny, _] = occ.dims;
+    let mut lo = [usize::MAX; 3];
+    let mut hi = [0usize; 3];
+    for (idx, &v) in occ.data.iter().enumerate() {
+        if v != 0 {
+            let p = [idx % nx, idx / nx % ny, idx / (nx * ny)];
+            for a in 0..3 {
+                lo[a] = lo[a].min(p[a]);
+                hi[a] = hi[a].max(p[a]);
+            }
+        }
+    }
+    (lo[0] != usize::MAX).then_some((lo, hi))
+}
+
+/// Filter the occupied bounding box `(lo, hi)` of `occ` grown by `pad`
+/// voxels on every side with the separable `kernel` (x, then y, then z).
+/// Outside the occupancy counts as empty; with `pad` at least the kernel
+/// radius plus one the field is below any positive iso-value on the block's
+/// border, so its level sets close.
+pub fn prefilter(
+    occ: &Occupancy,
+    (lo, hi): ([usize; 3], [usize; 3]),
+    pad: usize,
+    kernel: &[f32],
+) -> Field {
+    let offset = lo.map(|v| v as i64 - pad as i64);
+    let dims = [0, 1, 2].map(|a| hi[a] - lo[a] + 1 + 2 * pad);
+    let [nx, ny, nz] = dims;
+    let plane = nx * ny;
+    let r = kernel.len() / 2;
+    let mut values = vec![0f32; plane * nz];
+    let mut scratch = vec![0f32; plane * nz];
+
+    // Pass x (with the copy-in of the occupancy) and pass y, per z slice.
+    values
+        .par_chunks_mut(plane)
+        .zip(scratch.par_chunks_mut(plane))
+        .enumerate()
+        .for_each(|(k, (out, tmp))| {
+            let kk = k as i64 + offset[2];
+            if kk < 0 || kk as usize >= occ.dims[2] {
+                return;
+            }
+            let mut row = vec![0f32; nx + 2 * r];
+            for j in 0..ny {
+                let jj = j as i64 + offset[1];
+                if jj < 0 || jj as usize >= occ.dims[1] {
+                    continue;
+                }
+                row.iter_mut().for_each(|v| *v = 0.0);
+                let mut any = false;
+                for i in 0..nx {
+                    let ii = i as i64 + offset[0];
+                    if occ.get(ii, jj, kk) {
+                        row[i + r] = 1.0;
+                        any = true;
+                    }
+                }
+                if !any {
+                    continue;
+                }
+                let dst = &mut tmp[j * nx..(j + 1) * nx];
+                for (i, d) in dst.iter_mut().enumerate() {
+                    *d = kernel.iter().zip(&row[i..]).map(|(w, v)| w * v).sum();
+                }
+            }
+            // Pass y: tmp -> out.
+            for j in 0..ny {
+                let dst = &mut out[j * nx..(j + 1) * nx];
+                for (t, w) in kernel.iter().enumerate() {
+                    let jj = j as i64 + t as i64 - r as i64;
+                    if jj < 0 || jj as usize >= ny {
+                        continue;
+                    }
+                    let src = &tmp[jj as usize * nx..(jj as usize + 1) * nx];
+                    for (d, s) in dst.iter_mut().zip(src) {
+                        *d += w * s;
+                    }
+                }
+            }
+        });
+
+    // Pass z: values -> scratch, per z slice.
+    scratch
+        .par_chunks_mut(plane)
+        .enumerate()
+        .for_each(|(k, out)| {
+            out.iter_mut().for_each(|v| *v = 0.0);
+            for (t, w) in kernel.iter().enumerate() {
+                let kk = k as i64 + t as i64 - r as i64;
+                if kk < 0 || kk as usize >= nz {
+                    continue;
+                }
+                let src = &values[kk as usize * plane..(kk as usize + 1) * plane];
+                for (d, s) in out.iter_mut().zip(src) {
+                    *d += w * s;
+                }
+            }
+        });
+
+    Field {
+        offset,
+        dims,
+        values: scratch,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::Point3;
+
+    fn single_voxel() -> Occupancy {
+        let mut data = vec![0u8; 27];
+        data[13] = 1;
+        Occupancy {
+            origin: Point3::origin(),
+            voxel: 1.0,
+            dims: [3, 3, 3],
+            data,
+        }
+    }
+
+    #[test]
+    fn the_kernel_is_normalized_symmetric_and_peaks_in_the_middle() {
+        let k = gaussian_kernel(5, 1.0);
+        assert_eq!(k.len(), 5);
+        assert!((k.iter().sum::<f32>() - 1.0).abs() < 1e-6);
+        assert_eq!(k[0], k[4]);
+        assert_eq!(k[1], k[3]);
+        assert!(k[2] > k[1] && k[1] > k[0]);
+    }
+
+    #[test]
+    fn a_single_voxel_spreads_into_the_outer_product_of_the_kernel() {
+        let occ = single_voxel();
+        let bounds = occupied_bounds(&occ).expect("occupied");
+        assert_eq!(bounds, ([1; 3], [1; 3]));
+        let k = gaussian_kernel(5, 1.0);
+        let f = prefilter(&occ, bounds, 3, &k);
+        assert_eq!(f.dims, [7, 7, 7]);
+        assert_eq!(f.offset, [-2, -2, -2]);
+        let total: f32 = f.values.iter().sum();
+        assert!((total - 1.0).abs() < 1e-5, "mass {total}");
+        let at = |i: usize, j: usize, k: usize| f.values[(k * 7 + j) * 7 + i];
+        assert!((at(3, 3, 3) - k[2] * k[2] * k[2]).abs() < 1e-7);
+        assert!((at(4, 3, 2) - k[3] * k[2] * k[1]).abs() < 1e-7);
+        // The border, pad 3 > radius 2, is exactly empty.
+        assert_eq!(at(0, 3, 3), 0.0);
+        assert_eq!(at(3, 6, 3), 0.0);
+    }
+
+    #[test]
+    fn an_empty_occupancy_has_no_bounds() {
+        let mut occ = single_voxel();
+        occ.data.iter_mut().for_each(|v| *v = 0);
+        assert_eq!(occupied_bounds(&occ), None);
+    }
+}

@@ -1,0 +1,109 @@
+//! Marching cubes over a [`Field`] (Lorensen and Cline 1987) with the
+//! derived, face-consistent case table of [`super::table`]. One vertex per
+//! lattice edge that the level set crosses, shared by every triangle that
+//! uses it, so the output is an indexed, watertight mesh.
+//!
+//! Both passes run in parallel over z slabs: vertices per slice of lattice
+//! points (x, y edges in the slice and z edges to the next), then triangles
+//! per layer of cubes, joined by the prefix sums of the slices' vertex
+//! counts.
+
+use super::filter::Field;
+use super::table::{EDGES, corner_offset, edge_axis, table};
+use rayon::prelude::*;
+
+/// The level set `value = iso` of `field` (inside where `value > iso`),
+/// vertices in lattice coordinates of the field (sample `(i, j, k)` at
+/// `(i, j, k)`), triangles counter-clockwise seen from the outside.
+pub fn march(field: &Field, iso: f32) -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
+    let [nx, ny, nz] = field.dims;
+    let plane = nx * ny;
+    let v = &field.values;
+    if nx < 2 || ny < 2 || nz < 2 {
+        return (Vec::new(), Vec::new());
+    }
+    // Per lattice point and axis: the slice-local index of the vertex on the
+    // edge leaving the point along that axis (u32::MAX when not crossed).
+    let mut edge_vertex = vec![u32::MAX; plane * 3 * nz];
+    let slice_vertices: Vec<Vec<[f32; 3]>> = edge_vertex
+        .par_chunks_mut(plane * 3)
+        .enumerate()
+        .map(|(k, ids)| {
+            let mut out = Vec::new();
+            let base = k * plane;
+            for j in 0..ny {
+                for i in 0..nx {
+                    let p = base + j * nx + i;
+                    let a = v[p];
+                    let a_in = a > iso;
+                    let neighbours = [
+                        (i + 1 < nx).then(|| p + 1),
+                        (j + 1 < ny).then(|| p + nx),
+                        (k + 1 < nz).then(|| p + plane),
+                    ];
+                    for (axis, q) in neighbours.into_iter().enumerate() {
+                        let Some(q) = q else { continue };
+                        let b = v[q];
+                        if (b > iso) == a_in {
+                            continue;
+                        }
+                        let t = (iso - a) / (b - a);
+                        let mut pos = [i as f32, j as f32, k as f32];
+                        pos[axis] += t;
+                        ids[(j * nx + i) * 3 + axis] = out.len() as u32;
+                        out.push(pos);
+                    }
+                }
+            }
+            out
+        })
+        .collect();
+    let mut slice_start = Vec::with_capacity(nz + 1);
+    let mut total = 0u32;
+    for s in &slice_vertices {
+        slice_start.push(total);
+        total += s.len() as u32;
+    }
+    let cases = table();
+    // For each cube edge: lattice offset of its lower corner and axis.
+    let edge_offsets: [([usize; 3], usize); 12] =
+        std::array::from_fn(|e| (corner_offset(EDGES[e].0), edge_axis(e)));
+    let corner_offsets: [usize; 8] = std::array::from_fn(|c| {
+        let [dx, dy, dz] = corner_offset(c as u8);
+        dz * plane + dy * nx + dx
+    });
+    let layer_triangles: Vec<Vec<[u32; 3]>> = (0..nz - 1)
+        .into_par_iter()
+        .map(|k| {
+            let mut out = Vec::new();
+            for j in 0..ny - 1 {
+                for i in 0..nx - 1 {
+                    let p = k * plane + j * nx + i;
+                    let mut case = 0u8;
+                    for (c, off) in corner_offsets.iter().enumerate() {
+                        if v[p + off] > iso {
+                            case |= 1 << c;
+                        }
+                    }
+                    if case == 0 || case == 255 {
+                        continue;
+                    }
+                    for tri in cases.triangles(case) {
+                        out.push(tri.map(|e| {
+                            let ([dx, dy, dz], axis) = edge_offsets[e as usize];
+                            let kk = k + dz;
+                            let local =
+                                edge_vertex[kk * plane * 3 + ((j + dy) * nx + i + dx) * 3 + axis];
+                            debug_assert_ne!(local, u32::MAX, "crossed edge has a vertex");
+                            slice_start[kk] + local
+                        }));
+                    }
+                }
+            }
+            out
+        })
+        .collect();
+    let vertices = slice_vertices.concat();
+    let triangles = layer_triangles.concat();
+    (vertices, triangles)
+}
