@@ -9,7 +9,7 @@
 //! counts.
 
 use super::filter::Field;
-use super::table::{EDGES, corner_offset, edge_axis, table};
+use super::table::{CENTRE, EDGES, corner_offset, edge_axis, table};
 use rayon::prelude::*;
 
 /// The level set `value = iso` of `field` (inside where `value > iso`),
@@ -64,6 +64,7 @@ pub fn march(field: &Field, iso: f32) -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
         slice_start.push(total);
         total += s.len() as u32;
     }
+    let vertices = slice_vertices.concat();
     let cases = table();
     // For each cube edge: lattice offset of its lower corner and axis.
     let edge_offsets: [([usize; 3], usize); 12] =
@@ -72,10 +73,13 @@ pub fn march(field: &Field, iso: f32) -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
         let [dx, dy, dz] = corner_offset(c as u8);
         dz * plane + dy * nx + dx
     });
-    let layer_triangles: Vec<Vec<[u32; 3]>> = (0..nz - 1)
+    // Per layer of cubes: triangles (polygon-centre vertices flagged by
+    // CENTRE_FLAG | layer-local index) and the added centre vertices.
+    let layers: Vec<(Vec<[u32; 3]>, Vec<[f32; 3]>)> = (0..nz - 1)
         .into_par_iter()
         .map(|k| {
-            let mut out = Vec::new();
+            let mut triangles = Vec::new();
+            let mut centres: Vec<[f32; 3]> = Vec::new();
             for j in 0..ny - 1 {
                 for i in 0..nx - 1 {
                     let p = k * plane + j * nx + i;
@@ -88,22 +92,55 @@ pub fn march(field: &Field, iso: f32) -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
                     if case == 0 || case == 255 {
                         continue;
                     }
-                    for tri in cases.triangles(case) {
-                        out.push(tri.map(|e| {
-                            let ([dx, dy, dz], axis) = edge_offsets[e as usize];
-                            let kk = k + dz;
-                            let local =
-                                edge_vertex[kk * plane * 3 + ((j + dy) * nx + i + dx) * 3 + axis];
-                            debug_assert_ne!(local, u32::MAX, "crossed edge has a vertex");
-                            slice_start[kk] + local
+                    let vertex_of = |e: u8| {
+                        let ([dx, dy, dz], axis) = edge_offsets[e as usize];
+                        let kk = k + dz;
+                        let local =
+                            edge_vertex[kk * plane * 3 + ((j + dy) * nx + i + dx) * 3 + axis];
+                        debug_assert_ne!(local, u32::MAX, "crossed edge has a vertex");
+                        slice_start[kk] + local
+                    };
+                    let entry = cases.case(case);
+                    let first_centre = centres.len() as u32;
+                    for polygon in &entry.centres {
+                        let mut c = [0f32; 3];
+                        for &e in polygon {
+                            let q = vertices[vertex_of(e) as usize];
+                            (0..3).for_each(|a| c[a] += q[a]);
+                        }
+                        centres.push(c.map(|x| x / polygon.len() as f32));
+                    }
+                    for tri in &entry.triangles {
+                        triangles.push(tri.map(|e| {
+                            if e >= CENTRE {
+                                CENTRE_FLAG | (first_centre + (e - CENTRE) as u32)
+                            } else {
+                                vertex_of(e)
+                            }
                         }));
                     }
                 }
             }
-            out
+            (triangles, centres)
         })
         .collect();
-    let vertices = slice_vertices.concat();
-    let triangles = layer_triangles.concat();
+    let mut vertices = vertices;
+    let mut triangles = Vec::with_capacity(layers.iter().map(|l| l.0.len()).sum());
+    for (layer_triangles, centres) in layers {
+        let base = vertices.len() as u32;
+        triangles.extend(layer_triangles.into_iter().map(|t| {
+            t.map(|v| {
+                if v & CENTRE_FLAG != 0 {
+                    base + (v & !CENTRE_FLAG)
+                } else {
+                    v
+                }
+            })
+        }));
+        vertices.extend(centres);
+    }
     (vertices, triangles)
 }
+
+/// Marks a triangle corner as a layer-local polygon-centre vertex.
+const CENTRE_FLAG: u32 = 1 << 31;

@@ -58,17 +58,45 @@ fn edge_between(a: u8, b: u8) -> Option<usize> {
         .position(|&(p, q)| (p, q) == (a.min(b), a.max(b)))
 }
 
-/// Triangles of every pattern, as triples of cube edges (counter-clockwise
-/// seen from outside, i.e. from the side of the outside corners).
+/// First "edge" id of the polygon-centre vertices: a triangle corner
+/// `CENTRE + n` is the centre of polygon `n` of the case (see
+/// [`CaseTable::centres`]).
+pub const CENTRE: u8 = 12;
+
+/// Triangles of one pattern.
+#[derive(Debug, Clone, Default)]
+pub struct Case {
+    /// Triangles as triples of cube edges (or `CENTRE + n`),
+    /// counter-clockwise seen from outside (the side of the outside corners).
+    pub triangles: Vec<[u8; 3]>,
+    /// Polygons fanned around an added centre vertex (the mean of their
+    /// crossings), as their cube edges.
+    pub centres: Vec<Vec<u8>>,
+}
+
+/// Triangles of every pattern.
 pub struct CaseTable {
-    cases: Vec<Vec<[u8; 3]>>,
+    cases: Vec<Case>,
 }
 
 impl CaseTable {
     /// The triangles of pattern `case`.
-    pub fn triangles(&self, case: u8) -> &[[u8; 3]] {
+    pub fn case(&self, case: u8) -> &Case {
         &self.cases[case as usize]
     }
+}
+
+/// True when cube edges `e` and `f` lie on a common cube face.
+fn share_face(e: usize, f: usize) -> bool {
+    (0..3).any(|axis| {
+        (0..2u8).any(|side| {
+            let on = |e: usize| {
+                let (a, b) = EDGES[e];
+                edge_axis(e) != axis && (a >> axis & 1) == side && (b >> axis & 1) == side
+            };
+            on(e) && on(f)
+        })
+    })
 }
 
 /// The table, built once on first use.
@@ -163,11 +191,14 @@ fn face_segments(case: u8) -> [Option<usize>; 12] {
 }
 
 /// The triangles of one pattern: its face segments chained into polygons,
-/// each fanned from its first crossing.
-fn case_triangles(case: u8) -> Vec<[u8; 3]> {
+/// each fanned from a crossing whose diagonals join no two crossings of a
+/// common cube face (such a diagonal could be made again by the
+/// neighbouring cube, giving an edge of four triangles), or else around an
+/// added centre vertex.
+fn case_triangles(case: u8) -> Case {
     let next = face_segments(case);
     let mut visited = [false; 12];
-    let mut triangles = Vec::new();
+    let mut out = Case::default();
     for start in 0..12 {
         if visited[start] || next[start].is_none() {
             continue;
@@ -180,11 +211,30 @@ fn case_triangles(case: u8) -> Vec<[u8; 3]> {
             polygon.push(e);
             e = next[e].expect("every crossing has an outgoing segment");
         }
-        for i in 1..polygon.len() - 1 {
-            triangles.push([polygon[0] as u8, polygon[i] as u8, polygon[i + 1] as u8]);
+        let n = polygon.len();
+        let apex =
+            (0..n).find(|&r| (2..n - 1).all(|i| !share_face(polygon[r], polygon[(r + i) % n])));
+        match apex {
+            Some(r) => {
+                for i in 1..n - 1 {
+                    out.triangles.push([
+                        polygon[r] as u8,
+                        polygon[(r + i) % n] as u8,
+                        polygon[(r + i + 1) % n] as u8,
+                    ]);
+                }
+            }
+            None => {
+                let centre = CENTRE + out.centres.len() as u8;
+                for i in 0..n {
+                    out.triangles
+                        .push([centre, polygon[i] as u8, polygon[(i + 1) % n] as u8]);
+                }
+                out.centres.push(polygon.iter().map(|&e| e as u8).collect());
+            }
         }
     }
-    triangles
+    out
 }
 
 #[cfg(test)]
@@ -210,23 +260,43 @@ mod tests {
     #[test]
     fn empty_and_full_cubes_have_no_triangles_and_one_corner_has_one() {
         let t = table();
-        assert!(t.triangles(0).is_empty());
-        assert!(t.triangles(255).is_empty());
-        assert_eq!(t.triangles(1).len(), 1);
+        assert!(t.case(0).triangles.is_empty());
+        assert!(t.case(255).triangles.is_empty());
+        assert_eq!(t.case(1).triangles.len(), 1);
         // A half-full cube is one quad: two triangles.
-        assert_eq!(t.triangles(0b0000_1111).len(), 2);
+        assert_eq!(t.case(0b0000_1111).triangles.len(), 2);
     }
 
     #[test]
     fn the_single_corner_triangle_faces_away_from_the_inside_corner() {
         // Corner 0 inside: the outward normal points towards +x+y+z.
-        let [a, b, c] = table().triangles(1)[0].map(|e| midpoint(e as usize));
+        let [a, b, c] = table().case(1).triangles[0].map(|e| midpoint(e as usize));
         let n = cross(sub(b, a), sub(c, a));
         assert!(n.iter().all(|&v| v > 0.0), "normal {n:?}");
         // And its complement faces the other way.
-        let [a, b, c] = table().triangles(254)[0].map(|e| midpoint(e as usize));
+        let [a, b, c] = table().case(254).triangles[0].map(|e| midpoint(e as usize));
         let n = cross(sub(b, a), sub(c, a));
         assert!(n.iter().all(|&v| v < 0.0), "normal {n:?}");
+    }
+
+    #[test]
+    fn no_fan_diagonal_joins_two_crossings_of_one_face() {
+        for case in 0..=255u8 {
+            for t in &table().case(case).triangles {
+                for i in 0..3 {
+                    let (e, f) = (t[i] as usize, t[(i + 1) % 3] as usize);
+                    if e >= 12 || f >= 12 {
+                        continue;
+                    }
+                    let segment =
+                        face_segments(case)[e] == Some(f) || face_segments(case)[f] == Some(e);
+                    assert!(
+                        segment || !share_face(e, f),
+                        "case {case}: diagonal {e}-{f}"
+                    );
+                }
+            }
+        }
     }
 
     #[test]
