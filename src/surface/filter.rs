@@ -64,44 +64,54 @@ pub fn prefilter(
     let [nx, ny, nz] = dims;
     let plane = nx * ny;
     let r = kernel.len() / 2;
+    // Zero-initialized buffers (lazily mapped): rows never written stay 0.
+    let mut rows_x = vec![0f32; plane * nz];
+    let mut rows_xy = vec![0f32; plane * nz];
     let mut values = vec![0f32; plane * nz];
-    let mut scratch = vec![0f32; plane * nz];
 
-    // Pass x (with the copy-in of the occupancy) and pass y, per z slice.
-    values
+    // Pass x (with the copy-in of the occupancy) and pass y, per z slice;
+    // each slice reports the range of rows it wrote (empty: lo > hi).
+    let row_ranges: Vec<(usize, usize)> = rows_xy
         .par_chunks_mut(plane)
-        .zip(scratch.par_chunks_mut(plane))
+        .zip(rows_x.par_chunks_mut(plane))
         .enumerate()
-        .for_each(|(k, (out, tmp))| {
+        .map(|(k, (out, tmp))| {
             let kk = k as i64 + offset[2];
             if kk < 0 || kk as usize >= occ.dims[2] {
-                return;
+                return (1, 0);
             }
             let mut row = vec![0f32; nx + 2 * r];
+            let (mut lo, mut hi) = (usize::MAX, 0);
+            // Occupancy columns covered by the block along x.
+            let i0 = offset[0].max(0) as usize;
+            let i1 = ((offset[0] + nx as i64).min(occ.dims[0] as i64)) as usize;
             for j in 0..ny {
                 let jj = j as i64 + offset[1];
-                if jj < 0 || jj as usize >= occ.dims[1] {
+                if jj < 0 || jj as usize >= occ.dims[1] || i0 >= i1 {
+                    continue;
+                }
+                let src = &occ.data[occ.index(i0, jj as usize, kk as usize)..][..i1 - i0];
+                if src.iter().all(|&v| v == 0) {
                     continue;
                 }
                 row.iter_mut().for_each(|v| *v = 0.0);
-                let mut any = false;
-                for i in 0..nx {
-                    let ii = i as i64 + offset[0];
-                    if occ.get(ii, jj, kk) {
-                        row[i + r] = 1.0;
-                        any = true;
-                    }
-                }
-                if !any {
-                    continue;
+                let at = (i0 as i64 - offset[0]) as usize + r;
+                for (d, &s) in row[at..].iter_mut().zip(src) {
+                    *d = f32::from(s != 0);
                 }
                 let dst = &mut tmp[j * nx..(j + 1) * nx];
                 for (i, d) in dst.iter_mut().enumerate() {
                     *d = kernel.iter().zip(&row[i..]).map(|(w, v)| w * v).sum();
                 }
+                lo = lo.min(j);
+                hi = hi.max(j);
             }
-            // Pass y: tmp -> out.
-            for j in 0..ny {
+            if lo > hi {
+                return (1, 0);
+            }
+            // Pass y: tmp -> out, over the rows the x pass wrote, grown by r.
+            let (lo, hi) = (lo.saturating_sub(r), (hi + r).min(ny - 1));
+            for j in lo..=hi {
                 let dst = &mut out[j * nx..(j + 1) * nx];
                 for (t, w) in kernel.iter().enumerate() {
                     let jj = j as i64 + t as i64 - r as i64;
@@ -114,21 +124,27 @@ pub fn prefilter(
                     }
                 }
             }
-        });
+            (lo, hi)
+        })
+        .collect();
 
-    // Pass z: values -> scratch, per z slice.
-    scratch
+    // Pass z: rows_xy -> values, per z slice, over the written rows only.
+    values
         .par_chunks_mut(plane)
         .enumerate()
         .for_each(|(k, out)| {
-            out.iter_mut().for_each(|v| *v = 0.0);
             for (t, w) in kernel.iter().enumerate() {
                 let kk = k as i64 + t as i64 - r as i64;
                 if kk < 0 || kk as usize >= nz {
                     continue;
                 }
-                let src = &values[kk as usize * plane..(kk as usize + 1) * plane];
-                for (d, s) in out.iter_mut().zip(src) {
+                let (lo, hi) = row_ranges[kk as usize];
+                if lo > hi {
+                    continue;
+                }
+                let src =
+                    &rows_xy[kk as usize * plane + lo * nx..kk as usize * plane + (hi + 1) * nx];
+                for (d, s) in out[lo * nx..(hi + 1) * nx].iter_mut().zip(src) {
                     *d += w * s;
                 }
             }
@@ -137,7 +153,7 @@ pub fn prefilter(
     Field {
         offset,
         dims,
-        values: scratch,
+        values,
     }
 }
 

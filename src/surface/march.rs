@@ -22,9 +22,24 @@ pub fn march(field: &Field, iso: f32) -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
     if nx < 2 || ny < 2 || nz < 2 {
         return (Vec::new(), Vec::new());
     }
-    // Per lattice point and axis: the slice-local index of the vertex on the
-    // edge leaving the point along that axis (u32::MAX when not crossed).
-    let mut edge_vertex = vec![u32::MAX; plane * 3 * nz];
+    // Per lattice point and axis: one plus the slice-local index of the
+    // vertex on the edge leaving the point along that axis (0 when not
+    // crossed; zero-initialized so untouched pages are never mapped).
+    let mut edge_vertex = vec![0u32; plane * 3 * nz];
+    // Per row (j, k) of lattice points: whether any / every point is inside,
+    // so rows of uniform cubes are skipped.
+    let row_state: Vec<(bool, bool)> = (0..ny * nz)
+        .into_par_iter()
+        .map(|row| {
+            let vals = &v[row * nx..(row + 1) * nx];
+            (vals.iter().any(|&x| x > iso), vals.iter().all(|&x| x > iso))
+        })
+        .collect();
+    // True when the rows (j, k) .. (j + dj, k + dk) are all outside or all inside.
+    let uniform = |rows: &[(usize, usize)]| {
+        let states = rows.iter().map(|&(j, k)| row_state[k * ny + j]);
+        states.clone().all(|(any, _)| !any) || states.clone().all(|(_, all)| all)
+    };
     let slice_vertices: Vec<Vec<[f32; 3]>> = edge_vertex
         .par_chunks_mut(plane * 3)
         .enumerate()
@@ -32,6 +47,10 @@ pub fn march(field: &Field, iso: f32) -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
             let mut out = Vec::new();
             let base = k * plane;
             for j in 0..ny {
+                let rows = [(j, k), ((j + 1).min(ny - 1), k), (j, (k + 1).min(nz - 1))];
+                if uniform(&rows) {
+                    continue;
+                }
                 for i in 0..nx {
                     let p = base + j * nx + i;
                     let a = v[p];
@@ -50,8 +69,8 @@ pub fn march(field: &Field, iso: f32) -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
                         let t = (iso - a) / (b - a);
                         let mut pos = [i as f32, j as f32, k as f32];
                         pos[axis] += t;
-                        ids[(j * nx + i) * 3 + axis] = out.len() as u32;
                         out.push(pos);
+                        ids[(j * nx + i) * 3 + axis] = out.len() as u32;
                     }
                 }
             }
@@ -81,6 +100,9 @@ pub fn march(field: &Field, iso: f32) -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
             let mut triangles = Vec::new();
             let mut centres: Vec<[f32; 3]> = Vec::new();
             for j in 0..ny - 1 {
+                if uniform(&[(j, k), (j + 1, k), (j, k + 1), (j + 1, k + 1)]) {
+                    continue;
+                }
                 for i in 0..nx - 1 {
                     let p = k * plane + j * nx + i;
                     let mut case = 0u8;
@@ -97,8 +119,8 @@ pub fn march(field: &Field, iso: f32) -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
                         let kk = k + dz;
                         let local =
                             edge_vertex[kk * plane * 3 + ((j + dy) * nx + i + dx) * 3 + axis];
-                        debug_assert_ne!(local, u32::MAX, "crossed edge has a vertex");
-                        slice_start[kk] + local
+                        debug_assert_ne!(local, 0, "crossed edge has a vertex");
+                        slice_start[kk] + local - 1
                     };
                     let entry = cases.case(case);
                     let first_centre = centres.len() as u32;

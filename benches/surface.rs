@@ -1,0 +1,63 @@
+//! Surface stage throughput: Gaussian prefilter and marching cubes of a
+//! 128^3 occupancy of a creature-like union of capsules (a body, four legs,
+//! a neck and a tail, limbs ~10 voxels across as in thesis 4.2).
+//!
+//! Run: `cargo bench --bench surface`.
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use std::hint::black_box;
+use vocap::carve::Occupancy;
+use vocap::geometry::{Capsule, Point3};
+use vocap::surface::{SurfaceConfig, Surfacer};
+
+/// 128^3 voxels of 1 unit; the creature spans most of the grid.
+fn creature_occupancy() -> Occupancy {
+    let p = Point3::new;
+    let bones = [
+        Capsule::new(p(30.0, 64.0, 70.0), p(95.0, 64.0, 72.0), 16.0, 14.0),
+        Capsule::new(p(35.0, 52.0, 62.0), p(32.0, 50.0, 6.0), 6.0, 4.0),
+        Capsule::new(p(35.0, 76.0, 62.0), p(38.0, 78.0, 6.0), 6.0, 4.0),
+        Capsule::new(p(90.0, 52.0, 62.0), p(94.0, 48.0, 6.0), 6.0, 4.0),
+        Capsule::new(p(90.0, 76.0, 62.0), p(86.0, 80.0, 6.0), 6.0, 4.0),
+        Capsule::new(p(95.0, 64.0, 78.0), p(118.0, 64.0, 112.0), 7.0, 5.0),
+        Capsule::new(p(118.0, 64.0, 112.0), p(124.0, 64.0, 104.0), 6.0, 4.0),
+        Capsule::new(p(30.0, 64.0, 70.0), p(6.0, 64.0, 90.0), 5.0, 2.0),
+    ];
+    let n = 128;
+    let mut occ = Occupancy {
+        origin: Point3::origin(),
+        voxel: 1.0,
+        dims: [n; 3],
+        data: vec![0; n * n * n],
+    };
+    for k in 0..n {
+        for j in 0..n {
+            for i in 0..n {
+                let c = occ.centre(i, j, k);
+                if bones.iter().any(|b| b.sdf(&c) < 0.0) {
+                    let idx = occ.index(i, j, k);
+                    occ.data[idx] = 1;
+                }
+            }
+        }
+    }
+    occ
+}
+
+fn bench(c: &mut Criterion) {
+    let occ = creature_occupancy();
+    let surfacer = Surfacer::new(SurfaceConfig::default()).expect("default config");
+    let out = surfacer.process(&occ).expect("surface");
+    eprintln!(
+        "creature: {} occupied voxels -> {} vertices, {} triangles",
+        occ.count(),
+        out.mesh.vertices.len(),
+        out.mesh.triangles.len()
+    );
+    c.bench_function("surface 128^3 creature", |b| {
+        b.iter(|| surfacer.process(black_box(&occ)).expect("surface"))
+    });
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
