@@ -94,7 +94,7 @@ pub fn march(field: &Field, iso: f32) -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
     });
     // Per layer of cubes: triangles (polygon-centre vertices flagged by
     // CENTRE_FLAG | layer-local index) and the added centre vertices.
-    let layers: Vec<(Vec<[u32; 3]>, Vec<[f32; 3]>)> = (0..nz - 1)
+    let layers: Vec<Layer> = (0..nz - 1)
         .into_par_iter()
         .map(|k| {
             let mut triangles = Vec::new();
@@ -163,6 +163,9 @@ pub fn march(field: &Field, iso: f32) -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
     }
     (vertices, triangles)
 }
+
+/// One layer of cubes' triangles and added polygon-centre vertices.
+type Layer = (Vec<[u32; 3]>, Vec<[f32; 3]>);
 
 /// Marks a triangle corner as a layer-local polygon-centre vertex.
 const CENTRE_FLAG: u32 = 1 << 31;

@@ -95,7 +95,7 @@ pub struct Surfacer {
 impl Surfacer {
     /// A surfacer with `config`, checked.
     pub fn new(config: SurfaceConfig) -> Result<Self, SurfaceError> {
-        if config.kernel == 0 || config.kernel % 2 == 0 || config.kernel > 63 {
+        if config.kernel == 0 || config.kernel.is_multiple_of(2) || config.kernel > 63 {
             return Err(SurfaceError::Config {
                 key: "kernel",
                 value: config.kernel.to_string(),
