@@ -8,7 +8,7 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
 use vocap::carve::Occupancy;
 use vocap::geometry::{Capsule, Point3};
-use vocap::surface::{SurfaceConfig, Surfacer};
+use vocap::surface::{SurfaceConfig, Surfacer, filter, march};
 
 /// 128^3 voxels of 1 unit; the creature spans most of the grid.
 fn creature_occupancy() -> Occupancy {
@@ -56,6 +56,22 @@ fn bench(c: &mut Criterion) {
     );
     c.bench_function("surface 128^3 creature", |b| {
         b.iter(|| surfacer.process(black_box(&occ)).expect("surface"))
+    });
+    // The parts: bounds scan, prefilter, marching cubes, components.
+    let kernel = filter::gaussian_kernel(5, 1.0);
+    c.bench_function("surface part: occupied bounds", |b| {
+        b.iter(|| filter::occupied_bounds(black_box(&occ)))
+    });
+    let bounds = filter::occupied_bounds(&occ).expect("occupied");
+    c.bench_function("surface part: prefilter", |b| {
+        b.iter(|| filter::prefilter(black_box(&occ), bounds, 3, &kernel))
+    });
+    let field = filter::prefilter(&occ, bounds, 3, &kernel);
+    c.bench_function("surface part: march", |b| {
+        b.iter(|| march::march(black_box(&field), 0.5))
+    });
+    c.bench_function("surface part: components", |b| {
+        b.iter(|| black_box(&out.mesh).components())
     });
 }
 

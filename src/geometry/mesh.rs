@@ -213,18 +213,19 @@ impl Mesh {
                 }
             }
         }
-        let mut label_of_root: HashMap<u32, u32> = HashMap::new();
-        let mut sizes = Vec::new();
+        let mut label_of_root = vec![u32::MAX; self.vertices.len()];
+        let mut sizes: Vec<usize> = Vec::new();
         let triangle_labels = self
             .triangles
             .iter()
             .map(|t| {
                 let root = find(&mut parent, t[0]);
-                let next = label_of_root.len() as u32;
-                let label = *label_of_root.entry(root).or_insert(next);
-                if label as usize == sizes.len() {
+                let slot = &mut label_of_root[root as usize];
+                if *slot == u32::MAX {
+                    *slot = sizes.len() as u32;
                     sizes.push(0);
                 }
+                let label = *slot;
                 sizes[label as usize] += 1;
                 label
             })

@@ -34,18 +34,33 @@ pub fn gaussian_kernel(size: usize, sigma: f32) -> Vec<f32> {
 /// when nothing is occupied.
 pub fn occupied_bounds(occ: &Occupancy) -> Option<([usize; 3], [usize; 3])> {
     let [nx, ny, _] = occ.dims;
-    let mut lo = [usize::MAX; 3];
-    let mut hi = [0usize; 3];
-    for (idx, &v) in occ.data.iter().enumerate() {
-        if v != 0 {
-            let p = [idx % nx, idx / nx % ny, idx / (nx * ny)];
-            for a in 0..3 {
-                lo[a] = lo[a].min(p[a]);
-                hi[a] = hi[a].max(p[a]);
-            }
-        }
+    if nx == 0 || ny == 0 {
+        return None;
     }
-    (lo[0] != usize::MAX).then_some((lo, hi))
+    // Per z slice: the bounds of its occupied voxels.
+    occ.data
+        .par_chunks(nx * ny)
+        .enumerate()
+        .filter_map(|(k, slice)| {
+            let mut b: Option<([usize; 3], [usize; 3])> = None;
+            for (j, row) in slice.chunks(nx).enumerate() {
+                let Some(first) = row.iter().position(|&v| v != 0) else {
+                    continue;
+                };
+                let last = row.iter().rposition(|&v| v != 0).expect("non-empty row");
+                let (lo, hi) = b.get_or_insert(([first, j, k], [last, j, k]));
+                lo[0] = lo[0].min(first);
+                hi[0] = hi[0].max(last);
+                hi[1] = j;
+            }
+            b
+        })
+        .reduce_with(|(lo_a, hi_a), (lo_b, hi_b)| {
+            (
+                [0, 1, 2].map(|a| lo_a[a].min(lo_b[a])),
+                [0, 1, 2].map(|a| hi_a[a].max(hi_b[a])),
+            )
+        })
 }
 
 /// Filter the occupied bounding box `(lo, hi)` of `occ` grown by `pad`

@@ -26,19 +26,31 @@ pub fn march(field: &Field, iso: f32) -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
     // vertex on the edge leaving the point along that axis (0 when not
     // crossed; zero-initialized so untouched pages are never mapped).
     let mut edge_vertex = vec![0u32; plane * 3 * nz];
-    // Per row (j, k) of lattice points: whether any / every point is inside,
-    // so rows of uniform cubes are skipped.
-    let row_state: Vec<(bool, bool)> = (0..ny * nz)
+    // Per row (j, k) of lattice points: the first and last point inside
+    // (`None` when the row is all outside), so only the stretch of a row
+    // near the surface is visited.
+    let row_inside: Vec<Option<(usize, usize)>> = (0..ny * nz)
         .into_par_iter()
         .map(|row| {
             let vals = &v[row * nx..(row + 1) * nx];
-            (vals.iter().any(|&x| x > iso), vals.iter().all(|&x| x > iso))
+            let first = vals.iter().position(|&x| x > iso)?;
+            let last = vals.iter().rposition(|&x| x > iso).expect("one inside");
+            Some((first, last))
         })
         .collect();
-    // True when the rows (j, k) .. (j + dj, k + dk) are all outside or all inside.
-    let uniform = |rows: &[(usize, usize)]| {
-        let states = rows.iter().map(|&(j, k)| row_state[k * ny + j]);
-        states.clone().all(|(any, _)| !any) || states.clone().all(|(_, all)| all)
+    // The points `i` of row (j, k) whose edges or cubes towards the rows
+    // `rows` may cross the surface: from one before the first inside point
+    // to the last inside point (or an empty range).
+    let stretch = |rows: &[(usize, usize)], limit: usize| {
+        let mut lo = usize::MAX;
+        let mut hi = 0;
+        for &(j, k) in rows {
+            if let Some((first, last)) = row_inside[k * ny + j] {
+                lo = lo.min(first.saturating_sub(1));
+                hi = hi.max(last + 1);
+            }
+        }
+        lo..hi.min(limit)
     };
     let slice_vertices: Vec<Vec<[f32; 3]>> = edge_vertex
         .par_chunks_mut(plane * 3)
@@ -48,10 +60,7 @@ pub fn march(field: &Field, iso: f32) -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
             let base = k * plane;
             for j in 0..ny {
                 let rows = [(j, k), ((j + 1).min(ny - 1), k), (j, (k + 1).min(nz - 1))];
-                if uniform(&rows) {
-                    continue;
-                }
-                for i in 0..nx {
+                for i in stretch(&rows, nx) {
                     let p = base + j * nx + i;
                     let a = v[p];
                     let a_in = a > iso;
@@ -100,10 +109,8 @@ pub fn march(field: &Field, iso: f32) -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
             let mut triangles = Vec::new();
             let mut centres: Vec<[f32; 3]> = Vec::new();
             for j in 0..ny - 1 {
-                if uniform(&[(j, k), (j + 1, k), (j, k + 1), (j + 1, k + 1)]) {
-                    continue;
-                }
-                for i in 0..nx - 1 {
+                let rows = [(j, k), (j + 1, k), (j, k + 1), (j + 1, k + 1)];
+                for i in stretch(&rows, nx - 1) {
                     let p = k * plane + j * nx + i;
                     let mut case = 0u8;
                     for (c, off) in corner_offsets.iter().enumerate() {
