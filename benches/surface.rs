@@ -49,10 +49,11 @@ fn bench(c: &mut Criterion) {
     let surfacer = Surfacer::new(SurfaceConfig::default()).expect("default config");
     let out = surfacer.process(&occ).expect("surface");
     eprintln!(
-        "creature: {} occupied voxels -> {} vertices, {} triangles",
+        "creature: {} occupied voxels -> {} vertices, {} triangles, {} components dropped",
         occ.count(),
         out.mesh.vertices.len(),
-        out.mesh.triangles.len()
+        out.mesh.triangles.len(),
+        out.components_dropped
     );
     c.bench_function("surface 128^3 creature", |b| {
         b.iter(|| surfacer.process(black_box(&occ)).expect("surface"))

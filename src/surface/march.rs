@@ -22,10 +22,6 @@ pub fn march(field: &Field, iso: f32) -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
     if nx < 2 || ny < 2 || nz < 2 {
         return (Vec::new(), Vec::new());
     }
-    // Per lattice point and axis: one plus the slice-local index of the
-    // vertex on the edge leaving the point along that axis (0 when not
-    // crossed; zero-initialized so untouched pages are never mapped).
-    let mut edge_vertex = vec![0u32; plane * 3 * nz];
     // Per row (j, k) of lattice points: the first and last point inside
     // (`None` when the row is all outside), so only the stretch of a row
     // near the surface is visited.
@@ -52,10 +48,13 @@ pub fn march(field: &Field, iso: f32) -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
         }
         lo..hi.min(limit)
     };
-    let slice_vertices: Vec<Vec<[f32; 3]>> = edge_vertex
-        .par_chunks_mut(plane * 3)
-        .enumerate()
-        .map(|(k, ids)| {
+    // Per slice of lattice points: the crossed edges' keys
+    // `(j * nx + i) * 3 + axis` in increasing order (the edge leaving point
+    // (i, j, k) along axis) and their vertices, in the same order.
+    let slices: Vec<(Vec<u32>, Vec<[f32; 3]>)> = (0..nz)
+        .into_par_iter()
+        .map(|k| {
+            let mut keys = Vec::new();
             let mut out = Vec::new();
             let base = k * plane;
             for j in 0..ny {
@@ -79,20 +78,20 @@ pub fn march(field: &Field, iso: f32) -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
                         let mut pos = [i as f32, j as f32, k as f32];
                         pos[axis] += t;
                         out.push(pos);
-                        ids[(j * nx + i) * 3 + axis] = out.len() as u32;
+                        keys.push(((j * nx + i) * 3 + axis) as u32);
                     }
                 }
             }
-            out
+            (keys, out)
         })
         .collect();
     let mut slice_start = Vec::with_capacity(nz + 1);
     let mut total = 0u32;
-    for s in &slice_vertices {
+    for (_, s) in &slices {
         slice_start.push(total);
         total += s.len() as u32;
     }
-    let vertices = slice_vertices.concat();
+    let vertices: Vec<[f32; 3]> = slices.iter().flat_map(|(_, s)| s.iter().copied()).collect();
     let cases = table();
     // For each cube edge: lattice offset of its lower corner and axis.
     let edge_offsets: [([usize; 3], usize); 12] =
@@ -124,10 +123,12 @@ pub fn march(field: &Field, iso: f32) -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
                     let vertex_of = |e: u8| {
                         let ([dx, dy, dz], axis) = edge_offsets[e as usize];
                         let kk = k + dz;
-                        let local =
-                            edge_vertex[kk * plane * 3 + ((j + dy) * nx + i + dx) * 3 + axis];
-                        debug_assert_ne!(local, 0, "crossed edge has a vertex");
-                        slice_start[kk] + local - 1
+                        let key = (((j + dy) * nx + i + dx) * 3 + axis) as u32;
+                        let local = slices[kk]
+                            .0
+                            .binary_search(&key)
+                            .expect("a crossed edge has a vertex");
+                        slice_start[kk] + local as u32
                     };
                     let entry = cases.case(case);
                     let first_centre = centres.len() as u32;
