@@ -55,6 +55,21 @@ fn bench(c: &mut Criterion) {
         out.mesh.triangles.len(),
         out.components_dropped
     );
+    // The shared machine is noisy: also quote the fastest of 30 calls.
+    let mut times: Vec<f64> = (0..30)
+        .map(|_| {
+            let start = std::time::Instant::now();
+            black_box(surfacer.process(&occ).expect("surface"));
+            start.elapsed().as_secs_f64() * 1e3
+        })
+        .collect();
+    times.sort_by(f64::total_cmp);
+    eprintln!(
+        "surface 128^3 creature: fastest {:.2} ms, median {:.2} ms of 30 calls ({} rayon threads)",
+        times[0],
+        times[15],
+        rayon::current_num_threads()
+    );
     c.bench_function("surface 128^3 creature", |b| {
         b.iter(|| surfacer.process(black_box(&occ)).expect("surface"))
     });

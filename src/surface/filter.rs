@@ -114,8 +114,14 @@ pub fn prefilter(
                 for (d, &s) in row[at..].iter_mut().zip(src) {
                     *d = f32::from(s != 0);
                 }
+                // Only within the kernel radius of the row's occupied
+                // stretch is the filtered row non-zero (`row[i + r]` is
+                // sample i, so sample `at - r + first` is the first one).
+                let first = src.iter().position(|&v| v != 0).expect("occupied row");
+                let last = src.iter().rposition(|&v| v != 0).expect("occupied row");
+                let (from, to) = ((at + first).saturating_sub(2 * r), (at + last + 1).min(nx));
                 let dst = &mut tmp[j * nx..(j + 1) * nx];
-                for (i, d) in dst.iter_mut().enumerate() {
+                for (i, d) in dst.iter_mut().enumerate().take(to).skip(from) {
                     *d = kernel.iter().zip(&row[i..]).map(|(w, v)| w * v).sum();
                 }
                 lo = lo.min(j);
