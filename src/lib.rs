@@ -17,9 +17,11 @@
 //! - [`segment`]: background segmentation into per-camera silhouettes.
 //! - [`carve`]: bounding volume and silhouette carving into an occupancy grid.
 //! - [`surface`]: Gaussian prefilter and marching cubes into a mesh.
+//! - [`pipeline`]: the stages wired together (offline `vocap process`).
 
 pub mod carve;
 pub mod geometry;
+pub mod pipeline;
 pub mod segment;
 pub mod session;
 pub mod source;

@@ -6,9 +6,8 @@ use clap::{Args, Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
+use vocap::pipeline::{ProcessOptions, ProcessReport, process_session};
 use vocap::session::{Session, SessionSummary};
-use vocap::source::FrameSource;
-use vocap::source::replay::{ReplayOptions, ReplaySource};
 use vocap::source::synthetic::creature::CreatureKind;
 use vocap::source::synthetic::stage::StageConfig;
 use vocap::source::synthetic::{SynthOptions, SynthReport, synthesize_session};
@@ -37,6 +36,9 @@ enum Command {
     Demo(DemoArgs),
     /// Write a synthetic session (and its ground truth beside it).
     Synth(SynthArgs),
+    /// Reconstruct every frame set of a session: segmentation -> carving ->
+    /// surface; writes report.json (and meshes/<i>.ply with --save-meshes).
+    Process(ProcessArgs),
     /// Print a session's summary: cameras, resolution, frames present,
     /// missing and dropped by the driver per camera, calibration RMS,
     /// capture volume.
@@ -83,6 +85,8 @@ struct StageArgs {
 struct DemoArgs {
     #[command(flatten)]
     stage: StageArgs,
+    #[command(flatten)]
+    volume: VolumeArgs,
     /// Session directory to write (default: <temp>/vocap-demo, replaced).
     #[arg(long)]
     out: Option<PathBuf>,
@@ -98,6 +102,68 @@ struct SynthArgs {
     /// Replace OUT if it already exists.
     #[arg(long)]
     force: bool,
+}
+
+/// Settings of the volume stages (shared by `process` and `demo`).
+#[derive(Args, Clone)]
+struct VolumeArgs {
+    /// Foreground where a pixel's largest per-channel difference to the
+    /// background exceeds this (8-bit levels; thesis 4.2 used 20).
+    #[arg(long, default_value_t = 20)]
+    threshold: u8,
+    /// Voxels along the longest side of the first frame's bounding volume
+    /// (1 to 512); fixes the session's voxel size.
+    #[arg(long, default_value_t = 128)]
+    resolution: usize,
+    /// Voxel edge in session units instead of --resolution (fixed for the
+    /// whole session, so meshes are comparable).
+    #[arg(long)]
+    voxel: Option<f64>,
+    /// Let this many cameras disagree before a voxel is carved away
+    /// (segmentation errors, occlusion by handlers).
+    #[arg(long, default_value_t = 0)]
+    tolerate: usize,
+    /// Leave out cameras that carve away more than 5% of the voxels all
+    /// others keep (miscalibrated or badly segmented).
+    #[arg(long)]
+    exclude_inconsistent: bool,
+}
+
+impl VolumeArgs {
+    fn options(&self, save_meshes: bool) -> Result<ProcessOptions> {
+        if !(1..=512).contains(&self.resolution) {
+            bail!("--resolution must be 1 to 512 (got {})", self.resolution);
+        }
+        if let Some(v) = self.voxel
+            && !(v > 0.0 && v.is_finite())
+        {
+            bail!("--voxel must be a positive length in session units (got {v})");
+        }
+        let mut options = ProcessOptions {
+            save_meshes,
+            exclude_inconsistent: self.exclude_inconsistent,
+            ..ProcessOptions::default()
+        };
+        options.segment.threshold = self.threshold;
+        options.carve.resolution = self.resolution;
+        options.carve.voxel = self.voxel;
+        options.carve.tolerate = self.tolerate;
+        Ok(options)
+    }
+}
+
+#[derive(Args)]
+struct ProcessArgs {
+    /// Session directory (holding session.toml and calibration.toml).
+    session: PathBuf,
+    /// Output directory (created; report.json, meshes/).
+    #[arg(long)]
+    out: PathBuf,
+    /// Write every frame's surface as meshes/<i>.ply (binary PLY).
+    #[arg(long)]
+    save_meshes: bool,
+    #[command(flatten)]
+    volume: VolumeArgs,
 }
 
 #[derive(Args)]
@@ -130,6 +196,7 @@ fn main() {
     let result = match cli.command {
         Command::Demo(args) => demo(args, cli.quiet),
         Command::Synth(args) => synth(args, cli.quiet),
+        Command::Process(args) => process(args, cli.quiet),
         Command::Inspect(args) => inspect(&args.session),
     };
     if let Err(e) = result {
@@ -289,6 +356,57 @@ fn synthesize(options: &SynthOptions, out: &Path, quiet: bool) -> Result<SynthRe
     Ok(report)
 }
 
+/// Where the demo writes its processing output: `<session>-out` beside it.
+fn processed_dir(session: &Path) -> PathBuf {
+    let name = session
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "vocap-demo".into());
+    session.with_file_name(format!("{name}-out"))
+}
+
+/// Run the volume stages with a progress bar (unless quiet).
+fn run_process(
+    session: Session,
+    options: &ProcessOptions,
+    out: &Path,
+    quiet: bool,
+) -> Result<ProcessReport> {
+    let bar = if quiet {
+        ProgressBar::hidden()
+    } else {
+        let bar = ProgressBar::new(0);
+        bar.set_style(
+            ProgressStyle::with_template("processing [{bar:30}] {pos}/{len} frame sets ({eta})")
+                .expect("valid template")
+                .progress_chars("=> "),
+        );
+        bar
+    };
+    let report = process_session(session, options, out, &|done, total| {
+        bar.set_length(total as u64);
+        bar.set_position(done as u64);
+    })?;
+    bar.finish_and_clear();
+    Ok(report)
+}
+
+fn process(args: ProcessArgs, quiet: bool) -> Result<()> {
+    let options = args.volume.options(args.save_meshes)?;
+    let session = Session::open(&args.session)?;
+    session.require_calibration()?;
+    let report = run_process(session, &options, &args.out, quiet)?;
+    println!("{report}");
+    println!(
+        "  report             {}",
+        args.out.join("report.json").display()
+    );
+    if args.save_meshes {
+        println!("  meshes             {}", args.out.join("meshes").display());
+    }
+    Ok(())
+}
+
 fn inspect(dir: &Path) -> Result<()> {
     let session = Session::open(dir)?;
     println!("{}", SessionSummary::new(&session));
@@ -318,26 +436,34 @@ fn demo(args: DemoArgs, quiet: bool) -> Result<()> {
     let session = Session::open(&out)?;
     println!("\n{}", SessionSummary::new(&session));
 
-    let replay_started = Instant::now();
-    let mut source = ReplaySource::new(session, ReplayOptions::default())?;
-    let (mut sets, mut frames) = (0usize, 0usize);
-    while let Some(set) = source.next_frame_set()? {
-        sets += 1;
-        frames += set.present();
+    // The volume stages on the replayed session.
+    let processed = processed_dir(&out);
+    if processed.join("report.json").is_file() {
+        // A previous demo's output: ours to replace.
+        std::fs::remove_dir_all(&processed)
+            .with_context(|| format!("removing {}", processed.display()))?;
+    } else if processed.exists() {
+        bail!(
+            "{} exists and is not a vocap output; choose another --out",
+            processed.display()
+        );
     }
-    let replay_s = replay_started.elapsed().as_secs_f64();
+    let volume = args.volume.options(true)?;
+    let processing = run_process(session, &volume, &processed, quiet)?;
 
     println!("\n{report}");
+    println!("\n{processing}");
     println!(
-        "  replay             {:>7.2} s  ({:.1} frame sets/s; {frames} images in {sets} frame sets)",
-        replay_s,
-        sets as f64 / replay_s.max(1e-9)
-    );
-    println!(
-        "  total              {:>7.2} s",
+        "\n  total              {:>7.2} s",
         started.elapsed().as_secs_f64()
     );
     println!("\nProduced\n{}", report.outputs());
+    println!(
+        "  report             {}\n  meshes             {} ({} PLY files)",
+        processed.join("report.json").display(),
+        processed.join("meshes").display(),
+        processing.meshes()
+    );
     println!(
         "\nNext: `vocap inspect {}` shows this table again; the later stages (carving, skeleton, Spine) will run here too.",
         out.display()

@@ -1,0 +1,300 @@
+//! `vocap process`: a recorded (or synthetic) session through segmentation
+//! -> carving -> surface, frame set by frame set, with meshes and
+//! `report.json` written to an output directory (FORMATS.md section 3).
+//!
+//! Frame sets are decoded in order and handled in batches: segmentation,
+//! surfaces and writing run in parallel across the frames of a batch
+//! (rayon); carving runs frame by frame because the carver keeps the
+//! session lattice and its lookup tables, and parallelizes inside.
+
+use super::report::{
+    CameraConsistencyReport, FrameReport, ProcessReport, SkippedFrame, StageTimes,
+};
+use crate::carve::{CarveConfig, CarveError, Carver, DEFAULT_INCONSISTENCY};
+use crate::segment::{Background, SegmentConfig, SegmentError, Segmenter};
+use crate::session::{Session, SessionError};
+use crate::source::replay::{ReplayOptions, ReplaySource};
+use crate::source::{FrameSet, FrameSource, SourceError};
+use crate::surface::ply::write_ply;
+use crate::surface::{SurfaceConfig, SurfaceError, Surfacer};
+use rayon::prelude::*;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// What `vocap process` does, with the stages' configurations.
+#[derive(Debug, Clone, Default)]
+pub struct ProcessOptions {
+    /// Segmentation (threshold, blob filter, hole filling).
+    pub segment: SegmentConfig,
+    /// Carving (resolution or voxel, tolerance).
+    pub carve: CarveConfig,
+    /// Surface (prefilter, iso level).
+    pub surface: SurfaceConfig,
+    /// Write `meshes/<i>.ply`.
+    pub save_meshes: bool,
+    /// Leave out cameras that the consistency report flags on the first
+    /// frames (`--exclude-inconsistent`).
+    pub exclude_inconsistent: bool,
+    /// Only these frame indices (default all).
+    pub frames: Option<std::ops::Range<usize>>,
+}
+
+/// Errors of offline processing, naming the file, camera or frame.
+#[derive(Debug, thiserror::Error)]
+pub enum PipelineError {
+    /// The session could not be read.
+    #[error(transparent)]
+    Session(#[from] SessionError),
+    /// A frame could not be read.
+    #[error(transparent)]
+    Source(#[from] SourceError),
+    /// Segmentation failed.
+    #[error(transparent)]
+    Segment(#[from] SegmentError),
+    /// Carving failed.
+    #[error(transparent)]
+    Carve(#[from] CarveError),
+    /// The surface failed.
+    #[error(transparent)]
+    Surface(#[from] SurfaceError),
+    /// The session has no background: neither clean plates nor empty frames.
+    #[error(
+        "{}: camera {camera} has no background: add background/{camera}.png or list empty frames (session.empty_frames)",
+        session.display()
+    )]
+    NoBackground {
+        /// Session directory.
+        session: PathBuf,
+        /// Camera name.
+        camera: String,
+    },
+    /// Writing an output failed.
+    #[error("cannot write {}: {message}", path.display())]
+    Write {
+        /// The file.
+        path: PathBuf,
+        /// What went wrong.
+        message: String,
+    },
+}
+
+/// The background of every camera: its clean plate, or the temporal median
+/// of the session's empty frames (thesis 4.2).
+pub fn session_backgrounds(session: &Session) -> Result<Vec<Background>, PipelineError> {
+    let empty: Vec<usize> = match session.manifest().session.empty_frames {
+        Some([a, b]) => (a..=b.min(session.frame_count().saturating_sub(1))).collect(),
+        None => Vec::new(),
+    };
+    (0..session.camera_count())
+        .into_par_iter()
+        .map(|c| {
+            let name = session.camera_name(c).to_string();
+            if let Some(plate) = session.load_background(c)? {
+                return Ok(Background::from_plate(name, plate));
+            }
+            let frames: Vec<_> = empty
+                .iter()
+                .filter_map(|&i| session.load_frame(c, i).transpose())
+                .collect::<Result<_, _>>()?;
+            if frames.is_empty() {
+                return Err(PipelineError::NoBackground {
+                    session: session.root().to_path_buf(),
+                    camera: name,
+                });
+            }
+            let refs: Vec<_> = frames.iter().collect();
+            Ok(Background::median(name, &refs)?)
+        })
+        .collect()
+}
+
+/// Frame sets handled together (segmented, meshed and written in parallel).
+const BATCH: usize = 8;
+
+/// Process `session` into `out` (created if missing); `on_frame(done,
+/// total)` after each frame set, for progress display.
+pub fn process_session(
+    session: Session,
+    options: &ProcessOptions,
+    out: &Path,
+    on_frame: &(dyn Fn(usize, usize) + Sync),
+) -> Result<ProcessReport, PipelineError> {
+    let started = Instant::now();
+    let write_err = |path: &Path, e: &dyn std::fmt::Display| PipelineError::Write {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    };
+    let meshes_dir = out.join("meshes");
+    std::fs::create_dir_all(out).map_err(|e| write_err(out, &e))?;
+    if options.save_meshes {
+        std::fs::create_dir_all(&meshes_dir).map_err(|e| write_err(&meshes_dir, &e))?;
+    }
+    let cameras = session.cameras()?.to_vec();
+    let names: Vec<String> = cameras.iter().map(|c| c.name.clone()).collect();
+    let volume = session
+        .manifest()
+        .volume
+        .unwrap_or_else(|| crate::geometry::Aabb::new([-1e3; 3], [1e3; 3]));
+    let segmenter = Segmenter::new(options.segment.clone(), session_backgrounds(&session)?);
+    let mut carver = Carver::new(options.carve.clone(), cameras.clone(), volume)?;
+    let surfacer = Surfacer::new(options.surface.clone())?;
+    let session_name = session.manifest().session.name.clone();
+
+    let mut source = ReplaySource::new(
+        session,
+        ReplayOptions {
+            frames: options.frames.clone(),
+            ..ReplayOptions::default()
+        },
+    )?;
+    let total = source.remaining().unwrap_or(0);
+    let mut frames = Vec::new();
+    let mut skipped = Vec::new();
+    let mut rejected: Vec<Vec<f64>> = vec![Vec::new(); cameras.len()];
+    let mut excluded: Vec<usize> = Vec::new();
+    let mut done = 0usize;
+    let mut times = StageTimes::default();
+
+    loop {
+        // Decode a batch in order.
+        let t = Instant::now();
+        let mut batch: Vec<FrameSet> = Vec::with_capacity(BATCH);
+        while batch.len() < BATCH {
+            match source.next_frame_set()? {
+                Some(set) => batch.push(set),
+                None => break,
+            }
+        }
+        if batch.is_empty() {
+            break;
+        }
+        let decode_s = t.elapsed().as_secs_f64() / batch.len() as f64;
+        let (usable, few): (Vec<FrameSet>, Vec<FrameSet>) =
+            batch.into_iter().partition(|s| s.present() >= 2);
+        for set in few {
+            skipped.push(SkippedFrame {
+                frame: set.index,
+                reason: format!(
+                    "only {} camera(s) delivered a frame (need 2)",
+                    set.present()
+                ),
+            });
+            done += 1;
+            on_frame(done, total);
+        }
+        // Segment in parallel across frames.
+        let segmented: Vec<_> = usable
+            .par_iter()
+            .map(|set| {
+                let t = Instant::now();
+                segmenter
+                    .process(set)
+                    .map(|m| (m, t.elapsed().as_secs_f64()))
+            })
+            .collect::<Result<_, _>>()?;
+        // Carve frame by frame (the carver keeps the lattice).
+        let mut carved = Vec::with_capacity(segmented.len());
+        for (masks, segment_s) in segmented {
+            let t = Instant::now();
+            let carving = carver.process(&masks)?;
+            let carve_s = t.elapsed().as_secs_f64();
+            for c in &carving.consistency {
+                rejected[c.camera].push(c.rejected_fraction);
+            }
+            // The first carved frames decide which cameras disagree.
+            if options.exclude_inconsistent && excluded.is_empty() && carving.occupancy.count() > 0
+            {
+                let bad = carving.inconsistent_cameras(DEFAULT_INCONSISTENCY);
+                if !bad.is_empty() {
+                    tracing::warn!(
+                        "excluding inconsistent cameras {:?}",
+                        bad.iter().map(|&c| names[c].as_str()).collect::<Vec<_>>()
+                    );
+                    carver.set_exclude(bad.clone())?;
+                    excluded = bad;
+                }
+            }
+            carved.push((masks, carving, segment_s, carve_s));
+        }
+        // Surfaces and outputs in parallel across frames.
+        let results: Vec<FrameReport> = carved
+            .par_iter()
+            .map(|(masks, carving, segment_s, carve_s)| {
+                let t = Instant::now();
+                let surface = surfacer.process(&carving.occupancy)?;
+                let surface_s = t.elapsed().as_secs_f64();
+                let t = Instant::now();
+                if options.save_meshes {
+                    let path = meshes_dir.join(format!("{:06}.ply", masks.frame));
+                    write_ply(&path, &surface.mesh).map_err(|e| write_err(&path, &e))?;
+                }
+                let write_s = t.elapsed().as_secs_f64();
+                let mut warnings = Vec::new();
+                if carving.occupancy.count() == 0 {
+                    warnings.push("no foreground: empty volume and mesh".to_string());
+                }
+                Ok(FrameReport {
+                    frame: masks.frame,
+                    cameras: masks.silhouettes.iter().filter(|s| s.is_some()).count(),
+                    voxels: carving.occupancy.count(),
+                    voxel: carving.occupancy.voxel,
+                    vertices: surface.mesh.vertices.len(),
+                    triangles: surface.mesh.triangles.len(),
+                    components_dropped: surface.components_dropped,
+                    warnings,
+                    times: StageTimes {
+                        decode_s,
+                        segment_s: *segment_s,
+                        carve_s: *carve_s,
+                        surface_s,
+                        write_s,
+                    },
+                })
+            })
+            .collect::<Result<_, PipelineError>>()?;
+        for r in results {
+            times.add(&r.times);
+            for w in &r.warnings {
+                tracing::warn!("frame {}: {w}", r.frame);
+            }
+            frames.push(r);
+            done += 1;
+            on_frame(done, total);
+        }
+    }
+    let consistency = rejected
+        .iter()
+        .enumerate()
+        .map(|(c, r)| {
+            let mean = if r.is_empty() {
+                0.0
+            } else {
+                r.iter().sum::<f64>() / r.len() as f64
+            };
+            let max = r.iter().copied().fold(0.0, f64::max);
+            CameraConsistencyReport {
+                camera: names[c].clone(),
+                mean_rejected_fraction: mean,
+                max_rejected_fraction: max,
+                inconsistent: mean > DEFAULT_INCONSISTENCY,
+                excluded: excluded.contains(&c),
+            }
+        })
+        .collect();
+    skipped.sort_by_key(|s| s.frame);
+    let report = ProcessReport {
+        session: session_name,
+        frame_sets: total,
+        frames,
+        skipped,
+        consistency,
+        consistency_threshold: DEFAULT_INCONSISTENCY,
+        times,
+        wall_s: started.elapsed().as_secs_f64(),
+        warnings: Vec::new(),
+    };
+    let path = out.join("report.json");
+    let json = serde_json::to_string_pretty(&report).expect("report serializes");
+    std::fs::write(&path, json).map_err(|e| write_err(&path, &e))?;
+    Ok(report)
+}

@@ -1,0 +1,177 @@
+//! `report.json` (FORMATS.md section 3): per-stage timings, frames skipped
+//! and why, and the camera consistency report.
+
+use serde::Serialize;
+use std::fmt;
+
+/// Seconds spent in each per-frame stage (summed over frames, so with
+/// frames in parallel they can exceed the wall time).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct StageTimes {
+    /// Decoding the frames (replay).
+    pub decode_s: f64,
+    /// Segmentation.
+    pub segment_s: f64,
+    /// Bounding volume and carving.
+    pub carve_s: f64,
+    /// Prefilter and marching cubes.
+    pub surface_s: f64,
+    /// Writing outputs.
+    pub write_s: f64,
+}
+
+impl StageTimes {
+    /// Add another frame's times.
+    pub fn add(&mut self, o: &StageTimes) {
+        self.decode_s += o.decode_s;
+        self.segment_s += o.segment_s;
+        self.carve_s += o.carve_s;
+        self.surface_s += o.surface_s;
+        self.write_s += o.write_s;
+    }
+}
+
+/// One processed frame set.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FrameReport {
+    /// Session frame index.
+    pub frame: usize,
+    /// Cameras that delivered a frame.
+    pub cameras: usize,
+    /// Occupied voxels.
+    pub voxels: usize,
+    /// Voxel size, session units.
+    pub voxel: f64,
+    /// Mesh vertices (0 for an empty frame).
+    pub vertices: usize,
+    /// Mesh triangles.
+    pub triangles: usize,
+    /// Mesh components dropped (only the largest is kept).
+    pub components_dropped: usize,
+    /// Warnings about this frame (e.g. "no foreground").
+    pub warnings: Vec<String>,
+    /// Stage times of this frame.
+    pub times: StageTimes,
+}
+
+/// A frame set that was not processed.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SkippedFrame {
+    /// Session frame index.
+    pub frame: usize,
+    /// Why.
+    pub reason: String,
+}
+
+/// Per camera: how often it carved away voxels all others kept.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CameraConsistencyReport {
+    /// Camera name.
+    pub camera: String,
+    /// Mean over frames of the fraction of voxels kept by all other
+    /// cameras that this camera carved away.
+    pub mean_rejected_fraction: f64,
+    /// Worst frame's fraction.
+    pub max_rejected_fraction: f64,
+    /// True when above the threshold (a miscalibrated or badly segmented
+    /// camera).
+    pub inconsistent: bool,
+    /// True when it was left out of the carving (`--exclude-inconsistent`).
+    pub excluded: bool,
+}
+
+/// The whole `report.json`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ProcessReport {
+    /// Session name.
+    pub session: String,
+    /// Frame sets in the session (after empty_frames).
+    pub frame_sets: usize,
+    /// Processed frames, in time order.
+    pub frames: Vec<FrameReport>,
+    /// Skipped frames and why.
+    pub skipped: Vec<SkippedFrame>,
+    /// Camera consistency (thesis 4.2: cameras that disagree were dropped).
+    pub consistency: Vec<CameraConsistencyReport>,
+    /// Threshold of the consistency report (fraction).
+    pub consistency_threshold: f64,
+    /// Summed per-stage times.
+    pub times: StageTimes,
+    /// Wall-clock time of the whole run, seconds.
+    pub wall_s: f64,
+    /// Warnings about the run.
+    pub warnings: Vec<String>,
+}
+
+impl ProcessReport {
+    /// Mean mesh vertex count over frames with a mesh.
+    pub fn mean_vertices(&self) -> f64 {
+        let with: Vec<_> = self.frames.iter().filter(|f| f.vertices > 0).collect();
+        if with.is_empty() {
+            0.0
+        } else {
+            with.iter().map(|f| f.vertices as f64).sum::<f64>() / with.len() as f64
+        }
+    }
+
+    /// Frames that produced a mesh.
+    pub fn meshes(&self) -> usize {
+        self.frames.iter().filter(|f| f.vertices > 0).count()
+    }
+}
+
+impl fmt::Display for ProcessReport {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let n = self.frames.len().max(1) as f64;
+        writeln!(
+            f,
+            "processed {} of {} frame sets ({} skipped) in {:.2} s: {:.1} frame sets/s",
+            self.frames.len(),
+            self.frame_sets,
+            self.skipped.len(),
+            self.wall_s,
+            self.frames.len() as f64 / self.wall_s.max(1e-9)
+        )?;
+        writeln!(
+            f,
+            "  meshes             {} (mean {:.0} vertices)",
+            self.meshes(),
+            self.mean_vertices()
+        )?;
+        let t = &self.times;
+        for (name, s) in [
+            ("decode", t.decode_s),
+            ("segment", t.segment_s),
+            ("carve", t.carve_s),
+            ("surface", t.surface_s),
+            ("write", t.write_s),
+        ] {
+            writeln!(f, "  {name:<18} {:>7.1} ms/frame", 1000.0 * s / n)?;
+        }
+        for s in &self.skipped {
+            writeln!(f, "  skipped frame {}: {}", s.frame, s.reason)?;
+        }
+        let bad: Vec<String> = self
+            .consistency
+            .iter()
+            .filter(|c| c.inconsistent)
+            .map(|c| {
+                format!(
+                    "{} ({:.1}%{})",
+                    c.camera,
+                    100.0 * c.mean_rejected_fraction,
+                    if c.excluded { ", excluded" } else { "" }
+                )
+            })
+            .collect();
+        if bad.is_empty() {
+            write!(
+                f,
+                "  cameras            all consistent (none rejects > {:.0}% of the voxels the others keep)",
+                100.0 * self.consistency_threshold
+            )
+        } else {
+            write!(f, "  inconsistent       {}", bad.join(", "))
+        }
+    }
+}
