@@ -302,3 +302,42 @@ fn the_config_reads_from_toml_with_defaults_and_rejects_unknown_keys() {
     );
     assert!(toml::from_str::<SurfaceConfig>("kernal = 3").is_err());
 }
+
+#[test]
+fn every_synthetic_creature_gives_a_closed_surface_near_its_truth() {
+    use crate::source::synthetic::accuracy::volume_accuracy;
+    use crate::source::synthetic::creature::{Creature, CreatureKind, measure};
+    for kind in CreatureKind::ALL {
+        let pose = Creature::new(kind, 1.0).expect("creature").pose(0.7);
+        let capsules: Vec<Capsule> = pose.bones.iter().map(|b| b.capsule).collect();
+        // Half the default grid, to keep the test quick: ~64 voxels long.
+        let voxel = 2.0 * measure::default_voxel(&pose);
+        let bounds = measure::pose_bounds(&pose).inflated(2.0 * voxel);
+        let dims = bounds.size().map(|s| (s / voxel).ceil() as usize);
+        let occ = {
+            let mut occ = voxelize(Point3::from(bounds.min), dims, |_| false);
+            occ.voxel = voxel;
+            for k in 0..dims[2] {
+                for j in 0..dims[1] {
+                    for i in 0..dims[0] {
+                        let c = occ.centre(i, j, k);
+                        if capsules.iter().any(|b| b.sdf(&c) < 0.0) {
+                            let idx = occ.index(i, j, k);
+                            occ.data[idx] = 1;
+                        }
+                    }
+                }
+            }
+            occ
+        };
+        let out = surface(&occ, SurfaceConfig::default());
+        assert_closed(&out.mesh, kind.name());
+        let accuracy = volume_accuracy(&occ, &out.mesh.vertices, &capsules);
+        assert!(
+            accuracy.mean_vertex_distance < 0.5,
+            "{}: mean vertex distance {} voxels",
+            kind.name(),
+            accuracy.mean_vertex_distance
+        );
+    }
+}
