@@ -63,6 +63,26 @@ pub fn occupied_bounds(occ: &Occupancy) -> Option<([usize; 3], [usize; 3])> {
         })
 }
 
+/// The rows `lo..=hi` of one z slice written by the x and y passes, and
+/// within them the samples `x0..x1` that may be non-zero.
+#[derive(Debug, Clone, Copy)]
+struct WrittenRows {
+    lo: usize,
+    hi: usize,
+    x0: usize,
+    x1: usize,
+}
+
+impl WrittenRows {
+    /// A slice that was not written.
+    const NONE: Self = Self {
+        lo: 1,
+        hi: 0,
+        x0: 0,
+        x1: 0,
+    };
+}
+
 /// Filter the occupied bounding box `(lo, hi)` of `occ` grown by `pad`
 /// voxels on every side with the separable `kernel` (x, then y, then z).
 /// Outside the occupancy counts as empty; with `pad` at least the kernel
@@ -86,17 +106,18 @@ pub fn prefilter(
 
     // Pass x (with the copy-in of the occupancy) and pass y, per z slice;
     // each slice reports the range of rows it wrote (empty: lo > hi).
-    let row_ranges: Vec<(usize, usize)> = rows_xy
+    let row_ranges: Vec<WrittenRows> = rows_xy
         .par_chunks_mut(plane)
         .zip(rows_x.par_chunks_mut(plane))
         .enumerate()
         .map(|(k, (out, tmp))| {
             let kk = k as i64 + offset[2];
             if kk < 0 || kk as usize >= occ.dims[2] {
-                return (1, 0);
+                return WrittenRows::NONE;
             }
             let mut row = vec![0f32; nx + 2 * r];
             let (mut lo, mut hi) = (usize::MAX, 0);
+            let (mut x0, mut x1) = (usize::MAX, 0);
             // Occupancy columns covered by the block along x.
             let i0 = offset[0].max(0) as usize;
             let i1 = ((offset[0] + nx as i64).min(occ.dims[0] as i64)) as usize;
@@ -126,26 +147,28 @@ pub fn prefilter(
                 }
                 lo = lo.min(j);
                 hi = hi.max(j);
+                x0 = x0.min(from);
+                x1 = x1.max(to);
             }
             if lo > hi {
-                return (1, 0);
+                return WrittenRows::NONE;
             }
             // Pass y: tmp -> out, over the rows the x pass wrote, grown by r.
             let (lo, hi) = (lo.saturating_sub(r), (hi + r).min(ny - 1));
             for j in lo..=hi {
-                let dst = &mut out[j * nx..(j + 1) * nx];
+                let dst = &mut out[j * nx + x0..j * nx + x1];
                 for (t, w) in kernel.iter().enumerate() {
                     let jj = j as i64 + t as i64 - r as i64;
                     if jj < 0 || jj as usize >= ny {
                         continue;
                     }
-                    let src = &tmp[jj as usize * nx..(jj as usize + 1) * nx];
+                    let src = &tmp[jj as usize * nx + x0..jj as usize * nx + x1];
                     for (d, s) in dst.iter_mut().zip(src) {
                         *d += w * s;
                     }
                 }
             }
-            (lo, hi)
+            WrittenRows { lo, hi, x0, x1 }
         })
         .collect();
 
@@ -159,14 +182,16 @@ pub fn prefilter(
                 if kk < 0 || kk as usize >= nz {
                     continue;
                 }
-                let (lo, hi) = row_ranges[kk as usize];
-                if lo > hi {
+                let w_rows = row_ranges[kk as usize];
+                if w_rows.lo > w_rows.hi {
                     continue;
                 }
-                let src =
-                    &rows_xy[kk as usize * plane + lo * nx..kk as usize * plane + (hi + 1) * nx];
-                for (d, s) in out[lo * nx..(hi + 1) * nx].iter_mut().zip(src) {
-                    *d += w * s;
+                let base = kk as usize * plane;
+                for j in w_rows.lo..=w_rows.hi {
+                    let (a, b) = (j * nx + w_rows.x0, j * nx + w_rows.x1);
+                    for (d, s) in out[a..b].iter_mut().zip(&rows_xy[base + a..base + b]) {
+                        *d += w * s;
+                    }
                 }
             }
         });
@@ -221,6 +246,52 @@ mod tests {
         // The border, pad 3 > radius 2, is exactly empty.
         assert_eq!(at(0, 3, 3), 0.0);
         assert_eq!(at(3, 6, 3), 0.0);
+    }
+
+    #[test]
+    fn the_separable_filter_equals_the_direct_3d_convolution() {
+        // A scattered pattern with rows of different occupied stretches.
+        let dims = [9, 7, 6];
+        let mut occ = Occupancy {
+            origin: Point3::origin(),
+            voxel: 1.0,
+            dims,
+            data: vec![0; 9 * 7 * 6],
+        };
+        for (n, v) in occ.data.iter_mut().enumerate() {
+            *v = u8::from((n * 7919) % 11 < 3);
+        }
+        let k = gaussian_kernel(5, 1.0);
+        let bounds = occupied_bounds(&occ).expect("occupied");
+        let f = prefilter(&occ, bounds, 3, &k);
+        let [fx, fy, fz] = f.dims;
+        for z in 0..fz {
+            for y in 0..fy {
+                for x in 0..fx {
+                    let p = [x, y, z].map(|v| v as i64);
+                    let mut direct = 0f32;
+                    for dz in -2i64..=2 {
+                        for dy in -2i64..=2 {
+                            for dx in -2i64..=2 {
+                                let q = [p[0] + dx, p[1] + dy, p[2] + dz];
+                                let (i, j, kk) =
+                                    (q[0] + f.offset[0], q[1] + f.offset[1], q[2] + f.offset[2]);
+                                if occ.get(i, j, kk) {
+                                    direct += k[(dx + 2) as usize]
+                                        * k[(dy + 2) as usize]
+                                        * k[(dz + 2) as usize];
+                                }
+                            }
+                        }
+                    }
+                    let got = f.values[(z * fy + y) * fx + x];
+                    assert!(
+                        (got - direct).abs() < 1e-5,
+                        "sample {x} {y} {z}: {got} vs {direct}"
+                    );
+                }
+            }
+        }
     }
 
     #[test]
