@@ -9,11 +9,15 @@
 //! background by more than `tolerate` cameras and cannot survive carving.
 //! Removability only grows as a slab shrinks, so the search is sound; the
 //! rounds repeat (each face's slab narrows as the others move) until no
-//! face moves. The result contains every voxel centre carving can keep.
+//! face moves; first with whole slabs, then with each slab split in
+//! `SPLIT^2` pieces across its face (each piece may be rejected by a
+//! different camera), which tightens the box to a few voxels. The result
+//! contains every voxel centre carving can keep.
 
 use super::footprint::Footprint;
 use super::stage::Usable;
 use crate::geometry::Aabb;
+use rayon::prelude::*;
 
 /// Search precision, as a fraction of the capture volume's longest side.
 const PRECISION: f64 = 1.0 / 4096.0;
@@ -41,23 +45,30 @@ fn rejects(u: &Usable<'_>, slab: &Aabb) -> bool {
 /// whole: each piece may then be rejected by different cameras.
 const SPLIT: usize = 4;
 
-/// True when `slab` is removable whole, or each of its `SPLIT^2` pieces
+/// True when `slab` is removable whole, or each of its `split^2` pieces
 /// across `axis` is.
-fn removable_split(usable: &[Usable<'_>], slab: &Aabb, tolerate: usize, axis: usize) -> bool {
+fn removable_split(
+    usable: &[Usable<'_>],
+    slab: &Aabb,
+    tolerate: usize,
+    axis: usize,
+    split: usize,
+) -> bool {
     if removable(usable, slab, tolerate) {
         return true;
     }
     let (u, v) = ((axis + 1) % 3, (axis + 2) % 3);
     let piece = |i: usize, a: usize| {
-        let t = |k: usize| slab.min[a] + (slab.max[a] - slab.min[a]) * k as f64 / SPLIT as f64;
+        let t = |k: usize| slab.min[a] + (slab.max[a] - slab.min[a]) * k as f64 / split as f64;
         (t(i), t(i + 1))
     };
-    (0..SPLIT * SPLIT).all(|n| {
-        let mut p = *slab;
-        (p.min[u], p.max[u]) = piece(n % SPLIT, u);
-        (p.min[v], p.max[v]) = piece(n / SPLIT, v);
-        removable(usable, &p, tolerate)
-    })
+    split > 1
+        && (0..split * split).all(|n| {
+            let mut p = *slab;
+            (p.min[u], p.max[u]) = piece(n % split, u);
+            (p.min[v], p.max[v]) = piece(n / split, v);
+            removable(usable, &p, tolerate)
+        })
 }
 
 /// True when more than `tolerate` cameras reject all of `slab`.
@@ -88,46 +99,62 @@ pub(crate) fn bounding_volume(
     let s = volume.size();
     let eps = s[0].max(s[1]).max(s[2]) * PRECISION;
     let mut b = *volume;
-    for _ in 0..MAX_ROUNDS {
-        let mut moved = false;
-        for axis in 0..3 {
-            for upper in [false, true] {
-                // Largest inward move t with the swept slab removable.
-                let (mut ok, mut bad) = (0.0, b.max[axis] - b.min[axis]);
-                let slab = |t: f64| {
-                    let mut slab = b;
-                    if upper {
-                        slab.min[axis] = b.max[axis] - t;
-                    } else {
-                        slab.max[axis] = b.min[axis] + t;
-                    }
-                    slab
-                };
-                while bad - ok > eps {
-                    let mid = 0.5 * (ok + bad);
-                    if removable_split(usable, &slab(mid), tolerate, axis) {
-                        ok = mid;
-                    } else {
-                        bad = mid;
-                    }
-                }
-                if ok > 0.0 {
-                    moved = true;
-                    if upper {
-                        b.max[axis] -= ok;
-                    } else {
-                        b.min[axis] += ok;
-                    }
+    // Whole slabs first (cheap), then split slabs from the smaller box.
+    for split in [1, SPLIT] {
+        for _ in 0..MAX_ROUNDS {
+            // The six faces search against the round's box in parallel: a
+            // slab of it contains the slab of any box shrunk meanwhile.
+            let moves: Vec<f64> = (0..6)
+                .into_par_iter()
+                .map(|face| inward_move(usable, &b, face / 2, face % 2 == 1, split, tolerate, eps))
+                .collect();
+            for (face, t) in moves.iter().enumerate() {
+                if face % 2 == 1 {
+                    b.max[face / 2] -= t;
+                } else {
+                    b.min[face / 2] += t;
                 }
             }
-        }
-        if !moved {
-            break;
+            if moves.iter().all(|&t| t == 0.0) {
+                break;
+            }
         }
     }
     // Every slab was removable: nothing survives in what is left either.
-    if (0..3).all(|a| b.max[a] - b.min[a] <= 2.0 * eps) {
+    if (0..3).any(|a| b.max[a] - b.min[a] <= 2.0 * eps) && removable(usable, &b, tolerate) {
         return None;
     }
     Some(b)
+}
+
+/// The largest inward move (to `eps`) of face `upper` of `axis` of `b`
+/// such that the swept slab is removable in `split^2` pieces.
+fn inward_move(
+    usable: &[Usable<'_>],
+    b: &Aabb,
+    axis: usize,
+    upper: bool,
+    split: usize,
+    tolerate: usize,
+    eps: f64,
+) -> f64 {
+    let (mut ok, mut bad) = (0.0, b.max[axis] - b.min[axis]);
+    let slab = |t: f64| {
+        let mut slab = *b;
+        if upper {
+            slab.min[axis] = b.max[axis] - t;
+        } else {
+            slab.max[axis] = b.min[axis] + t;
+        }
+        slab
+    };
+    while bad - ok > eps {
+        let mid = 0.5 * (ok + bad);
+        if removable_split(usable, &slab(mid), tolerate, axis, split) {
+            ok = mid;
+        } else {
+            bad = mid;
+        }
+    }
+    ok
 }
