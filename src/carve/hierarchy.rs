@@ -17,7 +17,7 @@
 //! lookup tables. The result equals the per-voxel carving exactly.
 
 use super::footprint::{CornerView, Footprint};
-use super::lattice::{IndexRange, LUT_BLOCK, Lattice, MAX_CELL_BLOCKS, UNSEEN};
+use super::lattice::{CORNER_STEP, IndexRange, LUT_BLOCK, Lattice, MAX_CELL_STEPS, UNSEEN};
 use super::sat::SummedArea;
 use super::stage::{Tally, Usable};
 use crate::geometry::Camera;
@@ -25,10 +25,11 @@ use rayon::prelude::*;
 
 /// Edge of a top cell, voxels (a power of two).
 pub const TOP_CELL: usize = 32;
-/// Edge of a leaf cell, voxels: one lookup-table block, so every cell's
-/// corners are block corners, projected once per session.
-pub const LEAF_CELL: usize = LUT_BLOCK;
-const _: () = assert!(TOP_CELL == LUT_BLOCK * MAX_CELL_BLOCKS);
+/// Edge of a leaf cell, voxels: the lattice's corner step, so every
+/// cell's corners are lattice points projected once per session, and a
+/// leaf lies inside one lookup-table block.
+pub const LEAF_CELL: usize = CORNER_STEP;
+const _: () = assert!(TOP_CELL == CORNER_STEP * MAX_CELL_STEPS && LUT_BLOCK % LEAF_CELL == 0);
 
 /// What one camera says about a whole cell.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -118,11 +119,11 @@ fn visit(
     if range.is_empty() {
         return;
     }
-    // The whole aligned cube's corners (block corners); its verdicts hold
+    // The whole aligned cube's corners (lattice points); its verdicts hold
     // for the clipped range inside it.
     let corners: [&[Option<CornerView>]; 8] = std::array::from_fn(|n| {
-        let b = [0, 1, 2].map(|a| (lo[a] + if n >> a & 1 == 1 { size } else { 0 }) / LUT_BLOCK);
-        ctx.lattice.block_corner(ctx.cameras, b)
+        let b = [0, 1, 2].map(|a| (lo[a] + if n >> a & 1 == 1 { size } else { 0 }) / CORNER_STEP);
+        ctx.lattice.cell_corner(ctx.cameras, b)
     });
     let mut rej: Vec<usize> = rejects.to_vec();
     let mut und = Vec::with_capacity(undecided.len());

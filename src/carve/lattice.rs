@@ -18,9 +18,15 @@ use std::sync::OnceLock;
 
 /// Edge of a lookup-table block, voxels.
 pub const LUT_BLOCK: usize = 8;
-/// Widest aligned cell, in blocks, whose corners [`Lattice::block_corner`]
-/// serves (cells may overhang the lattice's far faces by up to this).
-pub const MAX_CELL_BLOCKS: usize = 4;
+/// Spacing of the lattice points whose projections
+/// [`Lattice::cell_corner`] keeps, voxels (the hierarchical carver's leaf
+/// cell, dividing [`LUT_BLOCK`]).
+pub const CORNER_STEP: usize = 4;
+/// Widest aligned cell, in corner steps, whose corners
+/// [`Lattice::cell_corner`] serves (cells may overhang the lattice's far
+/// faces by up to this).
+pub const MAX_CELL_STEPS: usize = 8;
+const _: () = assert!(LUT_BLOCK % CORNER_STEP == 0);
 /// Lookup-table entry of a voxel the camera does not see.
 pub const UNSEEN: u32 = u32::MAX;
 /// Largest lattice extent along one axis, voxels (bounds the bookkeeping:
@@ -64,8 +70,8 @@ pub struct Lattice {
     blocks: [usize; 3],
     cameras: usize,
     tables: Vec<OnceLock<Box<[u32]>>>,
-    /// Per block corner (lattice point `LUT_BLOCK * b`), how each camera
-    /// sees it; built on first use.
+    /// Per lattice point `CORNER_STEP * b`, how each camera sees it;
+    /// built on first use.
     corners: Vec<OnceLock<Box<[Option<CornerView>]>>>,
 }
 
@@ -94,9 +100,9 @@ impl Lattice {
         let tables = (0..blocks.iter().product::<usize>())
             .map(|_| OnceLock::new())
             .collect();
-        let corners = (0..blocks
+        let corners = (0..dims
             .iter()
-            .map(|b| b + MAX_CELL_BLOCKS + 1)
+            .map(|d| d.div_ceil(CORNER_STEP) + MAX_CELL_STEPS + 1)
             .product::<usize>())
             .map(|_| OnceLock::new())
             .collect();
@@ -192,15 +198,17 @@ impl Lattice {
         })
     }
 
-    /// How every camera sees block corner `b` (lattice point
-    /// `LUT_BLOCK * b`, each coordinate at most the block count plus
-    /// [`MAX_CELL_BLOCKS`]). Built on
+    /// How every camera sees lattice point `CORNER_STEP * b` (each
+    /// coordinate of `b` at most `dims / CORNER_STEP` rounded up plus
+    /// [`MAX_CELL_STEPS`]). Built on
     /// first use. `cameras` must be the lattice's cameras.
-    pub(crate) fn block_corner(&self, cameras: &[Camera], b: [usize; 3]) -> &[Option<CornerView>] {
-        let n = self.blocks.map(|v| v + MAX_CELL_BLOCKS + 1);
+    pub(crate) fn cell_corner(&self, cameras: &[Camera], b: [usize; 3]) -> &[Option<CornerView>] {
+        let n = self
+            .dims
+            .map(|d| d.div_ceil(CORNER_STEP) + MAX_CELL_STEPS + 1);
         let id = (b[2] * n[1] + b[1]) * n[0] + b[0];
         self.corners[id].get_or_init(|| {
-            let p = self.corner(b.map(|v| v * LUT_BLOCK));
+            let p = self.corner(b.map(|v| v * CORNER_STEP));
             cameras.iter().map(|c| CornerView::of(c, &p)).collect()
         })
     }

@@ -7,6 +7,7 @@ use super::sat::SummedArea;
 use super::{Occupancy, bounds, hierarchy, per_voxel};
 use crate::geometry::{Aabb, Camera};
 use crate::segment::{Masks, Silhouette};
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 /// Largest allowed [`CarveConfig::resolution`].
@@ -420,7 +421,7 @@ fn carve_frame(
     let data = match method {
         Method::Hierarchical => {
             let sats: Vec<SummedArea> = usable
-                .iter()
+                .par_iter()
                 .map(|u| SummedArea::new(u.silhouette))
                 .collect();
             hierarchy::carve(
