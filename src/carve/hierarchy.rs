@@ -29,7 +29,8 @@ pub const TOP_CELL: usize = 32;
 /// cell's corners are lattice points projected once per session, and a
 /// leaf lies inside one lookup-table block.
 pub const LEAF_CELL: usize = CORNER_STEP;
-const _: () = assert!(TOP_CELL == CORNER_STEP * MAX_CELL_STEPS && LUT_BLOCK % LEAF_CELL == 0);
+const _: () =
+    assert!(TOP_CELL == CORNER_STEP * MAX_CELL_STEPS && LUT_BLOCK.is_multiple_of(LEAF_CELL));
 
 /// What one camera says about a whole cell.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -26,7 +26,7 @@ pub const CORNER_STEP: usize = 4;
 /// [`Lattice::cell_corner`] serves (cells may overhang the lattice's far
 /// faces by up to this).
 pub const MAX_CELL_STEPS: usize = 8;
-const _: () = assert!(LUT_BLOCK % CORNER_STEP == 0);
+const _: () = assert!(LUT_BLOCK.is_multiple_of(CORNER_STEP));
 /// Lookup-table entry of a voxel the camera does not see.
 pub const UNSEEN: u32 = u32::MAX;
 /// Largest lattice extent along one axis, voxels (bounds the bookkeeping:

@@ -76,7 +76,7 @@ mod tests {
         let data: Vec<u8> = (0..w * h)
             .map(|i| {
                 let (x, y) = (i % w, i / w);
-                (x >= 3 && x <= 10 && y >= 2 && y <= 7 && (x * 7 + y * 3) % 5 != 0) as u8
+                ((3..=10).contains(&x) && (2..=7).contains(&y) && (x * 7 + y * 3) % 5 != 0) as u8
             })
             .collect();
         let sil = Silhouette {
