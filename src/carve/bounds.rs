@@ -53,8 +53,9 @@ fn removable_split(
     tolerate: usize,
     axis: usize,
     split: usize,
+    hints: &mut [usize],
 ) -> bool {
-    if removable(usable, slab, tolerate) {
+    if removable_from(usable, slab, tolerate, &mut hints[0]) {
         return true;
     }
     let (u, v) = ((axis + 1) % 3, (axis + 2) % 3);
@@ -67,15 +68,27 @@ fn removable_split(
             let mut p = *slab;
             (p.min[u], p.max[u]) = piece(n % split, u);
             (p.min[v], p.max[v]) = piece(n / split, v);
-            removable(usable, &p, tolerate)
+            removable_from(usable, &p, tolerate, &mut hints[1 + n])
         })
 }
 
 /// True when more than `tolerate` cameras reject all of `slab`.
 fn removable(usable: &[Usable<'_>], slab: &Aabb, tolerate: usize) -> bool {
+    removable_from(usable, slab, tolerate, &mut 0)
+}
+
+/// As [`removable`], trying cameras from `*hint` on (round robin) and
+/// leaving there the first that rejects: neighbouring slabs tend to be
+/// rejected by the same camera, so the search mostly stops at the first.
+fn removable_from(usable: &[Usable<'_>], slab: &Aabb, tolerate: usize, hint: &mut usize) -> bool {
+    let n = usable.len();
     let mut count = 0;
-    for u in usable {
-        if rejects(u, slab) {
+    for k in 0..n {
+        let c = (*hint + k) % n;
+        if rejects(&usable[c], slab) {
+            if count == 0 {
+                *hint = c;
+            }
             count += 1;
             if count > tolerate {
                 return true;
@@ -139,6 +152,7 @@ fn inward_move(
     eps: f64,
 ) -> f64 {
     let (mut ok, mut bad) = (0.0, b.max[axis] - b.min[axis]);
+    let mut hints = vec![0; 1 + split * split];
     let slab = |t: f64| {
         let mut slab = *b;
         if upper {
@@ -150,7 +164,7 @@ fn inward_move(
     };
     while bad - ok > eps {
         let mid = 0.5 * (ok + bad);
-        if removable_split(usable, &slab(mid), tolerate, axis, split) {
+        if removable_split(usable, &slab(mid), tolerate, axis, split, &mut hints) {
             ok = mid;
         } else {
             bad = mid;
