@@ -9,7 +9,11 @@
 //! finest level (only blocks near the subject's surface are); at most
 //! `4 * cameras * dims[0] * dims[1] * dims[2]` bytes (e.g. 20 cameras and a
 //! 160^3 lattice: 330 MB worst case; a walking quadruped touches a few
-//! percent of it). [`Lattice::table_bytes`] reports the current figure.
+//! percent of it), plus 40 bytes per camera per lattice point at
+//! [`CORNER_STEP`] spacing whose projection a cell corner needed (about
+//! 1 MB per 20 cameras and 1000 points). Measured on the bench frame
+//! (20 cameras, 640x480, quadruped, 116x45x129 block): 23 MB.
+//! [`Lattice::table_bytes`] reports the current figure.
 
 use super::CarveError;
 use super::footprint::{CornerView, pixel_of};
