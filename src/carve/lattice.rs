@@ -23,11 +23,11 @@ use std::sync::OnceLock;
 /// Edge of a lookup-table block, voxels.
 pub const LUT_BLOCK: usize = 8;
 /// Spacing of the lattice points whose projections
-/// [`Lattice::cell_corner`] keeps, voxels (the hierarchical carver's leaf
+/// `Lattice::cell_corner` keeps, voxels (the hierarchical carver's leaf
 /// cell, dividing [`LUT_BLOCK`]).
 pub const CORNER_STEP: usize = 4;
 /// Widest aligned cell, in corner steps, whose corners
-/// [`Lattice::cell_corner`] serves (cells may overhang the lattice's far
+/// `Lattice::cell_corner` serves (cells may overhang the lattice's far
 /// faces by up to this).
 pub const MAX_CELL_STEPS: usize = 8;
 const _: () = assert!(LUT_BLOCK.is_multiple_of(CORNER_STEP));
