@@ -57,7 +57,17 @@ fn demo_writes_a_session_and_says_where() {
     assert!(stdout.contains("cam03"), "{stdout}");
     assert!(stdout.contains("frame sets/s"), "{stdout}");
     assert!(stdout.contains(s(&out)), "{stdout}");
-    assert!(stdout.contains("12 images in 3 frame sets"), "{stdout}");
+    // The volume stages ran on the replayed session: meshes and report.
+    assert!(stdout.contains("processed 3 of 3 frame sets"), "{stdout}");
+    assert!(stdout.contains("meshes             3 (mean"), "{stdout}");
+    let processed = tmp.path().join("demo-out");
+    assert!(processed.join("report.json").is_file());
+    for i in 0..3 {
+        assert!(
+            processed.join(format!("meshes/{i:06}.ply")).is_file(),
+            "mesh {i}"
+        );
+    }
     // A second run replaces its own previous output.
     vocap_ok(&[
         "--quiet",

@@ -137,7 +137,7 @@ pub fn process_session(
         .unwrap_or_else(|| crate::geometry::Aabb::new([-1e3; 3], [1e3; 3]));
     let segmenter = Segmenter::new(options.segment.clone(), session_backgrounds(&session)?);
     let mut carver = Carver::new(options.carve.clone(), cameras.clone(), volume)?;
-    let surfacer = Surfacer::new(options.surface.clone())?;
+    let surfacer = Surfacer::new(options.surface)?;
     let session_name = session.manifest().session.name.clone();
 
     let mut source = ReplaySource::new(
