@@ -1,7 +1,7 @@
 //! Accuracy and speed of the volume stages on the synthetic stage, at full
 //! size: for each creature, render frame sets on the twenty-camera stage,
 //! segment, carve (128 voxels along the longest side by default) and mesh
-//! them, and score each frame against the truth: mean vertex distance to
+//! them (the tarantula also at `--scale 3`), and score each frame against the truth: mean vertex distance to
 //! the true surface (voxels) and whole-body volume IoU.
 //!
 //! ```sh
@@ -56,8 +56,12 @@ fn main() -> anyhow::Result<()> {
         "carve ms",
         "surf ms"
     );
-    for kind in CreatureKind::ALL {
-        let creature = Creature::new(kind, 1.0)?;
+    let runs = CreatureKind::ALL
+        .iter()
+        .map(|&k| (k, 1.0))
+        .chain([(CreatureKind::Tarantula, 3.0)]);
+    for (kind, scale) in runs {
+        let creature = Creature::new(kind, scale)?;
         let backgrounds = (0..cams.len())
             .map(|c| {
                 Background::from_plate(cams[c].name.clone(), renderer.clean_plate(c, stage.seed))
@@ -107,7 +111,11 @@ fn main() -> anyhow::Result<()> {
         let n = frames as f64;
         println!(
             "{:<10} {:>8.2} {:>10.3} {:>10.3} {:>9.3} {:>9.4} {:>9.1} {:>9.1} {:>9.1}",
-            kind.name(),
+            if scale == 1.0 {
+                kind.name().to_string()
+            } else {
+                format!("{} x{scale}", kind.name())
+            },
             voxel * 1000.0,
             dist / n,
             p95 / n,

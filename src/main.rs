@@ -465,7 +465,7 @@ fn demo(args: DemoArgs, quiet: bool) -> Result<()> {
         processing.meshes()
     );
     println!(
-        "\nNext: `vocap inspect {}` shows this table again; the later stages (carving, skeleton, Spine) will run here too.",
+        "\nNext: `vocap inspect {}` shows this table again; the skeleton and Spine stages will run here too.",
         out.display()
     );
     Ok(())
