@@ -210,3 +210,27 @@ fn process_refuses_bad_input_naming_the_culprit() {
     ]);
     assert!(err.contains("--resolution"), "{err}");
 }
+
+#[test]
+fn without_a_volume_the_capture_volume_is_estimated_from_the_cameras() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("s");
+    synth(&dir, "quadruped", "1", "8", "160x120", &[]);
+    let manifest = fs::read_to_string(dir.join("session.toml")).unwrap();
+    let cut = manifest
+        .find("[volume]")
+        .expect("synthetic sessions give a volume");
+    fs::write(dir.join("session.toml"), &manifest[..cut]).unwrap();
+    let out = tmp.path().join("out");
+    vocap_ok(&["--quiet", "process", s(&dir), "--out", s(&out)]);
+    let rep = report(&out);
+    assert!(
+        rep["warnings"][0].as_str().unwrap().contains("no [volume]"),
+        "{}",
+        rep["warnings"]
+    );
+    // The quadruped is ~63 cm tall: 128 voxels along its box, not the room.
+    let voxel = rep["frames"][0]["voxel"].as_f64().unwrap();
+    assert!(voxel > 0.003 && voxel < 0.008, "voxel {voxel} m");
+    assert!(rep["frames"][0]["vertices"].as_u64().unwrap() > 1000);
+}

@@ -9,6 +9,7 @@ pub mod camera;
 pub mod capsule;
 pub mod mesh;
 pub mod ray_capsule;
+pub mod rig;
 pub mod rigid;
 
 pub use aabb::Aabb;

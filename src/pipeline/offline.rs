@@ -11,6 +11,7 @@ use super::report::{
     CameraConsistencyReport, FrameReport, ProcessReport, SkippedFrame, StageTimes,
 };
 use crate::carve::{CarveConfig, CarveError, Carver, DEFAULT_INCONSISTENCY};
+use crate::geometry::rig::estimate_capture_volume;
 use crate::segment::{Background, SegmentConfig, SegmentError, Segmenter};
 use crate::session::{Session, SessionError};
 use crate::source::replay::{ReplayOptions, ReplaySource};
@@ -67,6 +68,15 @@ pub enum PipelineError {
         session: PathBuf,
         /// Camera name.
         camera: String,
+    },
+    /// No `[volume]` and the cameras do not look at a common region.
+    #[error(
+        "{}: session.toml has no [volume] and the cameras do not look at a common region; add [volume] min, max",
+        session.display()
+    )]
+    NoVolume {
+        /// Session directory.
+        session: PathBuf,
     },
     /// Writing an output failed.
     #[error("cannot write {}: {message}", path.display())]
@@ -131,10 +141,22 @@ pub fn process_session(
     }
     let cameras = session.cameras()?.to_vec();
     let names: Vec<String> = cameras.iter().map(|c| c.name.clone()).collect();
-    let volume = session
-        .manifest()
-        .volume
-        .unwrap_or_else(|| crate::geometry::Aabb::new([-1e3; 3], [1e3; 3]));
+    let mut run_warnings = Vec::new();
+    let volume = match session.manifest().volume {
+        Some(v) => v,
+        None => {
+            let v = estimate_capture_volume(&cameras).ok_or_else(|| PipelineError::NoVolume {
+                session: session.root().to_path_buf(),
+            })?;
+            let msg = format!(
+                "session.toml has no [volume]: using the region all cameras look at, ({:.3}, {:.3}, {:.3}) to ({:.3}, {:.3}, {:.3})",
+                v.min[0], v.min[1], v.min[2], v.max[0], v.max[1], v.max[2]
+            );
+            tracing::warn!("{msg}");
+            run_warnings.push(msg);
+            v
+        }
+    };
     let segmenter = Segmenter::new(options.segment.clone(), session_backgrounds(&session)?);
     let mut carver = Carver::new(options.carve.clone(), cameras.clone(), volume)?;
     let surfacer = Surfacer::new(options.surface)?;
@@ -291,7 +313,7 @@ pub fn process_session(
         consistency_threshold: DEFAULT_INCONSISTENCY,
         times,
         wall_s: started.elapsed().as_secs_f64(),
-        warnings: Vec::new(),
+        warnings: run_warnings,
     };
     let path = out.join("report.json");
     let json = serde_json::to_string_pretty(&report).expect("report serializes");
