@@ -112,12 +112,12 @@ struct VolumeArgs {
     #[arg(long, default_value_t = 20)]
     threshold: u8,
     /// Voxels along the longest side of the first frame's bounding volume
-    /// (1 to 512); fixes the session's voxel size.
+    /// (8 to 512); fixes the session's voxel size.
     #[arg(long, default_value_t = 128)]
     resolution: usize,
     /// Voxel edge in session units instead of --resolution (fixed for the
     /// whole session, so meshes are comparable).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     voxel: Option<f64>,
     /// Let this many cameras disagree before a voxel is carved away
     /// (segmentation errors, occlusion by handlers).
@@ -131,8 +131,8 @@ struct VolumeArgs {
 
 impl VolumeArgs {
     fn options(&self, save_meshes: bool) -> Result<ProcessOptions> {
-        if !(1..=512).contains(&self.resolution) {
-            bail!("--resolution must be 1 to 512 (got {})", self.resolution);
+        if !(8..=512).contains(&self.resolution) {
+            bail!("--resolution must be 8 to 512 (got {})", self.resolution);
         }
         if let Some(v) = self.voxel
             && !(v > 0.0 && v.is_finite())

@@ -234,3 +234,35 @@ fn without_a_volume_the_capture_volume_is_estimated_from_the_cameras() {
     assert!(voxel > 0.003 && voxel < 0.008, "voxel {voxel} m");
     assert!(rep["frames"][0]["vertices"].as_u64().unwrap() > 1000);
 }
+
+#[test]
+fn impossible_or_lossy_runs_are_refused_or_reported() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("s");
+    synth(&dir, "tarantula", "1", "6", "160x120", &["--scale", "3"]);
+    let o = tmp.path().join("o");
+    // Tolerating as many disagreements as there are cameras carves nothing.
+    let err = vocap_err(&["process", s(&dir), "--out", s(&o), "--tolerate", "5"]);
+    assert!(
+        err.contains("--tolerate 5") && err.contains("6 cameras"),
+        "{err}"
+    );
+    // A camera without any frame is named, not silently "consistent".
+    for f in fs::read_dir(dir.join("frames/cam02")).unwrap() {
+        fs::remove_file(f.unwrap().path()).unwrap();
+    }
+    let stdout = vocap_ok(&["--quiet", "process", s(&dir), "--out", s(&o)]);
+    assert!(stdout.contains("camera cam02: no frames"), "{stdout}");
+    let rep = report(&o);
+    let cam02 = rep["consistency"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|c| c["camera"] == "cam02")
+        .unwrap()
+        .clone();
+    assert_eq!(cam02["frames"], 0);
+    assert_eq!(cam02["inconsistent"], false);
+    // At 160x120 the scaled tarantula's legs break off: said, not hidden.
+    assert!(stdout.contains("detached pieces"), "{stdout}");
+}

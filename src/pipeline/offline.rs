@@ -69,6 +69,9 @@ pub enum PipelineError {
         /// Camera name.
         camera: String,
     },
+    /// Options that cannot work with this session.
+    #[error("{0}")]
+    Options(String),
     /// No `[volume]` and the cameras do not look at a common region.
     #[error(
         "{}: session.toml has no [volume] and the cameras do not look at a common region; add [volume] min, max",
@@ -157,6 +160,20 @@ pub fn process_session(
             v
         }
     };
+    if options.carve.tolerate + 2 > cameras.len() {
+        return Err(PipelineError::Options(format!(
+            "--tolerate {} leaves fewer than 2 of the session's {} cameras to agree on a voxel",
+            options.carve.tolerate,
+            cameras.len()
+        )));
+    }
+    for (c, name) in names.iter().enumerate() {
+        if session.frames_present(c) == 0 {
+            let msg = format!("camera {name}: no frames in the session, not used");
+            tracing::warn!("{msg}");
+            run_warnings.push(msg);
+        }
+    }
     let segmenter = Segmenter::new(options.segment.clone(), session_backgrounds(&session)?);
     let mut carver = Carver::new(options.carve.clone(), cameras.clone(), volume)?;
     let surfacer = Surfacer::new(options.surface)?;
@@ -254,6 +271,20 @@ pub fn process_session(
                 let mut warnings = Vec::new();
                 if carving.occupancy.count() == 0 {
                     warnings.push("no foreground: empty volume and mesh".to_string());
+                } else if surface.mesh.triangles.is_empty() {
+                    warnings.push(format!(
+                        "{} voxels carved but no surface: the voxel ({:.4}) is too coarse",
+                        carving.occupancy.count(),
+                        carving.occupancy.voxel
+                    ));
+                }
+                let kept = surface.mesh.triangles.len().max(1);
+                if surface.triangles_dropped * 100 > kept {
+                    warnings.push(format!(
+                        "{} detached pieces ({:.0}% of the surface) dropped, keeping the largest: thin parts may be lost; try a larger image or --resolution",
+                        surface.components_dropped,
+                        100.0 * surface.triangles_dropped as f64 / kept as f64
+                    ));
                 }
                 Ok(FrameReport {
                     frame: masks.frame,
@@ -298,7 +329,8 @@ pub fn process_session(
                 camera: names[c].clone(),
                 mean_rejected_fraction: mean,
                 max_rejected_fraction: max,
-                inconsistent: mean > DEFAULT_INCONSISTENCY,
+                inconsistent: !r.is_empty() && mean > DEFAULT_INCONSISTENCY,
+                frames: r.len(),
                 excluded: excluded.contains(&c),
             }
         })

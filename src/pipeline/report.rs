@@ -78,6 +78,9 @@ pub struct CameraConsistencyReport {
     pub inconsistent: bool,
     /// True when it was left out of the carving (`--exclude-inconsistent`).
     pub excluded: bool,
+    /// Frames in which it took part in carving (0: never; its fractions
+    /// then mean nothing).
+    pub frames: usize,
 }
 
 /// The whole `report.json`.
@@ -147,6 +150,31 @@ impl fmt::Display for ProcessReport {
             ("write", t.write_s),
         ] {
             writeln!(f, "  {name:<18} {:>7.1} ms/frame", 1000.0 * s / n)?;
+        }
+        for w in &self.warnings {
+            writeln!(f, "  warning            {w}")?;
+        }
+        let frame_warnings = self
+            .frames
+            .iter()
+            .filter(|r| !r.warnings.is_empty())
+            .count();
+        if frame_warnings > 0 {
+            writeln!(
+                f,
+                "  warning            {frame_warnings} frame(s) with warnings (see report.json), e.g. frame {}: {}",
+                self.frames
+                    .iter()
+                    .find(|r| !r.warnings.is_empty())
+                    .map(|r| r.frame)
+                    .unwrap_or(0),
+                self.frames
+                    .iter()
+                    .flat_map(|r| r.warnings.first())
+                    .next()
+                    .cloned()
+                    .unwrap_or_default()
+            )?;
         }
         for s in &self.skipped {
             writeln!(f, "  skipped frame {}: {}", s.frame, s.reason)?;
