@@ -266,3 +266,20 @@ fn impossible_or_lossy_runs_are_refused_or_reported() {
     // At 160x120 the scaled tarantula's legs break off: said, not hidden.
     assert!(stdout.contains("detached pieces"), "{stdout}");
 }
+
+#[test]
+fn a_corrupt_frame_costs_its_cameras_vote_not_the_session() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("s");
+    synth(&dir, "starfish", "2", "5", "160x120", &[]);
+    let png = dir.join("frames/cam03/000001.png");
+    let bytes = fs::read(&png).unwrap();
+    fs::write(&png, &bytes[..bytes.len() / 2]).unwrap();
+    let o = tmp.path().join("o");
+    let stdout = vocap_ok(&["--quiet", "process", s(&dir), "--out", s(&o)]);
+    assert!(stdout.contains("processed 2 of 2"), "{stdout}");
+    assert!(stdout.contains("cam03, frame 1: unreadable"), "{stdout}");
+    let rep = report(&o);
+    assert_eq!(rep["frames"][1]["cameras"], 4);
+    assert!(rep["frames"][1]["vertices"].as_u64().unwrap() > 100);
+}

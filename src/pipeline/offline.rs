@@ -183,6 +183,8 @@ pub fn process_session(
         session,
         ReplayOptions {
             frames: options.frames.clone(),
+            // A corrupt file costs that camera's vote, not the session.
+            unreadable_as_dropped: true,
             ..ReplayOptions::default()
         },
     )?;
@@ -314,6 +316,12 @@ pub fn process_session(
             done += 1;
             on_frame(done, total);
         }
+    }
+    for u in source.unreadable() {
+        run_warnings.push(format!(
+            "camera {}, frame {}: unreadable, treated as dropped: {}",
+            u.camera, u.frame, u.message
+        ));
     }
     let consistency = rejected
         .iter()

@@ -35,6 +35,11 @@ pub struct ReplayOptions {
     pub skip_empty_frames: bool,
     /// Only frame sets whose index lies in this range; default all.
     pub frames: Option<Range<usize>>,
+    /// Treat a frame that cannot be read (truncated or corrupt file) as
+    /// dropped by its camera, warn and record it ([`ReplaySource::unreadable`]),
+    /// instead of failing; default false (the error names camera, frame
+    /// and file).
+    pub unreadable_as_dropped: bool,
 }
 
 impl Default for ReplayOptions {
@@ -43,8 +48,20 @@ impl Default for ReplayOptions {
             pace: false,
             skip_empty_frames: true,
             frames: None,
+            unreadable_as_dropped: false,
         }
     }
+}
+
+/// A recorded frame that could not be read, replayed as dropped.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct UnreadableFrame {
+    /// Camera name.
+    pub camera: String,
+    /// The camera's frame index.
+    pub frame: usize,
+    /// Why (file and cause).
+    pub message: String,
 }
 
 /// Which recorded frame a camera contributes to a frame set.
@@ -112,6 +129,10 @@ pub struct ReplaySource {
     discarded: Vec<usize>,
     next: usize,
     pace: bool,
+    /// See [`ReplayOptions::unreadable_as_dropped`].
+    unreadable_as_dropped: bool,
+    /// Frames that could not be read and were dropped.
+    unreadable: Vec<UnreadableFrame>,
     /// Wall-clock start and session time of the first set yielded (pacing).
     clock: Option<(Instant, u64)>,
 }
@@ -251,6 +272,8 @@ impl ReplaySource {
             discarded,
             next: 0,
             pace: options.pace,
+            unreadable_as_dropped: options.unreadable_as_dropped,
+            unreadable: Vec::new(),
             clock: None,
         })
     }
@@ -278,6 +301,12 @@ impl ReplaySource {
     /// warned about, naming camera and frame.
     pub fn discarded_frames(&self) -> &[usize] {
         &self.discarded
+    }
+
+    /// Frames that could not be read and were treated as dropped (with
+    /// [`ReplayOptions::unreadable_as_dropped`]), in replay order.
+    pub fn unreadable(&self) -> &[UnreadableFrame] {
+        &self.unreadable
     }
 
     fn wait_for(&mut self, timestamp_ns: u64) {
@@ -329,7 +358,30 @@ impl FrameSource for ReplaySource {
                     sequence: m.sequence,
                 }))
             })
-            .collect::<Result<Vec<_>, SourceError>>()?;
+            .collect::<Vec<Result<_, SourceError>>>();
+        let mut kept = Vec::with_capacity(frames.len());
+        for frame in frames {
+            match frame {
+                Ok(f) => kept.push(f),
+                Err(SourceError::Frame {
+                    camera,
+                    frame,
+                    message,
+                }) if self.unreadable_as_dropped => {
+                    tracing::warn!(
+                        "camera {camera}, frame {frame}: unreadable, dropped: {message}"
+                    );
+                    self.unreadable.push(UnreadableFrame {
+                        camera,
+                        frame,
+                        message,
+                    });
+                    kept.push(None);
+                }
+                Err(e) => return Err(e),
+            }
+        }
+        let frames = kept;
         if self.pace {
             self.wait_for(set.timestamp_ns);
         }
