@@ -357,12 +357,9 @@ fn synthesize(options: &SynthOptions, out: &Path, quiet: bool) -> Result<SynthRe
 }
 
 /// Where the demo writes its processing output: `<session>-out` beside it.
-fn processed_dir(session: &Path) -> PathBuf {
-    let name = session
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "vocap-demo".into());
-    session.with_file_name(format!("{name}-out"))
+fn processed_dir(session: &Path) -> Result<PathBuf> {
+    vocap::source::synthetic::recording::beside(session, "-out")
+        .ok_or_else(|| anyhow::anyhow!("{} cannot hold a session", session.display()))
 }
 
 /// Run the volume stages with a progress bar (unless quiet).
@@ -437,7 +434,7 @@ fn demo(args: DemoArgs, quiet: bool) -> Result<()> {
     println!("\n{}", SessionSummary::new(&session));
 
     // The volume stages on the replayed session.
-    let processed = processed_dir(&out);
+    let processed = processed_dir(&out)?;
     if processed.join("report.json").is_file() {
         // A previous demo's output: ours to replace.
         std::fs::remove_dir_all(&processed)

@@ -194,6 +194,14 @@ impl SynthReport {
 /// are resolved against the working directory first; `None` for a
 /// directory without a name (the filesystem root).
 pub fn truth_path(session_dir: &Path) -> Option<PathBuf> {
+    beside(session_dir, ".truth.json")
+}
+
+/// The path beside a session directory named `<dir><suffix>` (its truth
+/// file, the demo's processing output): relative paths such as `.` or
+/// `a/..` are resolved against the working directory first, so the result
+/// is never inside the directory; `None` for the filesystem root.
+pub fn beside(session_dir: &Path, suffix: &str) -> Option<PathBuf> {
     let dir = std::path::absolute(session_dir).ok()?;
     // `absolute` keeps `..` components: resolve them lexically.
     let mut clean = PathBuf::new();
@@ -207,7 +215,7 @@ pub fn truth_path(session_dir: &Path) -> Option<PathBuf> {
         }
     }
     let name = clean.file_name()?.to_string_lossy().into_owned();
-    Some(clean.with_file_name(format!("{name}.truth.json")))
+    Some(clean.with_file_name(format!("{name}{suffix}")))
 }
 
 /// Check that every bone of `poses` stays inside `volume`; otherwise the
