@@ -15,14 +15,18 @@
 //! - [`source`]: frame sources yielding synchronized [`source::FrameSet`]s:
 //!   replay of a session directory and the built-in synthetic stage.
 //! - [`segment`]: background segmentation into per-camera silhouettes.
+//! - [`calib`]: camera calibration (wand bundle adjustment, checkerboard).
 //! - [`carve`]: bounding volume and silhouette carving into an occupancy grid.
 //! - [`surface`]: Gaussian prefilter and marching cubes into a mesh.
+//! - [`skeleton`]: the per-frame exploratory skeleton of a mesh.
 //! - [`pipeline`]: the stages wired together (offline `vocap process`).
 
+pub mod calib;
 pub mod carve;
 pub mod geometry;
 pub mod pipeline;
 pub mod segment;
 pub mod session;
+pub mod skeleton;
 pub mod source;
 pub mod surface;

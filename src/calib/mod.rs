@@ -1,0 +1,50 @@
+//! Camera calibration (thesis 4.2, "Cameras and Calibration").
+//!
+//! The wand path is pure Rust: the two bright markers of a wand waved
+//! through the volume are detected per camera per frame
+//! ([`WandObservations`]), the cameras initialized from pairwise relative
+//! poses, and all extrinsics (optionally intrinsics) and wand positions
+//! refined together by a sparse Levenberg-Marquardt bundle adjustment, the
+//! wand length fixing metric scale. The checkerboard path (cargo feature
+//! `opencv`) is separate.
+//!
+//! This file is the contract between the detector and the solver.
+
+use crate::geometry::Point2;
+use serde::{Deserialize, Serialize};
+
+/// The two marker images of a wand in one camera's frame, pixels
+/// (distorted, as seen in the image). Marker order within a camera is not
+/// known from the image alone; the solver must match the two markers across
+/// cameras itself (or the detector orders them consistently, e.g. by
+/// marker size or colour, and says so).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct WandDetection {
+    /// The two marker centroids, pixels `[x, y]`.
+    pub markers: [[f64; 2]; 2],
+}
+
+impl WandDetection {
+    /// Marker `i` (0 or 1) as a pixel point.
+    pub fn marker(&self, i: usize) -> Point2 {
+        Point2::new(self.markers[i][0], self.markers[i][1])
+    }
+}
+
+/// Every camera's wand detections over a calibration sequence: the input of
+/// the wand bundle adjustment.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct WandObservations {
+    /// Camera names, in the session's order.
+    pub cameras: Vec<String>,
+    /// Image size per camera, pixels (width, height).
+    pub image_sizes: Vec<(u32, u32)>,
+    /// The session frame indices, in time order.
+    pub frames: Vec<usize>,
+    /// `detections[c][k]`: camera `c`'s detection in frame `frames[k]`;
+    /// `None` when the wand was not found (or the frame had the wrong blob
+    /// count and was rejected).
+    pub detections: Vec<Vec<Option<WandDetection>>>,
+    /// Distance between the two markers' centres, session units.
+    pub wand_length: f64,
+}
