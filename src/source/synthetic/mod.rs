@@ -22,6 +22,7 @@ pub mod accuracy;
 pub mod creature;
 pub mod recording;
 pub mod render;
+pub mod sdf_mesh;
 pub mod source;
 pub mod stage;
 pub mod truth;
