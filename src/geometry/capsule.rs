@@ -56,6 +56,20 @@ impl Capsule {
         self.a + (self.b - self.a) * t
     }
 
+    /// The axis parameter `t` in `[0, 1]` of the axis point nearest to `p`
+    /// (the orthogonal projection onto the segment `a -> b`, clamped; `0`
+    /// for an axis of no length). With [`Capsule::axis_point`] and
+    /// [`Capsule::radius_at`] it gives the distance from a point to a bone
+    /// axis in bone radii (FORMATS.md 4).
+    pub fn nearest_axis_parameter(&self, p: &Point3) -> f64 {
+        let ba = self.b - self.a;
+        let l2 = ba.norm_squared();
+        if l2 < DEGENERATE_AXIS * DEGENERATE_AXIS {
+            return 0.0;
+        }
+        ((p - self.a).dot(&ba) / l2).clamp(0.0, 1.0)
+    }
+
     /// Radius of the swept sphere centred at axis parameter `t` (clamped to
     /// `[0, 1]`): `radius_a + t (radius_b - radius_a)`. This is the bone
     /// radius of FORMATS.md 4 ("the bone radius at the nearest axis point").

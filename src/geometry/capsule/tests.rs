@@ -232,3 +232,13 @@ fn surface_samples_lie_on_the_surface_and_cover_it() {
         assert!(samples.iter().any(|s| (s - pole).norm() < 1e-12));
     }
 }
+
+#[test]
+fn nearest_axis_parameter_projects_onto_the_segment_and_clamps() {
+    let c = Capsule::new(Point3::origin(), Point3::new(2.0, 0.0, 0.0), 0.5, 0.3);
+    assert_eq!(c.nearest_axis_parameter(&Point3::new(0.5, 1.0, -3.0)), 0.25);
+    assert_eq!(c.nearest_axis_parameter(&Point3::new(-1.0, 1.0, 0.0)), 0.0);
+    assert_eq!(c.nearest_axis_parameter(&Point3::new(5.0, 0.0, 0.0)), 1.0);
+    let dot = Capsule::new(Point3::origin(), Point3::origin(), 0.5, 0.5);
+    assert_eq!(dot.nearest_axis_parameter(&Point3::new(1.0, 2.0, 3.0)), 0.0);
+}
