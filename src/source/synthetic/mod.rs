@@ -15,6 +15,9 @@
 //!   over a cluttered, noisy background.
 //! - `source`: the stage as an in-memory [`crate::source::FrameSource`].
 //! - `accuracy`: reconstructions scored against the truth.
+//! - `sdf_mesh`: meshes from the true signed distance (clean, or with
+//!   non-limb bumps and vertex noise), the skeleton's reference surfaces.
+//! - `skeleton_accuracy`: per-frame skeletons scored against the truth.
 //! - `recording`: the stage written as a session directory plus its truth
 //!   (`vocap synth`, `vocap demo`).
 
@@ -23,6 +26,7 @@ pub mod creature;
 pub mod recording;
 pub mod render;
 pub mod sdf_mesh;
+pub mod skeleton_accuracy;
 pub mod source;
 pub mod stage;
 pub mod truth;

@@ -1,0 +1,705 @@
+//! Accuracy of a per-frame skeleton S_t (thesis 3.2) against the synthetic
+//! ground truth of its frame: the figures of the skeleton issue ("Numbers to
+//! reach").
+//!
+//! - **Centring**: for every node, the distance to the nearest point of the
+//!   true bone axes (every bone, body included), divided by that bone's
+//!   radius at that point (FORMATS.md 4: accuracy in limb radii). Means are
+//!   kept for all nodes, for tip nodes and for junction nodes (degree >= 3).
+//! - **Tips**: |E_t| against the true number of visible tips; skeleton tips
+//!   are assigned to true visible tips by minimum total distance (Kuhn's
+//!   Hungarian method), a pair counting only within [`TIP_MATCH_RADII`] tip
+//!   radii of the true tip; the matched distance is in tip radii. A skeleton
+//!   tip matched to nothing is spurious; spurious tips near a non-limb bump
+//!   ([`super::sdf_mesh::Bump`]) are counted apart.
+
+use super::CreaturePose;
+use super::sdf_mesh::Bump;
+use super::truth::TruthFrame;
+use crate::geometry::{Capsule, Point3};
+use crate::skeleton::Skeleton;
+use std::collections::BTreeMap;
+
+/// A skeleton tip matches a true tip only within this many tip radii of the
+/// tip's end-cap centre. A level-set tip node lies between the cap's centre
+/// and its apex (one radius out) or a ring or two inside the limb; four
+/// radii accept that and still never reach a neighbouring limb's tip.
+pub const TIP_MATCH_RADII: f64 = 4.0;
+
+/// An unmatched skeleton tip within this many bump radii of a bump's centre
+/// is a tip "at a bump" (the bump grew a false limb).
+pub const BUMP_NEAR_RADII: f64 = 3.0;
+
+/// A true limb tip as the skeleton comparison needs it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrueTip {
+    /// Tip name (`arm0`, `head`, ...).
+    pub name: String,
+    /// Centre of the limb's end cap, world coordinates.
+    pub position: Point3,
+    /// Radius of the end cap (the limb radius at the tip), session units.
+    pub radius: f64,
+    /// False where the tip is tucked (not a protrusion of the surface).
+    pub visible: bool,
+}
+
+/// The truth of one frame for skeleton scoring: every bone axis and every
+/// limb tip, world coordinates, session units.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SkeletonTruth {
+    /// Every bone (body and limbs).
+    pub bones: Vec<Capsule>,
+    /// Every limb tip, visible or tucked.
+    pub tips: Vec<TrueTip>,
+}
+
+impl SkeletonTruth {
+    /// From a creature pose (the in-memory truth).
+    pub fn from_pose(pose: &CreaturePose) -> Self {
+        let bones: Vec<(&str, Capsule)> = pose
+            .bones
+            .iter()
+            .map(|b| (b.name.as_str(), b.capsule))
+            .collect();
+        let tips = pose
+            .tips
+            .iter()
+            .map(|t| (t.name.as_str(), t.position, t.visible));
+        Self::new(&bones, tips)
+    }
+
+    /// From one frame of a truth file (`<session>.truth.json`).
+    pub fn from_frame(frame: &TruthFrame) -> Self {
+        let bones: Vec<(&str, Capsule)> = frame
+            .bones
+            .iter()
+            .map(|b| (b.name.as_str(), b.capsule()))
+            .collect();
+        let tips = frame
+            .tips
+            .iter()
+            .map(|t| (t.name.as_str(), Point3::from(t.position), t.visible));
+        Self::new(&bones, tips)
+    }
+
+    /// Bones named `<part>.<k>` and tips by name: a tip's radius is the
+    /// distal radius of its limb's last bone (`<tip>.<largest k>`), or the
+    /// nearest bone's radius where no bone carries the tip's name.
+    fn new<'a>(
+        bones: &[(&str, Capsule)],
+        tips: impl Iterator<Item = (&'a str, Point3, bool)>,
+    ) -> Self {
+        let capsules: Vec<Capsule> = bones.iter().map(|(_, c)| *c).collect();
+        let tips = tips
+            .map(|(name, position, visible)| {
+                let last = bones
+                    .iter()
+                    .filter_map(|(bone, c)| {
+                        let (part, k) = bone.rsplit_once('.')?;
+                        (part == name).then(|| (k.parse::<u32>().unwrap_or(0), c))
+                    })
+                    .max_by_key(|(k, _)| *k)
+                    .map(|(_, c)| c.radius_b);
+                let radius = last.unwrap_or_else(|| nearest_axis(&capsules, &position).1);
+                TrueTip {
+                    name: name.to_string(),
+                    position,
+                    radius,
+                    visible,
+                }
+            })
+            .collect();
+        Self {
+            bones: capsules,
+            tips,
+        }
+    }
+
+    /// Number of visible tips: the true |E_t|.
+    pub fn visible_tips(&self) -> usize {
+        self.tips.iter().filter(|t| t.visible).count()
+    }
+
+    /// Distance from `p` to the nearest point of any bone axis, divided by
+    /// that bone's radius there (limb radii); `inf` without bones.
+    pub fn axis_distance_radii(&self, p: &Point3) -> f64 {
+        let (d, r) = nearest_axis(&self.bones, p);
+        d / r
+    }
+}
+
+/// `(distance, radius there)` of the nearest bone axis point to `p`;
+/// `(inf, 1)` without bones.
+fn nearest_axis(bones: &[Capsule], p: &Point3) -> (f64, f64) {
+    bones
+        .iter()
+        .map(|c| {
+            let t = c.nearest_axis_parameter(p);
+            ((p - c.axis_point(t)).norm(), c.radius_at(t))
+        })
+        .min_by(|a, b| a.0.total_cmp(&b.0))
+        .unwrap_or((f64::INFINITY, 1.0))
+}
+
+/// A skeleton tip matched to a true visible tip.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TipMatch {
+    /// The skeleton node (an entry of [`Skeleton::tips`]).
+    pub node: u32,
+    /// Index of the true tip in [`SkeletonTruth::tips`].
+    pub tip: usize,
+    /// Distance from the node to the tip's end-cap centre, tip radii.
+    pub distance_radii: f64,
+}
+
+/// How one skeleton compares with the truth of its frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SkeletonAccuracy {
+    /// The skeleton's frame.
+    pub frame: usize,
+    /// |E_t| of the skeleton.
+    pub tips_found: usize,
+    /// True visible tips.
+    pub tips_true: usize,
+    /// Nodes of the skeleton.
+    pub nodes: usize,
+    /// Junction nodes (degree >= 3).
+    pub junctions: usize,
+    /// Mean node distance to the true axes, limb radii (NaN without nodes).
+    pub mean_node: f64,
+    /// Largest node distance to the true axes, limb radii.
+    pub max_node: f64,
+    /// Mean over tip nodes, limb radii (NaN without tips).
+    pub mean_tip: f64,
+    /// Mean over junction nodes, limb radii (NaN without junctions).
+    pub mean_junction: f64,
+    /// Skeleton tips matched to true visible tips.
+    pub matches: Vec<TipMatch>,
+    /// True visible tips (indices into [`SkeletonTruth::tips`]) no skeleton
+    /// tip was matched to.
+    pub missed: Vec<usize>,
+    /// Skeleton tips matched to no true visible tip.
+    pub spurious: Vec<u32>,
+    /// How many of [`SkeletonAccuracy::spurious`] lie within
+    /// [`BUMP_NEAR_RADII`] bump radii of a non-limb bump.
+    pub spurious_at_bumps: usize,
+}
+
+impl SkeletonAccuracy {
+    /// True when |E_t| equals the true visible tip count.
+    pub fn count_correct(&self) -> bool {
+        self.tips_found == self.tips_true
+    }
+
+    /// Mean matched tip distance to the true tip, tip radii (NaN without
+    /// matches).
+    pub fn mean_match_radii(&self) -> f64 {
+        mean(self.matches.iter().map(|m| m.distance_radii))
+    }
+}
+
+/// Mean of `values`; NaN when empty.
+fn mean(values: impl Iterator<Item = f64>) -> f64 {
+    let (sum, n) = values.fold((0.0, 0usize), |(s, n), v| (s + v, n + 1));
+    if n == 0 { f64::NAN } else { sum / n as f64 }
+}
+
+/// Score `skeleton` against `truth` (the same frame); `bumps` are the
+/// non-limb bumps of a rough reference mesh (empty otherwise). Node
+/// indices out of range in `edges` or `tips` are ignored.
+pub fn skeleton_accuracy(
+    skeleton: &Skeleton,
+    truth: &SkeletonTruth,
+    bumps: &[Bump],
+) -> SkeletonAccuracy {
+    let n = skeleton.nodes.len();
+    let distances: Vec<f64> = (0..n)
+        .map(|i| truth.axis_distance_radii(&skeleton.node(i)))
+        .collect();
+    let mut degree = vec![0usize; n];
+    for [a, b] in &skeleton.edges {
+        for v in [*a as usize, *b as usize] {
+            if v < n {
+                degree[v] += 1;
+            }
+        }
+    }
+    let tips: Vec<u32> = skeleton
+        .tips
+        .iter()
+        .copied()
+        .filter(|&t| (t as usize) < n)
+        .collect();
+    let visible: Vec<usize> = (0..truth.tips.len())
+        .filter(|&k| truth.tips[k].visible)
+        .collect();
+    // Cost of pairing skeleton tip i with visible tip j: distance in tip
+    // radii, or a prohibitive constant beyond the gate (so the assignment
+    // maximizes gated pairs first).
+    const FAR: f64 = 1e9;
+    let radii = |i: usize, j: usize| {
+        let t = &truth.tips[visible[j]];
+        (skeleton.node(tips[i] as usize) - t.position).norm() / t.radius
+    };
+    let cost: Vec<Vec<f64>> = (0..tips.len())
+        .map(|i| {
+            (0..visible.len())
+                .map(|j| {
+                    let d = radii(i, j);
+                    if d <= TIP_MATCH_RADII { d } else { FAR }
+                })
+                .collect()
+        })
+        .collect();
+    let mut matches = Vec::new();
+    let mut matched_tip = vec![false; tips.len()];
+    let mut matched_truth = vec![false; visible.len()];
+    for (i, j) in assignment(&cost) {
+        if cost[i][j] < FAR {
+            matched_tip[i] = true;
+            matched_truth[j] = true;
+            matches.push(TipMatch {
+                node: tips[i],
+                tip: visible[j],
+                distance_radii: cost[i][j],
+            });
+        }
+    }
+    matches.sort_by_key(|m| m.tip);
+    let spurious: Vec<u32> = (0..tips.len())
+        .filter(|&i| !matched_tip[i])
+        .map(|i| tips[i])
+        .collect();
+    let spurious_at_bumps = spurious
+        .iter()
+        .filter(|&&t| {
+            let p = skeleton.node(t as usize);
+            bumps
+                .iter()
+                .any(|b| (p - b.centre).norm() <= BUMP_NEAR_RADII * b.radius)
+        })
+        .count();
+    SkeletonAccuracy {
+        frame: skeleton.frame,
+        tips_found: skeleton.tips.len(),
+        tips_true: visible.len(),
+        nodes: n,
+        junctions: degree.iter().filter(|&&d| d >= 3).count(),
+        mean_node: mean(distances.iter().copied()),
+        max_node: distances.iter().copied().fold(0.0, f64::max),
+        mean_tip: mean(tips.iter().map(|&t| distances[t as usize])),
+        mean_junction: mean((0..n).filter(|&i| degree[i] >= 3).map(|i| distances[i])),
+        missed: (0..visible.len())
+            .filter(|&j| !matched_truth[j])
+            .map(|j| visible[j])
+            .collect(),
+        matches,
+        spurious,
+        spurious_at_bumps,
+    }
+}
+
+/// Minimum-cost assignment of rows to columns of a rectangular cost matrix
+/// (Kuhn-Munkres, the O(n^2 m) potentials form): `min(rows, cols)` pairs
+/// `(row, col)`, each row and column used at most once.
+fn assignment(cost: &[Vec<f64>]) -> Vec<(usize, usize)> {
+    let rows = cost.len();
+    let cols = cost.first().map_or(0, Vec::len);
+    if rows == 0 || cols == 0 {
+        return Vec::new();
+    }
+    if rows > cols {
+        let transposed: Vec<Vec<f64>> = (0..cols)
+            .map(|j| (0..rows).map(|i| cost[i][j]).collect())
+            .collect();
+        return assignment(&transposed)
+            .into_iter()
+            .map(|(j, i)| (i, j))
+            .collect();
+    }
+    // 1-based potentials u (rows), v (cols); p[j] = row assigned to col j.
+    let (n, m) = (rows, cols);
+    let mut u = vec![0.0; n + 1];
+    let mut v = vec![0.0; m + 1];
+    let mut p = vec![0usize; m + 1];
+    let mut way = vec![0usize; m + 1];
+    for i in 1..=n {
+        p[0] = i;
+        let mut j0 = 0;
+        let mut minv = vec![f64::INFINITY; m + 1];
+        let mut used = vec![false; m + 1];
+        loop {
+            used[j0] = true;
+            let i0 = p[j0];
+            let mut delta = f64::INFINITY;
+            let mut j1 = 0;
+            for j in 1..=m {
+                if !used[j] {
+                    let cur = cost[i0 - 1][j - 1] - u[i0] - v[j];
+                    if cur < minv[j] {
+                        minv[j] = cur;
+                        way[j] = j0;
+                    }
+                    if minv[j] < delta {
+                        delta = minv[j];
+                        j1 = j;
+                    }
+                }
+            }
+            for j in 0..=m {
+                if used[j] {
+                    u[p[j]] += delta;
+                    v[j] -= delta;
+                } else {
+                    minv[j] -= delta;
+                }
+            }
+            j0 = j1;
+            if p[j0] == 0 {
+                break;
+            }
+        }
+        loop {
+            let j1 = way[j0];
+            p[j0] = p[j1];
+            j0 = j1;
+            if j0 == 0 {
+                break;
+            }
+        }
+    }
+    (1..=m)
+        .filter(|&j| p[j] != 0)
+        .map(|j| (p[j] - 1, j - 1))
+        .collect()
+}
+
+/// Figures of many frames (a sequence, or a set of reference meshes): the
+/// issue's "|E_t| correct on >= 95% of frames" and the mean distances, with
+/// every node, tip and junction weighted equally.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct AccuracySummary {
+    /// Frames scored.
+    pub frames: usize,
+    /// Frames whose |E_t| equals the true visible count.
+    pub count_correct: usize,
+    /// |E_t| -> frames (the thesis' Figures 16, 24, 27).
+    pub histogram: BTreeMap<usize, usize>,
+    /// Spurious tips over all frames.
+    pub spurious: usize,
+    /// Spurious tips at non-limb bumps over all frames.
+    pub spurious_at_bumps: usize,
+    /// Missed visible tips over all frames.
+    pub missed: usize,
+    node: (f64, usize),
+    tip: (f64, usize),
+    junction: (f64, usize),
+    matched: (f64, usize),
+    worst_node: f64,
+}
+
+impl AccuracySummary {
+    /// Add one frame's figures.
+    pub fn add(&mut self, a: &SkeletonAccuracy) {
+        self.frames += 1;
+        self.count_correct += a.count_correct() as usize;
+        *self.histogram.entry(a.tips_found).or_default() += 1;
+        self.spurious += a.spurious.len();
+        self.spurious_at_bumps += a.spurious_at_bumps;
+        self.missed += a.missed.len();
+        let add = |acc: &mut (f64, usize), m: f64, count: usize| {
+            if count > 0 && m.is_finite() {
+                acc.0 += m * count as f64;
+                acc.1 += count;
+            }
+        };
+        add(&mut self.node, a.mean_node, a.nodes);
+        add(&mut self.tip, a.mean_tip, a.tips_found);
+        add(&mut self.junction, a.mean_junction, a.junctions);
+        add(&mut self.matched, a.mean_match_radii(), a.matches.len());
+        self.worst_node = self.worst_node.max(a.max_node);
+    }
+
+    /// Fraction of frames with the right |E_t| (0 without frames).
+    pub fn fraction_correct(&self) -> f64 {
+        if self.frames == 0 {
+            0.0
+        } else {
+            self.count_correct as f64 / self.frames as f64
+        }
+    }
+
+    /// Mean node distance to the true axes over all nodes, limb radii.
+    pub fn mean_node(&self) -> f64 {
+        ratio(self.node)
+    }
+
+    /// Mean over all tip nodes, limb radii.
+    pub fn mean_tip(&self) -> f64 {
+        ratio(self.tip)
+    }
+
+    /// Mean over all junction nodes, limb radii (NaN without junctions).
+    pub fn mean_junction(&self) -> f64 {
+        ratio(self.junction)
+    }
+
+    /// Mean matched tip distance to the true tip, tip radii.
+    pub fn mean_match(&self) -> f64 {
+        ratio(self.matched)
+    }
+
+    /// Largest node distance seen, limb radii.
+    pub fn worst_node(&self) -> f64 {
+        self.worst_node
+    }
+
+    /// The histogram as `tips:frames` pairs, e.g. `4:2 5:58`.
+    pub fn histogram_line(&self) -> String {
+        let parts: Vec<String> = self
+            .histogram
+            .iter()
+            .map(|(t, n)| format!("{t}:{n}"))
+            .collect();
+        parts.join(" ")
+    }
+}
+
+fn ratio((sum, n): (f64, usize)) -> f64 {
+    if n == 0 { f64::NAN } else { sum / n as f64 }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::source::synthetic::truth::{TruthBone, TruthTip};
+
+    /// One limb along +x from the origin (radius 0.1 to 0.05, tip `arm`
+    /// at x = 1) and a body ball of radius 0.2 at the origin.
+    fn truth() -> SkeletonTruth {
+        SkeletonTruth::from_frame(&TruthFrame {
+            frame: 3,
+            tips: vec![TruthTip {
+                name: "arm".into(),
+                position: [1.0, 0.0, 0.0],
+                visible: true,
+            }],
+            bones: vec![
+                TruthBone {
+                    name: "body.1".into(),
+                    a: [0.0, 0.0, 0.0],
+                    b: [0.0, 0.0, 0.0],
+                    radius_a: 0.2,
+                    radius_b: 0.2,
+                },
+                TruthBone {
+                    name: "arm.1".into(),
+                    a: [0.0, 0.0, 0.0],
+                    b: [0.5, 0.0, 0.0],
+                    radius_a: 0.1,
+                    radius_b: 0.1,
+                },
+                TruthBone {
+                    name: "arm.2".into(),
+                    a: [0.5, 0.0, 0.0],
+                    b: [1.0, 0.0, 0.0],
+                    radius_a: 0.1,
+                    radius_b: 0.05,
+                },
+            ],
+        })
+    }
+
+    fn skeleton(nodes: Vec<[f64; 3]>, edges: Vec<[u32; 2]>, tips: Vec<u32>) -> Skeleton {
+        Skeleton {
+            frame: 3,
+            nodes,
+            edges,
+            tips,
+            flags: Vec::new(),
+            info: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn a_node_on_the_axis_is_zero_radii_off_and_half_a_radius_off_is_half() {
+        let t = truth();
+        assert_eq!(t.axis_distance_radii(&Point3::new(0.3, 0.0, 0.0)), 0.0);
+        // Radius 0.1 at x = 0.25: 0.05 off the axis is half a radius.
+        assert!((t.axis_distance_radii(&Point3::new(0.25, 0.05, 0.0)) - 0.5).abs() < 1e-12);
+        // The tapered bone: radius 0.075 at x = 0.75.
+        assert!((t.axis_distance_radii(&Point3::new(0.75, 0.0, 0.075)) - 1.0).abs() < 1e-12);
+        // Beyond the tip the nearest axis point is the tip, radius 0.05.
+        assert!((t.axis_distance_radii(&Point3::new(1.1, 0.0, 0.0)) - 2.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_tip_radius_is_the_distal_radius_of_the_limbs_last_bone() {
+        let t = truth();
+        assert_eq!(t.tips[0].radius, 0.05);
+        assert_eq!(t.visible_tips(), 1);
+    }
+
+    #[test]
+    fn a_centred_chain_scores_zero_and_finds_its_tip() {
+        let s = skeleton(
+            vec![[0.0, 0.0, 0.0], [0.5, 0.0, 0.0], [0.98, 0.0, 0.0]],
+            vec![[0, 1], [1, 2]],
+            vec![2],
+        );
+        let a = skeleton_accuracy(&s, &truth(), &[]);
+        assert_eq!(a.frame, 3);
+        assert!(a.count_correct());
+        assert_eq!(a.mean_node, 0.0);
+        assert_eq!(a.mean_tip, 0.0);
+        assert!(a.mean_junction.is_nan(), "a chain has no junction");
+        assert_eq!(a.matches.len(), 1);
+        assert!((a.matches[0].distance_radii - 0.4).abs() < 1e-9);
+        assert!(a.spurious.is_empty() && a.missed.is_empty());
+    }
+
+    #[test]
+    fn means_are_kept_apart_for_tips_and_junctions() {
+        // Junction 1 is 0.05 above the axis at x = 0.25 (radius 0.1: 0.5);
+        // tip 3 is on the axis; node 2 dangles 0.1 off (1.0); node 4 is
+        // 0.05 off the joint at x = 0.5 (radius 0.1: 0.5).
+        let s = skeleton(
+            vec![
+                [0.0, 0.0, 0.0],
+                [0.25, 0.05, 0.0],
+                [0.25, 0.0, 0.1],
+                [1.0, 0.0, 0.0],
+                [0.5, 0.0, 0.05],
+            ],
+            vec![[0, 1], [1, 2], [1, 3], [1, 4]],
+            vec![3],
+        );
+        let a = skeleton_accuracy(&s, &truth(), &[]);
+        assert_eq!(a.junctions, 1);
+        assert!((a.mean_junction - 0.5).abs() < 1e-12);
+        assert_eq!(a.mean_tip, 0.0);
+        let expected = (0.0 + 0.5 + 1.0 + 0.0 + 0.5) / 5.0;
+        assert!((a.mean_node - expected).abs() < 1e-12, "{}", a.mean_node);
+        assert_eq!(a.max_node, 1.0);
+    }
+
+    #[test]
+    fn an_extra_tip_at_a_bump_is_spurious_and_a_far_tip_matches_nothing() {
+        let bump = Bump {
+            centre: Point3::new(0.0, 0.2, 0.0),
+            radius: 0.05,
+        };
+        let s = skeleton(
+            vec![[0.0, 0.0, 0.0], [0.0, 0.25, 0.0], [0.5, 0.0, 0.0]],
+            vec![[0, 1], [0, 2]],
+            vec![1, 2],
+        );
+        let a = skeleton_accuracy(&s, &truth(), &[bump]);
+        assert!(!a.count_correct(), "2 tips found, 1 true");
+        // Node 2 is 0.5 from the tip: 10 tip radii, beyond the gate.
+        assert!(a.matches.is_empty());
+        assert_eq!(a.missed, vec![0]);
+        assert_eq!(a.spurious, vec![1, 2]);
+        assert_eq!(a.spurious_at_bumps, 1);
+    }
+
+    #[test]
+    fn tips_are_assigned_by_least_total_distance() {
+        // True tips at x = 0 and x = 0.5 (radius 0.2); skeleton tips at
+        // x = 0.1 and x = -0.11. Both are nearest the first true tip; the
+        // greedy choice (0.1 -> first) would pay 3.05 radii for the other
+        // pair, the assignment pays 0.55 + 2.0.
+        let radius = 0.2;
+        let tip = |name: &str, x: f64| TrueTip {
+            name: name.into(),
+            position: Point3::new(x, 0.0, 0.0),
+            radius,
+            visible: true,
+        };
+        let truth = SkeletonTruth {
+            bones: vec![Capsule::new(
+                Point3::origin(),
+                Point3::new(1.0, 0.0, 0.0),
+                radius,
+                radius,
+            )],
+            tips: vec![tip("a", 0.0), tip("b", 0.5)],
+        };
+        let s = skeleton(
+            vec![[0.1, 0.0, 0.0], [-0.11, 0.0, 0.0]],
+            vec![[0, 1]],
+            vec![0, 1],
+        );
+        let a = skeleton_accuracy(&s, &truth, &[]);
+        assert_eq!(a.matches.len(), 2);
+        assert_eq!((a.matches[0].node, a.matches[0].tip), (1, 0));
+        assert_eq!((a.matches[1].node, a.matches[1].tip), (0, 1));
+        assert!((a.matches[0].distance_radii - 0.55).abs() < 1e-9);
+        assert!((a.matches[1].distance_radii - 2.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn tucked_tips_are_not_counted_or_matched() {
+        let mut t = truth();
+        t.tips[0].visible = false;
+        let s = skeleton(
+            vec![[0.0, 0.0, 0.0], [0.98, 0.0, 0.0]],
+            vec![[0, 1]],
+            vec![1],
+        );
+        let a = skeleton_accuracy(&s, &t, &[]);
+        assert_eq!(a.tips_true, 0);
+        assert_eq!(a.spurious, vec![1]);
+    }
+
+    #[test]
+    fn a_summary_weights_every_node_and_histograms_tip_counts() {
+        let t = truth();
+        let good = skeleton(
+            vec![[0.0, 0.0, 0.0], [0.98, 0.0, 0.0]],
+            vec![[0, 1]],
+            vec![1],
+        );
+        let off = skeleton(
+            vec![
+                [0.25, 0.1, 0.0],
+                [0.25, 0.1, 0.0],
+                [0.25, 0.1, 0.0],
+                [0.98, 0.0, 0.0],
+            ],
+            vec![[0, 1], [1, 2], [2, 3]],
+            vec![3, 0],
+        );
+        let mut sum = AccuracySummary::default();
+        sum.add(&skeleton_accuracy(&good, &t, &[]));
+        sum.add(&skeleton_accuracy(&off, &t, &[]));
+        assert_eq!(sum.frames, 2);
+        assert_eq!(sum.count_correct, 1);
+        assert_eq!(sum.fraction_correct(), 0.5);
+        assert_eq!(sum.histogram_line(), "1:1 2:1");
+        // 6 nodes: three at 1.0 radius, three on the axis.
+        assert!((sum.mean_node() - 0.5).abs() < 1e-12);
+        // 3 tips: 0, 0, 1.0.
+        assert!((sum.mean_tip() - 1.0 / 3.0).abs() < 1e-12);
+        assert_eq!(sum.spurious, 1);
+        assert_eq!(sum.worst_node(), 1.0);
+    }
+
+    #[test]
+    fn the_pose_and_its_truth_file_frame_score_alike() {
+        use crate::source::synthetic::creature::{Creature, CreatureKind};
+        use crate::source::synthetic::truth::Truth;
+        let creature = Creature::new(CreatureKind::Quadruped, 1.0).unwrap();
+        let pose = creature.pose(0.5);
+        let file = Truth::new(&creature, 30.0, [(15, pose.clone())]);
+        let a = SkeletonTruth::from_pose(&pose);
+        let b = SkeletonTruth::from_frame(&file.frames[0]);
+        assert_eq!(a, b);
+        assert_eq!(a.visible_tips(), pose.visible_tips());
+        for (tip, bone) in a.tips.iter().zip(0..) {
+            let last =
+                crate::source::synthetic::creature::measure::last_bone(&pose.bones, bone).unwrap();
+            assert_eq!(tip.radius, last.capsule.radius_b, "{}", tip.name);
+        }
+    }
+}
