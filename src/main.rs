@@ -6,8 +6,11 @@ use clap::{Args, Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
-use vocap::pipeline::{ProcessOptions, ProcessReport, process_session};
+use vocap::pipeline::{
+    ProcessOptions, ProcessReport, process_session, skeletonize_ply, write_skeleton,
+};
 use vocap::session::{Session, SessionSummary};
+use vocap::skeleton::SkeletonConfig;
 use vocap::source::synthetic::creature::CreatureKind;
 use vocap::source::synthetic::stage::StageConfig;
 use vocap::source::synthetic::{SynthOptions, SynthReport, synthesize_session};
@@ -37,8 +40,12 @@ enum Command {
     /// Write a synthetic session (and its ground truth beside it).
     Synth(SynthArgs),
     /// Reconstruct every frame set of a session: segmentation -> carving ->
-    /// surface; writes report.json (and meshes/<i>.ply with --save-meshes).
+    /// surface -> skeleton; writes skeletons/<i>.json and report.json (and
+    /// meshes/<i>.ply with --save-meshes).
     Process(ProcessArgs),
+    /// The skeleton of one mesh (a PLY file): limb tips, level-set rings,
+    /// merged tree (thesis 3.2); writes FORMATS.md skeletons/<i>.json.
+    Skeleton(SkeletonArgs),
     /// Print a session's summary: cameras, resolution, frames present,
     /// missing and dropped by the driver per camera, calibration RMS,
     /// capture volume.
@@ -87,6 +94,8 @@ struct DemoArgs {
     stage: StageArgs,
     #[command(flatten)]
     volume: VolumeArgs,
+    #[command(flatten)]
+    levels: LevelsArg,
     /// Session directory to write (default: <temp>/vocap-demo, replaced).
     #[arg(long)]
     out: Option<PathBuf>,
@@ -152,6 +161,48 @@ impl VolumeArgs {
     }
 }
 
+/// Settings of the skeleton stage (shared by `process`, `demo` and
+/// `skeleton`).
+#[derive(Args, Clone)]
+struct LevelsArg {
+    /// Geodesic level sets per limb tip (3 to 1000; the thesis used 30, and
+    /// 100 for the camel). Default: chosen from the mesh density so a level
+    /// set is at least ~2 edges wide.
+    #[arg(long, value_name = "N")]
+    levels: Option<usize>,
+}
+
+impl LevelsArg {
+    fn config(&self) -> Result<SkeletonConfig> {
+        let config = SkeletonConfig {
+            levels: self.levels,
+        };
+        // Refuse out-of-range values before any work is done.
+        vocap::skeleton::Skeletonizer::new(config.clone()).map_err(|_| {
+            anyhow::anyhow!(
+                "--levels must be between 3 and 1000 (got {})",
+                self.levels.unwrap_or(0)
+            )
+        })?;
+        Ok(config)
+    }
+}
+
+#[derive(Args)]
+struct SkeletonArgs {
+    /// The mesh: a PLY file (binary little-endian or ASCII, triangles or
+    /// polygons), e.g. a meshes/<i>.ply of `vocap process --save-meshes`.
+    mesh: PathBuf,
+    /// Skeleton file to write (JSON, FORMATS.md skeletons/<i>.json).
+    #[arg(long)]
+    out: PathBuf,
+    /// Frame index written into the skeleton.
+    #[arg(long, default_value_t = 0)]
+    frame: usize,
+    #[command(flatten)]
+    levels: LevelsArg,
+}
+
 #[derive(Args)]
 struct ProcessArgs {
     /// Session directory (holding session.toml and calibration.toml).
@@ -164,6 +215,8 @@ struct ProcessArgs {
     save_meshes: bool,
     #[command(flatten)]
     volume: VolumeArgs,
+    #[command(flatten)]
+    levels: LevelsArg,
 }
 
 #[derive(Args)]
@@ -197,6 +250,7 @@ fn main() {
         Command::Demo(args) => demo(args, cli.quiet),
         Command::Synth(args) => synth(args, cli.quiet),
         Command::Process(args) => process(args, cli.quiet),
+        Command::Skeleton(args) => skeleton(&args),
         Command::Inspect(args) => inspect(&args.session),
     };
     if let Err(e) = result {
@@ -389,18 +443,63 @@ fn run_process(
 }
 
 fn process(args: ProcessArgs, quiet: bool) -> Result<()> {
-    let options = args.volume.options(args.save_meshes)?;
+    let mut options = args.volume.options(args.save_meshes)?;
+    options.skeleton = args.levels.config()?;
     let session = Session::open(&args.session)?;
     session.require_calibration()?;
     let report = run_process(session, &options, &args.out, quiet)?;
     println!("{report}");
     println!(
-        "  report             {}",
-        args.out.join("report.json").display()
+        "  report             {}\n  skeletons          {}",
+        args.out.join("report.json").display(),
+        args.out.join("skeletons").display()
     );
     if args.save_meshes {
         println!("  meshes             {}", args.out.join("meshes").display());
     }
+    Ok(())
+}
+
+fn skeleton(args: &SkeletonArgs) -> Result<()> {
+    let config = args.levels.config()?;
+    let out = skeletonize_ply(&args.mesh, &config, args.frame)?;
+    write_skeleton(&args.out, &out.skeleton)?;
+    let s = &out.skeleton;
+    let t = &out.timings;
+    println!(
+        "skeleton of {}: {} limb tips, {} nodes, {} edges, {} level sets per tip",
+        args.mesh.display(),
+        s.tips.len(),
+        s.nodes.len(),
+        s.edges.len(),
+        out.levels
+    );
+    if !s.flags.is_empty() {
+        let flags: Vec<String> = s
+            .flags
+            .iter()
+            .map(|f| {
+                serde_json::to_string(f)
+                    .unwrap_or_default()
+                    .replace('"', "")
+            })
+            .collect();
+        println!(
+            "  repaired           {} (genus {}, {} components dropped)",
+            flags.join(", "),
+            out.genus,
+            out.components_dropped
+        );
+    }
+    println!(
+        "  time               {:.1} ms (graph {:.1}, tips {:.1}, per-tip {:.1}, merge {:.1})",
+        t.graph_ms + t.tips_ms + t.per_tip_ms + t.merge_ms,
+        t.graph_ms,
+        t.tips_ms,
+        t.per_tip_ms,
+        t.merge_ms
+    );
+    println!("  written            {}", args.out.display());
     Ok(())
 }
 
@@ -445,25 +544,33 @@ fn demo(args: DemoArgs, quiet: bool) -> Result<()> {
             processed.display()
         );
     }
-    let volume = args.volume.options(true)?;
+    let mut volume = args.volume.options(true)?;
+    volume.skeleton = args.levels.config()?;
     let processing = run_process(session, &volume, &processed, quiet)?;
 
     println!("\n{report}");
     println!("\n{processing}");
+    println!(
+        "\n{}\n  (truth: {})",
+        processing.tip_chart(),
+        report.tip_histogram()
+    );
     println!(
         "\n  total              {:>7.2} s",
         started.elapsed().as_secs_f64()
     );
     println!("\nProduced\n{}", report.outputs());
     println!(
-        "  report             {}\n  meshes             {} ({} PLY files)",
+        "  report             {}\n  meshes             {} ({} PLY files)\n  skeletons          {}",
         processed.join("report.json").display(),
         processed.join("meshes").display(),
-        processing.meshes()
+        processing.meshes(),
+        processed.join("skeletons").display()
     );
     println!(
-        "\nNext: `vocap inspect {}` shows this table again; the skeleton and Spine stages will run here too.",
-        out.display()
+        "\nNext: `vocap inspect {}` shows this table again; `vocap skeleton {} --out skel.json` skeletonizes one mesh; the Spine stage will run here too.",
+        out.display(),
+        processed.join("meshes").join("000000.ply").display()
     );
     Ok(())
 }

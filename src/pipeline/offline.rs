@@ -1,19 +1,23 @@
 //! `vocap process`: a recorded (or synthetic) session through segmentation
-//! -> carving -> surface, frame set by frame set, with meshes and
-//! `report.json` written to an output directory (FORMATS.md section 3).
+//! -> carving -> surface -> skeleton, frame set by frame set, with
+//! `skeletons/<i>.json`, meshes and `report.json` written to an output
+//! directory (FORMATS.md section 3).
 //!
 //! Frame sets are decoded in order and handled in batches: segmentation,
-//! surfaces and writing run in parallel across the frames of a batch
+//! surfaces, skeletons and writing run in parallel across the frames of a batch
 //! (rayon); carving runs frame by frame because the carver keeps the
 //! session lattice and its lookup tables, and parallelizes inside.
 
 use super::report::{
-    CameraConsistencyReport, FrameReport, ProcessReport, SkippedFrame, StageTimes,
+    CameraConsistencyReport, FrameReport, FrameSkeletonReport, ProcessReport, SkippedFrame,
+    StageTimes,
 };
+use super::skeleton_file::{skeleton_path, write_skeleton};
 use crate::carve::{CarveConfig, CarveError, Carver, DEFAULT_INCONSISTENCY};
 use crate::geometry::rig::estimate_capture_volume;
 use crate::segment::{Background, SegmentConfig, SegmentError, Segmenter};
 use crate::session::{Session, SessionError};
+use crate::skeleton::{Skeleton, SkeletonConfig, SkeletonError, Skeletonizer};
 use crate::source::replay::{ReplayOptions, ReplaySource};
 use crate::source::{FrameSet, FrameSource, SourceError};
 use crate::surface::ply::write_ply;
@@ -31,6 +35,8 @@ pub struct ProcessOptions {
     pub carve: CarveConfig,
     /// Surface (prefilter, iso level).
     pub surface: SurfaceConfig,
+    /// Skeleton (level sets per tip).
+    pub skeleton: SkeletonConfig,
     /// Write `meshes/<i>.ply`.
     pub save_meshes: bool,
     /// Leave out cameras that the consistency report flags on the first
@@ -58,6 +64,21 @@ pub enum PipelineError {
     /// The surface failed.
     #[error(transparent)]
     Surface(#[from] SurfaceError),
+    /// The skeleton stage refused its configuration.
+    #[error(transparent)]
+    Skeleton(#[from] SkeletonError),
+    /// A mesh file has no skeleton (`vocap skeleton`): it cannot be a
+    /// surface.
+    #[error("{}: {source}", path.display())]
+    Mesh {
+        /// The mesh file.
+        path: PathBuf,
+        /// Why it has no skeleton.
+        source: SkeletonError,
+    },
+    /// A mesh file could not be read.
+    #[error(transparent)]
+    Ply(#[from] crate::surface::ply::PlyError),
     /// The session has no background: neither clean plates nor empty frames.
     #[error(
         "{}: camera {camera} has no background: add background/{camera}.png or list empty frames (session.empty_frames)",
@@ -121,6 +142,46 @@ pub fn session_backgrounds(session: &Session) -> Result<Vec<Background>, Pipelin
         .collect()
 }
 
+/// The skeleton of one frame's surface, and what to report about it. A
+/// frame without a surface, or whose surface is too small to be one, gets
+/// an empty skeleton (no nodes, 0 tips) and a warning: the frame is not
+/// lost, `skeletons/<i>.json` always exists.
+fn frame_skeleton(
+    skeletonizer: &Skeletonizer,
+    mesh: &crate::geometry::Mesh,
+    frame: usize,
+    warnings: &mut Vec<String>,
+) -> (Skeleton, FrameSkeletonReport) {
+    let empty = || Skeleton {
+        frame,
+        nodes: Vec::new(),
+        edges: Vec::new(),
+        tips: Vec::new(),
+        flags: Vec::new(),
+        info: Vec::new(),
+    };
+    if mesh.triangles.is_empty() {
+        return (empty(), FrameSkeletonReport::default());
+    }
+    match skeletonizer.process(mesh, frame) {
+        Ok(out) => {
+            let report = FrameSkeletonReport {
+                tips: out.skeleton.tips.len(),
+                nodes: out.skeleton.nodes.len(),
+                levels: out.levels,
+                genus: out.genus,
+                flags: out.skeleton.flags.clone(),
+                timings: out.timings,
+            };
+            (out.skeleton, report)
+        }
+        Err(e) => {
+            warnings.push(format!("no skeleton: {e}"));
+            (empty(), FrameSkeletonReport::default())
+        }
+    }
+}
+
 /// Frame sets handled together (segmented, meshed and written in parallel).
 const BATCH: usize = 8;
 
@@ -138,7 +199,8 @@ pub fn process_session(
         message: e.to_string(),
     };
     let meshes_dir = out.join("meshes");
-    std::fs::create_dir_all(out).map_err(|e| write_err(out, &e))?;
+    let skeletons_dir = out.join("skeletons");
+    std::fs::create_dir_all(&skeletons_dir).map_err(|e| write_err(&skeletons_dir, &e))?;
     if options.save_meshes {
         std::fs::create_dir_all(&meshes_dir).map_err(|e| write_err(&meshes_dir, &e))?;
     }
@@ -177,6 +239,7 @@ pub fn process_session(
     let segmenter = Segmenter::new(options.segment.clone(), session_backgrounds(&session)?);
     let mut carver = Carver::new(options.carve.clone(), cameras.clone(), volume)?;
     let surfacer = Surfacer::new(options.surface)?;
+    let skeletonizer = Skeletonizer::new(options.skeleton.clone())?;
     let session_name = session.manifest().session.name.clone();
 
     let mut source = ReplaySource::new(
@@ -264,13 +327,19 @@ pub fn process_session(
                 let t = Instant::now();
                 let surface = surfacer.process(&carving.occupancy)?;
                 let surface_s = t.elapsed().as_secs_f64();
+                let mut warnings = Vec::new();
                 let t = Instant::now();
+                let (skeleton, skeleton_report) =
+                    frame_skeleton(&skeletonizer, &surface.mesh, masks.frame, &mut warnings);
+                let skeleton_s = t.elapsed().as_secs_f64();
+                let t = Instant::now();
+                let path = skeleton_path(out, masks.frame);
+                write_skeleton(&path, &skeleton)?;
                 if options.save_meshes {
                     let path = meshes_dir.join(format!("{:06}.ply", masks.frame));
                     write_ply(&path, &surface.mesh).map_err(|e| write_err(&path, &e))?;
                 }
                 let write_s = t.elapsed().as_secs_f64();
-                let mut warnings = Vec::new();
                 if carving.occupancy.count() == 0 {
                     warnings.push("no foreground: empty volume and mesh".to_string());
                 } else if surface.mesh.triangles.is_empty() {
@@ -296,12 +365,14 @@ pub fn process_session(
                     vertices: surface.mesh.vertices.len(),
                     triangles: surface.mesh.triangles.len(),
                     components_dropped: surface.components_dropped,
+                    skeleton: skeleton_report,
                     warnings,
                     times: StageTimes {
                         decode_s,
                         segment_s: *segment_s,
                         carve_s: *carve_s,
                         surface_s,
+                        skeleton_s,
                         write_s,
                     },
                 })

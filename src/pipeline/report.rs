@@ -1,7 +1,10 @@
 //! `report.json` (FORMATS.md section 3): per-stage timings, frames skipped
-//! and why, and the camera consistency report.
+//! and why, the camera consistency report, and each frame's skeleton
+//! (|E_t|, flags, the skeleton stage's own timings).
 
+use crate::skeleton::{SkeletonFlag, SkeletonTimings};
 use serde::Serialize;
+use std::collections::BTreeMap;
 use std::fmt;
 
 /// Seconds spent in each per-frame stage (summed over frames, so with
@@ -16,6 +19,8 @@ pub struct StageTimes {
     pub carve_s: f64,
     /// Prefilter and marching cubes.
     pub surface_s: f64,
+    /// The per-frame skeleton (tips, per-tip level sets, merge).
+    pub skeleton_s: f64,
     /// Writing outputs.
     pub write_s: f64,
 }
@@ -27,6 +32,7 @@ impl StageTimes {
         self.segment_s += o.segment_s;
         self.carve_s += o.carve_s;
         self.surface_s += o.surface_s;
+        self.skeleton_s += o.skeleton_s;
         self.write_s += o.write_s;
     }
 }
@@ -48,10 +54,30 @@ pub struct FrameReport {
     pub triangles: usize,
     /// Mesh components dropped (only the largest is kept).
     pub components_dropped: usize,
+    /// The frame's skeleton (`skeletons/<i>.json`).
+    pub skeleton: FrameSkeletonReport,
     /// Warnings about this frame (e.g. "no foreground").
     pub warnings: Vec<String>,
     /// Stage times of this frame.
     pub times: StageTimes,
+}
+
+/// What the skeleton stage found in one frame (thesis 3.2).
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct FrameSkeletonReport {
+    /// |E_t|: limb tips found (0 for a frame without a surface).
+    pub tips: usize,
+    /// Skeleton nodes.
+    pub nodes: usize,
+    /// Level sets used per tip (0 without a skeleton).
+    pub levels: usize,
+    /// Genus of the surface's kept component (from its Euler
+    /// characteristic).
+    pub genus: i64,
+    /// What was repaired (FORMATS.md `flags`).
+    pub flags: Vec<SkeletonFlag>,
+    /// Time per step of the skeleton stage, milliseconds.
+    pub timings: SkeletonTimings,
 }
 
 /// A frame set that was not processed.
@@ -121,6 +147,48 @@ impl ProcessReport {
     pub fn meshes(&self) -> usize {
         self.frames.iter().filter(|f| f.vertices > 0).count()
     }
+
+    /// |E_t| -> number of frames, over the frames with a skeleton (the
+    /// thesis' Figures 16, 24 and 27).
+    pub fn tip_histogram(&self) -> BTreeMap<usize, usize> {
+        let mut h = BTreeMap::new();
+        for f in self.frames.iter().filter(|f| f.skeleton.nodes > 0) {
+            *h.entry(f.skeleton.tips).or_insert(0) += 1;
+        }
+        h
+    }
+
+    /// The histogram of |E_t| as a text bar chart, one line per tip count
+    /// from the fewest to the most found (counts between them included,
+    /// even with no frame), bars scaled to at most 40 characters.
+    pub fn tip_chart(&self) -> String {
+        tip_chart(&self.tip_histogram())
+    }
+}
+
+/// A text bar chart of a histogram `tips -> frames` (see
+/// [`ProcessReport::tip_chart`]); `(no skeletons)` when empty.
+pub fn tip_chart(histogram: &BTreeMap<usize, usize>) -> String {
+    const WIDTH: usize = 40;
+    let (Some((&lo, _)), Some((&hi, _))) =
+        (histogram.first_key_value(), histogram.last_key_value())
+    else {
+        return "  (no skeletons)".to_string();
+    };
+    let most = histogram.values().copied().max().unwrap_or(1).max(1);
+    let total: usize = histogram.values().sum();
+    let mut lines = vec![format!(
+        "  limb tips |E_t| per frame, {total} frame(s) with a skeleton:"
+    )];
+    for tips in lo..=hi {
+        let n = histogram.get(&tips).copied().unwrap_or(0);
+        let bar = (n * WIDTH).div_ceil(most);
+        lines.push(format!(
+            "  {tips:>3} tips | {:<WIDTH$} {n}",
+            "#".repeat(bar)
+        ));
+    }
+    lines.join("\n")
 }
 
 impl fmt::Display for ProcessReport {
@@ -147,9 +215,29 @@ impl fmt::Display for ProcessReport {
             ("segment", t.segment_s),
             ("carve", t.carve_s),
             ("surface", t.surface_s),
+            ("skeleton", t.skeleton_s),
             ("write", t.write_s),
         ] {
             writeln!(f, "  {name:<18} {:>7.1} ms/frame", 1000.0 * s / n)?;
+        }
+        let histogram = self.tip_histogram();
+        if !histogram.is_empty() {
+            let parts: Vec<String> = histogram
+                .iter()
+                .map(|(t, n)| format!("{t} in {n}"))
+                .collect();
+            writeln!(f, "  limb tips          {} frame(s)", parts.join(", "))?;
+        }
+        let flagged = self
+            .frames
+            .iter()
+            .filter(|r| !r.skeleton.flags.is_empty())
+            .count();
+        if flagged > 0 {
+            writeln!(
+                f,
+                "  skeleton flags     {flagged} frame(s) repaired (loop, components, ...; see report.json)"
+            )?;
         }
         for w in &self.warnings {
             writeln!(f, "  warning            {w}")?;
@@ -201,5 +289,29 @@ impl fmt::Display for ProcessReport {
         } else {
             write!(f, "  inconsistent       {}", bad.join(", "))
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_tip_chart_has_a_bar_per_count_from_fewest_to_most() {
+        let h = BTreeMap::from([(3, 2), (5, 40)]);
+        let chart = tip_chart(&h);
+        let lines: Vec<&str> = chart.lines().collect();
+        assert_eq!(lines.len(), 4, "{chart}");
+        assert!(lines[0].contains("42 frame(s)"), "{chart}");
+        assert!(lines[1].trim_start().starts_with("3 tips | ##"), "{chart}");
+        assert!(lines[1].ends_with(" 2"), "{chart}");
+        // Four tips never: an empty bar, still shown.
+        assert!(
+            lines[2].contains("4 tips |") && !lines[2].contains('#'),
+            "{chart}"
+        );
+        assert!(lines[2].ends_with(" 0"), "{chart}");
+        assert_eq!(lines[3].matches('#').count(), 40, "{chart}");
+        assert_eq!(tip_chart(&BTreeMap::new()), "  (no skeletons)");
     }
 }
