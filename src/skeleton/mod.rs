@@ -13,8 +13,20 @@
 //! [`Skeleton`]; [`Skeleton`] serializes as `skeletons/<i>.json`
 //! (FORMATS.md).
 
-use crate::geometry::{Mesh, Point3};
+mod geodesic;
+mod graph;
+mod levels;
+mod merge;
+mod ring;
+mod tips;
+
+use crate::geometry::{Mesh, Point3, Vector3};
+use geodesic::Dijkstra;
+use graph::MeshGraph;
+use levels::{LevelParams, TipSkeleton};
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+use std::time::Instant;
 use thiserror::Error;
 
 /// Settings of the skeleton stage (the `[skeleton]` table of a
@@ -26,11 +38,46 @@ pub struct SkeletonConfig {
     /// 100 for the camel). `None`: chosen from the mesh density so that a
     /// level set is at least ~2 edge lengths wide.
     pub levels: Option<usize>,
+    /// Width of a level set in mean edge lengths when `levels` is `None`
+    /// (default 2.5: wide enough that every level set closes a ring around
+    /// the thinnest limb).
+    pub level_width_edges: f64,
+    /// Base points of the approximate average geodesic distance, chosen by
+    /// farthest-point sampling (Hilaga et al. 2001; default 8).
+    pub agd_samples: usize,
+    /// A limb tip's significance: the persistence of its AGD maximum (the
+    /// AGD drop to the saddle where it joins a higher maximum, about the
+    /// limb's length beyond the body) must reach this many local limb radii
+    /// (the radius of the tip's end cap; default 2, the issue's "limbs
+    /// shorter than ~2 local radii are no limbs").
+    pub tip_radii: f64,
+    /// ... and this fraction of the mesh's geodesic radius (half its
+    /// geodesic diameter; default 0.1), so noise on a fat body is no limb.
+    pub tip_body_fraction: f64,
+    /// Rings shorter than this fraction of the median ring length are
+    /// fragments (noise islands) merged into their band (default 0.2).
+    pub fragment: f64,
+    /// The tip node is the centroid of the contour at geodesic distance
+    /// `cap_factor (pi / 2) r` from the tip, `r` the contour's radius: the
+    /// end cap's equator for 1; default 1.1, just past it on the axis.
+    pub cap_factor: f64,
+    /// Junctions joined by a limb shorter than this many ring radii are one
+    /// metanode (default 1).
+    pub metanode_radii: f64,
 }
 
 impl Default for SkeletonConfig {
     fn default() -> Self {
-        Self { levels: None }
+        Self {
+            levels: None,
+            level_width_edges: 2.5,
+            agd_samples: 8,
+            tip_radii: 2.0,
+            tip_body_fraction: 0.1,
+            fragment: 0.2,
+            cap_factor: 1.1,
+            metanode_radii: 1.0,
+        }
     }
 }
 
@@ -184,6 +231,41 @@ impl Skeletonizer {
                 reason: "must be between 3 and 1000",
             });
         }
+        let positive = [
+            ("level_width_edges", config.level_width_edges),
+            ("tip_radii", config.tip_radii),
+            ("cap_factor", config.cap_factor),
+        ];
+        for (key, value) in positive {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(SkeletonError::Config {
+                    key,
+                    value: value.to_string(),
+                    reason: "must be a positive finite number",
+                });
+            }
+        }
+        let non_negative = [
+            ("tip_body_fraction", config.tip_body_fraction),
+            ("fragment", config.fragment),
+            ("metanode_radii", config.metanode_radii),
+        ];
+        for (key, value) in non_negative {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(SkeletonError::Config {
+                    key,
+                    value: value.to_string(),
+                    reason: "must be a finite number >= 0",
+                });
+            }
+        }
+        if !(1..=64).contains(&config.agd_samples) {
+            return Err(SkeletonError::Config {
+                key: "agd_samples",
+                value: config.agd_samples.to_string(),
+                reason: "must be between 1 and 64",
+            });
+        }
         Ok(Self { config })
     }
 
@@ -195,7 +277,153 @@ impl Skeletonizer {
     /// The skeleton of one frame's mesh (`frame` is copied into the
     /// result).
     pub fn process(&self, mesh: &Mesh, frame: usize) -> Result<SkeletonOutput, SkeletonError> {
-        let _ = (mesh, frame);
-        unimplemented!("the skeleton algorithm is being written on branch skel-core")
+        let cfg = &self.config;
+        let t0 = Instant::now();
+        let (graph, report) = MeshGraph::build(mesh)?;
+        let graph_ms = ms(t0);
+
+        let t1 = Instant::now();
+        let mut dj = Dijkstra::default();
+        let agd = tips::average_geodesic(&graph, cfg.agd_samples, &mut dj);
+        // Geodesic diameter estimate: the farthest pair among the FPS.
+        let diameter = dj
+            .dist
+            .iter()
+            .copied()
+            .fold(0.0, f64::max)
+            .max(agd.iter().copied().fold(0.0, f64::max));
+        let width = match cfg.levels {
+            Some(n) => diameter / n as f64,
+            None => cfg.level_width_edges * graph.mean_edge,
+        };
+        let levels = ((diameter / width).round() as usize).clamp(1, 100_000);
+        let params = LevelParams {
+            width,
+            fragment: cfg.fragment,
+            cap_factor: cfg.cap_factor,
+        };
+        let candidates = tips::persistent_maxima(&graph, &agd);
+        // Significance: against the body first (cheap), then against the
+        // tip's own end-cap radius.
+        let body_floor = cfg.tip_body_fraction * 0.5 * diameter;
+        let mut shortlist: Vec<tips::TipCandidate> = candidates
+            .iter()
+            .copied()
+            .filter(|c| c.persistence >= body_floor)
+            .take(merge::MAX_TIPS)
+            .collect();
+        let caps: Vec<(f64, f64)> = shortlist
+            .par_iter()
+            .map_init(Dijkstra::default, |dj, c| {
+                let d = dj.run(&graph, &[c.vertex]);
+                let (_, info, s) = levels::cap_centre(&graph, d, c.vertex, cfg.cap_factor);
+                (info.radius, s)
+            })
+            .collect();
+        let mut keep = Vec::new();
+        for (c, (radius, _)) in shortlist.drain(..).zip(caps) {
+            if c.persistence >= cfg.tip_radii * radius {
+                keep.push(c);
+            }
+        }
+        let tip_vertices: Vec<u32> = keep.iter().map(|c| c.vertex).collect();
+        let tips_ms = ms(t1);
+
+        let t2 = Instant::now();
+        let skels: Vec<TipSkeleton> = (0..tip_vertices.len())
+            .into_par_iter()
+            .map_init(Dijkstra::default, |dj, k| {
+                let d = dj.run(&graph, &[tip_vertices[k]]);
+                levels::tip_skeleton(&graph, d, &tip_vertices, k, &params)
+            })
+            .collect();
+        let per_tip_ms = ms(t2);
+
+        let t3 = Instant::now();
+        let merged = merge::merge(&skels, cfg.metanode_radii);
+        let mut flags = report.flags.clone();
+        if report.genus > 0 || skels.iter().any(|s| s.broke_cycles) {
+            flags.push(SkeletonFlag::Loop);
+        }
+        flags.sort();
+        flags.dedup();
+        let mut info = merged.info;
+        orient_frames(&merged.nodes, &merged.edges, &merged.tips, &mut info);
+        let skeleton = Skeleton {
+            frame,
+            nodes: merged.nodes.iter().map(|p| [p.x, p.y, p.z]).collect(),
+            edges: merged.edges,
+            tips: merged.tips,
+            flags,
+            info,
+        };
+        let merge_ms = ms(t3);
+        tracing::debug!(
+            frame,
+            tips = skeleton.tips.len(),
+            nodes = skeleton.nodes.len(),
+            graph_ms,
+            tips_ms,
+            per_tip_ms,
+            merge_ms,
+            "skeleton"
+        );
+        Ok(SkeletonOutput {
+            skeleton,
+            levels,
+            genus: report.genus,
+            components_dropped: report.components_dropped,
+            timings: SkeletonTimings {
+                graph_ms,
+                tips_ms,
+                per_tip_ms,
+                merge_ms,
+            },
+        })
+    }
+}
+
+/// Milliseconds since `t`.
+fn ms(t: Instant) -> f64 {
+    t.elapsed().as_secs_f64() * 1000.0
+}
+
+/// Turn every node's third axis (the ring normal) to point along the tree
+/// towards the nearest tip side: from the node's neighbour nearer the root
+/// (the first junction found from tip 0) to the node, i.e. distally.
+fn orient_frames(nodes: &[Point3], edges: &[[u32; 2]], tips: &[u32], info: &mut [NodeInfo]) {
+    let n = nodes.len();
+    if n == 0 {
+        return;
+    }
+    let mut adj = vec![Vec::new(); n];
+    for &[a, b] in edges {
+        adj[a as usize].push(b);
+        adj[b as usize].push(a);
+    }
+    // Root: the node of most neighbours (first of equals), a junction in
+    // the body for any creature with three limbs or more.
+    let root = (0..n)
+        .max_by(|&a, &b| adj[a].len().cmp(&adj[b].len()).then(b.cmp(&a)))
+        .unwrap_or(0);
+    let mut parent = vec![u32::MAX; n];
+    parent[root] = root as u32;
+    let mut stack = vec![root as u32];
+    while let Some(v) = stack.pop() {
+        for &u in &adj[v as usize] {
+            if parent[u as usize] == u32::MAX {
+                parent[u as usize] = v;
+                stack.push(u);
+            }
+        }
+    }
+    let _ = tips;
+    for v in 0..n {
+        let p = parent[v];
+        if p == u32::MAX || p as usize == v {
+            continue;
+        }
+        let axis: Vector3 = nodes[v] - nodes[p as usize];
+        ring::orient_frame(&mut info[v].frame, &axis);
     }
 }

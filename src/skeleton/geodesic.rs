@@ -1,0 +1,111 @@
+//! Geodesic distance on the mesh graph (issue 4 item 2): single-source
+//! Dijkstra over the CSR adjacency with a binary heap, its buffers kept
+//! between calls so a worker runs many sources without reallocating.
+//! Distances are shortest edge paths (session units), which overestimate
+//! the true surface geodesic by a few percent on a marching-cubes mesh; the
+//! level sets built on them are what the thesis used.
+
+use super::graph::MeshGraph;
+use std::cmp::Ordering;
+use std::collections::BinaryHeap;
+
+/// A heap entry: tentative distance (bits of a non-negative `f64`, whose
+/// order as integers is their numeric order) and vertex; the smallest
+/// distance, then the smallest vertex index, pops first.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Entry {
+    bits: u64,
+    vertex: u32,
+}
+
+impl Ord for Entry {
+    fn cmp(&self, other: &Self) -> Ordering {
+        other
+            .bits
+            .cmp(&self.bits)
+            .then_with(|| other.vertex.cmp(&self.vertex))
+    }
+}
+
+impl PartialOrd for Entry {
+    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
+        Some(self.cmp(other))
+    }
+}
+
+/// Dijkstra's algorithm with reusable buffers.
+#[derive(Debug, Default)]
+pub(crate) struct Dijkstra {
+    /// Distance of every vertex from the sources of the last run, session
+    /// units; `f64::INFINITY` where unreachable.
+    pub dist: Vec<f64>,
+    heap: BinaryHeap<Entry>,
+}
+
+impl Dijkstra {
+    /// Geodesic (shortest edge path) distance from the nearest of `sources`
+    /// to every vertex of `graph`, into [`Dijkstra::dist`].
+    pub fn run(&mut self, graph: &MeshGraph, sources: &[u32]) -> &[f64] {
+        self.dist.clear();
+        self.dist.resize(graph.len(), f64::INFINITY);
+        self.heap.clear();
+        for &s in sources {
+            self.dist[s as usize] = 0.0;
+            self.heap.push(Entry { bits: 0, vertex: s });
+        }
+        while let Some(Entry { bits, vertex }) = self.heap.pop() {
+            let d = f64::from_bits(bits);
+            if d > self.dist[vertex as usize] {
+                continue;
+            }
+            for k in graph.range(vertex) {
+                let u = graph.adj[k] as usize;
+                let nd = d + graph.weight[k];
+                if nd < self.dist[u] {
+                    self.dist[u] = nd;
+                    self.heap.push(Entry {
+                        bits: nd.to_bits(),
+                        vertex: u as u32,
+                    });
+                }
+            }
+        }
+        &self.dist
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::Point3;
+
+    /// A strip of unit squares along x, two triangles each.
+    fn strip(n: usize) -> MeshGraph {
+        let mut pos = Vec::new();
+        for i in 0..=n {
+            pos.push(Point3::new(i as f64, 0.0, 0.0));
+            pos.push(Point3::new(i as f64, 1.0, 0.0));
+        }
+        let mut tris = Vec::new();
+        for i in 0..n as u32 {
+            let (a, b, c, d) = (2 * i, 2 * i + 2, 2 * i + 3, 2 * i + 1);
+            tris.push([a, b, c]);
+            tris.push([a, c, d]);
+        }
+        MeshGraph::from_triangles(pos, tris)
+    }
+
+    #[test]
+    fn distances_along_a_strip_are_shortest_edge_paths() {
+        let g = strip(5);
+        let mut dj = Dijkstra::default();
+        let d = dj.run(&g, &[0]).to_vec();
+        assert_eq!(d[0], 0.0);
+        assert!((d[10] - 5.0).abs() < 1e-12);
+        // Opposite corner: along the bottom, then one diagonal.
+        assert!((d[11] - (4.0 + 2f64.sqrt())).abs() < 1e-12);
+        // Reused buffers give the same answer from two sources.
+        let d2 = dj.run(&g, &[0, 10]).to_vec();
+        assert!((d2[4] - 2.0).abs() < 1e-12 && (d2[6] - 2.0).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,296 @@
+//! The mesh as a graph (thesis 3.2; issue 4 item 1): vertices are nodes,
+//! edges are weighted by their Euclidean length, stored as a compact CSR
+//! adjacency built straight from the triangle list. Building the graph also
+//! validates the mesh: input that cannot be a surface is an error, flaws a
+//! real reconstruction produces (several components, holes, non-manifold
+//! edges, degenerate triangles, isolated vertices) are repaired or tolerated
+//! and reported as [`SkeletonFlag`]s.
+
+use super::{SkeletonError, SkeletonFlag};
+use crate::geometry::{Mesh, Point3};
+
+/// Fewest triangles of a closed surface (a tetrahedron); meshes with fewer
+/// usable triangles are refused.
+pub(crate) const MIN_TRIANGLES: usize = 4;
+
+/// The kept component of a mesh as an edge-weighted graph (CSR), with its
+/// triangles and undirected edges indexed for the level-set contours.
+#[derive(Debug, Clone)]
+pub(crate) struct MeshGraph {
+    /// Vertex positions of the kept component, world frame, session units.
+    pub pos: Vec<Point3>,
+    /// CSR offsets: the neighbours of `v` are `adj[offsets[v]..offsets[v + 1]]`.
+    pub offsets: Vec<u32>,
+    /// Neighbour vertex of each CSR entry, ascending per vertex.
+    pub adj: Vec<u32>,
+    /// Length of each CSR entry's edge, session units.
+    pub weight: Vec<f64>,
+    /// Undirected edges `[lo, hi]` (`lo < hi`), ordered by `lo` then `hi`.
+    pub edges: Vec<[u32; 2]>,
+    /// Triangles of the kept component (degenerate index triples removed).
+    pub triangles: Vec<[u32; 3]>,
+    /// For each triangle, the ids of its edges `(t0, t1)`, `(t1, t2)`,
+    /// `(t2, t0)` in `edges`.
+    pub tri_edges: Vec<[u32; 3]>,
+    /// Mean edge length, session units.
+    pub mean_edge: f64,
+}
+
+/// What validation found besides the graph.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct GraphReport {
+    /// Repairs and flaws, sorted, without repeats.
+    pub flags: Vec<SkeletonFlag>,
+    /// Genus of the kept component from its Euler characteristic
+    /// (`(2 - chi) / 2`, at least 0; holes counted as for a closed surface).
+    pub genus: i64,
+    /// Components dropped (all but the largest).
+    pub components_dropped: usize,
+}
+
+impl MeshGraph {
+    /// Number of vertices.
+    pub fn len(&self) -> usize {
+        self.pos.len()
+    }
+
+    /// The CSR range of `v`'s neighbours.
+    #[inline]
+    pub fn range(&self, v: u32) -> std::ops::Range<usize> {
+        self.offsets[v as usize] as usize..self.offsets[v as usize + 1] as usize
+    }
+
+    /// Validate `mesh`, keep its largest component and build the graph.
+    pub fn build(mesh: &Mesh) -> Result<(MeshGraph, GraphReport), SkeletonError> {
+        let mut flags = Vec::new();
+        if let Some((triangle, index)) = mesh.first_bad_index() {
+            return Err(SkeletonError::BadIndex {
+                triangle,
+                index,
+                vertices: mesh.vertices.len(),
+            });
+        }
+        if let Some(vertex) = mesh
+            .vertices
+            .iter()
+            .position(|p| !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite()))
+        {
+            return Err(SkeletonError::NonFinite { vertex });
+        }
+        let usable: Vec<[u32; 3]> = mesh
+            .triangles
+            .iter()
+            .copied()
+            .filter(|t| t[0] != t[1] && t[1] != t[2] && t[0] != t[2])
+            .collect();
+        if usable.len() < MIN_TRIANGLES {
+            return Err(SkeletonError::TooSmall {
+                triangles: usable.len(),
+            });
+        }
+        if usable.len() < mesh.triangles.len() {
+            flags.push(SkeletonFlag::Degenerate);
+        }
+        let mut used = vec![false; mesh.vertices.len()];
+        for t in &usable {
+            for &v in t {
+                used[v as usize] = true;
+            }
+        }
+        if used.iter().any(|&u| !u) {
+            flags.push(SkeletonFlag::IsolatedVertices);
+        }
+        let cleaned = Mesh::new(mesh.vertices.clone(), usable);
+        let components = cleaned.components();
+        let kept = if components.count() > 1 {
+            flags.push(SkeletonFlag::Components);
+            let largest = components.largest().unwrap_or(0);
+            cleaned.retain_triangles(|t| components.triangle_labels[t] == largest)
+        } else {
+            cleaned.retain_triangles(|_| true)
+        };
+        if kept.triangles.len() < MIN_TRIANGLES {
+            return Err(SkeletonError::TooSmall {
+                triangles: kept.triangles.len(),
+            });
+        }
+        let graph = Self::from_triangles(kept.vertices, kept.triangles);
+        // Edge uses: 1 = boundary, >= 3 = non-manifold.
+        let mut uses = vec![0u32; graph.edges.len()];
+        let mut degenerate = false;
+        for (t, tri) in graph.triangles.iter().enumerate() {
+            for &e in &graph.tri_edges[t] {
+                uses[e as usize] += 1;
+            }
+            let [a, b, c] = tri.map(|v| graph.pos[v as usize]);
+            if (b - a).cross(&(c - a)).norm_squared() == 0.0 {
+                degenerate = true;
+            }
+        }
+        if degenerate && !flags.contains(&SkeletonFlag::Degenerate) {
+            flags.push(SkeletonFlag::Degenerate);
+        }
+        if uses.contains(&1) {
+            flags.push(SkeletonFlag::Open);
+        }
+        if uses.iter().any(|&u| u >= 3) {
+            flags.push(SkeletonFlag::NonManifold);
+        }
+        let chi = graph.len() as i64 - graph.edges.len() as i64 + graph.triangles.len() as i64;
+        let genus = ((2 - chi) / 2).max(0);
+        flags.sort();
+        flags.dedup();
+        let report = GraphReport {
+            flags,
+            genus,
+            components_dropped: components.count().saturating_sub(1),
+        };
+        Ok((graph, report))
+    }
+
+    /// The graph of `triangles` over `pos` (every index valid, no triangle
+    /// repeating a vertex).
+    pub fn from_triangles(pos: Vec<Point3>, triangles: Vec<[u32; 3]>) -> MeshGraph {
+        let n = pos.len();
+        // Count directed half-edges per vertex (each triangle edge both ways).
+        let mut count = vec![0u32; n + 1];
+        for t in &triangles {
+            for &v in t {
+                count[v as usize] += 2;
+            }
+        }
+        let mut start = vec![0u32; n + 1];
+        for v in 0..n {
+            start[v + 1] = start[v] + count[v];
+        }
+        let mut fill = start.clone();
+        let mut raw = vec![0u32; start[n] as usize];
+        for t in &triangles {
+            for e in 0..3 {
+                let (a, b) = (t[e], t[(e + 1) % 3]);
+                raw[fill[a as usize] as usize] = b;
+                fill[a as usize] += 1;
+                raw[fill[b as usize] as usize] = a;
+                fill[b as usize] += 1;
+            }
+        }
+        // Sort and deduplicate each vertex's list into the final CSR.
+        let mut offsets = Vec::with_capacity(n + 1);
+        let mut adj = Vec::with_capacity(raw.len() / 2);
+        offsets.push(0u32);
+        for v in 0..n {
+            let list = &mut raw[start[v] as usize..start[v + 1] as usize];
+            list.sort_unstable();
+            let mut last = u32::MAX;
+            for &u in list.iter() {
+                if u != last {
+                    adj.push(u);
+                    last = u;
+                }
+            }
+            offsets.push(adj.len() as u32);
+        }
+        let mut weight = Vec::with_capacity(adj.len());
+        let mut edges = Vec::with_capacity(adj.len() / 2);
+        let mut total = 0.0;
+        for v in 0..n {
+            for k in offsets[v] as usize..offsets[v + 1] as usize {
+                let u = adj[k];
+                let w = (pos[v] - pos[u as usize]).norm();
+                weight.push(w);
+                if (v as u32) < u {
+                    edges.push([v as u32, u]);
+                    total += w;
+                }
+            }
+        }
+        // Edge ids: edges are enumerated by (lo, hi) in CSR order, so the
+        // id of (lo, hi) is the rank of hi among lo's larger neighbours.
+        let mut first_edge = vec![0u32; n + 1];
+        for v in 0..n {
+            let larger = adj[offsets[v] as usize..offsets[v + 1] as usize]
+                .iter()
+                .filter(|&&u| u as usize > v)
+                .count() as u32;
+            first_edge[v + 1] = first_edge[v] + larger;
+        }
+        let edge_id = |a: u32, b: u32| -> u32 {
+            let (lo, hi) = (a.min(b), a.max(b));
+            let list = &adj[offsets[lo as usize] as usize..offsets[lo as usize + 1] as usize];
+            let split = list.partition_point(|&u| u <= lo);
+            let rank = list[split..].partition_point(|&u| u < hi);
+            first_edge[lo as usize] + rank as u32
+        };
+        let tri_edges = triangles
+            .iter()
+            .map(|t| {
+                [
+                    edge_id(t[0], t[1]),
+                    edge_id(t[1], t[2]),
+                    edge_id(t[2], t[0]),
+                ]
+            })
+            .collect();
+        let mean_edge = if edges.is_empty() {
+            0.0
+        } else {
+            total / edges.len() as f64
+        };
+        MeshGraph {
+            pos,
+            offsets,
+            adj,
+            weight,
+            edges,
+            triangles,
+            tri_edges,
+            mean_edge,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tetrahedron() -> Mesh {
+        Mesh::new(
+            vec![
+                Point3::new(0.0, 0.0, 0.0),
+                Point3::new(1.0, 0.0, 0.0),
+                Point3::new(0.0, 1.0, 0.0),
+                Point3::new(0.0, 0.0, 1.0),
+            ],
+            vec![[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]],
+        )
+    }
+
+    #[test]
+    fn a_tetrahedron_is_a_complete_graph_with_consistent_edge_ids() {
+        let (g, report) = MeshGraph::build(&tetrahedron()).unwrap();
+        assert!(report.flags.is_empty(), "{:?}", report.flags);
+        assert_eq!(report.genus, 0);
+        assert_eq!(g.edges.len(), 6);
+        assert_eq!(g.adj.len(), 12);
+        for v in 0..4u32 {
+            assert_eq!(g.range(v).len(), 3);
+        }
+        for (t, tri) in g.triangles.iter().enumerate() {
+            for e in 0..3 {
+                let [lo, hi] = g.edges[g.tri_edges[t][e] as usize];
+                let (a, b) = (tri[e], tri[(e + 1) % 3]);
+                assert_eq!((lo, hi), (a.min(b), a.max(b)));
+            }
+        }
+        assert!((g.weight[0] - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_repeated_index_is_dropped_and_flagged_degenerate() {
+        let mut m = tetrahedron();
+        m.triangles.push([1, 1, 2]);
+        let (g, report) = MeshGraph::build(&m).unwrap();
+        assert_eq!(g.triangles.len(), 4);
+        assert_eq!(report.flags, vec![SkeletonFlag::Degenerate]);
+    }
+}

@@ -1,0 +1,592 @@
+//! The skeleton seen from one limb tip (thesis 3.2; issue 4 item 4).
+//!
+//! The geodesic distance `d` from the tip is cut at the iso-values
+//! `c_j = j w` (`w` the band width, the mesh's geodesic diameter / N),
+//! splitting the surface into bands. Each
+//! iso-value's contour is extracted exactly on the triangles (points
+//! interpolated on the edges that cross it); each connected component of
+//! a contour is a ring, whose node sits at the length-weighted centroid of
+//! its segments (centred on a limb even where vertices are unevenly
+//! spread). Rings whose length is below a fraction of the median ring are
+//! fragments (noise islands), merged into the band around them. Rings
+//! bounding the same connected band are linked: one ring below and one
+//! above is a limb segment; a band touching three rings or more becomes a
+//! junction node at its vertex centroid; a band no ring leaves upward is an
+//! end node (another limb's far end). The tip node is the centre of the end
+//! cap: the centroid of the contour just past the cap's equator (where the
+//! contour radius `r` and its geodesic distance `s` from the tip satisfy
+//! `s = (pi / 2) r`), so it lies on the limb axis, not on the surface.
+//!
+//! Cycles (genus > 0, touching limbs) are broken at their worst node: the
+//! tree keeps the edges whose costlier end is cheapest (Kruskal).
+
+use super::NodeInfo;
+use super::graph::MeshGraph;
+use super::ring::RingAccum;
+use crate::geometry::Point3;
+
+/// How a node of a per-tip skeleton arose.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum NodeKind {
+    /// The tip's end-cap centre.
+    Tip,
+    /// A ring's centroid.
+    Ring,
+    /// A band's vertex centroid (a junction or a far end).
+    Band,
+}
+
+/// A node of a per-tip skeleton.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct SkelNode {
+    /// Position, world frame, session units.
+    pub pos: Point3,
+    /// Cost, frame, radius of its ring (or band).
+    pub info: NodeInfo,
+    /// How it arose.
+    pub kind: NodeKind,
+    /// Geodesic distance from the tip of its iso-value (bands: the mean of
+    /// their bounds), session units.
+    pub level: f64,
+}
+
+/// Settings of the per-tip level sets.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct LevelParams {
+    /// Width of a band (the spacing of the iso-values), session units.
+    pub width: f64,
+    /// Rings shorter than this fraction of the median ring are fragments.
+    pub fragment: f64,
+    /// The tip node's contour is at `s = cap_factor (pi / 2) r`.
+    pub cap_factor: f64,
+}
+
+/// The skeleton from one tip: a tree rooted at the tip node.
+#[derive(Debug, Clone)]
+pub(crate) struct TipSkeleton {
+    /// Nodes (the root first).
+    pub nodes: Vec<SkelNode>,
+    /// Tree adjacency, neighbours ascending.
+    pub adj: Vec<Vec<u32>>,
+    /// The node standing for each tip vertex of the frame (the root for
+    /// this skeleton's own tip).
+    pub tip_nodes: Vec<u32>,
+    /// Whether edges were dropped to break cycles.
+    pub broke_cycles: bool,
+}
+
+/// Union-find with path halving; roots are the smallest index of a set.
+pub(crate) struct Dsu(Vec<u32>);
+
+impl Dsu {
+    /// `n` singletons.
+    pub fn new(n: usize) -> Self {
+        Self((0..n as u32).collect())
+    }
+
+    /// The root of `v`.
+    pub fn find(&mut self, mut v: u32) -> u32 {
+        while self.0[v as usize] != v {
+            let up = self.0[self.0[v as usize] as usize];
+            self.0[v as usize] = up;
+            v = up;
+        }
+        v
+    }
+
+    /// Join the sets of `a` and `b` (the smaller root wins); false when
+    /// they were already one.
+    pub fn union(&mut self, a: u32, b: u32) -> bool {
+        let (ra, rb) = (self.find(a), self.find(b));
+        if ra == rb {
+            return false;
+        }
+        let (lo, hi) = (ra.min(rb), ra.max(rb));
+        self.0[hi as usize] = lo;
+        true
+    }
+}
+
+/// Where a ring's side leads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+enum Side {
+    Band(u32),
+    Ring(u32),
+}
+
+/// The skeleton from tip `tips[own]`, given the geodesic distance `d` from
+/// it.
+pub(crate) fn tip_skeleton(
+    graph: &MeshGraph,
+    d: &[f64],
+    tips: &[u32],
+    own: usize,
+    params: &LevelParams,
+) -> TipSkeleton {
+    let n = graph.len();
+    let dmax = d.iter().copied().fold(0.0, f64::max);
+    let w = params.width.max(dmax * 1e-4).max(f64::MIN_POSITIVE);
+    let levels = ((dmax / w).ceil() as usize).max(1);
+    let bin: Vec<u32> = d
+        .iter()
+        .map(|&x| ((x / w) as usize).min(levels - 1) as u32)
+        .collect();
+
+    // Bands: components of same-bin vertices.
+    let mut bands = Dsu::new(n);
+    for &[a, b] in &graph.edges {
+        if bin[a as usize] == bin[b as usize] {
+            bands.union(a, b);
+        }
+    }
+
+    // Contour points: one per (edge, crossed iso-value).
+    let ends = |e: usize| {
+        let [a, b] = graph.edges[e];
+        if d[a as usize] <= d[b as usize] {
+            (a, b)
+        } else {
+            (b, a)
+        }
+    };
+    let mut pbase = vec![0u32; graph.edges.len() + 1];
+    for e in 0..graph.edges.len() {
+        let (lo, hi) = ends(e);
+        pbase[e + 1] = pbase[e] + bin[hi as usize] - bin[lo as usize];
+    }
+    let npoints = pbase[graph.edges.len()] as usize;
+    let mut point_pos = vec![Point3::origin(); npoints];
+    let mut point_edge = vec![0u32; npoints];
+    for e in 0..graph.edges.len() {
+        let (lo, hi) = ends(e);
+        let (dl, dh) = (d[lo as usize], d[hi as usize]);
+        let (pl, ph) = (graph.pos[lo as usize], graph.pos[hi as usize]);
+        for k in 0..(pbase[e + 1] - pbase[e]) {
+            let j = bin[lo as usize] + 1 + k;
+            let t = if dh > dl {
+                ((j as f64 * w - dl) / (dh - dl)).clamp(0.0, 1.0)
+            } else {
+                0.5
+            };
+            let p = (pbase[e] + k) as usize;
+            point_pos[p] = pl + (ph - pl) * t;
+            point_edge[p] = e as u32;
+        }
+    }
+    let point_at = |e: u32, j: u32| -> u32 {
+        let (lo, _) = ends(e as usize);
+        pbase[e as usize] + (j - bin[lo as usize] - 1)
+    };
+
+    // Segments: a triangle crossed by iso-value j joins its two crossing
+    // points.
+    let mut segments: Vec<[u32; 2]> = Vec::new();
+    let mut rings = Dsu::new(npoints);
+    for (t, tri) in graph.triangles.iter().enumerate() {
+        let b = tri.map(|v| bin[v as usize]);
+        let (bmin, bmax) = (b[0].min(b[1]).min(b[2]), b[0].max(b[1]).max(b[2]));
+        for j in bmin + 1..=bmax {
+            let mut found = [0u32; 2];
+            let mut k = 0;
+            for e in 0..3 {
+                let (x, y) = (b[e], b[(e + 1) % 3]);
+                if x.min(y) < j && j <= x.max(y) && k < 2 {
+                    found[k] = point_at(graph.tri_edges[t][e], j);
+                    k += 1;
+                }
+            }
+            if k == 2 {
+                rings.union(found[0], found[1]);
+                segments.push(found);
+            }
+        }
+    }
+
+    // Dense ring ids in order of first point.
+    let mut ring_of_root = vec![u32::MAX; npoints];
+    let mut ring_of_point = vec![0u32; npoints];
+    let mut ring_level: Vec<u32> = Vec::new();
+    for p in 0..npoints as u32 {
+        let r = rings.find(p) as usize;
+        if ring_of_root[r] == u32::MAX {
+            ring_of_root[r] = ring_level.len() as u32;
+            let e = point_edge[p as usize] as usize;
+            let (lo, _) = ends(e);
+            ring_level.push(bin[lo as usize] + 1 + (p - pbase[e]));
+        }
+        ring_of_point[p as usize] = ring_of_root[r];
+    }
+    let nrings = ring_level.len();
+    let mut acc = vec![RingAccum::default(); nrings];
+    let tiny = 1e-9 * graph.mean_edge.max(f64::MIN_POSITIVE);
+    for s in &segments {
+        let (a, b) = (point_pos[s[0] as usize], point_pos[s[1] as usize]);
+        let mid = Point3::from((a.coords + b.coords) * 0.5);
+        acc[ring_of_point[s[0] as usize] as usize].add(&mid, (b - a).norm() + tiny);
+    }
+    let centroids: Vec<Point3> = acc.iter().map(|a| a.centroid()).collect();
+    for s in &segments {
+        let (a, b) = (point_pos[s[0] as usize], point_pos[s[1] as usize]);
+        let mid = Point3::from((a.coords + b.coords) * 0.5);
+        let r = ring_of_point[s[0] as usize] as usize;
+        acc[r].dist += (mid - centroids[r]).norm() * ((b - a).norm() + tiny);
+    }
+
+    // Sides of each ring: the band (or ring, on an edge crossing several
+    // iso-values) below and above.
+    let mut below: Vec<Vec<Side>> = vec![Vec::new(); nrings];
+    let mut above: Vec<Vec<Side>> = vec![Vec::new(); nrings];
+    for p in 0..npoints as u32 {
+        let e = point_edge[p as usize] as usize;
+        let (lo, hi) = ends(e);
+        let j = bin[lo as usize] + 1 + (p - pbase[e]);
+        let r = ring_of_point[p as usize] as usize;
+        below[r].push(if j == bin[lo as usize] + 1 {
+            Side::Band(bands.find(lo))
+        } else {
+            Side::Ring(ring_of_point[p as usize - 1])
+        });
+        above[r].push(if j == bin[hi as usize] {
+            Side::Band(bands.find(hi))
+        } else {
+            Side::Ring(ring_of_point[p as usize + 1])
+        });
+    }
+    for r in 0..nrings {
+        below[r].sort_unstable();
+        below[r].dedup();
+        above[r].sort_unstable();
+        above[r].dedup();
+    }
+
+    // Fragments: short rings with only band sides dissolve into their bands.
+    let mut lengths: Vec<f64> = acc.iter().map(|a| a.weight).collect();
+    lengths.sort_unstable_by(f64::total_cmp);
+    let median = lengths.get(lengths.len() / 2).copied().unwrap_or(0.0);
+    let mut kept = vec![true; nrings];
+    for r in 0..nrings {
+        let only_bands = below[r]
+            .iter()
+            .chain(&above[r])
+            .all(|s| matches!(s, Side::Band(_)));
+        if only_bands && acc[r].weight < params.fragment * median {
+            kept[r] = false;
+            let sides: Vec<u32> = below[r]
+                .iter()
+                .chain(&above[r])
+                .map(|s| match s {
+                    Side::Band(b) | Side::Ring(b) => *b,
+                })
+                .collect();
+            for pair in sides.windows(2) {
+                bands.union(pair[0], pair[1]);
+            }
+        }
+    }
+
+    // Band membership after merging: lower rings (rings whose upper side is
+    // the band) and upper rings.
+    let band_root: Vec<u32> = (0..n as u32).map(|v| bands.find(v)).collect();
+    let mut lower: Vec<Vec<u32>> = vec![Vec::new(); n];
+    let mut upper: Vec<Vec<u32>> = vec![Vec::new(); n];
+    let mut ring_links: Vec<[u32; 2]> = Vec::new();
+    for r in 0..nrings {
+        if !kept[r] {
+            continue;
+        }
+        for s in &above[r] {
+            match *s {
+                Side::Band(b) => lower[bands.find(b) as usize].push(r as u32),
+                Side::Ring(q) => ring_links.push([r as u32, q]),
+            }
+        }
+        for s in &below[r] {
+            if let Side::Band(b) = *s {
+                upper[bands.find(b) as usize].push(r as u32);
+            }
+        }
+    }
+    for list in lower.iter_mut().chain(upper.iter_mut()) {
+        list.sort_unstable();
+        list.dedup();
+    }
+
+    // Nodes: the tip, kept rings, then bands that need one.
+    let tip_vertex = tips[own];
+    let tip_band = band_root[tip_vertex as usize];
+    let (tip_pos, tip_info, tip_level) = cap_centre(graph, d, tip_vertex, params.cap_factor);
+    let mut nodes = vec![SkelNode {
+        pos: tip_pos,
+        info: tip_info,
+        kind: NodeKind::Tip,
+        level: tip_level,
+    }];
+    let mut ring_node = vec![u32::MAX; nrings];
+    for r in 0..nrings {
+        if kept[r] {
+            ring_node[r] = nodes.len() as u32;
+            nodes.push(SkelNode {
+                pos: centroids[r],
+                info: acc[r].info(),
+                kind: NodeKind::Ring,
+                level: ring_level[r] as f64 * w,
+            });
+        }
+    }
+    // Bands with a node: junctions (three rings or more), ends (no ring
+    // above) and any band with no ring below but the tip's.
+    let mut band_node = vec![u32::MAX; n];
+    band_node[tip_band as usize] = 0;
+    let mut band_acc: Vec<(u32, RingAccum)> = Vec::new();
+    let mut band_slot = vec![u32::MAX; n];
+    for v in 0..n {
+        let b = band_root[v] as usize;
+        if b as u32 == tip_band {
+            continue;
+        }
+        let (lo, up) = (lower[b].len(), upper[b].len());
+        if lo + up >= 3 || up == 0 || lo == 0 {
+            if band_slot[b] == u32::MAX {
+                band_slot[b] = band_acc.len() as u32;
+                band_acc.push((b as u32, RingAccum::default()));
+            }
+            band_acc[band_slot[b] as usize].1.add(&graph.pos[v], 1.0);
+        }
+    }
+    for (b, a) in &band_acc {
+        band_node[*b as usize] = nodes.len() as u32;
+        nodes.push(SkelNode {
+            pos: a.centroid(),
+            info: NodeInfo {
+                cost: a.covariance().trace().max(0.0),
+                frame: super::ring::principal_frame(&a.covariance()),
+                radius: a.covariance().trace().max(0.0).sqrt(),
+            },
+            kind: NodeKind::Band,
+            level: (bin[*b as usize] as f64 + 0.5) * w,
+        });
+    }
+
+    // Edges.
+    let mut edges: Vec<[u32; 2]> = Vec::new();
+    let mut link = |a: u32, b: u32| {
+        if a != b && a != u32::MAX && b != u32::MAX {
+            edges.push([a.min(b), a.max(b)]);
+        }
+    };
+    for b in 0..n {
+        if band_root[b] as usize != b {
+            continue;
+        }
+        let node = band_node[b];
+        if node != u32::MAX {
+            for &r in lower[b].iter().chain(&upper[b]) {
+                link(node, ring_node[r as usize]);
+            }
+        } else if let (Some(&l), Some(&u)) = (lower[b].first(), upper[b].first()) {
+            link(ring_node[l as usize], ring_node[u as usize]);
+        }
+    }
+    for &[a, b] in &ring_links {
+        link(ring_node[a as usize], ring_node[b as usize]);
+    }
+    edges.sort_unstable();
+    edges.dedup();
+
+    // The node of each tip vertex: its band's node, else the ring below.
+    let node_of_vertex = |v: u32| -> u32 {
+        let b = band_root[v as usize] as usize;
+        if band_node[b] != u32::MAX {
+            band_node[b]
+        } else if let Some(&r) = lower[b].first() {
+            ring_node[r as usize]
+        } else if let Some(&r) = upper[b].first() {
+            ring_node[r as usize]
+        } else {
+            0
+        }
+    };
+    let tip_nodes: Vec<u32> = tips
+        .iter()
+        .enumerate()
+        .map(|(k, &v)| if k == own { 0 } else { node_of_vertex(v) })
+        .collect();
+
+    let (adj, broke_cycles) = spanning_tree(&nodes, &edges);
+    let mut skel = TipSkeleton {
+        nodes,
+        adj,
+        tip_nodes,
+        broke_cycles,
+    };
+    splice_inside_cap(&mut skel);
+    skel
+}
+
+/// Keep the edges of a spanning forest, preferring edges whose costlier
+/// end is cheapest (ties by edge), so a cycle loses the edge at its worst
+/// node. Returns the adjacency and whether any edge was dropped.
+fn spanning_tree(nodes: &[SkelNode], edges: &[[u32; 2]]) -> (Vec<Vec<u32>>, bool) {
+    let worst = |e: &[u32; 2]| {
+        nodes[e[0] as usize]
+            .info
+            .cost
+            .max(nodes[e[1] as usize].info.cost)
+    };
+    let mut order: Vec<usize> = (0..edges.len()).collect();
+    order.sort_by(|&a, &b| {
+        worst(&edges[a])
+            .total_cmp(&worst(&edges[b]))
+            .then(a.cmp(&b))
+    });
+    let mut dsu = Dsu::new(nodes.len());
+    let mut adj = vec![Vec::new(); nodes.len()];
+    let mut dropped = false;
+    for i in order {
+        let [a, b] = edges[i];
+        if dsu.union(a, b) {
+            adj[a as usize].push(b);
+            adj[b as usize].push(a);
+        } else {
+            dropped = true;
+        }
+    }
+    for list in &mut adj {
+        list.sort_unstable();
+    }
+    (adj, dropped)
+}
+
+/// Remove the ring nodes between the tip node and the surface tip (inside
+/// the end cap, nearer the tip than the tip node): a chain of degree-2
+/// rings next to the root whose level is below the root's.
+fn splice_inside_cap(skel: &mut TipSkeleton) {
+    let root_level = skel.nodes[0].level;
+    loop {
+        if skel.adj[0].len() != 1 {
+            return;
+        }
+        let next = skel.adj[0][0] as usize;
+        let node = &skel.nodes[next];
+        if node.kind != NodeKind::Ring || node.level > root_level || skel.adj[next].len() != 2 {
+            return;
+        }
+        if skel.tip_nodes.contains(&(next as u32)) {
+            return;
+        }
+        let beyond = if skel.adj[next][0] == 0 {
+            skel.adj[next][1]
+        } else {
+            skel.adj[next][0]
+        };
+        skel.adj[next].clear();
+        skel.adj[0] = vec![beyond];
+        let list = &mut skel.adj[beyond as usize];
+        for x in list.iter_mut() {
+            if *x == next as u32 {
+                *x = 0;
+            }
+        }
+        list.sort_unstable();
+    }
+}
+
+/// The centre of the end cap at `tip`: the centroid of the contour
+/// `d = s` for the smallest `s` (in steps of half an edge) with
+/// `s >= factor (pi / 2) r(s)`, `r` the contour's mean radius (the cap's
+/// equator for `factor = 1`). Returns the position, the ring's info and
+/// `s`.
+pub(crate) fn cap_centre(
+    graph: &MeshGraph,
+    d: &[f64],
+    tip: u32,
+    factor: f64,
+) -> (Point3, NodeInfo, f64) {
+    let dmax = d.iter().copied().fold(0.0, f64::max);
+    let step = (0.5 * graph.mean_edge)
+        .max(dmax * 1e-4)
+        .max(f64::MIN_POSITIVE);
+    let mut limit = 16.0 * graph.mean_edge;
+    let mut prev: Option<(f64, Point3, f64)> = None;
+    let mut candidates: Vec<(f64, f64, usize)> = Vec::new();
+    let mut scanned = 0.0;
+    let mut s = step;
+    let mut segs: Vec<(Point3, f64)> = Vec::new();
+    let half_pi = std::f64::consts::FRAC_PI_2;
+    while s < 0.5 * dmax {
+        if s >= scanned {
+            limit = limit.max(2.0 * s);
+            candidates.clear();
+            for (t, tri) in graph.triangles.iter().enumerate() {
+                let v = tri.map(|x| d[x as usize]);
+                let lo = v[0].min(v[1]).min(v[2]);
+                if lo < limit {
+                    candidates.push((lo, v[0].max(v[1]).max(v[2]), t));
+                }
+            }
+            scanned = limit;
+        }
+        segs.clear();
+        let mut acc = RingAccum::default();
+        for &(lo, hi, t) in &candidates {
+            if !(lo < s && s <= hi) {
+                continue;
+            }
+            let tri = graph.triangles[t];
+            let mut pts = [Point3::origin(); 2];
+            let mut k = 0;
+            for e in 0..3 {
+                let (a, b) = (tri[e] as usize, tri[(e + 1) % 3] as usize);
+                let (da, db) = (d[a], d[b]);
+                if (da < s) != (db < s) && k < 2 {
+                    let t = ((s - da) / (db - da)).clamp(0.0, 1.0);
+                    pts[k] = graph.pos[a] + (graph.pos[b] - graph.pos[a]) * t;
+                    k += 1;
+                }
+            }
+            if k == 2 {
+                let len = (pts[1] - pts[0]).norm() + 1e-12;
+                let mid = Point3::from((pts[0].coords + pts[1].coords) * 0.5);
+                acc.add(&mid, len);
+                segs.push((mid, len));
+            }
+        }
+        let c = acc.centroid();
+        for (m, len) in &segs {
+            acc.dist += (m - c).norm() * len;
+        }
+        let info = acc.info();
+        let g = s - factor * half_pi * info.radius;
+        if acc.weight > 0.0 && g >= 0.0 {
+            if let Some((gp, cp, sp)) = prev {
+                let f = gp / (gp - g);
+                return (cp + (c - cp) * f, info, sp + (s - sp) * f);
+            }
+            return (c, info, s);
+        }
+        if acc.weight > 0.0 {
+            prev = Some((g, c, s));
+        }
+        s += step;
+    }
+    match prev {
+        Some((_, c, s)) => (
+            c,
+            NodeInfo {
+                cost: 0.0,
+                frame: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+                radius: 0.0,
+            },
+            s,
+        ),
+        None => (
+            graph.pos[tip as usize],
+            NodeInfo {
+                cost: 0.0,
+                frame: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+                radius: 0.0,
+            },
+            0.0,
+        ),
+    }
+}

@@ -1,0 +1,160 @@
+//! Limb tip candidates E_t (thesis 3.2; issue 4 item 3): the extrema of
+//! the average geodesic distance (AGD, Hilaga et al. 2001), approximated
+//! from a handful of well-spread base points chosen by farthest-point
+//! sampling, as Hilaga et al. and the thesis did.
+//!
+//! A limb tip is a local maximum of the AGD that stands out: its
+//! significance is its topological persistence, the AGD drop from the
+//! maximum to the saddle where its super-level set joins that of a higher
+//! maximum. Along a limb the AGD grows almost as fast as the geodesic
+//! distance, so the persistence of a limb tip is about the limb's length
+//! beyond the body, while noise and shallow bumps (the quadruped's hump)
+//! have persistences of their own height. The caller keeps the candidates
+//! whose persistence is large against the local limb radius and the body.
+
+use super::geodesic::Dijkstra;
+use super::graph::MeshGraph;
+
+/// A local maximum of the AGD.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct TipCandidate {
+    /// The vertex of the maximum.
+    pub vertex: u32,
+    /// Its AGD, session units.
+    pub agd: f64,
+    /// AGD drop to the saddle where it joins a higher maximum (the AGD range
+    /// for the global maximum), session units.
+    pub persistence: f64,
+}
+
+/// The AGD of every vertex, approximated as the mean geodesic distance to
+/// `samples` base points chosen by farthest-point sampling (the first is
+/// the vertex of largest `x + y + z`, a deterministic extreme point).
+pub(crate) fn average_geodesic(graph: &MeshGraph, samples: usize, dj: &mut Dijkstra) -> Vec<f64> {
+    let n = graph.len();
+    let mut agd = vec![0.0; n];
+    let mut nearest = vec![f64::INFINITY; n];
+    let mut base = (0..n)
+        .max_by(|&a, &b| {
+            let (pa, pb) = (graph.pos[a], graph.pos[b]);
+            (pa.x + pa.y + pa.z)
+                .total_cmp(&(pb.x + pb.y + pb.z))
+                .then(b.cmp(&a))
+        })
+        .unwrap_or(0);
+    let samples = samples.max(1);
+    for _ in 0..samples {
+        let d = dj.run(graph, &[base as u32]);
+        for v in 0..n {
+            let dv = if d[v].is_finite() { d[v] } else { 0.0 };
+            agd[v] += dv;
+            nearest[v] = nearest[v].min(dv);
+        }
+        // Next base: the vertex farthest from every base so far.
+        base = (0..n)
+            .max_by(|&a, &b| nearest[a].total_cmp(&nearest[b]).then(b.cmp(&a)))
+            .unwrap_or(0);
+    }
+    let k = samples as f64;
+    agd.iter_mut().for_each(|a| *a /= k);
+    agd
+}
+
+/// Every local maximum of `f` over the graph with its persistence (0-dim
+/// persistence of super-level sets, union-find in order of decreasing `f`,
+/// ties by vertex index), most persistent first.
+pub(crate) fn persistent_maxima(graph: &MeshGraph, f: &[f64]) -> Vec<TipCandidate> {
+    let n = graph.len();
+    let mut order: Vec<u32> = (0..n as u32).collect();
+    order.sort_unstable_by(|&a, &b| f[b as usize].total_cmp(&f[a as usize]).then(a.cmp(&b)));
+    let mut rank = vec![0u32; n];
+    for (r, &v) in order.iter().enumerate() {
+        rank[v as usize] = r as u32;
+    }
+    const NONE: u32 = u32::MAX;
+    let mut parent = vec![NONE; n];
+    // Per root: the vertex of its component's maximum.
+    let mut peak = vec![NONE; n];
+    fn find(parent: &mut [u32], mut v: u32) -> u32 {
+        while parent[v as usize] != v {
+            let up = parent[parent[v as usize] as usize];
+            parent[v as usize] = up;
+            v = up;
+        }
+        v
+    }
+    let mut out = Vec::new();
+    let fmin = order.last().map(|&v| f[v as usize]).unwrap_or(0.0);
+    for &v in &order {
+        parent[v as usize] = v;
+        peak[v as usize] = v;
+        for k in graph.range(v) {
+            let u = graph.adj[k];
+            if parent[u as usize] == NONE {
+                continue;
+            }
+            let (ru, rv) = (find(&mut parent, u), find(&mut parent, v));
+            if ru == rv {
+                continue;
+            }
+            let (pu, pv) = (peak[ru as usize], peak[rv as usize]);
+            // The component whose peak came first (higher) survives.
+            let (keep, die, die_peak) = if rank[pu as usize] < rank[pv as usize] {
+                (ru, rv, pv)
+            } else {
+                (rv, ru, pu)
+            };
+            if die_peak != v {
+                out.push(TipCandidate {
+                    vertex: die_peak,
+                    agd: f[die_peak as usize],
+                    persistence: f[die_peak as usize] - f[v as usize],
+                });
+            }
+            parent[die as usize] = keep;
+        }
+    }
+    if let Some(&top) = order.first() {
+        out.push(TipCandidate {
+            vertex: top,
+            agd: f[top as usize],
+            persistence: f[top as usize] - fmin,
+        });
+    }
+    out.sort_by(|a, b| {
+        b.persistence
+            .total_cmp(&a.persistence)
+            .then(a.vertex.cmp(&b.vertex))
+    });
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::Point3;
+
+    /// A strip of triangles over a zig-zag of vertices `(i, i % 2)`.
+    fn zigzag(n: usize) -> MeshGraph {
+        let pos = (0..n)
+            .map(|i| Point3::new(i as f64, (i % 2) as f64, 0.0))
+            .collect();
+        let tris = (0..n as u32 - 2).map(|i| [i, i + 1, i + 2]).collect();
+        MeshGraph::from_triangles(pos, tris)
+    }
+
+    #[test]
+    fn persistence_is_the_drop_to_the_saddle() {
+        let g = zigzag(9);
+        // Two peaks (f = 5 at 1, f = 3 at 6); vertex i touches i +- 1 and
+        // i +- 2, so the lower peak's super-level set first meets the higher
+        // one's at vertex 3 (f = 1.4, next to both 1 and 5).
+        let f = [4.0, 5.0, 4.0, 1.4, 1.0, 2.0, 3.0, 2.0, 0.0];
+        let c = persistent_maxima(&g, &f);
+        assert_eq!(c.len(), 2, "{c:?}");
+        assert_eq!(c[0].vertex, 1);
+        assert!((c[0].persistence - 5.0).abs() < 1e-12);
+        assert_eq!(c[1].vertex, 6);
+        assert!((c[1].persistence - 1.6).abs() < 1e-12);
+    }
+}
