@@ -176,6 +176,7 @@ impl LevelsArg {
     fn config(&self) -> Result<SkeletonConfig> {
         let config = SkeletonConfig {
             levels: self.levels,
+            ..SkeletonConfig::default()
         };
         // Refuse out-of-range values before any work is done.
         vocap::skeleton::Skeletonizer::new(config.clone()).map_err(|_| {
