@@ -5,7 +5,13 @@
 //! - **Centring**: for every node, the distance to the nearest point of the
 //!   true bone axes (every bone, body included), divided by that bone's
 //!   radius at that point (FORMATS.md 4: accuracy in limb radii). Means are
-//!   kept for all nodes, for tip nodes and for junction nodes (degree >= 3).
+//!   kept for all nodes, for tip nodes and for junction nodes (degree >= 3),
+//!   and for the nodes outside the body solid ("limb nodes"). Inside the
+//!   body the true axes do not say where a skeleton must run: a starfish's
+//!   disc has a pentagon of rim axes and a dome point, and a path from an arm
+//!   to the centre crosses bone-free space; a leg's axis starts inside the
+//!   torso, so torso nodes beside it are divided by the thin leg's radius.
+//!   The limb-node figure is the one where the truth is unambiguous.
 //! - **Tips**: |E_t| against the true number of visible tips; skeleton tips
 //!   are assigned to true visible tips by minimum total distance (Kuhn's
 //!   Hungarian method), a pair counting only within [`TIP_MATCH_RADII`] tip
@@ -49,6 +55,9 @@ pub struct TrueTip {
 pub struct SkeletonTruth {
     /// Every bone (body and limbs).
     pub bones: Vec<Capsule>,
+    /// Parallel to `bones`: true for a body bone (torso, hump, disc: no
+    /// limb's), whose union is the body solid.
+    pub body: Vec<bool>,
     /// Every limb tip, visible or tucked.
     pub tips: Vec<TrueTip>,
 }
@@ -84,13 +93,14 @@ impl SkeletonTruth {
 
     /// Bones named `<part>.<k>` and tips by name: a tip's radius is the
     /// distal radius of its limb's last bone (`<tip>.<largest k>`), or the
-    /// nearest bone's radius where no bone carries the tip's name.
+    /// nearest bone's radius where no bone carries the tip's name. A bone
+    /// whose part is no tip's name is body.
     fn new<'a>(
         bones: &[(&str, Capsule)],
         tips: impl Iterator<Item = (&'a str, Point3, bool)>,
     ) -> Self {
         let capsules: Vec<Capsule> = bones.iter().map(|(_, c)| *c).collect();
-        let tips = tips
+        let tips: Vec<TrueTip> = tips
             .map(|(name, position, visible)| {
                 let last = bones
                     .iter()
@@ -109,8 +119,16 @@ impl SkeletonTruth {
                 }
             })
             .collect();
+        let body = bones
+            .iter()
+            .map(|(bone, _)| {
+                let part = bone.rsplit_once('.').map_or(*bone, |(p, _)| p);
+                !tips.iter().any(|t: &TrueTip| t.name == part)
+            })
+            .collect();
         Self {
             bones: capsules,
+            body,
             tips,
         }
     }
@@ -118,6 +136,16 @@ impl SkeletonTruth {
     /// Number of visible tips: the true |E_t|.
     pub fn visible_tips(&self) -> usize {
         self.tips.iter().filter(|t| t.visible).count()
+    }
+
+    /// True when `p` is outside the body solid (the union of the body
+    /// bones); always true without body bones.
+    pub fn outside_body(&self, p: &Point3) -> bool {
+        self.bones
+            .iter()
+            .zip(&self.body)
+            .filter(|(_, b)| **b)
+            .all(|(c, _)| c.sdf(p) > 0.0)
     }
 
     /// Distance from `p` to the nearest point of any bone axis, divided by
@@ -169,6 +197,11 @@ pub struct SkeletonAccuracy {
     pub mean_node: f64,
     /// Largest node distance to the true axes, limb radii.
     pub max_node: f64,
+    /// Nodes outside the body solid (see the module doc).
+    pub limb_nodes: usize,
+    /// Mean over the nodes outside the body solid, limb radii (NaN
+    /// without any).
+    pub mean_limb_node: f64,
     /// Mean over tip nodes, limb radii (NaN without tips).
     pub mean_tip: f64,
     /// Mean over junction nodes, limb radii (NaN without junctions).
@@ -215,6 +248,9 @@ pub fn skeleton_accuracy(
     let n = skeleton.nodes.len();
     let distances: Vec<f64> = (0..n)
         .map(|i| truth.axis_distance_radii(&skeleton.node(i)))
+        .collect();
+    let outside: Vec<bool> = (0..n)
+        .map(|i| truth.outside_body(&skeleton.node(i)))
         .collect();
     let mut degree = vec![0usize; n];
     for [a, b] in &skeleton.edges {
@@ -286,6 +322,8 @@ pub fn skeleton_accuracy(
         nodes: n,
         junctions: degree.iter().filter(|&&d| d >= 3).count(),
         mean_node: mean(distances.iter().copied()),
+        limb_nodes: outside.iter().filter(|&&o| o).count(),
+        mean_limb_node: mean((0..n).filter(|&i| outside[i]).map(|i| distances[i])),
         max_node: distances.iter().copied().fold(0.0, f64::max),
         mean_tip: mean(tips.iter().map(|&t| distances[t as usize])),
         mean_junction: mean((0..n).filter(|&i| degree[i] >= 3).map(|i| distances[i])),
@@ -392,6 +430,7 @@ pub struct AccuracySummary {
     /// Missed visible tips over all frames.
     pub missed: usize,
     node: (f64, usize),
+    limb_node: (f64, usize),
     tip: (f64, usize),
     junction: (f64, usize),
     matched: (f64, usize),
@@ -414,6 +453,7 @@ impl AccuracySummary {
             }
         };
         add(&mut self.node, a.mean_node, a.nodes);
+        add(&mut self.limb_node, a.mean_limb_node, a.limb_nodes);
         add(&mut self.tip, a.mean_tip, a.tips_found);
         add(&mut self.junction, a.mean_junction, a.junctions);
         add(&mut self.matched, a.mean_match_radii(), a.matches.len());
@@ -432,6 +472,11 @@ impl AccuracySummary {
     /// Mean node distance to the true axes over all nodes, limb radii.
     pub fn mean_node(&self) -> f64 {
         ratio(self.node)
+    }
+
+    /// Mean over all nodes outside the body solid, limb radii.
+    pub fn mean_limb_node(&self) -> f64 {
+        ratio(self.limb_node)
     }
 
     /// Mean over all tip nodes, limb radii.

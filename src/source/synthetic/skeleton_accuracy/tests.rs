@@ -65,6 +65,7 @@ fn a_node_on_the_axis_is_zero_radii_off_and_half_a_radius_off_is_half() {
 #[test]
 fn the_tip_radius_is_the_distal_radius_of_the_limbs_last_bone() {
     let t = truth();
+    assert_eq!(t.body, [true, false, false], "body.1 is body, arm.k limb");
     assert_eq!(t.tips[0].radius, 0.05);
     assert_eq!(t.visible_tips(), 1);
 }
@@ -110,6 +111,10 @@ fn means_are_kept_apart_for_tips_and_junctions() {
     let expected = (0.0 + 0.5 + 1.0 + 0.0 + 0.5) / 5.0;
     assert!((a.mean_node - expected).abs() < 1e-12, "{}", a.mean_node);
     assert_eq!(a.max_node, 1.0);
+    // Only node 0 is inside the body ball (radius 0.2): the limb nodes
+    // are 1 to 4, at 0.5, 1.0, 0 and 0.5.
+    assert_eq!(a.limb_nodes, 4);
+    assert!((a.mean_limb_node - 2.0 / 4.0).abs() < 1e-12);
 }
 
 #[test]
@@ -152,6 +157,7 @@ fn tips_are_assigned_by_least_total_distance() {
             radius,
             radius,
         )],
+        body: vec![false],
         tips: vec![tip("a", 0.0), tip("b", 0.5)],
     };
     let s = skeleton(
