@@ -153,6 +153,11 @@ fn excused(what: &str, kind: CreatureKind, figure: Figure, all: bool) -> bool {
         .any(|&(w, k, f, _)| w == what && k == kind && f == figure)
 }
 
+/// `value <= target`, false for NaN (a figure with nothing to average).
+fn within(value: f64, target: f64) -> bool {
+    value <= target
+}
+
 /// What the targets say of a summary: the failures, empty when
 /// every asserted target holds. The mean over nodes outside the body is
 /// held to the node target; `all` also asserts the mean over every node
@@ -174,16 +179,16 @@ fn misses(
     if sum.spurious_at_bumps > 0 {
         out.push("a bump became a tip");
     }
-    if !(sum.mean_limb_node() <= targets.0) {
+    if !within(sum.mean_limb_node(), targets.0) {
         out.push("limb nodes off-axis");
     }
-    if !(sum.mean_tip() <= targets.1) && !excused(what, kind, Figure::Tip, all) {
+    if !within(sum.mean_tip(), targets.1) && !excused(what, kind, Figure::Tip, all) {
         out.push("tips off-axis");
     }
-    if !(sum.mean_junction() <= targets.2) && !excused(what, kind, Figure::Junction, all) {
+    if !within(sum.mean_junction(), targets.2) && !excused(what, kind, Figure::Junction, all) {
         out.push("junctions off-axis (or none)");
     }
-    if all && !(sum.mean_node() <= targets.0) {
+    if all && !within(sum.mean_node(), targets.0) {
         out.push("nodes (body included) off-axis");
     }
     out
@@ -546,11 +551,19 @@ fn ascii_ply(path: &Path, vertices: &[[&str; 3]], faces: &[[u32; 3]]) {
     fs::write(path, text).unwrap();
 }
 
+/// A bad PLY: name, vertex coordinates as written, faces, expected message.
+type PlyCase = (
+    &'static str,
+    Vec<[&'static str; 3]>,
+    Vec<[u32; 3]>,
+    &'static str,
+);
+
 #[test]
 fn input_that_cannot_be_a_surface_is_refused_naming_the_file() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("never.json");
-    let cases: [(&str, Vec<[&str; 3]>, Vec<[u32; 3]>, &str); 3] = [
+    let cases: [PlyCase; 3] = [
         ("empty", vec![], vec![], "0 triangle"),
         (
             "single",

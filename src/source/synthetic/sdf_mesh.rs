@@ -161,7 +161,7 @@ pub fn rough_sdf_mesh(bones: &[Bone], voxel: f64, roughness: &Roughness) -> Roug
     let mut mesh = field_mesh(&bounds, voxel, sdf);
     let amplitude = roughness.noise_voxels * voxel;
     if amplitude != 0.0 && amplitude.is_finite() {
-        let key = stream_key(roughness.seed, &[0x6e6f_6973_65]);
+        let key = stream_key(roughness.seed, &[0x006e_6f69_7365]);
         let h = 0.25 * voxel;
         mesh.vertices.par_iter_mut().enumerate().for_each(|(i, v)| {
             let n = gradient(&sdf, v, h);
