@@ -370,6 +370,14 @@ fn carved_summary(
             skeleton.tips.len(),
             "report.json and the skeleton file agree on |E_t|"
         );
+        assert!(
+            frame["skeleton"]["timings"]["per_tip_ms"].as_f64().unwrap() > 0.0
+                && frame["times"]["skeleton_s"].as_f64().unwrap() > 0.0
+                && frame["skeleton"]["levels"].as_u64().unwrap() >= 3
+                && frame["skeleton"]["flags"].is_array(),
+            "report.json has the skeleton's timings, levels and flags: {}",
+            frame["skeleton"]
+        );
         let truth_frame = truth.frames.iter().find(|f| f.frame == index).unwrap();
         let a = skeleton_accuracy(&skeleton, &SkeletonTruth::from_frame(truth_frame), &[]);
         eprintln!(

@@ -224,9 +224,9 @@ impl fmt::Display for ProcessReport {
         if !histogram.is_empty() {
             let parts: Vec<String> = histogram
                 .iter()
-                .map(|(t, n)| format!("{t} in {n}"))
+                .map(|(t, n)| format!("{t} in {n} frame(s)"))
                 .collect();
-            writeln!(f, "  limb tips          {} frame(s)", parts.join(", "))?;
+            writeln!(f, "  limb tips          |E_t| = {}", parts.join(", "))?;
         }
         let flagged = self
             .frames
