@@ -13,11 +13,17 @@
 //! ```
 //! (default 12 frames per creature, spread over the 4 s cycle).
 
+use vocap::carve::{CarveConfig, Carver};
 use vocap::geometry::{Capsule, Mesh, Point3};
+use vocap::segment::{Background, SegmentConfig, Segmenter};
 use vocap::skeleton::{Skeleton, SkeletonConfig, Skeletonizer};
 use vocap::source::synthetic::creature::measure::default_voxel;
 use vocap::source::synthetic::creature::{CYCLE_S, Creature, CreatureKind};
+use vocap::source::synthetic::render::Renderer;
 use vocap::source::synthetic::sdf_mesh::{sdf_mesh, sdf_mesh_with};
+use vocap::source::synthetic::stage::{StageConfig, stage_cameras};
+use vocap::source::{CameraFrame, FrameSet, nominal_timestamp_ns};
+use vocap::surface::{SurfaceConfig, Surfacer};
 
 /// Distance from `p` to the nearest bone axis, in that bone's radius there.
 fn axis_distance(capsules: &[Capsule], p: &Point3) -> f64 {
@@ -80,6 +86,10 @@ fn bumpy(p: &Point3) -> f64 {
 }
 
 fn main() -> anyhow::Result<()> {
+    tracing_subscriber::fmt()
+        .with_env_filter(tracing_subscriber::EnvFilter::from_default_env())
+        .with_writer(std::io::stderr)
+        .init();
     let args: Vec<String> = std::env::args().skip(1).collect();
     let frames: usize = args
         .iter()
@@ -87,18 +97,66 @@ fn main() -> anyhow::Result<()> {
         .map(|s| s.parse())
         .transpose()?
         .unwrap_or(12);
+    let carved = args.iter().any(|a| a == "--carved");
     let skel = Skeletonizer::new(SkeletonConfig::default())?;
+    let stage = StageConfig::default();
+    let cams = stage_cameras(&stage)?;
+    let renderer = Renderer::new(cams.clone(), stage.seed);
+    let backgrounds: Vec<Background> = (0..cams.len())
+        .map(|c| Background::from_plate(cams[c].name.clone(), renderer.clean_plate(c, stage.seed)))
+        .collect();
+    let segmenter = Segmenter::new(SegmentConfig::default(), backgrounds);
+    let mut carver = Carver::new(CarveConfig::default(), cams.clone(), stage.volume)?;
+    let surfacer = Surfacer::new(SurfaceConfig::default())?;
+    // The volume pipeline's mesh of a pose (20 cameras, default settings).
+    let mut carve =
+        |pose: &vocap::source::synthetic::CreaturePose, i: usize| -> anyhow::Result<Mesh> {
+            let images = renderer.render_frame_set(&pose.bones, i);
+            let ts = nominal_timestamp_ns(i, 30.0);
+            let set = FrameSet {
+                index: i,
+                timestamp_ns: ts,
+                frames: images
+                    .into_iter()
+                    .map(|image| {
+                        Some(CameraFrame {
+                            image: std::sync::Arc::new(image),
+                            timestamp_ns: ts,
+                            sequence: Some(i as u64),
+                            frame: i,
+                        })
+                    })
+                    .collect(),
+            };
+            let masks = segmenter.process(&set)?;
+            let carving = carver.process(&masks)?;
+            Ok(surfacer.process(&carving.occupancy)?.mesh)
+        };
+    println!(
+        "{} meshes, default skeleton settings; distances in bone radii",
+        if carved {
+            "carved (20 cameras)"
+        } else {
+            "true-SDF"
+        }
+    );
     println!(
         "{:<16} {:>7} {:>9} {:>7} {:>7} {:>7} {:>5} {:>7} {:>7} {:>7} {:>7}",
         "mesh", "tris", "tips ok", "all", "tip", "junct", "nj", "graph", "tips", "per-tip", "merge"
     );
-    let cases: Vec<(CreatureKind, bool)> = vec![
+    let mut cases: Vec<(CreatureKind, bool)> = vec![
         (CreatureKind::Starfish, false),
         (CreatureKind::Starfish, true),
         (CreatureKind::Quadruped, false),
         (CreatureKind::Biped, false),
         (CreatureKind::Tarantula, false),
     ];
+    if carved {
+        cases.retain(|c| !c.1);
+    }
+    if let Ok(only) = std::env::var("SKELETON_ONLY") {
+        cases.retain(|c| c.0.name() == only);
+    }
     for (kind, noisy) in cases {
         let creature = Creature::new(kind, 1.0)?;
         let (mut ok, mut all, mut tip, mut junct, mut nj, mut tris) = (0, 0.0, 0.0, 0.0, 0, 0);
@@ -109,7 +167,9 @@ fn main() -> anyhow::Result<()> {
             let pose = creature.pose(t);
             let capsules: Vec<Capsule> = pose.bones.iter().map(|b| b.capsule).collect();
             let voxel = default_voxel(&pose);
-            let mesh: Mesh = if noisy {
+            let mesh: Mesh = if carved {
+                carve(&pose, f)?
+            } else if noisy {
                 sdf_mesh_with(&capsules, voxel, bumpy)
             } else {
                 sdf_mesh(&capsules, voxel)
@@ -117,7 +177,29 @@ fn main() -> anyhow::Result<()> {
             tris += mesh.triangles.len();
             let out = skel.process(&mesh, f)?;
             let s = &out.skeleton;
-            counts.push(s.tips.len());
+            if std::env::var_os("SKELETON_DETAIL").is_some() && f == 0 {
+                let mut degree = vec![0usize; s.nodes.len()];
+                for e in &s.edges {
+                    degree[e[0] as usize] += 1;
+                    degree[e[1] as usize] += 1;
+                }
+                for i in 0..s.nodes.len() {
+                    let p = s.node(i);
+                    println!(
+                        "  node {i:>3} deg {} tip {} at ({:.3}, {:.3}, {:.3}) r {:.4} cost {:.6}: {:.3} radii",
+                        degree[i],
+                        s.tips.contains(&(i as u32)),
+                        p.x,
+                        p.y,
+                        p.z,
+                        s.info[i].radius,
+                        s.info[i].cost,
+                        axis_distance(&capsules, &p)
+                    );
+                }
+                println!("  edges {:?}", s.edges);
+            }
+            counts.push((s.tips.len(), pose.visible_tips()));
             if s.tips.len() == pose.visible_tips() {
                 ok += 1;
             }

@@ -39,6 +39,8 @@ pub(crate) struct Dijkstra {
     /// Distance of every vertex from the sources of the last run, session
     /// units; `f64::INFINITY` where unreachable.
     pub dist: Vec<f64>,
+    /// The vertices settled by the last run, in order of distance.
+    pub order: Vec<u32>,
     heap: BinaryHeap<Entry>,
 }
 
@@ -46,8 +48,16 @@ impl Dijkstra {
     /// Geodesic (shortest edge path) distance from the nearest of `sources`
     /// to every vertex of `graph`, into [`Dijkstra::dist`].
     pub fn run(&mut self, graph: &MeshGraph, sources: &[u32]) -> &[f64] {
+        self.run_bounded(graph, sources, f64::INFINITY)
+    }
+
+    /// Like [`Dijkstra::run`], stopping once every vertex within `limit`
+    /// is settled: their distances are exact, farther vertices keep
+    /// `f64::INFINITY` or an upper bound.
+    pub fn run_bounded(&mut self, graph: &MeshGraph, sources: &[u32], limit: f64) -> &[f64] {
         self.dist.clear();
         self.dist.resize(graph.len(), f64::INFINITY);
+        self.order.clear();
         self.heap.clear();
         for &s in sources {
             self.dist[s as usize] = 0.0;
@@ -58,6 +68,10 @@ impl Dijkstra {
             if d > self.dist[vertex as usize] {
                 continue;
             }
+            if d > limit {
+                break;
+            }
+            self.order.push(vertex);
             for k in graph.range(vertex) {
                 let u = graph.adj[k] as usize;
                 let nd = d + graph.weight[k];

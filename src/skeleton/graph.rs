@@ -34,6 +34,12 @@ pub(crate) struct MeshGraph {
     pub tri_edges: Vec<[u32; 3]>,
     /// Mean edge length, session units.
     pub mean_edge: f64,
+    /// Longest edge, session units.
+    pub max_edge: f64,
+    /// CSR offsets of the triangles around each vertex.
+    pub tri_offsets: Vec<u32>,
+    /// Triangles around each vertex, ascending.
+    pub vertex_tris: Vec<u32>,
 }
 
 /// What validation found besides the graph.
@@ -231,6 +237,24 @@ impl MeshGraph {
                 ]
             })
             .collect();
+        let max_edge = weight.iter().copied().fold(0.0, f64::max);
+        let mut tri_offsets = vec![0u32; n + 1];
+        for t in &triangles {
+            for &v in t {
+                tri_offsets[v as usize + 1] += 1;
+            }
+        }
+        for v in 0..n {
+            tri_offsets[v + 1] += tri_offsets[v];
+        }
+        let mut fill = tri_offsets.clone();
+        let mut vertex_tris = vec![0u32; tri_offsets[n] as usize];
+        for (t, tri) in triangles.iter().enumerate() {
+            for &v in tri {
+                vertex_tris[fill[v as usize] as usize] = t as u32;
+                fill[v as usize] += 1;
+            }
+        }
         let mean_edge = if edges.is_empty() {
             0.0
         } else {
@@ -245,6 +269,9 @@ impl MeshGraph {
             triangles,
             tri_edges,
             mean_edge,
+            max_edge,
+            tri_offsets,
+            vertex_tris,
         }
     }
 }

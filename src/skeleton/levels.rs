@@ -115,10 +115,11 @@ enum Side {
 }
 
 /// The skeleton from tip `tips[own]`, given the geodesic distance `d` from
-/// it.
+/// it and the vertices in order of `d`.
 pub(crate) fn tip_skeleton(
     graph: &MeshGraph,
     d: &[f64],
+    order: &[u32],
     tips: &[u32],
     own: usize,
     params: &LevelParams,
@@ -314,7 +315,8 @@ pub(crate) fn tip_skeleton(
     // Nodes: the tip, kept rings, then bands that need one.
     let tip_vertex = tips[own];
     let tip_band = band_root[tip_vertex as usize];
-    let (tip_pos, tip_info, tip_level) = cap_centre(graph, d, tip_vertex, params.cap_factor);
+    let (tip_pos, tip_info, tip_level) =
+        cap_centre_full(graph, d, order, tip_vertex, params.cap_factor);
     let mut nodes = vec![SkelNode {
         pos: tip_pos,
         info: tip_info,
@@ -491,56 +493,60 @@ fn splice_inside_cap(skel: &mut TipSkeleton) {
     }
 }
 
-/// The centre of the end cap at `tip`: the centroid of the contour
-/// `d = s` for the smallest `s` (in steps of half an edge) with
-/// `s >= factor (pi / 2) r(s)`, `r` the contour's mean radius (the cap's
-/// equator for `factor = 1`). Returns the position, the ring's info and
-/// `s`.
+/// The centre of the end cap around the source of `d`: the centroid of
+/// the contour `d = s` for the smallest `s` (in steps of half an edge) with
+/// `s >= factor (pi / 2) r(s)` and `s >= 1.5` mean edges, `r` the
+/// contour's mean radius (the cap's equator for `factor = 1`). `order` lists the vertices by increasing
+/// `d`, exact up to `reach`; the search stops at `max_s`. Returns the
+/// position, the ring's info and `s`, or `None` when the condition is not
+/// met before `reach` (or `max_s`).
 pub(crate) fn cap_centre(
     graph: &MeshGraph,
     d: &[f64],
-    tip: u32,
+    order: &[u32],
     factor: f64,
-) -> (Point3, NodeInfo, f64) {
-    let dmax = d.iter().copied().fold(0.0, f64::max);
-    let step = (0.5 * graph.mean_edge)
-        .max(dmax * 1e-4)
-        .max(f64::MIN_POSITIVE);
-    let mut limit = 16.0 * graph.mean_edge;
-    let mut prev: Option<(f64, Point3, f64)> = None;
-    let mut candidates: Vec<(f64, f64, usize)> = Vec::new();
-    let mut scanned = 0.0;
-    let mut s = step;
-    let mut segs: Vec<(Point3, f64)> = Vec::new();
+    reach: f64,
+    max_s: f64,
+) -> Option<(Point3, NodeInfo, f64)> {
+    let step = (0.5 * graph.mean_edge).max(f64::MIN_POSITIVE);
+    let stop = max_s.min(reach - 2.0 * graph.max_edge);
     let half_pi = std::f64::consts::FRAC_PI_2;
-    while s < 0.5 * dmax {
-        if s >= scanned {
-            limit = limit.max(2.0 * s);
-            candidates.clear();
-            for (t, tri) in graph.triangles.iter().enumerate() {
-                let v = tri.map(|x| d[x as usize]);
-                let lo = v[0].min(v[1]).min(v[2]);
-                if lo < limit {
-                    candidates.push((lo, v[0].max(v[1]).max(v[2]), t));
+    let min_s = 1.5 * graph.mean_edge;
+    let mut added = vec![false; graph.triangles.len()];
+    let mut cands: Vec<(f64, f64, u32)> = Vec::new();
+    let mut next = 0;
+    let mut prev: Option<(f64, Point3, f64)> = None;
+    let mut segs: Vec<(Point3, f64)> = Vec::new();
+    let mut s = step;
+    while s < stop {
+        while next < order.len() && d[order[next] as usize] < s {
+            let v = order[next] as usize;
+            for k in graph.tri_offsets[v] as usize..graph.tri_offsets[v + 1] as usize {
+                let t = graph.vertex_tris[k] as usize;
+                if !added[t] {
+                    added[t] = true;
+                    let x = graph.triangles[t].map(|v| d[v as usize]);
+                    cands.push((x[0].min(x[1]).min(x[2]), x[0].max(x[1]).max(x[2]), t as u32));
                 }
             }
-            scanned = limit;
+            next += 1;
         }
+        cands.retain(|c| c.1 >= s);
         segs.clear();
         let mut acc = RingAccum::default();
-        for &(lo, hi, t) in &candidates {
-            if !(lo < s && s <= hi) {
+        for &(lo, _, t) in &cands {
+            if lo >= s {
                 continue;
             }
-            let tri = graph.triangles[t];
+            let tri = graph.triangles[t as usize];
             let mut pts = [Point3::origin(); 2];
             let mut k = 0;
             for e in 0..3 {
                 let (a, b) = (tri[e] as usize, tri[(e + 1) % 3] as usize);
                 let (da, db) = (d[a], d[b]);
                 if (da < s) != (db < s) && k < 2 {
-                    let t = ((s - da) / (db - da)).clamp(0.0, 1.0);
-                    pts[k] = graph.pos[a] + (graph.pos[b] - graph.pos[a]) * t;
+                    let f = ((s - da) / (db - da)).clamp(0.0, 1.0);
+                    pts[k] = graph.pos[a] + (graph.pos[b] - graph.pos[a]) * f;
                     k += 1;
                 }
             }
@@ -551,35 +557,43 @@ pub(crate) fn cap_centre(
                 segs.push((mid, len));
             }
         }
-        let c = acc.centroid();
-        for (m, len) in &segs {
-            acc.dist += (m - c).norm() * len;
-        }
-        let info = acc.info();
-        let g = s - factor * half_pi * info.radius;
-        if acc.weight > 0.0 && g >= 0.0 {
-            if let Some((gp, cp, sp)) = prev {
-                let f = gp / (gp - g);
-                return (cp + (c - cp) * f, info, sp + (s - sp) * f);
-            }
-            return (c, info, s);
-        }
         if acc.weight > 0.0 {
+            let c = acc.centroid();
+            for (m, len) in &segs {
+                acc.dist += (m - c).norm() * len;
+            }
+            let info = acc.info();
+            let g = s - factor * half_pi * info.radius;
+            // Below ~1.5 edges the contour is a vertex fan, its radius
+            // meaningless.
+            if g >= 0.0 && s >= min_s {
+                return Some(match prev {
+                    Some((gp, cp, sp)) => {
+                        let f = gp / (gp - g);
+                        (cp + (c - cp) * f, info, sp + (s - sp) * f)
+                    }
+                    None => (c, info, s),
+                });
+            }
             prev = Some((g, c, s));
         }
         s += step;
     }
-    match prev {
-        Some((_, c, s)) => (
-            c,
-            NodeInfo {
-                cost: 0.0,
-                frame: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
-                radius: 0.0,
-            },
-            s,
-        ),
-        None => (
+    None
+}
+
+/// [`cap_centre`] with a full distance field, falling back to the last
+/// contour (or the source vertex) when the condition is never met.
+fn cap_centre_full(
+    graph: &MeshGraph,
+    d: &[f64],
+    order: &[u32],
+    tip: u32,
+    factor: f64,
+) -> (Point3, NodeInfo, f64) {
+    let dmax = d.iter().copied().fold(0.0, f64::max);
+    cap_centre(graph, d, order, factor, f64::INFINITY, 0.5 * dmax).unwrap_or_else(|| {
+        (
             graph.pos[tip as usize],
             NodeInfo {
                 cost: 0.0,
@@ -587,6 +601,6 @@ pub(crate) fn cap_centre(
                 radius: 0.0,
             },
             0.0,
-        ),
-    }
+        )
+    })
 }

@@ -338,8 +338,9 @@ fn trim_past(chain: &mut Vec<&SkelNode>, from: Point3, to: Point3) {
     }
 }
 
-/// The skeleton of a mesh with one tip: the path from it to the farthest
-/// node of its tree.
+/// The skeleton of a mesh with one tip (no limb stands out: a blob, a
+/// torus): the path from it to the farthest node of its tree, whose end is
+/// reported as a second tip so the leaves are the tips.
 fn single_chain(skel: &TipSkeleton) -> Merged {
     let n = skel.nodes.len();
     let mut parent = vec![u32::MAX; n];
@@ -364,7 +365,11 @@ fn single_chain(skel: &TipSkeleton) -> Merged {
     }
     path.reverse();
     let mut out = Merged {
-        tips: vec![0],
+        tips: if path.len() > 1 {
+            vec![0, path.len() as u32 - 1]
+        } else {
+            vec![0]
+        },
         ..Merged::default()
     };
     for (i, &v) in path.iter().enumerate() {

@@ -11,14 +11,32 @@
 //! This file is the contract between the stage and its users (the pipeline,
 //! the CLI, the Spine): [`Skeletonizer::process`] turns a [`Mesh`] into a
 //! [`Skeleton`]; [`Skeleton`] serializes as `skeletons/<i>.json`
-//! (FORMATS.md).
+//! (FORMATS.md). The steps live in submodules:
+//!
+//! - `graph`: the CSR mesh graph and the validation of the mesh (flags).
+//! - `geodesic`: Dijkstra with reused buffers (bounded or whole).
+//! - `tips`: AGD from farthest-point base points, persistent maxima.
+//! - `levels`: the per-tip level-set skeleton (exact contours, rings,
+//!   fragments, junction and end bands, end-cap centres, cycle breaking).
+//! - `ring`: ring cost, radius and frame from the scatter matrix.
+//! - `merge`: topology matching of the per-tip trees into one.
+//! - `centre`: junctions re-centred on the inscribed ball.
+//!
+//! Determinism: every parallel step (AGD base points, tip candidates,
+//! per-tip skeletons) computes independent results collected in index
+//! order, and every choice is tie-broken by index, so the skeleton is
+//! bit-identical whatever the thread count.
 
+mod centre;
 mod geodesic;
 mod graph;
 mod levels;
 mod merge;
 mod ring;
 mod tips;
+
+#[cfg(test)]
+mod tests;
 
 use crate::geometry::{Mesh, Point3, Vector3};
 use geodesic::Dijkstra;
@@ -42,14 +60,16 @@ pub struct SkeletonConfig {
     /// (default 2.5: wide enough that every level set closes a ring around
     /// the thinnest limb).
     pub level_width_edges: f64,
-    /// Base points of the approximate average geodesic distance, chosen by
+    /// Base points of the approximate average geodesic distance, spread by
     /// farthest-point sampling (Hilaga et al. 2001; default 8).
     pub agd_samples: usize,
     /// A limb tip's significance: the persistence of its AGD maximum (the
     /// AGD drop to the saddle where it joins a higher maximum, about the
     /// limb's length beyond the body) must reach this many local limb radii
-    /// (the radius of the tip's end cap; default 2, the issue's "limbs
-    /// shorter than ~2 local radii are no limbs").
+    /// (the radius of the tip's end cap; default 1.5: the issue's "limbs
+    /// shorter than ~2 local radii are no limbs", the AGD growing a little
+    /// slower than the distance along a limb). The quadruped's hump scores
+    /// below 0.6, the biped's head about 1.9.
     pub tip_radii: f64,
     /// ... and this fraction of the mesh's geodesic radius (half its
     /// geodesic diameter; default 0.1), so noise on a fat body is no limb.
@@ -61,9 +81,16 @@ pub struct SkeletonConfig {
     /// `cap_factor (pi / 2) r` from the tip, `r` the contour's radius: the
     /// end cap's equator for 1; default 1.1, just past it on the axis.
     pub cap_factor: f64,
-    /// Junctions joined by a limb shorter than this many ring radii are one
-    /// metanode (default 1).
+    /// Junctions joined by a limb shorter than this many ring radii (in a
+    /// per-tip tree), or than this times the sum of their inscribed-ball
+    /// radii (after re-centring), are one metanode (default 1).
     pub metanode_radii: f64,
+    /// Re-centre junctions on the largest inscribed ball near them (the
+    /// distance field) and drop the limb nodes inside it (default true).
+    pub recentre: bool,
+    /// Limb nodes closer to a re-centred junction than this many ball radii
+    /// are dropped (default 1).
+    pub junction_ball: f64,
 }
 
 impl Default for SkeletonConfig {
@@ -72,11 +99,13 @@ impl Default for SkeletonConfig {
             levels: None,
             level_width_edges: 2.5,
             agd_samples: 8,
-            tip_radii: 2.0,
+            tip_radii: 1.5,
             tip_body_fraction: 0.1,
             fragment: 0.2,
             cap_factor: 1.1,
             metanode_radii: 1.0,
+            recentre: true,
+            junction_ball: 1.0,
         }
     }
 }
@@ -249,6 +278,7 @@ impl Skeletonizer {
             ("tip_body_fraction", config.tip_body_fraction),
             ("fragment", config.fragment),
             ("metanode_radii", config.metanode_radii),
+            ("junction_ball", config.junction_ball),
         ];
         for (key, value) in non_negative {
             if !(value.is_finite() && value >= 0.0) {
@@ -283,15 +313,8 @@ impl Skeletonizer {
         let graph_ms = ms(t0);
 
         let t1 = Instant::now();
-        let mut dj = Dijkstra::default();
-        let agd = tips::average_geodesic(&graph, cfg.agd_samples, &mut dj);
-        // Geodesic diameter estimate: the farthest pair among the FPS.
-        let diameter = dj
-            .dist
-            .iter()
-            .copied()
-            .fold(0.0, f64::max)
-            .max(agd.iter().copied().fold(0.0, f64::max));
+        // Geodesic diameter estimate: the farthest distance from a base.
+        let (agd, diameter) = tips::average_geodesic(&graph, cfg.agd_samples);
         let width = match cfg.levels {
             Some(n) => diameter / n as f64,
             None => cfg.level_width_edges * graph.mean_edge,
@@ -306,22 +329,68 @@ impl Skeletonizer {
         // Significance: against the body first (cheap), then against the
         // tip's own end-cap radius.
         let body_floor = cfg.tip_body_fraction * 0.5 * diameter;
+        for c in candidates
+            .iter()
+            .filter(|c| c.persistence < body_floor)
+            .take(4)
+        {
+            let p = graph.pos[c.vertex as usize];
+            tracing::debug!(
+                frame,
+                x = p.x,
+                y = p.y,
+                z = p.z,
+                persistence = c.persistence,
+                body_floor,
+                "tip candidate below the body floor"
+            );
+        }
         let mut shortlist: Vec<tips::TipCandidate> = candidates
             .iter()
             .copied()
             .filter(|c| c.persistence >= body_floor)
             .take(merge::MAX_TIPS)
             .collect();
+        // Each candidate's end-cap radius, from a Dijkstra bounded to the
+        // cap (doubled until the cap's equator is inside).
         let caps: Vec<(f64, f64)> = shortlist
             .par_iter()
             .map_init(Dijkstra::default, |dj, c| {
-                let d = dj.run(&graph, &[c.vertex]);
-                let (_, info, s) = levels::cap_centre(&graph, d, c.vertex, cfg.cap_factor);
-                (info.radius, s)
+                let mut reach = 24.0 * graph.mean_edge + 2.0 * graph.max_edge;
+                loop {
+                    dj.run_bounded(&graph, &[c.vertex], reach);
+                    let max_s = 0.5 * diameter;
+                    if let Some((_, info, s)) = levels::cap_centre(
+                        &graph,
+                        &dj.dist,
+                        &dj.order,
+                        cfg.cap_factor,
+                        reach,
+                        max_s,
+                    ) {
+                        return (info.radius, s);
+                    }
+                    if reach > diameter {
+                        return (0.0, 0.0);
+                    }
+                    reach *= 2.0;
+                }
             })
             .collect();
         let mut keep = Vec::new();
         for (c, (radius, _)) in shortlist.drain(..).zip(caps) {
+            let p = graph.pos[c.vertex as usize];
+            tracing::debug!(
+                frame,
+                x = p.x,
+                y = p.y,
+                z = p.z,
+                persistence = c.persistence,
+                radius,
+                body_floor,
+                kept = c.persistence >= cfg.tip_radii * radius,
+                "tip candidate"
+            );
             if c.persistence >= cfg.tip_radii * radius {
                 keep.push(c);
             }
@@ -333,14 +402,25 @@ impl Skeletonizer {
         let skels: Vec<TipSkeleton> = (0..tip_vertices.len())
             .into_par_iter()
             .map_init(Dijkstra::default, |dj, k| {
-                let d = dj.run(&graph, &[tip_vertices[k]]);
-                levels::tip_skeleton(&graph, d, &tip_vertices, k, &params)
+                dj.run(&graph, &[tip_vertices[k]]);
+                levels::tip_skeleton(&graph, &dj.dist, &dj.order, &tip_vertices, k, &params)
             })
             .collect();
         let per_tip_ms = ms(t2);
 
         let t3 = Instant::now();
         let merged = merge::merge(&skels, cfg.metanode_radii);
+        let merged = if cfg.recentre {
+            centre::refine_junctions(
+                merged,
+                &graph.pos,
+                graph.mean_edge,
+                cfg.junction_ball,
+                cfg.metanode_radii,
+            )
+        } else {
+            merged
+        };
         let mut flags = report.flags.clone();
         if report.genus > 0 || skels.iter().any(|s| s.broke_cycles) {
             flags.push(SkeletonFlag::Loop);

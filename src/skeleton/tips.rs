@@ -14,6 +14,7 @@
 
 use super::geodesic::Dijkstra;
 use super::graph::MeshGraph;
+use rayon::prelude::*;
 
 /// A local maximum of the AGD.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -28,11 +29,15 @@ pub(crate) struct TipCandidate {
 }
 
 /// The AGD of every vertex, approximated as the mean geodesic distance to
-/// `samples` base points chosen by farthest-point sampling (the first is
-/// the vertex of largest `x + y + z`, a deterministic extreme point).
-pub(crate) fn average_geodesic(graph: &MeshGraph, samples: usize, dj: &mut Dijkstra) -> Vec<f64> {
+/// `samples` base points spread by farthest-point sampling (Euclidean, so
+/// the base points are known before any Dijkstra and their Dijkstras run
+/// in parallel; the first is the vertex of largest `x + y + z`). Also
+/// returns the largest geodesic distance found (a lower bound of the
+/// geodesic diameter).
+pub(crate) fn average_geodesic(graph: &MeshGraph, samples: usize) -> (Vec<f64>, f64) {
     let n = graph.len();
-    let mut agd = vec![0.0; n];
+    let samples = samples.clamp(1, n.max(1));
+    let mut bases = Vec::with_capacity(samples);
     let mut nearest = vec![f64::INFINITY; n];
     let mut base = (0..n)
         .max_by(|&a, &b| {
@@ -42,22 +47,32 @@ pub(crate) fn average_geodesic(graph: &MeshGraph, samples: usize, dj: &mut Dijks
                 .then(b.cmp(&a))
         })
         .unwrap_or(0);
-    let samples = samples.max(1);
     for _ in 0..samples {
-        let d = dj.run(graph, &[base as u32]);
-        for v in 0..n {
-            let dv = if d[v].is_finite() { d[v] } else { 0.0 };
-            agd[v] += dv;
-            nearest[v] = nearest[v].min(dv);
+        bases.push(base as u32);
+        let p = graph.pos[base];
+        for (v, near) in nearest.iter_mut().enumerate() {
+            *near = near.min((graph.pos[v] - p).norm_squared());
         }
-        // Next base: the vertex farthest from every base so far.
         base = (0..n)
             .max_by(|&a, &b| nearest[a].total_cmp(&nearest[b]).then(b.cmp(&a)))
             .unwrap_or(0);
     }
+    let fields: Vec<Vec<f64>> = bases
+        .par_iter()
+        .map_init(Dijkstra::default, |dj, &b| dj.run(graph, &[b]).to_vec())
+        .collect();
+    let mut agd = vec![0.0; n];
+    let mut far = 0.0f64;
+    for field in &fields {
+        for (a, &d) in agd.iter_mut().zip(field) {
+            let d = if d.is_finite() { d } else { 0.0 };
+            *a += d;
+            far = far.max(d);
+        }
+    }
     let k = samples as f64;
     agd.iter_mut().for_each(|a| *a /= k);
-    agd
+    (agd, far)
 }
 
 /// Every local maximum of `f` over the graph with its persistence (0-dim

@@ -1,0 +1,273 @@
+//! Re-centring junctions with the distance field (issue 4, "re-centring
+//! tip and junction nodes with the distance field").
+//!
+//! A level set through a junction is no cross-section of any limb, so the
+//! band centroid a junction starts from lies off every axis. The junction
+//! is moved to the centre of the largest ball inscribed in the surface near
+//! it (a point of the medial axis where the limbs' axes meet): gradient
+//! ascent of the distance to the nearest mesh vertex, with a soft minimum
+//! so the step follows the medial ridge. The limb nodes inside that ball
+//! are dropped (their rings cross the junction, not a limb), and junctions
+//! whose balls contain each other's centres become one node (a metanode).
+
+use super::levels::Dsu;
+use super::merge::Merged;
+use crate::geometry::{Point3, Vector3};
+
+/// Gradient-ascent steps of [`inscribed_centre`].
+const STEPS: usize = 24;
+
+/// The centre and radius of the largest inscribed ball found by gradient
+/// ascent from `start`, the distance field sampled at `vertices` (world
+/// frame, session units). `softness` (session units, about an edge
+/// length) blends the nearest vertices into the ascent direction.
+pub(crate) fn inscribed_centre(vertices: &[Point3], start: Point3, softness: f64) -> (Point3, f64) {
+    let nearest = |p: &Point3, set: &[Point3]| {
+        set.iter()
+            .map(|v| (v - p).norm_squared())
+            .fold(f64::INFINITY, f64::min)
+            .sqrt()
+    };
+    let r0 = nearest(&start, vertices);
+    if !r0.is_finite() || r0 <= 0.0 {
+        return (start, r0.max(0.0));
+    }
+    // Only vertices within 3 r0 can be nearest to a point of the search
+    // (moves stay within r0 of the start, radii within 2 r0).
+    let reach = (3.0 * r0 + 2.0 * softness).powi(2);
+    let local: Vec<Point3> = vertices
+        .iter()
+        .filter(|v| (*v - start).norm_squared() <= reach)
+        .copied()
+        .collect();
+    let tau = softness.max(1e-12);
+    let mut p = start;
+    let mut r = r0;
+    let mut step = 0.3 * r0;
+    for _ in 0..STEPS {
+        // Soft-min direction away from the nearest vertices.
+        let mut dir = Vector3::zeros();
+        for v in &local {
+            let d = (p - v).norm();
+            if d < r + 3.0 * tau && d > 0.0 {
+                dir += (p - v) / d * (-(d - r) / tau).exp();
+            }
+        }
+        let Some(dir) = dir.try_normalize(1e-12) else {
+            break;
+        };
+        let q = p + dir * step;
+        if (q - start).norm() > r0 {
+            step *= 0.5;
+            continue;
+        }
+        let rq = nearest(&q, &local);
+        if rq > r {
+            p = q;
+            r = rq;
+        } else {
+            step *= 0.5;
+        }
+        if step < 1e-3 * r0 {
+            break;
+        }
+    }
+    (p, r)
+}
+
+/// Re-centre every junction (node of three neighbours or more) of
+/// `skel` on its inscribed ball, drop the limb nodes inside the ball
+/// (`ball` scales its radius), and merge junctions joined by a limb no
+/// longer than `metanode` times the sum of their ball radii. Tips are
+/// never dropped.
+pub(crate) fn refine_junctions(
+    skel: Merged,
+    vertices: &[Point3],
+    softness: f64,
+    ball: f64,
+    metanode: f64,
+) -> Merged {
+    let n = skel.nodes.len();
+    let mut adj = vec![Vec::new(); n];
+    for &[a, b] in &skel.edges {
+        adj[a as usize].push(b);
+        adj[b as usize].push(a);
+    }
+    let is_tip: Vec<bool> = {
+        let mut t = vec![false; n];
+        for &x in &skel.tips {
+            t[x as usize] = true;
+        }
+        t
+    };
+    let junctions: Vec<usize> = (0..n)
+        .filter(|&v| adj[v].len() >= 3 && !is_tip[v])
+        .collect();
+    let mut nodes = skel.nodes.clone();
+    let mut info = skel.info.clone();
+    let mut radius = vec![0.0; n];
+    for &j in &junctions {
+        let (c, r) = inscribed_centre(vertices, skel.nodes[j], softness);
+        nodes[j] = c;
+        radius[j] = r;
+        info[j].radius = r;
+    }
+    // Drop limb nodes inside a junction's ball, walking out along each
+    // limb (through nodes another ball already dropped).
+    let mut removed = vec![false; n];
+    for &j in &junctions {
+        for &first in &adj[j] {
+            let (mut prev, mut v) = (j as u32, first);
+            loop {
+                let vi = v as usize;
+                let inside = (nodes[vi] - nodes[j]).norm() < ball * radius[j];
+                if adj[vi].len() == 2 && !is_tip[vi] && (inside || removed[vi]) {
+                    removed[vi] = true;
+                    let next = if adj[vi][0] == prev {
+                        adj[vi][1]
+                    } else {
+                        adj[vi][0]
+                    };
+                    prev = v;
+                    v = next;
+                } else {
+                    break;
+                }
+            }
+        }
+    }
+    // Each run of dropped nodes (all of two neighbours) becomes one edge
+    // between the kept nodes at its ends.
+    let mut edges: Vec<[u32; 2]> = Vec::new();
+    for &[a, b] in &skel.edges {
+        if !removed[a as usize] && !removed[b as usize] {
+            edges.push([a, b]);
+        }
+    }
+    let mut seen = vec![false; n];
+    for v in 0..n {
+        if !removed[v] || seen[v] {
+            continue;
+        }
+        let mut ends = [u32::MAX; 2];
+        for (side, end) in ends.iter_mut().enumerate() {
+            let (mut prev, mut cur) = (v as u32, adj[v][side]);
+            seen[v] = true;
+            while removed[cur as usize] {
+                seen[cur as usize] = true;
+                let c = cur as usize;
+                let next = if adj[c][0] == prev {
+                    adj[c][1]
+                } else {
+                    adj[c][0]
+                };
+                prev = cur;
+                cur = next;
+            }
+            *end = cur;
+        }
+        edges.push(ends);
+    }
+    // Junctions joined by a limb no longer than the sum of their ball
+    // radii (the balls touch) are one metanode, at the centre of the
+    // larger ball; the nodes of that limb go.
+    let mut adj2 = vec![Vec::new(); n];
+    for &[a, b] in &edges {
+        adj2[a as usize].push(b);
+        adj2[b as usize].push(a);
+    }
+    let mut dsu = Dsu::new(n);
+    let mut gone = vec![false; n];
+    for &j in &junctions {
+        for &first in &adj2[j] {
+            let (mut prev, mut v) = (j as u32, first);
+            let mut run = Vec::new();
+            let mut length = (nodes[first as usize] - nodes[j]).norm();
+            while adj2[v as usize].len() == 2 && !is_tip[v as usize] {
+                run.push(v);
+                let vi = v as usize;
+                let next = if adj2[vi][0] == prev {
+                    adj2[vi][1]
+                } else {
+                    adj2[vi][0]
+                };
+                length += (nodes[next as usize] - nodes[vi]).norm();
+                prev = v;
+                v = next;
+            }
+            let k = v as usize;
+            if k != j && radius[k] > 0.0 && length <= metanode * (radius[j] + radius[k]) {
+                dsu.union(j as u32, k as u32);
+                for x in run {
+                    gone[x as usize] = true;
+                }
+            }
+        }
+    }
+    for (g, r) in gone.iter().zip(removed.iter_mut()) {
+        *r |= *g;
+    }
+    edges.retain(|e| !gone[e[0] as usize] && !gone[e[1] as usize]);
+    let mut rep_best = vec![u32::MAX; n];
+    for &j in &junctions {
+        let root = dsu.find(j as u32) as usize;
+        let cur = rep_best[root];
+        if cur == u32::MAX || radius[j] > radius[cur as usize] {
+            rep_best[root] = j as u32;
+        }
+    }
+    let mut out = Merged::default();
+    let mut new_id = vec![u32::MAX; n];
+    for v in 0..n {
+        if removed[v] {
+            continue;
+        }
+        let root = dsu.find(v as u32) as usize;
+        if root != v {
+            continue;
+        }
+        new_id[v] = out.nodes.len() as u32;
+        let src = if rep_best[root] != u32::MAX {
+            rep_best[root] as usize
+        } else {
+            v
+        };
+        out.nodes.push(nodes[src]);
+        out.info.push(info[src].clone());
+    }
+    let id = |v: u32, dsu: &mut Dsu| new_id[dsu.find(v) as usize];
+    for &[a, b] in &edges {
+        let (x, y) = (id(a, &mut dsu), id(b, &mut dsu));
+        if x != y && x != u32::MAX && y != u32::MAX {
+            out.edges.push([x.min(y), x.max(y)]);
+        }
+    }
+    out.edges.sort_unstable();
+    out.edges.dedup();
+    out.tips = skel.tips.iter().map(|&t| id(t, &mut dsu)).collect();
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_point_inside_a_sphere_moves_to_its_centre() {
+        let mut pts = Vec::new();
+        for i in 0..40 {
+            for j in 0..80 {
+                let th = std::f64::consts::PI * (i as f64 + 0.5) / 40.0;
+                let ph = std::f64::consts::TAU * j as f64 / 80.0;
+                pts.push(Point3::new(
+                    th.sin() * ph.cos(),
+                    th.sin() * ph.sin(),
+                    th.cos(),
+                ));
+            }
+        }
+        let (c, r) = inscribed_centre(&pts, Point3::new(0.3, -0.2, 0.25), 0.05);
+        assert!(c.coords.norm() < 0.08, "{c}");
+        assert!(r > 0.92, "{r}");
+    }
+}

@@ -1,0 +1,347 @@
+//! Claims about the skeleton stage: bad input is refused with the reason,
+//! flawed surfaces give a valid tree with the flaw flagged, the synthetic
+//! creatures get one tip per visible limb with nodes on the bone axes, and
+//! the result does not depend on the thread count.
+
+use super::*;
+use crate::geometry::{Capsule, Point3};
+use crate::source::synthetic::creature::measure::default_voxel;
+use crate::source::synthetic::creature::{Creature, CreatureKind};
+use crate::source::synthetic::sdf_mesh::sdf_mesh;
+
+fn stage() -> Skeletonizer {
+    Skeletonizer::new(SkeletonConfig::default()).unwrap()
+}
+
+fn p(x: f64, y: f64, z: f64) -> Point3 {
+    Point3::new(x, y, z)
+}
+
+/// Distance from `q` to the nearest bone axis, in that bone's radius.
+pub(super) fn axis_distance(capsules: &[Capsule], q: &Point3) -> f64 {
+    let mut best = (f64::INFINITY, 1.0);
+    for c in capsules {
+        let ab = c.b - c.a;
+        let len2 = ab.norm_squared();
+        let t = if len2 > 0.0 {
+            ((q - c.a).dot(&ab) / len2).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        let d = (q - c.axis_point(t)).norm();
+        if d < best.0 {
+            best = (d, c.radius_at(t));
+        }
+    }
+    best.0 / best.1
+}
+
+/// The skeleton is one tree (connected, `nodes - 1` edges) whose leaves
+/// are exactly its tips.
+fn assert_tree(s: &Skeleton) {
+    let n = s.nodes.len();
+    assert!(n >= 2, "{n} nodes");
+    assert_eq!(s.edges.len(), n - 1, "not a tree: {} edges", s.edges.len());
+    let mut dsu = levels::Dsu::new(n);
+    let mut degree = vec![0; n];
+    for &[a, b] in &s.edges {
+        assert!(dsu.union(a, b), "edge {a}-{b} closes a cycle");
+        degree[a as usize] += 1;
+        degree[b as usize] += 1;
+    }
+    let mut leaves: Vec<u32> = (0..n as u32).filter(|&v| degree[v as usize] == 1).collect();
+    let mut tips = s.tips.clone();
+    leaves.sort_unstable();
+    tips.sort_unstable();
+    assert_eq!(leaves, tips, "leaves are not the tips");
+    assert_eq!(s.info.len(), n);
+}
+
+fn capsule_mesh(c: &[Capsule], voxel: f64) -> Mesh {
+    sdf_mesh(c, voxel)
+}
+
+fn rod() -> Capsule {
+    Capsule::new(p(0.0, 0.0, 0.0), p(0.3, 0.0, 0.0), 0.03, 0.03)
+}
+
+#[test]
+fn an_empty_mesh_and_a_single_triangle_are_no_surface() {
+    assert_eq!(
+        stage().process(&Mesh::default(), 0),
+        Err(SkeletonError::TooSmall { triangles: 0 })
+    );
+    let one = Mesh::new(
+        vec![p(0.0, 0.0, 0.0), p(1.0, 0.0, 0.0), p(0.0, 1.0, 0.0)],
+        vec![[0, 1, 2]],
+    );
+    let err = stage().process(&one, 0).unwrap_err();
+    assert_eq!(err, SkeletonError::TooSmall { triangles: 1 });
+    assert!(err.to_string().contains("1 triangle"), "{err}");
+}
+
+#[test]
+fn a_nan_coordinate_and_a_bad_index_are_refused_naming_the_culprit() {
+    let mut mesh = capsule_mesh(&[rod()], 0.01);
+    mesh.vertices[7].y = f64::NAN;
+    let err = stage().process(&mesh, 0).unwrap_err();
+    assert_eq!(err, SkeletonError::NonFinite { vertex: 7 });
+    assert!(err.to_string().contains("vertex 7"), "{err}");
+    let mut mesh = capsule_mesh(&[rod()], 0.01);
+    let nv = mesh.vertices.len();
+    mesh.triangles[3][2] = nv as u32 + 5;
+    let err = stage().process(&mesh, 0).unwrap_err();
+    assert_eq!(
+        err,
+        SkeletonError::BadIndex {
+            triangle: 3,
+            index: nv as u32 + 5,
+            vertices: nv
+        }
+    );
+}
+
+#[test]
+fn out_of_range_settings_are_refused_by_key() {
+    for (cfg, key) in [
+        (
+            SkeletonConfig {
+                levels: Some(2),
+                ..SkeletonConfig::default()
+            },
+            "levels",
+        ),
+        (
+            SkeletonConfig {
+                cap_factor: f64::NAN,
+                ..SkeletonConfig::default()
+            },
+            "cap_factor",
+        ),
+        (
+            SkeletonConfig {
+                agd_samples: 0,
+                ..SkeletonConfig::default()
+            },
+            "agd_samples",
+        ),
+        (
+            SkeletonConfig {
+                fragment: -1.0,
+                ..SkeletonConfig::default()
+            },
+            "fragment",
+        ),
+    ] {
+        match Skeletonizer::new(cfg) {
+            Err(SkeletonError::Config { key: k, .. }) => assert_eq!(k, key),
+            other => panic!("{key}: {other:?}"),
+        }
+    }
+    let toml_cfg: SkeletonConfig = toml::from_str("levels = 30\nfragment = 0.3").unwrap();
+    assert_eq!(toml_cfg.levels, Some(30));
+    assert_eq!(toml_cfg.agd_samples, SkeletonConfig::default().agd_samples);
+}
+
+#[test]
+fn a_rod_has_two_tips_on_its_axis_and_a_clean_surface_has_no_flags() {
+    let c = rod();
+    let out = stage().process(&capsule_mesh(&[c], 0.006), 3).unwrap();
+    let s = &out.skeleton;
+    assert_eq!(s.frame, 3);
+    assert_tree(s);
+    assert_eq!(s.tips.len(), 2);
+    assert!(s.flags.is_empty(), "{:?}", s.flags);
+    assert_eq!((out.genus, out.components_dropped), (0, 0));
+    for i in 0..s.nodes.len() {
+        let d = axis_distance(&[c], &s.node(i));
+        assert!(
+            d < 0.15,
+            "node {i} is {d} radii off the axis: {:?} {:?} tips {:?}",
+            s.nodes,
+            s.edges,
+            s.tips
+        );
+    }
+    // The tips are end-cap centres, not surface points: near a and b.
+    let mut ends: Vec<f64> = s.tips.iter().map(|&t| s.node(t as usize).x).collect();
+    ends.sort_by(f64::total_cmp);
+    assert!(ends[0] < 0.03 && ends[1] > 0.27, "{ends:?}");
+    // Frames are orthonormal and right-handed; mid-rod normals along x.
+    for info in &s.info {
+        let [v1, v2, v3] = info.frame.map(Vector3::from);
+        assert!((v1.cross(&v2) - v3).norm() < 1e-9);
+    }
+    let mid = (0..s.nodes.len())
+        .min_by(|&a, &b| {
+            (s.node(a).x - 0.15)
+                .abs()
+                .total_cmp(&(s.node(b).x - 0.15).abs())
+        })
+        .unwrap();
+    assert!(Vector3::from(s.info[mid].frame[2]).x.abs() > 0.95);
+    assert!(
+        (s.info[mid].radius - 0.03).abs() < 0.005,
+        "{}",
+        s.info[mid].radius
+    );
+    assert!(out.levels >= 10, "{} levels", out.levels);
+}
+
+#[test]
+fn the_starfish_has_five_tips_on_its_arm_axes() {
+    let pose = Creature::new(CreatureKind::Starfish, 1.0)
+        .unwrap()
+        .pose(0.7);
+    let capsules: Vec<Capsule> = pose.bones.iter().map(|b| b.capsule).collect();
+    let mesh = sdf_mesh(&capsules, 1.5 * default_voxel(&pose));
+    let out = stage().process(&mesh, 0).unwrap();
+    let s = &out.skeleton;
+    // Diagnostics: each tip's vertex, end-cap centre and radius.
+    let (g, _) = graph::MeshGraph::build(&mesh).unwrap();
+    let mut dj = geodesic::Dijkstra::default();
+    let (agd, _) = tips::average_geodesic(&g, 8);
+    for c in tips::persistent_maxima(&g, &agd).iter().take(7) {
+        dj.run(&g, &[c.vertex]);
+        let (q, info, lev) =
+            levels::cap_centre(&g, &dj.dist, &dj.order, 1.1, f64::INFINITY, 1.0).unwrap();
+        eprintln!(
+            "candidate {} at {} persistence {:.4}: cap centre {q} r {:.4} s {lev:.4}: {:.3} radii",
+            c.vertex,
+            g.pos[c.vertex as usize],
+            c.persistence,
+            info.radius,
+            axis_distance(&capsules, &q)
+        );
+    }
+    assert_tree(s);
+    assert_eq!(s.tips.len(), 5);
+    for &t in &s.tips {
+        let d = axis_distance(&capsules, &s.node(t as usize));
+        assert!(d < 0.2, "tip {t} is {d} radii off the axis");
+    }
+}
+
+#[test]
+fn the_hump_is_not_a_limb() {
+    let pose = Creature::new(CreatureKind::Quadruped, 1.0)
+        .unwrap()
+        .pose(0.3);
+    let capsules: Vec<Capsule> = pose.bones.iter().map(|b| b.capsule).collect();
+    let mesh = sdf_mesh(&capsules, 1.5 * default_voxel(&pose));
+    let s = stage().process(&mesh, 0).unwrap().skeleton;
+    assert_tree(&s);
+    assert_eq!(s.tips.len(), pose.visible_tips());
+    let hump: Vec<Capsule> = pose
+        .bones
+        .iter()
+        .filter(|b| b.name.starts_with("hump"))
+        .map(|b| b.capsule)
+        .collect();
+    assert!(!hump.is_empty());
+    for &t in &s.tips {
+        let q = s.node(t as usize);
+        let near_hump = hump.iter().any(|c| c.sdf(&q) < 0.0);
+        assert!(!near_hump, "a tip at {q} is inside the hump");
+    }
+}
+
+#[test]
+fn several_components_keep_the_largest_and_are_flagged() {
+    let big = rod();
+    let small = Capsule::new(p(0.0, 0.3, 0.0), p(0.1, 0.3, 0.0), 0.02, 0.02);
+    let out = stage()
+        .process(&capsule_mesh(&[big, small], 0.008), 0)
+        .unwrap();
+    assert_eq!(out.components_dropped, 1);
+    assert!(out.skeleton.flags.contains(&SkeletonFlag::Components));
+    assert_tree(&out.skeleton);
+    for i in 0..out.skeleton.nodes.len() {
+        assert!(
+            out.skeleton.node(i).y.abs() < 0.05,
+            "a node on the small rod"
+        );
+    }
+}
+
+#[test]
+fn open_non_manifold_and_degenerate_meshes_are_repaired_and_flagged() {
+    let base = capsule_mesh(&[rod()], 0.008);
+    // Open: a hole of a few triangles.
+    let mut open = base.clone();
+    open.triangles.drain(100..104);
+    let s = stage().process(&open, 0).unwrap().skeleton;
+    assert!(s.flags.contains(&SkeletonFlag::Open), "{:?}", s.flags);
+    assert_tree(&s);
+    // Non-manifold: a fin on an edge.
+    let mut fin = base.clone();
+    let [a, b, _] = fin.triangles[10];
+    fin.vertices.push(p(0.15, 0.2, 0.2));
+    fin.triangles.push([a, b, fin.vertices.len() as u32 - 1]);
+    let s = stage().process(&fin, 0).unwrap().skeleton;
+    assert!(
+        s.flags.contains(&SkeletonFlag::NonManifold),
+        "{:?}",
+        s.flags
+    );
+    assert_tree(&s);
+    // Degenerate: a repeated index and a zero-area sliver.
+    let mut degenerate = base.clone();
+    let [a, b, c] = degenerate.triangles[20];
+    degenerate.triangles.push([a, a, b]);
+    let mid = Point3::from(
+        (degenerate.vertices[a as usize].coords + degenerate.vertices[c as usize].coords) / 2.0,
+    );
+    degenerate.vertices.push(mid);
+    let m = degenerate.vertices.len() as u32 - 1;
+    degenerate.triangles.push([a, m, c]);
+    let s = stage().process(&degenerate, 0).unwrap().skeleton;
+    assert!(s.flags.contains(&SkeletonFlag::Degenerate), "{:?}", s.flags);
+    assert_tree(&s);
+    // Isolated vertices.
+    let mut isolated = base;
+    isolated.vertices.push(p(5.0, 5.0, 5.0));
+    let s = stage().process(&isolated, 0).unwrap().skeleton;
+    assert_eq!(s.flags, vec![SkeletonFlag::IsolatedVertices]);
+    assert_tree(&s);
+}
+
+#[test]
+fn a_torus_has_genus_one_and_its_cycle_is_broken() {
+    let ring: Vec<Capsule> = (0..12)
+        .map(|k| {
+            let a = |k: usize| std::f64::consts::TAU * k as f64 / 12.0;
+            let q = |k: usize| p(0.15 * a(k).cos(), 0.15 * a(k).sin(), 0.0);
+            Capsule::new(q(k), q(k + 1), 0.03, 0.03)
+        })
+        .collect();
+    let mesh = capsule_mesh(&ring, 0.008);
+    assert_eq!(mesh.euler_characteristic(), 0);
+    let out = stage().process(&mesh, 0).unwrap();
+    assert_eq!(out.genus, 1);
+    assert!(out.skeleton.flags.contains(&SkeletonFlag::Loop));
+    assert_tree(&out.skeleton);
+}
+
+#[test]
+fn the_skeleton_does_not_depend_on_the_thread_count() {
+    let pose = Creature::new(CreatureKind::Tarantula, 1.0)
+        .unwrap()
+        .pose(1.1);
+    let capsules: Vec<Capsule> = pose.bones.iter().map(|b| b.capsule).collect();
+    let mesh = sdf_mesh(&capsules, 1.5 * default_voxel(&pose));
+    let run = |threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| stage().process(&mesh, 0).unwrap().skeleton)
+    };
+    let one = run(1);
+    let two = run(2);
+    assert!(one.tips.len() >= 3);
+    assert_eq!(
+        serde_json::to_string(&one).unwrap(),
+        serde_json::to_string(&two).unwrap()
+    );
+}
