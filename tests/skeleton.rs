@@ -97,51 +97,32 @@ enum Figure {
 /// biped's pelvis between its hips) junction figures are large for any
 /// skeleton; the junction misses are reported to the issue.
 const KNOWN_MISSES: &[(&str, CreatureKind, Figure, f64)] = &[
-    ("SDF mesh", CreatureKind::Starfish, Figure::Tip, 0.129),
-    ("SDF mesh", CreatureKind::Starfish, Figure::Junction, 0.724),
+    ("SDF mesh", CreatureKind::Starfish, Figure::Junction, 0.467),
     ("SDF mesh", CreatureKind::Biped, Figure::Count, 1.0 / 3.0),
-    ("SDF mesh", CreatureKind::Biped, Figure::Junction, 1.014),
+    ("SDF mesh", CreatureKind::Biped, Figure::Junction, 0.605),
     (
         "SDF mesh, 8 bumps + noise",
         CreatureKind::Starfish,
         Figure::Junction,
-        0.754,
-    ),
-    (
-        "SDF mesh, 8 bumps + noise",
-        CreatureKind::Quadruped,
-        Figure::Tip,
-        0.216,
-    ),
-    (
-        "SDF mesh, 8 bumps + noise",
-        CreatureKind::Quadruped,
-        Figure::Junction,
-        0.878,
+        0.488,
     ),
     (
         "carved, 20 cameras at 320x240",
         CreatureKind::Starfish,
         Figure::Junction,
-        0.658,
+        0.625,
     ),
     (
         "carved, 20 cameras at 320x240",
         CreatureKind::Quadruped,
         Figure::Junction,
-        1.192,
-    ),
-    (
-        "carved, 20 cameras at 320x240",
-        CreatureKind::Biped,
-        Figure::Count,
-        0.5,
+        0.969,
     ),
     (
         "carved, 20 cameras at 320x240",
         CreatureKind::Biped,
         Figure::Junction,
-        0.967,
+        0.897,
     ),
 ];
 
