@@ -48,3 +48,15 @@ pub struct WandObservations {
     /// Distance between the two markers' centres, session units.
     pub wand_length: f64,
 }
+
+mod ba;
+mod error;
+mod graph;
+mod init;
+pub mod report;
+mod round;
+pub mod solve;
+mod stats;
+pub mod synthetic;
+
+pub use error::CalibError;

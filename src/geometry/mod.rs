@@ -4,6 +4,7 @@
 //! x right, y down, z forward; pixel centres at integer coordinates).
 
 pub mod aabb;
+pub mod align;
 pub mod basis;
 pub mod camera;
 pub mod capsule;
@@ -11,6 +12,7 @@ pub mod mesh;
 pub mod ray_capsule;
 pub mod rig;
 pub mod rigid;
+pub mod triangulate;
 
 pub use aabb::Aabb;
 pub use camera::{Camera, LensModel, Ray};

@@ -1,0 +1,306 @@
+//! The wand calibration solver (issue 6, items 3 and 4): from every
+//! camera's wand detections and prior intrinsics to calibrated cameras and a
+//! report. One round ([`super::round`]) initializes and bundle-adjusts a set
+//! of cameras; this module checks the input, flags cameras whose error
+//! stands out (twice the rig's median, or over an absolute `max_rms`, the
+//! thesis' cut being 0.2 px, section 4.2) and, with `exclude`, drops them
+//! and solves again.
+
+use super::report::CalibrationReport;
+use super::round::{Prepared, solve_round};
+use super::{CalibError, WandObservations};
+use crate::geometry::Camera;
+use crate::geometry::align::umeyama;
+use crate::session::calibration::{Calibration, CalibrationMetadata};
+use serde::{Deserialize, Serialize};
+
+/// Which frame the solved cameras are expressed in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum WorldFrame {
+    /// The first calibrated camera's frame (its pose is the identity), as
+    /// anipose does. The default.
+    #[default]
+    FirstCamera,
+    /// The prior's world frame: the solved rig is moved rigidly (no scale:
+    /// the wand fixes it) onto the prior's camera centres (Kabsch). Use it
+    /// when the prior's extrinsics are a rough but meaningful layout, e.g.
+    /// a rig configuration with the floor at z = 0.
+    Prior,
+}
+
+/// Options of the wand calibration. Every field has a default
+/// (`WandOptions::default()`), documented on the field.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct WandOptions {
+    /// Refine each camera's fx, fy, cx, cy (and k1, k2 with
+    /// `refine_distortion`) after a first solve of the extrinsics alone.
+    /// Default false: the prior intrinsics are kept.
+    pub refine_intrinsics: bool,
+    /// With `refine_intrinsics`, also refine the radial distortion k1, k2.
+    /// Default true.
+    pub refine_distortion: bool,
+    /// Flag a camera whose RMS error exceeds this many pixels (the thesis
+    /// cut is 0.2). Default `None`: only the relative test (twice the
+    /// rig's median camera RMS) flags.
+    pub max_rms: Option<f64>,
+    /// Drop flagged cameras (and cameras that never saw the wand) and solve
+    /// again. Default false: flagged cameras are reported, a camera that
+    /// never saw the wand is an error.
+    pub exclude: bool,
+    /// Fraction of the frames left out of the solve for the validation
+    /// error, spread evenly over the sequence (0 to 0.5). Default 0.1.
+    pub holdout_fraction: f64,
+    /// The world frame of the result. Default: the first camera.
+    pub world_frame: WorldFrame,
+    /// Huber threshold of the robust loss on a marker's pixel error,
+    /// pixels. Default 1.0.
+    pub huber_px: f64,
+    /// After convergence, marker observations further than this many
+    /// (robustly estimated, per axis) standard deviations from their
+    /// projection are rejected and the solve repeated. Default 5.0.
+    pub outlier_sigma: f64,
+    /// Frames two cameras must share to link them in the co-observation
+    /// graph (and to initialize one from the other). Default 10.
+    pub min_shared_frames: usize,
+    /// Levenberg-Marquardt iteration limit per round. Default 100.
+    pub max_iterations: usize,
+    /// Stop when an accepted step lowers the cost by less than this
+    /// fraction. Default 1e-10.
+    pub tolerance: f64,
+    /// Decide each detection's marker order against the current estimate
+    /// (tolerates detectors that swap the two markers now and then).
+    /// Default true.
+    pub resolve_swaps: bool,
+}
+
+impl Default for WandOptions {
+    fn default() -> Self {
+        Self {
+            refine_intrinsics: false,
+            refine_distortion: true,
+            max_rms: None,
+            exclude: false,
+            holdout_fraction: 0.1,
+            world_frame: WorldFrame::FirstCamera,
+            huber_px: 1.0,
+            outlier_sigma: 5.0,
+            min_shared_frames: 10,
+            max_iterations: 100,
+            tolerance: 1e-10,
+            resolve_swaps: true,
+        }
+    }
+}
+
+impl WandOptions {
+    /// Check every field's range.
+    pub fn validate(&self) -> Result<(), CalibError> {
+        let bad = |field, problem: String| Err(CalibError::Option { field, problem });
+        if !(0.0..=0.5).contains(&self.holdout_fraction) {
+            return bad(
+                "holdout_fraction",
+                format!("{} is not within [0, 0.5]", self.holdout_fraction),
+            );
+        }
+        if let Some(m) = self.max_rms
+            && !(m.is_finite() && m > 0.0)
+        {
+            return bad("max_rms", format!("{m} is not a positive number of pixels"));
+        }
+        if !(self.huber_px.is_finite() && self.huber_px > 0.0) {
+            return bad(
+                "huber_px",
+                format!("{} is not a positive number of pixels", self.huber_px),
+            );
+        }
+        if !(self.outlier_sigma.is_finite() && self.outlier_sigma >= 2.0) {
+            return bad(
+                "outlier_sigma",
+                format!("{} must be at least 2", self.outlier_sigma),
+            );
+        }
+        if self.min_shared_frames < 5 {
+            return bad(
+                "min_shared_frames",
+                format!("{} must be at least 5", self.min_shared_frames),
+            );
+        }
+        if self.max_iterations == 0 {
+            return bad("max_iterations", "must be at least 1".into());
+        }
+        if !(self.tolerance.is_finite() && self.tolerance >= 0.0) {
+            return bad(
+                "tolerance",
+                format!("{} is not a non-negative number", self.tolerance),
+            );
+        }
+        Ok(())
+    }
+}
+
+/// The result of a wand calibration.
+#[derive(Debug, Clone, PartialEq)]
+pub struct WandSolution {
+    /// The calibrated cameras, in the observations' order, excluded ones
+    /// left out; world frame per [`WandOptions::world_frame`], session
+    /// units (those of the wand length).
+    pub cameras: Vec<Camera>,
+    /// The figures of the final solve.
+    pub report: CalibrationReport,
+    /// Names of the cameras left out (never saw the wand, or flagged and
+    /// excluded).
+    pub excluded: Vec<String>,
+}
+
+impl WandSolution {
+    /// The solution as an anipose calibration: the cameras and
+    /// `[metadata] adjusted = true, error = <rig RMS px>`.
+    pub fn calibration(&self) -> Calibration {
+        Calibration {
+            cameras: self.cameras.clone(),
+            metadata: CalibrationMetadata {
+                adjusted: Some(true),
+                error: Some(self.report.rms_px),
+                extra: toml::Table::new(),
+            },
+        }
+    }
+}
+
+/// Calibrate the cameras of `obs` from their wand detections (thesis 4.2:
+/// Levenberg-Marquardt over a wand waved in front of all cameras). `prior`
+/// holds one camera per `obs.cameras` entry, same order: its intrinsics
+/// start (or, without `refine_intrinsics`, fix) the solve; its extrinsics
+/// are used only for [`WorldFrame::Prior`]. Deterministic.
+///
+/// Errors name the cameras concerned: shapes that disagree, unusable prior
+/// intrinsics, a camera that never saw the wand (unless `exclude`), a rig
+/// whose co-observation graph splits, a wand that hardly moved, a pair
+/// whose relative pose cannot be found.
+pub fn solve_wand(
+    obs: &WandObservations,
+    prior: &[Camera],
+    options: &WandOptions,
+) -> Result<WandSolution, CalibError> {
+    options.validate()?;
+    let prepared = Prepared::new(obs, prior)?;
+    let mut excluded = Vec::new();
+    let mut active = Vec::new();
+    for (c, name) in obs.cameras.iter().enumerate() {
+        if prepared.detection_count(c) > 0 {
+            active.push(c);
+        } else if options.exclude {
+            tracing::warn!(camera = %name, "never saw the wand: excluded");
+            excluded.push(name.clone());
+        } else {
+            return Err(CalibError::NeverSaw {
+                camera: name.clone(),
+            });
+        }
+    }
+    if active.len() < 2 {
+        return Err(CalibError::TooFewCameras {
+            cameras: active
+                .iter()
+                .map(|&c| obs.cameras[c].clone())
+                .collect::<Vec<_>>()
+                .join(", "),
+        });
+    }
+    let mut round = solve_round(&prepared, prior, &active, options)?;
+    let mut iterations = round.report.iterations;
+    flag(&mut round.report, options.max_rms);
+    let flagged: Vec<usize> = round
+        .report
+        .cameras
+        .iter()
+        .zip(&active)
+        .filter(|(r, _)| r.flagged)
+        .map(|(_, &c)| c)
+        .collect();
+    if options.exclude && !flagged.is_empty() {
+        if flagged.len() == active.len() {
+            return Err(CalibError::AllFlagged {
+                cameras: flagged
+                    .iter()
+                    .map(|&c| obs.cameras[c].clone())
+                    .collect::<Vec<_>>()
+                    .join(", "),
+            });
+        }
+        for &c in &flagged {
+            tracing::warn!(camera = %obs.cameras[c], "flagged: excluded, solving again");
+            excluded.push(obs.cameras[c].clone());
+        }
+        active.retain(|c| !flagged.contains(c));
+        if active.len() < 2 {
+            return Err(CalibError::TooFewCameras {
+                cameras: active
+                    .iter()
+                    .map(|&c| obs.cameras[c].clone())
+                    .collect::<Vec<_>>()
+                    .join(", "),
+            });
+        }
+        round = solve_round(&prepared, prior, &active, options)?;
+        iterations += round.report.iterations;
+        flag(&mut round.report, options.max_rms);
+    }
+    let mut cameras = round.cameras;
+    if options.world_frame == WorldFrame::Prior {
+        to_prior_frame(
+            &mut cameras,
+            &active.iter().map(|&c| prior[c].clone()).collect::<Vec<_>>(),
+        )?;
+    }
+    let mut report = round.report;
+    report.iterations = iterations;
+    excluded.sort_by_key(|name| obs.cameras.iter().position(|n| n == name));
+    report.excluded = excluded.clone();
+    Ok(WandSolution {
+        cameras,
+        report,
+        excluded,
+    })
+}
+
+/// Flag cameras whose RMS exceeds twice the rig's median camera RMS or
+/// `max_rms`.
+fn flag(report: &mut CalibrationReport, max_rms: Option<f64>) {
+    let median = report.median_camera_rms_px;
+    for cam in &mut report.cameras {
+        let mut reasons = Vec::new();
+        if cam.rms_px > 2.0 * median {
+            reasons.push(format!(
+                "rms {:.3} px > 2 x median {:.3} px",
+                cam.rms_px, median
+            ));
+        }
+        if let Some(m) = max_rms
+            && cam.rms_px > m
+        {
+            reasons.push(format!("rms {:.3} px > max-rms {m} px", cam.rms_px));
+        }
+        cam.flagged = !reasons.is_empty();
+        cam.flag_reason = cam.flagged.then(|| reasons.join("; "));
+    }
+}
+
+/// Move the solved rig rigidly onto the prior's camera centres.
+fn to_prior_frame(cameras: &mut [Camera], prior: &[Camera]) -> Result<(), CalibError> {
+    let from: Vec<_> = cameras.iter().map(Camera::centre).collect();
+    let to: Vec<_> = prior.iter().map(Camera::centre).collect();
+    let s = umeyama(&from, &to, false).ok_or_else(|| CalibError::Option {
+        field: "world_frame",
+        problem: "`prior` needs the prior's camera centres, but they are collinear, \
+                  coincide or are not finite"
+            .into(),
+    })?;
+    let inv = s.rigid.inverse();
+    for cam in cameras {
+        cam.pose = cam.pose.compose(&inv);
+    }
+    Ok(())
+}

@@ -1,0 +1,168 @@
+//! Synthetic wand observations with exact truth, for the solver's tests,
+//! benchmark and accuracy example: a two-marker wand at random (but
+//! deterministic) positions and orientations in a capture volume, projected
+//! through known cameras with Gaussian pixel noise, plus the prior a board
+//! calibration would leave (intrinsics perturbed by ~1% in focal length and
+//! a few pixels in principal point, extrinsics unknown). This works at the
+//! level of detections; rendered footage is `source::synthetic::wand`.
+
+use super::{WandDetection, WandObservations};
+use crate::geometry::{Aabb, Camera, Point3, RigidTransform, Vector3};
+use crate::source::synthetic::render::noise::{Stream, stream_key};
+
+/// How the synthetic wand moves and is seen.
+#[derive(Debug, Clone, PartialEq)]
+pub struct WandMotion {
+    /// Number of frames (default 600).
+    pub frames: usize,
+    /// Distance between the marker centres, session units (default 0.3).
+    pub length: f64,
+    /// Standard deviation of the Gaussian noise added to each pixel
+    /// coordinate of each marker, pixels (default 0.3).
+    pub noise_px: f64,
+    /// The volume the wand's midpoint is drawn from, uniformly, shrunk by
+    /// half the wand length so both markers stay inside (default: the
+    /// synthetic stage's `[-0.375, 0.375]^2 x [0, 0.75]`).
+    pub volume: Aabb,
+    /// Number of detections (spread over cameras and frames) whose two
+    /// markers are reported in the wrong order (default 0).
+    pub swapped: usize,
+    /// Seed of positions, orientations, noise and swaps (default 1).
+    pub seed: u64,
+}
+
+impl Default for WandMotion {
+    fn default() -> Self {
+        Self {
+            frames: 600,
+            length: 0.3,
+            noise_px: 0.3,
+            volume: Aabb::new([-0.375, -0.375, 0.0], [0.375, 0.375, 0.75]),
+            swapped: 0,
+            seed: 1,
+        }
+    }
+}
+
+/// Synthetic observations and their truth.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SyntheticWand {
+    /// The detections, as a detector would hand them to the solver (frames
+    /// `0..frames`, a detection only where both markers are in front of the
+    /// camera and inside its image).
+    pub observations: WandObservations,
+    /// True world positions of marker 0 and marker 1, per frame.
+    pub markers: Vec<[Point3; 2]>,
+    /// `(camera, frame)` of every detection reported swapped.
+    pub swapped: Vec<(usize, usize)>,
+}
+
+/// A standard normal deviate (Box-Muller).
+fn gaussian(rng: &mut Stream) -> f64 {
+    let u = rng.unit().max(1e-300);
+    let v = rng.unit();
+    (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
+}
+
+/// Wave a wand through `motion.volume` in front of `cameras` (the truth)
+/// and detect it with noise.
+pub fn synthesize_wand(cameras: &[Camera], motion: &WandMotion) -> SyntheticWand {
+    let mut rng = Stream::new(stream_key(motion.seed, &[0x3A4D]));
+    let half = 0.5 * motion.length;
+    let lo: Vec<f64> = (0..3).map(|i| motion.volume.min[i] + half).collect();
+    let hi: Vec<f64> = (0..3).map(|i| motion.volume.max[i] - half).collect();
+    let markers: Vec<[Point3; 2]> = (0..motion.frames)
+        .map(|_| {
+            let mid = Point3::from(Vector3::from_fn(|i, _| {
+                if hi[i] > lo[i] {
+                    rng.range(lo[i], hi[i])
+                } else {
+                    0.5 * (lo[i] + hi[i])
+                }
+            }));
+            let z = rng.range(-1.0, 1.0);
+            let phi = rng.range(0.0, std::f64::consts::TAU);
+            let s = (1.0 - z * z).sqrt();
+            let dir = Vector3::new(s * phi.cos(), s * phi.sin(), z);
+            [mid + dir * half, mid - dir * half]
+        })
+        .collect();
+    let mut detections: Vec<Vec<Option<WandDetection>>> = cameras
+        .iter()
+        .map(|cam| {
+            markers
+                .iter()
+                .map(|m| {
+                    let px = [cam.project(&m[0])?, cam.project(&m[1])?];
+                    if !px.iter().all(|p| cam.in_image(p)) {
+                        return None;
+                    }
+                    let mut d = WandDetection {
+                        markers: [[0.0; 2]; 2],
+                    };
+                    for (slot, p) in px.iter().enumerate() {
+                        d.markers[slot] = [
+                            p.x + motion.noise_px * gaussian(&mut rng),
+                            p.y + motion.noise_px * gaussian(&mut rng),
+                        ];
+                    }
+                    Some(d)
+                })
+                .collect()
+        })
+        .collect();
+    let present: Vec<(usize, usize)> = (0..cameras.len())
+        .flat_map(|c| (0..motion.frames).map(move |k| (c, k)))
+        .filter(|&(c, k)| detections[c][k].is_some())
+        .collect();
+    let mut swapped = Vec::new();
+    if !present.is_empty() {
+        let stride = (present.len() / motion.swapped.max(1)).max(1);
+        for i in 0..motion.swapped.min(present.len()) {
+            let offset = (rng.next_u64() % stride as u64) as usize;
+            let (c, k) = present[(i * stride + offset).min(present.len() - 1)];
+            if let Some(d) = detections[c][k].as_mut() {
+                d.markers.swap(0, 1);
+                swapped.push((c, k));
+            }
+        }
+    }
+    SyntheticWand {
+        observations: WandObservations {
+            cameras: cameras.iter().map(|c| c.name.clone()).collect(),
+            image_sizes: cameras.iter().map(|c| (c.width, c.height)).collect(),
+            frames: (0..motion.frames).collect(),
+            detections,
+            wand_length: motion.length,
+        },
+        markers,
+        swapped,
+    }
+}
+
+/// The prior a board calibration would leave: each camera's focal lengths
+/// scaled by `1 + u` with `u` uniform in `[-focal_fraction,
+/// focal_fraction]` (fx and fy by the same factor), the principal point
+/// moved by up to `principal_px` along each axis, the lens kept, and the
+/// pose unknown (identity).
+pub fn perturbed_prior(
+    cameras: &[Camera],
+    focal_fraction: f64,
+    principal_px: f64,
+    seed: u64,
+) -> Vec<Camera> {
+    let mut rng = Stream::new(stream_key(seed, &[0x9F10]));
+    cameras
+        .iter()
+        .map(|cam| {
+            let mut out = cam.clone();
+            let scale = 1.0 + rng.range(-focal_fraction, focal_fraction);
+            out.matrix[(0, 0)] *= scale;
+            out.matrix[(1, 1)] *= scale;
+            out.matrix[(0, 2)] += rng.range(-principal_px, principal_px);
+            out.matrix[(1, 2)] += rng.range(-principal_px, principal_px);
+            out.pose = RigidTransform::identity();
+            out
+        })
+        .collect()
+}
