@@ -32,6 +32,9 @@ pub(crate) const FIRST_DISTORTION: usize = 10;
 /// Points closer than this to a camera's image plane (session units) count
 /// as behind it.
 const MIN_DEPTH: f64 = 1e-6;
+/// Chunks the Schur complement is accumulated in (in parallel), then
+/// summed in order.
+const REDUCTION_CHUNKS: usize = 16;
 
 type CamBlock = SMatrix<f64, CAM_PARAMS, CAM_PARAMS>;
 type CrossBlock = SMatrix<f64, CAM_PARAMS, WAND_PARAMS>;
@@ -237,11 +240,14 @@ pub(crate) fn total_cost(
     length: f64,
     huber_px: f64,
 ) -> f64 {
-    frames
+    // Collected in order, summed sequentially: the same sum whatever the
+    // thread count (the solve is deterministic).
+    let costs: Vec<f64> = frames
         .par_iter()
         .zip(wands)
         .map(|(obs, wand)| frame_cost(cams, wand, obs, length, huber_px))
-        .sum()
+        .collect();
+    costs.iter().sum()
 }
 
 /// For every observation, keep the marker order (as detected or swapped)
@@ -387,28 +393,36 @@ fn solve_step(
 ) -> Option<(DVector<f64>, Vec<WandVec>)> {
     let dim = n_cams * CAM_PARAMS;
     let zero = || (DMatrix::<f64>::zeros(dim, dim), DVector::<f64>::zeros(dim));
-    let (mut s, mut b) = blocks
-        .par_iter()
-        .fold(zero, |(mut s, mut b), fb| {
-            let Some(vinv) = damped_inverse(&fb.v, lambda) else {
-                return (s, b);
-            };
-            let ys: Vec<CrossBlock> = fb.w.iter().map(|w| w * vinv).collect();
-            for i in 0..fb.cams.len() {
-                let ci = fb.cams[i] * CAM_PARAMS;
-                let mut diag = s.fixed_view_mut::<CAM_PARAMS, CAM_PARAMS>(ci, ci);
-                diag += fb.u[i];
-                let mut bi = b.fixed_rows_mut::<CAM_PARAMS>(ci);
-                bi += ys[i] * fb.gw - fb.gc[i];
-                for j in i..fb.cams.len() {
-                    let cj = fb.cams[j] * CAM_PARAMS;
-                    let mut block = s.fixed_view_mut::<CAM_PARAMS, CAM_PARAMS>(ci, cj);
-                    block -= ys[i] * fb.w[j].transpose();
+    // Fixed chunks reduced in order keep the sums deterministic.
+    let chunk = blocks.len().div_ceil(REDUCTION_CHUNKS).max(1);
+    let partial: Vec<(DMatrix<f64>, DVector<f64>)> = blocks
+        .par_chunks(chunk)
+        .map(|chunk| {
+            chunk.iter().fold(zero(), |(mut s, mut b), fb| {
+                let Some(vinv) = damped_inverse(&fb.v, lambda) else {
+                    return (s, b);
+                };
+                let ys: Vec<CrossBlock> = fb.w.iter().map(|w| w * vinv).collect();
+                for i in 0..fb.cams.len() {
+                    let ci = fb.cams[i] * CAM_PARAMS;
+                    let mut diag = s.fixed_view_mut::<CAM_PARAMS, CAM_PARAMS>(ci, ci);
+                    diag += fb.u[i];
+                    let mut bi = b.fixed_rows_mut::<CAM_PARAMS>(ci);
+                    bi += ys[i] * fb.gw - fb.gc[i];
+                    for j in i..fb.cams.len() {
+                        let cj = fb.cams[j] * CAM_PARAMS;
+                        let mut block = s.fixed_view_mut::<CAM_PARAMS, CAM_PARAMS>(ci, cj);
+                        block -= ys[i] * fb.w[j].transpose();
+                    }
                 }
-            }
-            (s, b)
+                (s, b)
+            })
         })
-        .reduce(zero, |(s1, b1), (s2, b2)| (s1 + s2, b1 + b2));
+        .collect();
+    let (mut s, mut b) = partial
+        .into_iter()
+        .reduce(|(s1, b1), (s2, b2)| (s1 + s2, b1 + b2))
+        .unwrap_or_else(zero);
     // Marquardt damping on the cameras' own curvature, summed over frames.
     let mut udiag = DVector::<f64>::zeros(dim);
     for fb in blocks {

@@ -10,7 +10,7 @@
 use super::ba::WandPose;
 use crate::geometry::triangulate::triangulate_linear;
 use crate::geometry::{Camera, LensModel, Point2, RigidTransform, Vector3};
-use nalgebra::{Matrix3, SMatrix, SymmetricEigen, Vector2};
+use nalgebra::{Matrix3, Rotation3, SMatrix, SymmetricEigen, Vector2};
 
 /// One shared observation of a camera pair: the same marker's undistorted
 /// normalized coordinates in the first and the second camera.
@@ -131,7 +131,13 @@ fn decompositions(e: &Matrix3<f64>) -> Vec<RigidTransform> {
     let mut out = Vec::with_capacity(4);
     for r in [u * w * v_t, u * w.transpose() * v_t] {
         for sign in [1.0, -1.0] {
-            out.push(RigidTransform::from_matrix(&r, t * sign));
+            // `r` is orthonormal by construction; nalgebra's iterative
+            // `Rotation3::from_matrix` stalls at rotations near 180 degrees
+            // from its identity guess (opposite cameras of a ring).
+            out.push(RigidTransform::new(
+                Rotation3::from_matrix_unchecked(r),
+                t * sign,
+            ));
         }
     }
     out

@@ -60,3 +60,6 @@ mod stats;
 pub mod synthetic;
 
 pub use error::CalibError;
+
+#[cfg(test)]
+mod tests;

@@ -6,7 +6,7 @@
 //! to carry a solved rig into a reference frame.
 
 use super::{Point3, RigidTransform, Vector3};
-use nalgebra::Matrix3;
+use nalgebra::{Matrix3, Rotation3};
 
 /// A similarity transform `p -> scale * R p + t`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -76,7 +76,9 @@ pub fn umeyama(from: &[Point3], to: &[Point3], with_scale: bool) -> Option<Simil
     let scale = if with_scale { sv.sum() / var_a } else { 1.0 };
     let t = mb - scale * (r * ma);
     Some(Similarity {
-        rigid: RigidTransform::from_matrix(&r, t),
+        // `r` is orthonormal (U D V^T); nalgebra's iterative
+        // `Rotation3::from_matrix` would stall near 180 degrees.
+        rigid: RigidTransform::new(Rotation3::from_matrix_unchecked(r), t),
         scale,
     })
 }
@@ -113,6 +115,18 @@ mod tests {
         }
         let rigid = umeyama(&from, &from, false).expect("well posed");
         assert!((rigid.rigid.rotation.angle()).abs() < 1e-12 && rigid.scale == 1.0);
+    }
+
+    #[test]
+    fn a_half_turn_is_recovered() {
+        let truth = RigidTransform::from_rodrigues(
+            Vector3::new(0.0, 0.0, std::f64::consts::PI),
+            Vector3::zeros(),
+        );
+        let from = points();
+        let to: Vec<Point3> = from.iter().map(|p| truth.apply(p)).collect();
+        let s = umeyama(&from, &to, false).expect("well posed");
+        assert!((s.rigid.rotation.inverse() * truth.rotation).angle() < 1e-9);
     }
 
     #[test]
