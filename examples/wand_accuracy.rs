@@ -9,7 +9,8 @@
 //! errors and the solve time.
 //!
 //! ```sh
-//! cargo run --release --example wand_accuracy -- [FRAMES] [CAMERAS] [--refine-intrinsics] [--swapped N]
+//! cargo run --release --example wand_accuracy -- [FRAMES] [CAMERAS] [--refine-intrinsics]
+//!     [--fixed-distortion] [--swapped N] [--noise PX] [--tolerance T] [--iterations N]
 //! ```
 //! (defaults: 600 frames, 20 cameras).
 
@@ -20,10 +21,13 @@ use vocap::geometry::Camera;
 use vocap::geometry::align::umeyama;
 use vocap::source::synthetic::stage::{StageConfig, stage_cameras};
 
-const NOISE: f64 = 0.3;
 
 fn main() -> anyhow::Result<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();
+    let value = |flag: &str| -> Option<String> {
+        let i = args.iter().position(|a| a == flag)?;
+        args.get(i + 1).cloned()
+    };
     let refine = args.iter().any(|a| a == "--refine-intrinsics");
     let swapped: usize = match args.iter().position(|a| a == "--swapped") {
         Some(i) => args
@@ -32,9 +36,18 @@ fn main() -> anyhow::Result<()> {
             .parse()?,
         None => 0,
     };
-    let numbers: Vec<usize> = args.iter().filter_map(|a| a.parse().ok()).collect();
+    let numbers: Vec<usize> = args
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| *i == 0 || !args[i - 1].starts_with("--"))
+        .filter_map(|(_, a)| a.parse().ok())
+        .collect();
     let frames = numbers.first().copied().unwrap_or(600);
     let cameras = numbers.get(1).copied().unwrap_or(20);
+    let noise: f64 = match value("--noise") {
+        Some(v) => v.parse()?,
+        None => 0.3,
+    };
     let truth = stage_cameras(&StageConfig {
         cameras,
         ..StageConfig::default()
@@ -43,7 +56,7 @@ fn main() -> anyhow::Result<()> {
         &truth,
         &WandMotion {
             frames,
-            noise_px: NOISE,
+            noise_px: noise,
             swapped,
             ..WandMotion::default()
         },
@@ -53,10 +66,17 @@ fn main() -> anyhow::Result<()> {
     } else {
         perturbed_prior(&truth, 0.0, 0.0, 7)
     };
-    let options = WandOptions {
+    let mut options = WandOptions {
         refine_intrinsics: refine,
+        refine_distortion: !args.iter().any(|a| a == "--fixed-distortion"),
         ..WandOptions::default()
     };
+    if let Some(t) = value("--tolerance") {
+        options.tolerance = t.parse()?;
+    }
+    if let Some(t) = value("--iterations") {
+        options.max_iterations = t.parse()?;
+    }
     let start = Instant::now();
     let solution = solve_wand(&synth.observations, &prior, &options)?;
     let seconds = start.elapsed().as_secs_f64();
@@ -64,9 +84,13 @@ fn main() -> anyhow::Result<()> {
     print!("{}", r.table());
 
     let residuals = 2.0 * r.cameras.iter().map(|c| c.observations).sum::<usize>() as f64;
-    let per_camera = if refine { 12 } else { 6 };
+    let per_camera = match (refine, options.refine_distortion) {
+        (false, _) => 6,
+        (true, false) => 10,
+        (true, true) => 12,
+    };
     let params = (per_camera * r.cameras.len() - 6 + 5 * r.frames_solved) as f64;
-    let injected = NOISE * std::f64::consts::SQRT_2;
+    let injected = noise * std::f64::consts::SQRT_2;
     let expected = injected * (1.0 - params / residuals).sqrt();
     println!(
         "rms {:.4} px: {:+.1}% of the injected {:.4} px, {:+.1}% of {:.4} px expected after {} of {} residual dof",
@@ -111,6 +135,23 @@ fn main() -> anyhow::Result<()> {
         focal.iter().copied().fold(0.0, f64::max),
         prior_focal
     );
+    if args.iter().any(|a| a == "--per-camera") {
+        for (s, t) in solution.cameras.iter().zip(&truth) {
+            let d = s.centre() - t.centre();
+            println!(
+                "{}: fx {:+.3}% fy {:+.3}% cx {:+.2} cy {:+.2} px k1 {:+.5} centre offset [{:+.2}, {:+.2}, {:+.2}] mm (before alignment)",
+                s.name,
+                100.0 * (s.fx() / t.fx() - 1.0),
+                100.0 * (s.fy() / t.fy() - 1.0),
+                s.cx() - t.cx(),
+                s.cy() - t.cy(),
+                s.lens.coefficients()[0] - t.lens.coefficients()[0],
+                d.x * 1e3,
+                d.y * 1e3,
+                d.z * 1e3
+            );
+        }
+    }
     println!("{cameras} cameras x {frames} frames solved in {seconds:.2} s");
     Ok(())
 }

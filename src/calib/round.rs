@@ -19,6 +19,8 @@ use crate::geometry::{Camera, Point2, RigidTransform};
 /// Median Euclidean norm of a 2D Gaussian residual over its per-axis
 /// standard deviation: `sqrt(2 ln 2)`.
 const RAYLEIGH_MEDIAN: f64 = 1.177_410_022_515_474_6;
+/// Residuals below this are never outliers, pixels.
+const MIN_OUTLIER_PX: f64 = 0.01;
 /// Rounds of outlier rejection after the first convergence.
 const OUTLIER_ROUNDS: usize = 3;
 /// A wand whose markers move less than this fraction of the image diagonal
@@ -439,7 +441,8 @@ fn reject_outliers(
         return 0;
     }
     let median = super::report::quantile(&norms, 0.5);
-    let cut = sigma * median / RAYLEIGH_MEDIAN;
+    // The floor keeps noise-free data from rejecting rounding errors.
+    let cut = (sigma * median / RAYLEIGH_MEDIAN).max(MIN_OUTLIER_PX);
     let mut rejected = 0;
     for (obs, wand) in frames.iter_mut().zip(wands) {
         for o in obs.iter_mut() {

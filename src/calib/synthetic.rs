@@ -20,8 +20,8 @@ pub struct WandMotion {
     /// Standard deviation of the Gaussian noise added to each pixel
     /// coordinate of each marker, pixels (default 0.3).
     pub noise_px: f64,
-    /// The volume the wand's midpoint is drawn from, uniformly, shrunk by
-    /// half the wand length so both markers stay inside (default: the
+    /// The volume the wand's midpoint is drawn from, uniformly (the
+    /// markers may reach half the wand length beyond it; default: the
     /// synthetic stage's `[-0.375, 0.375]^2 x [0, 0.75]`).
     pub volume: Aabb,
     /// Number of detections (spread over cameras and frames) whose two
@@ -69,17 +69,10 @@ fn gaussian(rng: &mut Stream) -> f64 {
 pub fn synthesize_wand(cameras: &[Camera], motion: &WandMotion) -> SyntheticWand {
     let mut rng = Stream::new(stream_key(motion.seed, &[0x3A4D]));
     let half = 0.5 * motion.length;
-    let lo: Vec<f64> = (0..3).map(|i| motion.volume.min[i] + half).collect();
-    let hi: Vec<f64> = (0..3).map(|i| motion.volume.max[i] - half).collect();
+    let (lo, hi) = (motion.volume.min, motion.volume.max);
     let markers: Vec<[Point3; 2]> = (0..motion.frames)
         .map(|_| {
-            let mid = Point3::from(Vector3::from_fn(|i, _| {
-                if hi[i] > lo[i] {
-                    rng.range(lo[i], hi[i])
-                } else {
-                    0.5 * (lo[i] + hi[i])
-                }
-            }));
+            let mid = Point3::from(Vector3::from_fn(|i, _| rng.range(lo[i], hi[i])));
             let z = rng.range(-1.0, 1.0);
             let phi = rng.range(0.0, std::f64::consts::TAU);
             let s = (1.0 - z * z).sqrt();
