@@ -12,6 +12,12 @@ use crate::geometry::triangulate::triangulate_linear;
 use crate::geometry::{Camera, LensModel, Point2, RigidTransform, Vector3};
 use nalgebra::{Matrix3, Rotation3, SMatrix, SymmetricEigen, Vector2};
 
+/// Rounds of trimming inconsistent correspondences in [`relative_pose`].
+const TRIM_ROUNDS: usize = 5;
+/// Correspondences beyond this many times the median Sampson distance are
+/// trimmed.
+const TRIM_FACTOR: f64 = 3.0;
+
 /// One shared observation of a camera pair: the same marker's undistorted
 /// normalized coordinates in the first and the second camera.
 pub(crate) type Correspondence = (Vector2<f64>, Vector2<f64>);
@@ -162,12 +168,12 @@ fn cheirality(rel: &RigidTransform, corr: &[Correspondence]) -> usize {
 pub(crate) fn relative_pose(corr: &[Correspondence]) -> Result<RigidTransform, String> {
     let mut kept: Vec<Correspondence> = corr.to_vec();
     let mut e = essential_eight_point(&kept).ok_or("fewer than 8 usable correspondences")?;
-    for _ in 0..3 {
+    for _ in 0..TRIM_ROUNDS {
         let mut d: Vec<f64> = corr.iter().map(|c| sampson(&e, c)).collect();
         let mut sorted = d.clone();
         sorted.sort_by(f64::total_cmp);
         let median = sorted[sorted.len() / 2];
-        let cut = (4.0 * median).max(1e-12);
+        let cut = (TRIM_FACTOR * median).max(1e-12);
         kept = corr
             .iter()
             .zip(d.iter_mut())
@@ -322,8 +328,9 @@ mod tests {
     fn the_relative_pose_of_exact_correspondences_is_recovered_up_to_scale() {
         let (rel, corr) = scene();
         let est = relative_pose(&corr).expect("well posed");
-        assert!((est.rotation.inverse() * rel.rotation).angle() < 1e-8);
-        assert!((est.translation - rel.translation.normalize()).norm() < 1e-8);
+        let dr = (est.rotation.matrix() - rel.rotation.matrix()).norm();
+        assert!(dr < 1e-9, "rotation off by {dr}");
+        assert!((est.translation - rel.translation.normalize()).norm() < 1e-9);
     }
 
     #[test]
@@ -334,7 +341,8 @@ mod tests {
             corr[i].1 = other;
         }
         let est = relative_pose(&corr).expect("well posed");
-        assert!((est.rotation.inverse() * rel.rotation).angle() < 1e-6);
+        let dr = (est.rotation.matrix() - rel.rotation.matrix()).norm();
+        assert!(dr < 1e-6, "rotation off by {dr}");
     }
 
     #[test]
