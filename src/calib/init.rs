@@ -10,13 +10,11 @@
 use super::ba::WandPose;
 use crate::geometry::triangulate::triangulate_linear;
 use crate::geometry::{Camera, LensModel, Point2, RigidTransform, Vector3};
+use crate::source::synthetic::render::noise::{Stream, stream_key};
 use nalgebra::{Matrix3, Rotation3, SMatrix, SymmetricEigen, Vector2};
 
-/// Rounds of trimming inconsistent correspondences in [`relative_pose`].
-const TRIM_ROUNDS: usize = 5;
-/// Correspondences beyond this many times the median Sampson distance are
-/// trimmed.
-const TRIM_FACTOR: f64 = 3.0;
+/// Eight-point samples tried by [`relative_pose`]'s RANSAC.
+const RANSAC_SAMPLES: usize = 200;
 
 /// One shared observation of a camera pair: the same marker's undistorted
 /// normalized coordinates in the first and the second camera.
@@ -163,26 +161,65 @@ fn cheirality(rel: &RigidTransform, corr: &[Correspondence]) -> usize {
 }
 
 /// The relative pose `x_second = R x_first + t` with `|t| = 1` from shared
-/// observations; the correspondences inconsistent with the first estimate
-/// (swapped markers, mismatches) are trimmed and the estimate repeated.
-pub(crate) fn relative_pose(corr: &[Correspondence]) -> Result<RigidTransform, String> {
-    let mut kept: Vec<Correspondence> = corr.to_vec();
-    let mut e = essential_eight_point(&kept).ok_or("fewer than 8 usable correspondences")?;
-    for _ in 0..TRIM_ROUNDS {
-        let mut d: Vec<f64> = corr.iter().map(|c| sampson(&e, c)).collect();
-        let mut sorted = d.clone();
-        sorted.sort_by(f64::total_cmp);
-        let median = sorted[sorted.len() / 2];
-        let cut = (TRIM_FACTOR * median).max(1e-12);
-        kept = corr
-            .iter()
-            .zip(d.iter_mut())
-            .filter(|(_, d)| **d <= cut)
-            .map(|(c, _)| *c)
-            .collect();
-        e = essential_eight_point(&kept)
-            .ok_or("too few correspondences consistent with one epipolar geometry")?;
+/// observations. Robust to mismatched correspondences (swapped markers):
+/// a deterministic RANSAC over eight-point samples keeps the essential
+/// matrix with the most correspondences within `threshold` (Sampson
+/// distance, normalized units), which is then refit on its inliers.
+pub(crate) fn relative_pose(
+    corr: &[Correspondence],
+    threshold: f64,
+) -> Result<RigidTransform, String> {
+    if corr.len() < 8 {
+        return Err(format!(
+            "only {} shared marker observations (at least 8)",
+            corr.len()
+        ));
     }
+    let inliers = |e: &Matrix3<f64>| -> Vec<Correspondence> {
+        corr.iter()
+            .filter(|c| sampson(e, c) <= threshold)
+            .copied()
+            .collect()
+    };
+    let mut rng = Stream::new(stream_key(corr.len() as u64, &[0xE55E]));
+    let mut best: Vec<Correspondence> = Vec::new();
+    if let Some(e) = essential_eight_point(corr) {
+        best = inliers(&e);
+    }
+    for _ in 0..RANSAC_SAMPLES {
+        if best.len() == corr.len() {
+            break;
+        }
+        let sample: Vec<Correspondence> = (0..8)
+            .map(|_| corr[(rng.next_u64() % corr.len() as u64) as usize])
+            .collect();
+        if let Some(e) = essential_eight_point(&sample) {
+            let found = inliers(&e);
+            if found.len() > best.len() {
+                best = found;
+            }
+        }
+    }
+    // Refit on the inliers until the set settles.
+    for _ in 0..3 {
+        let e = essential_eight_point(&best)
+            .ok_or("fewer than 8 correspondences agree on one epipolar geometry")?;
+        let refit = inliers(&e);
+        if refit.len() < 8 || refit == best {
+            break;
+        }
+        best = refit;
+    }
+    if best.len() * 2 < corr.len() {
+        return Err(format!(
+            "only {} of {} shared marker observations agree on one epipolar geometry",
+            best.len(),
+            corr.len()
+        ));
+    }
+    let e =
+        essential_eight_point(&best).ok_or("the inliers do not determine an essential matrix")?;
+    let kept = best;
     let best = decompositions(&e)
         .into_iter()
         .map(|rel| (cheirality(&rel, &kept), rel))
@@ -327,7 +364,7 @@ mod tests {
     #[test]
     fn the_relative_pose_of_exact_correspondences_is_recovered_up_to_scale() {
         let (rel, corr) = scene();
-        let est = relative_pose(&corr).expect("well posed");
+        let est = relative_pose(&corr, 1e-6).expect("well posed");
         let dr = (est.rotation.matrix() - rel.rotation.matrix()).norm();
         assert!(dr < 1e-9, "rotation off by {dr}");
         assert!((est.translation - rel.translation.normalize()).norm() < 1e-9);
@@ -340,7 +377,7 @@ mod tests {
             let other = corr[(i + 5) % corr.len()].1;
             corr[i].1 = other;
         }
-        let est = relative_pose(&corr).expect("well posed");
+        let est = relative_pose(&corr, 1e-6).expect("well posed");
         let dr = (est.rotation.matrix() - rel.rotation.matrix()).norm();
         assert!(dr < 1e-6, "rotation off by {dr}");
     }
@@ -348,6 +385,6 @@ mod tests {
     #[test]
     fn too_few_correspondences_are_refused() {
         let (_, corr) = scene();
-        assert!(relative_pose(&corr[..7]).is_err());
+        assert!(relative_pose(&corr[..7], 1e-6).is_err());
     }
 }

@@ -19,6 +19,10 @@ use crate::geometry::{Camera, Point2, RigidTransform};
 /// Median Euclidean norm of a 2D Gaussian residual over its per-axis
 /// standard deviation: `sqrt(2 ln 2)`.
 const RAYLEIGH_MEDIAN: f64 = 1.177_410_022_515_474_6;
+/// Epipolar (Sampson) distance, pixels, within which a pair's shared
+/// marker observation agrees with the pair's relative pose at
+/// initialization.
+const EPIPOLAR_THRESHOLD_PX: f64 = 5.0;
 /// Residuals below this are never outliers, pixels.
 const MIN_OUTLIER_PX: f64 = 0.01;
 /// Rounds of outlier rejection after the first convergence.
@@ -221,7 +225,13 @@ pub(crate) fn solve_round(
             second: names[child].clone(),
             problem,
         };
-        let mut rel = init::relative_pose(&corr).map_err(pair_error)?;
+        let focal = 0.25
+            * (prior_cams[parent].fx()
+                + prior_cams[parent].fy()
+                + prior_cams[child].fx()
+                + prior_cams[child].fy());
+        let threshold = EPIPOLAR_THRESHOLD_PX / focal;
+        let mut rel = init::relative_pose(&corr, threshold).map_err(pair_error)?;
         rel.translation *=
             init::metric_scale(&rel, &frames, obs.wand_length).map_err(pair_error)?;
         poses[child] = rel.compose(&poses[parent]);
