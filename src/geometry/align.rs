@@ -114,7 +114,10 @@ mod tests {
             assert!((s.apply(a) - b).norm() < 1e-12);
         }
         let rigid = umeyama(&from, &from, false).expect("well posed");
-        assert!((rigid.rigid.rotation.angle()).abs() < 1e-12 && rigid.scale == 1.0);
+        assert!(
+            (rigid.rigid.rotation.matrix() - Matrix3::identity()).norm() < 1e-12
+                && rigid.scale == 1.0
+        );
     }
 
     #[test]
@@ -126,7 +129,8 @@ mod tests {
         let from = points();
         let to: Vec<Point3> = from.iter().map(|p| truth.apply(p)).collect();
         let s = umeyama(&from, &to, false).expect("well posed");
-        assert!((s.rigid.rotation.inverse() * truth.rotation).angle() < 1e-9);
+        // Matrix difference: `angle()` (acos of the trace) resolves only ~1e-8.
+        assert!((s.rigid.rotation.matrix() - truth.rotation.matrix()).norm() < 1e-9);
     }
 
     #[test]
