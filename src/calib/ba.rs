@@ -403,16 +403,16 @@ fn solve_step(
                     return (s, b);
                 };
                 let ys: Vec<CrossBlock> = fb.w.iter().map(|w| w * vinv).collect();
-                for i in 0..fb.cams.len() {
+                for (i, y) in ys.iter().enumerate() {
                     let ci = fb.cams[i] * CAM_PARAMS;
                     let mut diag = s.fixed_view_mut::<CAM_PARAMS, CAM_PARAMS>(ci, ci);
                     diag += fb.u[i];
                     let mut bi = b.fixed_rows_mut::<CAM_PARAMS>(ci);
-                    bi += ys[i] * fb.gw - fb.gc[i];
-                    for j in i..fb.cams.len() {
-                        let cj = fb.cams[j] * CAM_PARAMS;
+                    bi += y * fb.gw - fb.gc[i];
+                    for (&cj, w) in fb.cams[i..].iter().zip(&fb.w[i..]) {
+                        let cj = cj * CAM_PARAMS;
                         let mut block = s.fixed_view_mut::<CAM_PARAMS, CAM_PARAMS>(ci, cj);
-                        block -= ys[i] * fb.w[j].transpose();
+                        block -= y * w.transpose();
                     }
                 }
                 (s, b)
@@ -433,10 +433,10 @@ fn solve_step(
         }
     }
     s.fill_lower_triangle_with_upper_triangle();
-    for c in 0..n_cams {
-        for k in 0..CAM_PARAMS {
+    for (c, flags) in free.iter().enumerate().take(n_cams) {
+        for (k, &is_free) in flags.iter().enumerate() {
             let i = c * CAM_PARAMS + k;
-            if free[c][k] && udiag[i] > 0.0 {
+            if is_free && udiag[i] > 0.0 {
                 s[(i, i)] += lambda * udiag[i] + 1e-12;
             } else {
                 s.row_mut(i).fill(0.0);

@@ -64,9 +64,9 @@ impl CoObservations {
             let mut i = 0;
             while i < members.len() {
                 let a = members[i];
-                for b in 0..n {
-                    if group_of[b] == usize::MAX && self.shared[a][b] >= min_shared {
-                        group_of[b] = g;
+                for (b, group) in group_of.iter_mut().enumerate() {
+                    if *group == usize::MAX && self.shared[a][b] >= min_shared {
+                        *group = g;
                         members.push(b);
                     }
                 }

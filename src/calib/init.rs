@@ -274,15 +274,17 @@ pub(crate) fn metric_scale(
     Ok(length / median)
 }
 
+/// Both markers' world positions and, per view, whether its detection was
+/// taken as swapped (`None`: the view was dropped as inconsistent).
+pub(crate) type WandTriangulation = ([nalgebra::Point3<f64>; 2], Vec<Option<bool>>);
+
 /// Triangulate a frame's wand from `views` (camera, detected marker
 /// pixels). Marker order per view is re-decided against a first estimate
 /// (a view whose swapped order reprojects better is taken as swapped) and
 /// views far off the consensus are dropped before the final estimate.
 /// Returns the two marker positions and, per view, whether it was taken as
 /// swapped (`None` for a dropped view).
-pub(crate) fn triangulate_wand(
-    views: &[(&Camera, [Point2; 2])],
-) -> Option<([nalgebra::Point3<f64>; 2], Vec<Option<bool>>)> {
+pub(crate) fn triangulate_wand(views: &[(&Camera, [Point2; 2])]) -> Option<WandTriangulation> {
     use crate::geometry::triangulate::triangulate;
     let solve = |labels: &[Option<bool>]| -> Option<[nalgebra::Point3<f64>; 2]> {
         let marker = |m: usize| {
