@@ -8,7 +8,13 @@
 //! wand length fixing metric scale. The checkerboard path (cargo feature
 //! `opencv`) is separate.
 //!
-//! This file is the contract between the detector and the solver.
+//! This file is the contract between the detector and the solver. The
+//! solver: [`solve::solve_wand`] (entry point, flagging and exclusion),
+//! `round` (one solve: graph, screening, initialization, adjustment,
+//! outlier rounds), `init` (pairwise essential matrices, chaining, wand
+//! triangulation), `graph` (co-observation graph), `ba` (the sparse
+//! Levenberg-Marquardt), `stats` and [`report`] (the figures),
+//! [`synthetic`] (observations with known truth for tests and benches).
 
 use crate::geometry::Point2;
 use serde::{Deserialize, Serialize};

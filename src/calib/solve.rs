@@ -67,7 +67,7 @@ pub struct WandOptions {
     /// Levenberg-Marquardt iteration limit per round. Default 100.
     pub max_iterations: usize,
     /// Stop when an accepted step lowers the cost by less than this
-    /// fraction. Default 1e-10.
+    /// fraction. Default 1e-8 (tighter changes no figure of the synthetic stage at 0.3 px noise, only adds iterations).
     pub tolerance: f64,
     /// Decide each detection's marker order against the current estimate
     /// (tolerates detectors that swap the two markers now and then).
@@ -88,7 +88,7 @@ impl Default for WandOptions {
             outlier_sigma: 5.0,
             min_shared_frames: 10,
             max_iterations: 100,
-            tolerance: 1e-10,
+            tolerance: 1e-8,
             resolve_swaps: true,
         }
     }
