@@ -17,6 +17,9 @@
 //! - `accuracy`: reconstructions scored against the truth.
 //! - `recording`: the stage written as a session directory plus its truth
 //!   (`vocap synth`, `vocap demo`).
+//! - `wand`: wand calibration footage: a two-ball wand waved through the
+//!   volume, a prior calibration inside the session, the truth beside it
+//!   (`vocap synth --calibration wand`).
 
 pub mod accuracy;
 pub mod creature;
@@ -26,6 +29,7 @@ pub mod sdf_mesh;
 pub mod source;
 pub mod stage;
 pub mod truth;
+pub mod wand;
 
 pub use recording::{SynthOptions, SynthReport, synthesize_session};
 pub use source::SyntheticSource;

@@ -228,6 +228,9 @@ pub struct Renderer {
     cameras: Vec<Camera>,
     seed: u64,
     views: Vec<View>,
+    /// Draw bodies in their base colour, unshaded (see
+    /// [`Renderer::emissive`]).
+    emissive: bool,
 }
 
 impl std::fmt::Debug for Renderer {
@@ -253,7 +256,18 @@ impl Renderer {
             cameras,
             seed,
             views,
+            emissive: false,
         }
+    }
+
+    /// The same renderer drawing every body in its base colour, without
+    /// Lambert shading: self-lit markers (LEDs, retroreflective balls under
+    /// ring lights), whose image is a uniformly bright disc centred on the
+    /// ball's projection, as wand calibration footage shows (the shading
+    /// of a lit ball would pull its bright centroid towards the light).
+    pub fn emissive(mut self) -> Self {
+        self.emissive = true;
+        self
     }
 
     /// The cameras, in rendering order.
@@ -432,11 +446,13 @@ impl Renderer {
                         let Some((t, k, part)) = best else { continue };
                         let bg = &view.background[index * 3..index * 3 + 3];
                         let bg = [bg[0], bg[1], bg[2]];
-                        let n = prepared[k].caster.normal(&dir, t, part);
-                        let colour = shade::ensure_contrast(
-                            shade::lambert(prepared[k].colour, &n, &light),
-                            bg,
-                        );
+                        let shaded = if self.emissive {
+                            prepared[k].colour
+                        } else {
+                            let n = prepared[k].caster.normal(&dir, t, part);
+                            shade::lambert(prepared[k].colour, &n, &light)
+                        };
+                        let colour = shade::ensure_contrast(shaded, bg);
                         // Same noise as the background had here (the
                         // background never clamps: it stays within
                         // BACKGROUND_MIN..=BACKGROUND_MAX).
