@@ -9,6 +9,10 @@
 //! `opencv`) is separate.
 //!
 //! This file is the contract between the detector and the solver.
+//!
+//! - [`detect`]: the wand's markers per camera per frame, from a session.
+
+pub mod detect;
 
 use crate::geometry::Point2;
 use serde::{Deserialize, Serialize};

@@ -12,7 +12,7 @@ use super::PixelBox;
 
 /// A horizontal run of pixels of row `y`, columns `x0..x1` (half open).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(super) struct Run {
+pub(crate) struct Run {
     pub y: u32,
     pub x0: u32,
     pub x1: u32,
@@ -21,7 +21,7 @@ pub(super) struct Run {
 /// Runs of one image, row by row: `rows[y]..rows[y + 1]` indexes the runs
 /// of row `y`, left to right.
 #[derive(Debug, Default, Clone)]
-pub(super) struct Runs {
+pub(crate) struct Runs {
     pub runs: Vec<Run>,
     pub rows: Vec<usize>,
 }

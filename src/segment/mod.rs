@@ -8,7 +8,8 @@
 //! - [`segmenter`]: the stage itself, [`Segmenter::process`]: `FrameSet ->
 //!   Masks` (threshold, blob filter, hole filling, bounding box).
 //! - `components`: connected components of a mask on scanline runs (the
-//!   blob filter and hole filling), private.
+//!   blob filter and hole filling), crate-internal (the wand marker
+//!   detector, `calib::detect`, uses it too).
 //!
 //! Connectivity: foreground components are 8-connected and background
 //! components 4-connected (the dual pair, so a diagonal chain of foreground
@@ -16,7 +17,7 @@
 //! hole).
 
 pub mod background;
-mod components;
+pub(crate) mod components;
 pub mod segmenter;
 #[cfg(test)]
 mod tests;
