@@ -1,6 +1,8 @@
 //! The `vocap` command line: argument parsing and reporting only; every
 //! stage lives in the library.
 
+mod calibrate_cmd;
+
 use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -43,6 +45,9 @@ enum Command {
     /// missing and dropped by the driver per camera, calibration RMS,
     /// capture volume.
     Inspect(InspectArgs),
+    /// Calibrate the cameras from a session's footage (wand: bundle
+    /// adjustment of a two-marker wand waved through the volume).
+    Calibrate(calibrate_cmd::CalibrateArgs),
 }
 
 /// What the synthetic stage renders (shared by `demo` and `synth`).
@@ -102,6 +107,8 @@ struct SynthArgs {
     /// Replace OUT if it already exists.
     #[arg(long)]
     force: bool,
+    #[command(flatten)]
+    calibration: calibrate_cmd::FootageArgs,
 }
 
 /// Settings of the volume stages (shared by `process` and `demo`).
@@ -198,6 +205,7 @@ fn main() {
         Command::Synth(args) => synth(args, cli.quiet),
         Command::Process(args) => process(args, cli.quiet),
         Command::Inspect(args) => inspect(&args.session),
+        Command::Calibrate(args) => calibrate_cmd::run(args, cli.quiet),
     };
     if let Err(e) = result {
         eprintln!("error: {}", one_line(&e));
@@ -269,6 +277,9 @@ fn synth_options(stage: &StageArgs) -> Result<SynthOptions> {
 }
 
 fn synth(args: SynthArgs, quiet: bool) -> Result<()> {
+    if args.calibration.kind.is_some() {
+        return calibrate_cmd::synth(&args, quiet);
+    }
     let options = synth_options(&args.stage)?;
     prepare_out(&args.out, args.force)?;
     let report = synthesize(&options, &args.out, quiet)?;

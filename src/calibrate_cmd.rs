@@ -1,0 +1,389 @@
+//! `vocap calibrate wand` and `vocap synth --calibration wand`: the command
+//! line of the wand calibration (issue 6). Argument parsing, progress and
+//! reporting only: detection is `vocap::calib::detect`, the solve
+//! `vocap::calib::solve`, the footage `vocap::source::synthetic::wand`.
+//!
+//! Outputs of `vocap calibrate wand ... --out DIR/NAME.toml`: the anipose
+//! calibration `NAME.toml` (with `[metadata] error`), the report
+//! `NAME.report.json` and the plot `NAME.png` beside it.
+
+mod plot;
+
+use anyhow::{Context, Result, bail};
+use clap::{Args, Subcommand, ValueEnum};
+use indicatif::{ProgressBar, ProgressStyle};
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+use vocap::calib::detect::{CameraDetections, DetectConfig, WandDetector, detect_session};
+use vocap::calib::solve::{WandOptions, WandSolution, WorldFrame, solve_wand};
+use vocap::geometry::Camera;
+use vocap::session::{Calibration, Session};
+use vocap::source::synthetic::stage::StageConfig;
+use vocap::source::synthetic::wand::{
+    WandConfig, WandSynthOptions, WandSynthReport, synthesize_wand_session,
+};
+
+/// Calibration footage `vocap synth` can render instead of a creature.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Footage {
+    /// A two-ball wand (50 mm and 25 mm balls, --wand-length apart) waved
+    /// through the capture volume.
+    Wand,
+}
+
+/// The calibration options of `vocap synth`.
+#[derive(Args, Clone)]
+pub struct FootageArgs {
+    /// Render calibration footage instead of a creature: `wand`. The
+    /// session's calibration.toml is then a perturbed PRIOR (about 1% focal
+    /// length, 3 px principal point, 2 degrees, 5 cm); the truth goes to
+    /// OUT.calibration-truth.toml and the wand's marker positions to
+    /// OUT.truth.json. --creature, --scale, --empty-frames and
+    /// --no-backgrounds do not apply.
+    #[arg(long = "calibration", value_name = "KIND")]
+    pub kind: Option<Footage>,
+    /// Distance between the wand's two ball centres, metres.
+    #[arg(long, default_value_t = 0.5, value_name = "L")]
+    pub wand_length: f64,
+}
+
+/// `vocap calibrate ...`.
+#[derive(Args)]
+pub struct CalibrateArgs {
+    #[command(subcommand)]
+    command: CalibrateCommand,
+}
+
+#[derive(Subcommand)]
+enum CalibrateCommand {
+    /// Wand calibration: detect a two-marker wand's markers in every
+    /// camera's frames, then bundle-adjust all cameras' extrinsics (and
+    /// with --refine-intrinsics their intrinsics) and the wand's positions;
+    /// the wand length fixes the scale. Writes the calibration (anipose
+    /// format), NAME.report.json and NAME.png beside it, and prints the
+    /// per-camera table.
+    Wand(WandArgs),
+}
+
+/// The world frame of a wand calibration.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum World {
+    /// The first calibrated camera's frame (anipose's convention).
+    FirstCamera,
+    /// The prior calibration's frame: the solved rig moved rigidly onto
+    /// the prior's camera centres (keeps e.g. the floor at z = 0).
+    Prior,
+}
+
+#[derive(Args)]
+struct WandArgs {
+    /// Session directory whose frames show the wand waved through the volume.
+    session: PathBuf,
+    /// Distance between the wand's two marker centres, session units.
+    #[arg(long, allow_negative_numbers = true)]
+    length: f64,
+    /// Prior intrinsics (anipose calibration.toml; its rotation and
+    /// translation are ignored); default: the session's own calibration.toml.
+    #[arg(long, value_name = "FILE")]
+    intrinsics: Option<PathBuf>,
+    /// Also refine each camera's focal length, principal point and k1, k2.
+    #[arg(long)]
+    refine_intrinsics: bool,
+    /// Flag cameras whose RMS reprojection error exceeds PX pixels (the
+    /// thesis cut is 0.2); cameras above twice the rig's median are always
+    /// flagged.
+    #[arg(long, value_name = "PX", allow_negative_numbers = true)]
+    max_rms: Option<f64>,
+    /// Drop flagged cameras and cameras that never saw the wand, and solve
+    /// again without them.
+    #[arg(long)]
+    exclude: bool,
+    /// Output calibration file (anipose format); the report and plot go
+    /// beside it as NAME.report.json and NAME.png.
+    #[arg(long, value_name = "FILE")]
+    out: PathBuf,
+    /// Smallest whiteness (minimum of R, G, B) of a marker pixel, 8-bit.
+    #[arg(long, default_value_t = 200)]
+    threshold: u8,
+    /// Fraction of the frames held out of the solve for the validation error.
+    #[arg(long, default_value_t = 0.1, value_name = "FRACTION")]
+    holdout: f64,
+    /// World frame of the result.
+    #[arg(long, value_enum, default_value = "first-camera")]
+    world: World,
+}
+
+/// Dispatch `vocap calibrate`.
+pub fn run(args: CalibrateArgs, quiet: bool) -> Result<()> {
+    match args.command {
+        CalibrateCommand::Wand(args) => wand(args, quiet),
+    }
+}
+
+/// `vocap synth --calibration wand`.
+pub fn synth(args: &super::SynthArgs, quiet: bool) -> Result<()> {
+    let stage = &args.stage;
+    if stage.frames < 2 {
+        bail!("--frames must be at least 2 for calibration footage");
+    }
+    if !(2..=64).contains(&stage.cameras) {
+        bail!("--cameras must be between 2 and 64 (got {})", stage.cameras);
+    }
+    if !(stage.fps > 0.0 && stage.fps.is_finite()) {
+        bail!("--fps must be a positive number (got {})", stage.fps);
+    }
+    let options = WandSynthOptions {
+        frames: stage.frames,
+        fps: stage.fps,
+        stage: StageConfig {
+            cameras: stage.cameras,
+            width: stage.size.0,
+            height: stage.size.1,
+            seed: stage.seed,
+            ..StageConfig::default()
+        },
+        wand: WandConfig {
+            length: args.calibration.wand_length,
+            ..WandConfig::default()
+        },
+        ..WandSynthOptions::default()
+    };
+    super::prepare_out(&args.out, args.force)?;
+    if args.force
+        && let Some(path) = vocap::source::synthetic::wand::calibration_truth_path(&args.out)
+    {
+        let _ = std::fs::remove_file(path);
+    }
+    let bar = progress(quiet, options.frames as u64, "rendering", "frame sets");
+    let report: WandSynthReport =
+        synthesize_wand_session(&options, &args.out, &|n| bar.set_position(n as u64))
+            .with_context(|| format!("writing synthetic wand session {}", args.out.display()))?;
+    bar.finish_and_clear();
+    println!("{report}");
+    Ok(())
+}
+
+fn progress(quiet: bool, len: u64, what: &str, unit: &str) -> ProgressBar {
+    if quiet {
+        return ProgressBar::hidden();
+    }
+    let bar = ProgressBar::new(len);
+    bar.set_style(
+        ProgressStyle::with_template(&format!(
+            "{what} [{{bar:30}}] {{pos}}/{{len}} {unit} ({{eta}})"
+        ))
+        .expect("valid template")
+        .progress_chars("=> "),
+    );
+    bar
+}
+
+/// The files written beside the calibration `out`: `NAME.report.json`,
+/// `NAME.png`.
+fn beside_output(out: &Path) -> Result<(PathBuf, PathBuf)> {
+    let stem = out
+        .file_stem()
+        .filter(|s| !s.is_empty())
+        .ok_or_else(|| anyhow::anyhow!("--out {}: not a file name", out.display()))?
+        .to_string_lossy()
+        .into_owned();
+    Ok((
+        out.with_file_name(format!("{stem}.report.json")),
+        out.with_file_name(format!("{stem}.png")),
+    ))
+}
+
+/// One prior camera per session camera (manifest order): from `file`
+/// (matched by name, image size checked) or the session's own calibration.
+fn prior_cameras(session: &Session, file: Option<&Path>) -> Result<(Vec<Camera>, String)> {
+    let (calibration, source) = match file {
+        Some(path) => (Calibration::load(path)?, path.display().to_string()),
+        None => {
+            let own = session.root().join(vocap::session::CALIBRATION_FILE);
+            let c = session.calibration().cloned().ok_or_else(|| {
+                anyhow::anyhow!(
+                    "{} has no {}: the wand calibration needs each camera's intrinsics; \
+                     give --intrinsics FILE (an anipose calibration.toml, e.g. from a board)",
+                    session.root().display(),
+                    vocap::session::CALIBRATION_FILE
+                )
+            })?;
+            (c, own.display().to_string())
+        }
+    };
+    let mut cameras = Vec::with_capacity(session.camera_count());
+    for mc in &session.manifest().cameras {
+        let cam = calibration.camera(&mc.name).ok_or_else(|| {
+            anyhow::anyhow!(
+                "camera {}: no intrinsics in {source} (it has {})",
+                mc.name,
+                calibration
+                    .cameras
+                    .iter()
+                    .map(|c| c.name.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )
+        })?;
+        if (cam.width, cam.height) != (mc.width, mc.height) {
+            bail!(
+                "camera {}: {source} has intrinsics for {}x{} images, the session's are {}x{}",
+                mc.name,
+                cam.width,
+                cam.height,
+                mc.width,
+                mc.height
+            );
+        }
+        cameras.push(cam.clone());
+    }
+    Ok((cameras, source))
+}
+
+/// `calibration.report.json`: what went in and what came out.
+#[derive(Serialize)]
+struct ReportFile<'a> {
+    format: &'static str,
+    method: &'static str,
+    session: String,
+    intrinsics_from: &'a str,
+    wand_length: f64,
+    refine_intrinsics: bool,
+    max_rms_px: Option<f64>,
+    detection: Detection<'a>,
+    solve: &'a vocap::calib::report::CalibrationReport,
+    excluded: &'a [String],
+}
+
+#[derive(Serialize)]
+struct Detection<'a> {
+    config: &'a DetectConfig,
+    cameras: &'a [CameraDetections],
+}
+
+/// The per-camera detection table.
+fn detection_table(cameras: &[CameraDetections]) -> String {
+    let mut out = format!(
+        "{:<12} {:>7} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8}\n",
+        "camera", "frames", "wand", "none", "one", "3+", "large", "dropped"
+    );
+    for c in cameras {
+        out.push_str(&format!(
+            "{:<12} {:>7} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8}\n",
+            c.camera,
+            c.frames,
+            c.detected,
+            c.no_blob,
+            c.one_blob,
+            c.too_many,
+            c.too_large,
+            c.dropped
+        ));
+    }
+    out
+}
+
+fn wand(args: WandArgs, quiet: bool) -> Result<()> {
+    if !(args.length.is_finite() && args.length > 0.0) {
+        bail!(
+            "--length must be a positive length in session units (got {})",
+            args.length
+        );
+    }
+    if args.out.is_dir() {
+        bail!(
+            "--out {} is a directory; give the calibration file to write, e.g. {}/calibration.toml",
+            args.out.display(),
+            args.out.display()
+        );
+    }
+    let (report_path, plot_path) = beside_output(&args.out)?;
+    let options = WandOptions {
+        refine_intrinsics: args.refine_intrinsics,
+        max_rms: args.max_rms,
+        exclude: args.exclude,
+        holdout_fraction: args.holdout,
+        world_frame: match args.world {
+            World::FirstCamera => WorldFrame::FirstCamera,
+            World::Prior => WorldFrame::Prior,
+        },
+        ..WandOptions::default()
+    };
+    options.validate()?;
+
+    let session = Session::open(&args.session)?;
+    let (prior, source) = prior_cameras(&session, args.intrinsics.as_deref())?;
+    let detector = WandDetector::new(DetectConfig {
+        threshold: args.threshold,
+        ..DetectConfig::default()
+    });
+    let bar = progress(quiet, 0, "detecting", "frames");
+    let footage = detect_session(&session, &detector, args.length, &|done, total| {
+        bar.set_length(total as u64);
+        bar.set_position(done as u64);
+    })?;
+    bar.finish_and_clear();
+    println!(
+        "wand detection in {} ({} frame sets, threshold {}):",
+        session.root().display(),
+        footage.observations.frames.len(),
+        args.threshold
+    );
+    print!("{}", detection_table(&footage.cameras));
+    if !args.exclude {
+        footage.require_every_camera()?;
+    }
+    footage.require_motion()?;
+
+    let spinner = if quiet {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new_spinner().with_message("bundle adjustment")
+    };
+    spinner.enable_steady_tick(std::time::Duration::from_millis(200));
+    let solved = std::time::Instant::now();
+    let solution: WandSolution = solve_wand(&footage.observations, &prior, &options)?;
+    spinner.finish_and_clear();
+    let solve_s = solved.elapsed().as_secs_f64();
+
+    if let Some(dir) = args.out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    solution.calibration().save(&args.out)?;
+    let report = ReportFile {
+        format: "vocap.calibration-report/1",
+        method: "wand",
+        session: session.root().display().to_string(),
+        intrinsics_from: &source,
+        wand_length: args.length,
+        refine_intrinsics: args.refine_intrinsics,
+        max_rms_px: args.max_rms,
+        detection: Detection {
+            config: detector.config(),
+            cameras: &footage.cameras,
+        },
+        solve: &solution.report,
+        excluded: &solution.excluded,
+    };
+    let json = serde_json::to_string_pretty(&report).context("serializing the report")?;
+    std::fs::write(&report_path, json)
+        .with_context(|| format!("writing {}", report_path.display()))?;
+    let image = plot::render(&solution, &footage.observations, args.max_rms);
+    image
+        .save(&plot_path)
+        .with_context(|| format!("writing {}", plot_path.display()))?;
+
+    println!("\nwand calibration ({:.2} s):", solve_s);
+    print!("{}", solution.report.table());
+    if !solution.excluded.is_empty() {
+        println!(
+            "note: {} left out of {}; `vocap process` needs every session camera calibrated",
+            solution.excluded.join(", "),
+            args.out.display()
+        );
+    }
+    println!("  calibration        {}", args.out.display());
+    println!("  report             {}", report_path.display());
+    println!("  plot               {}", plot_path.display());
+    Ok(())
+}
