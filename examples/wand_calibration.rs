@@ -1,0 +1,198 @@
+//! Wand calibration on rendered footage at full size (issue 6): render a
+//! wand waved on the synthetic stage (the footage of `vocap synth
+//! --calibration wand`, kept in memory), detect its markers in every frame, solve
+//! with the prior intrinsics kept and with `--refine-intrinsics`, and
+//! compare with the truth: detection error against the true projections of
+//! the ball centres, RMS reprojection error, camera centres after a rigid
+//! alignment (Kabsch) onto the truth, focal lengths.
+//!
+//! ```sh
+//! cargo run --release --example wand_calibration -- [FRAMES] [CAMERAS] [WIDTHxHEIGHT]
+//! ```
+//! (defaults: 600 frames, 20 cameras, 640x480).
+
+use rayon::prelude::*;
+use std::time::Instant;
+use vocap::calib::WandObservations;
+use vocap::calib::detect::WandDetector;
+use vocap::calib::solve::{WandOptions, solve_wand};
+use vocap::geometry::align::umeyama;
+use vocap::geometry::{Camera, Point2, Point3};
+use vocap::source::synthetic::render::Renderer;
+use vocap::source::synthetic::stage::{StageConfig, stage_cameras};
+use vocap::source::synthetic::wand::{WandSynthOptions, prior_cameras, wand_motion};
+
+/// Largest camera-centre error after the rigid alignment (m), mean of the
+/// same (m), and largest relative focal error of `solved` against `truth`.
+fn compare(solved: &[Camera], truth: &[Camera]) -> (f64, f64, f64) {
+    let pairs: Vec<(&Camera, &Camera)> = solved
+        .iter()
+        .map(|s| {
+            (
+                s,
+                truth
+                    .iter()
+                    .find(|t| t.name == s.name)
+                    .expect("true camera"),
+            )
+        })
+        .collect();
+    let from: Vec<Point3> = pairs.iter().map(|(s, _)| s.centre()).collect();
+    let to: Vec<Point3> = pairs.iter().map(|(_, t)| t.centre()).collect();
+    let align = umeyama(&from, &to, false).expect("alignment");
+    let errors: Vec<f64> = from
+        .iter()
+        .zip(&to)
+        .map(|(a, b)| (align.apply(a) - b).norm())
+        .collect();
+    if std::env::var_os("VOCAP_PER_CAMERA").is_some() {
+        for ((s, t), e) in pairs.iter().zip(&errors) {
+            println!(
+                "    {}: centre {:.2} mm, focal {:+.3}%, cx {:+.2} px, cy {:+.2} px",
+                s.name,
+                e * 1e3,
+                100.0 * (s.fx() / t.fx() - 1.0),
+                s.cx() - t.cx(),
+                s.cy() - t.cy()
+            );
+        }
+    }
+    let focal = pairs
+        .iter()
+        .map(|(s, t)| {
+            (s.fx() / t.fx() - 1.0)
+                .abs()
+                .max((s.fy() / t.fy() - 1.0).abs())
+        })
+        .fold(0.0, f64::max);
+    (
+        errors.iter().copied().fold(0.0, f64::max),
+        errors.iter().sum::<f64>() / errors.len() as f64,
+        focal,
+    )
+}
+
+fn main() -> anyhow::Result<()> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let frames: usize = args.first().map(|s| s.parse()).transpose()?.unwrap_or(600);
+    let cameras: usize = args.get(1).map(|s| s.parse()).transpose()?.unwrap_or(20);
+    let (width, height) = match args.get(2) {
+        Some(s) => {
+            let (w, h) = s
+                .split_once('x')
+                .ok_or_else(|| anyhow::anyhow!("size WIDTHxHEIGHT"))?;
+            (w.parse()?, h.parse()?)
+        }
+        None => (640, 480),
+    };
+    let stage = StageConfig {
+        cameras,
+        width,
+        height,
+        ..StageConfig::default()
+    };
+    let options = WandSynthOptions {
+        frames,
+        stage: stage.clone(),
+        ..WandSynthOptions::default()
+    };
+    println!("wand calibration: {frames} frames, {cameras} cameras at {width}x{height}");
+    // The footage `vocap synth --calibration wand` writes, rendered in
+    // memory (PNG is lossless: the detector sees the same pixels) to spare
+    // the disk ~10 MB per frame set.
+    let truth = stage_cameras(&stage)?;
+    let prior = prior_cameras(&truth, &options.prior, stage.seed);
+    let poses = wand_motion(&options.wand, &stage.volume, frames, stage.seed);
+    let renderer = Renderer::new(truth.clone(), stage.seed).emissive();
+    let detector = WandDetector::default();
+    let (mut render_s, mut detect_s) = (0.0, 0.0);
+    let mut detections = vec![Vec::with_capacity(frames); cameras];
+    for (i, pose) in poses.iter().enumerate() {
+        let t = Instant::now();
+        let images = renderer.render_frame_set(&pose.bones(&options.wand), i);
+        render_s += t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        let found: Vec<_> = images
+            .par_iter()
+            .map(|im| detector.process(im).ok())
+            .collect();
+        detect_s += t.elapsed().as_secs_f64();
+        for (c, d) in found.into_iter().enumerate() {
+            detections[c].push(d);
+        }
+    }
+    let observations = WandObservations {
+        cameras: truth.iter().map(|c| c.name.clone()).collect(),
+        image_sizes: vec![(width, height); cameras],
+        frames: (0..frames).collect(),
+        detections,
+        wand_length: options.wand.length,
+    };
+    let detected: usize = observations.detections.iter().flatten().flatten().count();
+    println!(
+        "  render {render_s:.2} s, detect {detect_s:.2} s ({:.1} ms per frame set): {detected} of {} camera frames detected",
+        1e3 * detect_s / frames as f64,
+        frames * cameras
+    );
+
+    // Detection error against the true projections of the ball centres.
+    let (mut sum, mut worst, mut n, mut swapped) = (0.0, 0.0f64, 0usize, 0usize);
+    for (c, cam) in truth.iter().enumerate() {
+        for (k, det) in observations.detections[c].iter().enumerate() {
+            let Some(det) = det else { continue };
+            let px: Vec<Point2> = poses[k]
+                .markers
+                .iter()
+                .map(|m| cam.project(m).expect("in front"))
+                .collect();
+            let e = |a: usize, b: usize| (det.marker(a) - px[b]).norm();
+            let (e0, e1) = if e(0, 1) + e(1, 0) < e(0, 0) + e(1, 1) {
+                swapped += 1;
+                (e(0, 1), e(1, 0))
+            } else {
+                (e(0, 0), e(1, 1))
+            };
+            sum += e0 + e1;
+            worst = worst.max(e0).max(e1);
+            n += 2;
+        }
+    }
+    println!(
+        "  detection error vs true ball centres: mean {:.3} px, max {worst:.3} px, {swapped} swapped pairs",
+        sum / n.max(1) as f64
+    );
+    let (prior_c, _, prior_f) = compare(&prior, &truth);
+    println!(
+        "  prior              centres max {:.1} mm, focal max {:.2}%",
+        prior_c * 1e3,
+        prior_f * 100.0
+    );
+
+    for refine in [false, true] {
+        let t = Instant::now();
+        let solution = solve_wand(
+            &observations,
+            &prior,
+            &WandOptions {
+                refine_intrinsics: refine,
+                ..WandOptions::default()
+            },
+        )?;
+        let solve_s = t.elapsed().as_secs_f64();
+        let (max_c, mean_c, focal) = compare(&solution.cameras, &truth);
+        let r = &solution.report;
+        println!(
+            "  solve{}  {solve_s:>7.2} s: rms {:.3} px, validation {}, wand score {}; centres max {:.2} mm \
+             (mean {:.2} mm), focal max {:.3}%",
+            if refine { " (refine) " } else { "          " },
+            r.rms_px,
+            r.validation_rms_px
+                .map_or("n/a".into(), |v| format!("{v:.3} px")),
+            r.wand_score.map_or("n/a".into(), |v| format!("{v:.3}")),
+            max_c * 1e3,
+            mean_c * 1e3,
+            focal * 100.0
+        );
+    }
+    Ok(())
+}
