@@ -21,7 +21,6 @@ use vocap::geometry::Camera;
 use vocap::geometry::align::umeyama;
 use vocap::source::synthetic::stage::{StageConfig, stage_cameras};
 
-
 fn main() -> anyhow::Result<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let value = |flag: &str| -> Option<String> {

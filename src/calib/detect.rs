@@ -149,7 +149,7 @@ impl WandDetector {
             1 => Err(Rejection::OneBlob),
             2 => {
                 // Stable: equal areas keep the first row's blob first.
-                blobs.sort_by(|a, b| b.area.cmp(&a.area));
+                blobs.sort_by_key(|b| std::cmp::Reverse(b.area));
                 Ok(WandDetection {
                     markers: [blobs[0].centroid, blobs[1].centroid],
                 })
@@ -364,11 +364,15 @@ impl WandFootage {
     }
 }
 
+/// One frame set: its index and each camera's frame index (`None`:
+/// dropped).
+type PlannedSet = (usize, Vec<Option<usize>>);
+
 /// The frame sets of `session`: (set index, each camera's frame index or
 /// `None`), as replay forms them (by timestamp with `timestamps.csv`,
 /// which needs the session's calibration; else by index), without the
 /// manifest's empty frames.
-fn frame_plan(session: &Session) -> Result<Vec<(usize, Vec<Option<usize>>)>, DetectError> {
+fn frame_plan(session: &Session) -> Result<Vec<PlannedSet>, DetectError> {
     if session.timestamps().is_some() && session.calibration().is_some() {
         let replay =
             ReplaySource::new(session.clone(), ReplayOptions::default()).map_err(|e| match e {

@@ -386,6 +386,6 @@ mod tests {
         let inked = canvas.image.pixels().filter(|p| **p == INK).count();
         // "0" has 12 of 15 font pixels, "." 1, "5" 11: 24 x 4 pixels, plus
         // a clipped corner of the second text.
-        assert!(inked >= 96 && inked < 110, "{inked}");
+        assert!((96..110).contains(&inked), "{inked}");
     }
 }
