@@ -8,9 +8,14 @@
 //! wand length fixing metric scale. The checkerboard path (cargo feature
 //! `opencv`) is separate.
 //!
-//! This file is the contract between the detector and the solver.
-//!
-//! - [`detect`]: the wand's markers per camera per frame, from a session.
+//! This file is the contract between the detector and the solver. The
+//! detector: [`detect`] (the wand's markers per camera per frame, from a
+//! session). The solver: [`solve::solve_wand`] (entry point, flagging and
+//! exclusion), `round` (one solve: graph, screening, initialization,
+//! adjustment, outlier rounds), `init` (pairwise essential matrices,
+//! chaining, wand triangulation), `graph` (co-observation graph), `ba` (the
+//! sparse Levenberg-Marquardt), `stats` and [`report`] (the figures),
+//! [`synthetic`] (observations with known truth for tests and benches).
 
 pub mod detect;
 
