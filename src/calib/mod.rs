@@ -9,12 +9,15 @@
 //! `opencv`) is separate.
 //!
 //! This file is the contract between the detector and the solver. The
-//! solver: [`solve::solve_wand`] (entry point, flagging and exclusion),
-//! `round` (one solve: graph, screening, initialization, adjustment,
-//! outlier rounds), `init` (pairwise essential matrices, chaining, wand
-//! triangulation), `graph` (co-observation graph), `ba` (the sparse
-//! Levenberg-Marquardt), `stats` and [`report`] (the figures),
+//! detector: [`detect`] (the wand's markers per camera per frame, from a
+//! session). The solver: [`solve::solve_wand`] (entry point, flagging and
+//! exclusion), `round` (one solve: graph, screening, initialization,
+//! adjustment, outlier rounds), `init` (pairwise essential matrices,
+//! chaining, wand triangulation), `graph` (co-observation graph), `ba` (the
+//! sparse Levenberg-Marquardt), `stats` and [`report`] (the figures),
 //! [`synthetic`] (observations with known truth for tests and benches).
+
+pub mod detect;
 
 use crate::geometry::Point2;
 use serde::{Deserialize, Serialize};
