@@ -1,5 +1,5 @@
 //! Geometry shared by every stage: the camera model, rigid transforms,
-//! axis-aligned boxes, tapered capsules and triangle meshes. Written once here and reused
+//! axis-aligned boxes, convex polyhedra, tapered capsules and triangle meshes. Written once here and reused
 //! (STYLE.md); conventions are OpenCV calib3d's (world-to-camera R, t;
 //! x right, y down, z forward; pixel centres at integer coordinates).
 
@@ -8,6 +8,7 @@ pub mod basis;
 pub mod camera;
 pub mod capsule;
 pub mod mesh;
+pub mod polyhedron;
 pub mod ray_capsule;
 pub mod rig;
 pub mod rigid;
@@ -16,6 +17,7 @@ pub use aabb::Aabb;
 pub use camera::{Camera, LensModel, Ray};
 pub use capsule::Capsule;
 pub use mesh::Mesh;
+pub use polyhedron::{ConvexPolyhedron, HalfSpace};
 pub use rigid::RigidTransform;
 
 /// World point, in session units (FORMATS.md: `units`, usually metres).
