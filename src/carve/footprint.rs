@@ -86,23 +86,78 @@ impl LensBound {
 }
 
 /// Where a cell lands in one camera's image.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Footprint {
     /// The cell is not entirely in front of the camera, or its footprint
     /// leaves the region where the lens bound holds: nothing is known.
     Unknown,
-    /// Every point's pixel lies in the inclusive rectangle
-    /// `[x0, x1] x [y0, y1]` (pixel indices, may exceed the image).
+    /// Every point's projection lies in `[lo[0], hi[0]] x [lo[1], hi[1]]`
+    /// (pixel coordinates, pixel centres at integers; may exceed the
+    /// image).
     Rect {
-        /// Leftmost pixel column.
-        x0: i64,
-        /// Top pixel row.
-        y0: i64,
-        /// Rightmost pixel column (inclusive).
-        x1: i64,
-        /// Bottom pixel row (inclusive).
-        y1: i64,
+        /// Smallest x and y of any point's projection, pixels.
+        lo: [f64; 2],
+        /// Largest x and y of any point's projection, pixels.
+        hi: [f64; 2],
     },
+}
+
+/// An inclusive rectangle of pixel indices `[x0, x1] x [y0, y1]` (may
+/// exceed the image).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct PixelRect {
+    /// Leftmost pixel column.
+    pub x0: i64,
+    /// Top pixel row.
+    pub y0: i64,
+    /// Rightmost pixel column (inclusive).
+    pub x1: i64,
+    /// Bottom pixel row (inclusive).
+    pub y1: i64,
+}
+
+impl PixelRect {
+    /// True when every pixel of the rectangle is inside a `width x height`
+    /// image.
+    pub fn inside(&self, width: u32, height: u32) -> bool {
+        self.x0 >= 0 && self.y0 >= 0 && self.x1 < width as i64 && self.y1 < height as i64
+    }
+}
+
+impl Footprint {
+    /// The pixels nearest to some point of the cell (the pixels
+    /// [`pixel_of`] can return for it); `None` when unknown.
+    pub fn nearest(&self) -> Option<PixelRect> {
+        let Footprint::Rect { lo, hi } = self else {
+            return None;
+        };
+        Some(PixelRect {
+            x0: (lo[0] + 0.5).floor() as i64,
+            y0: (lo[1] + 0.5).floor() as i64,
+            x1: (hi[0] + 0.5).floor() as i64,
+            y1: (hi[1] + 0.5).floor() as i64,
+        })
+    }
+
+    /// Every pixel whose centre lies within `0.5 + margin` (each axis) of
+    /// some point of the cell: the pixels [`PixelHit::foreground`] can
+    /// consult for it with that margin (a superset: `margin` 0 gives
+    /// [`Footprint::nearest`]); `None` when unknown.
+    pub fn reach(&self, margin: f64) -> Option<PixelRect> {
+        if margin == 0.0 {
+            return self.nearest();
+        }
+        let Footprint::Rect { lo, hi } = self else {
+            return None;
+        };
+        let r = 0.5 + margin;
+        Some(PixelRect {
+            x0: (lo[0] - r).ceil() as i64,
+            y0: (lo[1] - r).ceil() as i64,
+            x1: (hi[0] + r).floor() as i64,
+            y1: (hi[1] + r).floor() as i64,
+        })
+    }
 }
 
 /// One world point seen by one camera: its pixel (after the lens) and its
@@ -175,10 +230,8 @@ impl Footprint {
             return Footprint::Unknown;
         }
         Footprint::Rect {
-            x0: (lx + 0.5).floor() as i64,
-            y0: (ly + 0.5).floor() as i64,
-            x1: (hx + 0.5).floor() as i64,
-            y1: (hy + 0.5).floor() as i64,
+            lo: [lx, ly],
+            hi: [hx, hy],
         }
     }
 }
@@ -199,6 +252,112 @@ pub fn pixel_of(camera: &Camera, p: &Point3) -> Option<u32> {
     }
 }
 
+/// Largest pixel index a [`PixelHit`] can hold: images up to 2^28 - 1
+/// pixels (e.g. 16000 x 16000).
+pub const MAX_PIXELS: u64 = (1 << PIXEL_BITS) - 1;
+const PIXEL_BITS: u32 = 28;
+const PIXEL_MASK: u32 = (1 << PIXEL_BITS) - 1;
+/// Side codes: 0 none, 1 the lower neighbour (x - 1 or y - 1), 2 the upper.
+const SIDE_LOWER: u32 = 1;
+const SIDE_UPPER: u32 = 2;
+
+/// Where a world point lands in one camera, for the foreground test of
+/// carving, packed in 32 bits (a lookup-table entry): the nearest pixel
+/// (the one [`pixel_of`] gives) and, per image axis, whether the point
+/// lies within the pixel margin of the border to a neighbouring pixel.
+///
+/// The rule (thesis 4.2's "projects into the silhouette", made sub-pixel):
+/// the point is on foreground when some foreground pixel's square, grown
+/// by `margin` pixels on every side, contains its projection; i.e. a
+/// foreground pixel centre lies within `0.5 + margin` of it along both
+/// image axes (strictly, beyond the nearest pixel). `margin` 0 is the plain
+/// nearest-pixel rule. A silhouette samples the subject at pixel centres,
+/// so its true outline lies up to a pixel beyond the outermost foreground
+/// centres; the plain rule puts it half way, and the intersection of
+/// twenty such unbiased outlines keeps only what the most pessimistic
+/// camera keeps: limbs a pixel or two wide lose half their volume. A
+/// margin leans each outline outward, and the intersection trims the
+/// excess back (see [`crate::carve::CarveConfig::pixel_margin`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(transparent)]
+pub struct PixelHit(u32);
+
+impl PixelHit {
+    /// The camera does not see the point (behind it or outside the image).
+    pub const UNSEEN: Self = Self(u32::MAX);
+
+    /// How `camera` sees `p` with pixel margin `margin` (in `[0, 0.5)`).
+    /// The image must have at most [`MAX_PIXELS`] pixels.
+    #[inline]
+    pub fn of(camera: &Camera, p: &Point3, margin: f64) -> Self {
+        let Some(px) = camera.project(p) else {
+            return Self::UNSEEN;
+        };
+        let x = (px.x + 0.5).floor();
+        let y = (px.y + 0.5).floor();
+        let (w, h) = (camera.width as f64, camera.height as f64);
+        if !(x >= 0.0 && y >= 0.0 && x < w && y < h) {
+            return Self::UNSEEN;
+        }
+        let edge = 0.5 - margin;
+        let side = |f: f64, at: f64, size: f64| {
+            if f > edge && at + 1.0 < size {
+                SIDE_UPPER
+            } else if f < -edge && at >= 1.0 {
+                SIDE_LOWER
+            } else {
+                0
+            }
+        };
+        let sx = side(px.x - x, x, w);
+        let sy = side(px.y - y, y, h);
+        let index = y as u32 * camera.width + x as u32;
+        Self(index | sx << PIXEL_BITS | sy << (PIXEL_BITS + 2))
+    }
+
+    /// The nearest pixel's index (`y * width + x`), `None` when unseen.
+    #[inline]
+    pub fn pixel(self) -> Option<u32> {
+        (self != Self::UNSEEN).then_some(self.0 & PIXEL_MASK)
+    }
+
+    /// True when the point is on foreground in `mask` (row-major, `width`
+    /// columns, non-zero = foreground); false when unseen.
+    #[inline]
+    pub fn foreground(self, mask: &[u8], width: u32) -> bool {
+        if self == Self::UNSEEN {
+            return false;
+        }
+        let p = (self.0 & PIXEL_MASK) as usize;
+        if mask[p] != 0 {
+            return true;
+        }
+        let sides = self.0 >> PIXEL_BITS;
+        if sides == 0 {
+            return false;
+        }
+        let dx: isize = match sides & 3 {
+            SIDE_LOWER => -1,
+            SIDE_UPPER => 1,
+            _ => 0,
+        };
+        let dy: isize = match sides >> 2 {
+            SIDE_LOWER => -(width as isize),
+            SIDE_UPPER => width as isize,
+            _ => 0,
+        };
+        let at = |d: isize| mask[(p as isize + d) as usize] != 0;
+        (dx != 0 && at(dx)) || (dy != 0 && at(dy)) || (dx != 0 && dy != 0 && at(dx + dy))
+    }
+
+    /// True when the camera sees the point and it is on background in
+    /// `mask`: this camera votes to carve it.
+    #[inline]
+    pub fn rejects(self, mask: &[u8], width: u32) -> bool {
+        self != Self::UNSEEN && !self.foreground(mask, width)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -212,8 +371,8 @@ mod tests {
             assert!(bound.curvature_px > 0.0, "stage lenses are distorted");
             for (lo, size) in [([-0.3, -0.2, 0.1], 0.4), ([0.1, 0.0, 0.3], 0.05)] {
                 let b = crate::geometry::Aabb::new(lo, [lo[0] + size, lo[1] + size, lo[2] + size]);
-                let Footprint::Rect { x0, y0, x1, y1 } =
-                    Footprint::of_box(cam, &bound, &b.corners())
+                let Some(PixelRect { x0, y0, x1, y1 }) =
+                    Footprint::of_box(cam, &bound, &b.corners()).nearest()
                 else {
                     assert!(size > 0.1, "{} sees the small box", cam.name);
                     continue;

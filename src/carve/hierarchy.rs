@@ -17,7 +17,7 @@
 //! lookup tables. The result equals the per-voxel carving exactly.
 
 use super::footprint::{CornerView, Footprint};
-use super::lattice::{CORNER_STEP, IndexRange, LUT_BLOCK, Lattice, MAX_CELL_STEPS, UNSEEN};
+use super::lattice::{CORNER_STEP, IndexRange, LUT_BLOCK, Lattice, MAX_CELL_STEPS};
 use super::sat::SummedArea;
 use super::stage::{Tally, Usable};
 use crate::geometry::Camera;
@@ -40,25 +40,37 @@ enum Verdict {
     Undecided,
 }
 
-/// Camera `u`'s verdict on a cell whose corners it sees as `views`.
-fn classify(u: &Usable<'_>, sat: &SummedArea, views: &[Option<CornerView>; 8]) -> Verdict {
-    let Footprint::Rect { x0, y0, x1, y1 } = Footprint::of_views(u.camera, u.bound, views) else {
+/// Camera `u`'s verdict on a cell whose corners it sees as `views`, with
+/// the foreground rule of pixel margin `margin` (`footprint::PixelHit`).
+fn classify(
+    u: &Usable<'_>,
+    sat: &SummedArea,
+    views: &[Option<CornerView>; 8],
+    margin: f64,
+) -> Verdict {
+    let footprint = Footprint::of_views(u.camera, u.bound, views);
+    let (Some(near), Some(reach)) = (footprint.nearest(), footprint.reach(margin)) else {
         return Verdict::Undecided;
     };
     let (w, h) = (u.camera.width as i64, u.camera.height as i64);
-    let inside = x0 >= 0 && y0 >= 0 && x1 < w && y1 < h;
-    let (cx0, cy0, cx1, cy1) = (x0.max(0), y0.max(0), x1.min(w - 1), y1.min(h - 1));
+    let (cx0, cy0) = (near.x0.max(0), near.y0.max(0));
+    let (cx1, cy1) = (near.x1.min(w - 1), near.y1.min(h - 1));
+    // Every point unseen (outside the image): no vote.
     if cx0 > cx1 || cy0 > cy1 {
         return Verdict::Accept;
     }
-    let fg = sat.count(cx0, cy0, cx1, cy1);
-    if fg == 0 {
-        if inside {
+    // Reject: every point seen (its nearest pixel in the image) and no
+    // pixel the rule may consult is foreground.
+    if sat.count(reach.x0, reach.y0, reach.x1, reach.y1) == 0 {
+        return if near.inside(u.camera.width, u.camera.height) {
             Verdict::Reject
         } else {
             Verdict::Undecided
-        }
-    } else if fg == ((cx1 - cx0 + 1) * (cy1 - cy0 + 1)) as u64 {
+        };
+    }
+    // Accept: every point unseen or its nearest pixel foreground.
+    let fg = sat.count(cx0, cy0, cx1, cy1);
+    if fg == ((cx1 - cx0 + 1) * (cy1 - cy0 + 1)) as u64 {
         Verdict::Accept
     } else {
         Verdict::Undecided
@@ -131,7 +143,7 @@ fn visit(
     for &c in undecided {
         let index = ctx.usable[c].index;
         let views = corners.map(|v| v[index]);
-        match classify(&ctx.usable[c], &ctx.sats[c], &views) {
+        match classify(&ctx.usable[c], &ctx.sats[c], &views, ctx.lattice.margin()) {
             Verdict::Reject => {
                 rej.push(c);
                 if rej.len() >= ctx.stop {
@@ -185,8 +197,7 @@ fn leaf(
                 let mut first = first0;
                 for &c in undecided {
                     let u = &ctx.usable[c];
-                    let p = entries[u.index];
-                    if p != UNSEEN && u.silhouette.data[p as usize] == 0 {
+                    if entries[u.index].rejects(&u.silhouette.data, u.silhouette.width) {
                         rejections += 1;
                         first.get_or_insert(u.index);
                         if rejections >= ctx.stop {

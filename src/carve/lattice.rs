@@ -16,7 +16,7 @@
 //! [`Lattice::table_bytes`] reports the current figure.
 
 use super::CarveError;
-use super::footprint::{CornerView, pixel_of};
+use super::footprint::{CornerView, PixelHit};
 use crate::geometry::{Aabb, Camera, Point3};
 use std::sync::OnceLock;
 
@@ -31,8 +31,6 @@ pub const CORNER_STEP: usize = 4;
 /// faces by up to this).
 pub const MAX_CELL_STEPS: usize = 8;
 const _: () = assert!(LUT_BLOCK.is_multiple_of(CORNER_STEP));
-/// Lookup-table entry of a voxel the camera does not see.
-pub const UNSEEN: u32 = u32::MAX;
 /// Largest lattice extent along one axis, voxels (bounds the bookkeeping:
 /// two lazy slots per block, ~48 MB at 1024^3).
 pub const MAX_DIM: usize = 1024;
@@ -73,7 +71,8 @@ pub struct Lattice {
     dims: [usize; 3],
     blocks: [usize; 3],
     cameras: usize,
-    tables: Vec<OnceLock<Box<[u32]>>>,
+    margin: f64,
+    tables: Vec<OnceLock<Box<[PixelHit]>>>,
     /// Per lattice point `CORNER_STEP * b`, how each camera sees it;
     /// built on first use.
     corners: Vec<OnceLock<Box<[Option<CornerView>]>>>,
@@ -81,9 +80,16 @@ pub struct Lattice {
 
 impl Lattice {
     /// The lattice of edge `voxel` covering `volume`, with lookup tables
-    /// for `cameras` cameras. Rejects a voxel that is not positive and
-    /// finite, and lattices over [`MAX_DIM`] voxels along an axis.
-    pub fn new(volume: &Aabb, voxel: f64, cameras: usize) -> Result<Self, CarveError> {
+    /// for `cameras` cameras and the foreground rule of pixel margin
+    /// `margin` ([`PixelHit`]; checked by the carver's configuration).
+    /// Rejects a voxel that is not positive and finite, and lattices over
+    /// [`MAX_DIM`] voxels along an axis.
+    pub fn new(
+        volume: &Aabb,
+        voxel: f64,
+        cameras: usize,
+        margin: f64,
+    ) -> Result<Self, CarveError> {
         if !(voxel.is_finite() && voxel > 0.0) {
             return Err(CarveError::Config {
                 field: "voxel",
@@ -116,9 +122,16 @@ impl Lattice {
             dims,
             blocks,
             cameras,
+            margin,
             tables,
             corners,
         })
+    }
+
+    /// The pixel margin of the foreground rule its tables were built for
+    /// ([`PixelHit::of`]).
+    pub fn margin(&self) -> f64 {
+        self.margin
     }
 
     /// World position of voxel (0, 0, 0)'s minimum corner.
@@ -177,13 +190,14 @@ impl Lattice {
 
     /// The lookup table of block `block` (block coordinates, voxel
     /// `block * LUT_BLOCK + local`): entry `local_index * cameras + c` is
-    /// camera `c`'s pixel index of the voxel centre, or [`UNSEEN`]. Built
+    /// how camera `c` sees the voxel centre ([`PixelHit::of`] with the
+    /// lattice's margin). Built
     /// on first use. `cameras` must be the lattice's cameras.
-    pub(crate) fn table(&self, cameras: &[Camera], block: [usize; 3]) -> &[u32] {
+    pub(crate) fn table(&self, cameras: &[Camera], block: [usize; 3]) -> &[PixelHit] {
         let id = (block[2] * self.blocks[1] + block[1]) * self.blocks[0] + block[0];
         self.tables[id].get_or_init(|| {
             let n = LUT_BLOCK * LUT_BLOCK * LUT_BLOCK;
-            let mut table = vec![UNSEEN; n * self.cameras];
+            let mut table = vec![PixelHit::UNSEEN; n * self.cameras];
             for (local, entries) in table.chunks_exact_mut(self.cameras).enumerate() {
                 let idx = [
                     block[0] * LUT_BLOCK + local % LUT_BLOCK,
@@ -195,7 +209,7 @@ impl Lattice {
                 }
                 let centre = self.centre(idx);
                 for (entry, cam) in entries.iter_mut().zip(cameras) {
-                    *entry = pixel_of(cam, &centre).unwrap_or(UNSEEN);
+                    *entry = PixelHit::of(cam, &centre, self.margin);
                 }
             }
             table.into_boxed_slice()
@@ -222,7 +236,7 @@ impl Lattice {
         self.tables
             .iter()
             .filter_map(|t| t.get())
-            .map(|t| t.len() * std::mem::size_of::<u32>())
+            .map(|t| t.len() * std::mem::size_of::<PixelHit>())
             .sum::<usize>()
             + self
                 .corners
@@ -240,14 +254,14 @@ mod tests {
     #[test]
     fn frame_boxes_are_sub_blocks_aligned_to_the_volume() {
         let volume = Aabb::new([-0.5, -0.5, 0.0], [0.5, 0.5, 1.0]);
-        let lattice = Lattice::new(&volume, 0.01, 2).unwrap();
+        let lattice = Lattice::new(&volume, 0.01, 2, 0.0).unwrap();
         assert_eq!(lattice.dims(), [100, 100, 100]);
         let r = lattice.range_of(&Aabb::new([-0.105, 0.0, 0.2], [0.1, 0.2, 2.0]));
         assert_eq!(r.lo, [39, 50, 20]);
         assert_eq!(r.hi, [60, 70, 100]);
         let c = lattice.centre([0, 0, 0]);
         assert!((c - Point3::new(-0.495, -0.495, 0.005)).norm() < 1e-12);
-        assert!(Lattice::new(&volume, 0.0, 2).is_err());
-        assert!(Lattice::new(&volume, 1e-4, 2).is_err());
+        assert!(Lattice::new(&volume, 0.0, 2, 0.0).is_err());
+        assert!(Lattice::new(&volume, 1e-4, 2, 0.0).is_err());
     }
 }

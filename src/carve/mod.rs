@@ -3,12 +3,17 @@
 //! capture volume.
 //!
 //! A voxel survives when its centre falls on foreground in every camera
-//! that sees it (sees = projects inside the image, [`footprint::pixel_of`]),
-//! or in all but at most [`CarveConfig::tolerate`] of them. Each frame:
+//! that sees it (sees = projects inside the image; foreground within
+//! [`CarveConfig::pixel_margin`] of a foreground pixel,
+//! [`footprint::PixelHit`]), or in all but at most
+//! [`CarveConfig::tolerate`] of them. Each frame:
 //!
-//! 1. `bounds`: the bounding volume, the capture volume shrunk face by
-//!    face by binary search while the removed slab certainly projects
-//!    outside the 2D bbox of more than `tolerate` cameras; plus one voxel.
+//! 1. `bounds`: the bounding volume, the bounds of the intersection of the
+//!    cameras' 2D-bbox frusta with the capture volume (a convex
+//!    polyhedron, [`crate::geometry::ConvexPolyhedron`]); with `tolerate`
+//!    > 0, the capture volume shrunk face by face by binary search while
+//!    the removed slab certainly projects outside the 2D bbox of more than
+//!    `tolerate` cameras, plus one voxel.
 //! 2. `hierarchy`: octree carving of that box against per-camera
 //!    summed-area tables, with lattice lookup tables at the leaves; the
 //!    straightforward per-voxel carving (`per_voxel`) is kept as the
@@ -35,7 +40,7 @@ mod tests;
 pub use lattice::{IndexRange, Lattice};
 pub use stage::{
     CameraConsistency, CarveConfig, CarveError, Carver, Carving, DEFAULT_INCONSISTENCY,
-    MAX_RESOLUTION,
+    DEFAULT_PIXEL_MARGIN, MAX_PIXEL_MARGIN, MAX_RESOLUTION,
 };
 
 use crate::geometry::Point3;

@@ -1,11 +1,11 @@
 //! The straightforward carving: every voxel centre of the frame's block
 //! projected into every usable camera with [`Camera::project`]
-//! (through [`pixel_of`]). The reference the hierarchical carver must
+//! (through [`PixelHit::of`]). The reference the hierarchical carver must
 //! equal exactly, and the baseline of `benches/carve.rs`.
 //!
 //! [`Camera::project`]: crate::geometry::Camera::project
 
-use super::footprint::pixel_of;
+use super::footprint::PixelHit;
 use super::lattice::{IndexRange, Lattice};
 use super::stage::{Tally, Usable};
 use rayon::prelude::*;
@@ -32,9 +32,8 @@ pub(crate) fn carve(
                     let centre = lattice.centre(idx);
                     let (mut rejections, mut first) = (0, 0);
                     for u in usable {
-                        if let Some(p) = pixel_of(u.camera, &centre)
-                            && u.silhouette.data[p as usize] == 0
-                        {
+                        let hit = PixelHit::of(u.camera, &centre, lattice.margin());
+                        if hit.rejects(&u.silhouette.data, u.silhouette.width) {
                             if rejections == 0 {
                                 first = u.index;
                             }

@@ -1,7 +1,8 @@
 //! The carving stage: [`Carver`] with its [`CarveConfig`], the per-frame
 //! [`Carving`] and the [`CarveError`]s (thesis 4.2, DESIGN.md stages 2-3).
 
-use super::footprint::LensBound;
+use super::footprint::{LensBound, MAX_PIXELS};
+use super::bounds::Bounds;
 use super::lattice::Lattice;
 use super::sat::SummedArea;
 use super::{Occupancy, bounds, hierarchy, per_voxel};
@@ -10,6 +11,11 @@ use crate::segment::{Masks, Silhouette};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+/// [`CarveConfig::pixel_margin`] must stay below this, pixels (at half a
+/// pixel every neighbour of a foreground pixel would count).
+pub const MAX_PIXEL_MARGIN: f64 = 0.5;
+/// Default [`CarveConfig::pixel_margin`], pixels.
+pub const DEFAULT_PIXEL_MARGIN: f64 = 0.25;
 /// Largest allowed [`CarveConfig::resolution`].
 pub const MAX_RESOLUTION: usize = 512;
 /// Default [`Carving::inconsistent_cameras`] threshold: 5% of the voxels
@@ -33,6 +39,21 @@ pub struct CarveConfig {
     /// Cameras (session order) left out of carving, e.g. those
     /// [`Carving::inconsistent_cameras`] flagged (default none).
     pub exclude: Vec<usize>,
+    /// Sub-pixel margin of the foreground test, pixels, in `[0, 0.5)`
+    /// (default [`DEFAULT_PIXEL_MARGIN`], 0.25): a voxel centre is on a
+    /// camera's foreground when it projects within this margin of a
+    /// foreground pixel's square ([`PixelHit`]). 0 is the plain test (the
+    /// pixel the centre falls in). Silhouettes sample pixel centres, so each
+    /// camera's outline is uncertain by a pixel; with the plain test the
+    /// hull of twenty cameras keeps only what the most pessimistic one
+    /// keeps, and limbs 1-2 pixels wide (the tarantula at 640x480) lose
+    /// half their volume. Measured with exact masks, 20 cameras at 640x480
+    /// (`examples/volume_accuracy.rs`): volume IoU of the tarantula 0.52 at
+    /// 0, 0.73 at 0.25, 0.48 at 0.5 (too fat); quadruped 0.957 / 0.950 /
+    /// 0.914; true voxels carved away 2% / 0.3% / 0%.
+    ///
+    /// [`PixelHit`]: super::footprint::PixelHit
+    pub pixel_margin: f64,
 }
 
 impl Default for CarveConfig {
@@ -42,6 +63,7 @@ impl Default for CarveConfig {
             voxel: None,
             tolerate: 0,
             exclude: Vec::new(),
+            pixel_margin: DEFAULT_PIXEL_MARGIN,
         }
     }
 }
@@ -66,9 +88,12 @@ pub struct Carving {
     /// The visual hull on the lattice sub-block covering `bounds` (empty,
     /// dims `[0, 0, 0]`, when nothing is carved).
     pub occupancy: Occupancy,
-    /// The bounding volume: the tightest box found around the hull of the
-    /// 2D bboxes, plus one voxel, clipped to the capture volume (world,
-    /// session units); [`Aabb::empty`] for an empty frame.
+    /// The bounding volume (world, session units): the bounds of the
+    /// intersection of the cameras' 2D-bbox frusta with the capture volume
+    /// (each bbox grown by a pixel, the outline's uncertainty); or, with
+    /// `tolerate` > 0 or cameras that see only part of the volume, the
+    /// face search's box plus one voxel, clipped to the capture volume.
+    /// [`Aabb::empty`] for an empty frame.
     pub bounds: Aabb,
     /// Per camera used (not excluded, with a silhouette), its agreement.
     pub consistency: Vec<CameraConsistency>,
@@ -141,6 +166,8 @@ pub(crate) struct Usable<'a> {
     pub camera: &'a Camera,
     pub bound: &'a LensBound,
     pub silhouette: &'a Silhouette,
+    /// The foreground rule's pixel margin ([`CarveConfig::pixel_margin`]).
+    pub margin: f64,
 }
 
 /// Voxel tallies for the consistency report.
@@ -219,11 +246,37 @@ impl Carver {
                 format!("camera {bad} does not exist ({} cameras)", cameras.len()),
             );
         }
+        if !(0.0..MAX_PIXEL_MARGIN).contains(&config.pixel_margin) {
+            return invalid(
+                "pixel_margin",
+                format!(
+                    "{} pixels must be at least 0 and below {MAX_PIXEL_MARGIN}",
+                    config.pixel_margin
+                ),
+            );
+        }
+        if let Some(c) = cameras
+            .iter()
+            .find(|c| c.width as u64 * c.height as u64 > MAX_PIXELS)
+        {
+            return invalid(
+                "cameras",
+                format!(
+                    "camera {} has {}x{} pixels, more than the {MAX_PIXELS} carving can index",
+                    c.name, c.width, c.height
+                ),
+            );
+        }
         if volume.is_empty() || volume.min.iter().chain(&volume.max).any(|v| !v.is_finite()) {
             return invalid("volume", format!("{volume:?} is empty or not finite"));
         }
         let lattice = match config.voxel {
-            Some(v) => Some(Lattice::new(&volume, v, cameras.len())?),
+            Some(v) => Some(Lattice::new(
+                &volume,
+                v,
+                cameras.len(),
+                config.pixel_margin,
+            )?),
             None => None,
         };
         let bounds = cameras.iter().map(LensBound::new).collect();
@@ -263,16 +316,40 @@ impl Carver {
         self.lattice.as_ref()
     }
 
-    /// The frame's tight bounding volume alone (before the one-voxel
-    /// margin; world, session units): `None` when nothing can survive
-    /// carving. Checks the masks like [`Carver::process`].
+    /// The frame's bounding volume alone (world, session units; before
+    /// the one-voxel margin of the face search): `None` when nothing can
+    /// survive carving. Checks the masks like [`Carver::process`].
     pub fn bounding_volume(&self, masks: &Masks) -> Result<Option<Aabb>, CarveError> {
-        let usable = usable(&self.cameras, &self.bounds, &self.config.exclude, masks)?;
-        Ok(bounds::bounding_volume(
-            &usable,
-            &self.volume,
-            self.config.tolerate,
-        ))
+        let usable = self.usable(masks)?;
+        Ok(
+            match bounds::bounding_volume(&usable, &self.volume, self.config.tolerate) {
+                Bounds::Empty => None,
+                Bounds::Frusta(b) | Bounds::Search(b) => Some(b),
+            },
+        )
+    }
+
+    /// The bounding volume by the face search alone (the method before the
+    /// frusta; world, session units, before its one-voxel margin): `None`
+    /// when nothing can survive. For comparisons (tests, benches).
+    pub fn bounding_volume_by_search(&self, masks: &Masks) -> Result<Option<Aabb>, CarveError> {
+        let usable = self.usable(masks)?;
+        Ok(
+            match bounds::search_bounds(&usable, &self.volume, self.config.tolerate) {
+                Bounds::Empty => None,
+                Bounds::Frusta(b) | Bounds::Search(b) => Some(b),
+            },
+        )
+    }
+
+    fn usable<'a>(&'a self, masks: &'a Masks) -> Result<Vec<Usable<'a>>, CarveError> {
+        usable(
+            &self.cameras,
+            &self.bounds,
+            &self.config.exclude,
+            self.config.pixel_margin,
+            masks,
+        )
     }
 
     /// Carve one frame hierarchically (octree against summed-area tables).
@@ -288,7 +365,13 @@ impl Carver {
     }
 
     fn run(&mut self, masks: &Masks, method: Method) -> Result<Carving, CarveError> {
-        let usable = usable(&self.cameras, &self.bounds, &self.config.exclude, masks)?;
+        let usable = usable(
+            &self.cameras,
+            &self.bounds,
+            &self.config.exclude,
+            self.config.pixel_margin,
+            masks,
+        )?;
         carve_frame(
             &self.config,
             &self.cameras,
@@ -307,6 +390,7 @@ fn usable<'a>(
     cameras: &'a [Camera],
     bounds: &'a [LensBound],
     exclude: &[usize],
+    margin: f64,
     masks: &'a Masks,
 ) -> Result<Vec<Usable<'a>>, CarveError> {
     let frame = masks.frame;
@@ -352,6 +436,7 @@ fn usable<'a>(
             camera,
             bound: &bounds[index],
             silhouette,
+            margin,
         });
     }
     if usable.len() < 2 {
@@ -375,7 +460,7 @@ fn carve_frame(
     method: Method,
 ) -> Result<Carving, CarveError> {
     let tolerate = config.tolerate;
-    let tight = bounds::bounding_volume(usable, volume, tolerate);
+    let found = bounds::bounding_volume(usable, volume, tolerate);
     let empty = |consistency| Carving {
         frame: masks.frame,
         timestamp_ns: masks.timestamp_ns,
@@ -388,7 +473,7 @@ fn carve_frame(
         bounds: Aabb::empty(),
         consistency,
     };
-    let Some(tight) = tight else {
+    let (Bounds::Frusta(tight) | Bounds::Search(tight)) = found else {
         let consistency = usable
             .iter()
             .map(|u| CameraConsistency {
@@ -411,11 +496,21 @@ fn carve_frame(
             voxel,
             "session lattice fixed by the first non-empty frame"
         );
-        *slot = Some(Lattice::new(volume, voxel, cameras.len())?);
+        *slot = Some(Lattice::new(
+            volume,
+            voxel,
+            cameras.len(),
+            config.pixel_margin,
+        )?);
     }
     let lattice = slot.as_ref().expect("lattice fixed above");
     let voxel = lattice.voxel();
-    let bounds = clip(&tight.inflated(voxel), volume);
+    // The frusta contain the subject's outline; the face search only the
+    // centres carving keeps, so a voxel more holds the outline too.
+    let bounds = match found {
+        Bounds::Search(_) => clip(&tight.inflated(voxel), volume),
+        _ => tight,
+    };
     let range = lattice.range_of(&bounds);
     let mut tally = Tally::new(cameras.len());
     let data = match method {

@@ -140,13 +140,40 @@ fn the_hull_contains_the_creature_and_fits_it_tightly() {
                 )
             })
             .collect();
+        let search = carver
+            .bounding_volume_by_search(&masks)
+            .unwrap()
+            .unwrap()
+            .inflated(occ.voxel);
+        let search_axis: Vec<String> = (0..3)
+            .map(|a| {
+                format!(
+                    "{:.1}/{:.1}",
+                    (true_box.min[a] - search.min[a]) / occ.voxel,
+                    (search.max[a] - true_box.max[a]) / occ.voxel
+                )
+            })
+            .collect();
+        eprintln!("{kind}: search slack {search_axis:?}");
         eprintln!(
             "{kind}: IoU {iou:.3}, true voxels carved {missed:.4} (deeper than {:.2} voxels: {missed_deep:.5}), bounds slack {per_axis:?} voxels, dims {:?}",
             reach / occ.voxel,
             occ.dims
         );
+        // The frusta's box is the exact optimum of the 2D-box definition:
+        // never looser than the face search's box (with its voxel margin)
+        // by more than the quarter pixel it adds to contain the outline.
+        let quarter_px = 0.25 * reach / std::f64::consts::FRAC_1_SQRT_2;
+        for a in 0..3 {
+            assert!(
+                carving.bounds.min[a] >= search.min[a] - quarter_px
+                    && carving.bounds.max[a] <= search.max[a] + quarter_px,
+                "{kind} axis {a}: {:?} vs search {search:?}",
+                carving.bounds
+            );
+        }
         assert!(
-            slack <= 8.0,
+            slack <= 9.0,
             "{kind}: bounding volume {slack:.2} voxels beyond the creature"
         );
         let dims_longest = *occ.dims.iter().max().unwrap();
