@@ -123,8 +123,9 @@ struct VolumeArgs {
     /// (segmentation errors, occlusion by handlers).
     #[arg(long, default_value_t = 0)]
     tolerate: usize,
-    /// Leave out cameras that carve away more than 5% of the voxels all
-    /// others keep (miscalibrated or badly segmented).
+    /// Leave out cameras that carve away more of the voxels all others
+    /// keep than 3x the rig's median (at least 2%): miscalibrated or badly
+    /// segmented.
     #[arg(long)]
     exclude_inconsistent: bool,
 }

@@ -40,7 +40,8 @@ mod tests;
 pub use lattice::{IndexRange, Lattice};
 pub use stage::{
     CameraConsistency, CarveConfig, CarveError, Carver, Carving, DEFAULT_INCONSISTENCY,
-    DEFAULT_PIXEL_MARGIN, MAX_PIXEL_MARGIN, MAX_RESOLUTION,
+    DEFAULT_PIXEL_MARGIN, INCONSISTENCY_FACTOR, MAX_PIXEL_MARGIN, MAX_RESOLUTION,
+    MIN_INCONSISTENCY, inconsistency_threshold,
 };
 
 use crate::geometry::Point3;

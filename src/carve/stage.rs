@@ -18,9 +18,45 @@ pub const MAX_PIXEL_MARGIN: f64 = 0.5;
 pub const DEFAULT_PIXEL_MARGIN: f64 = 0.25;
 /// Largest allowed [`CarveConfig::resolution`].
 pub const MAX_RESOLUTION: usize = 512;
-/// Default [`Carving::inconsistent_cameras`] threshold: 5% of the voxels
-/// the other cameras keep.
+/// A fixed [`Carving::inconsistent_cameras`] threshold: 5% of the voxels
+/// the other cameras keep (the first default; it flags good cameras of
+/// small rigs, so the default is now [`inconsistency_threshold`]).
 pub const DEFAULT_INCONSISTENCY: f64 = 0.05;
+/// Floor of [`inconsistency_threshold`]: a camera rejecting at most 2% of
+/// the voxels all others keep is never flagged.
+pub const MIN_INCONSISTENCY: f64 = 0.02;
+/// [`inconsistency_threshold`]'s factor over the rig's median rejected
+/// fraction.
+pub const INCONSISTENCY_FACTOR: f64 = 3.0;
+
+/// The default threshold on [`CameraConsistency::rejected_fraction`] above
+/// which a camera is called inconsistent, from the fractions of all the
+/// rig's cameras: `max(MIN_INCONSISTENCY, INCONSISTENCY_FACTOR * median)`.
+///
+/// Every good camera carves some voxels the others keep (its silhouette's
+/// pixel rounding, occlusion-free views of concavities), and how many
+/// grows as the rig shrinks: with fewer cameras the hull of the others is
+/// fatter, so each camera alone carves more of it (measured on the
+/// synthetic quadruped at 320x240: ~1% per good camera with 12-20
+/// cameras, up to ~6% with 6). A fixed 5% flags good cameras of a 6-camera
+/// rig; relative to the median, the rig's own good cameras set the scale
+/// and a miscalibrated one (a 2-3 degree turn rejects 5-30%) stands out on
+/// 6 and on 20 cameras alike. The median assumes most cameras are good
+/// (fewer than half flagged). 0 for no fractions.
+pub fn inconsistency_threshold(fractions: impl IntoIterator<Item = f64>) -> f64 {
+    let mut f: Vec<f64> = fractions.into_iter().filter(|v| v.is_finite()).collect();
+    if f.is_empty() {
+        return MIN_INCONSISTENCY;
+    }
+    f.sort_by(f64::total_cmp);
+    let n = f.len();
+    let median = if n % 2 == 1 {
+        f[n / 2]
+    } else {
+        0.5 * (f[n / 2 - 1] + f[n / 2])
+    };
+    MIN_INCONSISTENCY.max(INCONSISTENCY_FACTOR * median)
+}
 
 /// Configuration of the carving stage.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -100,8 +136,14 @@ pub struct Carving {
 }
 
 impl Carving {
+    /// The default inconsistency threshold of this frame's cameras
+    /// ([`inconsistency_threshold`] of their rejected fractions).
+    pub fn inconsistency_threshold(&self) -> f64 {
+        inconsistency_threshold(self.consistency.iter().map(|c| c.rejected_fraction))
+    }
+
     /// The cameras whose `rejected_fraction` exceeds `threshold` (e.g.
-    /// [`DEFAULT_INCONSISTENCY`]), worst first: candidates for
+    /// [`Carving::inconsistency_threshold`]), worst first: candidates for
     /// [`CarveConfig::exclude`].
     pub fn inconsistent_cameras(&self, threshold: f64) -> Vec<usize> {
         let mut bad: Vec<_> = self

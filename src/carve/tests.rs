@@ -218,25 +218,65 @@ fn hierarchical_carving_equals_per_voxel_carving() {
 }
 
 #[test]
-fn a_rotated_camera_is_the_one_flagged_inconsistent() {
-    let (cameras, volume) = stage();
-    let pose = Creature::new(CreatureKind::Quadruped, 1.0)
-        .unwrap()
-        .pose(1.0);
-    let mut moved = cameras.clone();
-    let bad = 7;
-    let tilt = Rotation3::from_axis_angle(&Vector3::x_axis(), 2f64.to_radians());
-    moved[bad].pose = RigidTransform::new(tilt, Vector3::zeros()).compose(&moved[bad].pose);
-    let masks = render_masks(&moved, &pose.bones, 1);
-    let mut carver = Carver::new(CarveConfig::default(), cameras.clone(), volume).unwrap();
-    let carving = carver.process(&masks).unwrap();
-    let flagged = carving.inconsistent_cameras(DEFAULT_INCONSISTENCY);
-    eprintln!("consistency: {:?}", carving.consistency);
-    assert_eq!(flagged, vec![bad]);
-    carver.set_exclude(flagged).unwrap();
-    let cleaned = carver.process(&masks).unwrap();
-    assert!(cleaned.occupancy.count() > carving.occupancy.count());
-    assert!(cleaned.consistency.iter().all(|c| c.camera != bad));
+fn a_rotated_camera_is_the_one_flagged_inconsistent_on_small_and_large_rigs() {
+    for (cameras_n, bad) in [(20, 7), (12, 5), (6, 2)] {
+        let config = StageConfig {
+            width: 320,
+            height: 240,
+            cameras: cameras_n,
+            ..StageConfig::default()
+        };
+        let (cameras, volume) = (stage_cameras(&config).unwrap(), config.volume);
+        for t in [1.0, 2.3] {
+            let pose = Creature::new(CreatureKind::Quadruped, 1.0)
+                .unwrap()
+                .pose(t);
+            // A good rig flags nobody.
+            let masks = render_masks(&cameras, &pose.bones, 1);
+            let mut carver = Carver::new(CarveConfig::default(), cameras.clone(), volume).unwrap();
+            let good = carver.process(&masks).unwrap();
+            let fractions: Vec<String> = good
+                .consistency
+                .iter()
+                .map(|c| format!("{:.3}", c.rejected_fraction))
+                .collect();
+            eprintln!("{cameras_n} cameras, t {t}, good rig: {fractions:?}");
+            assert_eq!(
+                good.inconsistent_cameras(good.inconsistency_threshold()),
+                Vec::<usize>::new(),
+                "{cameras_n} cameras: threshold {:.3}",
+                good.inconsistency_threshold()
+            );
+            // One camera turned by 2 degrees: the footage no longer matches
+            // its calibration.
+            let mut moved = cameras.clone();
+            let tilt = Rotation3::from_axis_angle(&Vector3::x_axis(), 2f64.to_radians());
+            moved[bad].pose = RigidTransform::new(tilt, Vector3::zeros()).compose(&moved[bad].pose);
+            let masks = render_masks(&moved, &pose.bones, 1);
+            let carving = carver.process(&masks).unwrap();
+            let fractions: Vec<String> = carving
+                .consistency
+                .iter()
+                .map(|c| format!("{:.3}", c.rejected_fraction))
+                .collect();
+            eprintln!("{cameras_n} cameras, t {t}, camera {bad} turned: {fractions:?}");
+            let flagged = carving.inconsistent_cameras(carving.inconsistency_threshold());
+            assert_eq!(flagged, vec![bad], "{cameras_n} cameras");
+            let mut cleaned = Carver::new(CarveConfig::default(), cameras.clone(), volume).unwrap();
+            cleaned.set_exclude(flagged).unwrap();
+            let cleaned = cleaned.process(&masks).unwrap();
+            assert!(cleaned.occupancy.count() > carving.occupancy.count());
+            assert!(cleaned.consistency.iter().all(|c| c.camera != bad));
+        }
+    }
+}
+
+#[test]
+fn the_inconsistency_threshold_follows_the_rig_median_above_a_floor() {
+    assert_eq!(inconsistency_threshold([]), MIN_INCONSISTENCY);
+    assert_eq!(inconsistency_threshold([0.001, 0.002, 0.5]), MIN_INCONSISTENCY);
+    let t = inconsistency_threshold([0.04, 0.05, 0.06, 0.30]);
+    assert!((t - INCONSISTENCY_FACTOR * 0.055).abs() < 1e-12, "{t}");
 }
 
 #[test]

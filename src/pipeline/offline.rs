@@ -10,7 +10,7 @@
 use super::report::{
     CameraConsistencyReport, FrameReport, ProcessReport, SkippedFrame, StageTimes,
 };
-use crate::carve::{CarveConfig, CarveError, Carver, DEFAULT_INCONSISTENCY};
+use crate::carve::{CarveConfig, CarveError, Carver, inconsistency_threshold};
 use crate::geometry::rig::estimate_capture_volume;
 use crate::segment::{Background, SegmentConfig, SegmentError, Segmenter};
 use crate::session::{Session, SessionError};
@@ -245,7 +245,7 @@ pub fn process_session(
             // The first carved frames decide which cameras disagree.
             if options.exclude_inconsistent && excluded.is_empty() && carving.occupancy.count() > 0
             {
-                let bad = carving.inconsistent_cameras(DEFAULT_INCONSISTENCY);
+                let bad = carving.inconsistent_cameras(carving.inconsistency_threshold());
                 if !bad.is_empty() {
                     tracing::warn!(
                         "excluding inconsistent cameras {:?}",
@@ -323,21 +323,20 @@ pub fn process_session(
             u.camera, u.frame, u.message
         ));
     }
+    let mean_of = |r: &Vec<f64>| r.iter().sum::<f64>() / r.len() as f64;
+    let threshold =
+        inconsistency_threshold(rejected.iter().filter(|r| !r.is_empty()).map(mean_of));
     let consistency = rejected
         .iter()
         .enumerate()
         .map(|(c, r)| {
-            let mean = if r.is_empty() {
-                0.0
-            } else {
-                r.iter().sum::<f64>() / r.len() as f64
-            };
+            let mean = if r.is_empty() { 0.0 } else { mean_of(r) };
             let max = r.iter().copied().fold(0.0, f64::max);
             CameraConsistencyReport {
                 camera: names[c].clone(),
                 mean_rejected_fraction: mean,
                 max_rejected_fraction: max,
-                inconsistent: !r.is_empty() && mean > DEFAULT_INCONSISTENCY,
+                inconsistent: !r.is_empty() && mean > threshold,
                 frames: r.len(),
                 excluded: excluded.contains(&c),
             }
@@ -350,7 +349,7 @@ pub fn process_session(
         frames,
         skipped,
         consistency,
-        consistency_threshold: DEFAULT_INCONSISTENCY,
+        consistency_threshold: threshold,
         times,
         wall_s: started.elapsed().as_secs_f64(),
         warnings: run_warnings,

@@ -96,7 +96,8 @@ pub struct ProcessReport {
     pub skipped: Vec<SkippedFrame>,
     /// Camera consistency (thesis 4.2: cameras that disagree were dropped).
     pub consistency: Vec<CameraConsistencyReport>,
-    /// Threshold of the consistency report (fraction).
+    /// Threshold of the consistency report (fraction):
+    /// `carve::inconsistency_threshold` of the cameras' mean fractions.
     pub consistency_threshold: f64,
     /// Summed per-stage times.
     pub times: StageTimes,
