@@ -81,6 +81,104 @@ impl WrittenRows {
         x0: 0,
         x1: 0,
     };
+
+    fn is_empty(&self) -> bool {
+        self.lo > self.hi
+    }
+}
+
+/// Output slices per parallel task of the z pass (at least; each task
+/// recomputes the kernel radius of x-y slices on either side).
+const MIN_SLAB: usize = 8;
+
+/// The block being filtered: where it sits in the occupancy and the
+/// kernel.
+struct Block<'a> {
+    occ: &'a Occupancy,
+    offset: [i64; 3],
+    dims: [usize; 3],
+    kernel: &'a [f32],
+}
+
+impl Block<'_> {
+    /// Passes x and y of field slice `k` into `out` (a zeroed plane),
+    /// using `tmp` (a zeroed plane, left zeroed) and `row` (scratch);
+    /// returns the rows written.
+    fn filter_xy(&self, k: usize, out: &mut [f32], tmp: &mut [f32], row: &mut Vec<f32>) -> WrittenRows {
+        let (occ, offset, kernel) = (self.occ, self.offset, self.kernel);
+        let [nx, ny, _] = self.dims;
+        let r = kernel.len() / 2;
+        let kk = k as i64 + offset[2];
+        if kk < 0 || kk as usize >= occ.dims[2] {
+            return WrittenRows::NONE;
+        }
+        row.clear();
+        row.resize(nx + 2 * r, 0.0);
+        let (mut lo, mut hi) = (usize::MAX, 0);
+        let (mut x0, mut x1) = (usize::MAX, 0);
+        // Occupancy columns covered by the block along x.
+        let i0 = offset[0].max(0) as usize;
+        let i1 = ((offset[0] + nx as i64).min(occ.dims[0] as i64)) as usize;
+        for j in 0..ny {
+            let jj = j as i64 + offset[1];
+            if jj < 0 || jj as usize >= occ.dims[1] || i0 >= i1 {
+                continue;
+            }
+            let src = &occ.data[occ.index(i0, jj as usize, kk as usize)..][..i1 - i0];
+            let Some(first) = src.iter().position(|&v| v != 0) else {
+                continue;
+            };
+            let last = src.iter().rposition(|&v| v != 0).expect("occupied row");
+            // `row[i + r]` is sample i; only the occupied stretch is set.
+            let at = (i0 as i64 - offset[0]) as usize + r;
+            for (d, &v) in row[at + first..=at + last].iter_mut().zip(&src[first..=last]) {
+                *d = f32::from(v != 0);
+            }
+            // Within the kernel radius of the occupied stretch the filtered
+            // row may be non-zero: samples `from..to`.
+            let (from, to) = ((at + first).saturating_sub(2 * r), (at + last + 1).min(nx));
+            let dst = &mut tmp[j * nx + from..j * nx + to];
+            for (t, &w) in kernel.iter().enumerate() {
+                for (d, &v) in dst.iter_mut().zip(&row[from + t..to + t]) {
+                    *d += w * v;
+                }
+            }
+            row[at + first..=at + last].fill(0.0);
+            lo = lo.min(j);
+            hi = hi.max(j);
+            x0 = x0.min(from);
+            x1 = x1.max(to);
+        }
+        if lo > hi {
+            return WrittenRows::NONE;
+        }
+        // Pass y: tmp -> out, over the rows the x pass wrote, grown by r.
+        let (ylo, yhi) = (lo.saturating_sub(r), (hi + r).min(ny - 1));
+        for j in ylo..=yhi {
+            let dst = &mut out[j * nx + x0..j * nx + x1];
+            let t0 = r.saturating_sub(j);
+            let t1 = kernel.len().min(ny + r - j);
+            for (t, &w) in kernel.iter().enumerate().take(t1).skip(t0) {
+                let jj = j + t - r;
+                if jj < lo || jj > hi {
+                    continue;
+                }
+                let src = &tmp[jj * nx + x0..jj * nx + x1];
+                for (d, &s) in dst.iter_mut().zip(src) {
+                    *d += w * s;
+                }
+            }
+        }
+        for j in lo..=hi {
+            tmp[j * nx + x0..j * nx + x1].fill(0.0);
+        }
+        WrittenRows {
+            lo: ylo,
+            hi: yhi,
+            x0,
+            x1,
+        }
+    }
 }
 
 /// Filter the occupied bounding box `(lo, hi)` of `occ` grown by `pad`
@@ -88,6 +186,12 @@ impl WrittenRows {
 /// Outside the occupancy counts as empty; with `pad` at least the kernel
 /// radius plus one the field is below any positive iso-value on the block's
 /// border, so its level sets close.
+///
+/// Speed: the z pass runs in parallel over slabs of output slices; each
+/// slab filters the x-y slices it needs (its own plus the kernel radius on
+/// either side) into a small ring of planes, so the only full-size buffer
+/// is the output; within a slice only the rows and columns near occupied
+/// voxels are visited, in vectorizable multiply-add loops.
 pub fn prefilter(
     occ: &Occupancy,
     (lo, hi): ([usize; 3], [usize; 3]),
@@ -99,103 +203,70 @@ pub fn prefilter(
     let [nx, ny, nz] = dims;
     let plane = nx * ny;
     let r = kernel.len() / 2;
-    // Zero-initialized buffers (lazily mapped): rows never written stay 0.
-    let mut rows_x = vec![0f32; plane * nz];
-    let mut rows_xy = vec![0f32; plane * nz];
+    let taps = kernel.len();
+    let block = Block {
+        occ,
+        offset,
+        dims,
+        kernel,
+    };
+    // Zero-initialized (lazily mapped): samples never written stay 0.
     let mut values = vec![0f32; plane * nz];
-
-    // Pass x (with the copy-in of the occupancy) and pass y, per z slice;
-    // each slice reports the range of rows it wrote (empty: lo > hi).
-    let row_ranges: Vec<WrittenRows> = rows_xy
-        .par_chunks_mut(plane)
-        .zip(rows_x.par_chunks_mut(plane))
+    let slab = MIN_SLAB.max(nz.div_ceil(2 * rayon::current_num_threads().max(1)));
+    values
+        .par_chunks_mut(plane * slab)
         .enumerate()
-        .map(|(k, (out, tmp))| {
-            let kk = k as i64 + offset[2];
-            if kk < 0 || kk as usize >= occ.dims[2] {
-                return WrittenRows::NONE;
-            }
-            let mut row = vec![0f32; nx + 2 * r];
-            let (mut lo, mut hi) = (usize::MAX, 0);
-            let (mut x0, mut x1) = (usize::MAX, 0);
-            // Occupancy columns covered by the block along x.
-            let i0 = offset[0].max(0) as usize;
-            let i1 = ((offset[0] + nx as i64).min(occ.dims[0] as i64)) as usize;
-            for j in 0..ny {
-                let jj = j as i64 + offset[1];
-                if jj < 0 || jj as usize >= occ.dims[1] || i0 >= i1 {
-                    continue;
-                }
-                let src = &occ.data[occ.index(i0, jj as usize, kk as usize)..][..i1 - i0];
-                if src.iter().all(|&v| v == 0) {
-                    continue;
-                }
-                row.iter_mut().for_each(|v| *v = 0.0);
-                let at = (i0 as i64 - offset[0]) as usize + r;
-                for (d, &s) in row[at..].iter_mut().zip(src) {
-                    *d = f32::from(s != 0);
-                }
-                // Only within the kernel radius of the row's occupied
-                // stretch is the filtered row non-zero (`row[i + r]` is
-                // sample i, so sample `at - r + first` is the first one).
-                let first = src.iter().position(|&v| v != 0).expect("occupied row");
-                let last = src.iter().rposition(|&v| v != 0).expect("occupied row");
-                let (from, to) = ((at + first).saturating_sub(2 * r), (at + last + 1).min(nx));
-                let dst = &mut tmp[j * nx..(j + 1) * nx];
-                for (i, d) in dst.iter_mut().enumerate().take(to).skip(from) {
-                    *d = kernel.iter().zip(&row[i..]).map(|(w, v)| w * v).sum();
-                }
-                lo = lo.min(j);
-                hi = hi.max(j);
-                x0 = x0.min(from);
-                x1 = x1.max(to);
-            }
-            if lo > hi {
-                return WrittenRows::NONE;
-            }
-            // Pass y: tmp -> out, over the rows the x pass wrote, grown by r.
-            let (lo, hi) = (lo.saturating_sub(r), (hi + r).min(ny - 1));
-            for j in lo..=hi {
-                let dst = &mut out[j * nx + x0..j * nx + x1];
-                for (t, w) in kernel.iter().enumerate() {
-                    let jj = j as i64 + t as i64 - r as i64;
-                    if jj < 0 || jj as usize >= ny {
+        .for_each(|(c, out)| {
+            let k0 = c * slab;
+            let k1 = (k0 + slab).min(nz);
+            let mut ring: Vec<(Vec<f32>, WrittenRows)> = (0..taps)
+                .map(|_| (vec![0f32; plane], WrittenRows::NONE))
+                .collect();
+            let mut tmp = vec![0f32; plane];
+            let mut row = Vec::new();
+            // Field slice s lives in ring slot s % taps once filtered.
+            let first = k0.saturating_sub(r);
+            let last = (k1 + r).min(nz);
+            // Output slice o from the x-y slices o-r..=o+r (clipped to the
+            // block), all in the ring when it is called.
+            let emit = |o: usize, ring: &[(Vec<f32>, WrittenRows)], out: &mut [f32]| {
+                let dst = &mut out[(o - k0) * plane..(o - k0 + 1) * plane];
+                for (t, &w) in kernel.iter().enumerate() {
+                    let Some(src_k) = (o + t).checked_sub(r) else {
+                        continue;
+                    };
+                    if src_k >= nz {
                         continue;
                     }
-                    let src = &tmp[jj as usize * nx + x0..jj as usize * nx + x1];
-                    for (d, s) in dst.iter_mut().zip(src) {
-                        *d += w * s;
+                    let (src, wr) = &ring[src_k % taps];
+                    if wr.is_empty() {
+                        continue;
                     }
+                    for j in wr.lo..=wr.hi {
+                        let (a, b) = (j * nx + wr.x0, j * nx + wr.x1);
+                        for (d, &v) in dst[a..b].iter_mut().zip(&src[a..b]) {
+                            *d += w * v;
+                        }
+                    }
+                }
+            };
+            for s in first..last {
+                let (buf, written) = &mut ring[s % taps];
+                if !written.is_empty() {
+                    for j in written.lo..=written.hi {
+                        buf[j * nx + written.x0..j * nx + written.x1].fill(0.0);
+                    }
+                }
+                *written = block.filter_xy(s, buf, &mut tmp, &mut row);
+                if s >= k0 + r && s - r < k1 {
+                    emit(s - r, &ring, out);
                 }
             }
-            WrittenRows { lo, hi, x0, x1 }
-        })
-        .collect();
-
-    // Pass z: rows_xy -> values, per z slice, over the written rows only.
-    values
-        .par_chunks_mut(plane)
-        .enumerate()
-        .for_each(|(k, out)| {
-            for (t, w) in kernel.iter().enumerate() {
-                let kk = k as i64 + t as i64 - r as i64;
-                if kk < 0 || kk as usize >= nz {
-                    continue;
-                }
-                let w_rows = row_ranges[kk as usize];
-                if w_rows.lo > w_rows.hi {
-                    continue;
-                }
-                let base = kk as usize * plane;
-                for j in w_rows.lo..=w_rows.hi {
-                    let (a, b) = (j * nx + w_rows.x0, j * nx + w_rows.x1);
-                    for (d, s) in out[a..b].iter_mut().zip(&rows_xy[base + a..base + b]) {
-                        *d += w * s;
-                    }
-                }
+            // The last slices, whose upper inputs are past the block.
+            for o in last.saturating_sub(r).max(k0)..k1 {
+                emit(o, &ring, out);
             }
         });
-
     Field {
         offset,
         dims,
