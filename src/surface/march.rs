@@ -3,10 +3,13 @@
 //! lattice edge that the level set crosses, shared by every triangle that
 //! uses it, so the output is an indexed, watertight mesh.
 //!
-//! Both passes run in parallel over z slabs: vertices per slice of lattice
-//! points (x, y edges in the slice and z edges to the next), then triangles
-//! per layer of cubes, joined by the prefix sums of the slices' vertex
-//! counts.
+//! The field is first reduced to one inside bit per lattice point (rows of
+//! 64-bit words), so whole words of points far from the surface (all
+//! inside or all outside) are skipped with a few bit operations, and only
+//! crossed edges and straddling cubes are visited. Both passes run in
+//! parallel over z slabs: vertices per slice of lattice points (x, y edges
+//! in the slice and z edges to the next), then triangles per layer of
+//! cubes, joined by the prefix sums of the slices' vertex counts.
 
 use super::filter::Field;
 use super::table::{CENTRE, EDGES, corner_offset, edge_axis, table};
@@ -22,84 +25,76 @@ pub fn march(field: &Field, iso: f32) -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
     if nx < 2 || ny < 2 || nz < 2 {
         return (Vec::new(), Vec::new());
     }
-    // Per row (j, k) of lattice points: the first and last point inside
-    // (`None` when the row is all outside), so only the stretch of a row
-    // near the surface is visited.
-    let row_inside: Vec<Option<(usize, usize)>> = (0..ny * nz)
-        .into_par_iter()
-        .map(|row| {
-            let vals = &v[row * nx..(row + 1) * nx];
-            let first = vals.iter().position(|&x| x > iso)?;
-            let last = vals.iter().rposition(|&x| x > iso).expect("one inside");
-            Some((first, last))
-        })
-        .collect();
-    // The points `i` of row (j, k) whose edges or cubes towards the rows
-    // `rows` may cross the surface: from one before the first inside point
-    // to the last inside point (or an empty range).
-    let stretch = |rows: &[(usize, usize)], limit: usize| {
-        let mut lo = usize::MAX;
-        let mut hi = 0;
-        for &(j, k) in rows {
-            if let Some((first, last)) = row_inside[k * ny + j] {
-                lo = lo.min(first.saturating_sub(1));
-                hi = hi.max(last + 1);
-            }
-        }
-        lo..hi.min(limit)
-    };
+    let inside = InsideBits::new(field, iso);
+    let words = inside.words;
     // Per slice of lattice points: the crossed edges' keys
     // `(j * nx + i) * 3 + axis` in increasing order (the edge leaving point
-    // (i, j, k) along axis) and their vertices, in the same order.
-    let slices: Vec<(Vec<u32>, Vec<[f32; 3]>)> = (0..nz)
+    // (i, j, k) along axis), their vertices in the same order, and where
+    // each row j's keys start (ny + 1 entries), so a lookup searches one
+    // row's few crossings.
+    let slices: Vec<Slice> = (0..nz)
         .into_par_iter()
         .map(|k| {
             let mut keys = Vec::new();
             let mut out = Vec::new();
+            let mut rows = Vec::with_capacity(ny + 1);
             let base = k * plane;
             for j in 0..ny {
-                let rows = [(j, k), ((j + 1).min(ny - 1), k), (j, (k + 1).min(nz - 1))];
-                for i in stretch(&rows, nx) {
-                    let p = base + j * nx + i;
-                    let a = v[p];
-                    let a_in = a > iso;
-                    let neighbours = [
-                        (i + 1 < nx).then(|| p + 1),
-                        (j + 1 < ny).then(|| p + nx),
-                        (k + 1 < nz).then(|| p + plane),
-                    ];
-                    for (axis, q) in neighbours.into_iter().enumerate() {
-                        let Some(q) = q else { continue };
-                        let b = v[q];
-                        if (b > iso) == a_in {
-                            continue;
+                rows.push(keys.len() as u32);
+                let a = inside.row(j, k);
+                let b = (j + 1 < ny).then(|| inside.row(j + 1, k));
+                let c = (k + 1 < nz).then(|| inside.row(j, k + 1));
+                for w in 0..words {
+                    // Bit i: the edge leaving point i along x, y, z crosses.
+                    let cx = (a[w] ^ shifted(a, w)) & inside.edge_mask[w];
+                    let cy = b.map_or(0, |b| a[w] ^ b[w]);
+                    let cz = c.map_or(0, |c| a[w] ^ c[w]);
+                    let mut any = cx | cy | cz;
+                    while any != 0 {
+                        let bit = any.trailing_zeros() as usize;
+                        any &= any - 1;
+                        let i = w * 64 + bit;
+                        let p = base + j * nx + i;
+                        for (axis, crossed, q) in [
+                            (0, cx, p + 1),
+                            (1, cy, p + nx),
+                            (2, cz, p + plane),
+                        ] {
+                            if crossed >> bit & 1 == 0 {
+                                continue;
+                            }
+                            let (a, b) = (v[p], v[q]);
+                            let t = (iso - a) / (b - a);
+                            let mut pos = [i as f32, j as f32, k as f32];
+                            pos[axis] += t;
+                            out.push(pos);
+                            keys.push(((j * nx + i) * 3 + axis) as u32);
                         }
-                        let t = (iso - a) / (b - a);
-                        let mut pos = [i as f32, j as f32, k as f32];
-                        pos[axis] += t;
-                        out.push(pos);
-                        keys.push(((j * nx + i) * 3 + axis) as u32);
                     }
                 }
             }
-            (keys, out)
+            rows.push(keys.len() as u32);
+            Slice {
+                keys,
+                vertices: out,
+                rows,
+            }
         })
         .collect();
     let mut slice_start = Vec::with_capacity(nz + 1);
     let mut total = 0u32;
-    for (_, s) in &slices {
+    for s in &slices {
         slice_start.push(total);
-        total += s.len() as u32;
+        total += s.vertices.len() as u32;
     }
-    let vertices: Vec<[f32; 3]> = slices.iter().flat_map(|(_, s)| s.iter().copied()).collect();
+    let vertices: Vec<[f32; 3]> = slices
+        .iter()
+        .flat_map(|s| s.vertices.iter().copied())
+        .collect();
     let cases = table();
     // For each cube edge: lattice offset of its lower corner and axis.
     let edge_offsets: [([usize; 3], usize); 12] =
         std::array::from_fn(|e| (corner_offset(EDGES[e].0), edge_axis(e)));
-    let corner_offsets: [usize; 8] = std::array::from_fn(|c| {
-        let [dx, dy, dz] = corner_offset(c as u8);
-        dz * plane + dy * nx + dx
-    });
     // Per layer of cubes: triangles (polygon-centre vertices flagged by
     // CENTRE_FLAG | layer-local index) and the added centre vertices.
     let layers: Vec<Layer> = (0..nz - 1)
@@ -108,27 +103,48 @@ pub fn march(field: &Field, iso: f32) -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
             let mut triangles = Vec::new();
             let mut centres: Vec<[f32; 3]> = Vec::new();
             for j in 0..ny - 1 {
-                let rows = [(j, k), (j + 1, k), (j, k + 1), (j + 1, k + 1)];
-                for i in stretch(&rows, nx - 1) {
-                    let p = k * plane + j * nx + i;
-                    let mut case = 0u8;
-                    for (c, off) in corner_offsets.iter().enumerate() {
-                        if v[p + off] > iso {
-                            case |= 1 << c;
+                // The four rows of corners of this row of cubes.
+                let corner_rows = [
+                    inside.row(j, k),
+                    inside.row(j + 1, k),
+                    inside.row(j, k + 1),
+                    inside.row(j + 1, k + 1),
+                ];
+                for w in 0..words {
+                    let (mut all, mut any) = (u64::MAX, 0u64);
+                    for r in &corner_rows {
+                        let (lo, hi) = (r[w], shifted(r, w));
+                        all &= lo & hi;
+                        any |= lo | hi;
+                    }
+                    // Bit i: cube i has corners on both sides.
+                    let mut active = (any & !all) & inside.edge_mask[w];
+                    while active != 0 {
+                        let bit = active.trailing_zeros() as usize;
+                        active &= active - 1;
+                        let i = w * 64 + bit;
+                        let mut case = 0u8;
+                        for c in 0..8u8 {
+                            let [dx, dy, dz] = corner_offset(c);
+                            let r = corner_rows[dy + 2 * dz];
+                            let b = i + dx;
+                            if r[b / 64] >> (b % 64) & 1 == 1 {
+                                case |= 1 << c;
+                            }
                         }
-                    }
-                    if case == 0 || case == 255 {
-                        continue;
-                    }
                     let vertex_of = |e: u8| {
                         let ([dx, dy, dz], axis) = edge_offsets[e as usize];
                         let kk = k + dz;
                         let key = (((j + dy) * nx + i + dx) * 3 + axis) as u32;
-                        let local = slices[kk]
-                            .0
+                        let slice = &slices[kk];
+                        let (a, b) = (
+                            slice.rows[j + dy] as usize,
+                            slice.rows[j + dy + 1] as usize,
+                        );
+                        let local = slice.keys[a..b]
                             .binary_search(&key)
                             .expect("a crossed edge has a vertex");
-                        slice_start[kk] + local as u32
+                        slice_start[kk] + (a + local) as u32
                     };
                     let entry = cases.case(case);
                     let first_centre = centres.len() as u32;
@@ -148,6 +164,7 @@ pub fn march(field: &Field, iso: f32) -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
                                 vertex_of(e)
                             }
                         }));
+                    }
                     }
                 }
             }
@@ -170,6 +187,71 @@ pub fn march(field: &Field, iso: f32) -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
         vertices.extend(centres);
     }
     (vertices, triangles)
+}
+
+/// Which lattice points of a field are inside (`value > iso`), one bit per
+/// point: rows of `words` 64-bit words, row `(j, k)` at `(k * ny + j) *
+/// words`, bit `i % 64` of word `i / 64` for point i; bits past `nx` are 0.
+struct InsideBits {
+    bits: Vec<u64>,
+    words: usize,
+    ny: usize,
+    /// Per word, the bits i with i + 1 < nx (edges and cubes along x).
+    edge_mask: Vec<u64>,
+}
+
+impl InsideBits {
+    fn new(field: &Field, iso: f32) -> Self {
+        let [nx, ny, nz] = field.dims;
+        let words = nx.div_ceil(64);
+        let mut bits = vec![0u64; words * ny * nz];
+        bits.par_chunks_mut(words * ny)
+            .zip(field.values.par_chunks(nx * ny))
+            .for_each(|(out, slice)| {
+                for (row_bits, row) in out.chunks_mut(words).zip(slice.chunks(nx)) {
+                    for (w, chunk) in row_bits.iter_mut().zip(row.chunks(64)) {
+                        let mut word = 0u64;
+                        for (b, &x) in chunk.iter().enumerate() {
+                            word |= u64::from(x > iso) << b;
+                        }
+                        *w = word;
+                    }
+                }
+            });
+        let edge_mask = (0..words)
+            .map(|w| {
+                let valid = (nx - 1).saturating_sub(w * 64).min(64);
+                if valid == 64 { u64::MAX } else { (1u64 << valid) - 1 }
+            })
+            .collect();
+        Self {
+            bits,
+            words,
+            ny,
+            edge_mask,
+        }
+    }
+
+    /// The words of row `(j, k)`.
+    #[inline]
+    fn row(&self, j: usize, k: usize) -> &[u64] {
+        let at = (k * self.ny + j) * self.words;
+        &self.bits[at..at + self.words]
+    }
+}
+
+/// Word `w` of `row` shifted down by one point: bit i is point i + 1.
+#[inline]
+fn shifted(row: &[u64], w: usize) -> u64 {
+    let next = row.get(w + 1).map_or(0, |&n| n << 63);
+    row[w] >> 1 | next
+}
+
+/// One slice of lattice points' crossed edges (see [`march`]).
+struct Slice {
+    keys: Vec<u32>,
+    vertices: Vec<[f32; 3]>,
+    rows: Vec<u32>,
 }
 
 /// One layer of cubes' triangles and added polygon-centre vertices.
