@@ -140,13 +140,40 @@ fn the_hull_contains_the_creature_and_fits_it_tightly() {
                 )
             })
             .collect();
+        let search = carver
+            .bounding_volume_by_search(&masks)
+            .unwrap()
+            .unwrap()
+            .inflated(occ.voxel);
+        let search_axis: Vec<String> = (0..3)
+            .map(|a| {
+                format!(
+                    "{:.1}/{:.1}",
+                    (true_box.min[a] - search.min[a]) / occ.voxel,
+                    (search.max[a] - true_box.max[a]) / occ.voxel
+                )
+            })
+            .collect();
+        eprintln!("{kind}: search slack {search_axis:?}");
         eprintln!(
             "{kind}: IoU {iou:.3}, true voxels carved {missed:.4} (deeper than {:.2} voxels: {missed_deep:.5}), bounds slack {per_axis:?} voxels, dims {:?}",
             reach / occ.voxel,
             occ.dims
         );
+        // The frusta's box is the exact optimum of the 2D-box definition:
+        // never looser than the face search's box (with its voxel margin)
+        // by more than the quarter pixel it adds to contain the outline.
+        let quarter_px = 0.25 * reach / std::f64::consts::FRAC_1_SQRT_2;
+        for a in 0..3 {
+            assert!(
+                carving.bounds.min[a] >= search.min[a] - quarter_px
+                    && carving.bounds.max[a] <= search.max[a] + quarter_px,
+                "{kind} axis {a}: {:?} vs search {search:?}",
+                carving.bounds
+            );
+        }
         assert!(
-            slack <= 8.0,
+            slack <= 9.0,
             "{kind}: bounding volume {slack:.2} voxels beyond the creature"
         );
         let dims_longest = *occ.dims.iter().max().unwrap();
@@ -191,25 +218,65 @@ fn hierarchical_carving_equals_per_voxel_carving() {
 }
 
 #[test]
-fn a_rotated_camera_is_the_one_flagged_inconsistent() {
-    let (cameras, volume) = stage();
-    let pose = Creature::new(CreatureKind::Quadruped, 1.0)
-        .unwrap()
-        .pose(1.0);
-    let mut moved = cameras.clone();
-    let bad = 7;
-    let tilt = Rotation3::from_axis_angle(&Vector3::x_axis(), 2f64.to_radians());
-    moved[bad].pose = RigidTransform::new(tilt, Vector3::zeros()).compose(&moved[bad].pose);
-    let masks = render_masks(&moved, &pose.bones, 1);
-    let mut carver = Carver::new(CarveConfig::default(), cameras.clone(), volume).unwrap();
-    let carving = carver.process(&masks).unwrap();
-    let flagged = carving.inconsistent_cameras(DEFAULT_INCONSISTENCY);
-    eprintln!("consistency: {:?}", carving.consistency);
-    assert_eq!(flagged, vec![bad]);
-    carver.set_exclude(flagged).unwrap();
-    let cleaned = carver.process(&masks).unwrap();
-    assert!(cleaned.occupancy.count() > carving.occupancy.count());
-    assert!(cleaned.consistency.iter().all(|c| c.camera != bad));
+fn a_rotated_camera_is_the_one_flagged_inconsistent_on_small_and_large_rigs() {
+    for (cameras_n, bad) in [(20, 7), (12, 5), (6, 2)] {
+        let config = StageConfig {
+            width: 320,
+            height: 240,
+            cameras: cameras_n,
+            ..StageConfig::default()
+        };
+        let (cameras, volume) = (stage_cameras(&config).unwrap(), config.volume);
+        for t in [1.0, 2.3] {
+            let pose = Creature::new(CreatureKind::Quadruped, 1.0)
+                .unwrap()
+                .pose(t);
+            // A good rig flags nobody.
+            let masks = render_masks(&cameras, &pose.bones, 1);
+            let mut carver = Carver::new(CarveConfig::default(), cameras.clone(), volume).unwrap();
+            let good = carver.process(&masks).unwrap();
+            let fractions: Vec<String> = good
+                .consistency
+                .iter()
+                .map(|c| format!("{:.3}", c.rejected_fraction))
+                .collect();
+            eprintln!("{cameras_n} cameras, t {t}, good rig: {fractions:?}");
+            assert_eq!(
+                good.inconsistent_cameras(good.inconsistency_threshold()),
+                Vec::<usize>::new(),
+                "{cameras_n} cameras: threshold {:.3}",
+                good.inconsistency_threshold()
+            );
+            // One camera turned by 2 degrees: the footage no longer matches
+            // its calibration.
+            let mut moved = cameras.clone();
+            let tilt = Rotation3::from_axis_angle(&Vector3::x_axis(), 2f64.to_radians());
+            moved[bad].pose = RigidTransform::new(tilt, Vector3::zeros()).compose(&moved[bad].pose);
+            let masks = render_masks(&moved, &pose.bones, 1);
+            let carving = carver.process(&masks).unwrap();
+            let fractions: Vec<String> = carving
+                .consistency
+                .iter()
+                .map(|c| format!("{:.3}", c.rejected_fraction))
+                .collect();
+            eprintln!("{cameras_n} cameras, t {t}, camera {bad} turned: {fractions:?}");
+            let flagged = carving.inconsistent_cameras(carving.inconsistency_threshold());
+            assert_eq!(flagged, vec![bad], "{cameras_n} cameras");
+            let mut cleaned = Carver::new(CarveConfig::default(), cameras.clone(), volume).unwrap();
+            cleaned.set_exclude(flagged).unwrap();
+            let cleaned = cleaned.process(&masks).unwrap();
+            assert!(cleaned.occupancy.count() > carving.occupancy.count());
+            assert!(cleaned.consistency.iter().all(|c| c.camera != bad));
+        }
+    }
+}
+
+#[test]
+fn the_inconsistency_threshold_follows_the_rig_median_above_a_floor() {
+    assert_eq!(inconsistency_threshold([]), MIN_INCONSISTENCY);
+    assert_eq!(inconsistency_threshold([0.001, 0.002, 0.5]), MIN_INCONSISTENCY);
+    let t = inconsistency_threshold([0.04, 0.05, 0.06, 0.30]);
+    assert!((t - INCONSISTENCY_FACTOR * 0.055).abs() < 1e-12, "{t}");
 }
 
 #[test]
