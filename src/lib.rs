@@ -19,6 +19,8 @@
 //! - [`carve`]: bounding volume and silhouette carving into an occupancy grid.
 //! - [`surface`]: Gaussian prefilter and marching cubes into a mesh.
 //! - [`skeleton`]: the per-frame exploratory skeleton of a mesh.
+//! - [`spine`]: the Spine over time: tip correspondence, the single graph G,
+//!   resampled limbs, `spine.json`.
 //! - [`pipeline`]: the stages wired together (offline `vocap process`).
 
 pub mod calib;
@@ -28,5 +30,6 @@ pub mod pipeline;
 pub mod segment;
 pub mod session;
 pub mod skeleton;
+pub mod spine;
 pub mod source;
 pub mod surface;

@@ -11,12 +11,14 @@ pub mod mesh;
 pub mod ray_capsule;
 pub mod rig;
 pub mod rigid;
+pub mod rigid_fit;
 
 pub use aabb::Aabb;
 pub use camera::{Camera, LensModel, Ray};
 pub use capsule::Capsule;
 pub use mesh::Mesh;
 pub use rigid::RigidTransform;
+pub use rigid_fit::{RigidFit, fit_rigid};
 
 /// World point, in session units (FORMATS.md: `units`, usually metres).
 pub type Point3 = nalgebra::Point3<f64>;

@@ -1,0 +1,225 @@
+//! How many limbs (thesis 3.3): K0 = the mode of |E_t|, the reference frame
+//! in the middle of the longest run of K0-tip frames, and, once tips are
+//! tracked, the limbs that appear consistently. The thesis stopped at the
+//! mode, which loses a limb tucked half the time (its adult human came out
+//! with 4 limbs of 5); here every candidate tracked for a long enough run of
+//! frames is kept, and candidates that are one limb lost and found again are
+//! joined.
+
+use crate::geometry::Point3;
+
+/// The mode of the tip counts of the frames that have at least one tip
+/// (`counts` per frame; `usable[k]` false leaves frame `k` out). Returns
+/// `(mode, other counts tied with it)`. A tie is broken toward the larger
+/// count: an extra candidate limb is culled later if it is not consistent,
+/// while a limb missing from the reference must be found again. `None` when
+/// no usable frame has a tip.
+pub fn tip_count_mode(counts: &[usize], usable: &[bool]) -> Option<(usize, Vec<usize>)> {
+    let mut freq: std::collections::BTreeMap<usize, usize> = Default::default();
+    for (k, &c) in counts.iter().enumerate() {
+        if c > 0 && usable.get(k).copied().unwrap_or(true) {
+            *freq.entry(c).or_default() += 1;
+        }
+    }
+    let best = *freq.values().max()?;
+    let mut tied: Vec<usize> = freq
+        .iter()
+        .filter(|(_, f)| **f == best)
+        .map(|(c, _)| *c)
+        .collect();
+    let mode = tied.pop()?;
+    Some((mode, tied))
+}
+
+/// The reference frame (index into `counts`): the middle of the longest run
+/// of consecutive frames with `k` tips (ties: the earliest run). `None`
+/// when no frame has `k` tips.
+pub fn reference_frame(counts: &[usize], k: usize) -> Option<usize> {
+    let mut best: Option<(usize, usize)> = None; // (start, length)
+    let mut start = None;
+    for i in 0..=counts.len() {
+        let inside = i < counts.len() && counts[i] == k;
+        match (inside, start) {
+            (true, None) => start = Some(i),
+            (false, Some(s)) => {
+                let len = i - s;
+                if best.is_none_or(|(_, l)| len > l) {
+                    best = Some((s, len));
+                }
+                start = None;
+            }
+            _ => {}
+        }
+    }
+    best.map(|(s, len)| s + (len - 1) / 2)
+}
+
+/// A candidate limb as the tracker left it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Candidate {
+    /// Its tip's mean position in the reference body frame.
+    pub canonical: Point3,
+    /// Whether it was observed in each frame (parallel to the frames).
+    pub observed: Vec<bool>,
+}
+
+/// Longest run of consecutive `true`.
+pub fn longest_run(observed: &[bool]) -> usize {
+    let (mut best, mut cur) = (0, 0);
+    for &o in observed {
+        cur = if o { cur + 1 } else { 0 };
+        best = best.max(cur);
+    }
+    best
+}
+
+/// What [`consolidate`] decided.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Consolidation {
+    /// For each candidate: the kept limb it became (labels `0..kept`), or
+    /// `None` when it was culled.
+    pub label: Vec<Option<usize>>,
+    /// Limbs kept (K).
+    pub kept: usize,
+    /// Candidates joined into another.
+    pub joined: usize,
+    /// Candidates culled.
+    pub culled: usize,
+}
+
+/// Join candidates that are one limb lost and found again (never observed
+/// in the same frame, body-frame positions closer than `join_distance`;
+/// closest pairs first), then keep every joined limb tracked for at least
+/// `min_run` consecutive frames (capped at the number of frames), at most
+/// `max_limbs` of them (the most observed). Labels follow the order of the
+/// first candidate of each kept limb.
+pub fn consolidate(
+    candidates: &[Candidate],
+    join_distance: f64,
+    min_run: usize,
+    max_limbs: usize,
+) -> Consolidation {
+    let n = candidates.len();
+    let frames = candidates.first().map_or(0, |c| c.observed.len());
+    // Union-find over candidates, each group's observation mask and members.
+    let mut group: Vec<usize> = (0..n).collect();
+    let mut mask: Vec<Vec<bool>> = candidates.iter().map(|c| c.observed.clone()).collect();
+    let mut pairs: Vec<(f64, usize, usize)> = Vec::new();
+    for a in 0..n {
+        for b in a + 1..n {
+            let d = (candidates[a].canonical - candidates[b].canonical).norm();
+            if d < join_distance {
+                pairs.push((d, a, b));
+            }
+        }
+    }
+    pairs.sort_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)).then(x.2.cmp(&y.2)));
+    let find = |group: &Vec<usize>, mut v: usize| {
+        while group[v] != v {
+            v = group[v];
+        }
+        v
+    };
+    let mut joined = 0;
+    for (_, a, b) in pairs {
+        let (ra, rb) = (find(&group, a), find(&group, b));
+        if ra == rb {
+            continue;
+        }
+        let overlap = mask[ra].iter().zip(&mask[rb]).any(|(x, y)| *x && *y);
+        if overlap {
+            continue;
+        }
+        let (keep, gone) = (ra.min(rb), ra.max(rb));
+        group[gone] = keep;
+        let other = std::mem::take(&mut mask[gone]);
+        for (m, o) in mask[keep].iter_mut().zip(other) {
+            *m |= o;
+        }
+        joined += 1;
+    }
+    let need = min_run.min(frames).max(1);
+    let mut roots: Vec<usize> = (0..n)
+        .filter(|&v| group[v] == v && longest_run(&mask[v]) >= need)
+        .collect();
+    if roots.len() > max_limbs {
+        let count = |v: usize| mask[v].iter().filter(|o| **o).count();
+        roots.sort_by_key(|&v| (std::cmp::Reverse(count(v)), v));
+        roots.truncate(max_limbs);
+        roots.sort_unstable();
+    }
+    let label: Vec<Option<usize>> = (0..n)
+        .map(|v| {
+            let r = find(&group, v);
+            roots.iter().position(|&x| x == r)
+        })
+        .collect();
+    let groups = (0..n).filter(|&v| group[v] == v).count();
+    Consolidation {
+        label,
+        kept: roots.len(),
+        joined,
+        culled: groups - roots.len(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_mode_ignores_empty_frames_and_breaks_ties_upward() {
+        assert_eq!(tip_count_mode(&[5, 5, 4, 0, 0, 0], &[]), Some((5, vec![])));
+        // 4 and 5 tips equally often: 5, with the tie reported.
+        assert_eq!(tip_count_mode(&[4, 5, 4, 5, 3], &[]), Some((5, vec![4])));
+        assert_eq!(tip_count_mode(&[0, 0], &[]), None);
+        assert_eq!(tip_count_mode(&[], &[]), None);
+        // An unusable frame does not vote.
+        assert_eq!(tip_count_mode(&[30, 4, 30], &[false, true, false]), Some((4, vec![])));
+    }
+
+    #[test]
+    fn the_reference_is_the_middle_of_the_longest_run() {
+        //            0  1  2  3  4  5  6  7  8
+        let counts = [5, 5, 4, 5, 5, 5, 5, 5, 4];
+        assert_eq!(reference_frame(&counts, 5), Some(5));
+        assert_eq!(reference_frame(&counts, 4), Some(2));
+        assert_eq!(reference_frame(&counts, 7), None);
+        assert_eq!(reference_frame(&[3], 3), Some(0));
+    }
+
+    fn candidate(x: f64, observed: &str) -> Candidate {
+        Candidate {
+            canonical: Point3::new(x, 0.0, 0.0),
+            observed: observed.chars().map(|c| c == '#').collect(),
+        }
+    }
+
+    #[test]
+    fn a_limb_lost_and_found_again_is_one_limb_and_flicker_is_culled() {
+        let c = [
+            candidate(0.0, "##########"),
+            candidate(1.0, "#####....."), // an arm that tucks ...
+            candidate(1.1, "........##"), // ... and comes back: joined
+            candidate(1.05, "......#..."), // seen together with nobody: joined too
+            candidate(5.0, "..#.#....."), // flicker: culled
+        ];
+        let r = consolidate(&c, 0.5, 3, 128);
+        assert_eq!(r.kept, 2);
+        assert_eq!(r.label, vec![Some(0), Some(1), Some(1), Some(1), None]);
+        assert_eq!((r.joined, r.culled), (2, 1));
+    }
+
+    #[test]
+    fn limbs_seen_together_are_never_joined() {
+        let c = [candidate(0.0, "####"), candidate(0.01, "..##")];
+        let r = consolidate(&c, 0.5, 2, 128);
+        assert_eq!(r.label, vec![Some(0), Some(1)]);
+        // A single frame: every candidate is a run of one, and kept.
+        let c = [candidate(0.0, "#"), candidate(3.0, "#")];
+        assert_eq!(consolidate(&c, 0.5, 5, 128).kept, 2);
+        // The limb cap keeps the most observed.
+        let c = [candidate(0.0, "##.."), candidate(3.0, "####")];
+        assert_eq!(consolidate(&c, 0.5, 1, 1).label, vec![None, Some(0)]);
+    }
+}
