@@ -49,7 +49,8 @@ pub struct Tracking {
 struct Track {
     canonical: Point3,
     references: usize,
-    observed: Vec<bool>,
+    /// Body-frame tip position in each frame it was seen in.
+    seen: Vec<Option<Point3>>,
     /// Last observation in the current pass: (frame index, position).
     last: Option<(usize, Point3)>,
     velocity: Option<Vector3>,
@@ -159,7 +160,7 @@ fn pass(
                     (p + v * dt, config.gate * size)
                 }
                 _ => (
-                    prev_body.apply(&track.canonical),
+                    prev_body.apply(&nearest_seen(&track.seen, k).unwrap_or(track.canonical)),
                     config.reacquire_gate * size,
                 ),
             };
@@ -208,10 +209,10 @@ fn pass(
                 }
             }
             track.last = Some((k, x));
-            track.observed[k] = true;
+            let c = inverse.apply(&x);
+            track.seen[k] = Some(c);
             track.references += 1;
             let w = 1.0 / track.references.min(REFERENCE_WINDOW) as f64;
-            let c = inverse.apply(&x);
             track.canonical += (c - track.canonical) * w;
             assigned[k][i] = Some(j);
         }
@@ -219,13 +220,13 @@ fn pass(
             if tip_used[i] {
                 continue;
             }
-            let mut observed = vec![false; frames];
-            observed[k] = true;
+            let mut seen = vec![None; frames];
+            seen[k] = Some(inverse.apply(x));
             assigned[k][i] = Some(tracks.len());
             tracks.push(Track {
                 canonical: inverse.apply(x),
                 references: 1,
-                observed,
+                seen,
                 last: Some((k, *x)),
                 velocity: None,
             });
@@ -272,13 +273,13 @@ pub fn track(trees: &[FrameTree], config: &SpineConfig, report: &mut SpineReport
     if usable[reference] {
         for t in 0..trees[reference].tips.len() {
             let x = trees[reference].tip_point(t);
-            let mut observed = vec![false; frames];
-            observed[reference] = true;
+            let mut seen = vec![None; frames];
+            seen[reference] = Some(x);
             assigned[reference][t] = Some(tracks.len());
             tracks.push(Track {
                 canonical: x,
                 references: 1,
-                observed,
+                seen,
                 last: Some((reference, x)),
                 velocity: None,
             });
@@ -314,13 +315,24 @@ pub fn track(trees: &[FrameTree], config: &SpineConfig, report: &mut SpineReport
         config,
         size,
     );
-    let candidates: Vec<Candidate> = tracks
+    // A lost limb matched for a moment, far from any other sighting, is
+    // more likely a stray tip than the limb: drop such blips.
+    let mut candidates: Vec<Candidate> = tracks
         .iter()
         .map(|t| Candidate {
             canonical: t.canonical,
-            observed: t.observed.clone(),
+            observed: t.seen.iter().map(Option::is_some).collect(),
         })
         .collect();
+    for (j, cand) in candidates.iter_mut().enumerate() {
+        for k in count::drop_blips(&mut cand.observed, config.min_run, config.max_gap) {
+            for slot in assigned[k].iter_mut() {
+                if *slot == Some(j) {
+                    *slot = None;
+                }
+            }
+        }
+    }
     let c = count::consolidate(
         &candidates,
         config.reacquire_gate * size,
@@ -345,6 +357,14 @@ pub fn track(trees: &[FrameTree], config: &SpineConfig, report: &mut SpineReport
         body,
         size,
     }
+}
+
+/// The body-frame position of the sighting nearest in time to frame `k`.
+fn nearest_seen(seen: &[Option<Point3>], k: usize) -> Option<Point3> {
+    (1..seen.len()).find_map(|d| {
+        let before = k.checked_sub(d).and_then(|i| seen[i]);
+        before.or_else(|| seen.get(k + d).copied().flatten())
+    })
 }
 
 /// `(tip, track)` pairs of the reference frame.

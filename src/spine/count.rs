@@ -73,6 +73,49 @@ pub fn longest_run(observed: &[bool]) -> usize {
     best
 }
 
+/// Clear the short runs of `observed` (fewer than `min_run` frames, capped
+/// at the sequence length) that are isolated: more than `max_gap` unseen
+/// frames on both sides. Returns the frames cleared. A limb that flickers
+/// (short gaps) keeps every sighting, and so does a run at either end of
+/// the sequence.
+pub fn drop_blips(observed: &mut [bool], min_run: usize, max_gap: usize) -> Vec<usize> {
+    let n = observed.len();
+    let need = min_run.min(n);
+    let mut runs: Vec<(usize, usize)> = Vec::new();
+    let mut start = None;
+    for i in 0..=n {
+        let o = i < n && observed[i];
+        match (o, start) {
+            (true, None) => start = Some(i),
+            (false, Some(s)) => {
+                runs.push((s, i));
+                start = None;
+            }
+            _ => {}
+        }
+    }
+    let mut cleared = Vec::new();
+    for (r, &(s, e)) in runs.iter().enumerate() {
+        if e - s >= need {
+            continue;
+        }
+        // A run at either end of the sequence may be a limb coming or going
+        // out of view: never a blip.
+        if s == 0 || e == n {
+            continue;
+        }
+        let gap_before = if r == 0 { s } else { s - runs[r - 1].1 };
+        let gap_after = runs.get(r + 1).map_or(n - e, |next| next.0 - e);
+        if gap_before > max_gap && gap_after > max_gap {
+            for (i, o) in observed.iter_mut().enumerate().take(e).skip(s) {
+                *o = false;
+                cleared.push(i);
+            }
+        }
+    }
+    cleared
+}
+
 /// What [`consolidate`] decided.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Consolidation {
@@ -91,8 +134,8 @@ pub struct Consolidation {
 /// in the same frame, body-frame positions closer than `join_distance`;
 /// closest pairs first), then keep every joined limb tracked for at least
 /// `min_run` consecutive frames (capped at the number of frames), at most
-/// `max_limbs` of them (the most observed). Labels follow the order of the
-/// first candidate of each kept limb.
+/// `max_limbs` of them (the most observed). Labels follow the body-frame
+/// position of each kept limb (x, then y, then z).
 pub fn consolidate(
     candidates: &[Candidate],
     join_distance: f64,
@@ -148,6 +191,15 @@ pub fn consolidate(
         roots.truncate(max_limbs);
         roots.sort_unstable();
     }
+    // Labels in order of body-frame position, so they do not depend on the
+    // order the skeletons list their tips in.
+    roots.sort_by(|&a, &b| {
+        let (p, q) = (candidates[a].canonical, candidates[b].canonical);
+        p.x.total_cmp(&q.x)
+            .then(p.y.total_cmp(&q.y))
+            .then(p.z.total_cmp(&q.z))
+            .then(a.cmp(&b))
+    });
     let label: Vec<Option<usize>> = (0..n)
         .map(|v| {
             let r = find(&group, v);
@@ -208,6 +260,17 @@ mod tests {
         assert_eq!(r.kept, 2);
         assert_eq!(r.label, vec![Some(0), Some(1), Some(1), Some(1), None]);
         assert_eq!((r.joined, r.culled), (2, 1));
+    }
+
+    #[test]
+    fn an_isolated_blip_is_dropped_but_a_flickering_limb_is_not() {
+        let mut o: Vec<bool> = "######.........#.........####".chars().map(|c| c == '#').collect();
+        assert_eq!(drop_blips(&mut o, 5, 3), vec![15]);
+        // The run of 4 at the end may be a limb coming into view: kept.
+        let mut o: Vec<bool> = "#.#.#.#.#.#".chars().map(|c| c == '#').collect();
+        assert!(drop_blips(&mut o, 5, 3).is_empty());
+        // A single frame is a whole sequence, not a blip.
+        assert!(drop_blips(&mut [true], 5, 3).is_empty());
     }
 
     #[test]

@@ -109,13 +109,14 @@ impl SingleGraph {
     }
 }
 
-/// Labels behind `next` seen from `from` in the undirected graph `adj`.
-fn side(adj: &[Vec<usize>], nodes: &[GraphNode], from: usize, next: usize) -> Labels {
+/// Labels behind `next` seen from `from` in the undirected graph `adj`
+/// whose nodes `0..k` are the tips of labels `0..k`.
+fn side(adj: &[Vec<usize>], k: usize, from: usize, next: usize) -> Labels {
     let mut out: Labels = 0;
     let mut stack = vec![(from, next)];
     while let Some((p, v)) = stack.pop() {
-        if let GraphNode::Tip(l) = nodes[v] {
-            out |= 1 << l;
+        if v < k {
+            out |= 1 << v;
         }
         for &w in &adj[v] {
             if w != p {
@@ -214,7 +215,7 @@ pub fn single_graph(
         let adj = build_tree(&g_topology, k);
         let mut nodes: Vec<GraphNode> = (0..k).map(GraphNode::Tip).collect();
         for j in k..adj.len() {
-            let branches = adj[j].iter().map(|&n| side(&adj, &nodes, j, n)).collect();
+            let branches = adj[j].iter().map(|&n| side(&adj, k, j, n)).collect();
             nodes.push(GraphNode::Junction(branches));
         }
         let votes_from = (0..trees.len())
@@ -266,7 +267,7 @@ pub fn single_graph(
         graph.root = j;
     }
     // Limbs depth first from the root.
-    let min_label = |from: usize, next: usize| side(&adj, &graph.nodes, from, next).trailing_zeros();
+    let min_label = |from: usize, next: usize| side(&adj, k, from, next).trailing_zeros();
     let mut stack: Vec<(usize, usize, Option<usize>)> = Vec::new();
     let push_children = |v: usize, p: usize, limb: Option<usize>, stack: &mut Vec<_>| {
         let mut children: Vec<usize> = adj[v].iter().copied().filter(|&w| w != p).collect();

@@ -66,8 +66,9 @@ pub struct SpineConfig {
     /// diagonal of the skeleton's bounding box). Default 0.15.
     pub gate: f64,
     /// Same, for a limb not seen for more than `max_gap` frames, predicted
-    /// from its body-frame reference by the rigid motion of the others.
-    /// Default 0.35.
+    /// by the rigid motion of the others.
+    /// The prediction is where the limb was last seen, in the body frame:
+    /// a tucked arm comes back out where it went in. Default 0.2.
     pub reacquire_gate: f64,
     /// Frames after which an unseen tip is predicted from the body's rigid
     /// motion instead of its own. Default 3.
@@ -87,7 +88,7 @@ impl Default for SpineConfig {
         Self {
             samples: 15,
             gate: 0.15,
-            reacquire_gate: 0.35,
+            reacquire_gate: 0.2,
             max_gap: 3,
             min_run: 5,
             max_tips: 64,

@@ -14,7 +14,6 @@ use super::limbs::FrameTree;
 use super::{LimbPose, SpineConfig, SpinePose, SpineReport};
 use crate::geometry::basis::perpendicular_pair;
 use crate::geometry::{Point3, Vector3};
-use nalgebra::Rotation3;
 
 /// `points` resampled to `n >= 2` points evenly spaced in arc length, both
 /// ends included. `None` when the polyline has no length.
@@ -52,9 +51,17 @@ pub fn resample_polyline(points: &[Point3], n: usize) -> Option<Vec<Point3>> {
 /// `v` carried from a frame with axis `from` to one with axis `to` by the
 /// least rotation, made exactly perpendicular to `to` and unit.
 pub fn transport(v: &Vector3, from: &Vector3, to: &Vector3) -> Vector3 {
-    let rotated = Rotation3::rotation_between(from, to)
-        .map(|r| r * v)
-        .unwrap_or(*v);
+    // Rodrigues' formula about from x to (unit axes assumed); nalgebra's
+    // rotation_between takes acos of a dot that rounding can push past 1.
+    let axis = from.cross(to);
+    let s = axis.norm();
+    let c = from.dot(to).clamp(-1.0, 1.0);
+    let rotated = if s > 1e-12 {
+        let k = axis / s;
+        v * c + k.cross(v) * s + k * (k.dot(v) * (1.0 - c))
+    } else {
+        *v
+    };
     (rotated - to * rotated.dot(to))
         .try_normalize(1e-9)
         .unwrap_or_else(|| perpendicular_pair(to).0)
