@@ -21,9 +21,11 @@
 //! - [`skeleton`]: the per-frame exploratory skeleton of a mesh.
 //! - [`spine`]: the Spine over time: tip correspondence, the single graph G,
 //!   resampled limbs, `spine.json`.
+//! - [`export`]: the Spine for other tools (BVH, TRC).
 //! - [`pipeline`]: the stages wired together (offline `vocap process`).
 
 pub mod calib;
+pub mod export;
 pub mod carve;
 pub mod geometry;
 pub mod pipeline;

@@ -57,6 +57,23 @@ fn the_camel_has_five_limbs_and_the_hump_is_not_one() {
 }
 
 #[test]
+fn the_camels_graph_is_two_junctions_joined_by_the_body() {
+    let (skeletons, _, _, _) = sequence(CreatureKind::Quadruped, 30, &TruthSkeletonOptions::noisy(2));
+    let spine = build(&skeletons).spine;
+    // Five tip limbs and one limb between the junctions (the torso).
+    assert_eq!(spine.limbs.len(), 6);
+    let internal: Vec<usize> = (0..6).filter(|i| !spine.tip_limbs().contains(i)).collect();
+    assert_eq!(internal.len(), 1);
+    let body = internal[0];
+    // It starts at the root junction; three limbs hang from its far end and
+    // two more from the root.
+    assert_eq!(spine.limbs[body].parent, None);
+    let children = spine.limbs.iter().filter(|l| l.parent == Some(body)).count();
+    let roots = spine.limbs.iter().filter(|l| l.parent.is_none()).count();
+    assert_eq!((children, roots), (3, 3));
+}
+
+#[test]
 fn the_tarantula_keeps_all_eleven_limbs_apart() {
     check_creature(CreatureKind::Tarantula, 90, 13);
 }
