@@ -19,14 +19,19 @@
 //! - [`carve`]: bounding volume and silhouette carving into an occupancy grid.
 //! - [`surface`]: Gaussian prefilter and marching cubes into a mesh.
 //! - [`skeleton`]: the per-frame exploratory skeleton of a mesh.
+//! - [`spine`]: the Spine over time: tip correspondence, the single graph G,
+//!   resampled limbs, `spine.json`.
+//! - [`export`]: the Spine for other tools (BVH, TRC).
 //! - [`pipeline`]: the stages wired together (offline `vocap process`).
 
 pub mod calib;
+pub mod export;
 pub mod carve;
 pub mod geometry;
 pub mod pipeline;
 pub mod segment;
 pub mod session;
 pub mod skeleton;
+pub mod spine;
 pub mod source;
 pub mod surface;

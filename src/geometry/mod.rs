@@ -13,6 +13,7 @@ pub mod polyhedron;
 pub mod ray_capsule;
 pub mod rig;
 pub mod rigid;
+pub mod rigid_fit;
 pub mod triangulate;
 
 pub use aabb::Aabb;
@@ -21,6 +22,7 @@ pub use capsule::Capsule;
 pub use mesh::Mesh;
 pub use polyhedron::{ConvexPolyhedron, HalfSpace};
 pub use rigid::RigidTransform;
+pub use rigid_fit::{RigidFit, fit_rigid};
 
 /// World point, in session units (FORMATS.md: `units`, usually metres).
 pub type Point3 = nalgebra::Point3<f64>;
