@@ -19,11 +19,15 @@
 //! - [`carve`]: bounding volume and silhouette carving into an occupancy grid.
 //! - [`surface`]: Gaussian prefilter and marching cubes into a mesh.
 //! - [`skeleton`]: the per-frame exploratory skeleton of a mesh.
-//! - [`pipeline`]: the stages wired together (offline `vocap process`).
+//! - [`pipeline`]: the stages wired together (offline `vocap process`; sync,
+//!   ring buffer and per-frame worker for live capture).
+//! - [`live`]: the live capture service (`vocap capture`): capture threads,
+//!   recording, status and the HTTP API.
 
 pub mod calib;
 pub mod carve;
 pub mod geometry;
+pub mod live;
 pub mod pipeline;
 pub mod segment;
 pub mod session;

@@ -1,6 +1,8 @@
 //! The `vocap` command line: argument parsing and reporting only; every
 //! stage lives in the library.
 
+mod capture_cmd;
+
 use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -43,6 +45,10 @@ enum Command {
     /// missing and dropped by the driver per camera, calibration RMS,
     /// capture volume.
     Inspect(InspectArgs),
+    /// Run the live service on a replayed session or the synthetic stage:
+    /// per-camera capture threads, sync, workers, optional recording, HTTP
+    /// status (GET /status, /metrics); a summary table when it stops.
+    Capture(Box<capture_cmd::CaptureArgs>),
 }
 
 /// What the synthetic stage renders (shared by `demo` and `synth`).
@@ -198,6 +204,7 @@ fn main() {
         Command::Synth(args) => synth(args, cli.quiet),
         Command::Process(args) => process(args, cli.quiet),
         Command::Inspect(args) => inspect(&args.session),
+        Command::Capture(args) => capture_cmd::capture(*args, cli.quiet),
     };
     if let Err(e) = result {
         eprintln!("error: {}", one_line(&e));

@@ -4,6 +4,9 @@
 
 pub mod offline;
 pub mod report;
+pub mod ring;
+pub mod sync;
+pub mod worker;
 
 pub use offline::{ProcessOptions, process_session};
 pub use report::{FrameReport, ProcessReport, SkippedFrame, StageTimes};

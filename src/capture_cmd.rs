@@ -1,0 +1,432 @@
+//! `vocap capture`: the live service on a replayed session or the in-memory
+//! synthetic stage (V4L2 cameras later), with optional recording and the
+//! HTTP status API; prints a summary table when it stops (SIGINT, `POST
+//! /session/stop`, `--duration`, `--frames`, or every stream ended).
+
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use std::net::SocketAddr;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+use vocap::geometry::rig::estimate_capture_volume;
+use vocap::live::http::{self, DEFAULT_LISTEN};
+use vocap::live::recorder::DiskFullAfter;
+use vocap::live::stream::{replay_streams, synthetic_streams};
+use vocap::live::{
+    CameraStream, CaptureService, DiskSink, Fault, FaultyStream, LiveRig, Pacing, RecordSink,
+    Recorder, RecorderConfig, ServiceConfig,
+};
+use vocap::pipeline::offline::session_backgrounds;
+use vocap::segment::Background;
+use vocap::session::{
+    Calibration, CalibrationMetadata, ManifestCamera, Session, SessionInfo, SessionManifest,
+};
+use vocap::source::synthetic::creature::{Creature, CreatureKind};
+use vocap::source::synthetic::render::Renderer;
+use vocap::source::synthetic::stage::{StageConfig, stage_cameras};
+
+#[derive(Args)]
+pub struct CaptureArgs {
+    /// Replay this recorded session as live cameras (one capture thread per
+    /// camera, frames at their recorded timestamps).
+    #[arg(long, value_name = "SESSION", conflicts_with = "synthetic")]
+    replay: Option<PathBuf>,
+    /// Pace the replay in real time (default: as fast as frames decode,
+    /// waiting for the workers instead of dropping).
+    #[arg(long, requires = "replay", conflicts_with = "rate")]
+    realtime: bool,
+    /// Pace the replay at RATE times real time (e.g. 4 for an overload
+    /// check: frames are dropped, counted, never queued without bound).
+    #[arg(long, requires = "replay")]
+    rate: Option<f64>,
+    /// Capture the in-memory synthetic stage showing this creature
+    /// (starfish, quadruped, biped, tarantula): a loop of frame sets is
+    /// rendered first, then delivered at --fps in real time.
+    #[arg(long, value_name = "CREATURE")]
+    synthetic: Option<CreatureKind>,
+    /// Synthetic: cameras on the ring.
+    #[arg(long, default_value_t = 20, requires = "synthetic")]
+    cameras: usize,
+    /// Synthetic: image size WIDTHxHEIGHT.
+    #[arg(long, default_value = "640x480", value_parser = crate::parse_size, requires = "synthetic")]
+    size: (u32, u32),
+    /// Synthetic: frames per second delivered by each camera.
+    #[arg(long, default_value_t = 30.0, requires = "synthetic")]
+    fps: f64,
+    /// Synthetic: frame sets rendered into the loop.
+    #[arg(long, default_value_t = 15, requires = "synthetic")]
+    loop_frames: usize,
+    /// Synthetic: random seed of the stage.
+    #[arg(long, default_value_t = 0, requires = "synthetic")]
+    seed: u64,
+    /// Record every delivered frame into this new session directory
+    /// (crash-safe; `vocap inspect` / `vocap process` read it).
+    #[arg(long, value_name = "DIR")]
+    record: Option<PathBuf>,
+    /// Serve GET /status, GET /metrics, POST /session/start|stop here.
+    #[arg(long, value_name = "ADDR:PORT", default_value = DEFAULT_LISTEN)]
+    listen: SocketAddr,
+    /// Bearer token the control endpoints demand (required to listen on a
+    /// non-loopback address).
+    #[arg(long)]
+    token: Option<String>,
+    /// Stop after this many seconds.
+    #[arg(long, value_name = "S", conflicts_with = "frames")]
+    duration: Option<f64>,
+    /// Stop after this many frame sets.
+    #[arg(long, value_name = "N")]
+    frames: Option<u64>,
+    /// Worker threads taking frame sets from the ring buffer.
+    #[arg(long, default_value_t = 2)]
+    workers: usize,
+    /// Frame sets the ring buffer holds (drop-oldest beyond, when paced).
+    #[arg(long, default_value_t = 4)]
+    ring: usize,
+    /// Print the final status as JSON to this file too.
+    #[arg(long, value_name = "FILE")]
+    status_json: Option<PathBuf>,
+    /// Inject a fault (drills and tests): end:CAM@N (stream ends after N
+    /// frames), wrong-size:CAM@N, backwards:CAM@N (timestamps jump back 1 s
+    /// at frame N), disk-full@N (the recording disk fills after N files).
+    #[arg(long, hide = true, value_name = "FAULT")]
+    inject: Vec<String>,
+    #[command(flatten)]
+    volume: crate::VolumeArgs,
+}
+
+/// A parsed `--inject`.
+enum Injection {
+    Camera(String, Fault),
+    DiskFull(usize),
+}
+
+fn parse_injection(s: &str) -> Result<Injection> {
+    let bad = || anyhow::anyhow!("--inject {s:?}: expected end:CAM@N, wrong-size:CAM@N, backwards:CAM@N or disk-full@N");
+    if let Some(n) = s.strip_prefix("disk-full@") {
+        return Ok(Injection::DiskFull(n.parse().map_err(|_| bad())?));
+    }
+    let (kind, rest) = s.split_once(':').ok_or_else(bad)?;
+    let (cam, n) = rest.split_once('@').ok_or_else(bad)?;
+    let n: usize = n.parse().map_err(|_| bad())?;
+    let fault = match kind {
+        "end" => Fault::EndAfter(n),
+        "wrong-size" => Fault::WrongSizeFrom(n),
+        "backwards" => Fault::BackwardsAt(n),
+        _ => return Err(bad()),
+    };
+    Ok(Injection::Camera(cam.to_string(), fault))
+}
+
+/// What the rig is, plus what recording needs.
+struct Prepared {
+    rig: LiveRig,
+    calibration: Calibration,
+    name: String,
+    units: String,
+    pacing: Pacing,
+}
+
+fn prepare_synthetic(args: &CaptureArgs, kind: CreatureKind) -> Result<Prepared> {
+    if !(2..=64).contains(&args.cameras) {
+        bail!("--cameras must be between 2 and 64 (got {})", args.cameras);
+    }
+    if !(args.fps > 0.0 && args.fps.is_finite() && args.fps <= 1000.0) {
+        bail!("--fps must be a positive number up to 1000 (got {})", args.fps);
+    }
+    if args.loop_frames == 0 {
+        bail!("--loop-frames must be at least 1");
+    }
+    let stage = StageConfig {
+        cameras: args.cameras,
+        width: args.size.0,
+        height: args.size.1,
+        seed: args.seed,
+        ..StageConfig::default()
+    };
+    let cameras = stage_cameras(&stage)?;
+    let renderer = Renderer::new(cameras.clone(), stage.seed);
+    let creature = Creature::new(kind, 1.0)?;
+    let t = Instant::now();
+    let streams = synthetic_streams(
+        &creature,
+        &renderer,
+        args.fps,
+        args.loop_frames,
+        args.frames.map(|n| n as usize),
+    );
+    tracing::info!(
+        "rendered a loop of {} frame sets x {} cameras in {:.1} s",
+        args.loop_frames,
+        cameras.len(),
+        t.elapsed().as_secs_f64()
+    );
+    let backgrounds = (0..cameras.len())
+        .map(|c| Background::from_plate(cameras[c].name.clone(), renderer.clean_plate(c, stage.seed)))
+        .collect();
+    Ok(Prepared {
+        calibration: Calibration {
+            cameras: cameras.clone(),
+            metadata: CalibrationMetadata {
+                adjusted: Some(false),
+                error: Some(0.0),
+                extra: Default::default(),
+            },
+        },
+        rig: LiveRig {
+            cameras,
+            streams: streams
+                .into_iter()
+                .map(|s| Box::new(s) as Box<dyn CameraStream>)
+                .collect(),
+            backgrounds,
+            volume: stage.volume,
+            fps: args.fps,
+            start_ns: 0,
+        },
+        name: format!("capture-{kind}"),
+        units: "m".into(),
+        pacing: Pacing::Speed(1.0),
+    })
+}
+
+fn prepare_replay(args: &CaptureArgs, dir: &Path) -> Result<Prepared> {
+    let session = Session::open(dir)?;
+    let calibration = session.require_calibration()?.clone();
+    let cameras = session.cameras()?.to_vec();
+    let volume = match session.manifest().volume {
+        Some(v) => v,
+        None => estimate_capture_volume(&cameras).ok_or_else(|| {
+            anyhow::anyhow!(
+                "{}: session.toml has no [volume] and the cameras do not look at a common region; add [volume] min, max",
+                dir.display()
+            )
+        })?,
+    };
+    let backgrounds = session_backgrounds(&session)?;
+    let pacing = match (args.realtime, args.rate) {
+        (true, _) => Pacing::Speed(1.0),
+        (false, Some(r)) if r > 0.0 && r.is_finite() => Pacing::Speed(r),
+        (false, Some(r)) => bail!("--rate must be a positive number (got {r})"),
+        (false, None) => Pacing::Unpaced,
+    };
+    let fps = session.fps();
+    let name = format!("capture-{}", session.manifest().session.name);
+    let units = session.manifest().session.units.clone();
+    let session = Arc::new(session);
+    let streams = replay_streams(session);
+    let start_ns = streams
+        .iter()
+        .filter_map(|s| s.first_timestamp_ns())
+        .min()
+        .unwrap_or(0);
+    Ok(Prepared {
+        calibration,
+        rig: LiveRig {
+            cameras,
+            streams: streams
+                .into_iter()
+                .map(|s| Box::new(s) as Box<dyn CameraStream>)
+                .collect(),
+            backgrounds,
+            volume,
+            fps,
+            start_ns,
+        },
+        name,
+        units,
+        pacing,
+    })
+}
+
+pub fn capture(args: CaptureArgs, quiet: bool) -> Result<()> {
+    // Refuse a bad address before any work.
+    http::check_listen(args.listen, args.token.as_deref())?;
+    if let Some(d) = args.duration
+        && !(d > 0.0 && d.is_finite())
+    {
+        bail!("--duration must be a positive number of seconds (got {d})");
+    }
+    if args.frames == Some(0) {
+        bail!("--frames must be at least 1");
+    }
+    let injections: Vec<Injection> = args
+        .inject
+        .iter()
+        .map(|s| parse_injection(s))
+        .collect::<Result<_>>()?;
+    let mut prepared = match (&args.replay, args.synthetic) {
+        (Some(dir), None) => prepare_replay(&args, dir)
+            .with_context(|| format!("replaying {}", dir.display()))?,
+        (None, Some(kind)) => prepare_synthetic(&args, kind)?,
+        _ => bail!("give --replay SESSION or --synthetic CREATURE"),
+    };
+    let mut disk_full = None;
+    for inj in injections {
+        match inj {
+            Injection::DiskFull(n) => disk_full = Some(n),
+            Injection::Camera(cam, fault) => {
+                let rig = &mut prepared.rig;
+                let c = rig
+                    .cameras
+                    .iter()
+                    .position(|c| c.name == cam)
+                    .or_else(|| cam.parse::<usize>().ok().filter(|&c| c < rig.cameras.len()))
+                    .ok_or_else(|| anyhow::anyhow!("--inject: no camera {cam:?}"))?;
+                let placeholder: Box<dyn CameraStream> = Box::new(Ended(cam.clone()));
+                let inner = std::mem::replace(&mut rig.streams[c], placeholder);
+                rig.streams[c] = Box::new(FaultyStream::new(inner, fault));
+            }
+        }
+    }
+
+    let recorder = match &args.record {
+        Some(dir) => {
+            let manifest = SessionManifest {
+                session: SessionInfo {
+                    name: prepared.name.clone(),
+                    fps: prepared.rig.fps,
+                    frames: None,
+                    units: prepared.units.clone(),
+                    empty_frames: None,
+                },
+                cameras: prepared
+                    .rig
+                    .cameras
+                    .iter()
+                    .map(|c| ManifestCamera {
+                        name: c.name.clone(),
+                        width: c.width,
+                        height: c.height,
+                    })
+                    .collect(),
+                volume: Some(prepared.rig.volume),
+            };
+            let disk = DiskSink::default();
+            let sink: Arc<dyn RecordSink> = match disk_full {
+                Some(n) => Arc::new(DiskFullAfter::new(disk, n)),
+                None => Arc::new(disk),
+            };
+            Some(
+                Recorder::start(
+                    dir,
+                    &manifest,
+                    &prepared.calibration,
+                    &prepared.rig.backgrounds,
+                    sink,
+                    &RecorderConfig::default(),
+                )
+                .with_context(|| format!("recording to {}", dir.display()))?,
+            )
+        }
+        None => None,
+    };
+
+    let config = ServiceConfig {
+        stages: args.volume.options(false)?,
+        skeleton: None,
+        pacing: prepared.pacing,
+        ring_capacity: args.ring,
+        workers: args.workers,
+    };
+    let cameras = prepared.rig.cameras.len();
+    let service = CaptureService::start(prepared.rig, config, recorder)?;
+    let handle = service.handle();
+    let server = match http::serve(args.listen, args.token.clone(), handle.clone()) {
+        Ok(s) => s,
+        Err(e) => {
+            let _ = service.stop();
+            return Err(e.into());
+        }
+    };
+    // The line tests and scripts wait for.
+    eprintln!(
+        "vocap capture: {cameras} cameras; status on http://{}/status",
+        server.local_addr()
+    );
+
+    let interrupted = Arc::new(AtomicBool::new(false));
+    {
+        let flag = interrupted.clone();
+        ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst))
+            .context("installing the SIGINT handler")?;
+    }
+    let started = Instant::now();
+    let mut last_line = Instant::now();
+    let why = loop {
+        std::thread::sleep(Duration::from_millis(20));
+        if interrupted.load(Ordering::SeqCst) {
+            break "interrupted (SIGINT)";
+        }
+        if handle.stop_requested() {
+            break "stopped by POST /session/stop";
+        }
+        if handle.is_finished() {
+            break "every stream ended";
+        }
+        if args
+            .duration
+            .is_some_and(|d| started.elapsed().as_secs_f64() >= d)
+        {
+            break "--duration reached";
+        }
+        let status = handle.status();
+        if args.frames.is_some_and(|n| status.frame_sets >= n) {
+            break "--frames reached";
+        }
+        if !quiet && last_line.elapsed() >= Duration::from_secs(2) {
+            last_line = Instant::now();
+            eprintln!(
+                "  {:>6.1} s  {} frame sets, {} processed, {:.1}/s, queue {}/{}, p95 end-to-end {}",
+                status.uptime_s,
+                status.frame_sets,
+                status.frames_processed,
+                status.throughput_fps,
+                status.queue.depth,
+                status.queue.capacity,
+                status
+                    .latency_ms
+                    .end_to_end
+                    .map(|p| format!("{:.0} ms", p.p95))
+                    .unwrap_or_else(|| "-".into())
+            );
+        }
+    };
+    eprintln!("vocap capture: {why}; finishing the queued frame sets");
+    let (status, recording) = service.stop();
+    server.shutdown();
+    println!("{}", status.summary_table());
+    if let Some(path) = &args.status_json {
+        let json = serde_json::to_string_pretty(&status)?;
+        std::fs::write(path, json).with_context(|| format!("writing {}", path.display()))?;
+    }
+    match recording {
+        Some(Ok(r)) => {
+            if let Some(f) = &r.failed {
+                eprintln!(
+                    "warning: recording stopped early: {f}; the {} frames written before are intact in {}",
+                    r.total_written(),
+                    r.dir.display()
+                );
+            }
+        }
+        Some(Err(e)) => return Err(e.into()),
+        None => {}
+    }
+    Ok(())
+}
+
+/// A stream that has ended (stands in while a stream is being wrapped).
+struct Ended(String);
+
+impl CameraStream for Ended {
+    fn name(&self) -> &str {
+        &self.0
+    }
+    fn next_frame(
+        &mut self,
+    ) -> Result<Option<vocap::source::CameraFrame>, vocap::source::SourceError> {
+        Ok(None)
+    }
+}

@@ -1,0 +1,26 @@
+//! The live capture service (`vocap capture`): the same per-frame stages as
+//! `vocap process`, fed by per-camera capture threads through sync and a
+//! bounded ring buffer (DESIGN.md, data flow), with crash-safe recording
+//! and an HTTP status API.
+//!
+//! - [`stream`]: what a capture thread reads, one [`CameraStream`] per
+//!   camera (replay, the in-memory synthetic loop; V4L2 later), and fault
+//!   injection for the reliability checks;
+//! - [`service`]: the threads and their wiring, [`CaptureService`];
+//! - [`recorder`]: the session directory written while capturing;
+//! - [`stats`]: what is measured, [`LiveStatus`];
+//! - [`http`]: `GET /status`, `GET /metrics`, `POST /session/start|stop`.
+//!
+//! Sync, the ring buffer and the per-frame worker live in `pipeline/`
+//! (`sync`, `ring`, `worker`), beside offline processing.
+
+pub mod http;
+pub mod recorder;
+pub mod service;
+pub mod stats;
+pub mod stream;
+
+pub use recorder::{DiskSink, RecordError, RecordSink, RecordStatus, Recorder, RecorderConfig};
+pub use service::{CaptureService, LiveRig, ServiceConfig, ServiceError, StatusHandle};
+pub use stats::LiveStatus;
+pub use stream::{CameraStream, Fault, FaultyStream, Pacing};

@@ -1,0 +1,419 @@
+//! Recording while capturing (`vocap capture --record DIR`): every frame
+//! each camera delivered is written to the session directory of FORMATS.md
+//! section 1 under the camera's own capture counter, with its line in
+//! `timestamps.csv`, by writer threads of their own: capture only offers a
+//! frame to a bounded queue and never waits (a full queue is a counted
+//! recording drop).
+//!
+//! Crash safety: `session.toml` (without `frames`, so the count is the
+//! highest index present + 1), `calibration.toml` and the clean plates are
+//! written first; each frame goes to a temporary name, is flushed to disk
+//! and renamed; only then is its `timestamps.csv` line appended and the
+//! file flushed. After `kill -9` (or power loss) the directory is a valid
+//! session holding every frame written before: at worst a renamed frame
+//! lacks its line (replay skips it, with a warning) or a `.partial` file is
+//! left (ignored as a stray file). A write error (disk full) stops the
+//! recording with a message naming the file; earlier frames stay intact and
+//! capture goes on. All file writes go through a [`RecordSink`], so tests
+//! inject a full disk.
+
+use crate::segment::Background;
+use crate::session::{
+    Calibration, SessionError, SessionManifest, SessionWriter, TIMESTAMPS_FILE, MANIFEST_FILE,
+};
+use crate::session::timestamps::TIMESTAMPS_HEADER;
+use crate::source::CameraFrame;
+use crossbeam_channel::{Receiver, Sender, TrySendError, bounded};
+use image::codecs::png::{CompressionType, FilterType, PngEncoder};
+use image::{ExtendedColorType, ImageEncoder};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+
+/// Where a recorder's bytes go: the disk, or a test double that fails.
+pub trait RecordSink: Send + Sync {
+    /// Create `path` holding `bytes`, crash-safely: write `path.partial`,
+    /// flush it to disk, rename it to `path`.
+    fn write_file(&self, path: &Path, bytes: &[u8]) -> std::io::Result<()>;
+
+    /// Append `bytes` to `path` (created when missing) and flush it to disk.
+    fn append(&self, path: &Path, bytes: &[u8]) -> std::io::Result<()>;
+}
+
+/// The real disk.
+#[derive(Debug, Clone, Copy)]
+pub struct DiskSink {
+    /// Flush every file to stable storage (fsync) before renaming it, and
+    /// `timestamps.csv` after every append (default true: survives power
+    /// loss; false survives a killed process only).
+    pub fsync: bool,
+}
+
+impl Default for DiskSink {
+    fn default() -> Self {
+        Self { fsync: true }
+    }
+}
+
+impl RecordSink for DiskSink {
+    fn write_file(&self, path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+        let mut tmp = path.as_os_str().to_owned();
+        tmp.push(".partial");
+        let tmp = PathBuf::from(tmp);
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(bytes)?;
+        if self.fsync {
+            f.sync_data()?;
+        }
+        drop(f);
+        std::fs::rename(&tmp, path)
+    }
+
+    fn append(&self, path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+        let mut f = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(path)?;
+        // One write call per batch of whole lines.
+        f.write_all(bytes)?;
+        if self.fsync {
+            f.sync_data()?;
+        }
+        Ok(())
+    }
+}
+
+/// A disk that fills up: the first `files` frame files are written, every
+/// later write fails with ENOSPC ("No space left on device"), as a full
+/// disk does.
+#[derive(Debug)]
+pub struct DiskFullAfter {
+    inner: DiskSink,
+    left: AtomicUsize,
+}
+
+impl DiskFullAfter {
+    /// A disk with room for `files` more files.
+    pub fn new(inner: DiskSink, files: usize) -> Self {
+        Self {
+            inner,
+            left: AtomicUsize::new(files),
+        }
+    }
+}
+
+fn enospc() -> std::io::Error {
+    std::io::Error::from_raw_os_error(28)
+}
+
+impl RecordSink for DiskFullAfter {
+    fn write_file(&self, path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+        let ok = self
+            .left
+            .fetch_update(Ordering::SeqCst, Ordering::SeqCst, |n| n.checked_sub(1))
+            .is_ok();
+        if !ok {
+            return Err(enospc());
+        }
+        self.inner.write_file(path, bytes)
+    }
+
+    fn append(&self, path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+        // Lines of frames already written still fit: the full disk
+        // refuses new frames, so none of their lines come.
+        self.inner.append(path, bytes)
+    }
+}
+
+/// Why a recording could not start or finish.
+#[derive(Debug, thiserror::Error)]
+pub enum RecordError {
+    /// Creating the session directory failed.
+    #[error("recording: {0}")]
+    Session(#[from] SessionError),
+    /// Writing a file failed.
+    #[error("recording: cannot write {}: {source}", path.display())]
+    Write {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+}
+
+/// Settings of a [`Recorder`].
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct RecorderConfig {
+    /// Writer threads (PNG encoding and writing; default 2).
+    pub threads: usize,
+    /// Frames queued for the writers at most; beyond that a frame is not
+    /// recorded and counted (default 512).
+    pub queue: usize,
+}
+
+impl Default for RecorderConfig {
+    fn default() -> Self {
+        Self {
+            threads: 2,
+            queue: 512,
+        }
+    }
+}
+
+/// Where a recording stands.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct RecordStatus {
+    /// The session directory.
+    pub dir: PathBuf,
+    /// Per camera, frames written (file and timestamp line).
+    pub written: Vec<u64>,
+    /// Per camera, frames not recorded: the writers' queue was full, or the
+    /// recording had stopped.
+    pub unrecorded: Vec<u64>,
+    /// Why recording stopped early (the file and the cause), if it did.
+    pub failed: Option<String>,
+}
+
+impl RecordStatus {
+    /// Frames written, all cameras.
+    pub fn total_written(&self) -> u64 {
+        self.written.iter().sum()
+    }
+}
+
+struct Job {
+    camera: usize,
+    frame: CameraFrame,
+}
+
+struct Shared {
+    dir: PathBuf,
+    names: Vec<String>,
+    written: Vec<AtomicU64>,
+    unrecorded: Vec<AtomicU64>,
+    /// Highest frame index written + 1.
+    frames: AtomicUsize,
+    stopped: AtomicBool,
+    failed: Mutex<Option<String>>,
+    /// Serializes appends to timestamps.csv.
+    csv: Mutex<()>,
+}
+
+impl Shared {
+    fn fail(&self, message: String) {
+        let mut failed = self.failed.lock().unwrap_or_else(|e| e.into_inner());
+        if failed.is_none() {
+            let written: u64 = self.written.iter().map(|w| w.load(Ordering::SeqCst)).sum();
+            tracing::error!(
+                "recording stopped: {message}; the {written} frames written before are intact in {}",
+                self.dir.display()
+            );
+            *failed = Some(message);
+        }
+        self.stopped.store(true, Ordering::SeqCst);
+    }
+}
+
+/// Records the frames of a capture into a session directory.
+pub struct Recorder {
+    tx: Option<Sender<Job>>,
+    threads: Vec<JoinHandle<()>>,
+    shared: Arc<Shared>,
+    writer: SessionWriter,
+    sink: Arc<dyn RecordSink>,
+}
+
+impl Recorder {
+    /// Create the session directory `dir` (refused when it already holds a
+    /// session) with `manifest` (its `frames` is left out while recording)
+    /// and `calibration`, write the clean plates `backgrounds` (camera
+    /// order) and the `timestamps.csv` header, and start the writers.
+    pub fn start(
+        dir: &Path,
+        manifest: &SessionManifest,
+        calibration: &Calibration,
+        backgrounds: &[Background],
+        sink: Arc<dyn RecordSink>,
+        config: &RecorderConfig,
+    ) -> Result<Self, RecordError> {
+        let mut manifest = manifest.clone();
+        manifest.session.frames = None;
+        let writer = SessionWriter::create(dir, &manifest, calibration)?;
+        for (c, b) in backgrounds.iter().enumerate() {
+            writer.write_background(c, b.image())?;
+        }
+        let csv = dir.join(TIMESTAMPS_FILE);
+        sink.append(&csv, format!("{TIMESTAMPS_HEADER}\n").as_bytes())
+            .map_err(|source| RecordError::Write {
+                path: csv.clone(),
+                source,
+            })?;
+        let n = manifest.cameras.len();
+        let shared = Arc::new(Shared {
+            dir: dir.to_path_buf(),
+            names: manifest.cameras.iter().map(|c| c.name.clone()).collect(),
+            written: (0..n).map(|_| AtomicU64::new(0)).collect(),
+            unrecorded: (0..n).map(|_| AtomicU64::new(0)).collect(),
+            frames: AtomicUsize::new(0),
+            stopped: AtomicBool::new(false),
+            failed: Mutex::new(None),
+            csv: Mutex::new(()),
+        });
+        let (tx, rx) = bounded::<Job>(config.queue.max(1));
+        let threads = (0..config.threads.max(1))
+            .map(|i| {
+                let rx = rx.clone();
+                let shared = shared.clone();
+                let writer = writer.clone();
+                let sink = sink.clone();
+                std::thread::Builder::new()
+                    .name(format!("vocap-record-{i}"))
+                    .spawn(move || write_loop(&rx, &shared, &writer, sink.as_ref()))
+                    .expect("spawn a recorder thread")
+            })
+            .collect();
+        tracing::info!("recording to {}", dir.display());
+        Ok(Self {
+            tx: Some(tx),
+            threads,
+            shared,
+            writer,
+            sink,
+        })
+    }
+
+    /// Offer camera `camera`'s frame (its `frame` is the capture counter
+    /// used as file index). Never waits; returns false when it will not be
+    /// recorded (queue full, or recording stopped), which is counted.
+    pub fn offer(&self, camera: usize, frame: &CameraFrame) -> bool {
+        let Some(count) = self.shared.unrecorded.get(camera) else {
+            return false;
+        };
+        if self.shared.stopped.load(Ordering::Relaxed) {
+            count.fetch_add(1, Ordering::Relaxed);
+            return false;
+        }
+        let job = Job {
+            camera,
+            frame: frame.clone(),
+        };
+        match self.tx.as_ref().map(|tx| tx.try_send(job)) {
+            Some(Ok(())) => true,
+            Some(Err(TrySendError::Full(_))) | Some(Err(TrySendError::Disconnected(_))) | None => {
+                count.fetch_add(1, Ordering::Relaxed);
+                false
+            }
+        }
+    }
+
+    /// Where the recording stands now.
+    pub fn status(&self) -> RecordStatus {
+        let load = |v: &[AtomicU64]| v.iter().map(|a| a.load(Ordering::Relaxed)).collect();
+        RecordStatus {
+            dir: self.shared.dir.clone(),
+            written: load(&self.shared.written),
+            unrecorded: load(&self.shared.unrecorded),
+            failed: self
+                .shared
+                .failed
+                .lock()
+                .unwrap_or_else(|e| e.into_inner())
+                .clone(),
+        }
+    }
+
+    /// Write what is queued, stop the writers and finalize `session.toml`
+    /// with `frames` = the highest frame index written + 1.
+    pub fn finish(mut self) -> Result<RecordStatus, RecordError> {
+        drop(self.tx.take());
+        for t in self.threads.drain(..) {
+            let _ = t.join();
+        }
+        let mut manifest = self.writer.manifest().clone();
+        let frames = self.shared.frames.load(Ordering::SeqCst);
+        if frames > 0 {
+            manifest.session.frames = Some(frames);
+            let path = self.shared.dir.join(MANIFEST_FILE);
+            if let Err(source) = self
+                .sink
+                .write_file(&path, manifest.to_toml_string().as_bytes())
+            {
+                // The manifest without `frames` stays valid.
+                self.shared.fail(format!("{}: {source}", path.display()));
+            }
+        }
+        let status = self.status();
+        tracing::info!(
+            "recorded {} frames to {}",
+            status.total_written(),
+            status.dir.display()
+        );
+        Ok(status)
+    }
+}
+
+/// Frames written between two appends to timestamps.csv.
+const BATCH: usize = 32;
+
+fn write_loop(rx: &Receiver<Job>, shared: &Shared, writer: &SessionWriter, sink: &dyn RecordSink) {
+    let csv = shared.dir.join(TIMESTAMPS_FILE);
+    while let Ok(first) = rx.recv() {
+        let mut batch = vec![first];
+        batch.extend(rx.try_iter().take(BATCH - 1));
+        let mut lines = String::new();
+        let mut done: Vec<(usize, usize)> = Vec::new();
+        for job in batch {
+            if shared.stopped.load(Ordering::Relaxed) {
+                shared.unrecorded[job.camera].fetch_add(1, Ordering::Relaxed);
+                continue;
+            }
+            let f = &job.frame;
+            let path = match writer.frame_path(job.camera, f.frame) {
+                Ok(p) => p,
+                Err(e) => {
+                    shared.fail(e.to_string());
+                    continue;
+                }
+            };
+            let (w, h) = f.image.dimensions();
+            let mut bytes = Vec::with_capacity(f.image.as_raw().len() / 2);
+            let encoded = PngEncoder::new_with_quality(&mut bytes, CompressionType::Fast, FilterType::Sub)
+                .write_image(f.image.as_raw(), w, h, ExtendedColorType::Rgb8);
+            if let Err(e) = encoded {
+                shared.fail(format!("{}: cannot encode: {e}", path.display()));
+                continue;
+            }
+            if let Err(e) = sink.write_file(&path, &bytes) {
+                shared.fail(format!("{}: {e}", path.display()));
+                shared.unrecorded[job.camera].fetch_add(1, Ordering::Relaxed);
+                continue;
+            }
+            lines.push_str(&format!(
+                "{},{},{},{}\n",
+                shared.names[job.camera],
+                f.frame,
+                f.timestamp_ns,
+                f.sequence.map(|s| s.to_string()).unwrap_or_default()
+            ));
+            done.push((job.camera, f.frame));
+        }
+        if lines.is_empty() {
+            continue;
+        }
+        let appended = {
+            let _guard = shared.csv.lock().unwrap_or_else(|e| e.into_inner());
+            sink.append(&csv, lines.as_bytes())
+        };
+        match appended {
+            Ok(()) => {
+                for (camera, frame) in done {
+                    shared.written[camera].fetch_add(1, Ordering::Relaxed);
+                    shared.frames.fetch_max(frame + 1, Ordering::SeqCst);
+                }
+            }
+            Err(e) => shared.fail(format!("{}: {e}", csv.display())),
+        }
+    }
+}

@@ -1,0 +1,666 @@
+//! The capture service (DESIGN.md, data flow): one capture thread per
+//! camera -> sync -> ring buffer -> a pool of per-frame workers, with the
+//! recorder tapping the capture threads and a [`StatusHandle`] for HTTP
+//! and the summary. The stages are the very ones `vocap process` runs
+//! ([`FrameWorker`]); only the wiring is here.
+//!
+//! Capture threads never wait on anything downstream when paced (a live
+//! camera, or replay/synthetic in real time): a full sync queue is a
+//! counted overflow, the ring drops its oldest set, the recorder its
+//! newest frame, each counted. Unpaced replay (as fast as frames decode)
+//! has no clock to fall behind, so there capture waits for the workers and
+//! nothing is lost.
+
+use super::recorder::{RecordStatus, Recorder};
+use super::stats::{
+    CameraStatus, LatencyWindow, LiveStatus, QueueStatus, RateMeter, RecordingStatus,
+    StageLatencies,
+};
+use super::stream::{CameraStream, Pacing, check_frame_size};
+use crate::geometry::{Aabb, Camera};
+use crate::pipeline::ProcessOptions;
+use crate::pipeline::ring::{Overload, RingCounters, ring};
+use crate::pipeline::sync::{CameraSyncStats, FrameSync, SyncConfig, SyncedSet};
+use crate::pipeline::worker::{FrameWorker, WorkerError};
+use crate::segment::Background;
+use crate::skeleton::Skeletonizer;
+use crate::source::CameraFrame;
+use crossbeam_channel::{Receiver, RecvTimeoutError, Sender, TrySendError, bounded};
+use std::collections::BTreeMap;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+/// What the service captures from: the cameras, one stream each, and what
+/// the stages need to know about the rig.
+pub struct LiveRig {
+    /// The cameras, session order (calibrated).
+    pub cameras: Vec<Camera>,
+    /// One stream per camera, same order.
+    pub streams: Vec<Box<dyn CameraStream>>,
+    /// The background of every camera (thesis 4.2), same order.
+    pub backgrounds: Vec<Background>,
+    /// The capture volume, world coordinates, session units.
+    pub volume: Aabb,
+    /// Nominal frame rate, fps.
+    pub fps: f64,
+    /// Session-clock time of the first frame, ns (pacing starts there).
+    pub start_ns: u64,
+}
+
+/// Settings of the service.
+pub struct ServiceConfig {
+    /// The stages' settings (segment, carve, surface), as `vocap process`.
+    pub stages: ProcessOptions,
+    /// The skeleton stage, or `None` to stop at the surface.
+    pub skeleton: Option<Skeletonizer>,
+    /// How capture threads pace recorded footage.
+    pub pacing: Pacing,
+    /// Frame sets the ring buffer holds (default 4).
+    pub ring_capacity: usize,
+    /// Worker threads taking frame sets from the ring (default 2; the
+    /// stages use rayon's pool inside).
+    pub workers: usize,
+}
+
+impl Default for ServiceConfig {
+    fn default() -> Self {
+        Self {
+            stages: ProcessOptions::default(),
+            skeleton: None,
+            pacing: Pacing::Speed(1.0),
+            ring_capacity: 4,
+            workers: 2,
+        }
+    }
+}
+
+/// Why the service could not start.
+#[derive(Debug, thiserror::Error)]
+pub enum ServiceError {
+    /// The stages could not be built.
+    #[error(transparent)]
+    Worker(#[from] WorkerError),
+    /// Streams and cameras disagree.
+    #[error("{streams} streams for {cameras} cameras")]
+    Streams {
+        /// Streams given.
+        streams: usize,
+        /// Cameras.
+        cameras: usize,
+    },
+    /// Fewer than two cameras: nothing can be carved.
+    #[error("{0} camera(s): the capture needs at least 2")]
+    TooFewCameras(usize),
+}
+
+/// Per-camera counters kept by the capture threads.
+#[derive(Debug, Default)]
+struct CaptureCounters {
+    name: String,
+    rate: RateMeter,
+    frames: u64,
+    overflow: u64,
+    bad: u64,
+    gaps: u64,
+    last_sequence: Option<u64>,
+    last_error: Option<String>,
+    ended: bool,
+}
+
+/// Everything the status reports, under one lock.
+struct State {
+    capture: Vec<CaptureCounters>,
+    sync: Vec<CameraSyncStats>,
+    frame_sets: u64,
+    last_spread_ns: u64,
+    processed: u64,
+    skipped: u64,
+    first_done: Option<Instant>,
+    last_done: Option<Instant>,
+    throughput: RateMeter,
+    segment: LatencyWindow,
+    carve: LatencyWindow,
+    surface: LatencyWindow,
+    skeleton: LatencyWindow,
+    queue: LatencyWindow,
+    end_to_end: LatencyWindow,
+    tips: Option<usize>,
+    tip_histogram: BTreeMap<usize, u64>,
+    last_error: Option<String>,
+    stopping: bool,
+    stopped: bool,
+}
+
+/// Latency samples kept per stage for the percentiles.
+const LATENCY_WINDOW: usize = 2048;
+
+struct Shared {
+    start: Instant,
+    fps: f64,
+    state: Mutex<State>,
+    stop: AtomicBool,
+    running_captures: AtomicUsize,
+    running_workers: AtomicUsize,
+    ring: Arc<RingCounters>,
+    ring_rx: Receiver<SyncedSet>,
+    ring_capacity: usize,
+    recorder: Mutex<Option<Arc<Recorder>>>,
+    final_recording: Mutex<Option<RecordStatus>>,
+}
+
+/// A cheap handle on a running service: its status and a stop request
+/// (for HTTP and signal handlers).
+#[derive(Clone)]
+pub struct StatusHandle {
+    shared: Arc<Shared>,
+}
+
+impl StatusHandle {
+    /// A snapshot of the service now.
+    pub fn status(&self) -> LiveStatus {
+        self.shared.snapshot()
+    }
+
+    /// Ask the service to stop (as SIGINT): capture threads finish their
+    /// current frame, the queued frame sets are processed, the recording is
+    /// finalized.
+    pub fn request_stop(&self) {
+        self.shared.stop.store(true, Ordering::SeqCst);
+    }
+
+    /// Whether a stop was requested.
+    pub fn stop_requested(&self) -> bool {
+        self.shared.stop.load(Ordering::SeqCst)
+    }
+
+    /// Whether every stream has ended and every frame set is processed.
+    pub fn is_finished(&self) -> bool {
+        self.shared.running_captures.load(Ordering::SeqCst) == 0
+            && self.shared.running_workers.load(Ordering::SeqCst) == 0
+    }
+}
+
+impl Shared {
+    fn lock(&self) -> std::sync::MutexGuard<'_, State> {
+        self.state.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    fn snapshot(&self) -> LiveStatus {
+        let now = Instant::now();
+        let recording = {
+            let final_status = self
+                .final_recording
+                .lock()
+                .unwrap_or_else(|e| e.into_inner())
+                .clone();
+            final_status
+                .or_else(|| {
+                    self.recorder
+                        .lock()
+                        .unwrap_or_else(|e| e.into_inner())
+                        .as_ref()
+                        .map(|r| r.status())
+                })
+                .map(|r| RecordingStatus {
+                    dir: r.dir.display().to_string(),
+                    frames_written: r.total_written(),
+                    unrecorded: r.unrecorded.iter().sum(),
+                    failed: r.failed.clone(),
+                })
+        };
+        let s = self.lock();
+        let cameras = s
+            .capture
+            .iter()
+            .zip(&s.sync)
+            .map(|(c, y)| CameraStatus {
+                name: c.name.clone(),
+                fps: if c.ended { 0.0 } else { c.rate.rate(now, self.start) },
+                frames: c.frames,
+                drops: y.late + y.missing + c.overflow + c.bad + c.gaps,
+                late: y.late,
+                missing: y.missing,
+                overflow: c.overflow,
+                bad_frames: c.bad,
+                sequence_gaps: c.gaps,
+                backwards: y.backwards,
+                sync_skew_ms: y.mean_skew_ms(),
+                sync_skew_max_ms: y.skew_max_ns as f64 / 1e6,
+                ended: c.ended,
+                last_error: c.last_error.clone(),
+            })
+            .collect();
+        let mean_throughput_fps = match (s.first_done, s.last_done) {
+            (Some(a), Some(b)) if s.processed > 1 && b > a => {
+                (s.processed - 1) as f64 / (b - a).as_secs_f64()
+            }
+            _ => 0.0,
+        };
+        let k = s
+            .tip_histogram
+            .iter()
+            .max_by_key(|&(t, n)| (*n, std::cmp::Reverse(*t)))
+            .map(|(t, _)| *t);
+        LiveStatus {
+            state: if s.stopped {
+                "stopped"
+            } else if s.stopping {
+                "stopping"
+            } else {
+                "capturing"
+            }
+            .into(),
+            uptime_s: now.duration_since(self.start).as_secs_f64(),
+            fps: self.fps,
+            cameras,
+            frame_sets: s.frame_sets,
+            frames_processed: s.processed,
+            frames_skipped: s.skipped,
+            throughput_fps: s.throughput.rate(now, s.first_done.unwrap_or(now)),
+            mean_throughput_fps,
+            last_spread_ms: s.last_spread_ns as f64 / 1e6,
+            queue: QueueStatus {
+                depth: self.ring_rx.len(),
+                capacity: self.ring_capacity,
+                dropped: self.ring.dropped(),
+            },
+            latency_ms: StageLatencies {
+                segment: s.segment.percentiles(),
+                carve: s.carve.percentiles(),
+                surface: s.surface.percentiles(),
+                skeleton: s.skeleton.percentiles(),
+                queue: s.queue.percentiles(),
+                end_to_end: s.end_to_end.percentiles(),
+            },
+            tips: s.tips,
+            k,
+            last_error: s.last_error.clone(),
+            recording,
+        }
+    }
+}
+
+enum Delivery {
+    Frame(usize, CameraFrame, Instant),
+    End(usize),
+}
+
+/// The running capture service.
+pub struct CaptureService {
+    shared: Arc<Shared>,
+    captures: Vec<JoinHandle<()>>,
+    sync: Option<JoinHandle<()>>,
+    workers: Vec<JoinHandle<()>>,
+}
+
+impl CaptureService {
+    /// Build the stages and start every thread: a capture thread per
+    /// stream, the sync thread, `config.workers` workers; frames are
+    /// offered to `recorder` when given.
+    pub fn start(
+        rig: LiveRig,
+        config: ServiceConfig,
+        recorder: Option<Recorder>,
+    ) -> Result<Self, ServiceError> {
+        let n = rig.cameras.len();
+        if rig.streams.len() != n {
+            return Err(ServiceError::Streams {
+                streams: rig.streams.len(),
+                cameras: n,
+            });
+        }
+        if n < 2 {
+            return Err(ServiceError::TooFewCameras(n));
+        }
+        let worker = Arc::new(FrameWorker::new(
+            &config.stages,
+            rig.cameras.clone(),
+            rig.backgrounds,
+            rig.volume,
+            config.skeleton,
+        )?);
+        let (policy, speed) = match config.pacing {
+            Pacing::Speed(s) if s.is_finite() && s > 0.0 => (Overload::DropOldest, s),
+            _ => (Overload::Block, f64::INFINITY),
+        };
+        let ring = ring::<SyncedSet>(config.ring_capacity, policy);
+        let recorder = recorder.map(Arc::new);
+        let start = Instant::now();
+        let shared = Arc::new(Shared {
+            start,
+            fps: rig.fps,
+            state: Mutex::new(State {
+                capture: rig
+                    .cameras
+                    .iter()
+                    .map(|c| CaptureCounters {
+                        name: c.name.clone(),
+                        ..CaptureCounters::default()
+                    })
+                    .collect(),
+                sync: vec![CameraSyncStats::default(); n],
+                frame_sets: 0,
+                last_spread_ns: 0,
+                processed: 0,
+                skipped: 0,
+                first_done: None,
+                last_done: None,
+                throughput: RateMeter::default(),
+                segment: LatencyWindow::new(LATENCY_WINDOW),
+                carve: LatencyWindow::new(LATENCY_WINDOW),
+                surface: LatencyWindow::new(LATENCY_WINDOW),
+                skeleton: LatencyWindow::new(LATENCY_WINDOW),
+                queue: LatencyWindow::new(LATENCY_WINDOW),
+                end_to_end: LatencyWindow::new(LATENCY_WINDOW),
+                tips: None,
+                tip_histogram: BTreeMap::new(),
+                last_error: None,
+                stopping: false,
+                stopped: false,
+            }),
+            stop: AtomicBool::new(false),
+            running_captures: AtomicUsize::new(n),
+            running_workers: AtomicUsize::new(config.workers.max(1)),
+            ring: ring.counters(),
+            ring_rx: ring.receiver(),
+            ring_capacity: ring.capacity(),
+            recorder: Mutex::new(recorder.clone()),
+            final_recording: Mutex::new(None),
+        });
+
+        // Sync's input: room for a few frames per camera.
+        let (tx, rx) = bounded::<Delivery>(8 * n);
+        let captures = rig
+            .streams
+            .into_iter()
+            .zip(rig.cameras)
+            .enumerate()
+            .map(|(c, (stream, camera))| {
+                let capture = Capture {
+                    index: c,
+                    camera,
+                    tx: tx.clone(),
+                    shared: shared.clone(),
+                    recorder: recorder.clone(),
+                    speed,
+                    start_ns: rig.start_ns,
+                    origin: start,
+                };
+                std::thread::Builder::new()
+                    .name(format!("vocap-capture-{c}"))
+                    .spawn(move || capture.run(stream))
+                    .expect("spawn a capture thread")
+            })
+            .collect();
+        drop(tx);
+        drop(recorder);
+
+        let max_wait = if speed.is_finite() {
+            // Two frame periods of wall time, at least 20 ms of slack.
+            Duration::from_secs_f64((2.0 / rig.fps / speed).max(0.02))
+        } else {
+            // Unpaced: wait for slow decoding, but not for a dead camera.
+            Duration::from_secs(2)
+        };
+        let sync_config = SyncConfig {
+            fps: rig.fps,
+            max_wait,
+            max_pending: 16,
+        };
+        let sync_shared = shared.clone();
+        let sync = std::thread::Builder::new()
+            .name("vocap-sync".into())
+            .spawn(move || run_sync(rx, FrameSync::new(n, sync_config), ring, &sync_shared))
+            .expect("spawn the sync thread");
+
+        let workers = (0..config.workers.max(1))
+            .map(|i| {
+                let rx = shared.ring_rx.clone();
+                let shared = shared.clone();
+                let worker = worker.clone();
+                std::thread::Builder::new()
+                    .name(format!("vocap-worker-{i}"))
+                    .spawn(move || run_worker(&rx, &worker, &shared))
+                    .expect("spawn a worker thread")
+            })
+            .collect();
+        tracing::info!("capture started: {n} cameras at {} fps", rig.fps);
+        Ok(Self {
+            shared,
+            captures,
+            sync: Some(sync),
+            workers,
+        })
+    }
+
+    /// A handle for status and stop requests.
+    pub fn handle(&self) -> StatusHandle {
+        StatusHandle {
+            shared: self.shared.clone(),
+        }
+    }
+
+    /// Stop capturing, process what is queued, finalize the recording and
+    /// return the final status (with the recording's final state).
+    pub fn stop(mut self) -> (LiveStatus, Option<Result<RecordStatus, super::RecordError>>) {
+        self.shared.stop.store(true, Ordering::SeqCst);
+        self.shared.lock().stopping = true;
+        for t in self.captures.drain(..) {
+            let _ = t.join();
+        }
+        if let Some(t) = self.sync.take() {
+            let _ = t.join();
+        }
+        for t in self.workers.drain(..) {
+            let _ = t.join();
+        }
+        let recorder = self
+            .shared
+            .recorder
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .take();
+        let recording = recorder.map(|r| match Arc::try_unwrap(r) {
+            Ok(r) => r.finish(),
+            Err(r) => Ok(r.status()),
+        });
+        if let Some(Ok(r)) = &recording {
+            *self
+                .shared
+                .final_recording
+                .lock()
+                .unwrap_or_else(|e| e.into_inner()) = Some(r.clone());
+        }
+        self.shared.lock().stopped = true;
+        (self.shared.snapshot(), recording)
+    }
+}
+
+/// One camera's capture thread.
+struct Capture {
+    index: usize,
+    camera: Camera,
+    tx: Sender<Delivery>,
+    shared: Arc<Shared>,
+    recorder: Option<Arc<Recorder>>,
+    speed: f64,
+    start_ns: u64,
+    origin: Instant,
+}
+
+/// Consecutive read errors after which a camera is given up.
+const MAX_CONSECUTIVE_ERRORS: usize = 100;
+
+impl Capture {
+    fn run(self, mut stream: Box<dyn CameraStream>) {
+        let c = self.index;
+        let mut counter = 0usize;
+        let mut errors = 0usize;
+        while !self.shared.stop.load(Ordering::Relaxed) {
+            let mut frame = match stream.next_frame() {
+                Ok(Some(f)) => f,
+                Ok(None) => break,
+                Err(e) => {
+                    errors += 1;
+                    let mut s = self.shared.lock();
+                    s.capture[c].bad += 1;
+                    s.capture[c].last_error = Some(e.to_string());
+                    drop(s);
+                    tracing::warn!("{e}");
+                    if errors >= MAX_CONSECUTIVE_ERRORS {
+                        tracing::error!(
+                            "camera {}: {errors} bad frames in a row; giving it up",
+                            self.camera.name
+                        );
+                        break;
+                    }
+                    continue;
+                }
+            };
+            errors = 0;
+            frame.frame = counter;
+            if let Err(message) = check_frame_size(&self.camera, &frame) {
+                let mut s = self.shared.lock();
+                s.capture[c].bad += 1;
+                if s.capture[c].last_error.is_none() || s.capture[c].bad % 30 == 1 {
+                    tracing::warn!("{message}");
+                }
+                s.capture[c].last_error = Some(message);
+                continue;
+            }
+            counter += 1;
+            if self.speed.is_finite() {
+                let due = self.origin
+                    + Duration::from_secs_f64(
+                        frame.timestamp_ns.saturating_sub(self.start_ns) as f64 / 1e9 / self.speed,
+                    );
+                let now = Instant::now();
+                if due > now {
+                    std::thread::sleep(due - now);
+                }
+            }
+            let captured = Instant::now();
+            {
+                let mut s = self.shared.lock();
+                let k = &mut s.capture[c];
+                k.frames += 1;
+                k.rate.tick(captured);
+                if let (Some(last), Some(seq)) = (k.last_sequence, frame.sequence)
+                    && seq > last + 1
+                {
+                    k.gaps += seq - last - 1;
+                }
+                k.last_sequence = frame.sequence.or(k.last_sequence);
+            }
+            if let Some(r) = &self.recorder {
+                r.offer(c, &frame);
+            }
+            let delivery = Delivery::Frame(c, frame, captured);
+            if self.speed.is_finite() {
+                match self.tx.try_send(delivery) {
+                    Ok(()) => {}
+                    Err(TrySendError::Full(_)) => self.shared.lock().capture[c].overflow += 1,
+                    Err(TrySendError::Disconnected(_)) => break,
+                }
+            } else if self.tx.send(delivery).is_err() {
+                break;
+            }
+        }
+        self.shared.lock().capture[c].ended = true;
+        let _ = self.tx.send(Delivery::End(c));
+        self.shared.running_captures.fetch_sub(1, Ordering::SeqCst);
+        tracing::debug!("camera {}: capture ended after {counter} frames", self.camera.name);
+    }
+}
+
+fn run_sync(
+    rx: Receiver<Delivery>,
+    mut sync: FrameSync,
+    ring: crate::pipeline::ring::RingProducer<SyncedSet>,
+    shared: &Shared,
+) {
+    let forward = |sets: Vec<SyncedSet>, sync: &FrameSync| {
+        if sets.is_empty() {
+            return;
+        }
+        {
+            let mut s = shared.lock();
+            s.sync = sync.stats();
+            s.frame_sets = sync.emitted();
+            if let Some(last) = sets.last() {
+                s.last_spread_ns = last.spread_ns;
+            }
+        }
+        for set in sets {
+            ring.push(set);
+        }
+    };
+    loop {
+        match rx.recv_timeout(Duration::from_millis(5)) {
+            Ok(Delivery::Frame(c, frame, captured)) => {
+                let sets = sync.push(c, frame, captured, Instant::now());
+                forward(sets, &sync);
+            }
+            Ok(Delivery::End(c)) => {
+                let sets = sync.end_camera(c, Instant::now());
+                forward(sets, &sync);
+                shared.lock().sync = sync.stats();
+            }
+            Err(RecvTimeoutError::Timeout) => {
+                let sets = sync.poll(Instant::now());
+                forward(sets, &sync);
+            }
+            Err(RecvTimeoutError::Disconnected) => break,
+        }
+    }
+    let sets = sync.finish(Instant::now());
+    forward(sets, &sync);
+    shared.lock().sync = sync.stats();
+    // Dropping the ring's producer lets the workers drain and stop.
+}
+
+fn ms(d: Duration) -> f64 {
+    d.as_secs_f64() * 1e3
+}
+
+fn run_worker(rx: &Receiver<SyncedSet>, worker: &FrameWorker, shared: &Shared) {
+    for synced in rx.iter() {
+        let started = Instant::now();
+        let queue_ms = ms(started.saturating_duration_since(synced.assembled));
+        if synced.set.present() < 2 {
+            let mut s = shared.lock();
+            s.skipped += 1;
+            s.queue.add(queue_ms);
+            continue;
+        }
+        let result = worker.process(&synced.set);
+        let done = Instant::now();
+        let mut s = shared.lock();
+        s.queue.add(queue_ms);
+        match result {
+            Ok(out) => {
+                s.processed += 1;
+                s.first_done.get_or_insert(done);
+                s.last_done = Some(done);
+                s.throughput.tick(done);
+                s.segment.add(out.times.segment_s * 1e3);
+                s.carve.add(out.times.carve_s * 1e3);
+                s.surface.add(out.times.surface_s * 1e3);
+                if let Some(t) = out.tips {
+                    s.skeleton.add(out.times.skeleton_s * 1e3);
+                    s.tips = Some(t);
+                    *s.tip_histogram.entry(t).or_insert(0) += 1;
+                }
+                s.end_to_end.add(ms(done.saturating_duration_since(synced.captured)));
+            }
+            Err(e) => {
+                s.skipped += 1;
+                tracing::warn!("{e}");
+                s.last_error = Some(e.to_string());
+            }
+        }
+    }
+    shared.running_workers.fetch_sub(1, Ordering::SeqCst);
+}

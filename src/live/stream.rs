@@ -1,0 +1,310 @@
+//! Per-camera frame streams: what one capture thread reads. A live camera
+//! (V4L2, behind its feature) is one [`CameraStream`]; so is each camera of
+//! a replayed session and of the in-memory synthetic loop, so the service
+//! is tested through the same trait without cameras.
+//!
+//! Streams of recorded or rendered footage deliver as fast as asked; the
+//! capture thread paces them by their timestamps ([`Pacing`]). A live
+//! camera blocks in `next_frame` until the driver hands over a buffer.
+
+use crate::geometry::Camera;
+use crate::session::Session;
+use crate::source::synthetic::creature::Creature;
+use crate::source::synthetic::render::Renderer;
+use crate::source::{CameraFrame, SourceError, nominal_timestamp_ns};
+use image::RgbImage;
+use rayon::prelude::*;
+use std::sync::Arc;
+
+/// One camera's frames in capture order, each with its capture timestamp
+/// (nanoseconds on the session clock) and driver sequence number.
+pub trait CameraStream: Send {
+    /// The camera's name (as in the calibration).
+    fn name(&self) -> &str;
+
+    /// The next frame, `Ok(None)` when the stream has ended. An `Err` is
+    /// one bad frame (reported; the capture thread goes on reading).
+    fn next_frame(&mut self) -> Result<Option<CameraFrame>, SourceError>;
+}
+
+/// How a capture thread paces a stream of recorded footage.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Pacing {
+    /// Deliver each frame when its timestamp is due on the wall clock,
+    /// `speed` times faster than recorded (1.0: real time; 4.0: four times
+    /// real time, an overload test).
+    Speed(f64),
+    /// As fast as frames can be read (replay without `--realtime`): capture
+    /// waits for the workers instead of dropping.
+    Unpaced,
+}
+
+/// A camera of the synthetic loop: frame `k` is image `k % loop` of the
+/// pre-rendered loop at the nominal time `k / fps`, so it delivers as fast
+/// as memory allows (no rendering while capturing).
+pub struct SyntheticStream {
+    name: String,
+    images: Arc<Vec<Arc<RgbImage>>>,
+    fps: f64,
+    next: usize,
+    frames: Option<usize>,
+}
+
+impl CameraStream for SyntheticStream {
+    fn name(&self) -> &str {
+        &self.name
+    }
+
+    fn next_frame(&mut self) -> Result<Option<CameraFrame>, SourceError> {
+        if self.frames.is_some_and(|n| self.next >= n) || self.images.is_empty() {
+            return Ok(None);
+        }
+        let k = self.next;
+        self.next += 1;
+        Ok(Some(CameraFrame {
+            image: self.images[k % self.images.len()].clone(),
+            frame: k,
+            timestamp_ns: nominal_timestamp_ns(k, self.fps),
+            sequence: Some(k as u64),
+        }))
+    }
+}
+
+/// Render `loop_frames` frame sets of `creature` (frame i at `i / fps` s)
+/// into memory and return one endless stream per camera (or `frames` long
+/// when given). Frames `0..loop_frames` are rendered in parallel.
+pub fn synthetic_streams(
+    creature: &Creature,
+    renderer: &Renderer,
+    fps: f64,
+    loop_frames: usize,
+    frames: Option<usize>,
+) -> Vec<SyntheticStream> {
+    let sets: Vec<Vec<RgbImage>> = (0..loop_frames.max(1))
+        .into_par_iter()
+        .map(|i| renderer.render_frame_set(&creature.pose(i as f64 / fps).bones, i))
+        .collect();
+    let cameras = renderer.cameras().len();
+    let mut per_camera: Vec<Vec<Arc<RgbImage>>> = vec![Vec::with_capacity(sets.len()); cameras];
+    for set in sets {
+        for (c, image) in set.into_iter().enumerate() {
+            per_camera[c].push(Arc::new(image));
+        }
+    }
+    per_camera
+        .into_iter()
+        .zip(renderer.cameras())
+        .map(|(images, cam)| SyntheticStream {
+            name: cam.name.clone(),
+            images: Arc::new(images),
+            fps,
+            next: 0,
+            frames,
+        })
+        .collect()
+}
+
+/// One camera of a recorded session, in the order it captured: with
+/// `timestamps.csv` its listed frames and their timestamps, otherwise
+/// every frame present at its nominal time. Frames are decoded on the
+/// capture thread (replay reports its own figures, decoding included).
+pub struct ReplayStream {
+    session: Arc<Session>,
+    camera: usize,
+    name: String,
+    /// (frame index, timestamp, sequence), capture order.
+    frames: Vec<(usize, u64, Option<u64>)>,
+    next: usize,
+}
+
+/// A stream per camera of `session`, leaving out its `empty_frames` (which
+/// are never processed, FORMATS.md 1).
+pub fn replay_streams(session: Arc<Session>) -> Vec<ReplayStream> {
+    (0..session.camera_count())
+        .map(|c| {
+            let frames: Vec<_> = match session.timestamps() {
+                Some(ts) => ts
+                    .camera(c)
+                    .iter()
+                    .filter(|s| session.has_frame(c, s.frame))
+                    .map(|s| (s.frame, s.timestamp_ns, s.sequence))
+                    .collect(),
+                None => session
+                    .frame_indices(c)
+                    .map(|i| (i, nominal_timestamp_ns(i, session.fps()), None))
+                    .collect(),
+            };
+            let frames = frames
+                .into_iter()
+                .filter(|&(i, _, _)| !session.is_empty_frame(i))
+                .collect();
+            ReplayStream {
+                name: session.camera_name(c).to_string(),
+                session: session.clone(),
+                camera: c,
+                frames,
+                next: 0,
+            }
+        })
+        .collect()
+}
+
+impl ReplayStream {
+    /// Timestamp of the first frame it will deliver, ns.
+    pub fn first_timestamp_ns(&self) -> Option<u64> {
+        self.frames.get(self.next).map(|f| f.1)
+    }
+}
+
+impl CameraStream for ReplayStream {
+    fn name(&self) -> &str {
+        &self.name
+    }
+
+    fn next_frame(&mut self) -> Result<Option<CameraFrame>, SourceError> {
+        let Some(&(frame, timestamp_ns, sequence)) = self.frames.get(self.next) else {
+            return Ok(None);
+        };
+        self.next += 1;
+        let image = self
+            .session
+            .load_frame(self.camera, frame)
+            .map_err(|e| SourceError::Frame {
+                camera: self.name.clone(),
+                frame,
+                message: e.to_string(),
+            })?
+            .ok_or_else(|| SourceError::Frame {
+                camera: self.name.clone(),
+                frame,
+                message: "file vanished".into(),
+            })?;
+        Ok(Some(CameraFrame {
+            image: Arc::new(image),
+            frame,
+            timestamp_ns,
+            sequence,
+        }))
+    }
+}
+
+/// A fault to inject into one camera's stream (tests and drills of the
+/// reliability checks, `vocap capture --inject`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Fault {
+    /// The stream ends after this many frames (a camera unplugged).
+    EndAfter(usize),
+    /// From this frame on, frames come at half the camera's size.
+    WrongSizeFrom(usize),
+    /// At this frame the timestamps jump back by 1 s (a clock reset).
+    BackwardsAt(usize),
+}
+
+/// A stream with a [`Fault`] injected.
+pub struct FaultyStream {
+    inner: Box<dyn CameraStream>,
+    fault: Fault,
+    delivered: usize,
+}
+
+impl FaultyStream {
+    /// `inner` with `fault`.
+    pub fn new(inner: Box<dyn CameraStream>, fault: Fault) -> Self {
+        Self {
+            inner,
+            fault,
+            delivered: 0,
+        }
+    }
+}
+
+impl CameraStream for FaultyStream {
+    fn name(&self) -> &str {
+        self.inner.name()
+    }
+
+    fn next_frame(&mut self) -> Result<Option<CameraFrame>, SourceError> {
+        let k = self.delivered;
+        if let Fault::EndAfter(n) = self.fault
+            && k >= n
+        {
+            return Ok(None);
+        }
+        let Some(mut f) = self.inner.next_frame()? else {
+            return Ok(None);
+        };
+        self.delivered += 1;
+        match self.fault {
+            Fault::WrongSizeFrom(n) if k >= n => {
+                let (w, h) = f.image.dimensions();
+                f.image = Arc::new(image::imageops::thumbnail(&*f.image, w / 2, h / 2));
+            }
+            Fault::BackwardsAt(n) if k >= n => {
+                f.timestamp_ns = f.timestamp_ns.saturating_sub(1_000_000_000);
+            }
+            _ => {}
+        }
+        Ok(Some(f))
+    }
+}
+
+/// Check a frame against its camera's calibrated size: `Err` names the
+/// camera, frame and both sizes.
+pub fn check_frame_size(camera: &Camera, frame: &CameraFrame) -> Result<(), String> {
+    let found = frame.image.dimensions();
+    if found != (camera.width, camera.height) {
+        return Err(format!(
+            "camera {}, frame {}: {}x{} pixels, calibrated {}x{}; frame skipped",
+            camera.name, frame.frame, found.0, found.1, camera.width, camera.height
+        ));
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::source::synthetic::creature::CreatureKind;
+    use crate::source::synthetic::stage::{StageConfig, stage_cameras};
+
+    fn streams(frames: Option<usize>) -> Vec<SyntheticStream> {
+        let stage = StageConfig {
+            cameras: 2,
+            width: 40,
+            height: 30,
+            ..StageConfig::default()
+        };
+        let renderer = Renderer::new(stage_cameras(&stage).unwrap(), 0);
+        let creature = Creature::new(CreatureKind::Starfish, 1.0).unwrap();
+        synthetic_streams(&creature, &renderer, 30.0, 3, frames)
+    }
+
+    #[test]
+    fn the_synthetic_loop_repeats_its_images_with_rising_timestamps() {
+        let mut s = streams(Some(7));
+        let frames: Vec<CameraFrame> = std::iter::from_fn(|| s[0].next_frame().unwrap()).collect();
+        assert_eq!(frames.len(), 7);
+        assert!(Arc::ptr_eq(&frames[0].image, &frames[3].image), "a loop of 3");
+        assert!(!Arc::ptr_eq(&frames[0].image, &frames[1].image));
+        assert!(frames.windows(2).all(|w| w[1].timestamp_ns > w[0].timestamp_ns));
+        assert_eq!(frames[6].sequence, Some(6));
+    }
+
+    #[test]
+    fn injected_faults_do_what_they_say() {
+        let mut s = streams(None).into_iter();
+        let mut end = FaultyStream::new(Box::new(s.next().unwrap()), Fault::EndAfter(2));
+        assert!(end.next_frame().unwrap().is_some());
+        assert!(end.next_frame().unwrap().is_some());
+        assert!(end.next_frame().unwrap().is_none(), "ended after 2");
+        let mut small = FaultyStream::new(Box::new(s.next().unwrap()), Fault::WrongSizeFrom(1));
+        assert_eq!(small.next_frame().unwrap().unwrap().image.dimensions(), (40, 30));
+        assert_eq!(small.next_frame().unwrap().unwrap().image.dimensions(), (20, 15));
+        let mut back = FaultyStream::new(Box::new(streams(None).remove(0)), Fault::BackwardsAt(40));
+        let ts: Vec<u64> = (0..41)
+            .map(|_| back.next_frame().unwrap().unwrap().timestamp_ns)
+            .collect();
+        assert!(ts[40] < ts[39], "went backwards at frame 40");
+        assert!(ts[..40].windows(2).all(|w| w[1] > w[0]), "and not before");
+    }
+}

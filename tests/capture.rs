@@ -1,0 +1,484 @@
+//! `vocap capture` through the real CLI: the live service on the synthetic
+//! stage and on replayed sessions, its HTTP API, recording under `kill -9`
+//! and SIGINT, and the reliability checks of issue 7 (a camera ending,
+//! wrong-size frames, timestamps going backwards, a full disk, overload).
+//! Small sizes (4 cameras, 160x120, 32 voxels) so CI's 2 cores cope.
+
+use serde_json::Value;
+use std::io::{BufRead, BufReader, Read, Write};
+use std::net::{SocketAddr, TcpStream};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+fn vocap() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_vocap"));
+    c.env("RUST_LOG", "vocap=warn");
+    c
+}
+
+/// The small synthetic rig every test captures from.
+const SMALL: &[&str] = &[
+    "--synthetic",
+    "starfish",
+    "--cameras",
+    "4",
+    "--size",
+    "160x120",
+    "--loop-frames",
+    "4",
+    "--resolution",
+    "32",
+    "--listen",
+    "127.0.0.1:0",
+];
+
+/// A running `vocap capture`, its HTTP address and the rest of its stderr.
+struct Running {
+    child: Child,
+    addr: SocketAddr,
+    stderr: mpsc::Receiver<String>,
+}
+
+fn start(args: &[&str]) -> Running {
+    let mut child = vocap()
+        .arg("capture")
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("start vocap capture");
+    let stderr = child.stderr.take().unwrap();
+    let (tx, rx) = mpsc::channel();
+    std::thread::spawn(move || {
+        for line in BufReader::new(stderr).lines().map_while(Result::ok) {
+            if tx.send(line).is_err() {
+                break;
+            }
+        }
+    });
+    let deadline = Instant::now() + Duration::from_secs(120);
+    let mut seen = Vec::new();
+    let addr = loop {
+        let left = deadline.saturating_duration_since(Instant::now());
+        match rx.recv_timeout(left) {
+            Ok(line) => {
+                if let Some(rest) = line.split("status on http://").nth(1) {
+                    break rest.trim_end_matches("/status").parse().unwrap();
+                }
+                seen.push(line);
+            }
+            Err(_) => {
+                let _ = child.kill();
+                panic!("vocap capture never served: {}", seen.join("\n"));
+            }
+        }
+    };
+    Running {
+        child,
+        addr,
+        stderr: rx,
+    }
+}
+
+impl Running {
+    /// Wait for the exit; returns (success, stdout, stderr after the start).
+    fn wait(mut self) -> (bool, String, String) {
+        let deadline = Instant::now() + Duration::from_secs(120);
+        let status = loop {
+            if let Some(s) = self.child.try_wait().unwrap() {
+                break s;
+            }
+            if Instant::now() > deadline {
+                let _ = self.child.kill();
+                panic!("vocap capture did not stop");
+            }
+            std::thread::sleep(Duration::from_millis(50));
+        };
+        let mut out = String::new();
+        self.child
+            .stdout
+            .take()
+            .unwrap()
+            .read_to_string(&mut out)
+            .unwrap();
+        let err: Vec<String> = self.stderr.try_iter().collect();
+        (status.success(), out, err.join("\n"))
+    }
+
+    fn status(&self) -> Value {
+        let (code, body) = request(self.addr, "GET /status HTTP/1.1\r\n\r\n");
+        assert_eq!(code, 200, "{body}");
+        serde_json::from_str(&body).unwrap()
+    }
+
+    /// Poll /status until `ok` holds (or fail after a minute).
+    fn wait_for(&self, what: &str, ok: impl Fn(&Value) -> bool) -> Value {
+        let deadline = Instant::now() + Duration::from_secs(60);
+        loop {
+            let s = self.status();
+            if ok(&s) {
+                return s;
+            }
+            assert!(Instant::now() < deadline, "never reached: {what}; last {s}");
+            std::thread::sleep(Duration::from_millis(100));
+        }
+    }
+}
+
+/// Send a raw request (Host and Connection: close are added after the
+/// request line when it ends in a blank line) and read the answer.
+fn request(addr: SocketAddr, raw: &str) -> (u16, String) {
+    let raw = match raw.split_once("\r\n") {
+        Some((line, rest)) if line.contains("HTTP/1.1") => {
+            format!("{line}\r\nHost: {addr}\r\nConnection: close\r\n{rest}")
+        }
+        _ => raw.to_string(),
+    };
+    let mut s = TcpStream::connect(addr).unwrap();
+    s.set_read_timeout(Some(Duration::from_secs(20))).unwrap();
+    s.write_all(raw.as_bytes()).unwrap();
+    let mut answer = String::new();
+    let _ = s.read_to_string(&mut answer);
+    let code = answer
+        .split_whitespace()
+        .nth(1)
+        .and_then(|c| c.parse().ok())
+        .unwrap_or(0);
+    let body = answer
+        .split_once("\r\n\r\n")
+        .map(|(_, b)| b.to_string())
+        .unwrap_or_default();
+    (code, body)
+}
+
+fn post(addr: SocketAddr, path: &str, token: Option<&str>) -> u16 {
+    let auth = token
+        .map(|t| format!("Authorization: Bearer {t}\r\n"))
+        .unwrap_or_default();
+    request(
+        addr,
+        &format!("POST {path} HTTP/1.1\r\n{auth}Content-Length: 0\r\n\r\n"),
+    )
+    .0
+}
+
+fn run(args: &[&str]) -> Output {
+    vocap().args(args).output().expect("run vocap")
+}
+
+fn ok(out: &Output) -> String {
+    assert!(
+        out.status.success(),
+        "vocap failed:\n{}\n{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+fn synth(dir: &Path, frames: usize) {
+    ok(&run(&[
+        "synth",
+        "--creature",
+        "starfish",
+        "--cameras",
+        "4",
+        "--size",
+        "160x120",
+        "--frames",
+        &frames.to_string(),
+        "--out",
+        dir.to_str().unwrap(),
+    ]));
+}
+
+/// Capture with `extra` arguments until it ends by itself; the final
+/// status JSON.
+fn capture_to_end(extra: &[&str]) -> Value {
+    let tmp = tempfile::tempdir().unwrap();
+    let json = tmp.path().join("status.json");
+    let mut args: Vec<&str> = SMALL.to_vec();
+    args.extend_from_slice(extra);
+    args.extend_from_slice(&["--status-json", json.to_str().unwrap()]);
+    let (success, out, err) = start(&args).wait();
+    assert!(success, "{out}\n{err}");
+    assert!(out.contains("capture summary"), "{out}");
+    serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap()
+}
+
+#[test]
+fn synthetic_capture_serves_a_status_that_advances_and_stops_on_request() {
+    let r = start(&[SMALL, &["--duration", "60"]].concat());
+    let first = r.wait_for("frames processed", |s| {
+        s["frames_processed"].as_u64().unwrap() >= 2
+    });
+    let cameras = first["cameras"].as_array().unwrap();
+    assert_eq!(cameras.len(), 4);
+    for key in ["name", "fps", "drops", "sync_skew_ms", "last_error"] {
+        assert!(cameras[0].get(key).is_some(), "camera lacks {key}: {first}");
+    }
+    for key in ["depth", "capacity", "dropped"] {
+        assert!(first["queue"].get(key).is_some(), "queue lacks {key}");
+    }
+    assert!(first["latency_ms"]["end_to_end"]["p95"].as_f64().unwrap() > 0.0);
+    let n = first["frames_processed"].as_u64().unwrap();
+    r.wait_for("more frames processed", |s| {
+        s["frames_processed"].as_u64().unwrap() > n
+    });
+    let (code, metrics) = request(r.addr, "GET /metrics HTTP/1.1\r\n\r\n");
+    assert_eq!(code, 200);
+    assert!(metrics.contains("vocap_frames_processed_total "), "{metrics}");
+    assert!(metrics.contains("vocap_camera_fps{camera=\"cam00\"}"), "{metrics}");
+    for line in metrics.lines().filter(|l| !l.starts_with('#') && !l.is_empty()) {
+        assert!(line.starts_with("vocap_"), "unprefixed metric {line}");
+    }
+    assert_eq!(post(r.addr, "/session/start", None), 409, "one session per process");
+    assert_eq!(post(r.addr, "/session/stop", None), 202);
+    let (success, out, _) = r.wait();
+    assert!(success);
+    assert!(out.contains("capture summary") && out.contains("cam03"), "{out}");
+}
+
+#[test]
+fn malformed_requests_get_4xx_and_the_service_keeps_going() {
+    let r = start(&[SMALL, &["--duration", "60"]].concat());
+    let garbage = request(r.addr, "\x16\x03\x01 this is not http\r\n\r\n").0;
+    assert_eq!(garbage, 400, "not HTTP at all");
+    assert_eq!(request(r.addr, "GET /nope HTTP/1.1\r\n\r\n").0, 404);
+    assert_eq!(request(r.addr, "DELETE /status HTTP/1.1\r\n\r\n").0, 405);
+    assert_eq!(request(r.addr, "GET /session/stop HTTP/1.1\r\n\r\n").0, 405);
+    let huge = format!("GET /status HTTP/1.1\r\nX-Junk: {}\r\n\r\n", "x".repeat(1 << 17));
+    let code = request(r.addr, &huge).0;
+    assert!(code == 431 || code == 400 || code == 0, "oversized headers: {code}");
+    r.wait_for("frames processed after the junk", |s| {
+        s["frames_processed"].as_u64().unwrap() >= 1
+    });
+    assert_eq!(post(r.addr, "/session/stop", None), 202);
+    assert!(r.wait().0);
+}
+
+#[test]
+fn with_a_token_the_control_endpoints_answer_401_without_it() {
+    let r = start(&[SMALL, &["--duration", "60", "--token", "s3cret"]].concat());
+    assert_eq!(post(r.addr, "/session/stop", None), 401);
+    assert_eq!(post(r.addr, "/session/stop", Some("wrong")), 401);
+    assert_eq!(post(r.addr, "/session/start", None), 401);
+    r.status(); // reading the status needs no token
+    assert_eq!(post(r.addr, "/session/stop", Some("s3cret")), 202);
+    assert!(r.wait().0);
+}
+
+#[test]
+fn a_non_loopback_address_without_a_token_is_refused_at_start() {
+    let out = run(&[
+        "capture",
+        "--synthetic",
+        "starfish",
+        "--cameras",
+        "2",
+        "--size",
+        "32x24",
+        "--listen",
+        "0.0.0.0:0",
+    ]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("0.0.0.0") && err.contains("--token"), "{err}");
+}
+
+fn camera<'a>(status: &'a Value, name: &str) -> &'a Value {
+    status["cameras"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|c| c["name"] == name)
+        .unwrap()
+}
+
+#[test]
+fn a_camera_stream_ending_mid_session_is_reported_and_the_rest_go_on() {
+    let s = capture_to_end(&["--frames", "40", "--inject", "end:cam01@10"]);
+    let gone = camera(&s, "cam01");
+    assert_eq!(gone["ended"], true);
+    assert_eq!(gone["frames"], 10);
+    assert_eq!(gone["missing"], 0, "an ended camera is not counted missing");
+    assert_eq!(camera(&s, "cam00")["frames"], 40, "the others deliver every frame");
+    assert!(s["frames_processed"].as_u64().unwrap() >= 30, "{s}");
+}
+
+#[test]
+fn wrong_size_frames_are_reported_skipped_and_the_session_goes_on() {
+    let s = capture_to_end(&["--frames", "40", "--inject", "wrong-size:cam02@5"]);
+    let bad = camera(&s, "cam02");
+    assert_eq!(bad["bad_frames"], 35, "{bad}");
+    let error = bad["last_error"].as_str().unwrap();
+    assert!(error.contains("cam02") && error.contains("80x60") && error.contains("160x120"), "{error}");
+    assert_eq!(bad["frames"], 5, "only the right-size frames are delivered");
+    assert!(s["frames_processed"].as_u64().unwrap() >= 30, "{s}");
+}
+
+#[test]
+fn timestamps_jumping_backwards_are_counted_and_capture_goes_on() {
+    let s = capture_to_end(&["--frames", "60", "--inject", "backwards:cam03@40"]);
+    let cam = camera(&s, "cam03");
+    assert!(cam["backwards"].as_u64().unwrap() >= 1, "{cam}");
+    assert_eq!(cam["frames"], 60);
+    assert!(s["frames_processed"].as_u64().unwrap() >= 45, "{s}");
+}
+
+fn manifest_frames(dir: &Path) -> Option<i64> {
+    let text = std::fs::read_to_string(dir.join("session.toml")).unwrap();
+    let v: toml::Value = toml::from_str(&text).unwrap();
+    v["session"].get("frames").and_then(|f| f.as_integer())
+}
+
+fn process_ok(dir: &Path, out: &Path) -> Value {
+    ok(&run(&[
+        "process",
+        dir.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--resolution",
+        "32",
+    ]));
+    serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap()
+}
+
+#[test]
+fn kill_9_while_recording_leaves_a_session_that_inspects_and_processes() {
+    let tmp = tempfile::tempdir().unwrap();
+    let rec = tmp.path().join("rec");
+    let mut r = start(&[SMALL, &["--duration", "60", "--record", rec.to_str().unwrap()]].concat());
+    r.wait_for("frames recorded", |s| {
+        s["recording"]["frames_written"].as_u64().unwrap_or(0) >= 40
+    });
+    r.child.kill().unwrap(); // SIGKILL
+    r.child.wait().unwrap();
+    assert_eq!(manifest_frames(&rec), None, "not finalized: the count is the files'");
+    let inspect = ok(&run(&["inspect", rec.to_str().unwrap()]));
+    assert!(inspect.contains("cam00"), "{inspect}");
+    let report = process_ok(&rec, &tmp.path().join("out"));
+    assert!(report["frames"].as_array().unwrap().len() >= 5, "{report}");
+}
+
+#[test]
+fn sigint_while_recording_finalizes_a_session_that_replays() {
+    let tmp = tempfile::tempdir().unwrap();
+    let rec = tmp.path().join("rec");
+    let r = start(&[SMALL, &["--duration", "60", "--record", rec.to_str().unwrap()]].concat());
+    r.wait_for("frames recorded", |s| {
+        s["recording"]["frames_written"].as_u64().unwrap_or(0) >= 24
+    });
+    let pid = r.child.id().to_string();
+    assert!(Command::new("kill").args(["-INT", &pid]).status().unwrap().success());
+    let (success, out, err) = r.wait();
+    assert!(success, "{out}\n{err}");
+    assert!(err.contains("interrupted (SIGINT)"), "{err}");
+    assert!(out.contains("recorded") && out.contains("capture summary"), "{out}");
+    let frames = manifest_frames(&rec).expect("finalized: session.toml has frames");
+    assert!(frames >= 6, "{frames}");
+    let ts = std::fs::read_to_string(rec.join("timestamps.csv")).unwrap();
+    assert!(ts.starts_with("camera,frame,timestamp_ns,sequence\n"));
+    assert!(ts.lines().count() > 24);
+    assert!(!walk(&rec).iter().any(|p| p.to_string_lossy().ends_with(".partial")));
+    // The recording replays through the very same service.
+    let json = tmp.path().join("replay.json");
+    let replay = ok(&run(&[
+        "capture",
+        "--replay",
+        rec.to_str().unwrap(),
+        "--resolution",
+        "32",
+        "--listen",
+        "127.0.0.1:0",
+        "--status-json",
+        json.to_str().unwrap(),
+    ]));
+    assert!(replay.contains("capture summary"), "{replay}");
+    let s: Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert!(s["frames_processed"].as_u64().unwrap() >= 5, "{s}");
+}
+
+fn walk(dir: &Path) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    for e in std::fs::read_dir(dir).unwrap().flatten() {
+        let p = e.path();
+        if p.is_dir() {
+            out.extend(walk(&p));
+        } else {
+            out.push(p);
+        }
+    }
+    out
+}
+
+#[test]
+fn a_full_disk_stops_recording_with_a_clear_message_and_keeps_earlier_frames() {
+    let tmp = tempfile::tempdir().unwrap();
+    let rec = tmp.path().join("rec");
+    let mut args: Vec<&str> = SMALL.to_vec();
+    args.extend_from_slice(&["--frames", "30", "--record", rec.to_str().unwrap()]);
+    args.extend_from_slice(&["--inject", "disk-full@20"]);
+    let (success, out, err) = start(&args).wait();
+    assert!(success, "capture goes on without the recording: {out}\n{err}");
+    assert!(err.contains("recording stopped early") && err.contains("os error 28"), "{err}");
+    let frames = walk(&rec.join("frames"))
+        .into_iter()
+        .filter(|p| p.extension().is_some_and(|e| e == "png"))
+        .count();
+    assert_eq!(frames, 20, "the frames written before the disk filled");
+    ok(&run(&["inspect", rec.to_str().unwrap()]));
+    process_ok(&rec, &tmp.path().join("out"));
+}
+
+#[test]
+fn replay_at_4x_realtime_stays_bounded_counts_every_set_and_answers() {
+    let tmp = tempfile::tempdir().unwrap();
+    let session = tmp.path().join("s");
+    synth(&session, 90);
+    let json = tmp.path().join("status.json");
+    let mut r = start(&[
+        "--replay",
+        session.to_str().unwrap(),
+        "--rate",
+        "4",
+        "--workers",
+        "1",
+        "--ring",
+        "2",
+        "--resolution",
+        "48",
+        "--listen",
+        "127.0.0.1:0",
+        "--status-json",
+        json.to_str().unwrap(),
+    ]);
+    let mut answered = 0;
+    // Poll while it runs: the status answers and the ring never holds more
+    // than its capacity.
+    while r.child.try_wait().unwrap().is_none() {
+        let (code, body) = request(r.addr, "GET /status HTTP/1.1\r\n\r\n");
+        if code != 200 {
+            break; // the service has just stopped
+        }
+        let s: Value = serde_json::from_str(&body).unwrap();
+        assert!(s["queue"]["depth"].as_u64() <= s["queue"]["capacity"].as_u64(), "{s}");
+        answered += 1;
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let (success, out, err) = r.wait();
+    assert!(success, "{out}\n{err}");
+    assert!(answered > 0, "the status answered while replaying");
+    let s: Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let n = |v: &Value| v.as_u64().unwrap();
+    assert_eq!(
+        n(&s["frames_processed"]) + n(&s["frames_skipped"]) + n(&s["queue"]["dropped"]),
+        n(&s["frame_sets"]),
+        "every frame set is processed, skipped or counted as dropped: {s}"
+    );
+    let delivered: u64 = s["cameras"].as_array().unwrap().iter().map(|c| n(&c["frames"])).sum();
+    assert_eq!(delivered, 4 * 90, "every recorded frame was delivered");
+    assert!(out.contains("ring dropped"), "{out}");
+}
