@@ -15,8 +15,8 @@ use image::RgbImage;
 use std::hint::black_box;
 use std::sync::Arc;
 use std::time::Instant;
-use vocap::live::stream::synthetic_streams;
 use vocap::live::CameraStream;
+use vocap::live::stream::synthetic_streams;
 use vocap::pipeline::ProcessOptions;
 use vocap::pipeline::ring::{Overload, ring};
 use vocap::pipeline::sync::{FrameSync, SyncConfig};
@@ -73,19 +73,31 @@ fn bench_worker(c: &mut Criterion) {
     let set = FrameSet {
         index: 0,
         timestamp_ns: 0,
-        frames: streams.iter_mut().map(|s| s.next_frame().unwrap()).collect(),
+        frames: streams
+            .iter_mut()
+            .map(|s| s.next_frame().unwrap())
+            .collect(),
     };
     let backgrounds = (0..cameras.len())
-        .map(|i| Background::from_plate(cameras[i].name.clone(), renderer.clean_plate(i, stage.seed)))
+        .map(|i| {
+            Background::from_plate(cameras[i].name.clone(), renderer.clean_plate(i, stage.seed))
+        })
         .collect();
-    let worker = FrameWorker::new(&ProcessOptions::default(), cameras, backgrounds, stage.volume, None)
-        .expect("stages");
+    let worker = FrameWorker::new(
+        &ProcessOptions::default(),
+        cameras,
+        backgrounds,
+        stage.volume,
+        None,
+    )
+    .expect("stages");
     let mut g = c.benchmark_group("live");
     g.sample_size(10);
     g.throughput(Throughput::Elements(1));
-    g.bench_function("worker: one 20x640x480 frame set, segment+carve+surface", |b| {
-        b.iter(|| black_box(worker.process(&set).expect("processes")))
-    });
+    g.bench_function(
+        "worker: one 20x640x480 frame set, segment+carve+surface",
+        |b| b.iter(|| black_box(worker.process(&set).expect("processes"))),
+    );
     g.finish();
 }
 

@@ -82,7 +82,7 @@ pub struct CaptureArgs {
     #[arg(long, default_value_t = 2)]
     workers: usize,
     /// Frame sets the ring buffer holds (drop-oldest beyond, when paced).
-    #[arg(long, default_value_t = 4)]
+    #[arg(long, default_value_t = 2)]
     ring: usize,
     /// Print the final status as JSON to this file too.
     #[arg(long, value_name = "FILE")]
@@ -103,7 +103,11 @@ enum Injection {
 }
 
 fn parse_injection(s: &str) -> Result<Injection> {
-    let bad = || anyhow::anyhow!("--inject {s:?}: expected end:CAM@N, wrong-size:CAM@N, backwards:CAM@N or disk-full@N");
+    let bad = || {
+        anyhow::anyhow!(
+            "--inject {s:?}: expected end:CAM@N, wrong-size:CAM@N, backwards:CAM@N or disk-full@N"
+        )
+    };
     if let Some(n) = s.strip_prefix("disk-full@") {
         return Ok(Injection::DiskFull(n.parse().map_err(|_| bad())?));
     }
@@ -133,7 +137,10 @@ fn prepare_synthetic(args: &CaptureArgs, kind: CreatureKind) -> Result<Prepared>
         bail!("--cameras must be between 2 and 64 (got {})", args.cameras);
     }
     if !(args.fps > 0.0 && args.fps.is_finite() && args.fps <= 1000.0) {
-        bail!("--fps must be a positive number up to 1000 (got {})", args.fps);
+        bail!(
+            "--fps must be a positive number up to 1000 (got {})",
+            args.fps
+        );
     }
     if args.loop_frames == 0 {
         bail!("--loop-frames must be at least 1");
@@ -163,7 +170,9 @@ fn prepare_synthetic(args: &CaptureArgs, kind: CreatureKind) -> Result<Prepared>
         t.elapsed().as_secs_f64()
     );
     let backgrounds = (0..cameras.len())
-        .map(|c| Background::from_plate(cameras[c].name.clone(), renderer.clean_plate(c, stage.seed)))
+        .map(|c| {
+            Background::from_plate(cameras[c].name.clone(), renderer.clean_plate(c, stage.seed))
+        })
         .collect();
     Ok(Prepared {
         calibration: Calibration {
@@ -257,29 +266,37 @@ pub fn capture(args: CaptureArgs, quiet: bool) -> Result<()> {
         .map(|s| parse_injection(s))
         .collect::<Result<_>>()?;
     let mut prepared = match (&args.replay, args.synthetic) {
-        (Some(dir), None) => prepare_replay(&args, dir)
-            .with_context(|| format!("replaying {}", dir.display()))?,
+        (Some(dir), None) => {
+            prepare_replay(&args, dir).with_context(|| format!("replaying {}", dir.display()))?
+        }
         (None, Some(kind)) => prepare_synthetic(&args, kind)?,
         _ => bail!("give --replay SESSION or --synthetic CREATURE"),
     };
     let mut disk_full = None;
+    let rig = &mut prepared.rig;
+    let mut faults: Vec<Option<Fault>> = vec![None; rig.cameras.len()];
     for inj in injections {
         match inj {
             Injection::DiskFull(n) => disk_full = Some(n),
             Injection::Camera(cam, fault) => {
-                let rig = &mut prepared.rig;
                 let c = rig
                     .cameras
                     .iter()
                     .position(|c| c.name == cam)
                     .or_else(|| cam.parse::<usize>().ok().filter(|&c| c < rig.cameras.len()))
                     .ok_or_else(|| anyhow::anyhow!("--inject: no camera {cam:?}"))?;
-                let placeholder: Box<dyn CameraStream> = Box::new(Ended(cam.clone()));
-                let inner = std::mem::replace(&mut rig.streams[c], placeholder);
-                rig.streams[c] = Box::new(FaultyStream::new(inner, fault));
+                faults[c] = Some(fault);
             }
         }
     }
+    rig.streams = std::mem::take(&mut rig.streams)
+        .into_iter()
+        .zip(faults)
+        .map(|(stream, fault)| match fault {
+            Some(f) => Box::new(FaultyStream::new(stream, f)) as Box<dyn CameraStream>,
+            None => stream,
+        })
+        .collect();
 
     let recorder = match &args.record {
         Some(dir) => {
@@ -415,18 +432,4 @@ pub fn capture(args: CaptureArgs, quiet: bool) -> Result<()> {
         None => {}
     }
     Ok(())
-}
-
-/// A stream that has ended (stands in while a stream is being wrapped).
-struct Ended(String);
-
-impl CameraStream for Ended {
-    fn name(&self) -> &str {
-        &self.0
-    }
-    fn next_frame(
-        &mut self,
-    ) -> Result<Option<vocap::source::CameraFrame>, vocap::source::SourceError> {
-        Ok(None)
-    }
 }

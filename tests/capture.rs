@@ -229,16 +229,32 @@ fn synthetic_capture_serves_a_status_that_advances_and_stops_on_request() {
     });
     let (code, metrics) = request(r.addr, "GET /metrics HTTP/1.1\r\n\r\n");
     assert_eq!(code, 200);
-    assert!(metrics.contains("vocap_frames_processed_total "), "{metrics}");
-    assert!(metrics.contains("vocap_camera_fps{camera=\"cam00\"}"), "{metrics}");
-    for line in metrics.lines().filter(|l| !l.starts_with('#') && !l.is_empty()) {
+    assert!(
+        metrics.contains("vocap_frames_processed_total "),
+        "{metrics}"
+    );
+    assert!(
+        metrics.contains("vocap_camera_fps{camera=\"cam00\"}"),
+        "{metrics}"
+    );
+    for line in metrics
+        .lines()
+        .filter(|l| !l.starts_with('#') && !l.is_empty())
+    {
         assert!(line.starts_with("vocap_"), "unprefixed metric {line}");
     }
-    assert_eq!(post(r.addr, "/session/start", None), 409, "one session per process");
+    assert_eq!(
+        post(r.addr, "/session/start", None),
+        409,
+        "one session per process"
+    );
     assert_eq!(post(r.addr, "/session/stop", None), 202);
     let (success, out, _) = r.wait();
     assert!(success);
-    assert!(out.contains("capture summary") && out.contains("cam03"), "{out}");
+    assert!(
+        out.contains("capture summary") && out.contains("cam03"),
+        "{out}"
+    );
 }
 
 #[test]
@@ -249,9 +265,15 @@ fn malformed_requests_get_4xx_and_the_service_keeps_going() {
     assert_eq!(request(r.addr, "GET /nope HTTP/1.1\r\n\r\n").0, 404);
     assert_eq!(request(r.addr, "DELETE /status HTTP/1.1\r\n\r\n").0, 405);
     assert_eq!(request(r.addr, "GET /session/stop HTTP/1.1\r\n\r\n").0, 405);
-    let huge = format!("GET /status HTTP/1.1\r\nX-Junk: {}\r\n\r\n", "x".repeat(1 << 17));
+    let huge = format!(
+        "GET /status HTTP/1.1\r\nX-Junk: {}\r\n\r\n",
+        "x".repeat(1 << 17)
+    );
     let code = request(r.addr, &huge).0;
-    assert!(code == 431 || code == 400 || code == 0, "oversized headers: {code}");
+    assert!(
+        code == 431 || code == 400 || code == 0,
+        "oversized headers: {code}"
+    );
     r.wait_for("frames processed after the junk", |s| {
         s["frames_processed"].as_u64().unwrap() >= 1
     });
@@ -304,7 +326,11 @@ fn a_camera_stream_ending_mid_session_is_reported_and_the_rest_go_on() {
     assert_eq!(gone["ended"], true);
     assert_eq!(gone["frames"], 10);
     assert_eq!(gone["missing"], 0, "an ended camera is not counted missing");
-    assert_eq!(camera(&s, "cam00")["frames"], 40, "the others deliver every frame");
+    assert_eq!(
+        camera(&s, "cam00")["frames"],
+        40,
+        "the others deliver every frame"
+    );
     assert!(s["frames_processed"].as_u64().unwrap() >= 30, "{s}");
 }
 
@@ -314,7 +340,10 @@ fn wrong_size_frames_are_reported_skipped_and_the_session_goes_on() {
     let bad = camera(&s, "cam02");
     assert_eq!(bad["bad_frames"], 35, "{bad}");
     let error = bad["last_error"].as_str().unwrap();
-    assert!(error.contains("cam02") && error.contains("80x60") && error.contains("160x120"), "{error}");
+    assert!(
+        error.contains("cam02") && error.contains("80x60") && error.contains("160x120"),
+        "{error}"
+    );
     assert_eq!(bad["frames"], 5, "only the right-size frames are delivered");
     assert!(s["frames_processed"].as_u64().unwrap() >= 30, "{s}");
 }
@@ -350,13 +379,23 @@ fn process_ok(dir: &Path, out: &Path) -> Value {
 fn kill_9_while_recording_leaves_a_session_that_inspects_and_processes() {
     let tmp = tempfile::tempdir().unwrap();
     let rec = tmp.path().join("rec");
-    let mut r = start(&[SMALL, &["--duration", "60", "--record", rec.to_str().unwrap()]].concat());
+    let mut r = start(
+        &[
+            SMALL,
+            &["--duration", "60", "--record", rec.to_str().unwrap()],
+        ]
+        .concat(),
+    );
     r.wait_for("frames recorded", |s| {
         s["recording"]["frames_written"].as_u64().unwrap_or(0) >= 40
     });
     r.child.kill().unwrap(); // SIGKILL
     r.child.wait().unwrap();
-    assert_eq!(manifest_frames(&rec), None, "not finalized: the count is the files'");
+    assert_eq!(
+        manifest_frames(&rec),
+        None,
+        "not finalized: the count is the files'"
+    );
     let inspect = ok(&run(&["inspect", rec.to_str().unwrap()]));
     assert!(inspect.contains("cam00"), "{inspect}");
     let report = process_ok(&rec, &tmp.path().join("out"));
@@ -367,22 +406,41 @@ fn kill_9_while_recording_leaves_a_session_that_inspects_and_processes() {
 fn sigint_while_recording_finalizes_a_session_that_replays() {
     let tmp = tempfile::tempdir().unwrap();
     let rec = tmp.path().join("rec");
-    let r = start(&[SMALL, &["--duration", "60", "--record", rec.to_str().unwrap()]].concat());
+    let r = start(
+        &[
+            SMALL,
+            &["--duration", "60", "--record", rec.to_str().unwrap()],
+        ]
+        .concat(),
+    );
     r.wait_for("frames recorded", |s| {
         s["recording"]["frames_written"].as_u64().unwrap_or(0) >= 24
     });
     let pid = r.child.id().to_string();
-    assert!(Command::new("kill").args(["-INT", &pid]).status().unwrap().success());
+    assert!(
+        Command::new("kill")
+            .args(["-INT", &pid])
+            .status()
+            .unwrap()
+            .success()
+    );
     let (success, out, err) = r.wait();
     assert!(success, "{out}\n{err}");
     assert!(err.contains("interrupted (SIGINT)"), "{err}");
-    assert!(out.contains("recorded") && out.contains("capture summary"), "{out}");
+    assert!(
+        out.contains("recorded") && out.contains("capture summary"),
+        "{out}"
+    );
     let frames = manifest_frames(&rec).expect("finalized: session.toml has frames");
     assert!(frames >= 6, "{frames}");
     let ts = std::fs::read_to_string(rec.join("timestamps.csv")).unwrap();
     assert!(ts.starts_with("camera,frame,timestamp_ns,sequence\n"));
     assert!(ts.lines().count() > 24);
-    assert!(!walk(&rec).iter().any(|p| p.to_string_lossy().ends_with(".partial")));
+    assert!(
+        !walk(&rec)
+            .iter()
+            .any(|p| p.to_string_lossy().ends_with(".partial"))
+    );
     // The recording replays through the very same service.
     let json = tmp.path().join("replay.json");
     let replay = ok(&run(&[
@@ -422,8 +480,14 @@ fn a_full_disk_stops_recording_with_a_clear_message_and_keeps_earlier_frames() {
     args.extend_from_slice(&["--frames", "30", "--record", rec.to_str().unwrap()]);
     args.extend_from_slice(&["--inject", "disk-full@20"]);
     let (success, out, err) = start(&args).wait();
-    assert!(success, "capture goes on without the recording: {out}\n{err}");
-    assert!(err.contains("recording stopped early") && err.contains("os error 28"), "{err}");
+    assert!(
+        success,
+        "capture goes on without the recording: {out}\n{err}"
+    );
+    assert!(
+        err.contains("recording stopped early") && err.contains("os error 28"),
+        "{err}"
+    );
     let frames = walk(&rec.join("frames"))
         .into_iter()
         .filter(|p| p.extension().is_some_and(|e| e == "png"))
@@ -464,7 +528,10 @@ fn replay_at_4x_realtime_stays_bounded_counts_every_set_and_answers() {
             break; // the service has just stopped
         }
         let s: Value = serde_json::from_str(&body).unwrap();
-        assert!(s["queue"]["depth"].as_u64() <= s["queue"]["capacity"].as_u64(), "{s}");
+        assert!(
+            s["queue"]["depth"].as_u64() <= s["queue"]["capacity"].as_u64(),
+            "{s}"
+        );
         answered += 1;
         std::thread::sleep(Duration::from_millis(100));
     }
@@ -478,7 +545,12 @@ fn replay_at_4x_realtime_stays_bounded_counts_every_set_and_answers() {
         n(&s["frame_sets"]),
         "every frame set is processed, skipped or counted as dropped: {s}"
     );
-    let delivered: u64 = s["cameras"].as_array().unwrap().iter().map(|c| n(&c["frames"])).sum();
+    let delivered: u64 = s["cameras"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| n(&c["frames"]))
+        .sum();
     assert_eq!(delivered, 4 * 90, "every recorded frame was delivered");
     assert!(out.contains("ring dropped"), "{out}");
 }

@@ -6,7 +6,11 @@
 //! - `POST /session/stop`: stop the session (as SIGINT: the queued frame
 //!   sets are processed, the recording finalized), answers 202;
 //! - `POST /session/start`: 409 while a session runs (the service runs one
-//!   session per process; start another `vocap capture`).
+//!   session per process; start another `vocap capture`);
+//! - `GET /`: a status page (per-camera fps, drops and skew, latency
+//!   percentiles; refreshed every second from `/status`), served from the
+//!   binary itself (no CDN: the rig is often offline). The WebGL view of
+//!   the mesh and Spine comes with the live page of issue 7.
 //!
 //! Binding a non-loopback address needs a token; with one, the control
 //! endpoints (`POST`) demand `Authorization: Bearer <token>` (401 without).
@@ -146,8 +150,12 @@ pub fn serve(
     })
 }
 
+/// The status page, compiled into the binary.
+const INDEX_HTML: &str = include_str!("page/index.html");
+
 fn router(state: AppState) -> Router {
     Router::new()
+        .route("/", get(index))
         .route("/status", get(status))
         .route("/metrics", get(metrics))
         .route("/session/start", post(session_start))
@@ -163,8 +171,16 @@ fn json_error(code: StatusCode, message: &str) -> Response {
 async fn not_found() -> Response {
     json_error(
         StatusCode::NOT_FOUND,
-        "no such endpoint: GET /status, GET /metrics, POST /session/start, POST /session/stop",
+        "no such endpoint: GET /, GET /status, GET /metrics, POST /session/start, POST /session/stop",
     )
+}
+
+async fn index() -> Response {
+    (
+        [(header::CONTENT_TYPE, "text/html; charset=utf-8")],
+        INDEX_HTML,
+    )
+        .into_response()
 }
 
 async fn status(State(app): State<AppState>) -> Response {
@@ -173,7 +189,10 @@ async fn status(State(app): State<AppState>) -> Response {
 
 async fn metrics(State(app): State<AppState>) -> Response {
     (
-        [(header::CONTENT_TYPE, "text/plain; version=0.0.4; charset=utf-8")],
+        [(
+            header::CONTENT_TYPE,
+            "text/plain; version=0.0.4; charset=utf-8",
+        )],
         app.handle.status().prometheus(),
     )
         .into_response()
@@ -192,8 +211,7 @@ fn authorize(app: &AppState, headers: &HeaderMap) -> Result<(), Response> {
     // Compare without an early exit on the first differing byte.
     let ok = given.is_some_and(|g| {
         g.len() == token.len()
-            && g
-                .bytes()
+            && g.bytes()
                 .zip(token.bytes())
                 .fold(0u8, |acc, (a, b)| acc | (a ^ b))
                 == 0
@@ -252,6 +270,9 @@ mod tests {
         assert!(check_listen(open, Some("s3cret")).is_ok());
         assert!(check_listen(local, None).is_ok());
         assert!(check_listen("[::1]:1".parse().unwrap(), None).is_ok());
-        assert!(matches!(check_listen(local, Some("")), Err(HttpError::EmptyToken)));
+        assert!(matches!(
+            check_listen(local, Some("")),
+            Err(HttpError::EmptyToken)
+        ));
     }
 }

@@ -18,10 +18,10 @@
 //! inject a full disk.
 
 use crate::segment::Background;
-use crate::session::{
-    Calibration, SessionError, SessionManifest, SessionWriter, TIMESTAMPS_FILE, MANIFEST_FILE,
-};
 use crate::session::timestamps::TIMESTAMPS_HEADER;
+use crate::session::{
+    Calibration, MANIFEST_FILE, SessionError, SessionManifest, SessionWriter, TIMESTAMPS_FILE,
+};
 use crate::source::CameraFrame;
 use crossbeam_channel::{Receiver, Sender, TrySendError, bounded};
 use image::codecs::png::{CompressionType, FilterType, PngEncoder};
@@ -379,8 +379,9 @@ fn write_loop(rx: &Receiver<Job>, shared: &Shared, writer: &SessionWriter, sink:
             };
             let (w, h) = f.image.dimensions();
             let mut bytes = Vec::with_capacity(f.image.as_raw().len() / 2);
-            let encoded = PngEncoder::new_with_quality(&mut bytes, CompressionType::Fast, FilterType::Sub)
-                .write_image(f.image.as_raw(), w, h, ExtendedColorType::Rgb8);
+            let encoded =
+                PngEncoder::new_with_quality(&mut bytes, CompressionType::Fast, FilterType::Sub)
+                    .write_image(f.image.as_raw(), w, h, ExtendedColorType::Rgb8);
             if let Err(e) = encoded {
                 shared.fail(format!("{}: cannot encode: {e}", path.display()));
                 continue;

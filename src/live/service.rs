@@ -57,7 +57,8 @@ pub struct ServiceConfig {
     pub skeleton: Option<Skeletonizer>,
     /// How capture threads pace recorded footage.
     pub pacing: Pacing,
-    /// Frame sets the ring buffer holds (default 4).
+    /// Frame sets the ring buffer holds (default 2: under overload a set
+    /// waits at most two sets' processing time, keeping latency low).
     pub ring_capacity: usize,
     /// Worker threads taking frame sets from the ring (default 2; the
     /// stages use rayon's pool inside).
@@ -70,7 +71,7 @@ impl Default for ServiceConfig {
             stages: ProcessOptions::default(),
             skeleton: None,
             pacing: Pacing::Speed(1.0),
-            ring_capacity: 4,
+            ring_capacity: 2,
             workers: 2,
         }
     }
@@ -217,7 +218,11 @@ impl Shared {
             .zip(&s.sync)
             .map(|(c, y)| CameraStatus {
                 name: c.name.clone(),
-                fps: if c.ended { 0.0 } else { c.rate.rate(now, self.start) },
+                fps: if c.ended {
+                    0.0
+                } else {
+                    c.rate.rate(now, self.start)
+                },
                 frames: c.frames,
                 drops: y.late + y.missing + c.overflow + c.bad + c.gaps,
                 late: y.late,
@@ -498,10 +503,15 @@ impl Capture {
         let c = self.index;
         let mut counter = 0usize;
         let mut errors = 0usize;
+        // Whether the stream ended by itself (not by a stop request).
+        let mut ended = false;
         while !self.shared.stop.load(Ordering::Relaxed) {
             let mut frame = match stream.next_frame() {
                 Ok(Some(f)) => f,
-                Ok(None) => break,
+                Ok(None) => {
+                    ended = true;
+                    break;
+                }
                 Err(e) => {
                     errors += 1;
                     let mut s = self.shared.lock();
@@ -514,6 +524,7 @@ impl Capture {
                             "camera {}: {errors} bad frames in a row; giving it up",
                             self.camera.name
                         );
+                        ended = true;
                         break;
                     }
                     continue;
@@ -568,10 +579,15 @@ impl Capture {
                 break;
             }
         }
-        self.shared.lock().capture[c].ended = true;
+        if ended {
+            self.shared.lock().capture[c].ended = true;
+            tracing::info!(
+                "camera {}: stream ended after {counter} frames; the session goes on without it",
+                self.camera.name
+            );
+        }
         let _ = self.tx.send(Delivery::End(c));
         self.shared.running_captures.fetch_sub(1, Ordering::SeqCst);
-        tracing::debug!("camera {}: capture ended after {counter} frames", self.camera.name);
     }
 }
 
@@ -653,7 +669,8 @@ fn run_worker(rx: &Receiver<SyncedSet>, worker: &FrameWorker, shared: &Shared) {
                     s.tips = Some(t);
                     *s.tip_histogram.entry(t).or_insert(0) += 1;
                 }
-                s.end_to_end.add(ms(done.saturating_duration_since(synced.captured)));
+                s.end_to_end
+                    .add(ms(done.saturating_duration_since(synced.captured)));
             }
             Err(e) => {
                 s.skipped += 1;

@@ -99,7 +99,10 @@ impl RateMeter {
             .iter()
             .filter(|&&a| now.saturating_duration_since(a) <= RATE_WINDOW)
             .count();
-        let span = now.saturating_duration_since(start).min(RATE_WINDOW).as_secs_f64();
+        let span = now
+            .saturating_duration_since(start)
+            .min(RATE_WINDOW)
+            .as_secs_f64();
         if span <= 0.0 { 0.0 } else { n as f64 / span }
     }
 }
@@ -217,12 +220,17 @@ pub struct LiveStatus {
 }
 
 fn metric(out: &mut String, name: &str, kind: &str, help: &str) {
-    let _ = writeln!(out, "# HELP vocap_{name} {help}\n# TYPE vocap_{name} {kind}");
+    let _ = writeln!(
+        out,
+        "# HELP vocap_{name} {help}\n# TYPE vocap_{name} {kind}"
+    );
 }
 
 /// Escape a Prometheus label value.
 fn label(v: &str) -> String {
-    v.replace('\\', "\\\\").replace('"', "\\\"").replace('\n', "\\n")
+    v.replace('\\', "\\\\")
+        .replace('"', "\\\"")
+        .replace('\n', "\\n")
 }
 
 impl LiveStatus {
@@ -230,33 +238,93 @@ impl LiveStatus {
     /// named `vocap_*`.
     pub fn prometheus(&self) -> String {
         let mut o = String::new();
-        metric(&mut o, "uptime_seconds", "gauge", "Seconds since capture started.");
+        metric(
+            &mut o,
+            "uptime_seconds",
+            "gauge",
+            "Seconds since capture started.",
+        );
         let _ = writeln!(o, "vocap_uptime_seconds {}", self.uptime_s);
-        metric(&mut o, "frame_sets_total", "counter", "Frame sets assembled by sync.");
+        metric(
+            &mut o,
+            "frame_sets_total",
+            "counter",
+            "Frame sets assembled by sync.",
+        );
         let _ = writeln!(o, "vocap_frame_sets_total {}", self.frame_sets);
-        metric(&mut o, "frames_processed_total", "counter", "Frame sets through every stage.");
+        metric(
+            &mut o,
+            "frames_processed_total",
+            "counter",
+            "Frame sets through every stage.",
+        );
         let _ = writeln!(o, "vocap_frames_processed_total {}", self.frames_processed);
-        metric(&mut o, "frames_skipped_total", "counter", "Frame sets skipped.");
+        metric(
+            &mut o,
+            "frames_skipped_total",
+            "counter",
+            "Frame sets skipped.",
+        );
         let _ = writeln!(o, "vocap_frames_skipped_total {}", self.frames_skipped);
-        metric(&mut o, "throughput_fps", "gauge", "Frame sets processed per second (2 s window).");
+        metric(
+            &mut o,
+            "throughput_fps",
+            "gauge",
+            "Frame sets processed per second (2 s window).",
+        );
         let _ = writeln!(o, "vocap_throughput_fps {}", self.throughput_fps);
-        metric(&mut o, "queue_depth", "gauge", "Frame sets waiting for a worker.");
+        metric(
+            &mut o,
+            "queue_depth",
+            "gauge",
+            "Frame sets waiting for a worker.",
+        );
         let _ = writeln!(o, "vocap_queue_depth {}", self.queue.depth);
-        metric(&mut o, "queue_capacity", "gauge", "Capacity of the ring buffer.");
+        metric(
+            &mut o,
+            "queue_capacity",
+            "gauge",
+            "Capacity of the ring buffer.",
+        );
         let _ = writeln!(o, "vocap_queue_capacity {}", self.queue.capacity);
-        metric(&mut o, "queue_dropped_total", "counter", "Frame sets dropped by the full ring.");
+        metric(
+            &mut o,
+            "queue_dropped_total",
+            "counter",
+            "Frame sets dropped by the full ring.",
+        );
         let _ = writeln!(o, "vocap_queue_dropped_total {}", self.queue.dropped);
         let per_camera: [(&str, &str, &str, fn(&CameraStatus) -> f64); 6] = [
-            ("camera_fps", "gauge", "Frames per second delivered.", |c| c.fps),
-            ("camera_frames_total", "counter", "Frames delivered.", |c| c.frames as f64),
-            ("camera_drops_total", "counter", "Frames lost to processing.", |c| c.drops as f64),
-            ("camera_backwards_total", "counter", "Timestamps that went backwards.", |c| {
-                c.backwards as f64
+            ("camera_fps", "gauge", "Frames per second delivered.", |c| {
+                c.fps
             }),
-            ("camera_bad_frames_total", "counter", "Frames of the wrong size or unreadable.", |c| {
-                c.bad_frames as f64
+            ("camera_frames_total", "counter", "Frames delivered.", |c| {
+                c.frames as f64
             }),
-            ("camera_sync_skew_ms", "gauge", "Mean |timestamp - tick|, ms.", |c| c.sync_skew_ms),
+            (
+                "camera_drops_total",
+                "counter",
+                "Frames lost to processing.",
+                |c| c.drops as f64,
+            ),
+            (
+                "camera_backwards_total",
+                "counter",
+                "Timestamps that went backwards.",
+                |c| c.backwards as f64,
+            ),
+            (
+                "camera_bad_frames_total",
+                "counter",
+                "Frames of the wrong size or unreadable.",
+                |c| c.bad_frames as f64,
+            ),
+            (
+                "camera_sync_skew_ms",
+                "gauge",
+                "Mean |timestamp - tick|, ms.",
+                |c| c.sync_skew_ms,
+            ),
         ];
         for (name, kind, help, f) in per_camera {
             metric(&mut o, name, kind, help);
@@ -264,7 +332,12 @@ impl LiveStatus {
                 let _ = writeln!(o, "vocap_{name}{{camera=\"{}\"}} {}", label(&c.name), f(c));
             }
         }
-        metric(&mut o, "latency_ms", "gauge", "Per-stage latency percentiles, ms.");
+        metric(
+            &mut o,
+            "latency_ms",
+            "gauge",
+            "Per-stage latency percentiles, ms.",
+        );
         let stages = [
             ("segment", &self.latency_ms.segment),
             ("carve", &self.latency_ms.carve),
@@ -276,7 +349,10 @@ impl LiveStatus {
         for (stage, p) in stages {
             if let Some(p) = p {
                 for (q, v) in [("0.5", p.p50), ("0.95", p.p95), ("0.99", p.p99)] {
-                    let _ = writeln!(o, "vocap_latency_ms{{stage=\"{stage}\",quantile=\"{q}\"}} {v}");
+                    let _ = writeln!(
+                        o,
+                        "vocap_latency_ms{{stage=\"{stage}\",quantile=\"{q}\"}} {v}"
+                    );
                 }
             }
         }
@@ -289,9 +365,19 @@ impl LiveStatus {
             let _ = writeln!(o, "vocap_k {k}");
         }
         if let Some(r) = &self.recording {
-            metric(&mut o, "recorded_frames_total", "counter", "Frames written to the session.");
+            metric(
+                &mut o,
+                "recorded_frames_total",
+                "counter",
+                "Frames written to the session.",
+            );
             let _ = writeln!(o, "vocap_recorded_frames_total {}", r.frames_written);
-            metric(&mut o, "unrecorded_frames_total", "counter", "Frames not recorded.");
+            metric(
+                &mut o,
+                "unrecorded_frames_total",
+                "counter",
+                "Frames not recorded.",
+            );
             let _ = writeln!(o, "vocap_unrecorded_frames_total {}", r.unrecorded);
         }
         o

@@ -284,9 +284,16 @@ mod tests {
         let mut s = streams(Some(7));
         let frames: Vec<CameraFrame> = std::iter::from_fn(|| s[0].next_frame().unwrap()).collect();
         assert_eq!(frames.len(), 7);
-        assert!(Arc::ptr_eq(&frames[0].image, &frames[3].image), "a loop of 3");
+        assert!(
+            Arc::ptr_eq(&frames[0].image, &frames[3].image),
+            "a loop of 3"
+        );
         assert!(!Arc::ptr_eq(&frames[0].image, &frames[1].image));
-        assert!(frames.windows(2).all(|w| w[1].timestamp_ns > w[0].timestamp_ns));
+        assert!(
+            frames
+                .windows(2)
+                .all(|w| w[1].timestamp_ns > w[0].timestamp_ns)
+        );
         assert_eq!(frames[6].sequence, Some(6));
     }
 
@@ -298,8 +305,14 @@ mod tests {
         assert!(end.next_frame().unwrap().is_some());
         assert!(end.next_frame().unwrap().is_none(), "ended after 2");
         let mut small = FaultyStream::new(Box::new(s.next().unwrap()), Fault::WrongSizeFrom(1));
-        assert_eq!(small.next_frame().unwrap().unwrap().image.dimensions(), (40, 30));
-        assert_eq!(small.next_frame().unwrap().unwrap().image.dimensions(), (20, 15));
+        assert_eq!(
+            small.next_frame().unwrap().unwrap().image.dimensions(),
+            (40, 30)
+        );
+        assert_eq!(
+            small.next_frame().unwrap().unwrap().image.dimensions(),
+            (20, 15)
+        );
         let mut back = FaultyStream::new(Box::new(streams(None).remove(0)), Fault::BackwardsAt(40));
         let ts: Vec<u64> = (0..41)
             .map(|_| back.next_frame().unwrap().unwrap().timestamp_ns)

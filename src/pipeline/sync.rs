@@ -343,7 +343,12 @@ mod tests {
         let b = s.push(1, frame(T * 14 / 10), now, now);
         assert_eq!(b.len(), 1);
         assert_eq!(b[0].set.index, 1);
-        let ts: Vec<u64> = b[0].set.frames.iter().map(|f| f.as_ref().unwrap().timestamp_ns).collect();
+        let ts: Vec<u64> = b[0]
+            .set
+            .frames
+            .iter()
+            .map(|f| f.as_ref().unwrap().timestamp_ns)
+            .collect();
         assert_eq!(ts, vec![T * 6 / 10, T * 14 / 10]);
     }
 
@@ -353,14 +358,20 @@ mod tests {
         let t = Instant::now();
         s.push(0, frame(0), t, t);
         s.push(1, frame(0), t, t);
-        assert!(s.poll(t + Duration::from_millis(10)).is_empty(), "still waiting");
+        assert!(
+            s.poll(t + Duration::from_millis(10)).is_empty(),
+            "still waiting"
+        );
         let out = s.poll(t + Duration::from_millis(70));
         assert_eq!(out.len(), 1, "emitted at the deadline without camera 2");
         assert_eq!(out[0].set.present(), 2);
         assert!(out[0].set.frames[2].is_none());
         assert_eq!(s.stats()[2].missing, 1);
         // Its frame arriving now is late: counted, not processed.
-        assert!(s.push(2, frame(10), t, t + Duration::from_millis(80)).is_empty());
+        assert!(
+            s.push(2, frame(10), t, t + Duration::from_millis(80))
+                .is_empty()
+        );
         assert_eq!(s.stats()[2].late, 1);
     }
 

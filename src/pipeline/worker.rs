@@ -123,8 +123,8 @@ impl FrameWorker {
         }
         let carver = Carver::new(options.carve.clone(), cameras, volume)
             .map_err(|source| WorkerError::Carve { frame: 0, source })?;
-        let surfacer =
-            Surfacer::new(options.surface).map_err(|source| WorkerError::Surface { frame: 0, source })?;
+        let surfacer = Surfacer::new(options.surface)
+            .map_err(|source| WorkerError::Surface { frame: 0, source })?;
         Ok(Self {
             segmenter: Segmenter::new(options.segment.clone(), backgrounds),
             carver: Mutex::new(carver),
@@ -233,9 +233,18 @@ mod tests {
             ..StageConfig::default()
         };
         let cameras = stage_cameras(&stage).unwrap();
-        let err = FrameWorker::new(&ProcessOptions::default(), cameras, vec![], stage.volume, None)
-            .err()
-            .unwrap();
-        assert!(err.to_string().contains("0 backgrounds for 2 cameras"), "{err}");
+        let err = FrameWorker::new(
+            &ProcessOptions::default(),
+            cameras,
+            vec![],
+            stage.volume,
+            None,
+        )
+        .err()
+        .unwrap();
+        assert!(
+            err.to_string().contains("0 backgrounds for 2 cameras"),
+            "{err}"
+        );
     }
 }
