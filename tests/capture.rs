@@ -243,6 +243,13 @@ fn synthetic_capture_serves_a_status_that_advances_and_stops_on_request() {
     {
         assert!(line.starts_with("vocap_"), "unprefixed metric {line}");
     }
+    let (code, page) = request(r.addr, "GET / HTTP/1.1\r\n\r\n");
+    assert_eq!(code, 200);
+    assert!(page.contains("<title>vocap capture</title>") && page.contains("fetch(\"/status\""));
+    assert!(
+        !page.contains("http://") && !page.contains("https://"),
+        "no CDN: served offline"
+    );
     assert_eq!(
         post(r.addr, "/session/start", None),
         409,
