@@ -328,7 +328,7 @@ fn camera<'a>(status: &'a Value, name: &str) -> &'a Value {
 
 #[test]
 fn a_camera_stream_ending_mid_session_is_reported_and_the_rest_go_on() {
-    let s = capture_to_end(&["--frames", "40", "--inject", "end:cam01@10"]);
+    let s = capture_to_end(&["--frames", "40", "--ring", "64", "--inject", "end:cam01@10"]);
     let gone = camera(&s, "cam01");
     assert_eq!(gone["ended"], true);
     assert_eq!(gone["frames"], 10);
@@ -343,7 +343,7 @@ fn a_camera_stream_ending_mid_session_is_reported_and_the_rest_go_on() {
 
 #[test]
 fn wrong_size_frames_are_reported_skipped_and_the_session_goes_on() {
-    let s = capture_to_end(&["--frames", "40", "--inject", "wrong-size:cam02@5"]);
+    let s = capture_to_end(&["--frames", "40", "--ring", "64", "--inject", "wrong-size:cam02@5"]);
     let bad = camera(&s, "cam02");
     assert_eq!(bad["bad_frames"], 35, "{bad}");
     let error = bad["last_error"].as_str().unwrap();
@@ -357,7 +357,7 @@ fn wrong_size_frames_are_reported_skipped_and_the_session_goes_on() {
 
 #[test]
 fn timestamps_jumping_backwards_are_counted_and_capture_goes_on() {
-    let s = capture_to_end(&["--frames", "60", "--inject", "backwards:cam03@40"]);
+    let s = capture_to_end(&["--frames", "60", "--ring", "64", "--inject", "backwards:cam03@40"]);
     let cam = camera(&s, "cam03");
     assert!(cam["backwards"].as_u64().unwrap() >= 1, "{cam}");
     assert_eq!(cam["frames"], 60);

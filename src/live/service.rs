@@ -94,6 +94,9 @@ pub enum ServiceError {
     /// Fewer than two cameras: nothing can be carved.
     #[error("{0} camera(s): the capture needs at least 2")]
     TooFewCameras(usize),
+    /// A frame rate that is not a positive number.
+    #[error("frame rate {0} fps: must be a positive number")]
+    Fps(f64),
 }
 
 /// Per-camera counters kept by the capture threads.
@@ -319,6 +322,9 @@ impl CaptureService {
         if n < 2 {
             return Err(ServiceError::TooFewCameras(n));
         }
+        if !(rig.fps.is_finite() && rig.fps > 0.0) {
+            return Err(ServiceError::Fps(rig.fps));
+        }
         let worker = Arc::new(FrameWorker::new(
             &config.stages,
             rig.cameras.clone(),
@@ -392,6 +398,7 @@ impl CaptureService {
                     speed,
                     start_ns: rig.start_ns,
                     origin: start,
+                    period_ns: (1e9 / rig.fps).round() as u64,
                 };
                 std::thread::Builder::new()
                     .name(format!("vocap-capture-{c}"))
@@ -493,6 +500,8 @@ struct Capture {
     speed: f64,
     start_ns: u64,
     origin: Instant,
+    /// The nominal frame period, ns.
+    period_ns: u64,
 }
 
 /// Consecutive read errors after which a camera is given up.
@@ -505,6 +514,8 @@ impl Capture {
         let mut errors = 0usize;
         // Whether the stream ended by itself (not by a stop request).
         let mut ended = false;
+        let mut last_raw: Option<u64> = None;
+        let mut pace_offset = 0u64;
         while !self.shared.stop.load(Ordering::Relaxed) {
             let mut frame = match stream.next_frame() {
                 Ok(Some(f)) => f,
@@ -542,10 +553,19 @@ impl Capture {
                 continue;
             }
             counter += 1;
+            // Pace on a clock that never goes back: after a backward jump
+            // (counted by sync) keep one period per frame, as sync re-bases.
+            let raw = frame.timestamp_ns;
+            if let Some(last) = last_raw
+                && raw < last
+            {
+                pace_offset = (last + pace_offset + self.period_ns).saturating_sub(raw);
+            }
+            last_raw = Some(raw);
             if self.speed.is_finite() {
                 let due = self.origin
                     + Duration::from_secs_f64(
-                        frame.timestamp_ns.saturating_sub(self.start_ns) as f64 / 1e9 / self.speed,
+                        (raw + pace_offset).saturating_sub(self.start_ns) as f64 / 1e9 / self.speed,
                     );
                 let now = Instant::now();
                 if due > now {
