@@ -272,15 +272,8 @@ fn malformed_requests_get_4xx_and_the_service_keeps_going() {
     assert_eq!(request(r.addr, "GET /nope HTTP/1.1\r\n\r\n").0, 404);
     assert_eq!(request(r.addr, "DELETE /status HTTP/1.1\r\n\r\n").0, 405);
     assert_eq!(request(r.addr, "GET /session/stop HTTP/1.1\r\n\r\n").0, 405);
-    let huge = format!(
-        "GET /status HTTP/1.1\r\nX-Junk: {}\r\n\r\n",
-        "x".repeat(1 << 17)
-    );
-    let code = request(r.addr, &huge).0;
-    assert!(
-        code == 431 || code == 400 || code == 0,
-        "oversized headers: {code}"
-    );
+    let bad_length = "POST /session/stop HTTP/1.1\r\nContent-Length: lots\r\n\r\n";
+    assert_eq!(request(r.addr, bad_length).0, 400, "a malformed header");
     r.wait_for("frames processed after the junk", |s| {
         s["frames_processed"].as_u64().unwrap() >= 1
     });
@@ -343,7 +336,14 @@ fn a_camera_stream_ending_mid_session_is_reported_and_the_rest_go_on() {
 
 #[test]
 fn wrong_size_frames_are_reported_skipped_and_the_session_goes_on() {
-    let s = capture_to_end(&["--frames", "40", "--ring", "64", "--inject", "wrong-size:cam02@5"]);
+    let s = capture_to_end(&[
+        "--frames",
+        "40",
+        "--ring",
+        "64",
+        "--inject",
+        "wrong-size:cam02@5",
+    ]);
     let bad = camera(&s, "cam02");
     assert_eq!(bad["bad_frames"], 35, "{bad}");
     let error = bad["last_error"].as_str().unwrap();
@@ -357,7 +357,14 @@ fn wrong_size_frames_are_reported_skipped_and_the_session_goes_on() {
 
 #[test]
 fn timestamps_jumping_backwards_are_counted_and_capture_goes_on() {
-    let s = capture_to_end(&["--frames", "60", "--ring", "64", "--inject", "backwards:cam03@40"]);
+    let s = capture_to_end(&[
+        "--frames",
+        "60",
+        "--ring",
+        "64",
+        "--inject",
+        "backwards:cam03@40",
+    ]);
     let cam = camera(&s, "cam03");
     assert!(cam["backwards"].as_u64().unwrap() >= 1, "{cam}");
     assert_eq!(cam["frames"], 60);

@@ -423,7 +423,8 @@ mod tests {
         let t = Instant::now();
         s.push(0, frame(0), t, t);
         s.push(1, frame(T * 4 / 10), t, t); // tick 0 complete
-        s.push(0, frame(T + T / 3), t, t);
+        // Both in tick 1's window, in capture order: the second is nearer.
+        s.push(0, frame(T * 7 / 10), t, t);
         s.push(0, frame(T + T / 10), t, t);
         let out = s.push(1, frame(T), t, t);
         assert_eq!(out.len(), 1);
