@@ -219,6 +219,9 @@ pub struct LiveStatus {
     pub recording: Option<RecordingStatus>,
 }
 
+/// A per-camera metric: name, type, help, and how to read it.
+type CameraMetric = (&'static str, &'static str, &'static str, fn(&CameraStatus) -> f64);
+
 fn metric(out: &mut String, name: &str, kind: &str, help: &str) {
     let _ = writeln!(
         out,
@@ -294,7 +297,7 @@ impl LiveStatus {
             "Frame sets dropped by the full ring.",
         );
         let _ = writeln!(o, "vocap_queue_dropped_total {}", self.queue.dropped);
-        let per_camera: [(&str, &str, &str, fn(&CameraStatus) -> f64); 6] = [
+        let per_camera: [CameraMetric; 6] = [
             ("camera_fps", "gauge", "Frames per second delivered.", |c| {
                 c.fps
             }),
