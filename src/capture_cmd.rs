@@ -84,7 +84,7 @@ pub struct CaptureArgs {
     /// Frame sets the ring buffer holds (drop-oldest beyond, when paced).
     #[arg(long, default_value_t = 2)]
     ring: usize,
-    /// Print the final status as JSON to this file too.
+    /// Write the final status as JSON to this file.
     #[arg(long, value_name = "FILE")]
     status_json: Option<PathBuf>,
     /// Inject a fault (drills and tests): end:CAM@N (stream ends after N
@@ -259,6 +259,11 @@ pub fn capture(args: CaptureArgs, quiet: bool) -> Result<()> {
     }
     if args.frames == Some(0) {
         bail!("--frames must be at least 1");
+    }
+    if args.volume.exclude_inconsistent {
+        bail!(
+            "--exclude-inconsistent is for `vocap process`; capture does not exclude cameras yet"
+        );
     }
     let injections: Vec<Injection> = args
         .inject

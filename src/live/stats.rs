@@ -220,7 +220,12 @@ pub struct LiveStatus {
 }
 
 /// A per-camera metric: name, type, help, and how to read it.
-type CameraMetric = (&'static str, &'static str, &'static str, fn(&CameraStatus) -> f64);
+type CameraMetric = (
+    &'static str,
+    &'static str,
+    &'static str,
+    fn(&CameraStatus) -> f64,
+);
 
 fn metric(out: &mut String, name: &str, kind: &str, help: &str) {
     let _ = writeln!(
