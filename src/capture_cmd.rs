@@ -371,8 +371,15 @@ pub fn capture(args: CaptureArgs, quiet: bool) -> Result<()> {
     let interrupted = Arc::new(AtomicBool::new(false));
     {
         let flag = interrupted.clone();
-        ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst))
-            .context("installing the SIGINT handler")?;
+        ctrlc::set_handler(move || {
+            if flag.swap(true, Ordering::SeqCst) {
+                // A second SIGINT while finishing: give up at once. The
+                // recording is still a valid session (as after kill -9).
+                eprintln!("vocap capture: interrupted again; exiting without finishing");
+                std::process::exit(130);
+            }
+        })
+        .context("installing the SIGINT handler")?;
     }
     let started = Instant::now();
     let mut last_line = Instant::now();
