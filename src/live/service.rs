@@ -11,12 +11,14 @@
 //! has no clock to fall behind, so there capture waits for the workers and
 //! nothing is lost.
 
+mod threads;
+
 use super::recorder::{RecordStatus, Recorder};
 use super::stats::{
     CameraStatus, LatencyWindow, LiveStatus, QueueStatus, RateMeter, RecordingStatus,
     StageLatencies,
 };
-use super::stream::{CameraStream, Pacing, check_frame_size};
+use super::stream::{CameraStream, Pacing};
 use crate::geometry::{Aabb, Camera};
 use crate::pipeline::ProcessOptions;
 use crate::pipeline::ring::{Overload, RingCounters, ring};
@@ -25,12 +27,13 @@ use crate::pipeline::worker::{FrameWorker, WorkerError};
 use crate::segment::Background;
 use crate::skeleton::Skeletonizer;
 use crate::source::CameraFrame;
-use crossbeam_channel::{Receiver, RecvTimeoutError, Sender, TrySendError, bounded};
+use crossbeam_channel::{Receiver, bounded};
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
+use threads::{Capture, run_sync, run_worker};
 
 /// What the service captures from: the cameras, one stream each, and what
 /// the stages need to know about the rig.
@@ -290,6 +293,7 @@ impl Shared {
     }
 }
 
+/// What a capture thread hands to sync.
 enum Delivery {
     Frame(usize, CameraFrame, Instant),
     End(usize),
@@ -488,216 +492,4 @@ impl CaptureService {
         self.shared.lock().stopped = true;
         (self.shared.snapshot(), recording)
     }
-}
-
-/// One camera's capture thread.
-struct Capture {
-    index: usize,
-    camera: Camera,
-    tx: Sender<Delivery>,
-    shared: Arc<Shared>,
-    recorder: Option<Arc<Recorder>>,
-    speed: f64,
-    start_ns: u64,
-    origin: Instant,
-    /// The nominal frame period, ns.
-    period_ns: u64,
-}
-
-/// Consecutive read errors after which a camera is given up.
-const MAX_CONSECUTIVE_ERRORS: usize = 100;
-
-impl Capture {
-    fn run(self, mut stream: Box<dyn CameraStream>) {
-        let c = self.index;
-        let mut counter = 0usize;
-        let mut errors = 0usize;
-        // Whether the stream ended by itself (not by a stop request).
-        let mut ended = false;
-        let mut last_raw: Option<u64> = None;
-        let mut pace_offset = 0u64;
-        while !self.shared.stop.load(Ordering::Relaxed) {
-            let mut frame = match stream.next_frame() {
-                Ok(Some(f)) => f,
-                Ok(None) => {
-                    ended = true;
-                    break;
-                }
-                Err(e) => {
-                    errors += 1;
-                    let mut s = self.shared.lock();
-                    s.capture[c].bad += 1;
-                    s.capture[c].last_error = Some(e.to_string());
-                    drop(s);
-                    tracing::warn!("{e}");
-                    if errors >= MAX_CONSECUTIVE_ERRORS {
-                        tracing::error!(
-                            "camera {}: {errors} bad frames in a row; giving it up",
-                            self.camera.name
-                        );
-                        ended = true;
-                        break;
-                    }
-                    continue;
-                }
-            };
-            errors = 0;
-            frame.frame = counter;
-            if let Err(message) = check_frame_size(&self.camera, &frame) {
-                let mut s = self.shared.lock();
-                s.capture[c].bad += 1;
-                if s.capture[c].last_error.is_none() || s.capture[c].bad % 30 == 1 {
-                    tracing::warn!("{message}");
-                }
-                s.capture[c].last_error = Some(message);
-                continue;
-            }
-            counter += 1;
-            // Pace on a clock that never goes back: after a backward jump
-            // (counted by sync) keep one period per frame, as sync re-bases.
-            let raw = frame.timestamp_ns;
-            if let Some(last) = last_raw
-                && raw < last
-            {
-                pace_offset = (last + pace_offset + self.period_ns).saturating_sub(raw);
-            }
-            last_raw = Some(raw);
-            if self.speed.is_finite() {
-                let due = self.origin
-                    + Duration::from_secs_f64(
-                        (raw + pace_offset).saturating_sub(self.start_ns) as f64 / 1e9 / self.speed,
-                    );
-                let now = Instant::now();
-                if due > now {
-                    std::thread::sleep(due - now);
-                }
-            }
-            let captured = Instant::now();
-            {
-                let mut s = self.shared.lock();
-                let k = &mut s.capture[c];
-                k.frames += 1;
-                k.rate.tick(captured);
-                if let (Some(last), Some(seq)) = (k.last_sequence, frame.sequence)
-                    && seq > last + 1
-                {
-                    k.gaps += seq - last - 1;
-                }
-                k.last_sequence = frame.sequence.or(k.last_sequence);
-            }
-            if let Some(r) = &self.recorder {
-                r.offer(c, &frame);
-            }
-            let delivery = Delivery::Frame(c, frame, captured);
-            if self.speed.is_finite() {
-                match self.tx.try_send(delivery) {
-                    Ok(()) => {}
-                    Err(TrySendError::Full(_)) => self.shared.lock().capture[c].overflow += 1,
-                    Err(TrySendError::Disconnected(_)) => break,
-                }
-            } else if self.tx.send(delivery).is_err() {
-                break;
-            }
-        }
-        if ended {
-            self.shared.lock().capture[c].ended = true;
-            tracing::info!(
-                "camera {}: stream ended after {counter} frames; the session goes on without it",
-                self.camera.name
-            );
-        }
-        let _ = self.tx.send(Delivery::End(c));
-        self.shared.running_captures.fetch_sub(1, Ordering::SeqCst);
-    }
-}
-
-fn run_sync(
-    rx: Receiver<Delivery>,
-    mut sync: FrameSync,
-    ring: crate::pipeline::ring::RingProducer<SyncedSet>,
-    shared: &Shared,
-) {
-    let forward = |sets: Vec<SyncedSet>, sync: &FrameSync| {
-        if sets.is_empty() {
-            return;
-        }
-        {
-            let mut s = shared.lock();
-            s.sync = sync.stats();
-            s.frame_sets = sync.emitted();
-            if let Some(last) = sets.last() {
-                s.last_spread_ns = last.spread_ns;
-            }
-        }
-        for set in sets {
-            ring.push(set);
-        }
-    };
-    loop {
-        match rx.recv_timeout(Duration::from_millis(5)) {
-            Ok(Delivery::Frame(c, frame, captured)) => {
-                let sets = sync.push(c, frame, captured, Instant::now());
-                forward(sets, &sync);
-            }
-            Ok(Delivery::End(c)) => {
-                let sets = sync.end_camera(c, Instant::now());
-                forward(sets, &sync);
-                shared.lock().sync = sync.stats();
-            }
-            Err(RecvTimeoutError::Timeout) => {
-                let sets = sync.poll(Instant::now());
-                forward(sets, &sync);
-            }
-            Err(RecvTimeoutError::Disconnected) => break,
-        }
-    }
-    let sets = sync.finish(Instant::now());
-    forward(sets, &sync);
-    shared.lock().sync = sync.stats();
-    // Dropping the ring's producer lets the workers drain and stop.
-}
-
-fn ms(d: Duration) -> f64 {
-    d.as_secs_f64() * 1e3
-}
-
-fn run_worker(rx: &Receiver<SyncedSet>, worker: &FrameWorker, shared: &Shared) {
-    for synced in rx.iter() {
-        let started = Instant::now();
-        let queue_ms = ms(started.saturating_duration_since(synced.assembled));
-        if synced.set.present() < 2 {
-            let mut s = shared.lock();
-            s.skipped += 1;
-            s.queue.add(queue_ms);
-            continue;
-        }
-        let result = worker.process(&synced.set);
-        let done = Instant::now();
-        let mut s = shared.lock();
-        s.queue.add(queue_ms);
-        match result {
-            Ok(out) => {
-                s.processed += 1;
-                s.first_done.get_or_insert(done);
-                s.last_done = Some(done);
-                s.throughput.tick(done);
-                s.segment.add(out.times.segment_s * 1e3);
-                s.carve.add(out.times.carve_s * 1e3);
-                s.surface.add(out.times.surface_s * 1e3);
-                if let Some(t) = out.tips {
-                    s.skeleton.add(out.times.skeleton_s * 1e3);
-                    s.tips = Some(t);
-                    *s.tip_histogram.entry(t).or_insert(0) += 1;
-                }
-                s.end_to_end
-                    .add(ms(done.saturating_duration_since(synced.captured)));
-            }
-            Err(e) => {
-                s.skipped += 1;
-                tracing::warn!("{e}");
-                s.last_error = Some(e.to_string());
-            }
-        }
-    }
-    shared.running_workers.fetch_sub(1, Ordering::SeqCst);
 }
