@@ -22,12 +22,16 @@
 //! - [`spine`]: the Spine over time: tip correspondence, the single graph G,
 //!   resampled limbs, `spine.json`.
 //! - [`export`]: the Spine for other tools (BVH, TRC).
-//! - [`pipeline`]: the stages wired together (offline `vocap process`).
+//! - [`pipeline`]: the stages wired together (offline `vocap process`; sync,
+//!   ring buffer and per-frame worker for live capture).
+//! - [`live`]: the live capture service (`vocap capture`): capture threads,
+//!   recording, status and the HTTP API.
 
 pub mod calib;
 pub mod export;
 pub mod carve;
 pub mod geometry;
+pub mod live;
 pub mod pipeline;
 pub mod segment;
 pub mod session;

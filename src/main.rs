@@ -2,6 +2,7 @@
 //! stage lives in the library.
 
 mod calibrate_cmd;
+mod capture_cmd;
 
 use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand};
@@ -55,6 +56,10 @@ enum Command {
     /// Calibrate the cameras from a session's footage (wand: bundle
     /// adjustment of a two-marker wand waved through the volume).
     Calibrate(calibrate_cmd::CalibrateArgs),
+    /// Run the live service on a replayed session or the synthetic stage:
+    /// per-camera capture threads, sync, workers, optional recording, HTTP
+    /// status (GET /status, /metrics); a summary table when it stops.
+    Capture(Box<capture_cmd::CaptureArgs>),
 }
 
 /// What the synthetic stage renders (shared by `demo` and `synth`).
@@ -262,6 +267,7 @@ fn main() {
         Command::Skeleton(args) => skeleton(&args),
         Command::Inspect(args) => inspect(&args.session),
         Command::Calibrate(args) => calibrate_cmd::run(args, cli.quiet),
+        Command::Capture(args) => capture_cmd::capture(*args, cli.quiet),
     };
     if let Err(e) = result {
         eprintln!("error: {}", one_line(&e));

@@ -7,6 +7,9 @@
 pub mod offline;
 pub mod report;
 pub mod skeleton_file;
+pub mod ring;
+pub mod sync;
+pub mod worker;
 
 pub use offline::{PipelineError, ProcessOptions, process_session};
 pub use report::{FrameReport, FrameSkeletonReport, ProcessReport, SkippedFrame, StageTimes};
