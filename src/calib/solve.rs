@@ -67,7 +67,8 @@ pub struct WandOptions {
     /// Levenberg-Marquardt iteration limit per round. Default 100.
     pub max_iterations: usize,
     /// Stop when an accepted step lowers the cost by less than this
-    /// fraction. Default 1e-8 (tighter changes no figure of the synthetic stage at 0.3 px noise, only adds iterations).
+    /// fraction. Default 1e-8 (tighter changes no figure of the synthetic
+    /// stage at 0.3 px noise, it only adds iterations).
     pub tolerance: f64,
     /// Decide each detection's marker order against the current estimate
     /// (tolerates detectors that swap the two markers now and then).
