@@ -84,6 +84,11 @@ pub struct CaptureArgs {
     /// Frame sets the ring buffer holds (drop-oldest beyond, when paced).
     #[arg(long, default_value_t = 2)]
     ring: usize,
+    /// Longest wait of sync for a set's late cameras, milliseconds
+    /// (default: two frame periods when paced, 2000 unpaced); raise it for
+    /// replay whose decoding lags.
+    #[arg(long, value_name = "MS")]
+    sync_wait: Option<u64>,
     /// Write the final status as JSON to this file.
     #[arg(long, value_name = "FILE")]
     status_json: Option<PathBuf>,
@@ -351,6 +356,7 @@ pub fn capture(args: CaptureArgs, quiet: bool) -> Result<()> {
         pacing: prepared.pacing,
         ring_capacity: args.ring,
         workers: args.workers,
+        sync_wait: args.sync_wait.map(Duration::from_millis),
     };
     let cameras = prepared.rig.cameras.len();
     let service = CaptureService::start(prepared.rig, config, recorder)?;

@@ -66,6 +66,11 @@ pub struct ServiceConfig {
     /// Worker threads taking frame sets from the ring (default 2; the
     /// stages use rayon's pool inside).
     pub workers: usize,
+    /// Longest wall-clock wait of sync for a set's missing cameras; `None`
+    /// (default): two frame periods of wall time when paced (at least
+    /// 20 ms), 2 s unpaced. Replay that decodes on the capture threads may
+    /// need more than a live camera.
+    pub sync_wait: Option<Duration>,
 }
 
 impl Default for ServiceConfig {
@@ -76,6 +81,7 @@ impl Default for ServiceConfig {
             pacing: Pacing::Speed(1.0),
             ring_capacity: 2,
             workers: 2,
+            sync_wait: None,
         }
     }
 }
@@ -413,7 +419,9 @@ impl CaptureService {
         drop(tx);
         drop(recorder);
 
-        let max_wait = if speed.is_finite() {
+        let max_wait = if let Some(w) = config.sync_wait {
+            w
+        } else if speed.is_finite() {
             // Two frame periods of wall time, at least 20 ms of slack.
             Duration::from_secs_f64((2.0 / rig.fps / speed).max(0.02))
         } else {
