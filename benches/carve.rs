@@ -5,7 +5,9 @@
 //! summed-area tables, lookup tables at the leaves) with the
 //! straightforward per-voxel carving (`Carver::process_per_voxel`:
 //! `Camera::project` of every voxel centre in every camera) on the same
-//! input. The target is ~10-15 ms per frame on 2 cores for the
+//! input; and the bounding volume from the cameras' 2D-bbox frusta
+//! (`Carver::bounding_volume`, the default) with the face search it
+//! replaced (`Carver::bounding_volume_by_search`). The target is ~10-15 ms per frame on 2 cores for the
 //! hierarchical carver (>= 30 frame sets/s for the whole reconstruction).
 //!
 //! Run: `cargo bench --bench carve`.
@@ -44,6 +46,15 @@ fn carve(c: &mut Criterion) {
     });
     group.bench_function("bounding_volume_20x640x480", |b| {
         b.iter(|| black_box(carver.bounding_volume(black_box(&masks)).expect("bounds")))
+    });
+    group.bench_function("bounding_volume_by_search_20x640x480", |b| {
+        b.iter(|| {
+            black_box(
+                carver
+                    .bounding_volume_by_search(black_box(&masks))
+                    .expect("bounds"),
+            )
+        })
     });
     group.bench_function("per_voxel_20x640x480", |b| {
         b.iter(|| {

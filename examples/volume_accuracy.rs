@@ -1,8 +1,13 @@
 //! Accuracy and speed of the volume stages on the synthetic stage, at full
 //! size: for each creature, render frame sets on the twenty-camera stage,
 //! segment, carve (128 voxels along the longest side by default) and mesh
-//! them (the tarantula also at `--scale 3`), and score each frame against the truth: mean vertex distance to
-//! the true surface (voxels) and whole-body volume IoU.
+//! them (the tarantula also at `--scale 3`), and score each frame against
+//! the truth: mean vertex distance to the true surface (voxels) and
+//! whole-body volume IoU. Each creature runs with the plain foreground
+//! test (`pixel_margin` 0, the first version) and the default margin; the
+//! `exact IoU` column carves the renderer's exact masks instead of the
+//! segmentation (equal IoU: the loss is the visual hull's, not the
+//! segmentation's).
 //!
 //! ```sh
 //! cargo run --release --example volume_accuracy -- [FRAMES] [CAMERAS] [WIDTHxHEIGHT]
@@ -10,7 +15,8 @@
 //! (defaults: 8 frames, 20 cameras, 640x480).
 
 use std::time::Instant;
-use vocap::carve::{CarveConfig, Carver};
+use vocap::carve::synthetic::exact_masks;
+use vocap::carve::{CarveConfig, Carver, DEFAULT_PIXEL_MARGIN};
 use vocap::geometry::Capsule;
 use vocap::segment::{Background, SegmentConfig, Segmenter};
 use vocap::source::synthetic::accuracy::volume_accuracy;
@@ -45,12 +51,14 @@ fn main() -> anyhow::Result<()> {
         "{frames} frames per creature, {cameras} cameras at {width}x{height}, default stage settings\n"
     );
     println!(
-        "{:<10} {:>8} {:>10} {:>10} {:>9} {:>9} {:>9} {:>9} {:>9}",
+        "{:<14} {:>6} {:>8} {:>10} {:>10} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9}",
         "creature",
+        "margin",
         "voxel mm",
         "vtx dist",
         "p95 dist",
         "vol IoU",
+        "exact IoU",
         "missed",
         "seg ms",
         "carve ms",
@@ -59,8 +67,9 @@ fn main() -> anyhow::Result<()> {
     let runs = CreatureKind::ALL
         .iter()
         .map(|&k| (k, 1.0))
-        .chain([(CreatureKind::Tarantula, 3.0)]);
-    for (kind, scale) in runs {
+        .chain([(CreatureKind::Tarantula, 3.0)])
+        .flat_map(|(k, s)| [(k, s, 0.0), (k, s, DEFAULT_PIXEL_MARGIN)]);
+    for (kind, scale, margin) in runs {
         let creature = Creature::new(kind, scale)?;
         let backgrounds = (0..cams.len())
             .map(|c| {
@@ -68,9 +77,15 @@ fn main() -> anyhow::Result<()> {
             })
             .collect();
         let segmenter = Segmenter::new(SegmentConfig::default(), backgrounds);
-        let mut carver = Carver::new(CarveConfig::default(), cams.clone(), stage.volume)?;
+        let config = CarveConfig {
+            pixel_margin: margin,
+            ..CarveConfig::default()
+        };
+        let mut carver = Carver::new(config.clone(), cams.clone(), stage.volume)?;
+        let mut exact_carver = Carver::new(config, cams.clone(), stage.volume)?;
         let surfacer = Surfacer::new(SurfaceConfig::default())?;
         let (mut dist, mut p95, mut iou, mut missed, mut voxel) = (0.0, 0.0, 0.0, 0.0, 0.0);
+        let mut exact_iou = 0.0;
         let (mut seg_s, mut carve_s, mut surf_s) = (0.0, 0.0, 0.0);
         for i in 0..frames {
             let t_s = i as f64 / 30.0;
@@ -107,19 +122,23 @@ fn main() -> anyhow::Result<()> {
             iou += acc.volume_iou;
             missed += acc.missed_fraction;
             voxel = carving.occupancy.voxel;
+            let exact = exact_carver.process(&exact_masks(&renderer, &pose.bones, i))?;
+            exact_iou += volume_accuracy(&exact.occupancy, &[], &capsules).volume_iou;
         }
         let n = frames as f64;
         println!(
-            "{:<10} {:>8.2} {:>10.3} {:>10.3} {:>9.3} {:>9.4} {:>9.1} {:>9.1} {:>9.1}",
+            "{:<14} {:>6.2} {:>8.2} {:>10.3} {:>10.3} {:>9.3} {:>9.3} {:>9.4} {:>9.1} {:>9.1} {:>9.1}",
             if scale == 1.0 {
                 kind.name().to_string()
             } else {
                 format!("{} x{scale}", kind.name())
             },
+            margin,
             voxel * 1000.0,
             dist / n,
             p95 / n,
             iou / n,
+            exact_iou / n,
             missed / n,
             1000.0 * seg_s / n,
             1000.0 * carve_s / n,

@@ -39,7 +39,7 @@ use rayon::prelude::*;
 pub(crate) const OUTLINE_PX: f64 = 1.0;
 
 /// Samples per side of a 2D bbox when undistorting its outline.
-const OUTLINE_SAMPLES: usize = 16;
+const OUTLINE_SAMPLES: usize = 6;
 
 /// The bounding volume of one frame and how it was found.
 #[derive(Debug, Clone, Copy, PartialEq)]

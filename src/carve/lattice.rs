@@ -84,12 +84,7 @@ impl Lattice {
     /// `margin` ([`PixelHit`]; checked by the carver's configuration).
     /// Rejects a voxel that is not positive and finite, and lattices over
     /// [`MAX_DIM`] voxels along an axis.
-    pub fn new(
-        volume: &Aabb,
-        voxel: f64,
-        cameras: usize,
-        margin: f64,
-    ) -> Result<Self, CarveError> {
+    pub fn new(volume: &Aabb, voxel: f64, cameras: usize, margin: f64) -> Result<Self, CarveError> {
         if !(voxel.is_finite() && voxel > 0.0) {
             return Err(CarveError::Config {
                 field: "voxel",

@@ -10,10 +10,10 @@
 //!
 //! 1. `bounds`: the bounding volume, the bounds of the intersection of the
 //!    cameras' 2D-bbox frusta with the capture volume (a convex
-//!    polyhedron, [`crate::geometry::ConvexPolyhedron`]); with `tolerate`
-//!    > 0, the capture volume shrunk face by face by binary search while
-//!    the removed slab certainly projects outside the 2D bbox of more than
-//!    `tolerate` cameras, plus one voxel.
+//!    polyhedron, [`crate::geometry::ConvexPolyhedron`]); when some
+//!    disagreement is tolerated, the capture volume shrunk face by face by
+//!    binary search while the removed slab certainly projects outside the
+//!    2D bbox of more than `tolerate` cameras, plus one voxel.
 //! 2. `hierarchy`: octree carving of that box against per-camera
 //!    summed-area tables, with lattice lookup tables at the leaves; the
 //!    straightforward per-voxel carving (`per_voxel`) is kept as the

@@ -1,8 +1,8 @@
 //! The carving stage: [`Carver`] with its [`CarveConfig`], the per-frame
 //! [`Carving`] and the [`CarveError`]s (thesis 4.2, DESIGN.md stages 2-3).
 
-use super::footprint::{LensBound, MAX_PIXELS};
 use super::bounds::Bounds;
+use super::footprint::{LensBound, MAX_PIXELS};
 use super::lattice::Lattice;
 use super::sat::SummedArea;
 use super::{Occupancy, bounds, hierarchy, per_voxel};

@@ -228,9 +228,7 @@ fn a_rotated_camera_is_the_one_flagged_inconsistent_on_small_and_large_rigs() {
         };
         let (cameras, volume) = (stage_cameras(&config).unwrap(), config.volume);
         for t in [1.0, 2.3] {
-            let pose = Creature::new(CreatureKind::Quadruped, 1.0)
-                .unwrap()
-                .pose(t);
+            let pose = Creature::new(CreatureKind::Quadruped, 1.0).unwrap().pose(t);
             // A good rig flags nobody.
             let masks = render_masks(&cameras, &pose.bones, 1);
             let mut carver = Carver::new(CarveConfig::default(), cameras.clone(), volume).unwrap();
@@ -274,7 +272,10 @@ fn a_rotated_camera_is_the_one_flagged_inconsistent_on_small_and_large_rigs() {
 #[test]
 fn the_inconsistency_threshold_follows_the_rig_median_above_a_floor() {
     assert_eq!(inconsistency_threshold([]), MIN_INCONSISTENCY);
-    assert_eq!(inconsistency_threshold([0.001, 0.002, 0.5]), MIN_INCONSISTENCY);
+    assert_eq!(
+        inconsistency_threshold([0.001, 0.002, 0.5]),
+        MIN_INCONSISTENCY
+    );
     let t = inconsistency_threshold([0.04, 0.05, 0.06, 0.30]);
     assert!((t - INCONSISTENCY_FACTOR * 0.055).abs() < 1e-12, "{t}");
 }

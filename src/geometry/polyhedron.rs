@@ -106,7 +106,7 @@ impl ConvexPolyhedron {
         let len = h.normal.norm();
         if !(len.is_finite() && len > 0.0) {
             // A degenerate constraint `0 <= offset`: everywhere or nowhere.
-            if !(h.offset >= 0.0) {
+            if h.offset < 0.0 || h.offset.is_nan() {
                 self.faces.clear();
             }
             return;
@@ -207,7 +207,10 @@ mod tests {
         p.clip(&HalfSpace::new(Vector3::new(1.0, 1.0, 1.0), 1.0));
         let b = p.bounds();
         for a in 0..3 {
-            assert!(b.min[a].abs() < 1e-12 && (b.max[a] - 1.0).abs() < 1e-12, "{b:?}");
+            assert!(
+                b.min[a].abs() < 1e-12 && (b.max[a] - 1.0).abs() < 1e-12,
+                "{b:?}"
+            );
         }
         assert_eq!(p.faces().len(), 4, "three box faces and the cut");
         // Now cut off the far side of the x axis: x <= 0.25 bounds y, z by
@@ -244,7 +247,7 @@ mod tests {
         // frusta: compare the bounds with a dense sample of the region.
         let planes: Vec<HalfSpace> = (0..12)
             .map(|n| {
-                let a = n as f64 * 0.5236;
+                let a = n as f64 * std::f64::consts::FRAC_PI_6;
                 let normal = Vector3::new(a.cos(), a.sin(), 0.3 + 0.1 * (n % 3) as f64);
                 let through = Point3::new(0.5 + 0.3 * a.cos(), 0.5 + 0.3 * a.sin(), 0.5);
                 HalfSpace::new(normal, normal.dot(&through.coords))
@@ -272,8 +275,14 @@ mod tests {
             // The sample lies inside; the exact bounds are within a grid
             // step of it.
             assert!(b.min[a] <= brute.min[a] + 1e-12 && b.max[a] >= brute.max[a] - 1e-12);
-            assert!(brute.min[a] - b.min[a] < 1.0 / n as f64 + 1e-9, "{a}: {b:?} {brute:?}");
-            assert!(b.max[a] - brute.max[a] < 1.0 / n as f64 + 1e-9, "{a}: {b:?} {brute:?}");
+            assert!(
+                brute.min[a] - b.min[a] < 1.0 / n as f64 + 1e-9,
+                "{a}: {b:?} {brute:?}"
+            );
+            assert!(
+                b.max[a] - brute.max[a] < 1.0 / n as f64 + 1e-9,
+                "{a}: {b:?} {brute:?}"
+            );
         }
     }
 }

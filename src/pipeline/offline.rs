@@ -324,8 +324,7 @@ pub fn process_session(
         ));
     }
     let mean_of = |r: &Vec<f64>| r.iter().sum::<f64>() / r.len() as f64;
-    let threshold =
-        inconsistency_threshold(rejected.iter().filter(|r| !r.is_empty()).map(mean_of));
+    let threshold = inconsistency_threshold(rejected.iter().filter(|r| !r.is_empty()).map(mean_of));
     let consistency = rejected
         .iter()
         .enumerate()

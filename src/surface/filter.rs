@@ -104,7 +104,13 @@ impl Block<'_> {
     /// Passes x and y of field slice `k` into `out` (a zeroed plane),
     /// using `tmp` (a zeroed plane, left zeroed) and `row` (scratch);
     /// returns the rows written.
-    fn filter_xy(&self, k: usize, out: &mut [f32], tmp: &mut [f32], row: &mut Vec<f32>) -> WrittenRows {
+    fn filter_xy(
+        &self,
+        k: usize,
+        out: &mut [f32],
+        tmp: &mut [f32],
+        row: &mut Vec<f32>,
+    ) -> WrittenRows {
         let (occ, offset, kernel) = (self.occ, self.offset, self.kernel);
         let [nx, ny, _] = self.dims;
         let r = kernel.len() / 2;
@@ -131,7 +137,10 @@ impl Block<'_> {
             let last = src.iter().rposition(|&v| v != 0).expect("occupied row");
             // `row[i + r]` is sample i; only the occupied stretch is set.
             let at = (i0 as i64 - offset[0]) as usize + r;
-            for (d, &v) in row[at + first..=at + last].iter_mut().zip(&src[first..=last]) {
+            for (d, &v) in row[at + first..=at + last]
+                .iter_mut()
+                .zip(&src[first..=last])
+            {
                 *d = f32::from(v != 0);
             }
             // Within the kernel radius of the occupied stretch the filtered

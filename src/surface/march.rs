@@ -55,11 +55,9 @@ pub fn march(field: &Field, iso: f32) -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
                         any &= any - 1;
                         let i = w * 64 + bit;
                         let p = base + j * nx + i;
-                        for (axis, crossed, q) in [
-                            (0, cx, p + 1),
-                            (1, cy, p + nx),
-                            (2, cz, p + plane),
-                        ] {
+                        for (axis, crossed, q) in
+                            [(0, cx, p + 1), (1, cy, p + nx), (2, cz, p + plane)]
+                        {
                             if crossed >> bit & 1 == 0 {
                                 continue;
                             }
@@ -132,39 +130,37 @@ pub fn march(field: &Field, iso: f32) -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
                                 case |= 1 << c;
                             }
                         }
-                    let vertex_of = |e: u8| {
-                        let ([dx, dy, dz], axis) = edge_offsets[e as usize];
-                        let kk = k + dz;
-                        let key = (((j + dy) * nx + i + dx) * 3 + axis) as u32;
-                        let slice = &slices[kk];
-                        let (a, b) = (
-                            slice.rows[j + dy] as usize,
-                            slice.rows[j + dy + 1] as usize,
-                        );
-                        let local = slice.keys[a..b]
-                            .binary_search(&key)
-                            .expect("a crossed edge has a vertex");
-                        slice_start[kk] + (a + local) as u32
-                    };
-                    let entry = cases.case(case);
-                    let first_centre = centres.len() as u32;
-                    for polygon in &entry.centres {
-                        let mut c = [0f32; 3];
-                        for &e in polygon {
-                            let q = vertices[vertex_of(e) as usize];
-                            (0..3).for_each(|a| c[a] += q[a]);
-                        }
-                        centres.push(c.map(|x| x / polygon.len() as f32));
-                    }
-                    for tri in &entry.triangles {
-                        triangles.push(tri.map(|e| {
-                            if e >= CENTRE {
-                                CENTRE_FLAG | (first_centre + (e - CENTRE) as u32)
-                            } else {
-                                vertex_of(e)
+                        let vertex_of = |e: u8| {
+                            let ([dx, dy, dz], axis) = edge_offsets[e as usize];
+                            let kk = k + dz;
+                            let key = (((j + dy) * nx + i + dx) * 3 + axis) as u32;
+                            let slice = &slices[kk];
+                            let (a, b) =
+                                (slice.rows[j + dy] as usize, slice.rows[j + dy + 1] as usize);
+                            let local = slice.keys[a..b]
+                                .binary_search(&key)
+                                .expect("a crossed edge has a vertex");
+                            slice_start[kk] + (a + local) as u32
+                        };
+                        let entry = cases.case(case);
+                        let first_centre = centres.len() as u32;
+                        for polygon in &entry.centres {
+                            let mut c = [0f32; 3];
+                            for &e in polygon {
+                                let q = vertices[vertex_of(e) as usize];
+                                (0..3).for_each(|a| c[a] += q[a]);
                             }
-                        }));
-                    }
+                            centres.push(c.map(|x| x / polygon.len() as f32));
+                        }
+                        for tri in &entry.triangles {
+                            triangles.push(tri.map(|e| {
+                                if e >= CENTRE {
+                                    CENTRE_FLAG | (first_centre + (e - CENTRE) as u32)
+                                } else {
+                                    vertex_of(e)
+                                }
+                            }));
+                        }
                     }
                 }
             }
@@ -221,7 +217,11 @@ impl InsideBits {
         let edge_mask = (0..words)
             .map(|w| {
                 let valid = (nx - 1).saturating_sub(w * 64).min(64);
-                if valid == 64 { u64::MAX } else { (1u64 << valid) - 1 }
+                if valid == 64 {
+                    u64::MAX
+                } else {
+                    (1u64 << valid) - 1
+                }
             })
             .collect();
         Self {
