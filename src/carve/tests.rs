@@ -172,6 +172,10 @@ fn the_hull_contains_the_creature_and_fits_it_tightly() {
                 carving.bounds
             );
         }
+        // What the definition leaves (frusta of 2D boxes, not of the
+        // silhouettes): measured 7.2 voxels (quadruped, x) and 8.3
+        // (starfish, z top) at 320x240; the face search + voxel gave 7.5
+        // and 8.4 on the same frames.
         assert!(
             slack <= 9.0,
             "{kind}: bounding volume {slack:.2} voxels beyond the creature"
