@@ -393,6 +393,41 @@ mod tests {
     }
 
     #[test]
+    fn the_margin_reaches_a_neighbour_only_near_the_pixel_border() {
+        let cameras = stage_cameras(&StageConfig::default()).unwrap();
+        let cam = &cameras[3];
+        let (w, h) = (cam.width, cam.height);
+        for (n, p) in [[0.0, 0.0, 0.3], [0.1, -0.05, 0.5], [-0.2, 0.1, 0.05]]
+            .iter()
+            .enumerate()
+        {
+            let p = Point3::new(p[0], p[1], p[2]);
+            let plain = PixelHit::of(cam, &p, 0.0);
+            // Margin 0 is exactly the nearest-pixel rule.
+            assert_eq!(plain.pixel(), pixel_of(cam, &p), "point {n}");
+            let px = cam.project(&p).unwrap();
+            let (x, y) = ((px.x + 0.5).floor() as i64, (px.y + 0.5).floor() as i64);
+            let hit = PixelHit::of(cam, &p, 0.25);
+            assert_eq!(hit.pixel(), plain.pixel());
+            // A mask with one foreground pixel: each of the 3x3 around the
+            // nearest counts exactly when within 0.75 px along both axes.
+            for dy in -1i64..=1 {
+                for dx in -1i64..=1 {
+                    let mut mask = vec![0u8; (w * h) as usize];
+                    mask[((y + dy) * w as i64 + x + dx) as usize] = 1;
+                    let near = (px.x - (x + dx) as f64).abs() < 0.75
+                        && (px.y - (y + dy) as f64).abs() < 0.75;
+                    assert_eq!(hit.foreground(&mask, w), near, "point {n}, {dx} {dy}");
+                    assert_eq!(plain.foreground(&mask, w), dx == 0 && dy == 0);
+                    assert_eq!(hit.rejects(&mask, w), !near);
+                }
+            }
+        }
+        assert!(!PixelHit::UNSEEN.rejects(&[0], 1));
+        assert_eq!(PixelHit::UNSEEN.pixel(), None);
+    }
+
+    #[test]
     fn points_outside_the_image_have_no_pixel() {
         let cameras = stage_cameras(&StageConfig::default()).unwrap();
         let cam = &cameras[0];
