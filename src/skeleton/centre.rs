@@ -18,36 +18,55 @@ use crate::geometry::{Point3, Vector3};
 const STEPS: usize = 24;
 
 /// The centre and radius of the largest inscribed ball found by gradient
-/// ascent from `start`, the distance field sampled at `vertices` (world
+/// ascent from `start`, moving at most `travel` (or the start's own
+/// distance to the surface, if larger) and never outside the surface
+/// (behind the outward `normals` of the nearest vertex), the distance field sampled at `vertices` (world
 /// frame, session units). `softness` (session units, about an edge
 /// length) blends the nearest vertices into the ascent direction.
-pub(crate) fn inscribed_centre(vertices: &[Point3], start: Point3, softness: f64) -> (Point3, f64) {
-    let nearest = |p: &Point3, set: &[Point3]| {
-        set.iter()
-            .map(|v| (v - p).norm_squared())
-            .fold(f64::INFINITY, f64::min)
-            .sqrt()
+pub(crate) fn inscribed_centre(
+    vertices: &[Point3],
+    normals: &[Vector3],
+    start: Point3,
+    travel: f64,
+    softness: f64,
+) -> (Point3, f64) {
+    // Distance to the nearest vertex, and whether `p` is behind that
+    // vertex's outward normal (inside the surface).
+    let nearest = |p: &Point3, set: &[(Point3, Vector3)]| {
+        let mut best = (f64::INFINITY, true);
+        for (v, n) in set {
+            let d = (v - p).norm_squared();
+            if d < best.0 {
+                best = (d, (p - v).dot(n) <= 0.0);
+            }
+        }
+        (best.0.sqrt(), best.1)
     };
-    let r0 = nearest(&start, vertices);
+    let all: Vec<(Point3, Vector3)> = vertices
+        .iter()
+        .copied()
+        .zip(normals.iter().copied())
+        .collect();
+    let (r0, _) = nearest(&start, &all);
     if !r0.is_finite() || r0 <= 0.0 {
         return (start, r0.max(0.0));
     }
-    // Only vertices within 3 r0 can be nearest to a point of the search
-    // (moves stay within r0 of the start, radii within 2 r0).
-    let reach = (3.0 * r0 + 2.0 * softness).powi(2);
-    let local: Vec<Point3> = vertices
-        .iter()
-        .filter(|v| (*v - start).norm_squared() <= reach)
-        .copied()
+    // Moves stay within `travel` (at least r0) of the start, so only
+    // vertices within r0 + 2 travel can be nearest to a point of the search.
+    let travel = travel.max(r0);
+    let reach = (r0 + 2.0 * travel + 2.0 * softness).powi(2);
+    let local: Vec<(Point3, Vector3)> = all
+        .into_iter()
+        .filter(|(v, _)| (v - start).norm_squared() <= reach)
         .collect();
     let tau = softness.max(1e-12);
     let mut p = start;
     let mut r = r0;
-    let mut step = 0.3 * r0;
+    let mut step = 0.3 * travel;
     for _ in 0..STEPS {
         // Soft-min direction away from the nearest vertices.
         let mut dir = Vector3::zeros();
-        for v in &local {
+        for (v, _) in &local {
             let d = (p - v).norm();
             if d < r + 3.0 * tau && d > 0.0 {
                 dir += (p - v) / d * (-(d - r) / tau).exp();
@@ -57,18 +76,18 @@ pub(crate) fn inscribed_centre(vertices: &[Point3], start: Point3, softness: f64
             break;
         };
         let q = p + dir * step;
-        if (q - start).norm() > r0 {
+        if (q - start).norm() > travel {
             step *= 0.5;
             continue;
         }
-        let rq = nearest(&q, &local);
-        if rq > r {
+        let (rq, inside) = nearest(&q, &local);
+        if rq > r && inside {
             p = q;
             r = rq;
         } else {
             step *= 0.5;
         }
-        if step < 1e-3 * r0 {
+        if step < 1e-3 * travel {
             break;
         }
     }
@@ -83,6 +102,7 @@ pub(crate) fn inscribed_centre(vertices: &[Point3], start: Point3, softness: f64
 pub(crate) fn refine_junctions(
     skel: Merged,
     vertices: &[Point3],
+    normals: &[Vector3],
     softness: f64,
     ball: f64,
     metanode: f64,
@@ -107,7 +127,13 @@ pub(crate) fn refine_junctions(
     let mut info = skel.info.clone();
     let mut radius = vec![0.0; n];
     for &j in &junctions {
-        let (c, r) = inscribed_centre(vertices, skel.nodes[j], softness);
+        let (c, r) = inscribed_centre(
+            vertices,
+            normals,
+            skel.nodes[j],
+            skel.info[j].radius,
+            softness,
+        );
         nodes[j] = c;
         radius[j] = r;
         info[j].radius = r;
@@ -266,7 +292,8 @@ mod tests {
                 ));
             }
         }
-        let (c, r) = inscribed_centre(&pts, Point3::new(0.3, -0.2, 0.25), 0.05);
+        let normals: Vec<Vector3> = pts.iter().map(|p| p.coords).collect();
+        let (c, r) = inscribed_centre(&pts, &normals, Point3::new(0.3, -0.2, 0.25), 0.1, 0.05);
         assert!(c.coords.norm() < 0.08, "{c}");
         assert!(r > 0.92, "{r}");
     }

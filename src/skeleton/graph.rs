@@ -60,6 +60,22 @@ impl MeshGraph {
         self.pos.len()
     }
 
+    /// Area-weighted outward vertex normals (unit; zero where undefined).
+    pub fn vertex_normals(&self) -> Vec<crate::geometry::Vector3> {
+        let mut normals = vec![crate::geometry::Vector3::zeros(); self.len()];
+        for t in &self.triangles {
+            let [a, b, c] = t.map(|v| self.pos[v as usize]);
+            let n = (b - a).cross(&(c - a));
+            for &v in t {
+                normals[v as usize] += n;
+            }
+        }
+        for n in &mut normals {
+            *n = n.try_normalize(0.0).unwrap_or_default();
+        }
+        normals
+    }
+
     /// The CSR range of `v`'s neighbours.
     #[inline]
     pub fn range(&self, v: u32) -> std::ops::Range<usize> {
@@ -200,8 +216,7 @@ impl MeshGraph {
         let mut edges = Vec::with_capacity(adj.len() / 2);
         let mut total = 0.0;
         for v in 0..n {
-            for k in offsets[v] as usize..offsets[v + 1] as usize {
-                let u = adj[k];
+            for &u in &adj[offsets[v] as usize..offsets[v + 1] as usize] {
                 let w = (pos[v] - pos[u as usize]).norm();
                 weight.push(w);
                 if (v as u32) < u {

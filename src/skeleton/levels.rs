@@ -341,9 +341,9 @@ pub(crate) fn tip_skeleton(
     band_node[tip_band as usize] = 0;
     let mut band_acc: Vec<(u32, RingAccum)> = Vec::new();
     let mut band_slot = vec![u32::MAX; n];
-    for v in 0..n {
-        let b = band_root[v] as usize;
-        if b as u32 == tip_band {
+    for (v, &root) in band_root.iter().enumerate() {
+        let b = root as usize;
+        if root == tip_band {
             continue;
         }
         let (lo, up) = (lower[b].len(), upper[b].len());

@@ -89,7 +89,7 @@ pub struct SkeletonConfig {
     /// distance field) and drop the limb nodes inside it (default true).
     pub recentre: bool,
     /// Limb nodes closer to a re-centred junction than this many ball radii
-    /// are dropped (default 1).
+    /// are dropped (default 1.25: their rings cross the junction).
     pub junction_ball: f64,
 }
 
@@ -105,7 +105,7 @@ impl Default for SkeletonConfig {
             cap_factor: 1.1,
             metanode_radii: 1.0,
             recentre: true,
-            junction_ball: 1.0,
+            junction_ball: 1.25,
         }
     }
 }
@@ -414,6 +414,7 @@ impl Skeletonizer {
             centre::refine_junctions(
                 merged,
                 &graph.pos,
+                &graph.vertex_normals(),
                 graph.mean_edge,
                 cfg.junction_ball,
                 cfg.metanode_radii,
