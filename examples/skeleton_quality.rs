@@ -183,11 +183,10 @@ fn main() -> anyhow::Result<()> {
                     degree[e[0] as usize] += 1;
                     degree[e[1] as usize] += 1;
                 }
-                for i in 0..s.nodes.len() {
+                for (i, deg) in degree.iter().enumerate() {
                     let p = s.node(i);
                     println!(
-                        "  node {i:>3} deg {} tip {} at ({:.3}, {:.3}, {:.3}) r {:.4} cost {:.6}: {:.3} radii",
-                        degree[i],
+                        "  node {i:>3} deg {deg} tip {} at ({:.3}, {:.3}, {:.3}) r {:.4} cost {:.6}: {:.3} radii",
                         s.tips.contains(&(i as u32)),
                         p.x,
                         p.y,
