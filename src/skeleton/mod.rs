@@ -395,6 +395,13 @@ impl Skeletonizer {
                 keep.push(c);
             }
         }
+        // A surface always has its global AGD maximum: with no significant
+        // limb (a blob) it is the one tip, and the skeleton its diameter.
+        if keep.is_empty()
+            && let Some(&top) = candidates.first()
+        {
+            keep.push(top);
+        }
         let tip_vertices: Vec<u32> = keep.iter().map(|c| c.vertex).collect();
         let tips_ms = ms(t1);
 
