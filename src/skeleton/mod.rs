@@ -89,7 +89,7 @@ pub struct SkeletonConfig {
     /// distance field) and drop the limb nodes inside it (default true).
     pub recentre: bool,
     /// Limb nodes closer to a re-centred junction than this many ball radii
-    /// are dropped (default 1).
+    /// are dropped (default 1.25: their rings cross the junction).
     pub junction_ball: f64,
 }
 
@@ -105,7 +105,7 @@ impl Default for SkeletonConfig {
             cap_factor: 1.1,
             metanode_radii: 1.0,
             recentre: true,
-            junction_ball: 1.0,
+            junction_ball: 1.25,
         }
     }
 }
@@ -395,6 +395,13 @@ impl Skeletonizer {
                 keep.push(c);
             }
         }
+        // A surface always has its global AGD maximum: with no significant
+        // limb (a blob) it is the one tip, and the skeleton its diameter.
+        if keep.is_empty()
+            && let Some(&top) = candidates.first()
+        {
+            keep.push(top);
+        }
         let tip_vertices: Vec<u32> = keep.iter().map(|c| c.vertex).collect();
         let tips_ms = ms(t1);
 
@@ -414,6 +421,7 @@ impl Skeletonizer {
             centre::refine_junctions(
                 merged,
                 &graph.pos,
+                &graph.vertex_normals(),
                 graph.mean_edge,
                 cfg.junction_ball,
                 cfg.metanode_radii,
