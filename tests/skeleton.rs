@@ -97,32 +97,26 @@ enum Figure {
 /// biped's pelvis between its hips) junction figures are large for any
 /// skeleton; the junction misses are reported to the issue.
 const KNOWN_MISSES: &[(&str, CreatureKind, Figure, f64)] = &[
-    ("SDF mesh", CreatureKind::Starfish, Figure::Junction, 0.467),
+    ("SDF mesh", CreatureKind::Starfish, Figure::Junction, 0.281),
     ("SDF mesh", CreatureKind::Biped, Figure::Count, 1.0 / 3.0),
-    ("SDF mesh", CreatureKind::Biped, Figure::Junction, 0.605),
+    ("SDF mesh", CreatureKind::Biped, Figure::Junction, 0.540),
     (
         "SDF mesh, 8 bumps + noise",
         CreatureKind::Starfish,
         Figure::Junction,
-        0.488,
+        0.366,
     ),
     (
         "carved, 20 cameras at 320x240",
         CreatureKind::Starfish,
         Figure::Junction,
-        0.625,
-    ),
-    (
-        "carved, 20 cameras at 320x240",
-        CreatureKind::Quadruped,
-        Figure::Junction,
-        0.969,
+        0.552,
     ),
     (
         "carved, 20 cameras at 320x240",
         CreatureKind::Biped,
         Figure::Junction,
-        0.897,
+        0.809,
     ),
 ];
 
