@@ -26,7 +26,15 @@ fn main() -> anyhow::Result<()> {
     );
     println!(
         "{:<10} {:>4} {:>6} {:>9} {:>9} {:>9} {:>9} {:>9} {:>8}",
-        "creature", "K", "limbs", "identity", "tip err", "axis err", "observed", "interp", "time ms"
+        "creature",
+        "K",
+        "limbs",
+        "identity",
+        "tip err",
+        "axis err",
+        "observed",
+        "interp",
+        "time ms"
     );
     for kind in CreatureKind::ALL {
         let creature = Creature::new(kind, 1.0)?;
@@ -60,7 +68,11 @@ fn main() -> anyhow::Result<()> {
                 100.0 * s.observed_agreement,
                 out.report.interpolated,
                 ms,
-                if s.distinct { "" } else { "  (mapping not one-to-one)" }
+                if s.distinct {
+                    ""
+                } else {
+                    "  (mapping not one-to-one)"
+                }
             );
         }
     }

@@ -22,10 +22,7 @@ use vocap::spine::{SpineConfig, build_spine};
 
 fn main() -> anyhow::Result<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let frames: usize = args
-        .first()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(60);
+    let frames: usize = args.first().and_then(|s| s.parse().ok()).unwrap_or(60);
     let kinds: Vec<CreatureKind> = {
         let named: Vec<CreatureKind> = args.iter().filter_map(|a| a.parse().ok()).collect();
         if named.is_empty() {
@@ -39,7 +36,16 @@ fn main() -> anyhow::Result<()> {
     println!("{frames} frames at {fps} fps per creature, SDF meshes at longest side / 128");
     println!(
         "{:<10} {:>10} {:>4} {:>6} {:>9} {:>9} {:>9} {:>8} {:>9} {:>9}",
-        "creature", "|E_t| ok", "K", "limbs", "identity", "tip err", "axis err", "interp", "skel s", "spine ms"
+        "creature",
+        "|E_t| ok",
+        "K",
+        "limbs",
+        "identity",
+        "tip err",
+        "axis err",
+        "interp",
+        "skel s",
+        "spine ms"
     );
     for kind in kinds {
         let creature = Creature::new(kind, 1.0)?;
@@ -72,10 +78,13 @@ fn main() -> anyhow::Result<()> {
         let spine_ms = start.elapsed().as_secs_f64() * 1e3;
         let s = score_spine(&out.spine, &kept_poses, size, None);
         let histogram: std::collections::BTreeMap<usize, usize> =
-            out.spine.tip_counts.iter().fold(Default::default(), |mut h, &c| {
-                *h.entry(c).or_default() += 1;
-                h
-            });
+            out.spine
+                .tip_counts
+                .iter()
+                .fold(Default::default(), |mut h, &c| {
+                    *h.entry(c).or_default() += 1;
+                    h
+                });
         println!(
             "{:<10} {:>6}/{:<3} {:>2}/{:<2} {:>5} {:>8.2}% {:>8.3}% {:>9.3} {:>8} {:>9.1} {:>9.1}  |E_t| {:?}{}",
             kind.name(),
@@ -91,7 +100,11 @@ fn main() -> anyhow::Result<()> {
             skel_s,
             spine_ms,
             histogram,
-            if s.distinct { "" } else { "  (mapping not one-to-one)" }
+            if s.distinct {
+                ""
+            } else {
+                "  (mapping not one-to-one)"
+            }
         );
     }
     Ok(())

@@ -25,13 +25,13 @@
 //! - [`pipeline`]: the stages wired together (offline `vocap process`).
 
 pub mod calib;
-pub mod export;
 pub mod carve;
+pub mod export;
 pub mod geometry;
 pub mod pipeline;
 pub mod segment;
 pub mod session;
 pub mod skeleton;
-pub mod spine;
 pub mod source;
+pub mod spine;
 pub mod surface;

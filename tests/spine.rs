@@ -23,7 +23,11 @@ fn skeleton_files(
     let sk = dir.join("skeletons");
     std::fs::create_dir_all(&sk).unwrap();
     for f in (0..frames).filter(|f| !missing.contains(f)) {
-        let t = truth_skeleton(&creature.pose(f as f64 / FPS), f, &TruthSkeletonOptions::noisy(7));
+        let t = truth_skeleton(
+            &creature.pose(f as f64 / FPS),
+            f,
+            &TruthSkeletonOptions::noisy(7),
+        );
         let path = sk.join(format!("{f:06}.json"));
         std::fs::write(&path, serde_json::to_string(&t.skeleton).unwrap()).unwrap();
     }
@@ -60,7 +64,10 @@ fn skeleton_files_become_a_spine_json_that_reads_back_and_matches_the_truth() {
         .map(|&f| creature.pose(f as f64 / FPS))
         .collect();
     let s = score_spine(&spine, &poses, creature.rest_bounds().diagonal(), None);
-    assert_eq!(s.tip_limbs, 5, "the biped has five limbs, tucked arms included");
+    assert_eq!(
+        s.tip_limbs, 5,
+        "the biped has five limbs, tucked arms included"
+    );
     assert!(s.distinct && s.identity_consistency >= 0.99, "{s:?}");
     assert!(s.mean_tip_error <= 0.02, "{s:?}");
 }

@@ -55,12 +55,18 @@ pub fn zxy_matrix(angles: [f64; 3]) -> Matrix3<f64> {
 fn bone_frame(nodes: &[[f64; 3]], frames: Option<&Vec<[[f64; 3]; 3]>>, i: usize) -> Matrix3<f64> {
     let n = nodes.len();
     let p = |k: usize| Vector3::from(nodes[k]);
-    let seg = if i + 1 < n { p(i + 1) - p(i) } else { p(i) - p(i.saturating_sub(1)) };
+    let seg = if i + 1 < n {
+        p(i + 1) - p(i)
+    } else {
+        p(i) - p(i.saturating_sub(1))
+    };
     let e3 = seg
         .try_normalize(1e-12)
         .or_else(|| frames.map(|f| Vector3::from(f[i][2])))
         .unwrap_or_else(Vector3::z);
-    let v1 = frames.map(|f| Vector3::from(f[i][0])).unwrap_or_else(|| perpendicular_pair(&e3).0);
+    let v1 = frames
+        .map(|f| Vector3::from(f[i][0]))
+        .unwrap_or_else(|| perpendicular_pair(&e3).0);
     let e1 = (v1 - e3 * v1.dot(&e3))
         .try_normalize(1e-9)
         .unwrap_or_else(|| perpendicular_pair(&e3).0);
@@ -71,7 +77,10 @@ fn bone_frame(nodes: &[[f64; 3]], frames: Option<&Vec<[[f64; 3]; 3]>>, i: usize)
 /// The Spine as BVH text (see the module doc). Refuses a Spine with no
 /// poses or no limbs, or a limb whose parent comes after it.
 pub fn to_bvh(spine: &Spine) -> Result<String, ExportError> {
-    let unsupported = |what: String| ExportError::Unsupported { format: "bvh", what };
+    let unsupported = |what: String| ExportError::Unsupported {
+        format: "bvh",
+        what,
+    };
     if spine.poses.is_empty() {
         return Err(unsupported("the Spine has no poses".into()));
     }
@@ -87,7 +96,11 @@ pub fn to_bvh(spine: &Spine) -> Result<String, ExportError> {
         }
     }
     let first = &spine.poses[0];
-    let root_limb = spine.limbs.iter().find(|l| l.parent.is_none()).map_or(0, |l| l.id);
+    let root_limb = spine
+        .limbs
+        .iter()
+        .find(|l| l.parent.is_none())
+        .map_or(0, |l| l.id);
     let root_at = |pose: &crate::spine::SpinePose| Vector3::from(pose.limbs[root_limb].nodes[0]);
     let root0 = root_at(first);
     let mut text = String::from("HIERARCHY\nROOT root\n{\n");
@@ -106,7 +119,9 @@ pub fn to_bvh(spine: &Spine) -> Result<String, ExportError> {
         .iter()
         .map(|l| {
             let lp = &first.limbs[l.id];
-            (0..lp.nodes.len()).map(|i| bone_frame(&lp.nodes, lp.frames.as_ref(), i)).collect()
+            (0..lp.nodes.len())
+                .map(|i| bone_frame(&lp.nodes, lp.frames.as_ref(), i))
+                .collect()
         })
         .collect();
     for pose in &spine.poses {
@@ -117,7 +132,9 @@ pub fn to_bvh(spine: &Spine) -> Result<String, ExportError> {
             .map(|l| {
                 let lp = &pose.limbs[l.id];
                 (0..lp.nodes.len())
-                    .map(|i| bone_frame(&lp.nodes, lp.frames.as_ref(), i) * rest[l.id][i].transpose())
+                    .map(|i| {
+                        bone_frame(&lp.nodes, lp.frames.as_ref(), i) * rest[l.id][i].transpose()
+                    })
                     .collect()
             })
             .collect();
@@ -219,7 +236,12 @@ mod tests {
             match t {
                 "ROOT" | "JOINT" => {
                     let name = tokens.next().unwrap().to_string();
-                    joints.push(Joint { name, parent: current, offset: Vector3::zeros(), channels: vec![] });
+                    joints.push(Joint {
+                        name,
+                        parent: current,
+                        offset: Vector3::zeros(),
+                        channels: vec![],
+                    });
                     end_site = false;
                 }
                 "End" => {
@@ -237,7 +259,9 @@ mod tests {
                     end_site = false;
                 }
                 "OFFSET" => {
-                    let v: Vec<f64> = (0..3).map(|_| tokens.next().unwrap().parse().unwrap()).collect();
+                    let v: Vec<f64> = (0..3)
+                        .map(|_| tokens.next().unwrap().parse().unwrap())
+                        .collect();
                     if !end_site {
                         joints.last_mut().unwrap().offset = Vector3::new(v[0], v[1], v[2]);
                     }
@@ -253,7 +277,10 @@ mod tests {
         }
         assert_eq!(tokens.next(), Some("Frames:"));
         let frames: usize = tokens.next().unwrap().parse().unwrap();
-        assert_eq!((tokens.next(), tokens.next()), (Some("Frame"), Some("Time:")));
+        assert_eq!(
+            (tokens.next(), tokens.next()),
+            (Some("Frame"), Some("Time:"))
+        );
         tokens.next();
         let mut out = Vec::new();
         for _ in 0..frames {
@@ -293,10 +320,18 @@ mod tests {
 
     #[test]
     fn euler_angles_round_trip() {
-        for angles in [[10.0, 20.0, 30.0], [-170.0, 45.0, 100.0], [0.0, -89.0, 5.0], [33.0, 0.0, -120.0]] {
+        for angles in [
+            [10.0, 20.0, 30.0],
+            [-170.0, 45.0, 100.0],
+            [0.0, -89.0, 5.0],
+            [33.0, 0.0, -120.0],
+        ] {
             let r = zxy_matrix(angles);
             let back = zxy_degrees(&r);
-            assert!((zxy_matrix(back) - r).norm() < 1e-9, "{angles:?} -> {back:?}");
+            assert!(
+                (zxy_matrix(back) - r).norm() < 1e-9,
+                "{angles:?} -> {back:?}"
+            );
         }
         // Gimbal lock still reproduces the rotation.
         let r = zxy_matrix([30.0, 90.0, 20.0]);
@@ -307,9 +342,18 @@ mod tests {
     fn the_bvh_hierarchy_follows_g_and_its_joints_land_on_the_spine_nodes() {
         let creature = Creature::new(CreatureKind::Quadruped, 1.0).unwrap();
         let skeletons: Vec<_> = (0..20)
-            .map(|f| truth_skeleton(&creature.pose(f as f64 / 30.0), f, &TruthSkeletonOptions::default()).skeleton)
+            .map(|f| {
+                truth_skeleton(
+                    &creature.pose(f as f64 / 30.0),
+                    f,
+                    &TruthSkeletonOptions::default(),
+                )
+                .skeleton
+            })
             .collect();
-        let spine = build_spine(&skeletons, 30.0, "m", &SpineConfig::default()).unwrap().spine;
+        let spine = build_spine(&skeletons, 30.0, "m", &SpineConfig::default())
+            .unwrap()
+            .spine;
         let text = to_bvh(&spine).unwrap();
         let (joints, positions) = read(&text);
         // A root and a joint per Spine node.
@@ -341,7 +385,11 @@ mod tests {
                 }
             }
         }
-        assert!(worst < 0.02, "a joint is {:.2}% of the size off its node", 100.0 * worst);
+        assert!(
+            worst < 0.02,
+            "a joint is {:.2}% of the size off its node",
+            100.0 * worst
+        );
     }
 
     #[test]

@@ -76,18 +76,42 @@ mod tests {
         // Frames 0..6 with frame 3 missing: time shows the gap.
         let skeletons: Vec<_> = [0usize, 1, 2, 4, 5]
             .iter()
-            .map(|&f| truth_skeleton(&creature.pose(f as f64 / 30.0), f, &TruthSkeletonOptions::default()).skeleton)
+            .map(|&f| {
+                truth_skeleton(
+                    &creature.pose(f as f64 / 30.0),
+                    f,
+                    &TruthSkeletonOptions::default(),
+                )
+                .skeleton
+            })
             .collect();
-        let spine = build_spine(&skeletons, 30.0, "m", &SpineConfig::default()).unwrap().spine;
+        let spine = build_spine(&skeletons, 30.0, "m", &SpineConfig::default())
+            .unwrap()
+            .spine;
         let text = to_trc(&spine, "spine.trc").unwrap();
         let lines: Vec<&str> = text.lines().collect();
         assert_eq!(lines[0], "PathFileType\t4\t(X/Y/Z)\tspine.trc");
         let header: Vec<&str> = lines[2].split('\t').collect();
         let markers = 5 * 15;
-        assert_eq!(header, ["30.00", "30.00", "5", &markers.to_string(), "m", "30.00", "1", "5"]);
+        assert_eq!(
+            header,
+            [
+                "30.00",
+                "30.00",
+                "5",
+                &markers.to_string(),
+                "m",
+                "30.00",
+                "1",
+                "5"
+            ]
+        );
         let names: Vec<&str> = lines[3].split('\t').filter(|s| !s.is_empty()).collect();
         assert_eq!(names.len(), 2 + markers);
-        assert_eq!(&names[..4], ["Frame#", "Time", "LIMB00_NODE00", "LIMB00_NODE01"]);
+        assert_eq!(
+            &names[..4],
+            ["Frame#", "Time", "LIMB00_NODE00", "LIMB00_NODE01"]
+        );
         assert_eq!(names.last(), Some(&"LIMB04_NODE14"));
         assert!(lines[4].starts_with("\t\tX1\tY1\tZ1\tX2"));
         assert_eq!(lines[5], "");

@@ -169,7 +169,9 @@ mod tests {
     fn assignments_match_brute_force_on_pseudo_random_rectangles() {
         let mut state = 12345u64;
         let mut next = || {
-            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             (state >> 11) as f64 / (1u64 << 53) as f64
         };
         for rows in 0..=5 {

@@ -121,7 +121,11 @@ fn body_motion(
         return *previous;
     }
     let n = src.len() as f64;
-    let moved: Vector3 = src.iter().map(|p| previous.apply(p).coords).sum::<Vector3>() / n;
+    let moved: Vector3 = src
+        .iter()
+        .map(|p| previous.apply(p).coords)
+        .sum::<Vector3>()
+        / n;
     let target: Vector3 = dst.iter().map(|p| p.coords).sum::<Vector3>() / n;
     RigidTransform::new(previous.rotation, previous.translation + (target - moved))
 }
@@ -184,7 +188,10 @@ fn pass(
         if b != a {
             let (score_b, _) = rigid_score(tracks, &tips, &b, cap);
             if score_b < REPAIR_FACTOR * score {
-                tracing::debug!("spine: frame {}: rigid alignment repaired the tip assignment", tree.frame);
+                tracing::debug!(
+                    "spine: frame {}: rigid alignment repaired the tip assignment",
+                    tree.frame
+                );
                 a = b;
             }
         }

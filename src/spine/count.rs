@@ -227,7 +227,10 @@ mod tests {
         assert_eq!(tip_count_mode(&[0, 0], &[]), None);
         assert_eq!(tip_count_mode(&[], &[]), None);
         // An unusable frame does not vote.
-        assert_eq!(tip_count_mode(&[30, 4, 30], &[false, true, false]), Some((4, vec![])));
+        assert_eq!(
+            tip_count_mode(&[30, 4, 30], &[false, true, false]),
+            Some((4, vec![]))
+        );
     }
 
     #[test]
@@ -251,10 +254,10 @@ mod tests {
     fn a_limb_lost_and_found_again_is_one_limb_and_flicker_is_culled() {
         let c = [
             candidate(0.0, "##########"),
-            candidate(1.0, "#####....."), // an arm that tucks ...
-            candidate(1.1, "........##"), // ... and comes back: joined
+            candidate(1.0, "#####....."),  // an arm that tucks ...
+            candidate(1.1, "........##"),  // ... and comes back: joined
             candidate(1.05, "......#..."), // seen together with nobody: joined too
-            candidate(5.0, "..#.#....."), // flicker: culled
+            candidate(5.0, "..#.#....."),  // flicker: culled
         ];
         let r = consolidate(&c, 0.5, 3, 128);
         assert_eq!(r.kept, 2);
@@ -264,7 +267,10 @@ mod tests {
 
     #[test]
     fn an_isolated_blip_is_dropped_but_a_flickering_limb_is_not() {
-        let mut o: Vec<bool> = "######.........#.........####".chars().map(|c| c == '#').collect();
+        let mut o: Vec<bool> = "######.........#.........####"
+            .chars()
+            .map(|c| c == '#')
+            .collect();
         assert_eq!(drop_blips(&mut o, 5, 3), vec![15]);
         // The run of 4 at the end may be a limb coming into view: kept.
         let mut o: Vec<bool> = "#.#.#.#.#.#".chars().map(|c| c == '#').collect();

@@ -9,9 +9,9 @@
 //! its limbs are the chains between junctions and tips.
 
 use super::SpineLimb;
+use super::SpineReport;
 use super::correspond::Tracking;
 use super::limbs::{FrameTree, Labels, Topology};
-use super::SpineReport;
 use std::collections::HashMap;
 
 /// How a node of G is found in a frame.
@@ -132,10 +132,19 @@ fn side(adj: &[Vec<usize>], k: usize, from: usize, next: usize) -> Labels {
 /// topology hang from the top junction. Returns the adjacency.
 fn build_tree(topology: &Topology, k: usize) -> Vec<Vec<usize>> {
     let all = topology.labels;
-    let r = if all == 0 { 0 } else { all.trailing_zeros() as usize };
+    let r = if all == 0 {
+        0
+    } else {
+        all.trailing_zeros() as usize
+    };
     let top = all & !(1 << r);
     let mut clusters: Vec<Labels> = vec![top];
-    let mut splits: Vec<Labels> = topology.splits.iter().copied().filter(|&s| s != top).collect();
+    let mut splits: Vec<Labels> = topology
+        .splits
+        .iter()
+        .copied()
+        .filter(|&s| s != top)
+        .collect();
     splits.sort_by_key(|s| (std::cmp::Reverse(s.count_ones()), *s));
     clusters.extend(splits);
     let n = k + clusters.len();
@@ -194,7 +203,11 @@ pub fn single_graph(
                 t.topology(&labelled)
             })
             .collect();
-        let most = topologies.iter().map(|t| t.labels.count_ones()).max().unwrap_or(0);
+        let most = topologies
+            .iter()
+            .map(|t| t.labels.count_ones())
+            .max()
+            .unwrap_or(0);
         let mut freq: HashMap<&Topology, (usize, usize)> = HashMap::new();
         for (f, t) in topologies.iter().enumerate() {
             if t.labels.count_ones() == most {
@@ -223,7 +236,11 @@ pub fn single_graph(
             .collect();
         (nodes, adj, votes_from)
     } else if k == 2 {
-        let nodes = vec![GraphNode::Tip(0), GraphNode::Tip(1), GraphNode::Midpoint(0, 1)];
+        let nodes = vec![
+            GraphNode::Tip(0),
+            GraphNode::Tip(1),
+            GraphNode::Midpoint(0, 1),
+        ];
         (nodes, vec![vec![2], vec![2], vec![0, 1]], Vec::new())
     } else {
         let nodes = vec![GraphNode::Tip(0), GraphNode::Farthest(0)];

@@ -74,7 +74,9 @@ impl FrameTree {
         for (e, &[a, b]) in skeleton.edges.iter().enumerate() {
             for v in [a, b] {
                 if v as usize >= n {
-                    return Err(bad(format!("edges[{e}] names node {v}, but there are {n} nodes")));
+                    return Err(bad(format!(
+                        "edges[{e}] names node {v}, but there are {n} nodes"
+                    )));
                 }
             }
             if a != b {
@@ -85,7 +87,9 @@ impl FrameTree {
         let mut seen_tip = vec![false; n];
         for (t, &v) in skeleton.tips.iter().enumerate() {
             if v as usize >= n {
-                return Err(bad(format!("tips[{t}] names node {v}, but there are {n} nodes")));
+                return Err(bad(format!(
+                    "tips[{t}] names node {v}, but there are {n} nodes"
+                )));
             }
             if std::mem::replace(&mut seen_tip[v as usize], true) {
                 return Err(bad(format!("tips[{t}] repeats node {v}")));
@@ -294,7 +298,11 @@ impl FrameTree {
             let side = below[v as usize];
             let n = side.count_ones();
             if n >= 2 && n + 2 <= total {
-                let side = if side & lowest != 0 { labels & !side } else { side };
+                let side = if side & lowest != 0 {
+                    labels & !side
+                } else {
+                    side
+                };
                 splits.insert(side);
             }
         }
@@ -328,7 +336,16 @@ mod tests {
             [0.0, -2.0, 0.0],
             [0.0, -3.0, 0.0],
         ];
-        let edges = vec![[0, 1], [1, 2], [0, 3], [3, 4], [0, 5], [5, 6], [5, 7], [7, 8]];
+        let edges = vec![
+            [0, 1],
+            [1, 2],
+            [0, 3],
+            [3, 4],
+            [0, 5],
+            [5, 6],
+            [5, 7],
+            [7, 8],
+        ];
         Skeleton {
             frame: 3,
             nodes,
@@ -357,11 +374,17 @@ mod tests {
         // Labels 0..3 on tips 2, 4, 6, 8: the split separates {6, 8} = {2, 3}.
         let topo = t.topology(&[(2, 0), (4, 1), (6, 2), (8, 3)]);
         assert_eq!(topo.labels, 0b1111);
-        assert_eq!(topo.splits.iter().copied().collect::<Vec<_>>(), vec![0b1100]);
+        assert_eq!(
+            topo.splits.iter().copied().collect::<Vec<_>>(),
+            vec![0b1100]
+        );
         // The same tree with labels permuted so the lowest label is on the
         // other side gives the complementary side, normalized the same way.
         let topo = t.topology(&[(2, 2), (4, 3), (6, 0), (8, 1)]);
-        assert_eq!(topo.splits.iter().copied().collect::<Vec<_>>(), vec![0b1100]);
+        assert_eq!(
+            topo.splits.iter().copied().collect::<Vec<_>>(),
+            vec![0b1100]
+        );
         // Three tips: no non-trivial split (a star).
         let topo = t.topology(&[(2, 0), (4, 1), (6, 2)]);
         assert!(topo.splits.is_empty());
@@ -386,7 +409,10 @@ mod tests {
         let mut s = forked();
         s.edges.push([0, 42]);
         let e = FrameTree::new(&s).unwrap_err().to_string();
-        assert!(e.contains("frame 3") && e.contains("edges[8]") && e.contains("42"), "{e}");
+        assert!(
+            e.contains("frame 3") && e.contains("edges[8]") && e.contains("42"),
+            "{e}"
+        );
         let mut s = forked();
         s.tips.push(2);
         let e = FrameTree::new(&s).unwrap_err().to_string();
@@ -398,6 +424,11 @@ mod tests {
         let mut s = forked();
         s.info = vec![];
         s.tips = vec![99];
-        assert!(FrameTree::new(&s).unwrap_err().to_string().contains("tips[0]"));
+        assert!(
+            FrameTree::new(&s)
+                .unwrap_err()
+                .to_string()
+                .contains("tips[0]")
+        );
     }
 }

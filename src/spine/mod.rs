@@ -99,19 +99,17 @@ impl Default for SpineConfig {
 impl SpineConfig {
     /// Refuse out-of-range values, naming the key.
     pub fn validate(&self) -> Result<(), SpineError> {
-        let bad = |key, value: String, reason| {
-            Err(SpineError::Config {
-                key,
-                value,
-                reason,
-            })
-        };
+        let bad = |key, value: String, reason| Err(SpineError::Config { key, value, reason });
         if !(2..=10_000).contains(&self.samples) {
             return bad("samples", self.samples.to_string(), "must be 2 to 10000");
         }
         for (key, v) in [("gate", self.gate), ("reacquire_gate", self.reacquire_gate)] {
             if !(v.is_finite() && v > 0.0) {
-                return bad(key, v.to_string(), "must be a positive fraction of the size");
+                return bad(
+                    key,
+                    v.to_string(),
+                    "must be a positive fraction of the size",
+                );
             }
         }
         if self.min_run == 0 {
@@ -270,7 +268,9 @@ pub enum SpineError {
         frames: usize,
     },
     /// Tips were found, but no limb was tracked through a long enough run.
-    #[error("no limb tip was tracked through {min_run} consecutive frames ({skipped} frame(s) skipped for too many tips): tips come and go without a consistent limb")]
+    #[error(
+        "no limb tip was tracked through {min_run} consecutive frames ({skipped} frame(s) skipped for too many tips): tips come and go without a consistent limb"
+    )]
     NoConsistentLimb {
         /// The `min_run` setting.
         min_run: usize,
@@ -278,7 +278,9 @@ pub enum SpineError {
         skipped: usize,
     },
     /// Frames out of order or repeated.
-    #[error("skeleton {position} is frame {frame}, not after frame {previous}: frames must be in increasing order")]
+    #[error(
+        "skeleton {position} is frame {frame}, not after frame {previous}: frames must be in increasing order"
+    )]
     FrameOrder {
         /// Position in the input slice.
         position: usize,
@@ -382,7 +384,8 @@ impl SpineBuilder {
             });
         }
         let g = graph::single_graph(&trees, &tracking, &mut report);
-        let (poses, tip_limbs) = resample::spine_poses(&trees, &tracking, &g, &self.config, &mut report);
+        let (poses, tip_limbs) =
+            resample::spine_poses(&trees, &tracking, &g, &self.config, &mut report);
         let spine = Spine {
             format: SPINE_FORMAT.to_string(),
             units: units.to_string(),
@@ -467,7 +470,10 @@ pub fn check_spine(spine: &Spine) -> Result<(), (String, String)> {
         ));
     }
     if !(spine.fps.is_finite() && spine.fps > 0.0) {
-        return Err(("fps".into(), format!("{} is not a positive number", spine.fps)));
+        return Err((
+            "fps".into(),
+            format!("{} is not a positive number", spine.fps),
+        ));
     }
     if spine.tip_counts.len() != spine.frame_indices.len() {
         return Err((
@@ -483,7 +489,10 @@ pub fn check_spine(spine: &Spine) -> Result<(), (String, String)> {
         if limb.id != i {
             return Err((format!("limbs[{i}].id"), format!("{} is not {i}", limb.id)));
         }
-        if limb.parent.is_some_and(|p| p >= spine.limbs.len() || p == i) {
+        if limb
+            .parent
+            .is_some_and(|p| p >= spine.limbs.len() || p == i)
+        {
             return Err((
                 format!("limbs[{i}].parent"),
                 format!("{:?} is not another limb", limb.parent),
@@ -507,7 +516,10 @@ pub fn check_spine(spine: &Spine) -> Result<(), (String, String)> {
         if pose.frame != spine.frame_indices[k] {
             return Err((
                 format!("poses[{k}].frame"),
-                format!("{} is not frame_indices[{k}] = {}", pose.frame, spine.frame_indices[k]),
+                format!(
+                    "{} is not frame_indices[{k}] = {}",
+                    pose.frame, spine.frame_indices[k]
+                ),
             ));
         }
         if pose.limbs.len() != spine.limbs.len() {
@@ -523,7 +535,10 @@ pub fn check_spine(spine: &Spine) -> Result<(), (String, String)> {
             }
             let n = spine.limbs[j].samples;
             if lp.nodes.len() != n {
-                return Err((format!("{at}.nodes"), format!("{} nodes, samples = {n}", lp.nodes.len())));
+                return Err((
+                    format!("{at}.nodes"),
+                    format!("{} nodes, samples = {n}", lp.nodes.len()),
+                ));
             }
             if lp.nodes.iter().flatten().any(|c| !c.is_finite()) {
                 return Err((format!("{at}.nodes"), "a coordinate is not finite".into()));
@@ -531,7 +546,10 @@ pub fn check_spine(spine: &Spine) -> Result<(), (String, String)> {
             if let Some(f) = &lp.frames
                 && f.len() != n
             {
-                return Err((format!("{at}.frames"), format!("{} frames, samples = {n}", f.len())));
+                return Err((
+                    format!("{at}.frames"),
+                    format!("{} frames, samples = {n}", f.len()),
+                ));
             }
         }
     }

@@ -102,11 +102,7 @@ pub fn node_frames(nodes: &[Vec<Point3>]) -> Vec<Vec<[[f64; 3]; 3]>> {
                 }
                 let t = ts[i];
                 let v2 = t.cross(&v1);
-                out.push([
-                    [v1.x, v1.y, v1.z],
-                    [v2.x, v2.y, v2.z],
-                    [t.x, t.y, t.z],
-                ]);
+                out.push([[v1.x, v1.y, v1.z], [v2.x, v2.y, v2.z], [t.x, t.y, t.z]]);
             }
             out
         })
@@ -137,7 +133,9 @@ pub fn spine_poses(
             if a == b {
                 continue;
             }
-            let Some(path) = tree.path(a, b) else { continue };
+            let Some(path) = tree.path(a, b) else {
+                continue;
+            };
             let points: Vec<Point3> = path.iter().map(|&v| tree.nodes[v as usize]).collect();
             if let Some(r) = resample_polyline(&points, n) {
                 body_nodes[id][f] = Some(r.iter().map(|p| inverse.apply(p)).collect());
@@ -200,7 +198,11 @@ fn interpolate(seen: &[Option<Vec<Point3>>], trees: &[FrameTree], f: usize) -> O
     let after = (f + 1..seen.len()).find(|&g| seen[g].is_some());
     match (before, after) {
         (Some(b), Some(a)) => {
-            let (fb, fa, ff) = (trees[b].frame as f64, trees[a].frame as f64, trees[f].frame as f64);
+            let (fb, fa, ff) = (
+                trees[b].frame as f64,
+                trees[a].frame as f64,
+                trees[f].frame as f64,
+            );
             let w = (ff - fb) / (fa - fb);
             let (nb, na) = (seen[b].as_ref()?, seen[a].as_ref()?);
             Some(nb.iter().zip(na).map(|(p, q)| p + (q - p) * w).collect())
@@ -225,7 +227,10 @@ mod tests {
         let r = resample_polyline(&l, 5).unwrap();
         let want = [[0.0, 0.0], [1.0, 0.0], [2.0, 0.0], [3.0, 0.0], [3.0, 1.0]];
         for (p, w) in r.iter().zip(want) {
-            assert!((p.x - w[0]).abs() < 1e-12 && (p.y - w[1]).abs() < 1e-12, "{p}");
+            assert!(
+                (p.x - w[0]).abs() < 1e-12 && (p.y - w[1]).abs() < 1e-12,
+                "{p}"
+            );
         }
         // Repeated points do not disturb it; a zero-length limb has no nodes.
         let d = [l[0], l[0], l[1], l[1], l[2]];
@@ -264,7 +269,10 @@ mod tests {
             }
             if k > 0 {
                 let prev = Vector3::from(frames[k - 1][0][0]);
-                assert!(prev.dot(&Vector3::from(f[0][0])) > 0.99, "v1 spun between frames");
+                assert!(
+                    prev.dot(&Vector3::from(f[0][0])) > 0.99,
+                    "v1 spun between frames"
+                );
             }
         }
     }

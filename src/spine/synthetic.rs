@@ -119,7 +119,11 @@ impl Axis {
         for i in 0..self.joints.len().saturating_sub(1) {
             let len = cum[i + 1] - cum[i];
             if s <= cum[i + 1] || i + 2 == self.joints.len() {
-                let t = if len > 0.0 { ((s - cum[i]) / len).clamp(0.0, 1.0) } else { 0.0 };
+                let t = if len > 0.0 {
+                    ((s - cum[i]) / len).clamp(0.0, 1.0)
+                } else {
+                    0.0
+                };
                 return (
                     self.joints[i] + (self.joints[i + 1] - self.joints[i]) * t,
                     self.radii[i] + (self.radii[i + 1] - self.radii[i]) * t,
@@ -201,7 +205,11 @@ impl Builder {
 }
 
 /// A plausible skeleton of `pose` as frame `frame` (see the module doc).
-pub fn truth_skeleton(pose: &CreaturePose, frame: usize, options: &TruthSkeletonOptions) -> TruthSkeleton {
+pub fn truth_skeleton(
+    pose: &CreaturePose,
+    frame: usize,
+    options: &TruthSkeletonOptions,
+) -> TruthSkeleton {
     let mut rng = Rng::new(options.seed, frame);
     let body_part = pose
         .bones
@@ -394,7 +402,8 @@ pub fn score_spine(
     };
     let tip_of = |k: usize, id: usize| -> Option<Point3> {
         let lp = &spine.poses[k].limbs[id];
-        lp.observed.then(|| lp.nodes.last().map(|&q| Point3::from(q)))?
+        lp.observed
+            .then(|| lp.nodes.last().map(|&q| Point3::from(q)))?
     };
     let mapping: Vec<usize> = tip_limbs
         .iter()
@@ -405,7 +414,9 @@ pub fn score_spine(
                     votes[nearest(pose, &p)] += 1;
                 }
             }
-            (0..votes.len()).max_by_key(|&t| (votes[t], std::cmp::Reverse(t))).unwrap_or(0)
+            (0..votes.len())
+                .max_by_key(|&t| (votes[t], std::cmp::Reverse(t)))
+                .unwrap_or(0)
         })
         .collect();
     let mut sorted = mapping.clone();
@@ -443,7 +454,11 @@ pub fn score_spine(
         identity_consistency: mean(consistent as f64, poses.len()),
         mean_tip_error: mean(err, err_n),
         mean_axis_error: mean(axis, axis_n),
-        observed_agreement: if agree_n == 0 { 1.0 } else { agree as f64 / agree_n as f64 },
+        observed_agreement: if agree_n == 0 {
+            1.0
+        } else {
+            agree as f64 / agree_n as f64
+        },
     }
 }
 
@@ -464,5 +479,9 @@ pub fn axis_distance(pose: &CreaturePose, p: &Point3) -> f64 {
             best = (dist, c.radius_a + (c.radius_b - c.radius_a) * t);
         }
     }
-    if best.1 > 0.0 { best.0 / best.1 } else { best.0 }
+    if best.1 > 0.0 {
+        best.0 / best.1
+    } else {
+        best.0
+    }
 }

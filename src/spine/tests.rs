@@ -39,11 +39,31 @@ fn check_creature(kind: CreatureKind, frames: usize, seed: u64) {
     let out = build(&skeletons);
     let s = score_spine(&out.spine, &poses, size, Some(&emitted));
     let name = kind.name();
-    assert_eq!(s.tip_limbs, s.true_tips, "{name}: K = {} of {} ({:?})", s.tip_limbs, s.true_tips, out.report);
-    assert!(s.distinct, "{name}: two Spine limbs stand for one true limb: {:?}", s.mapping);
-    assert!(s.identity_consistency >= 0.99, "{name}: identity consistency {:.3}", s.identity_consistency);
-    assert!(s.mean_tip_error <= 0.02, "{name}: mean tip error {:.4} of the size", s.mean_tip_error);
-    assert!(s.observed_agreement >= 0.97, "{name}: observed flags agree in {:.3}", s.observed_agreement);
+    assert_eq!(
+        s.tip_limbs, s.true_tips,
+        "{name}: K = {} of {} ({:?})",
+        s.tip_limbs, s.true_tips, out.report
+    );
+    assert!(
+        s.distinct,
+        "{name}: two Spine limbs stand for one true limb: {:?}",
+        s.mapping
+    );
+    assert!(
+        s.identity_consistency >= 0.99,
+        "{name}: identity consistency {:.3}",
+        s.identity_consistency
+    );
+    assert!(
+        s.mean_tip_error <= 0.02,
+        "{name}: mean tip error {:.4} of the size",
+        s.mean_tip_error
+    );
+    assert!(
+        s.observed_agreement >= 0.97,
+        "{name}: observed flags agree in {:.3}",
+        s.observed_agreement
+    );
 }
 
 #[test]
@@ -58,7 +78,8 @@ fn the_camel_has_five_limbs_and_the_hump_is_not_one() {
 
 #[test]
 fn the_camels_graph_is_two_junctions_joined_by_the_body() {
-    let (skeletons, _, _, _) = sequence(CreatureKind::Quadruped, 30, &TruthSkeletonOptions::noisy(2));
+    let (skeletons, _, _, _) =
+        sequence(CreatureKind::Quadruped, 30, &TruthSkeletonOptions::noisy(2));
     let spine = build(&skeletons).spine;
     // Five tip limbs and one limb between the junctions (the torso).
     assert_eq!(spine.limbs.len(), 6);
@@ -68,7 +89,11 @@ fn the_camels_graph_is_two_junctions_joined_by_the_body() {
     // It starts at the root junction; three limbs hang from its far end and
     // two more from the root.
     assert_eq!(spine.limbs[body].parent, None);
-    let children = spine.limbs.iter().filter(|l| l.parent == Some(body)).count();
+    let children = spine
+        .limbs
+        .iter()
+        .filter(|l| l.parent == Some(body))
+        .count();
     let roots = spine.limbs.iter().filter(|l| l.parent.is_none()).count();
     assert_eq!((children, roots), (3, 3));
 }
@@ -115,7 +140,8 @@ fn the_biped_has_five_limbs_with_each_arm_observed_only_where_extended() {
 
 #[test]
 fn the_spine_serializes_as_formats_md_section_3() {
-    let (skeletons, _, _, _) = sequence(CreatureKind::Starfish, 4, &TruthSkeletonOptions::default());
+    let (skeletons, _, _, _) =
+        sequence(CreatureKind::Starfish, 4, &TruthSkeletonOptions::default());
     let out = build(&skeletons);
     let text = serde_json::to_string(&out.spine).unwrap();
     assert!(text.starts_with(r#"{"format":"vocap.spine/1","units":"m","fps":30.0,"frame_indices":[0,1,2,3],"tip_counts":[5,5,5,5],"limbs":[{"id":0,"parent":null,"samples":15},"#), "{}", &text[..200]);
@@ -144,7 +170,8 @@ fn the_spine_serializes_as_formats_md_section_3() {
 
 #[test]
 fn a_malformed_spine_json_is_refused_naming_the_file_and_field() {
-    let (skeletons, _, _, _) = sequence(CreatureKind::Starfish, 2, &TruthSkeletonOptions::default());
+    let (skeletons, _, _, _) =
+        sequence(CreatureKind::Starfish, 2, &TruthSkeletonOptions::default());
     let spine = build(&skeletons).spine;
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("spine.json");
@@ -157,8 +184,13 @@ fn a_malformed_spine_json_is_refused_naming_the_file_and_field() {
     bad.poses[1].limbs[3].nodes.pop();
     write_spine_json(&path, &bad).unwrap();
     let e = read_spine_json(&path).unwrap_err().to_string();
-    assert!(e.contains("poses[1].limbs[3].nodes") && e.contains("14 nodes"), "{e}");
-    let text = serde_json::to_string(&spine).unwrap().replace("\"observed\":true", "\"observed\":3");
+    assert!(
+        e.contains("poses[1].limbs[3].nodes") && e.contains("14 nodes"),
+        "{e}"
+    );
+    let text = serde_json::to_string(&spine)
+        .unwrap()
+        .replace("\"observed\":true", "\"observed\":3");
     std::fs::write(&path, text).unwrap();
     let e = read_spine_json(&path).unwrap_err().to_string();
     assert!(e.contains("observed"), "{e}");
@@ -166,7 +198,8 @@ fn a_malformed_spine_json_is_refused_naming_the_file_and_field() {
 
 #[test]
 fn node_frames_point_distally_along_every_limb() {
-    let (skeletons, _, _, _) = sequence(CreatureKind::Quadruped, 10, &TruthSkeletonOptions::noisy(3));
+    let (skeletons, _, _, _) =
+        sequence(CreatureKind::Quadruped, 10, &TruthSkeletonOptions::noisy(3));
     let spine = build(&skeletons).spine;
     for pose in &spine.poses {
         for lp in &pose.limbs {
@@ -174,7 +207,11 @@ fn node_frames_point_distally_along_every_limb() {
             let n = lp.nodes.len();
             let chord = Vector3::from(lp.nodes[n - 1]) - Vector3::from(lp.nodes[0]);
             let mean_axis: Vector3 = frames.iter().map(|f| Vector3::from(f[2])).sum();
-            assert!(mean_axis.dot(&chord) > 0.0, "limb {} axis points proximally", lp.id);
+            assert!(
+                mean_axis.dot(&chord) > 0.0,
+                "limb {} axis points proximally",
+                lp.id
+            );
         }
     }
 }
@@ -185,19 +222,27 @@ use crate::geometry::Vector3;
 
 #[test]
 fn no_skeletons_and_no_tips_are_clear_errors() {
-    assert_eq!(build_spine(&[], FPS, "m", &SpineConfig::default()).unwrap_err(), SpineError::NoFrames);
-    let (mut skeletons, _, _, _) = sequence(CreatureKind::Starfish, 3, &TruthSkeletonOptions::default());
+    assert_eq!(
+        build_spine(&[], FPS, "m", &SpineConfig::default()).unwrap_err(),
+        SpineError::NoFrames
+    );
+    let (mut skeletons, _, _, _) =
+        sequence(CreatureKind::Starfish, 3, &TruthSkeletonOptions::default());
     for s in &mut skeletons {
         s.tips.clear();
     }
     let e = build_spine(&skeletons, FPS, "m", &SpineConfig::default()).unwrap_err();
     assert_eq!(e, SpineError::NoTips { frames: 3 });
-    assert!(e.to_string().contains("none of the 3 skeleton(s) has a limb tip"));
+    assert!(
+        e.to_string()
+            .contains("none of the 3 skeleton(s) has a limb tip")
+    );
 }
 
 #[test]
 fn a_single_frame_gives_a_one_pose_spine() {
-    let (skeletons, _, _, _) = sequence(CreatureKind::Tarantula, 1, &TruthSkeletonOptions::noisy(5));
+    let (skeletons, _, _, _) =
+        sequence(CreatureKind::Tarantula, 1, &TruthSkeletonOptions::noisy(5));
     let out = build(&skeletons);
     assert_eq!(out.spine.poses.len(), 1);
     assert_eq!(out.spine.tip_limbs().len(), skeletons[0].tips.len());
@@ -217,7 +262,11 @@ fn a_frame_with_no_tips_is_interpolated_and_one_with_thirty_does_not_derail_trac
     for i in 0..25 {
         let a = i as f64 * 0.7;
         let base = s.nodes.len() as u32;
-        s.nodes.push([centre[0] + 0.03 * a.cos(), centre[1] + 0.03 * a.sin(), centre[2] + 0.05]);
+        s.nodes.push([
+            centre[0] + 0.03 * a.cos(),
+            centre[1] + 0.03 * a.sin(),
+            centre[2] + 0.05,
+        ]);
         s.edges.push([0, base]);
         s.tips.push(base);
     }
@@ -228,7 +277,10 @@ fn a_frame_with_no_tips_is_interpolated_and_one_with_thirty_does_not_derail_trac
     assert!(out.spine.poses[20].limbs.iter().all(|l| !l.observed));
     let sc = score_spine(&out.spine, &poses, size, Some(&emitted));
     assert_eq!(sc.tip_limbs, 5, "{:?}", out.report);
-    assert!(sc.identity_consistency >= 0.99 && sc.mean_tip_error <= 0.02, "{sc:?}");
+    assert!(
+        sc.identity_consistency >= 0.99 && sc.mean_tip_error <= 0.02,
+        "{sc:?}"
+    );
     // The 25 extra tips are culled.
     assert_eq!(out.tip_limbs[40].iter().filter(|l| l.is_some()).count(), 5);
 }
@@ -236,7 +288,8 @@ fn a_frame_with_no_tips_is_interpolated_and_one_with_thirty_does_not_derail_trac
 #[test]
 fn a_tie_in_the_mode_is_broken_toward_more_limbs_and_reported() {
     // 20 frames of 5 tips, 20 of 4 (arm 2 dropped): tied.
-    let (mut skeletons, poses, _, _) = sequence(CreatureKind::Starfish, 40, &TruthSkeletonOptions::default());
+    let (mut skeletons, poses, _, _) =
+        sequence(CreatureKind::Starfish, 40, &TruthSkeletonOptions::default());
     for (k, s) in skeletons.iter_mut().enumerate().skip(20) {
         let pose = &poses[k];
         let mut p = pose.clone();
@@ -255,7 +308,9 @@ fn frames_without_a_skeleton_are_gaps_in_frame_indices() {
     let (skeletons, poses, emitted, size) =
         sequence(CreatureKind::Quadruped, 60, &TruthSkeletonOptions::noisy(8));
     // Frames 10..=14 and 30 produced no mesh: absent from the input.
-    let keep: Vec<usize> = (0..60).filter(|&k| !(10..=14).contains(&k) && k != 30).collect();
+    let keep: Vec<usize> = (0..60)
+        .filter(|&k| !(10..=14).contains(&k) && k != 30)
+        .collect();
     let sk: Vec<Skeleton> = keep.iter().map(|&k| skeletons[k].clone()).collect();
     let po: Vec<CreaturePose> = keep.iter().map(|&k| poses[k].clone()).collect();
     let em: Vec<Vec<bool>> = keep.iter().map(|&k| emitted[k].clone()).collect();
@@ -268,15 +323,26 @@ fn frames_without_a_skeleton_are_gaps_in_frame_indices() {
 
 #[test]
 fn out_of_order_frames_bad_fps_and_bad_settings_are_refused() {
-    let (mut skeletons, _, _, _) = sequence(CreatureKind::Starfish, 3, &TruthSkeletonOptions::default());
+    let (mut skeletons, _, _, _) =
+        sequence(CreatureKind::Starfish, 3, &TruthSkeletonOptions::default());
     skeletons[2].frame = 1;
     let e = build(&skeletons[..2]).spine.frame_indices;
     assert_eq!(e, vec![0, 1]);
     let e = build_spine(&skeletons, FPS, "m", &SpineConfig::default()).unwrap_err();
-    assert_eq!(e, SpineError::FrameOrder { position: 2, frame: 1, previous: 1 });
+    assert_eq!(
+        e,
+        SpineError::FrameOrder {
+            position: 2,
+            frame: 1,
+            previous: 1
+        }
+    );
     let e = build_spine(&skeletons[..1], 0.0, "m", &SpineConfig::default()).unwrap_err();
     assert_eq!(e, SpineError::BadFps(0.0));
-    let config = SpineConfig { samples: 1, ..SpineConfig::default() };
+    let config = SpineConfig {
+        samples: 1,
+        ..SpineConfig::default()
+    };
     let e = SpineBuilder::new(config).unwrap_err().to_string();
     assert!(e.contains("`samples` = 1"), "{e}");
     let e: Result<SpineConfig, _> = toml::from_str("samples = 15\ngates = 0.2\n");
@@ -285,13 +351,23 @@ fn out_of_order_frames_bad_fps_and_bad_settings_are_refused() {
 
 #[test]
 fn frames_over_max_tips_are_skipped_with_a_warning() {
-    let (mut skeletons, _, _, _) = sequence(CreatureKind::Starfish, 20, &TruthSkeletonOptions::default());
-    let config = SpineConfig { max_tips: 4, ..SpineConfig::default() };
+    let (mut skeletons, _, _, _) =
+        sequence(CreatureKind::Starfish, 20, &TruthSkeletonOptions::default());
+    let config = SpineConfig {
+        max_tips: 4,
+        ..SpineConfig::default()
+    };
     // Every frame has 5 tips: nothing to match.
     let e = build_spine(&skeletons, FPS, "m", &config).unwrap_err();
-    assert!(matches!(e, SpineError::NoConsistentLimb { skipped: 20, .. }), "{e}");
+    assert!(
+        matches!(e, SpineError::NoConsistentLimb { skipped: 20, .. }),
+        "{e}"
+    );
     // One frame with too many tips among normal ones: skipped, interpolated.
-    let config = SpineConfig { max_tips: 6, ..SpineConfig::default() };
+    let config = SpineConfig {
+        max_tips: 6,
+        ..SpineConfig::default()
+    };
     let s = &mut skeletons[7];
     s.info.clear();
     for i in 0..3 {
@@ -308,8 +384,14 @@ fn frames_over_max_tips_are_skipped_with_a_warning() {
 
 #[test]
 fn the_result_does_not_depend_on_node_or_tip_order() {
-    let plain = TruthSkeletonOptions { noise: 0.05, ..TruthSkeletonOptions::default() };
-    let shuffled = TruthSkeletonOptions { shuffle: true, ..plain };
+    let plain = TruthSkeletonOptions {
+        noise: 0.05,
+        ..TruthSkeletonOptions::default()
+    };
+    let shuffled = TruthSkeletonOptions {
+        shuffle: true,
+        ..plain
+    };
     let (a, _, _, _) = sequence(CreatureKind::Quadruped, 30, &plain);
     let (b, _, _, _) = sequence(CreatureKind::Quadruped, 30, &shuffled);
     let (sa, sb) = (build(&a).spine, build(&b).spine);
@@ -318,9 +400,10 @@ fn the_result_does_not_depend_on_node_or_tip_order() {
     for (pa, pb) in sa.poses.iter().zip(&sb.poses) {
         for la in &pa.limbs {
             let close = pb.limbs.iter().any(|lb| {
-                la.nodes.iter().zip(&lb.nodes).all(|(p, q)| {
-                    (Vector3::from(*p) - Vector3::from(*q)).norm() < 1e-9
-                })
+                la.nodes
+                    .iter()
+                    .zip(&lb.nodes)
+                    .all(|(p, q)| (Vector3::from(*p) - Vector3::from(*q)).norm() < 1e-9)
             });
             assert!(close, "limb {} of frame {} differs", la.id, pa.frame);
         }
