@@ -278,11 +278,11 @@ pub fn track(trees: &[FrameTree], config: &SpineConfig, report: &mut SpineReport
         trees.iter().map(|t| vec![None; t.tips.len()]).collect();
     let mut body = vec![RigidTransform::identity(); frames];
     if usable[reference] {
-        for t in 0..trees[reference].tips.len() {
+        for (t, slot) in assigned[reference].iter_mut().enumerate() {
             let x = trees[reference].tip_point(t);
             let mut seen = vec![None; frames];
             seen[reference] = Some(x);
-            assigned[reference][t] = Some(tracks.len());
+            *slot = Some(tracks.len());
             tracks.push(Track {
                 canonical: x,
                 references: 1,

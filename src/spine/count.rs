@@ -83,8 +83,7 @@ pub fn drop_blips(observed: &mut [bool], min_run: usize, max_gap: usize) -> Vec<
     let need = min_run.min(n);
     let mut runs: Vec<(usize, usize)> = Vec::new();
     let mut start = None;
-    for i in 0..=n {
-        let o = i < n && observed[i];
+    for (i, &o) in observed.iter().chain(std::iter::once(&false)).enumerate() {
         match (o, start) {
             (true, None) => start = Some(i),
             (false, Some(s)) => {

@@ -26,7 +26,7 @@ pub fn resample_polyline(points: &[Point3], n: usize) -> Option<Vec<Point3>> {
         }
         cumulative.push(total);
     }
-    if !(total > 0.0) || n < 2 {
+    if total.is_nan() || total <= 0.0 || n < 2 {
         return None;
     }
     let mut out = Vec::with_capacity(n);
