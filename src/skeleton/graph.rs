@@ -34,6 +34,12 @@ pub(crate) struct MeshGraph {
     pub tri_edges: Vec<[u32; 3]>,
     /// Mean edge length, session units.
     pub mean_edge: f64,
+    /// Longest edge, session units.
+    pub max_edge: f64,
+    /// CSR offsets of the triangles around each vertex.
+    pub tri_offsets: Vec<u32>,
+    /// Triangles around each vertex, ascending.
+    pub vertex_tris: Vec<u32>,
 }
 
 /// What validation found besides the graph.
@@ -52,6 +58,22 @@ impl MeshGraph {
     /// Number of vertices.
     pub fn len(&self) -> usize {
         self.pos.len()
+    }
+
+    /// Area-weighted outward vertex normals (unit; zero where undefined).
+    pub fn vertex_normals(&self) -> Vec<crate::geometry::Vector3> {
+        let mut normals = vec![crate::geometry::Vector3::zeros(); self.len()];
+        for t in &self.triangles {
+            let [a, b, c] = t.map(|v| self.pos[v as usize]);
+            let n = (b - a).cross(&(c - a));
+            for &v in t {
+                normals[v as usize] += n;
+            }
+        }
+        for n in &mut normals {
+            *n = n.try_normalize(0.0).unwrap_or_default();
+        }
+        normals
     }
 
     /// The CSR range of `v`'s neighbours.
@@ -194,8 +216,7 @@ impl MeshGraph {
         let mut edges = Vec::with_capacity(adj.len() / 2);
         let mut total = 0.0;
         for v in 0..n {
-            for k in offsets[v] as usize..offsets[v + 1] as usize {
-                let u = adj[k];
+            for &u in &adj[offsets[v] as usize..offsets[v + 1] as usize] {
                 let w = (pos[v] - pos[u as usize]).norm();
                 weight.push(w);
                 if (v as u32) < u {
@@ -231,6 +252,24 @@ impl MeshGraph {
                 ]
             })
             .collect();
+        let max_edge = weight.iter().copied().fold(0.0, f64::max);
+        let mut tri_offsets = vec![0u32; n + 1];
+        for t in &triangles {
+            for &v in t {
+                tri_offsets[v as usize + 1] += 1;
+            }
+        }
+        for v in 0..n {
+            tri_offsets[v + 1] += tri_offsets[v];
+        }
+        let mut fill = tri_offsets.clone();
+        let mut vertex_tris = vec![0u32; tri_offsets[n] as usize];
+        for (t, tri) in triangles.iter().enumerate() {
+            for &v in tri {
+                vertex_tris[fill[v as usize] as usize] = t as u32;
+                fill[v as usize] += 1;
+            }
+        }
         let mean_edge = if edges.is_empty() {
             0.0
         } else {
@@ -245,6 +284,9 @@ impl MeshGraph {
             triangles,
             tri_edges,
             mean_edge,
+            max_edge,
+            tri_offsets,
+            vertex_tris,
         }
     }
 }
