@@ -4,7 +4,9 @@
 //! missing tips and shuffled order. Target: <= 1 s (the thesis: 10 minutes
 //! for 495 frames of a 5-limbed camel, no result for 11 limbs).
 //!
-//! Run: `cargo bench --bench spine`.
+//! Run: `cargo bench --bench spine`. Measured on the shared 2-core
+//! development machine: 145 ms per call (fastest 121 ms) for the tarantula,
+//! 27 ms for the biped.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
