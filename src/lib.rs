@@ -28,14 +28,14 @@
 //!   recording, status and the HTTP API.
 
 pub mod calib;
-pub mod export;
 pub mod carve;
+pub mod export;
 pub mod geometry;
 pub mod live;
 pub mod pipeline;
 pub mod segment;
 pub mod session;
 pub mod skeleton;
-pub mod spine;
 pub mod source;
+pub mod spine;
 pub mod surface;

@@ -121,7 +121,11 @@ fn body_motion(
         return *previous;
     }
     let n = src.len() as f64;
-    let moved: Vector3 = src.iter().map(|p| previous.apply(p).coords).sum::<Vector3>() / n;
+    let moved: Vector3 = src
+        .iter()
+        .map(|p| previous.apply(p).coords)
+        .sum::<Vector3>()
+        / n;
     let target: Vector3 = dst.iter().map(|p| p.coords).sum::<Vector3>() / n;
     RigidTransform::new(previous.rotation, previous.translation + (target - moved))
 }
@@ -184,7 +188,10 @@ fn pass(
         if b != a {
             let (score_b, _) = rigid_score(tracks, &tips, &b, cap);
             if score_b < REPAIR_FACTOR * score {
-                tracing::debug!("spine: frame {}: rigid alignment repaired the tip assignment", tree.frame);
+                tracing::debug!(
+                    "spine: frame {}: rigid alignment repaired the tip assignment",
+                    tree.frame
+                );
                 a = b;
             }
         }
@@ -271,11 +278,11 @@ pub fn track(trees: &[FrameTree], config: &SpineConfig, report: &mut SpineReport
         trees.iter().map(|t| vec![None; t.tips.len()]).collect();
     let mut body = vec![RigidTransform::identity(); frames];
     if usable[reference] {
-        for t in 0..trees[reference].tips.len() {
+        for (t, slot) in assigned[reference].iter_mut().enumerate() {
             let x = trees[reference].tip_point(t);
             let mut seen = vec![None; frames];
             seen[reference] = Some(x);
-            assigned[reference][t] = Some(tracks.len());
+            *slot = Some(tracks.len());
             tracks.push(Track {
                 canonical: x,
                 references: 1,
