@@ -6,8 +6,8 @@
 
 pub mod offline;
 pub mod report;
-pub mod skeleton_file;
 pub mod ring;
+pub mod skeleton_file;
 pub mod sync;
 pub mod worker;
 
