@@ -43,9 +43,12 @@ enum Command {
     /// Write a synthetic session (and its ground truth beside it).
     Synth(SynthArgs),
     /// Reconstruct every frame set of a session: segmentation -> carving ->
-    /// surface -> skeleton; writes skeletons/<i>.json and report.json (and
-    /// meshes/<i>.ply with --save-meshes).
+    /// surface -> skeleton -> Spine; writes skeletons/<i>.json, spine.json
+    /// and report.json (and meshes/<i>.ply with --save-meshes).
     Process(ProcessArgs),
+    /// Export a processed session's Spine (DIR/spine.json) for other tools:
+    /// BVH (Blender, MotionBuilder) or TRC (OpenSim, Pose2Sim markers).
+    Export(ExportArgs),
     /// The skeleton of one mesh (a PLY file): limb tips, level-set rings,
     /// merged tree (thesis 3.2); writes FORMATS.md skeletons/<i>.json.
     Skeleton(SkeletonArgs),
@@ -234,6 +237,27 @@ struct ProcessArgs {
 }
 
 #[derive(Args)]
+struct ExportArgs {
+    /// A `vocap process` output directory (holding spine.json).
+    dir: PathBuf,
+    /// Output format.
+    #[arg(long, value_enum)]
+    format: ExportFormat,
+    /// Output file (default DIR/spine.<ext>).
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+/// Formats of `vocap export`.
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum ExportFormat {
+    /// BioVision hierarchy: a joint per Spine node following G.
+    Bvh,
+    /// OpenSim / Pose2Sim markers: every Spine node a named marker.
+    Trc,
+}
+
+#[derive(Args)]
 struct InspectArgs {
     /// Session directory (holding session.toml).
     session: PathBuf,
@@ -266,6 +290,7 @@ fn main() {
         Command::Process(args) => process(args, cli.quiet),
         Command::Skeleton(args) => skeleton(&args),
         Command::Inspect(args) => inspect(&args.session),
+        Command::Export(args) => export(args, cli.quiet),
         Command::Calibrate(args) => calibrate_cmd::run(args, cli.quiet),
         Command::Capture(args) => capture_cmd::capture(*args, cli.quiet),
     };
@@ -528,6 +553,45 @@ fn inspect(dir: &Path) -> Result<()> {
     Ok(())
 }
 
+fn export(args: ExportArgs, quiet: bool) -> Result<()> {
+    let spine_path = args.dir.join("spine.json");
+    if !spine_path.is_file() {
+        bail!(
+            "{} has no spine.json: run `vocap process SESSION --out {}` first",
+            args.dir.display(),
+            args.dir.display()
+        );
+    }
+    let spine = vocap::spine::read_spine_json(&spine_path)?;
+    let ext = match args.format {
+        ExportFormat::Bvh => "bvh",
+        ExportFormat::Trc => "trc",
+    };
+    let out = args
+        .out
+        .unwrap_or_else(|| args.dir.join(format!("spine.{ext}")));
+    let text = match args.format {
+        ExportFormat::Bvh => vocap::export::bvh::to_bvh(&spine)?,
+        ExportFormat::Trc => {
+            let name = out
+                .file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_else(|| "spine.trc".to_string());
+            vocap::export::trc::to_trc(&spine, &name)?
+        }
+    };
+    vocap::export::write_export(&out, &text)?;
+    if !quiet {
+        println!(
+            "wrote {} ({} limbs, {} frames)",
+            out.display(),
+            spine.limbs.len(),
+            spine.frame_indices.len()
+        );
+    }
+    Ok(())
+}
+
 fn demo(args: DemoArgs, quiet: bool) -> Result<()> {
     let started = Instant::now();
     let options = synth_options(&args.stage)?;
@@ -580,16 +644,22 @@ fn demo(args: DemoArgs, quiet: bool) -> Result<()> {
     );
     println!("\nProduced\n{}", report.outputs());
     println!(
-        "  report             {}\n  meshes             {} ({} PLY files)\n  skeletons          {}",
+        "  report             {}\n  meshes             {} ({} PLY files)\n  skeletons          {}\n  spine              {}",
         processed.join("report.json").display(),
         processed.join("meshes").display(),
         processing.meshes(),
-        processed.join("skeletons").display()
+        processed.join("skeletons").display(),
+        if processing.spine.is_some() {
+            processed.join("spine.json").display().to_string()
+        } else {
+            "none (see the warnings above)".to_string()
+        }
     );
     println!(
-        "\nNext: `vocap inspect {}` shows this table again; `vocap skeleton {} --out skel.json` skeletonizes one mesh; the Spine stage will run here too.",
+        "\nNext: `vocap inspect {}` shows this table again; `vocap skeleton {} --out skel.json` skeletonizes one mesh; `vocap export {} --format bvh` writes the Spine for Blender (`--format trc` for OpenSim).",
         out.display(),
-        processed.join("meshes").join("000000.ply").display()
+        processed.join("meshes").join("000000.ply").display(),
+        processed.display()
     );
     Ok(())
 }

@@ -10,7 +10,7 @@
 
 use super::report::{
     CameraConsistencyReport, FrameReport, FrameSkeletonReport, ProcessReport, SkippedFrame,
-    StageTimes,
+    SpineSummary, StageTimes,
 };
 use super::skeleton_file::{skeleton_path, write_skeleton};
 use crate::carve::{CarveConfig, CarveError, Carver, inconsistency_threshold};
@@ -18,6 +18,7 @@ use crate::geometry::rig::estimate_capture_volume;
 use crate::segment::{Background, SegmentConfig, SegmentError, Segmenter};
 use crate::session::{Session, SessionError};
 use crate::skeleton::{Skeleton, SkeletonConfig, SkeletonError, Skeletonizer};
+use crate::spine::{SpineConfig, build_spine, write_spine_json};
 use crate::source::replay::{ReplayOptions, ReplaySource};
 use crate::source::{FrameSet, FrameSource, SourceError};
 use crate::surface::ply::write_ply;
@@ -37,6 +38,8 @@ pub struct ProcessOptions {
     pub surface: SurfaceConfig,
     /// Skeleton (level sets per tip).
     pub skeleton: SkeletonConfig,
+    /// The Spine over the whole sequence (samples per limb, tracking gates).
+    pub spine: SpineConfig,
     /// Write `meshes/<i>.ply`.
     pub save_meshes: bool,
     /// Leave out cameras that the consistency report flags on the first
@@ -241,6 +244,13 @@ pub fn process_session(
     let surfacer = Surfacer::new(options.surface)?;
     let skeletonizer = Skeletonizer::new(options.skeleton.clone())?;
     let session_name = session.manifest().session.name.clone();
+    let (fps, units) = (
+        session.manifest().session.fps,
+        session.manifest().session.units.clone(),
+    );
+    // Every frame's skeleton, for the Spine over the sequence (small: a
+    // few hundred nodes each).
+    let mut skeletons: Vec<Skeleton> = Vec::new();
 
     let mut source = ReplaySource::new(
         session,
@@ -321,7 +331,7 @@ pub fn process_session(
             carved.push((masks, carving, segment_s, carve_s));
         }
         // Surfaces and outputs in parallel across frames.
-        let results: Vec<FrameReport> = carved
+        let results: Vec<(FrameReport, Skeleton)> = carved
             .par_iter()
             .map(|(masks, carving, segment_s, carve_s)| {
                 let t = Instant::now();
@@ -357,7 +367,7 @@ pub fn process_session(
                         100.0 * surface.triangles_dropped as f64 / kept as f64
                     ));
                 }
-                Ok(FrameReport {
+                let report = FrameReport {
                     frame: masks.frame,
                     cameras: masks.silhouettes.iter().filter(|s| s.is_some()).count(),
                     voxels: carving.occupancy.count(),
@@ -375,10 +385,14 @@ pub fn process_session(
                         skeleton_s,
                         write_s,
                     },
-                })
+                };
+                Ok((report, skeleton))
             })
             .collect::<Result<_, PipelineError>>()?;
-        for r in results {
+        for (r, skeleton) in results {
+            if !skeleton.nodes.is_empty() {
+                skeletons.push(skeleton);
+            }
             times.add(&r.times);
             for w in &r.warnings {
                 tracing::warn!("frame {}: {w}", r.frame);
@@ -413,6 +427,36 @@ pub fn process_session(
         })
         .collect();
     skipped.sort_by_key(|s| s.frame);
+    // The Spine over the whole sequence (thesis 3.3-3.4): limb
+    // correspondence, the single graph G, resampled limbs.
+    skeletons.sort_by_key(|s| s.frame);
+    let t = Instant::now();
+    let spine = if skeletons.is_empty() {
+        run_warnings.push("no frame has a skeleton: no Spine".to_string());
+        None
+    } else {
+        match build_spine(&skeletons, fps, &units, &options.spine) {
+            Ok(built) => {
+                let path = out.join("spine.json");
+                write_spine_json(&path, &built.spine).map_err(|e| write_err(&path, &e))?;
+                for w in &built.report.warnings {
+                    run_warnings.push(format!("spine: {w}"));
+                }
+                Some(SpineSummary {
+                    limbs: built.spine.limbs.len(),
+                    tip_limbs: built.spine.tip_limbs().len(),
+                    frames: built.spine.frame_indices.len(),
+                    samples: options.spine.samples,
+                    seconds: t.elapsed().as_secs_f64(),
+                    report: built.report,
+                })
+            }
+            Err(e) => {
+                run_warnings.push(format!("no Spine: {e}"));
+                None
+            }
+        }
+    };
     let report = ProcessReport {
         session: session_name,
         frame_sets: total,
@@ -423,6 +467,7 @@ pub fn process_session(
         times,
         wall_s: started.elapsed().as_secs_f64(),
         warnings: run_warnings,
+        spine,
     };
     let path = out.join("report.json");
     let json = serde_json::to_string_pretty(&report).expect("report serializes");

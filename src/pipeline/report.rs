@@ -131,6 +131,27 @@ pub struct ProcessReport {
     pub wall_s: f64,
     /// Warnings about the run.
     pub warnings: Vec<String>,
+    /// The Spine over the sequence (`spine.json`); `None` when no frame had
+    /// a skeleton or the Spine stage refused the sequence (see `warnings`).
+    pub spine: Option<SpineSummary>,
+}
+
+/// What the Spine stage made of the sequence (thesis 3.3-3.4).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SpineSummary {
+    /// Limbs of the single graph G.
+    pub limbs: usize,
+    /// K: limbs ending in a limb tip.
+    pub tip_limbs: usize,
+    /// Frames in `spine.json`.
+    pub frames: usize,
+    /// Spine nodes per limb.
+    pub samples: usize,
+    /// Time of the Spine stage (correspondence, G, resampling), seconds.
+    pub seconds: f64,
+    /// The stage's own decisions and counts (mode of |E_t|, reference
+    /// frame, culled and joined limbs, interpolated poses).
+    pub report: crate::spine::SpineReport,
 }
 
 impl ProcessReport {
@@ -228,6 +249,20 @@ impl fmt::Display for ProcessReport {
                 .map(|(t, n)| format!("{t} in {n} frame(s)"))
                 .collect();
             writeln!(f, "  limb tips          |E_t| = {}", parts.join(", "))?;
+        }
+        if let Some(sp) = &self.spine {
+            writeln!(
+                f,
+                "  spine              K = {} limb tips, {} limbs in G, {} samples each, {} frames ({} limb poses interpolated; mode of |E_t| {}, reference frame {}) in {:.2} s",
+                sp.tip_limbs,
+                sp.limbs,
+                sp.samples,
+                sp.frames,
+                sp.report.interpolated,
+                sp.report.mode,
+                sp.report.reference_frame,
+                sp.seconds
+            )?;
         }
         let flagged = self
             .frames
