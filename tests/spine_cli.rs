@@ -1,0 +1,140 @@
+//! The whole pipeline through the CLI: `vocap synth` + `vocap process` give
+//! `spine.json` (FORMATS.md 3) whose tip limbs keep their identity against
+//! the truth, and `vocap export` turns it into BVH and TRC.
+
+mod common;
+
+use common::{s, vocap_err, vocap_ok};
+use std::collections::BTreeMap;
+use std::fs;
+use vocap::source::synthetic::creature::CYCLE_S;
+use vocap::source::synthetic::truth::Truth;
+use vocap::spine::read_spine_json;
+
+#[test]
+fn process_gives_a_spine_whose_limbs_keep_their_identity_and_it_exports() {
+    let tmp = tempfile::tempdir().unwrap();
+    let session = tmp.path().join("starfish");
+    let out = tmp.path().join("out");
+    let frames = 12;
+    let fps = (frames as f64 / CYCLE_S).to_string();
+    vocap_ok(&[
+        "--quiet",
+        "synth",
+        "--creature",
+        "starfish",
+        "--frames",
+        &frames.to_string(),
+        "--fps",
+        &fps,
+        "--cameras",
+        "20",
+        "--size",
+        "320x240",
+        "--out",
+        s(&session),
+    ]);
+    let stdout = vocap_ok(&["process", s(&session), "--out", s(&out)]);
+    assert!(
+        stdout.contains("spine              K = 5 limb tips"),
+        "{stdout}"
+    );
+
+    let spine = read_spine_json(&out.join("spine.json")).unwrap();
+    assert_eq!(spine.format, "vocap.spine/1");
+    assert_eq!(spine.frame_indices, (0..frames).collect::<Vec<_>>());
+    assert_eq!(spine.tip_counts.len(), frames);
+    let tip_limbs = spine.tip_limbs();
+    assert_eq!(tip_limbs.len(), 5, "K: the starfish has 5 arms");
+
+    // Identity: each tip limb's distal node is nearest the same true arm
+    // tip in every frame where it is observed; the tip error is small
+    // against the creature's size.
+    let truth = Truth::load(&tmp.path().join("starfish.truth.json")).unwrap();
+    let mut names: BTreeMap<usize, BTreeMap<String, usize>> = BTreeMap::new();
+    let (mut err_sum, mut err_n, mut size) = (0.0, 0usize, 0.0f64);
+    for (k, pose) in spine.poses.iter().enumerate() {
+        let t = &truth.frames[spine.frame_indices[k]];
+        let tips: Vec<_> = t.tips.iter().filter(|t| t.visible).collect();
+        for a in &t.tips {
+            for b in &t.tips {
+                size = size.max(dist(a.position, b.position));
+            }
+        }
+        for limb in pose.limbs.iter().filter(|l| tip_limbs.contains(&l.id)) {
+            if !limb.observed {
+                continue;
+            }
+            let end = *limb.nodes.last().unwrap();
+            let nearest = tips
+                .iter()
+                .min_by(|a, b| dist(a.position, end).total_cmp(&dist(b.position, end)))
+                .unwrap();
+            *names
+                .entry(limb.id)
+                .or_default()
+                .entry(nearest.name.clone())
+                .or_default() += 1;
+            err_sum += dist(nearest.position, end);
+            err_n += 1;
+        }
+    }
+    let (mut agree, mut total) = (0, 0);
+    let mut majorities = Vec::new();
+    for counts in names.values() {
+        let (name, best) = counts.iter().max_by_key(|(_, n)| **n).unwrap();
+        majorities.push(name.clone());
+        agree += best;
+        total += counts.values().sum::<usize>();
+    }
+    majorities.sort();
+    majorities.dedup();
+    assert_eq!(
+        majorities.len(),
+        5,
+        "each limb is a different arm: {names:?}"
+    );
+    let consistency = agree as f64 / total as f64;
+    assert!(
+        consistency >= 0.99,
+        "identity consistency {consistency:.3}: {names:?}"
+    );
+    let tip_error = err_sum / err_n as f64 / size;
+    eprintln!(
+        "identity {consistency:.3}, mean tip error {:.2}% of size",
+        100.0 * tip_error
+    );
+    assert!(
+        tip_error <= 0.02,
+        "mean tip error {:.2}% of the creature's size",
+        100.0 * tip_error
+    );
+
+    // Exports.
+    vocap_ok(&["export", s(&out), "--format", "bvh"]);
+    let bvh = fs::read_to_string(out.join("spine.bvh")).unwrap();
+    assert!(bvh.starts_with("HIERARCHY"), "{}", &bvh[..40]);
+    assert!(
+        bvh.contains(&format!("Frames: {frames}")),
+        "BVH has every frame"
+    );
+    let trc_path = tmp.path().join("markers.trc");
+    vocap_ok(&["export", s(&out), "--format", "trc", "--out", s(&trc_path)]);
+    let trc = fs::read_to_string(&trc_path).unwrap();
+    let header: Vec<&str> = trc.lines().nth(2).unwrap().split('\t').collect();
+    assert_eq!(header[2], frames.to_string(), "TRC NumFrames");
+    let markers: usize = spine.limbs.iter().map(|l| l.samples).sum();
+    assert_eq!(
+        header[3],
+        markers.to_string(),
+        "TRC: every Spine node a marker"
+    );
+
+    // A directory without a Spine is refused, naming it.
+    let err = vocap_err(&["export", s(&session), "--format", "bvh"]);
+    assert!(err.contains("has no spine.json"), "{err}");
+}
+
+fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
+    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+}
