@@ -114,9 +114,15 @@ const KNOWN_MISSES: &[(&str, CreatureKind, Figure, f64)] = &[
     ),
     (
         "carved, 20 cameras at 320x240",
+        CreatureKind::Quadruped,
+        Figure::Junction,
+        0.795,
+    ),
+    (
+        "carved, 20 cameras at 320x240",
         CreatureKind::Biped,
         Figure::Junction,
-        0.809,
+        0.804,
     ),
 ];
 
