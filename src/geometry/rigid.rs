@@ -64,10 +64,12 @@ impl RigidTransform {
         v * (2.0 * s.atan2(w) / s)
     }
 
-    /// From a 3x3 rotation matrix (re-orthonormalized) and a translation.
+    /// From a 3x3 rotation matrix and a translation. `r` is re-orthonormalized
+    /// to the nearest proper rotation (see [`nearest_rotation`]), so it is
+    /// exact for every rotation, half turns included, and tolerates rounding.
     pub fn from_matrix(r: &Matrix3<f64>, translation: Vector3) -> Self {
         Self {
-            rotation: Rotation3::from_matrix(r),
+            rotation: nearest_rotation(r),
             translation,
         }
     }
@@ -117,6 +119,32 @@ impl RigidTransform {
     }
 }
 
+/// The proper rotation nearest to `m` in the Frobenius norm: with the SVD
+/// `m = U S V^T`, `R = U diag(1, 1, d) V^T` where `d = sign det(U V^T)` flips
+/// the axis of the smallest singular value (Umeyama 1991, eq. 39-40), so the
+/// result is never a reflection. A rotation matrix maps to itself (to
+/// rounding) at every angle, unlike nalgebra's iterative
+/// `Rotation3::from_matrix`, whose identity initial guess is a stationary
+/// point for half turns. A non-finite `m` gives the identity.
+pub fn nearest_rotation(m: &Matrix3<f64>) -> Rotation3<f64> {
+    if !m.iter().all(|c| c.is_finite()) {
+        return Rotation3::identity();
+    }
+    let svd = m.svd(true, true);
+    let (Some(u), Some(v_t)) = (svd.u, svd.v_t) else {
+        return Rotation3::identity();
+    };
+    let mut d = Matrix3::identity();
+    if (u * v_t).determinant() < 0.0 {
+        let k = (0..3)
+            .min_by(|&i, &j| svd.singular_values[i].total_cmp(&svd.singular_values[j]))
+            .unwrap_or(2);
+        d[(k, k)] = -1.0;
+    }
+    // U D V^T is orthonormal with determinant +1 by construction.
+    Rotation3::from_matrix_unchecked(u * d * v_t)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -162,5 +190,36 @@ mod tests {
         // The camera centre maps to the origin.
         assert!(t.apply(&eye).coords.norm() < 1e-12);
         assert!(RigidTransform::look_at(&eye, &eye, &Vector3::z()).is_none());
+    }
+    #[test]
+    fn from_matrix_keeps_half_turns_about_every_axis() {
+        let generic = Vector3::new(0.36, -0.48, 0.8); // unit length
+        for axis in [Vector3::x(), Vector3::y(), Vector3::z(), generic] {
+            let truth = Rotation3::from_scaled_axis(axis * std::f64::consts::PI);
+            let t = RigidTransform::from_matrix(truth.matrix(), Vector3::new(1.0, 2.0, 3.0));
+            assert!(
+                (t.rotation.matrix() - truth.matrix()).norm() < 1e-12,
+                "half turn about {axis:?} became {:?}",
+                t.rotation
+            );
+            assert!((t.rotation.matrix().determinant() - 1.0).abs() < 1e-12);
+            assert_eq!(t.translation, Vector3::new(1.0, 2.0, 3.0));
+        }
+    }
+
+    #[test]
+    fn from_matrix_reorthonormalizes_a_noisy_rotation() {
+        let truth = Rotation3::from_scaled_axis(Vector3::new(0.4, -2.1, 1.3));
+        let mut noisy = *truth.matrix();
+        noisy[(0, 1)] += 1e-6;
+        noisy[(2, 0)] -= 1e-6;
+        let r = RigidTransform::from_matrix(&noisy, Vector3::zeros()).rotation;
+        let m = r.matrix();
+        assert!((m * m.transpose() - Matrix3::identity()).norm() < 1e-12);
+        assert!((m - truth.matrix()).norm() < 2e-6);
+        // A reflection is projected to a rotation, never returned as one.
+        let mirror = Matrix3::from_diagonal(&Vector3::new(-1.0, 1.0, 1.0));
+        let r = nearest_rotation(&mirror);
+        assert!((r.matrix().determinant() - 1.0).abs() < 1e-12);
     }
 }

@@ -97,8 +97,8 @@ mod tests {
         let b: Vec<Point3> = a.iter().map(|p| truth.apply(p)).collect();
         let fit = fit_rigid(&a, &b).unwrap();
         assert!(fit.rms < 1e-12, "rms {}", fit.rms);
-        let diff = fit.transform.rotation.inverse() * truth.rotation;
-        assert!(diff.angle() < 1e-12);
+        // Matrix difference: `angle()` (acos of the trace) resolves only ~1e-8.
+        assert!((fit.transform.rotation.matrix() - truth.rotation.matrix()).norm() < 1e-12);
         assert!((fit.transform.translation - truth.translation).norm() < 1e-12);
     }
 
