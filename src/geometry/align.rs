@@ -24,14 +24,35 @@ impl Similarity {
     }
 }
 
-/// The similarity (or, with `with_scale = false`, the rigid transform)
-/// taking `from[i]` closest to `to[i]` in the least-squares sense.
-/// `None` when the sets differ in length, have fewer than 3 points, contain
-/// non-finite coordinates, or `from` is degenerate (all points coincide, or
-/// collinear, where the rotation about the line is undetermined).
-pub fn umeyama(from: &[Point3], to: &[Point3], with_scale: bool) -> Option<Similarity> {
+/// The centroids and best rotation of two corresponding point sets: the one
+/// cross-covariance SVD behind both [`umeyama`] and
+/// [`fit_rigid`](super::fit_rigid) (Umeyama 1991, eq. 36-42).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct CrossCovariance {
+    /// Centroid of the `from` set.
+    pub mean_from: Vector3,
+    /// Centroid of the `to` set.
+    pub mean_to: Vector3,
+    /// The proper rotation R maximizing `sum (b_i - b̄) · R (a_i - ā)`; the
+    /// identity when every `from` point coincides.
+    pub rotation: Rotation3<f64>,
+    /// `trace(D S)`: the singular values of the covariance, the smallest
+    /// negated when a reflection had to be undone (the numerator of
+    /// Umeyama's scale).
+    pub trace_ds: f64,
+    /// Mean squared distance of `from` to its centroid.
+    pub var_from: f64,
+    /// The covariance singular values, largest first (rank checks).
+    pub singular_sorted: [f64; 3],
+}
+
+/// The [`CrossCovariance`] of `from[i] -> to[i]`. `None` when the sets are
+/// empty, differ in length or hold a non-finite coordinate (or the SVD does
+/// not converge). Degenerate sets (1-2 points, collinear) are answered with
+/// one of the equally good rotations; callers decide whether to refuse them.
+pub(crate) fn cross_covariance(from: &[Point3], to: &[Point3]) -> Option<CrossCovariance> {
     let n = from.len();
-    if n < 3 || to.len() != n {
+    if n == 0 || to.len() != n {
         return None;
     }
     if from
@@ -53,18 +74,20 @@ pub fn umeyama(from: &[Point3], to: &[Point3], with_scale: bool) -> Option<Simil
     cov /= n as f64;
     var_a /= n as f64;
     if var_a <= 1e-300 {
-        return None;
+        return Some(CrossCovariance {
+            mean_from: ma,
+            mean_to: mb,
+            rotation: Rotation3::identity(),
+            trace_ds: 0.0,
+            var_from: var_a,
+            singular_sorted: [0.0; 3],
+        });
     }
     let svd = cov.svd(true, true);
     let (u, v_t) = (svd.u?, svd.v_t?);
     let mut sv = svd.singular_values;
-    // Sort-independent rank check: collinear `from` leaves two singular
-    // values at zero.
     let mut sorted = [sv[0], sv[1], sv[2]];
     sorted.sort_by(|a, b| b.total_cmp(a));
-    if sorted[1] <= 1e-12 * sorted[0].max(1e-300) {
-        return None;
-    }
     let mut d = Matrix3::identity();
     if (u * v_t).determinant() < 0.0 {
         // Flip the axis of the smallest singular value.
@@ -72,13 +95,46 @@ pub fn umeyama(from: &[Point3], to: &[Point3], with_scale: bool) -> Option<Simil
         d[(k, k)] = -1.0;
         sv[k] = -sv[k];
     }
-    let r = u * d * v_t;
-    let scale = if with_scale { sv.sum() / var_a } else { 1.0 };
-    let t = mb - scale * (r * ma);
-    Some(Similarity {
-        // `r` is orthonormal (U D V^T); nalgebra's iterative
+    Some(CrossCovariance {
+        mean_from: ma,
+        mean_to: mb,
+        // `U D V^T` is orthonormal with determinant +1; nalgebra's iterative
         // `Rotation3::from_matrix` would stall near 180 degrees.
-        rigid: RigidTransform::new(Rotation3::from_matrix_unchecked(r), t),
+        rotation: Rotation3::from_matrix_unchecked(u * d * v_t),
+        trace_ds: sv.sum(),
+        var_from: var_a,
+        singular_sorted: sorted,
+    })
+}
+
+/// The similarity (or, with `with_scale = false`, the rigid transform)
+/// taking `from[i]` closest to `to[i]` in the least-squares sense.
+/// `None` when the sets differ in length, have fewer than 3 points, contain
+/// non-finite coordinates, or `from` is degenerate (all points coincide, or
+/// collinear, where the rotation about the line is undetermined).
+/// [`fit_rigid`](super::fit_rigid) is the rigid-only variant that accepts
+/// those degenerate sets and reports the residual.
+pub fn umeyama(from: &[Point3], to: &[Point3], with_scale: bool) -> Option<Similarity> {
+    if from.len() < 3 {
+        return None;
+    }
+    let c = cross_covariance(from, to)?;
+    if c.var_from <= 1e-300 {
+        return None;
+    }
+    // Collinear `from` leaves two singular values at zero.
+    let sorted = c.singular_sorted;
+    if sorted[1] <= 1e-12 * sorted[0].max(1e-300) {
+        return None;
+    }
+    let scale = if with_scale {
+        c.trace_ds / c.var_from
+    } else {
+        1.0
+    };
+    let t = c.mean_to - scale * (c.rotation * c.mean_from);
+    Some(Similarity {
+        rigid: RigidTransform::new(c.rotation, t),
         scale,
     })
 }

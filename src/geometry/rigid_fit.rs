@@ -4,8 +4,8 @@
 //! `sum |R a_k + T - b_k|^2`. The thesis (3.3) scores tip correspondences
 //! by the residual of this fit.
 
-use super::{Point3, RigidTransform, Vector3};
-use nalgebra::Matrix3;
+use super::align::cross_covariance;
+use super::{Point3, RigidTransform};
 
 /// The result of [`fit_rigid`]: the transform taking the source points onto
 /// the target points and how well it does.
@@ -20,48 +20,17 @@ pub struct RigidFit {
 }
 
 /// The least-squares rigid transform taking `source[k]` onto `target[k]`
-/// (Arun et al.): centroids give T, `H = sum (a_k - a_bar)(b_k - b_bar)^T`,
-/// `H = U S V^T`, `R = V U^T`, with the sign of the last singular vector
-/// flipped when `det(V U^T) < 0` (so the result is a rotation, not a
-/// reflection). `None` when the sets differ in length, are empty, or hold a
-/// non-finite coordinate. One or two pairs, or collinear points, leave the
-/// rotation partly free: the SVD then picks one of the equally good
-/// rotations (a single pair gives the pure translation).
+/// (Arun et al.), computed by the same cross-covariance SVD with the
+/// reflection fix as [`umeyama`](super::align::umeyama) (no scale). It
+/// differs from `umeyama` in accepting what that refuses: one or two pairs,
+/// or collinear points, leave the rotation partly free and the SVD then
+/// picks one of the equally good rotations (a single pair, or a source
+/// whose points all coincide, gives the pure translation); and it reports
+/// the rms residual. `None` when the sets differ in length, are empty, or
+/// hold a non-finite coordinate.
 pub fn fit_rigid(source: &[Point3], target: &[Point3]) -> Option<RigidFit> {
-    if source.is_empty() || source.len() != target.len() {
-        return None;
-    }
-    let finite = |p: &Point3| p.iter().all(|c| c.is_finite());
-    if !source.iter().chain(target).all(finite) {
-        return None;
-    }
-    let n = source.len() as f64;
-    let ca: Vector3 = source.iter().map(|p| p.coords).sum::<Vector3>() / n;
-    let cb: Vector3 = target.iter().map(|p| p.coords).sum::<Vector3>() / n;
-    let rotation = if source.len() == 1 {
-        Matrix3::identity()
-    } else {
-        let mut h = Matrix3::zeros();
-        for (a, b) in source.iter().zip(target) {
-            h += (a.coords - ca) * (b.coords - cb).transpose();
-        }
-        let svd = h.svd(true, true);
-        let (u, v_t) = (svd.u?, svd.v_t?);
-        let v = v_t.transpose();
-        let mut r = v * u.transpose();
-        if r.determinant() < 0.0 {
-            // Reflection: flip the axis of the smallest singular value.
-            let smallest = (0..3)
-                .min_by(|&i, &j| svd.singular_values[i].total_cmp(&svd.singular_values[j]))
-                .unwrap_or(2);
-            let mut v_fixed = v;
-            v_fixed.column_mut(smallest).neg_mut();
-            r = v_fixed * u.transpose();
-        }
-        r
-    };
-    let translation = cb - rotation * ca;
-    let transform = RigidTransform::from_matrix(&rotation, translation);
+    let c = cross_covariance(source, target)?;
+    let transform = RigidTransform::new(c.rotation, c.mean_to - c.rotation * c.mean_from);
     let sq: f64 = source
         .iter()
         .zip(target)
@@ -69,13 +38,14 @@ pub fn fit_rigid(source: &[Point3], target: &[Point3]) -> Option<RigidFit> {
         .sum();
     Some(RigidFit {
         transform,
-        rms: (sq / n).sqrt(),
+        rms: (sq / source.len() as f64).sqrt(),
     })
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::geometry::Vector3;
 
     fn cloud() -> Vec<Point3> {
         vec![
