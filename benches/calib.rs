@@ -10,14 +10,14 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
 use std::time::Duration;
 use vocap::calib::solve::{WandOptions, solve_wand};
-use vocap::calib::synthetic::{WandMotion, perturbed_prior, synthesize_wand};
+use vocap::calib::synthetic::{WandMotion, synthesize_wand, unposed_prior};
 use vocap::source::synthetic::stage::{StageConfig, stage_cameras};
 
 fn wand(c: &mut Criterion) {
     let truth = stage_cameras(&StageConfig::default()).expect("default stage");
     let synth = synthesize_wand(&truth, &WandMotion::default());
-    let exact = perturbed_prior(&truth, 0.0, 0.0, 7);
-    let rough = perturbed_prior(&truth, 0.01, 3.0, 7);
+    let exact = unposed_prior(&truth, 0.0, 0.0, 7);
+    let rough = unposed_prior(&truth, 0.01, 3.0, 7);
     let mut group = c.benchmark_group("wand");
     group.sample_size(10);
     group.measurement_time(Duration::from_secs(30));

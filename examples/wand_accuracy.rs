@@ -16,7 +16,7 @@
 
 use std::time::Instant;
 use vocap::calib::solve::{WandOptions, solve_wand};
-use vocap::calib::synthetic::{WandMotion, perturbed_prior, synthesize_wand};
+use vocap::calib::synthetic::{WandMotion, synthesize_wand, unposed_prior};
 use vocap::geometry::Camera;
 use vocap::geometry::align::umeyama;
 use vocap::source::synthetic::stage::{StageConfig, stage_cameras};
@@ -61,9 +61,9 @@ fn main() -> anyhow::Result<()> {
         },
     );
     let prior = if refine {
-        perturbed_prior(&truth, 0.01, 3.0, 7)
+        unposed_prior(&truth, 0.01, 3.0, 7)
     } else {
-        perturbed_prior(&truth, 0.0, 0.0, 7)
+        unposed_prior(&truth, 0.0, 0.0, 7)
     };
     let mut options = WandOptions {
         refine_intrinsics: refine,

@@ -3,12 +3,14 @@
 //! deterministic) positions and orientations in a capture volume, projected
 //! through known cameras with Gaussian pixel noise, plus the prior a board
 //! calibration would leave (intrinsics perturbed by ~1% in focal length and
-//! a few pixels in principal point, extrinsics unknown). This works at the
+//! a few pixels in principal point by `source::synthetic::wand`'s
+//! [`prior_cameras`], extrinsics unknown). This works at the
 //! level of detections; rendered footage is `source::synthetic::wand`.
 
 use super::{WandDetection, WandObservations};
 use crate::geometry::{Aabb, Camera, Point3, RigidTransform, Vector3};
 use crate::source::synthetic::render::noise::{Stream, stream_key};
+use crate::source::synthetic::wand::{PriorError, prior_cameras};
 
 /// How the synthetic wand moves and is seen.
 #[derive(Debug, Clone, PartialEq)]
@@ -57,13 +59,6 @@ pub struct SyntheticWand {
     pub swapped: Vec<(usize, usize)>,
 }
 
-/// A standard normal deviate (Box-Muller).
-fn gaussian(rng: &mut Stream) -> f64 {
-    let u = rng.unit().max(1e-300);
-    let v = rng.unit();
-    (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
-}
-
 /// Wave a wand through `motion.volume` in front of `cameras` (the truth)
 /// and detect it with noise.
 pub fn synthesize_wand(cameras: &[Camera], motion: &WandMotion) -> SyntheticWand {
@@ -73,10 +68,7 @@ pub fn synthesize_wand(cameras: &[Camera], motion: &WandMotion) -> SyntheticWand
     let markers: Vec<[Point3; 2]> = (0..motion.frames)
         .map(|_| {
             let mid = Point3::from(Vector3::from_fn(|i, _| rng.range(lo[i], hi[i])));
-            let z = rng.range(-1.0, 1.0);
-            let phi = rng.range(0.0, std::f64::consts::TAU);
-            let s = (1.0 - z * z).sqrt();
-            let dir = Vector3::new(s * phi.cos(), s * phi.sin(), z);
+            let dir = rng.unit_vector();
             [mid + dir * half, mid - dir * half]
         })
         .collect();
@@ -95,8 +87,8 @@ pub fn synthesize_wand(cameras: &[Camera], motion: &WandMotion) -> SyntheticWand
                     };
                     for (slot, p) in px.iter().enumerate() {
                         d.markers[slot] = [
-                            p.x + motion.noise_px * gaussian(&mut rng),
-                            p.y + motion.noise_px * gaussian(&mut rng),
+                            p.x + motion.noise_px * rng.gaussian(),
+                            p.y + motion.noise_px * rng.gaussian(),
                         ];
                     }
                     Some(d)
@@ -133,29 +125,22 @@ pub fn synthesize_wand(cameras: &[Camera], motion: &WandMotion) -> SyntheticWand
     }
 }
 
-/// The prior a board calibration would leave: each camera's focal lengths
-/// scaled by `1 + u` with `u` uniform in `[-focal_fraction,
-/// focal_fraction]` (fx and fy by the same factor), the principal point
-/// moved by up to `principal_px` along each axis, the lens kept, and the
-/// pose unknown (identity).
-pub fn perturbed_prior(
-    cameras: &[Camera],
-    focal_fraction: f64,
-    principal_px: f64,
-    seed: u64,
-) -> Vec<Camera> {
-    let mut rng = Stream::new(stream_key(seed, &[0x9F10]));
-    cameras
-        .iter()
-        .map(|cam| {
-            let mut out = cam.clone();
-            let scale = 1.0 + rng.range(-focal_fraction, focal_fraction);
-            out.matrix[(0, 0)] *= scale;
-            out.matrix[(1, 1)] *= scale;
-            out.matrix[(0, 2)] += rng.range(-principal_px, principal_px);
-            out.matrix[(1, 2)] += rng.range(-principal_px, principal_px);
-            out.pose = RigidTransform::identity();
-            out
-        })
-        .collect()
+/// The prior a board calibration would leave before the wand: the
+/// intrinsics of [`prior_cameras`] with a [`PriorError`] of relative focal
+/// error `focal` (each camera's fx and fy scaled by `1 +- e`, `e` uniform in
+/// `[focal / 2, focal]`) and principal points moved `principal_px` pixels,
+/// the lens kept, and the pose unknown (identity), as the solver's
+/// initialization must not lean on it.
+pub fn unposed_prior(cameras: &[Camera], focal: f64, principal_px: f64, seed: u64) -> Vec<Camera> {
+    let error = PriorError {
+        focal,
+        principal_px,
+        rotation_deg: 0.0,
+        translation: 0.0,
+    };
+    let mut prior = prior_cameras(cameras, &error, seed);
+    for cam in &mut prior {
+        cam.pose = RigidTransform::identity();
+    }
+    prior
 }

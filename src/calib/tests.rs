@@ -2,7 +2,7 @@
 //! 20-camera x 600-frame figures come from `examples/wand_accuracy.rs`).
 
 use super::solve::{WandOptions, WandSolution, WorldFrame, solve_wand};
-use super::synthetic::{SyntheticWand, WandMotion, perturbed_prior, synthesize_wand};
+use super::synthetic::{SyntheticWand, WandMotion, synthesize_wand, unposed_prior};
 use super::{CalibError, WandObservations};
 use crate::geometry::Camera;
 use crate::geometry::align::umeyama;
@@ -120,7 +120,7 @@ fn assert_accurate(solution: &WandSolution, truth: &[Camera], params_per_camera:
 fn twenty_cameras_are_recovered_to_the_noise_with_refined_intrinsics() {
     let truth = stage(20);
     let synth = wand(&truth, 400, 0);
-    let prior = perturbed_prior(&truth, 0.01, 3.0, 7);
+    let prior = unposed_prior(&truth, 0.01, 3.0, 7);
     assert!(
         focal_error(&prior, &truth) > 0.005,
         "the prior really is off"
@@ -152,7 +152,7 @@ fn twenty_cameras_are_recovered_to_the_noise_with_refined_intrinsics() {
 fn twenty_cameras_are_placed_within_two_millimetres_with_known_intrinsics() {
     let truth = stage(20);
     let synth = wand(&truth, 200, 0);
-    let prior = perturbed_prior(&truth, 0.0, 0.0, 7);
+    let prior = unposed_prior(&truth, 0.0, 0.0, 7);
     let solution =
         solve_wand(&synth.observations, &prior, &WandOptions::default()).expect("solves");
     assert_accurate(&solution, &truth, 6);
@@ -163,7 +163,7 @@ fn twenty_cameras_are_placed_within_two_millimetres_with_known_intrinsics() {
 fn thirty_two_cameras_are_recovered_with_fixed_intrinsics() {
     let truth = stage(32);
     let synth = wand(&truth, 200, 0);
-    let prior = perturbed_prior(&truth, 0.0, 0.0, 7);
+    let prior = unposed_prior(&truth, 0.0, 0.0, 7);
     let solution =
         solve_wand(&synth.observations, &prior, &WandOptions::default()).expect("solves");
     assert_eq!(solution.cameras.len(), 32);
@@ -180,7 +180,7 @@ fn swapped_markers_in_some_detections_are_taken_back() {
     let truth = stage(8);
     let synth = wand(&truth, 150, 25);
     assert_eq!(synth.swapped.len(), 25);
-    let prior = perturbed_prior(&truth, 0.0, 0.0, 7);
+    let prior = unposed_prior(&truth, 0.0, 0.0, 7);
     let solution =
         solve_wand(&synth.observations, &prior, &WandOptions::default()).expect("solves");
     assert_accurate(&solution, &truth, 6);
@@ -225,7 +225,7 @@ fn the_prior_world_frame_puts_cameras_where_they_are() {
 fn small() -> (Vec<Camera>, WandObservations) {
     let truth = stage(6);
     let synth = wand(&truth, 80, 0);
-    (perturbed_prior(&truth, 0.0, 0.0, 7), synth.observations)
+    (unposed_prior(&truth, 0.0, 0.0, 7), synth.observations)
 }
 
 #[test]
@@ -323,7 +323,7 @@ fn a_noisy_camera_is_flagged_and_excluded() {
             m[1] += 1.2 * wobble.cos();
         }
     }
-    let prior = perturbed_prior(&truth, 0.0, 0.0, 7);
+    let prior = unposed_prior(&truth, 0.0, 0.0, 7);
     let flagged = solve_wand(&synth.observations, &prior, &WandOptions::default()).expect("solves");
     let cam5 = &flagged.report.cameras[5];
     assert!(cam5.flagged, "{}", flagged.report.table());

@@ -240,14 +240,6 @@ impl Default for PriorError {
     }
 }
 
-/// A uniformly distributed random unit vector.
-fn unit_vector(rng: &mut Stream) -> Vector3 {
-    let z = rng.range(-1.0, 1.0);
-    let phi = rng.range(0.0, std::f64::consts::TAU);
-    let r = (1.0 - z * z).max(0.0).sqrt();
-    Vector3::new(r * phi.cos(), r * phi.sin(), z)
-}
-
 /// The prior calibration of `truth`: every camera perturbed as
 /// [`PriorError`] describes, deterministically from `seed` (camera `i`'s
 /// draws depend only on `seed` and `i`).
@@ -265,12 +257,11 @@ pub fn prior_cameras(truth: &[Camera], error: &PriorError, seed: u64) -> Vec<Cam
             out.matrix[(1, 1)] *= scale;
             out.matrix[(0, 2)] += error.principal_px * angle.cos();
             out.matrix[(1, 2)] += error.principal_px * angle.sin();
-            let axis = Unit::new_normalize(unit_vector(&mut rng));
+            let axis = Unit::new_normalize(rng.unit_vector());
             let turn = rng
                 .range(0.5 * error.rotation_deg, error.rotation_deg)
                 .to_radians();
-            let shift =
-                unit_vector(&mut rng) * rng.range(0.5 * error.translation, error.translation);
+            let shift = rng.unit_vector() * rng.range(0.5 * error.translation, error.translation);
             let rotation = Rotation3::from_axis_angle(&axis, turn) * cam.pose.rotation;
             let centre = cam.centre() + shift;
             out.pose = RigidTransform::new(rotation, -(rotation * centre.coords));

@@ -60,6 +60,22 @@ impl Stream {
     pub fn range(&mut self, lo: f64, hi: f64) -> f64 {
         lo + (hi - lo) * self.unit()
     }
+
+    /// A standard normal deviate (Box-Muller, two draws, the cosine branch).
+    pub fn gaussian(&mut self) -> f64 {
+        let u = self.unit().max(1e-300);
+        let v = self.unit();
+        (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
+    }
+
+    /// A unit vector uniformly distributed on the sphere (two draws: `z`
+    /// uniform in `[-1, 1)`, then the azimuth; Archimedes' hat-box theorem).
+    pub fn unit_vector(&mut self) -> crate::geometry::Vector3 {
+        let z = self.range(-1.0, 1.0);
+        let phi = self.range(0.0, std::f64::consts::TAU);
+        let r = (1.0 - z * z).max(0.0).sqrt();
+        crate::geometry::Vector3::new(r * phi.cos(), r * phi.sin(), z)
+    }
 }
 
 /// The sensor noise distribution: a 4-bit hash nibble indexes this table,
