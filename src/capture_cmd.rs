@@ -322,11 +322,7 @@ pub fn capture(args: CaptureArgs, quiet: bool) -> Result<()> {
                     .rig
                     .cameras
                     .iter()
-                    .map(|c| ManifestCamera {
-                        name: c.name.clone(),
-                        width: c.width,
-                        height: c.height,
-                    })
+                    .map(ManifestCamera::of)
                     .collect(),
                 volume: Some(prepared.rig.volume),
             };

@@ -61,6 +61,15 @@ pub struct ManifestCamera {
 }
 
 impl ManifestCamera {
+    /// The manifest entry of `camera`: its name and image size.
+    pub fn of(camera: &crate::geometry::Camera) -> Self {
+        Self {
+            name: camera.name.clone(),
+            width: camera.width,
+            height: camera.height,
+        }
+    }
+
     /// Refuse an image `path` of size `found` (width, height) that is not
     /// this camera's, naming camera and file.
     pub fn check_size(&self, path: &Path, found: (u32, u32)) -> Result<(), SessionError> {

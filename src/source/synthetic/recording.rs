@@ -334,14 +334,7 @@ pub fn synthesize_session(
             units: "m".into(),
             empty_frames: (options.empty_frames > 0).then(|| [0, options.empty_frames - 1]),
         },
-        cameras: cameras
-            .iter()
-            .map(|c| ManifestCamera {
-                name: c.name.clone(),
-                width: c.width,
-                height: c.height,
-            })
-            .collect(),
+        cameras: cameras.iter().map(ManifestCamera::of).collect(),
         volume: Some(options.stage.volume),
     };
     let writer = SessionWriter::create(dir, &manifest, &calibration)?;

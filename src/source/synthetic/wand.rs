@@ -443,14 +443,7 @@ pub fn synthesize_wand_session(
             units: "m".into(),
             empty_frames: None,
         },
-        cameras: truth_cameras
-            .iter()
-            .map(|c| ManifestCamera {
-                name: c.name.clone(),
-                width: c.width,
-                height: c.height,
-            })
-            .collect(),
+        cameras: truth_cameras.iter().map(ManifestCamera::of).collect(),
         volume: Some(options.stage.volume),
     };
     let poses = wand_motion(&options.wand, &options.stage.volume, options.frames, seed);
