@@ -18,7 +18,6 @@ use vocap::calib::detect::{CameraDetections, DetectConfig, WandDetector, detect_
 use vocap::calib::solve::{WandOptions, WandSolution, WorldFrame, solve_wand};
 use vocap::geometry::Camera;
 use vocap::session::{Calibration, Session};
-use vocap::source::synthetic::stage::StageConfig;
 use vocap::source::synthetic::wand::{
     WandConfig, WandSynthOptions, WandSynthReport, synthesize_wand_session,
 };
@@ -126,22 +125,10 @@ pub fn synth(args: &super::SynthArgs, quiet: bool) -> Result<()> {
     if stage.frames < 2 {
         bail!("--frames must be at least 2 for calibration footage");
     }
-    if !(2..=64).contains(&stage.cameras) {
-        bail!("--cameras must be between 2 and 64 (got {})", stage.cameras);
-    }
-    if !(stage.fps > 0.0 && stage.fps.is_finite()) {
-        bail!("--fps must be a positive number (got {})", stage.fps);
-    }
     let options = WandSynthOptions {
         frames: stage.frames,
         fps: stage.fps,
-        stage: StageConfig {
-            cameras: stage.cameras,
-            width: stage.size.0,
-            height: stage.size.1,
-            seed: stage.seed,
-            ..StageConfig::default()
-        },
+        stage: stage.stage_config()?,
         wand: WandConfig {
             length: args.calibration.wand_length,
             ..WandConfig::default()

@@ -308,31 +308,41 @@ fn init_logging(verbose: u8, quiet: bool) {
         .init();
 }
 
+impl StageArgs {
+    /// The synthetic stage these options describe, after checking the
+    /// camera count (2..=64) and the frame rate (shared by `synth` and
+    /// `synth --calibration wand`).
+    fn stage_config(&self) -> Result<StageConfig> {
+        if !(2..=64).contains(&self.cameras) {
+            bail!("--cameras must be between 2 and 64 (got {})", self.cameras);
+        }
+        if !(self.fps > 0.0 && self.fps.is_finite()) {
+            bail!("--fps must be a positive number (got {})", self.fps);
+        }
+        Ok(StageConfig {
+            cameras: self.cameras,
+            width: self.size.0,
+            height: self.size.1,
+            seed: self.seed,
+            ..StageConfig::default()
+        })
+    }
+}
+
 fn synth_options(stage: &StageArgs) -> Result<SynthOptions> {
     if stage.frames == 0 {
         bail!("--frames must be at least 1");
     }
-    if !(2..=64).contains(&stage.cameras) {
-        bail!("--cameras must be between 2 and 64 (got {})", stage.cameras);
-    }
+    let stage_config = stage.stage_config()?;
     if !(stage.scale > 0.0 && stage.scale.is_finite()) {
         bail!("--scale must be a positive number (got {})", stage.scale);
-    }
-    if !(stage.fps > 0.0 && stage.fps.is_finite()) {
-        bail!("--fps must be a positive number (got {})", stage.fps);
     }
     Ok(SynthOptions {
         creature: stage.creature,
         scale: stage.scale,
         frames: stage.frames,
         fps: stage.fps,
-        stage: StageConfig {
-            cameras: stage.cameras,
-            width: stage.size.0,
-            height: stage.size.1,
-            seed: stage.seed,
-            ..StageConfig::default()
-        },
+        stage: stage_config,
         empty_frames: stage.empty_frames,
         backgrounds: !stage.no_backgrounds,
     })
