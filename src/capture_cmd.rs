@@ -89,6 +89,10 @@ pub struct CaptureArgs {
     /// replay whose decoding lags.
     #[arg(long, value_name = "MS")]
     sync_wait: Option<u64>,
+    /// Stop each frame set at the surface: skip the per-frame skeleton
+    /// (limb tips |E_t| in /status), e.g. to measure the volume stages.
+    #[arg(long)]
+    no_skeleton: bool,
     /// Write the final status as JSON to this file.
     #[arg(long, value_name = "FILE")]
     status_json: Option<PathBuf>,
@@ -348,7 +352,13 @@ pub fn capture(args: CaptureArgs, quiet: bool) -> Result<()> {
 
     let config = ServiceConfig {
         stages: args.volume.options(false)?,
-        skeleton: None,
+        skeleton: if args.no_skeleton {
+            None
+        } else {
+            Some(vocap::skeleton::Skeletonizer::new(
+                vocap::skeleton::SkeletonConfig::default(),
+            )?)
+        },
         pacing: prepared.pacing,
         ring_capacity: args.ring,
         workers: args.workers,
