@@ -268,22 +268,24 @@ impl Mesh {
     }
 }
 
+/// A unit tetrahedron with outward-facing triangles: the smallest closed
+/// mesh, for tests of every stage that takes a mesh.
+#[cfg(test)]
+pub(crate) fn tetrahedron() -> Mesh {
+    Mesh::new(
+        vec![
+            Point3::new(0.0, 0.0, 0.0),
+            Point3::new(1.0, 0.0, 0.0),
+            Point3::new(0.0, 1.0, 0.0),
+            Point3::new(0.0, 0.0, 1.0),
+        ],
+        vec![[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]],
+    )
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// A unit tetrahedron with outward-facing triangles.
-    fn tetrahedron() -> Mesh {
-        Mesh::new(
-            vec![
-                Point3::new(0.0, 0.0, 0.0),
-                Point3::new(1.0, 0.0, 0.0),
-                Point3::new(0.0, 1.0, 0.0),
-                Point3::new(0.0, 0.0, 1.0),
-            ],
-            vec![[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]],
-        )
-    }
 
     #[test]
     fn a_tetrahedron_is_closed_with_euler_two_and_volume_one_sixth() {

@@ -294,18 +294,7 @@ impl MeshGraph {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn tetrahedron() -> Mesh {
-        Mesh::new(
-            vec![
-                Point3::new(0.0, 0.0, 0.0),
-                Point3::new(1.0, 0.0, 0.0),
-                Point3::new(0.0, 1.0, 0.0),
-                Point3::new(0.0, 0.0, 1.0),
-            ],
-            vec![[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]],
-        )
-    }
+    use crate::geometry::mesh::tetrahedron;
 
     #[test]
     fn a_tetrahedron_is_a_complete_graph_with_consistent_edge_ids() {
