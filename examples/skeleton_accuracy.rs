@@ -35,7 +35,7 @@ use vocap::source::synthetic::sdf_mesh::{Bump, Roughness, rough_sdf_mesh, sdf_me
 use vocap::source::synthetic::skeleton_accuracy::{
     AccuracySummary, SkeletonTruth, skeleton_accuracy,
 };
-use vocap::source::synthetic::stage::{StageConfig, stage_cameras};
+use vocap::source::synthetic::stage::{StageConfig, parse_size, stage_cameras};
 use vocap::surface::{SurfaceConfig, Surfacer};
 
 /// One row of the table: a summary and the stage's time.
@@ -99,15 +99,12 @@ fn main() -> anyhow::Result<()> {
     let poses: usize = args.first().map(|s| s.parse()).transpose()?.unwrap_or(12);
     let frames: usize = args.get(1).map(|s| s.parse()).transpose()?.unwrap_or(24);
     let cameras: usize = args.get(2).map(|s| s.parse()).transpose()?.unwrap_or(20);
-    let (width, height) = match args.get(3) {
-        Some(s) => {
-            let (w, h) = s
-                .split_once('x')
-                .ok_or_else(|| anyhow::anyhow!("size WIDTHxHEIGHT"))?;
-            (w.parse()?, h.parse()?)
-        }
-        None => (640, 480),
-    };
+    let (width, height) = args
+        .get(3)
+        .map(|s| parse_size(s))
+        .transpose()
+        .map_err(anyhow::Error::msg)?
+        .unwrap_or((640, 480));
     let stage = StageConfig {
         cameras,
         width,

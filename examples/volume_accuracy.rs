@@ -22,7 +22,7 @@ use vocap::segment::{Background, SegmentConfig, Segmenter};
 use vocap::source::synthetic::accuracy::volume_accuracy;
 use vocap::source::synthetic::creature::{Creature, CreatureKind};
 use vocap::source::synthetic::render::Renderer;
-use vocap::source::synthetic::stage::{StageConfig, stage_cameras};
+use vocap::source::synthetic::stage::{StageConfig, parse_size, stage_cameras};
 use vocap::source::{CameraFrame, FrameSet, nominal_timestamp_ns};
 use vocap::surface::{SurfaceConfig, Surfacer};
 
@@ -30,15 +30,12 @@ fn main() -> anyhow::Result<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let frames: usize = args.first().map(|s| s.parse()).transpose()?.unwrap_or(8);
     let cameras: usize = args.get(1).map(|s| s.parse()).transpose()?.unwrap_or(20);
-    let (width, height) = match args.get(2) {
-        Some(s) => {
-            let (w, h) = s
-                .split_once('x')
-                .ok_or_else(|| anyhow::anyhow!("size WIDTHxHEIGHT"))?;
-            (w.parse()?, h.parse()?)
-        }
-        None => (640, 480),
-    };
+    let (width, height) = args
+        .get(2)
+        .map(|s| parse_size(s))
+        .transpose()
+        .map_err(anyhow::Error::msg)?
+        .unwrap_or((640, 480));
     let stage = StageConfig {
         cameras,
         width,

@@ -19,7 +19,7 @@ use vocap::calib::solve::{WandOptions, solve_wand};
 use vocap::geometry::align::umeyama;
 use vocap::geometry::{Camera, Point2, Point3};
 use vocap::source::synthetic::render::Renderer;
-use vocap::source::synthetic::stage::{StageConfig, stage_cameras};
+use vocap::source::synthetic::stage::{StageConfig, parse_size, stage_cameras};
 use vocap::source::synthetic::wand::{WandSynthOptions, prior_cameras, wand_motion};
 
 /// Largest camera-centre error after the rigid alignment (m), mean of the
@@ -76,15 +76,12 @@ fn main() -> anyhow::Result<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let frames: usize = args.first().map(|s| s.parse()).transpose()?.unwrap_or(600);
     let cameras: usize = args.get(1).map(|s| s.parse()).transpose()?.unwrap_or(20);
-    let (width, height) = match args.get(2) {
-        Some(s) => {
-            let (w, h) = s
-                .split_once('x')
-                .ok_or_else(|| anyhow::anyhow!("size WIDTHxHEIGHT"))?;
-            (w.parse()?, h.parse()?)
-        }
-        None => (640, 480),
-    };
+    let (width, height) = args
+        .get(2)
+        .map(|s| parse_size(s))
+        .transpose()
+        .map_err(anyhow::Error::msg)?
+        .unwrap_or((640, 480));
     let stage = StageConfig {
         cameras,
         width,

@@ -50,7 +50,7 @@ pub struct CaptureArgs {
     #[arg(long, default_value_t = 20, requires = "synthetic")]
     cameras: usize,
     /// Synthetic: image size WIDTHxHEIGHT.
-    #[arg(long, default_value = "640x480", value_parser = crate::parse_size, requires = "synthetic")]
+    #[arg(long, default_value = "640x480", value_parser = vocap::source::synthetic::stage::parse_size, requires = "synthetic")]
     size: (u32, u32),
     /// Synthetic: frames per second delivered by each camera.
     #[arg(long, default_value_t = 30.0, requires = "synthetic")]

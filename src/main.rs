@@ -81,7 +81,7 @@ struct StageArgs {
     #[arg(long, default_value_t = 20)]
     cameras: usize,
     /// Image size WIDTHxHEIGHT in pixels.
-    #[arg(long, default_value = "640x480", value_parser = parse_size)]
+    #[arg(long, default_value = "640x480", value_parser = vocap::source::synthetic::stage::parse_size)]
     size: (u32, u32),
     /// Enlarge the creature by this factor (e.g. 3 for a tarantula you can see).
     #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
@@ -261,24 +261,6 @@ enum ExportFormat {
 struct InspectArgs {
     /// Session directory (holding session.toml).
     session: PathBuf,
-}
-
-fn parse_size(s: &str) -> Result<(u32, u32), String> {
-    let (w, h) = s
-        .split_once(['x', 'X'])
-        .ok_or_else(|| format!("`{s}`: expected WIDTHxHEIGHT, e.g. 640x480"))?;
-    let w: u32 = w
-        .trim()
-        .parse()
-        .map_err(|_| format!("`{s}`: bad width `{w}`"))?;
-    let h: u32 = h
-        .trim()
-        .parse()
-        .map_err(|_| format!("`{s}`: bad height `{h}`"))?;
-    if !(16..=8192).contains(&w) || !(16..=8192).contains(&h) {
-        return Err(format!("`{s}`: width and height must be 16..8192 pixels"));
-    }
-    Ok((w, h))
 }
 
 fn main() {

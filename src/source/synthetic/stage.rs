@@ -201,6 +201,26 @@ pub fn stage_cameras(config: &StageConfig) -> Result<Vec<Camera>, StageError> {
     Ok(cameras)
 }
 
+/// An image size written `WIDTHxHEIGHT` (`640x480`; 16 to 8192 pixels each
+/// way), as the CLI and the examples take it; the error says what is wrong.
+pub fn parse_size(s: &str) -> Result<(u32, u32), String> {
+    let (w, h) = s
+        .split_once(['x', 'X'])
+        .ok_or_else(|| format!("`{s}`: expected WIDTHxHEIGHT, e.g. 640x480"))?;
+    let w: u32 = w
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{s}`: bad width `{w}`"))?;
+    let h: u32 = h
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{s}`: bad height `{h}`"))?;
+    if !(16..=8192).contains(&w) || !(16..=8192).contains(&h) {
+        return Err(format!("`{s}`: width and height must be 16..8192 pixels"));
+    }
+    Ok((w, h))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
