@@ -201,15 +201,7 @@ pub fn solve_wand(
             });
         }
     }
-    if active.len() < 2 {
-        return Err(CalibError::TooFewCameras {
-            cameras: active
-                .iter()
-                .map(|&c| obs.cameras[c].clone())
-                .collect::<Vec<_>>()
-                .join(", "),
-        });
-    }
+    require_two_cameras(&active, obs)?;
     let mut round = solve_round(&prepared, prior, &active, options)?;
     let mut iterations = round.report.iterations;
     flag(&mut round.report, options.max_rms);
@@ -236,15 +228,7 @@ pub fn solve_wand(
             excluded.push(obs.cameras[c].clone());
         }
         active.retain(|c| !flagged.contains(c));
-        if active.len() < 2 {
-            return Err(CalibError::TooFewCameras {
-                cameras: active
-                    .iter()
-                    .map(|&c| obs.cameras[c].clone())
-                    .collect::<Vec<_>>()
-                    .join(", "),
-            });
-        }
+        require_two_cameras(&active, obs)?;
         round = solve_round(&prepared, prior, &active, options)?;
         iterations += round.report.iterations;
         flag(&mut round.report, options.max_rms);
@@ -302,6 +286,21 @@ fn to_prior_frame(cameras: &mut [Camera], prior: &[Camera]) -> Result<(), CalibE
     let inv = s.rigid.inverse();
     for cam in cameras {
         cam.pose = cam.pose.compose(&inv);
+    }
+    Ok(())
+}
+
+/// At least two cameras must remain for a calibration; the error names the
+/// ones left.
+fn require_two_cameras(active: &[usize], obs: &WandObservations) -> Result<(), CalibError> {
+    if active.len() < 2 {
+        return Err(CalibError::TooFewCameras {
+            cameras: active
+                .iter()
+                .map(|&c| obs.cameras[c].clone())
+                .collect::<Vec<_>>()
+                .join(", "),
+        });
     }
     Ok(())
 }

@@ -133,6 +133,22 @@ impl SessionWriter {
         Ok(path)
     }
 
+    /// Write frame `frame` of every camera (`images[c]` for camera `c`) as
+    /// PNG, the cameras in parallel; returns the bytes written.
+    pub fn write_frame_set(&self, frame: usize, images: &[RgbImage]) -> Result<u64, SessionError> {
+        use rayon::prelude::*;
+        let written: Vec<PathBuf> = images
+            .par_iter()
+            .enumerate()
+            .map(|(c, image)| self.write_frame(c, frame, image))
+            .collect::<Result<_, _>>()?;
+        Ok(written
+            .iter()
+            .filter_map(|p| std::fs::metadata(p).ok())
+            .map(|m| m.len())
+            .sum())
+    }
+
     /// Store an already encoded JPEG (a camera's MJPEG frame, with Huffman
     /// tables) as `frames/<camera>/<frame:06>.jpg`, unchanged. Its header
     /// must decode and give the camera's size, and `frame` must lie below

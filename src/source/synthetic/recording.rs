@@ -368,16 +368,7 @@ pub fn synthesize_session(
         let images = renderer.render_frame_set(bones, *i);
         render_s += t.elapsed().as_secs_f64();
         let t = Instant::now();
-        let written: Vec<PathBuf> = images
-            .par_iter()
-            .enumerate()
-            .map(|(c, image)| writer.write_frame(c, *i, image))
-            .collect::<Result<_, _>>()?;
-        bytes += written
-            .iter()
-            .filter_map(|p| std::fs::metadata(p).ok())
-            .map(|m| m.len())
-            .sum::<u64>();
+        bytes += writer.write_frame_set(*i, &images)?;
         write_s += t.elapsed().as_secs_f64();
         on_frame(i + 1);
     }

@@ -36,7 +36,6 @@ use crate::session::{
     SessionWriter,
 };
 use nalgebra::{Rotation3, Unit};
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::path::{Path, PathBuf};
@@ -467,16 +466,7 @@ pub fn synthesize_wand_session(
         let images = renderer.render_frame_set(&pose.bones(&options.wand), i);
         render_s += t.elapsed().as_secs_f64();
         let t = Instant::now();
-        let written: Vec<PathBuf> = images
-            .par_iter()
-            .enumerate()
-            .map(|(c, image)| writer.write_frame(c, i, image))
-            .collect::<Result<_, _>>()?;
-        bytes += written
-            .iter()
-            .filter_map(|p| std::fs::metadata(p).ok())
-            .map(|m| m.len())
-            .sum::<u64>();
+        bytes += writer.write_frame_set(i, &images)?;
         write_s += t.elapsed().as_secs_f64();
         on_frame(i + 1);
     }
