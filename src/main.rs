@@ -255,6 +255,11 @@ enum ExportFormat {
     Bvh,
     /// OpenSim / Pose2Sim markers: every Spine node a named marker.
     Trc,
+    /// C3D (biomechanics binary markers): the same named markers, float
+    /// data, residual 0 where a limb was interpolated.
+    C3d,
+    /// glTF 2.0 binary (.glb): a node per Spine node following G, animated.
+    Gltf,
 }
 
 #[derive(Args)]
@@ -558,21 +563,25 @@ fn export(args: ExportArgs, quiet: bool) -> Result<()> {
     let ext = match args.format {
         ExportFormat::Bvh => "bvh",
         ExportFormat::Trc => "trc",
+        ExportFormat::C3d => "c3d",
+        ExportFormat::Gltf => "glb",
     };
     let out = args
         .out
         .unwrap_or_else(|| args.dir.join(format!("spine.{ext}")));
-    let text = match args.format {
-        ExportFormat::Bvh => vocap::export::bvh::to_bvh(&spine)?,
+    let bytes = match args.format {
+        ExportFormat::Bvh => vocap::export::bvh::to_bvh(&spine)?.into_bytes(),
         ExportFormat::Trc => {
             let name = out
                 .file_name()
                 .map(|n| n.to_string_lossy().into_owned())
                 .unwrap_or_else(|| "spine.trc".to_string());
-            vocap::export::trc::to_trc(&spine, &name)?
+            vocap::export::trc::to_trc(&spine, &name)?.into_bytes()
         }
+        ExportFormat::C3d => vocap::export::c3d::to_c3d(&spine)?,
+        ExportFormat::Gltf => vocap::export::gltf::to_glb(&spine)?,
     };
-    vocap::export::write_export(&out, &text)?;
+    vocap::export::write_export(&out, &bytes)?;
     if !quiet {
         println!(
             "wrote {} ({} limbs, {} frames)",
@@ -648,7 +657,7 @@ fn demo(args: DemoArgs, quiet: bool) -> Result<()> {
         }
     );
     println!(
-        "\nNext: `vocap inspect {}` shows this table again; `vocap skeleton {} --out skel.json` skeletonizes one mesh; `vocap export {} --format bvh` writes the Spine for Blender (`--format trc` for OpenSim).",
+        "\nNext: `vocap inspect {}` shows this table again; `vocap skeleton {} --out skel.json` skeletonizes one mesh; `vocap export {} --format bvh` writes the Spine for Blender (`--format trc` or `c3d` for OpenSim and biomechanics tools, `gltf` for 3D viewers).",
         out.display(),
         processed.join("meshes").join("000000.ply").display(),
         processed.display()

@@ -22,9 +22,8 @@
 //! - `Zrotation Xrotation Yrotation` means the local rotation is
 //!   `Rz(a) Rx(b) Ry(c)`, angles in degrees, as BVH readers compose them.
 
-use super::{ExportError, node_name};
+use super::{ExportError, bone_frame, check_exportable, check_parents_first, node_name};
 use crate::geometry::Vector3;
-use crate::geometry::basis::perpendicular_pair;
 use crate::spine::Spine;
 use nalgebra::Matrix3;
 use std::fmt::Write;
@@ -50,51 +49,11 @@ pub fn zxy_matrix(angles: [f64; 3]) -> Matrix3<f64> {
     rz * rx * ry
 }
 
-/// The bone frame of node `i` of a limb (columns e1, e2, e3; e3 along the
-/// segment to node `i + 1`, or the previous segment at the last node).
-fn bone_frame(nodes: &[[f64; 3]], frames: Option<&Vec<[[f64; 3]; 3]>>, i: usize) -> Matrix3<f64> {
-    let n = nodes.len();
-    let p = |k: usize| Vector3::from(nodes[k]);
-    let seg = if i + 1 < n {
-        p(i + 1) - p(i)
-    } else {
-        p(i) - p(i.saturating_sub(1))
-    };
-    let e3 = seg
-        .try_normalize(1e-12)
-        .or_else(|| frames.map(|f| Vector3::from(f[i][2])))
-        .unwrap_or_else(Vector3::z);
-    let v1 = frames
-        .map(|f| Vector3::from(f[i][0]))
-        .unwrap_or_else(|| perpendicular_pair(&e3).0);
-    let e1 = (v1 - e3 * v1.dot(&e3))
-        .try_normalize(1e-9)
-        .unwrap_or_else(|| perpendicular_pair(&e3).0);
-    let e2 = e3.cross(&e1);
-    Matrix3::from_columns(&[e1, e2, e3])
-}
-
 /// The Spine as BVH text (see the module doc). Refuses a Spine with no
 /// poses or no limbs, or a limb whose parent comes after it.
 pub fn to_bvh(spine: &Spine) -> Result<String, ExportError> {
-    let unsupported = |what: String| ExportError::Unsupported {
-        format: "bvh",
-        what,
-    };
-    if spine.poses.is_empty() {
-        return Err(unsupported("the Spine has no poses".into()));
-    }
-    if spine.limbs.is_empty() {
-        return Err(unsupported("the Spine has no limbs".into()));
-    }
-    for l in &spine.limbs {
-        if l.parent.is_some_and(|p| p >= l.id) {
-            return Err(unsupported(format!(
-                "limb {} has parent {:?}: parents must come first",
-                l.id, l.parent
-            )));
-        }
-    }
+    check_exportable(spine, "bvh")?;
+    check_parents_first(spine, "bvh")?;
     let first = &spine.poses[0];
     let root_limb = spine
         .limbs

@@ -7,13 +7,26 @@
 //!   frame, rotations per frame from the node frames.
 //! - [`trc`]: the OpenSim / Pose2Sim marker format: every Spine node a named
 //!   virtual marker (`LIMB03_NODE07`) over time.
+//! - [`c3d`]: the biomechanics standard binary marker file (Vicon, Qualisys,
+//!   OpenSim, ezc3d): the same markers, float data, residuals saying which
+//!   nodes were observed.
+//! - [`gltf`]: glTF 2.0 binary (`.glb`): a node per Spine node in the
+//!   hierarchy of G, animated by translation and rotation channels.
 //!
-//! Exports are plain functions from a Spine to text; writing the file is
-//! [`write_export`].
+//! Exports are plain functions from a Spine to text or bytes; writing the
+//! file is [`write_export`]. What the marker formats share (the marker
+//! order and names, the check that there is something to export) lives
+//! here once.
 
 pub mod bvh;
+pub mod c3d;
+pub mod gltf;
 pub mod trc;
 
+use crate::geometry::Vector3;
+use crate::geometry::basis::perpendicular_pair;
+use crate::spine::Spine;
+use nalgebra::Matrix3;
 use std::path::{Path, PathBuf};
 use thiserror::Error;
 
@@ -23,7 +36,7 @@ pub enum ExportError {
     /// The Spine cannot be expressed in the format.
     #[error("{format} export: {what}")]
     Unsupported {
-        /// The format (`bvh`, `trc`).
+        /// The format (`bvh`, `trc`, `c3d`, `gltf`).
         format: &'static str,
         /// What about the Spine prevents it.
         what: String,
@@ -38,14 +51,120 @@ pub enum ExportError {
     },
 }
 
-/// Marker / joint name of node `node` of limb `limb` (`LIMB03_NODE07`).
+/// Marker / joint / node name of node `node` of limb `limb`
+/// (`LIMB03_NODE07`), the same in every export.
 pub fn node_name(limb: usize, node: usize) -> String {
     format!("LIMB{limb:02}_NODE{node:02}")
 }
 
-/// Write export `text` to `path`.
-pub fn write_export(path: &Path, text: &str) -> Result<(), ExportError> {
-    std::fs::write(path, text).map_err(|source| ExportError::Io {
+/// One Spine node as a marker: node `node` (0 = proximal) of limb `limb`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Marker {
+    /// Limb id (into [`Spine::limbs`]).
+    pub limb: usize,
+    /// Node index along the limb, proximal (0) to distal.
+    pub node: usize,
+}
+
+impl Marker {
+    /// The marker's name ([`node_name`]).
+    pub fn name(&self) -> String {
+        node_name(self.limb, self.node)
+    }
+}
+
+/// Every Spine node as a marker, in the order the marker formats write
+/// them: limbs in id order, each limb's nodes proximal to distal.
+pub fn markers(spine: &Spine) -> Vec<Marker> {
+    spine
+        .limbs
+        .iter()
+        .flat_map(|l| (0..l.samples).map(move |node| Marker { limb: l.id, node }))
+        .collect()
+}
+
+/// Refuse a Spine that no export can express: no poses, no limbs, or a
+/// pose whose limbs or nodes do not match G (`spine.json` read through
+/// [`read_spine_json`](crate::spine::read_spine_json) is already checked;
+/// this guards Spines built in memory).
+pub fn check_exportable(spine: &Spine, format: &'static str) -> Result<(), ExportError> {
+    let unsupported = |what: String| Err(ExportError::Unsupported { format, what });
+    if spine.poses.is_empty() {
+        return unsupported("the Spine has no poses".into());
+    }
+    if spine.limbs.is_empty() {
+        return unsupported("the Spine has no limbs".into());
+    }
+    for (k, pose) in spine.poses.iter().enumerate() {
+        if pose.limbs.len() != spine.limbs.len() {
+            return unsupported(format!(
+                "pose {k} (frame {}) has {} limbs, G has {}",
+                pose.frame,
+                pose.limbs.len(),
+                spine.limbs.len()
+            ));
+        }
+        for (lp, l) in pose.limbs.iter().zip(&spine.limbs) {
+            if lp.nodes.len() != l.samples {
+                return unsupported(format!(
+                    "pose {k} (frame {}) limb {} has {} nodes, G says {}",
+                    pose.frame,
+                    l.id,
+                    lp.nodes.len(),
+                    l.samples
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The bone frame of node `i` of a limb, world frame (columns e1, e2, e3;
+/// e3 along the segment to node `i + 1`, or the previous segment at the
+/// last node; e1 the node frame's major axis v1 made perpendicular to e3,
+/// when the limb has frames). A rotation matrix (det +1).
+pub fn bone_frame(nodes: &[[f64; 3]], frames: Option<&Vec<[[f64; 3]; 3]>>, i: usize) -> Matrix3<f64> {
+    let n = nodes.len();
+    let p = |k: usize| Vector3::from(nodes[k]);
+    let seg = if i + 1 < n {
+        p(i + 1) - p(i)
+    } else {
+        p(i) - p(i.saturating_sub(1))
+    };
+    let e3 = seg
+        .try_normalize(1e-12)
+        .or_else(|| frames.map(|f| Vector3::from(f[i][2])))
+        .unwrap_or_else(Vector3::z);
+    let v1 = frames
+        .map(|f| Vector3::from(f[i][0]))
+        .unwrap_or_else(|| perpendicular_pair(&e3).0);
+    let e1 = (v1 - e3 * v1.dot(&e3))
+        .try_normalize(1e-9)
+        .unwrap_or_else(|| perpendicular_pair(&e3).0);
+    let e2 = e3.cross(&e1);
+    Matrix3::from_columns(&[e1, e2, e3])
+}
+
+/// Refuse a Spine whose limbs name a parent that is not an earlier limb
+/// (the hierarchies of BVH and glTF are written parents first).
+pub fn check_parents_first(spine: &Spine, format: &'static str) -> Result<(), ExportError> {
+    for l in &spine.limbs {
+        if l.parent.is_some_and(|p| p >= l.id) {
+            return Err(ExportError::Unsupported {
+                format,
+                what: format!(
+                    "limb {} has parent {:?}: parents must come first",
+                    l.id, l.parent
+                ),
+            });
+        }
+    }
+    Ok(())
+}
+
+/// Write export `bytes` (text or binary) to `path`.
+pub fn write_export(path: &Path, bytes: &[u8]) -> Result<(), ExportError> {
+    std::fs::write(path, bytes).map_err(|source| ExportError::Io {
         path: path.to_path_buf(),
         source,
     })

@@ -13,24 +13,16 @@
 //! Positions are the Spine's world coordinates (z up) in its `units`;
 //! interpolated nodes (`observed: false`) are written like the others.
 
-use super::{ExportError, node_name};
+use super::{ExportError, check_exportable, markers};
 use crate::spine::Spine;
 use std::fmt::Write;
 
 /// The Spine as TRC text (see the module doc); `file_name` goes in the
-/// first line, as TRC files name themselves. Refuses a Spine with no poses.
+/// first line, as TRC files name themselves. Refuses a Spine with no poses
+/// or limbs ([`check_exportable`]).
 pub fn to_trc(spine: &Spine, file_name: &str) -> Result<String, ExportError> {
-    if spine.poses.is_empty() {
-        return Err(ExportError::Unsupported {
-            format: "trc",
-            what: "the Spine has no poses".into(),
-        });
-    }
-    let markers: Vec<(usize, usize)> = spine
-        .limbs
-        .iter()
-        .flat_map(|l| (0..l.samples).map(move |k| (l.id, k)))
-        .collect();
+    check_exportable(spine, "trc")?;
+    let markers = markers(spine);
     let frames = spine.poses.len();
     let fps = spine.fps;
     let mut text = String::new();
@@ -44,8 +36,8 @@ pub fn to_trc(spine: &Spine, file_name: &str) -> Result<String, ExportError> {
         spine.units
     );
     text.push_str("Frame#\tTime");
-    for &(l, k) in &markers {
-        let _ = write!(text, "\t{}\t\t", node_name(l, k));
+    for m in &markers {
+        let _ = write!(text, "\t{}\t\t", m.name());
     }
     text.push_str("\n\t");
     for i in 1..=markers.len() {
@@ -54,8 +46,8 @@ pub fn to_trc(spine: &Spine, file_name: &str) -> Result<String, ExportError> {
     text.push_str("\n\n");
     for (row, pose) in spine.poses.iter().enumerate() {
         let _ = write!(text, "{}\t{:.6}", row + 1, pose.frame as f64 / fps);
-        for &(l, k) in &markers {
-            let p = pose.limbs[l].nodes[k];
+        for m in &markers {
+            let p = pose.limbs[m.limb].nodes[m.node];
             let _ = write!(text, "\t{:.6}\t{:.6}\t{:.6}", p[0], p[1], p[2]);
         }
         text.push('\n');
