@@ -1,15 +1,24 @@
 //! The whole pipeline through the CLI: `vocap synth` + `vocap process` give
 //! `spine.json` (FORMATS.md 3) whose tip limbs keep their identity against
-//! the truth, and `vocap export` turns it into BVH and TRC.
+//! the truth, and `vocap export` turns it into BVH and TRC; the biped's
+//! tucking arms are kept and flagged as the truth shows them.
 
 mod common;
 
 use common::{s, vocap_err, vocap_ok};
 use std::collections::BTreeMap;
 use std::fs;
-use vocap::source::synthetic::creature::CYCLE_S;
+use vocap::source::synthetic::creature::{CYCLE_S, Creature, CreatureKind};
 use vocap::source::synthetic::truth::Truth;
 use vocap::spine::read_spine_json;
+use vocap::spine::synthetic::score_spine;
+
+/// Frames of the biped's cycle in the CI check (each punch lasts about a
+/// quarter of it: long enough for the Spine's `min_run`).
+const BIPED_FRAMES: usize = 24;
+/// Fraction of frames in which a tucking arm's `observed` flag must equal
+/// the truth's `visible`.
+const BIPED_OBSERVED_AGREEMENT: f64 = 0.9;
 
 #[test]
 fn process_gives_a_spine_whose_limbs_keep_their_identity_and_it_exports() {
@@ -137,4 +146,84 @@ fn process_gives_a_spine_whose_limbs_keep_their_identity_and_it_exports() {
 
 fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
     ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+}
+
+/// The biped's arms punch out and tuck into the torso (FORMATS.md 4:
+/// `visible: false` while tucked): the Spine through the real pipeline
+/// keeps all 5 limbs, and a tucking arm is `observed` where the truth shows
+/// it and interpolated (`observed: false`) where it is tucked.
+#[test]
+fn the_biped_keeps_its_tucking_arms_observed_only_when_extended() {
+    let tmp = tempfile::tempdir().unwrap();
+    let session = tmp.path().join("biped");
+    let out = tmp.path().join("out");
+    // One animation cycle: each arm punches out twice and tucks twice.
+    let frames = BIPED_FRAMES;
+    let fps = frames as f64 / CYCLE_S;
+    vocap_ok(&[
+        "--quiet",
+        "synth",
+        "--creature",
+        "biped",
+        "--frames",
+        &frames.to_string(),
+        "--fps",
+        &fps.to_string(),
+        "--cameras",
+        "20",
+        "--size",
+        "320x240",
+        "--out",
+        s(&session),
+    ]);
+    vocap_ok(&["--quiet", "process", s(&session), "--out", s(&out)]);
+    let spine = read_spine_json(&out.join("spine.json")).unwrap();
+    let creature = Creature::new(CreatureKind::Biped, 1.0).unwrap();
+    let poses: Vec<_> = spine
+        .frame_indices
+        .iter()
+        .map(|&f| creature.pose(f as f64 / fps))
+        .collect();
+    let visible: Vec<Vec<bool>> = poses
+        .iter()
+        .map(|p| p.tips.iter().map(|t| t.visible).collect())
+        .collect();
+    let size = creature.rest_bounds().diagonal();
+    let score = score_spine(&spine, &poses, size, Some(&visible));
+    eprintln!("biped: {score:?}");
+    assert_eq!(score.tip_limbs, 5, "K: head, two arms, two legs");
+    assert!(score.distinct, "each limb is a different body part: {score:?}");
+    assert!(
+        score.identity_consistency >= 0.99,
+        "identity consistency {:.3}",
+        score.identity_consistency
+    );
+    assert!(
+        score.mean_tip_error <= 0.02,
+        "mean tip error {:.2}% of size",
+        100.0 * score.mean_tip_error
+    );
+    // The tucking arms: observed exactly where extended, in most frames
+    // (the frame an arm crosses the torso's surface may go either way).
+    let arms: Vec<usize> = (0..poses[0].tips.len())
+        .filter(|&t| poses.iter().any(|p| !p.tips[t].visible))
+        .collect();
+    assert_eq!(arms.len(), 2, "both arms tuck at some point");
+    for &t in &arms {
+        let k = score.mapping.iter().position(|&m| m == t).unwrap();
+        let id = spine.tip_limbs()[k];
+        let agree = poses
+            .iter()
+            .enumerate()
+            .filter(|(i, p)| spine.poses[*i].limbs[id].observed == p.tips[t].visible)
+            .count();
+        let tucked = poses.iter().filter(|p| !p.tips[t].visible).count();
+        eprintln!("arm {t} (limb {id}): observed agrees in {agree}/{} frames, tucked in {tucked}", poses.len());
+        assert!(tucked > 0 && tucked < poses.len());
+        assert!(
+            agree as f64 >= BIPED_OBSERVED_AGREEMENT * poses.len() as f64,
+            "arm {t}: observed agrees with the truth in {agree} of {} frames",
+            poses.len()
+        );
+    }
 }

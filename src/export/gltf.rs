@@ -189,7 +189,10 @@ pub fn to_glb(spine: &Spine) -> Result<Vec<u8>, ExportError> {
                     (pr.transpose() * (g[j].0 - pp), pr.transpose() * g[j].1)
                 }
             };
-            let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix(&r));
+            // r is a product of orthonormal frames: convert it directly
+            // (Shepperd's method; an iterative projection can stall near
+            // half turns).
+            let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(r));
             let mut q = [q.i as f32, q.j as f32, q.k as f32, q.w as f32];
             let norm = q.iter().map(|v| v * v).sum::<f32>().sqrt();
             q.iter_mut().for_each(|v| *v /= norm);
@@ -502,7 +505,7 @@ mod tests {
         let pose = &spine.poses[k];
         for (j, n) in nodes.iter().enumerate().skip(1) {
             let name = n["name"].as_str().unwrap();
-            let (l, i) = (name[4..6].parse::<usize>().unwrap(), name[12..].parse::<usize>().unwrap());
+            let (l, i) = (name[4..6].parse::<usize>().unwrap(), name[11..].parse::<usize>().unwrap());
             let want = c * Vector3::from(pose.limbs[l].nodes[i]);
             assert!((global[j].0 - want).norm() < 1e-5, "{name}: {:?} vs {want:?}", global[j].0);
             // The node's local z is the frame's central axis (distal).
