@@ -26,9 +26,13 @@
 //! byte the residual in `|POINT:SCALE|` units, high byte the camera mask,
 //! negative = invalid):
 //!
-//! - `observed: true` (the limb was seen in that frame): `1.0`, the smallest
-//!   positive residual: a measured point (vocap has no per-marker
-//!   reconstruction residual, so the value says "measured", not how well).
+//! - `observed: true` (the limb was seen in that frame): `257.0` (0x0101),
+//!   residual 1 (the smallest positive: a measured point; vocap has no
+//!   per-marker reconstruction residual, so it says "measured", not how
+//!   well) and one camera bit. Both bytes are set because readers disagree
+//!   on their order: the C3D guide and the `c3d` package read the residual
+//!   from the low byte, ezc3d from the high byte; 0x0101 reads as residual
+//!   1 in both.
 //! - `observed: false` (the limb was interpolated): `0.0`, which the C3D
 //!   convention reserves for valid points that were modelled (interpolated
 //!   or filtered), so readers keep the positions and gap-fill tools can tell
@@ -48,8 +52,9 @@ const PROCESSOR_INTEL: u8 = 84;
 const KEY: u8 = 0x50;
 /// Most labels in one `LABELS` parameter (its count is one byte).
 const LABELS_PER_PARAMETER: usize = 255;
-/// The fourth word of a measured point (residual 1, no camera mask).
-pub const RESIDUAL_OBSERVED: f32 = 1.0;
+/// The fourth word of a measured point: 0x0101, residual 1 and one camera
+/// bit, whichever byte a reader takes the residual from.
+pub const RESIDUAL_OBSERVED: f32 = 257.0;
 /// The fourth word of a modelled (interpolated) point.
 pub const RESIDUAL_INTERPOLATED: f32 = 0.0;
 /// The fourth word of an invalid point (a frame with no pose).
