@@ -35,7 +35,9 @@ fn bench(c: &mut Criterion) {
     let mut group = c.benchmark_group("export 570 tarantula frames");
     group.sample_size(10);
     group.bench_function("bvh", |b| b.iter(|| bvh::to_bvh(black_box(&spine))));
-    group.bench_function("trc", |b| b.iter(|| trc::to_trc(black_box(&spine), "spine.trc")));
+    group.bench_function("trc", |b| {
+        b.iter(|| trc::to_trc(black_box(&spine), "spine.trc"))
+    });
     group.bench_function("c3d", |b| b.iter(|| c3d::to_c3d(black_box(&spine))));
     group.bench_function("gltf", |b| b.iter(|| gltf::to_glb(black_box(&spine))));
     group.finish();

@@ -45,7 +45,9 @@ fn main() -> anyhow::Result<()> {
     };
     let fps = 30.0;
     let tmp = tempfile::tempdir()?;
-    println!("{frames} frames at {fps} fps per creature, 20 cameras at {width}x{height}, default pipeline");
+    println!(
+        "{frames} frames at {fps} fps per creature, 20 cameras at {width}x{height}, default pipeline"
+    );
     println!(
         "{:<10} {:>5} {:>6} {:>9} {:>9} {:>9} {:>9} {:>7} {:>8} {:>8}",
         "creature",

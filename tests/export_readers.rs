@@ -90,7 +90,13 @@ fn python_with(module: &str) -> Option<String> {
 }
 
 /// Run `script` with `args`; its stdout as JSON.
-fn run_json(program: &str, script_flag: &str, script: &str, args: &[&str], env: &[(&str, &str)]) -> Value {
+fn run_json(
+    program: &str,
+    script_flag: &str,
+    script: &str,
+    args: &[&str],
+    env: &[(&str, &str)],
+) -> Value {
     let mut cmd = Command::new(program);
     cmd.args([script_flag, script]).args(args);
     for (k, v) in env {
@@ -102,14 +108,21 @@ fn run_json(program: &str, script_flag: &str, script: &str, args: &[&str], env: 
         "{program} failed: {}",
         String::from_utf8_lossy(&out.stderr)
     );
-    serde_json::from_slice(&out.stdout)
-        .unwrap_or_else(|e| panic!("{program} printed no JSON ({e}): {}", String::from_utf8_lossy(&out.stdout)))
+    serde_json::from_slice(&out.stdout).unwrap_or_else(|e| {
+        panic!(
+            "{program} printed no JSON ({e}): {}",
+            String::from_utf8_lossy(&out.stdout)
+        )
+    })
 }
 
 /// What a C3D reader saw, compared with the Spine: labels, rate, units,
 /// frames and every position; residuals follow `observed`.
 fn check_c3d_reading(reader: &str, seen: &Value, spine: &Spine) {
-    let names: Vec<String> = vocap::export::markers(spine).iter().map(|m| m.name()).collect();
+    let names: Vec<String> = vocap::export::markers(spine)
+        .iter()
+        .map(|m| m.name())
+        .collect();
     let labels: Vec<String> = seen["labels"]
         .as_array()
         .unwrap()
@@ -117,9 +130,21 @@ fn check_c3d_reading(reader: &str, seen: &Value, spine: &Spine) {
         .map(|l| l.as_str().unwrap().trim().to_string())
         .collect();
     assert_eq!(labels, names, "{reader}: labels are the Spine nodes");
-    assert_eq!(seen["used"].as_u64().unwrap() as usize, names.len(), "{reader}: POINT:USED");
-    assert_eq!(seen["rate"].as_f64().unwrap(), spine.fps, "{reader}: rate = fps");
-    assert_eq!(seen["units"].as_str().unwrap().trim(), spine.units, "{reader}: units");
+    assert_eq!(
+        seen["used"].as_u64().unwrap() as usize,
+        names.len(),
+        "{reader}: POINT:USED"
+    );
+    assert_eq!(
+        seen["rate"].as_f64().unwrap(),
+        spine.fps,
+        "{reader}: rate = fps"
+    );
+    assert_eq!(
+        seen["units"].as_str().unwrap().trim(),
+        spine.units,
+        "{reader}: units"
+    );
     assert_eq!(
         seen["first_frame"].as_u64().unwrap() as usize,
         spine.frame_indices[0] + 1,
@@ -148,12 +173,21 @@ fn check_c3d_reading(reader: &str, seen: &Value, spine: &Spine) {
             if pose.limbs[m.limb].observed {
                 assert!(r > 0.0, "{reader}: observed {} has residual {r}", m.name());
             } else {
-                assert_eq!(r, 0.0, "{reader}: interpolated {} is a modelled point", m.name());
+                assert_eq!(
+                    r,
+                    0.0,
+                    "{reader}: interpolated {} is a modelled point",
+                    m.name()
+                );
                 interpolated += 1;
             }
         }
     }
-    eprintln!("{reader}: {} markers x {} frames, {interpolated} interpolated", names.len(), points.len());
+    eprintln!(
+        "{reader}: {} markers x {} frames, {interpolated} interpolated",
+        names.len(),
+        points.len()
+    );
 }
 
 const EZC3D_SCRIPT: &str = r#"
@@ -196,7 +230,9 @@ with open(sys.argv[1], "rb") as f:
 
 #[test]
 fn ezc3d_reads_every_spine_node_as_a_named_marker() {
-    let Some(python) = python_with("ezc3d") else { return };
+    let Some(python) = python_with("ezc3d") else {
+        return;
+    };
     let spine = spine();
     let path = processed().join("spine.c3d");
     let seen = run_json(&python, "-c", EZC3D_SCRIPT, &[s(&path)], &[]);
@@ -205,7 +241,9 @@ fn ezc3d_reads_every_spine_node_as_a_named_marker() {
 
 #[test]
 fn the_c3d_package_reads_every_spine_node_as_a_named_marker() {
-    let Some(python) = python_with("c3d") else { return };
+    let Some(python) = python_with("c3d") else {
+        return;
+    };
     let spine = spine();
     let path = processed().join("spine.c3d");
     let seen = run_json(&python, "-c", C3D_SCRIPT, &[s(&path)], &[]);
@@ -244,7 +282,13 @@ fn the_khronos_validator_finds_no_error_in_the_glb() {
     }
     let spine = spine();
     let path = processed().join("spine.glb");
-    let report = run_json(&node, "-e", VALIDATOR_SCRIPT, &[s(&path)], &[("NODE_PATH", &modules)]);
+    let report = run_json(
+        &node,
+        "-e",
+        VALIDATOR_SCRIPT,
+        &[s(&path)],
+        &[("NODE_PATH", &modules)],
+    );
     let issues = &report["issues"];
     assert_eq!(
         issues["numErrors"].as_u64(),
@@ -279,10 +323,16 @@ fn the_khronos_validator_finds_no_error_in_the_glb() {
     for sampler in anim["samplers"].as_array().unwrap() {
         let input = &doc["accessors"][sampler["input"].as_u64().unwrap() as usize];
         assert_eq!(input["count"].as_u64().unwrap() as usize, spine.poses.len());
-        let (min, max) = (input["min"][0].as_f64().unwrap(), input["max"][0].as_f64().unwrap());
+        let (min, max) = (
+            input["min"][0].as_f64().unwrap(),
+            input["max"][0].as_f64().unwrap(),
+        );
         let first = spine.frame_indices[0] as f64 / spine.fps;
         let last = *spine.frame_indices.last().unwrap() as f64 / spine.fps;
-        assert!((min - first).abs() < 1e-6 && (max - last).abs() < 1e-6, "time {min}..{max}");
+        assert!(
+            (min - first).abs() < 1e-6 && (max - last).abs() < 1e-6,
+            "time {min}..{max}"
+        );
     }
 }
 
@@ -302,11 +352,16 @@ print(json.dumps({
 
 #[test]
 fn the_bvh_package_reads_a_joint_per_spine_node() {
-    let Some(python) = python_with("bvh") else { return };
+    let Some(python) = python_with("bvh") else {
+        return;
+    };
     let spine = spine();
     let path = processed().join("spine.bvh");
     let seen = run_json(&python, "-c", BVH_SCRIPT, &[s(&path)], &[]);
-    let names: Vec<String> = vocap::export::markers(&spine).iter().map(|m| m.name()).collect();
+    let names: Vec<String> = vocap::export::markers(&spine)
+        .iter()
+        .map(|m| m.name())
+        .collect();
     let joints: Vec<String> = seen["joints"]
         .as_array()
         .unwrap()
@@ -323,5 +378,9 @@ fn the_bvh_package_reads_a_joint_per_spine_node() {
     assert!((seen["frame_time"].as_f64().unwrap() - 1.0 / spine.fps).abs() < 1e-6);
     let channels = seen["channels"].as_u64().unwrap() as usize;
     assert_eq!(channels, 6 + 3 * names.len());
-    assert_eq!(seen["row"].as_u64().unwrap() as usize, channels, "every motion row complete");
+    assert_eq!(
+        seen["row"].as_u64().unwrap() as usize,
+        channels,
+        "every motion row complete"
+    );
 }

@@ -13,9 +13,9 @@ use vocap::source::synthetic::truth::Truth;
 use vocap::spine::read_spine_json;
 use vocap::spine::synthetic::score_spine;
 
-/// Frames of the biped's cycle in the CI check (each punch lasts about a
-/// quarter of it: long enough for the Spine's `min_run`).
-const BIPED_FRAMES: usize = 24;
+/// Frames of the biped's cycle in the CI check (10 fps: each arm punches
+/// out twice per cycle, for about 10 frames each time).
+const BIPED_FRAMES: usize = 40;
 /// Fraction of frames in which a tucking arm's `observed` flag must equal
 /// the truth's `visible`.
 const BIPED_OBSERVED_AGREEMENT: f64 = 0.9;
@@ -192,7 +192,10 @@ fn the_biped_keeps_its_tucking_arms_observed_only_when_extended() {
     let score = score_spine(&spine, &poses, size, Some(&visible));
     eprintln!("biped: {score:?}");
     assert_eq!(score.tip_limbs, 5, "K: head, two arms, two legs");
-    assert!(score.distinct, "each limb is a different body part: {score:?}");
+    assert!(
+        score.distinct,
+        "each limb is a different body part: {score:?}"
+    );
     assert!(
         score.identity_consistency >= 0.99,
         "identity consistency {:.3}",
@@ -212,14 +215,22 @@ fn the_biped_keeps_its_tucking_arms_observed_only_when_extended() {
     for &t in &arms {
         let k = score.mapping.iter().position(|&m| m == t).unwrap();
         let id = spine.tip_limbs()[k];
-        let agree = poses
-            .iter()
-            .enumerate()
-            .filter(|(i, p)| spine.poses[*i].limbs[id].observed == p.tips[t].visible)
-            .count();
-        let tucked = poses.iter().filter(|p| !p.tips[t].visible).count();
-        eprintln!("arm {t} (limb {id}): observed agrees in {agree}/{} frames, tucked in {tucked}", poses.len());
+        let (mut agree, mut tucked, mut tucked_observed) = (0, 0, 0);
+        for (i, p) in poses.iter().enumerate() {
+            let observed = spine.poses[i].limbs[id].observed;
+            agree += usize::from(observed == p.tips[t].visible);
+            tucked += usize::from(!p.tips[t].visible);
+            tucked_observed += usize::from(!p.tips[t].visible && observed);
+        }
+        eprintln!(
+            "arm {t} (limb {id}): observed agrees in {agree}/{} frames; tucked in {tucked}, of which observed {tucked_observed}",
+            poses.len()
+        );
         assert!(tucked > 0 && tucked < poses.len());
+        assert_eq!(
+            tucked_observed, 0,
+            "arm {t}: a tucked arm is never claimed seen"
+        );
         assert!(
             agree as f64 >= BIPED_OBSERVED_AGREEMENT * poses.len() as f64,
             "arm {t}: observed agrees with the truth in {agree} of {} frames",

@@ -76,7 +76,10 @@ pub fn to_c3d(spine: &Spine) -> Result<Vec<u8>, ExportError> {
             markers.len()
         ))
     })?;
-    let (first, last) = (spine.poses[0].frame, spine.poses[spine.poses.len() - 1].frame);
+    let (first, last) = (
+        spine.poses[0].frame,
+        spine.poses[spine.poses.len() - 1].frame,
+    );
     if spine.poses.windows(2).any(|w| w[1].frame <= w[0].frame) {
         return Err(unsupported(
             "pose frames are not in increasing order".into(),
@@ -306,13 +309,13 @@ fn parameters(
         "markers per frame",
         Value::int16(markers.len() as u16 as i16),
     );
+    s.param(POINT, "FRAMES", "frames", Value::int16(span as u16 as i16));
     s.param(
         POINT,
-        "FRAMES",
-        "frames",
-        Value::int16(span as u16 as i16),
+        "DATA_START",
+        "first block of the data",
+        Value::int16(0),
     );
-    s.param(POINT, "DATA_START", "first block of the data", Value::int16(0));
     s.param(
         POINT,
         "SCALE",
@@ -328,7 +331,9 @@ fn parameters(
         .iter()
         .map(|m| {
             let limb = &spine.limbs[m.limb];
-            let from = limb.parent.map_or("root".to_string(), |p| format!("limb {p}"));
+            let from = limb
+                .parent
+                .map_or("root".to_string(), |p| format!("limb {p}"));
             format!(
                 "limb {} node {} of {} (from {from})",
                 m.limb, m.node, limb.samples
@@ -360,7 +365,12 @@ fn parameters(
     }
     s.group(ANALOG, "ANALOG", "analog data: none");
     s.param(ANALOG, "USED", "analog channels", Value::int16(0));
-    s.param(ANALOG, "RATE", "analog samples per second", Value::float(0.0));
+    s.param(
+        ANALOG,
+        "RATE",
+        "analog samples per second",
+        Value::float(0.0),
+    );
     s.group(TRIAL, "TRIAL", "the trial");
     let field = |f: usize| [(f & 0xffff) as u16 as i16, (f >> 16) as u16 as i16];
     s.param(
@@ -376,7 +386,11 @@ fn parameters(
         Value::int16s(&field(last1)),
     );
     s.param(TRIAL, "CAMERA_RATE", "frames per second", Value::float(fps));
-    s.group(MANUFACTURER, "MANUFACTURER", "the software that wrote the file");
+    s.group(
+        MANUFACTURER,
+        "MANUFACTURER",
+        "the software that wrote the file",
+    );
     s.param(MANUFACTURER, "COMPANY", "", Value::text("vocap"));
     s.param(
         MANUFACTURER,
@@ -474,7 +488,11 @@ pub(crate) mod tests {
         // Header.
         assert_eq!((file[0], file[1]), (2, KEY));
         assert_eq!(u16_at(&file, 2) as usize, markers);
-        assert_eq!((u16_at(&file, 6), u16_at(&file, 8)), (4, 9), "frames 1-based");
+        assert_eq!(
+            (u16_at(&file, 6), u16_at(&file, 8)),
+            (4, 9),
+            "frames 1-based"
+        );
         assert!(f32_at(&file, 12) < 0.0, "negative scale: float data");
         assert_eq!(f32_at(&file, 20), 30.0);
         // Parameters.

@@ -433,8 +433,8 @@ mod tests {
     fn floats(doc: &Value, bin: &[u8], a: usize) -> Vec<f32> {
         let acc = &doc["accessors"][a];
         let view = &doc["bufferViews"][acc["bufferView"].as_u64().unwrap() as usize];
-        let start = (view["byteOffset"].as_u64().unwrap() + acc["byteOffset"].as_u64().unwrap())
-            as usize;
+        let start =
+            (view["byteOffset"].as_u64().unwrap() + acc["byteOffset"].as_u64().unwrap()) as usize;
         let width = match acc["type"].as_str().unwrap() {
             "SCALAR" => 1,
             "VEC3" => 3,
@@ -451,7 +451,11 @@ mod tests {
         let spine = starfish_spine(&[0, 1, 2, 4, 5, 6]);
         let (doc, bin) = open(&to_glb(&spine).unwrap());
         let nodes = doc["nodes"].as_array().unwrap();
-        assert_eq!(nodes.len(), 1 + 5 * 15, "the root and a node per Spine node");
+        assert_eq!(
+            nodes.len(),
+            1 + 5 * 15,
+            "the root and a node per Spine node"
+        );
         assert_eq!(nodes[0]["name"], "root");
         assert_eq!(nodes[1]["name"], "LIMB00_NODE00");
         // The animation: its input is the Spine's timestamps.
@@ -461,7 +465,10 @@ mod tests {
         let times = floats(&doc, &bin, input);
         assert_eq!(times.len(), 6);
         assert!((times[3] - 4.0 / 30.0).abs() < 1e-6, "frame 4 at 4/30 s");
-        assert_eq!(doc["accessors"][input]["max"][0].as_f64().unwrap() as f32, times[5]);
+        assert_eq!(
+            doc["accessors"][input]["max"][0].as_f64().unwrap() as f32,
+            times[5]
+        );
         // Every frame's channels, composed down the hierarchy.
         let k = 3;
         let mut local = vec![(Vector3::zeros(), UnitQuaternion::identity()); nodes.len()];
@@ -505,13 +512,23 @@ mod tests {
         let pose = &spine.poses[k];
         for (j, n) in nodes.iter().enumerate().skip(1) {
             let name = n["name"].as_str().unwrap();
-            let (l, i) = (name[4..6].parse::<usize>().unwrap(), name[11..].parse::<usize>().unwrap());
+            let (l, i) = (
+                name[4..6].parse::<usize>().unwrap(),
+                name[11..].parse::<usize>().unwrap(),
+            );
             let want = c * Vector3::from(pose.limbs[l].nodes[i]);
-            assert!((global[j].0 - want).norm() < 1e-5, "{name}: {:?} vs {want:?}", global[j].0);
+            assert!(
+                (global[j].0 - want).norm() < 1e-5,
+                "{name}: {:?} vs {want:?}",
+                global[j].0
+            );
             // The node's local z is the frame's central axis (distal).
             if let Some(f) = &pose.limbs[l].frames {
                 let axis = global[j].1 * Vector3::z();
-                assert!((axis - c * Vector3::from(f[i][2])).norm() < 1e-4, "{name} axis");
+                assert!(
+                    (axis - c * Vector3::from(f[i][2])).norm() < 1e-4,
+                    "{name} axis"
+                );
             }
         }
         // Limb 0 hangs from the root; every POSITION accessor has min/max.
@@ -524,12 +541,18 @@ mod tests {
         let mut spine = starfish_spine(&[0, 1, 2, 3, 4, 5]);
         spine.units = "furlong".into();
         let err = to_glb(&spine).unwrap_err().to_string();
-        assert!(err.contains("gltf export") && err.contains("furlong"), "{err}");
+        assert!(
+            err.contains("gltf export") && err.contains("furlong"),
+            "{err}"
+        );
         spine.units = "mm".into();
         let (doc, bin) = open(&to_glb(&spine).unwrap());
         let t0 = floats(&doc, &bin, 3);
         let want = z_up_to_y_up() * Vector3::from(spine.poses[0].limbs[0].nodes[0]) * 0.001;
-        assert!((t0[1] as f64 - want.y).abs() < 1e-7, "millimetres become metres");
+        assert!(
+            (t0[1] as f64 - want.y).abs() < 1e-7,
+            "millimetres become metres"
+        );
         spine.poses.clear();
         assert!(to_glb(&spine).unwrap_err().to_string().contains("no poses"));
     }

@@ -123,7 +123,11 @@ pub fn check_exportable(spine: &Spine, format: &'static str) -> Result<(), Expor
 /// e3 along the segment to node `i + 1`, or the previous segment at the
 /// last node; e1 the node frame's major axis v1 made perpendicular to e3,
 /// when the limb has frames). A rotation matrix (det +1).
-pub fn bone_frame(nodes: &[[f64; 3]], frames: Option<&Vec<[[f64; 3]; 3]>>, i: usize) -> Matrix3<f64> {
+pub fn bone_frame(
+    nodes: &[[f64; 3]],
+    frames: Option<&Vec<[[f64; 3]; 3]>>,
+    i: usize,
+) -> Matrix3<f64> {
     let n = nodes.len();
     let p = |k: usize| Vector3::from(nodes[k]);
     let seg = if i + 1 < n {
