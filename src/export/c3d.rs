@@ -526,8 +526,8 @@ pub(crate) mod tests {
         let record = 16 * markers;
         let at = (data_start as usize - 1) * BLOCK + 3 * record + 16 * (markers - 1);
         let tip = spine.poses[3].limbs[4].nodes[14];
-        for a in 0..3 {
-            assert!((f32_at(&file, at + 4 * a) as f64 - tip[a]).abs() < 1e-6);
+        for (a, v) in tip.iter().enumerate() {
+            assert!((f32_at(&file, at + 4 * a) as f64 - v).abs() < 1e-6);
         }
         let observed = spine.poses[3].limbs[4].observed;
         let expected = if observed {
@@ -560,7 +560,7 @@ pub(crate) mod tests {
         for m in 0..markers {
             assert_eq!(fourth(2, m), RESIDUAL_INVALID, "frame 2 has no pose");
         }
-        assert_eq!(fourth(3, 0) >= 0.0, true);
+        assert!(fourth(3, 0) >= 0.0, "frame 3 has a pose");
     }
 
     #[test]
