@@ -14,6 +14,25 @@
 //! ```
 //! (defaults: 60 frames at 30 fps, 640x480, every creature; 20 cameras).
 //! Sessions are written to a temporary directory and removed afterwards.
+//!
+//! Measured on the shared 2-core development machine (60 frames, 640x480,
+//! release build; identity = frames where every observed tip limb is
+//! nearest its own true tip; observed = agreement of `observed` with the
+//! truth's `visible`):
+//!
+//! ```text
+//! creature       K  limbs  identity   tip err  axis err  observed  interp
+//! starfish    5/5       6   100.00%    0.574%     0.247   100.00%      14
+//! quadruped   5/5       5   100.00%    0.441%     0.293   100.00%       0
+//! biped       5/5       6   100.00%    0.473%     0.319    98.33%      43
+//! tarantula  11/11     11    78.33%    8.104%     0.318    67.42%     215  (mapping not one-to-one)
+//! ```
+//!
+//! The biped's arms: observed in 39 and 38 of the frames they are
+//! extended, interpolated in all 19 frames each is tucked, interpolated in
+//! 2 and 3 extended frames (at the tuck transitions). Targets (issue 5):
+//! identity >= 99%, tip error <= 2%, axis <= 0.2 radius: the axis target
+//! is missed by every creature, and the tarantula misses all three.
 
 use std::time::Instant;
 use vocap::pipeline::offline::{ProcessOptions, process_session};
