@@ -2,7 +2,9 @@
 //! (19 s at 30 fps, every Spine node a marker) written as BVH, TRC, C3D
 //! and glTF binary, in memory (no file I/O).
 //!
-//! Run: `cargo bench --bench export`.
+//! Run: `cargo bench --bench export`. Measured on the shared (loaded) 2-core
+//! development machine, 570 frames x 195 Spine nodes (13 limbs): BVH 218 ms,
+//! TRC 168 ms, C3D 8.9 ms (1.8 MB), glTF 70 ms (3.2 MB), median of criterion.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
