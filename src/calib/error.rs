@@ -1,7 +1,9 @@
-//! Why a wand calibration could not be solved. Every variant names the
-//! cameras (and, where it applies, the frame or option) concerned.
+//! Why a wand or checkerboard calibration could not be solved. Every
+//! variant names the cameras (and, where it applies, the frame, option or
+//! text) concerned.
 
-/// Errors of the wand calibration ([`crate::calib::solve::solve_wand`]).
+/// Errors of the wand calibration ([`crate::calib::solve::solve_wand`]) and
+/// of the checkerboard extrinsics ([`crate::calib::board::solve_board`]).
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum CalibError {
     /// The observations and the prior disagree in shape (camera counts,
@@ -43,12 +45,14 @@ pub enum CalibError {
     /// The co-observation graph splits: some cameras share too few wand
     /// frames (directly or through other cameras) with the reference.
     #[error(
-        "cameras {} are not connected to {reference} through mutual wand observations \
+        "cameras {} are not connected to {reference} through mutual {target} observations \
          (pairs need at least {min_shared} frames seen together); groups: {}",
         .disconnected.join(", "),
         .groups.iter().map(|g| format!("[{}]", g.join(", "))).collect::<Vec<_>>().join(" ")
     )]
     Disconnected {
+        /// What the cameras observe: `wand` or `board`.
+        target: &'static str,
         /// The camera the world frame hangs on (the best-connected one).
         reference: String,
         /// Cameras outside the reference's group.
@@ -80,5 +84,50 @@ pub enum CalibError {
     AllFlagged {
         /// The flagged cameras, comma-separated.
         cameras: String,
+    },
+    /// A board specification (`COLSxROWS:SQUARE`) that does not parse or
+    /// describes no usable board.
+    #[error("board `{text}`: {problem} (expected COLSxROWS:SQUARE, e.g. 9x6:0.04)")]
+    BoardSpec {
+        /// The text as given.
+        text: String,
+        /// What is wrong with it.
+        problem: String,
+    },
+    /// A board view with another number of corners than the board has.
+    #[error(
+        "camera {camera}, frame {frame}: {found} board corners, but the board has {expected} \
+         (a view must hold every inner corner, in object-point order)"
+    )]
+    CornerCount {
+        /// The camera name.
+        camera: String,
+        /// The frame index of the view.
+        frame: usize,
+        /// Corners in the view.
+        found: usize,
+        /// Corners of the board (`cols * rows`).
+        expected: usize,
+    },
+    /// A board view that cannot be used as given: non-finite corners,
+    /// corners outside the camera's image (views of mixed image sizes), a
+    /// frame given twice.
+    #[error("camera {camera}, frame {frame}: {problem}")]
+    BoardView {
+        /// The camera name.
+        camera: String,
+        /// The frame index of the view.
+        frame: usize,
+        /// What is wrong.
+        problem: String,
+    },
+    /// A camera's intrinsics cannot be initialized from its board views
+    /// (too few views, views all parallel, no positive focal length).
+    #[error("camera {camera}: no intrinsics from its board views: {problem}")]
+    BoardIntrinsics {
+        /// The camera name.
+        camera: String,
+        /// What is wrong.
+        problem: String,
     },
 }

@@ -1,5 +1,5 @@
-//! The co-observation graph of a wand calibration: which camera pairs saw
-//! the wand in the same frames, its connected groups, and the spanning tree
+//! The co-observation graph of a wand or board calibration: which camera
+//! pairs saw the target in the same frames, its connected groups, and the spanning tree
 //! along which initial poses are chained (the graph anipose and Kalibr
 //! build, whose splitting is their users' most common failure).
 
@@ -82,9 +82,19 @@ impl CoObservations {
     /// of at least `min_shared` frames, as `(parent, child)` edges in the
     /// order cameras join (Prim). Cameras not reachable are left out.
     pub fn spanning_tree(&self, root: usize, min_shared: usize) -> Vec<(usize, usize)> {
+        self.spanning_forest_from(&[root], min_shared)
+    }
+
+    /// The maximum spanning tree grown from every camera of `roots` at
+    /// once (cameras placed already, e.g. all that saw a board's home
+    /// pose): `(parent, child)` edges in joining order, children never in
+    /// `roots`.
+    pub fn spanning_forest_from(&self, roots: &[usize], min_shared: usize) -> Vec<(usize, usize)> {
         let n = self.len();
         let mut in_tree = vec![false; n];
-        in_tree[root] = true;
+        for &r in roots {
+            in_tree[r] = true;
+        }
         let mut edges = Vec::new();
         loop {
             let best = (0..n)

@@ -5,8 +5,10 @@
 //! ([`WandObservations`]), the cameras initialized from pairwise relative
 //! poses, and all extrinsics (optionally intrinsics) and wand positions
 //! refined together by a sparse Levenberg-Marquardt bundle adjustment, the
-//! wand length fixing metric scale. The checkerboard path (cargo feature
-//! `opencv`) is separate.
+//! wand length fixing metric scale. The checkerboard extrinsics
+//! ([`board`]) are pure Rust too and share the bundle adjustment, the
+//! co-observation graph and the report; corner detection and OpenCV's
+//! intrinsics are behind the cargo feature `opencv`.
 //!
 //! This file is the contract between the detector and the solver. The
 //! detector: [`detect`] (the wand's markers per camera per frame, from a
@@ -59,6 +61,7 @@ pub struct WandObservations {
 }
 
 mod ba;
+pub mod board;
 mod error;
 mod graph;
 mod init;

@@ -1,6 +1,7 @@
-//! The calibration report: per-camera reprojection errors, coverage and
-//! flags, and the rig's figures (RMS, held-out validation error, wand
-//! score, co-observation graph), serialized beside `calibration.toml` and
+//! The calibration report of the wand and the checkerboard paths:
+//! per-camera reprojection errors, coverage and flags, and the rig's
+//! figures (RMS, held-out validation error, wand score or board-rigidity
+//! error, co-observation graph), serialized beside `calibration.toml` and
 //! printed as a table by the CLI.
 
 use serde::Serialize;
@@ -58,8 +59,19 @@ pub struct CalibrationReport {
     /// reconstructed by triangulating each marker separately in every frame
     /// (solved and held out); `None` when fewer than two frames triangulate.
     pub wand_score: Option<f64>,
-    /// The wand length the solve was given, session units.
+    /// The wand length the solve was given, session units (0 for a board
+    /// solve).
     pub wand_length: f64,
+    /// Board solves only: the RMS error, millimetres (session units taken
+    /// as metres), of the distances between neighbouring board corners
+    /// triangulated by the solved cameras against the board's square side,
+    /// over every frame (solved and held out) seen by two cameras or more;
+    /// `None` for a wand solve or when no corner triangulates.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub board_rigidity_mm: Option<f64>,
+    /// Board solves only: the frame whose board pose is the world frame.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub home_frame: Option<usize>,
     /// Frames in the solve.
     pub frames_solved: usize,
     /// Frames held out for validation.
@@ -91,6 +103,35 @@ pub struct CalibrationReport {
 }
 
 impl CalibrationReport {
+    /// Flag cameras whose RMS exceeds twice the rig's median camera RMS or
+    /// `max_rms` pixels, saying why.
+    pub(crate) fn flag(&mut self, max_rms: Option<f64>) {
+        let median = self.median_camera_rms_px;
+        for cam in &mut self.cameras {
+            let mut reasons = Vec::new();
+            if cam.rms_px > 2.0 * median {
+                reasons.push(format!(
+                    "rms {:.3} px > 2 x median {:.3} px",
+                    cam.rms_px, median
+                ));
+            }
+            if let Some(m) = max_rms
+                && cam.rms_px > m
+            {
+                reasons.push(format!("rms {:.3} px > max-rms {m} px", cam.rms_px));
+            }
+            cam.flagged = !reasons.is_empty();
+            cam.flag_reason = cam.flagged.then(|| reasons.join("; "));
+        }
+    }
+
+    /// Indices (into [`CalibrationReport::cameras`]) of the flagged cameras.
+    pub(crate) fn flagged(&self) -> Vec<usize> {
+        (0..self.cameras.len())
+            .filter(|&i| self.cameras[i].flagged)
+            .collect()
+    }
+
     /// The report as a plain-text table for the terminal: one line per
     /// camera, then the rig's figures.
     pub fn table(&self) -> String {
@@ -116,12 +157,17 @@ impl CalibrationReport {
             Some(v) => format!("{v:.3}{unit}"),
             None => "n/a".to_string(),
         };
+        let target = match (self.home_frame, self.board_rigidity_mm) {
+            (Some(home), rigidity) => {
+                format!("board rigidity {}, home frame {home}", opt(rigidity, " mm"))
+            }
+            (None, _) => format!("wand score {}", opt(self.wand_score, "")),
+        };
         out.push_str(&format!(
-            "rig: rms {:.3} px (median camera {:.3} px), validation {}, wand score {}\n",
+            "rig: rms {:.3} px (median camera {:.3} px), validation {}, {target}\n",
             self.rms_px,
             self.median_camera_rms_px,
             opt(self.validation_rms_px, " px"),
-            opt(self.wand_score, "")
         ));
         out.push_str(&format!(
             "frames: {} solved, {} held out; {} pairs linked (>= {} shared frames) of {} seen together; \

@@ -18,7 +18,7 @@ use crate::geometry::{Camera, Point2, RigidTransform};
 
 /// Median Euclidean norm of a 2D Gaussian residual over its per-axis
 /// standard deviation: `sqrt(2 ln 2)`.
-const RAYLEIGH_MEDIAN: f64 = 1.177_410_022_515_474_6;
+pub(crate) const RAYLEIGH_MEDIAN: f64 = 1.177_410_022_515_474_6;
 /// Epipolar (Sampson) distance, pixels, within which a pair's shared
 /// marker observation agrees with the pair's relative pose at
 /// initialization.
@@ -112,7 +112,7 @@ impl<'a> Prepared<'a> {
 
 /// Refuse NaN, infinite or non-positive focal lengths and non-finite
 /// principal points or distortion (anipose's isolated-camera failure).
-fn check_intrinsics(name: &str, cam: &Camera) -> Result<(), CalibError> {
+pub(crate) fn check_intrinsics(name: &str, cam: &Camera) -> Result<(), CalibError> {
     let problem =
         if !(cam.fx().is_finite() && cam.fy().is_finite() && cam.fx() > 0.0 && cam.fy() > 0.0) {
             Some(format!(
@@ -153,7 +153,7 @@ pub(crate) struct Round {
 
 /// The frames held out of the solve: `fraction` of `candidates`, spread
 /// evenly (candidate `i` is held out when `floor((i + 1) f) > floor(i f)`).
-fn held_out(candidates: &[usize], fraction: f64) -> Vec<bool> {
+pub(crate) fn held_out(candidates: &[usize], fraction: f64) -> Vec<bool> {
     (0..candidates.len())
         .map(|i| ((i + 1) as f64 * fraction).floor() > (i as f64 * fraction).floor())
         .collect()
@@ -199,6 +199,7 @@ pub(crate) fn solve_round(
     if groups.len() > 1 {
         let named = |g: &Vec<usize>| g.iter().map(|&c| names[c].clone()).collect::<Vec<_>>();
         return Err(CalibError::Disconnected {
+            target: "wand",
             reference: names[root].clone(),
             disconnected: groups[1..].iter().flat_map(named).collect(),
             groups: groups.iter().map(named).collect(),

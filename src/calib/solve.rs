@@ -159,14 +159,20 @@ impl WandSolution {
     /// The solution as an anipose calibration: the cameras and
     /// `[metadata] adjusted = true, error = <rig RMS px>`.
     pub fn calibration(&self) -> Calibration {
-        Calibration {
-            cameras: self.cameras.clone(),
-            metadata: CalibrationMetadata {
-                adjusted: Some(true),
-                error: Some(self.report.rms_px),
-                extra: toml::Table::new(),
-            },
-        }
+        adjusted_calibration(&self.cameras, self.report.rms_px)
+    }
+}
+
+/// An anipose calibration of solved cameras: `[metadata] adjusted = true,
+/// error = <rig RMS px>` (shared by the wand and board solutions).
+pub(crate) fn adjusted_calibration(cameras: &[Camera], rms_px: f64) -> Calibration {
+    Calibration {
+        cameras: cameras.to_vec(),
+        metadata: CalibrationMetadata {
+            adjusted: Some(true),
+            error: Some(rms_px),
+            extra: toml::Table::new(),
+        },
     }
 }
 
@@ -204,7 +210,7 @@ pub fn solve_wand(
     require_two_cameras(&active, obs)?;
     let mut round = solve_round(&prepared, prior, &active, options)?;
     let mut iterations = round.report.iterations;
-    flag(&mut round.report, options.max_rms);
+    round.report.flag(options.max_rms);
     let flagged: Vec<usize> = round
         .report
         .cameras
@@ -231,7 +237,7 @@ pub fn solve_wand(
         require_two_cameras(&active, obs)?;
         round = solve_round(&prepared, prior, &active, options)?;
         iterations += round.report.iterations;
-        flag(&mut round.report, options.max_rms);
+        round.report.flag(options.max_rms);
     }
     let mut cameras = round.cameras;
     if options.world_frame == WorldFrame::Prior {
@@ -249,28 +255,6 @@ pub fn solve_wand(
         report,
         excluded,
     })
-}
-
-/// Flag cameras whose RMS exceeds twice the rig's median camera RMS or
-/// `max_rms`.
-fn flag(report: &mut CalibrationReport, max_rms: Option<f64>) {
-    let median = report.median_camera_rms_px;
-    for cam in &mut report.cameras {
-        let mut reasons = Vec::new();
-        if cam.rms_px > 2.0 * median {
-            reasons.push(format!(
-                "rms {:.3} px > 2 x median {:.3} px",
-                cam.rms_px, median
-            ));
-        }
-        if let Some(m) = max_rms
-            && cam.rms_px > m
-        {
-            reasons.push(format!("rms {:.3} px > max-rms {m} px", cam.rms_px));
-        }
-        cam.flagged = !reasons.is_empty();
-        cam.flag_reason = cam.flagged.then(|| reasons.join("; "));
-    }
 }
 
 /// Move the solved rig rigidly onto the prior's camera centres.

@@ -2,7 +2,8 @@
 //! coverage, the held-out validation error (each held-out marker
 //! triangulated by the solved cameras), the wand score (Argus: 100 x std /
 //! mean of the wand length reconstructed marker by marker), and the
-//! co-observation graph's counts.
+//! co-observation graph's counts. The coverage grid and the pair counts
+//! are shared with the board path.
 
 use super::ba::{self, Observation, WandPose};
 use super::graph::CoObservations;
@@ -12,6 +13,56 @@ use crate::geometry::{Camera, Point2};
 
 /// Cells per image side of the coverage grid.
 const COVERAGE_GRID: usize = 10;
+
+/// Which cells of a [`COVERAGE_GRID`]-square grid over one camera's image
+/// hold at least one used observation.
+#[derive(Debug, Clone)]
+pub(crate) struct Coverage {
+    cells: [bool; COVERAGE_GRID * COVERAGE_GRID],
+}
+
+impl Default for Coverage {
+    fn default() -> Self {
+        Self {
+            cells: [false; COVERAGE_GRID * COVERAGE_GRID],
+        }
+    }
+}
+
+impl Coverage {
+    /// Mark the cell of pixel `p` of `cam`'s image (pixels outside are
+    /// ignored).
+    pub fn add(&mut self, cam: &Camera, p: &Point2) {
+        let gx = (p.x + 0.5) / cam.width as f64 * COVERAGE_GRID as f64;
+        let gy = (p.y + 0.5) / cam.height as f64 * COVERAGE_GRID as f64;
+        if (0.0..COVERAGE_GRID as f64).contains(&gx) && (0.0..COVERAGE_GRID as f64).contains(&gy) {
+            self.cells[gy as usize * COVERAGE_GRID + gx as usize] = true;
+        }
+    }
+
+    /// The share of cells marked (0 to 1).
+    pub fn fraction(&self) -> f64 {
+        self.cells.iter().filter(|&&x| x).count() as f64 / self.cells.len() as f64
+    }
+}
+
+/// Every camera pair of the graph with at least one shared frame.
+pub(crate) fn pair_counts(graph: &CoObservations, names: &[String]) -> Vec<PairCount> {
+    let n = graph.len();
+    let mut pairs = Vec::new();
+    for a in 0..n {
+        for b in a + 1..n {
+            let frames = graph.shared[a][b];
+            if frames > 0 {
+                pairs.push(PairCount {
+                    cameras: [names[a].clone(), names[b].clone()],
+                    frames,
+                });
+            }
+        }
+    }
+    pairs
+}
 
 /// Everything [`measure`] needs from a solved round.
 pub(crate) struct Input<'a> {
@@ -38,7 +89,7 @@ pub(crate) fn measure(input: &Input) -> CalibrationReport {
     let n = input.cams.len();
     let mut errors: Vec<Vec<f64>> = vec![Vec::new(); n];
     let mut outliers = vec![0usize; n];
-    let mut cells: Vec<Vec<bool>> = vec![vec![false; COVERAGE_GRID * COVERAGE_GRID]; n];
+    let mut cells = vec![Coverage::default(); n];
     let mut swapped = 0;
     for (obs, wand) in input.frames.iter().zip(input.wands) {
         for o in obs {
@@ -52,14 +103,7 @@ pub(crate) fn measure(input: &Input) -> CalibrationReport {
                 if let Some(r) = ba::slot_residual(cam, wand, input.length, o, slot) {
                     errors[o.camera].push(r.norm());
                 }
-                let p = o.pixels[slot];
-                let gx = (p.x + 0.5) / cam.width as f64 * COVERAGE_GRID as f64;
-                let gy = (p.y + 0.5) / cam.height as f64 * COVERAGE_GRID as f64;
-                if (0.0..COVERAGE_GRID as f64).contains(&gx)
-                    && (0.0..COVERAGE_GRID as f64).contains(&gy)
-                {
-                    cells[o.camera][gy as usize * COVERAGE_GRID + gx as usize] = true;
-                }
+                cells[o.camera].add(cam, &o.pixels[slot]);
             }
         }
     }
@@ -70,7 +114,7 @@ pub(crate) fn measure(input: &Input) -> CalibrationReport {
             p95_px: quantile(&errors[c], 0.95),
             observations: errors[c].len(),
             outliers: outliers[c],
-            coverage: cells[c].iter().filter(|&&x| x).count() as f64 / cells[c].len() as f64,
+            coverage: cells[c].fraction(),
             flagged: false,
             flag_reason: None,
             focal_px: [input.cams[c].fx(), input.cams[c].fy()],
@@ -122,24 +166,15 @@ pub(crate) fn measure(input: &Input) -> CalibrationReport {
         100.0 * var.sqrt() / mean
     });
 
-    let mut pairs = Vec::new();
-    for a in 0..n {
-        for b in a + 1..n {
-            let frames = input.graph.shared[a][b];
-            if frames > 0 {
-                pairs.push(PairCount {
-                    cameras: [input.names[a].clone(), input.names[b].clone()],
-                    frames,
-                });
-            }
-        }
-    }
+    let pairs = pair_counts(input.graph, input.names);
     CalibrationReport {
         rms_px: rms(&all),
         median_camera_rms_px: quantile(&camera_rms, 0.5),
         validation_rms_px: (!validation.is_empty()).then(|| rms(&validation)),
         wand_score,
         wand_length: input.length,
+        board_rigidity_mm: None,
+        home_frame: None,
         frames_solved: input.frames.len(),
         frames_held_out: input.holdout_frames.len(),
         dropped_detections: input.dropped,

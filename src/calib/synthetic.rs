@@ -6,6 +6,8 @@
 //! a few pixels in principal point by `source::synthetic::wand`'s
 //! [`prior_cameras`], extrinsics unknown). This works at the
 //! level of detections; rendered footage is `source::synthetic::wand`.
+//! Beside the wand: a checkerboard moved through the volume
+//! ([`synthesize_board`]), its corners seen by the cameras it faces.
 
 use super::{WandDetection, WandObservations};
 use crate::geometry::{Aabb, Camera, Point3, RigidTransform, Vector3};
@@ -143,4 +145,142 @@ pub fn unposed_prior(cameras: &[Camera], focal: f64, principal_px: f64, seed: u6
         cam.pose = RigidTransform::identity();
     }
     prior
+}
+
+/// How the synthetic checkerboard moves and is seen: its centre drawn
+/// uniformly from `volume`, its front (the side its -z axis points to,
+/// as OpenCV's board frame faces the camera) turned towards an azimuth
+/// uniform over the full circle and an elevation uniform in
+/// `elevation_deg`, its in-plane rotation uniform. A camera sees the board
+/// when the front faces it at no more than `max_view_angle_deg` from the
+/// board normal and every corner projects inside its image.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BoardMotion {
+    /// Number of frames (default 200).
+    pub frames: usize,
+    /// The board (default 8x6 inner corners of 0.05, i.e. 35 x 25 cm).
+    pub spec: crate::calib::board::BoardSpec,
+    /// Standard deviation of the Gaussian noise added to each pixel
+    /// coordinate of each corner, pixels (default 0.3).
+    pub noise_px: f64,
+    /// The volume the board's centre is drawn from (default the synthetic
+    /// stage's volume shrunk by the board's half size:
+    /// `[-0.2, 0.2]^2 x [0.15, 0.6]`).
+    pub volume: Aabb,
+    /// Elevation range of the board's front normal, degrees, `[low, high]`
+    /// (default `[-30, 45]`: the stage's cameras sit from 0.4 m to 2 m).
+    pub elevation_deg: [f64; 2],
+    /// Views seen more obliquely than this are dropped, degrees (default
+    /// 70: corner detectors fail at grazing angles).
+    pub max_view_angle_deg: f64,
+    /// Seed of poses and noise (default 1).
+    pub seed: u64,
+}
+
+impl Default for BoardMotion {
+    fn default() -> Self {
+        Self {
+            frames: 200,
+            spec: crate::calib::board::BoardSpec {
+                cols: 8,
+                rows: 6,
+                square: 0.05,
+            },
+            noise_px: 0.3,
+            volume: Aabb::new([-0.2, -0.2, 0.15], [0.2, 0.2, 0.6]),
+            elevation_deg: [-30.0, 45.0],
+            max_view_angle_deg: 70.0,
+            seed: 1,
+        }
+    }
+}
+
+/// Synthetic board views and their truth.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SyntheticBoard {
+    /// The views, as a corner detector would hand them to the solver
+    /// (frames `0..frames`, a view only where the whole board is seen).
+    pub observations: crate::calib::board::BoardObservations,
+    /// True board-to-world pose per frame.
+    pub poses: Vec<RigidTransform>,
+}
+
+/// Move a checkerboard through `motion.volume` in front of `cameras` (the
+/// truth) and detect its corners with noise.
+pub fn synthesize_board(cameras: &[Camera], motion: &BoardMotion) -> SyntheticBoard {
+    use crate::calib::board::{BoardObservations, BoardView};
+    use crate::geometry::Point2;
+    use nalgebra::{Matrix3, Rotation3};
+    let mut rng = Stream::new(stream_key(motion.seed, &[0xB0A7D]));
+    let spec = &motion.spec;
+    let object = spec.object_points();
+    let half = Vector3::new(
+        0.5 * (spec.cols - 1) as f64 * spec.square,
+        0.5 * (spec.rows - 1) as f64 * spec.square,
+        0.0,
+    );
+    let (lo, hi) = (motion.volume.min, motion.volume.max);
+    let [e0, e1] = motion.elevation_deg.map(f64::to_radians);
+    let poses: Vec<RigidTransform> = (0..motion.frames)
+        .map(|_| {
+            let centre = Vector3::from_fn(|i, _| rng.range(lo[i], hi[i]));
+            let azimuth = rng.range(0.0, std::f64::consts::TAU);
+            let elevation = rng.range(e0, e1);
+            let spin = rng.range(0.0, std::f64::consts::TAU);
+            // The front faces `front`; the board's z axis points away.
+            let front = Vector3::new(
+                elevation.cos() * azimuth.cos(),
+                elevation.cos() * azimuth.sin(),
+                elevation.sin(),
+            );
+            let z = -front;
+            let (e1, e2) = crate::geometry::basis::perpendicular_pair(&z);
+            let x = e1 * spin.cos() + e2 * spin.sin();
+            let y = z.cross(&x);
+            let r = Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[x, y, z]));
+            RigidTransform::new(r, centre - r * half)
+        })
+        .collect();
+    let cos_max = motion.max_view_angle_deg.to_radians().cos();
+    let views: Vec<Vec<BoardView>> = cameras
+        .iter()
+        .map(|cam| {
+            poses
+                .iter()
+                .enumerate()
+                .filter_map(|(frame, pose)| {
+                    let centre = pose.apply(&Point3::from(half));
+                    let normal_front = -(pose.rotation * Vector3::z());
+                    let to_cam = (cam.centre() - centre).normalize();
+                    if normal_front.dot(&to_cam) < cos_max {
+                        return None;
+                    }
+                    let px: Vec<Point2> = object
+                        .iter()
+                        .map(|x| cam.project(&pose.apply(x)).filter(|p| cam.in_image(p)))
+                        .collect::<Option<_>>()?;
+                    Some(BoardView {
+                        frame,
+                        corners: px
+                            .iter()
+                            .map(|p| {
+                                Point2::new(
+                                    p.x + motion.noise_px * rng.gaussian(),
+                                    p.y + motion.noise_px * rng.gaussian(),
+                                )
+                            })
+                            .collect(),
+                    })
+                })
+                .collect()
+        })
+        .collect();
+    SyntheticBoard {
+        observations: BoardObservations {
+            cameras: cameras.iter().map(|c| c.name.clone()).collect(),
+            image_sizes: cameras.iter().map(|c| (c.width, c.height)).collect(),
+            views,
+        },
+        poses,
+    }
 }
