@@ -11,13 +11,13 @@
 //! errors, the board-rigidity error and the solve time.
 //!
 //! ```sh
-//! cargo run --release --example board_accuracy -- [FRAMES] [CAMERAS] [--noise PX] [--quiet]
+//! cargo run --release --example board_accuracy -- [FRAMES] [CAMERAS] [--noise PX] [--board COLSxROWS:SQUARE] [--quiet]
 //! ```
 //! (defaults: 200 frames, 20 cameras; the issue's variants are 20 and 32
 //! cameras).
 
 use std::time::Instant;
-use vocap::calib::board::{BoardOptions, BoardSolution, solve_board};
+use vocap::calib::board::{BoardOptions, BoardSolution, BoardSpec, solve_board};
 use vocap::calib::synthetic::{BoardMotion, synthesize_board};
 use vocap::geometry::Camera;
 use vocap::geometry::align::umeyama;
@@ -107,11 +107,17 @@ fn main() -> anyhow::Result<()> {
         cameras,
         ..StageConfig::default()
     })?;
-    let motion = BoardMotion {
+    let mut motion = BoardMotion {
         frames,
         noise_px: noise,
         ..BoardMotion::default()
     };
+    if let Some(i) = args.iter().position(|a| a == "--board") {
+        let text = args
+            .get(i + 1)
+            .ok_or_else(|| anyhow::anyhow!("--board COLSxROWS:SQUARE"))?;
+        motion.spec = BoardSpec::parse(text)?;
+    }
     let synth = synthesize_board(&truth, &motion);
     let views: usize = synth.observations.views.iter().map(Vec::len).sum();
     println!(

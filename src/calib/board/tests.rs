@@ -3,6 +3,7 @@
 
 use super::plane::{board_pose, focal_from_homographies, homography, plane_points};
 use super::{BoardOptions, BoardSolution, BoardSpec, solve_board};
+use crate::calib::CalibError;
 use crate::calib::synthetic::{BoardMotion, SyntheticBoard, synthesize_board};
 use crate::geometry::align::umeyama;
 use crate::geometry::{Camera, Point2, RigidTransform, Vector3};
@@ -180,4 +181,306 @@ fn twelve_cameras_with_exact_intrinsics_are_recovered_to_the_noise() {
         r.table()
     );
     assert_eq!(solution.cameras.len(), 12);
+}
+
+fn twelve() -> (Vec<Camera>, SyntheticBoard) {
+    let truth = stage(12);
+    let synth = board(&truth, 80, 0.3);
+    (truth, synth)
+}
+
+fn spec() -> BoardSpec {
+    BoardMotion::default().spec
+}
+
+#[test]
+fn cameras_that_never_see_the_home_pose_are_chained_through_other_poses() {
+    let (truth, synth) = twelve();
+    let obs = &synth.observations;
+    // The frame seen by the fewest cameras (two at least) as home.
+    let seen = |f: usize| {
+        obs.views
+            .iter()
+            .filter(|v| v.iter().any(|x| x.frame == f))
+            .count()
+    };
+    let home = (0..80)
+        .filter(|&f| seen(f) >= 2)
+        .min_by_key(|&f| (seen(f), f))
+        .unwrap();
+    assert!(seen(home) < 6, "most cameras never see the home pose");
+    let options = BoardOptions {
+        home_frame: Some(home),
+        ..BoardOptions::default()
+    };
+    let solution = solve_board(obs, &spec(), Some(&truth), &options).expect("solves");
+    assert_eq!(solution.home_frame, home);
+    assert_eq!(solution.cameras.len(), 12);
+    assert_accurate(&solution, &truth, 0.3, false);
+    // The world frame is the home board pose: the cameras that saw it map
+    // its corners where they saw them.
+    let object = spec().object_points();
+    for (c, cam) in solution.cameras.iter().enumerate() {
+        if let Some(view) = obs.views[c].iter().find(|v| v.frame == home) {
+            let worst = object
+                .iter()
+                .zip(&view.corners)
+                .map(|(x, px)| (cam.project(x).unwrap() - px).norm())
+                .fold(0.0, f64::max);
+            assert!(worst < 3.0, "{}: {worst} px", cam.name);
+        }
+    }
+}
+
+#[test]
+fn the_default_home_frame_is_the_earliest_seen_by_the_most_cameras() {
+    let (truth, synth) = twelve();
+    let obs = &synth.observations;
+    let seen = |f: usize| {
+        obs.views
+            .iter()
+            .filter(|v| v.iter().any(|x| x.frame == f))
+            .count()
+    };
+    let most = (0..80).map(seen).max().unwrap();
+    let expected = (0..80).find(|&f| seen(f) == most).unwrap();
+    let solution =
+        solve_board(obs, &spec(), Some(&truth), &BoardOptions::default()).expect("solves");
+    assert_eq!(solution.home_frame, expected);
+    assert_eq!(solution.report.home_frame, Some(expected));
+    let home = solution
+        .board_poses
+        .iter()
+        .find(|p| p.frame == expected)
+        .unwrap();
+    assert_eq!(home.pose, RigidTransform::identity());
+}
+
+#[test]
+fn a_camera_without_views_is_left_out_and_named() {
+    let (truth, mut synth) = twelve();
+    synth.observations.views[3].clear();
+    let solution = solve_board(
+        &synth.observations,
+        &spec(),
+        Some(&truth),
+        &BoardOptions::default(),
+    )
+    .expect("the rest still connect");
+    assert_eq!(solution.excluded, vec!["cam03".to_string()]);
+    assert_eq!(solution.report.excluded, vec!["cam03".to_string()]);
+    assert!(solution.cameras.iter().all(|c| c.name != "cam03"));
+    let rest: Vec<Camera> = truth
+        .iter()
+        .filter(|c| c.name != "cam03")
+        .cloned()
+        .collect();
+    assert_accurate(&solution, &rest, 0.3, false);
+}
+
+#[test]
+fn a_view_with_the_wrong_corner_count_names_camera_and_frame() {
+    let (truth, mut synth) = twelve();
+    let frame = synth.observations.views[5][2].frame;
+    synth.observations.views[5][2].corners.pop();
+    let err = solve_board(
+        &synth.observations,
+        &spec(),
+        Some(&truth),
+        &BoardOptions::default(),
+    )
+    .expect_err("47 corners");
+    assert_eq!(
+        err,
+        CalibError::CornerCount {
+            camera: "cam05".into(),
+            frame,
+            found: 47,
+            expected: 48
+        }
+    );
+    assert!(
+        err.to_string().contains("cam05") && err.to_string().contains(&format!("frame {frame}"))
+    );
+}
+
+#[test]
+fn corners_outside_the_image_point_at_mixed_image_sizes() {
+    let (truth, mut synth) = twelve();
+    let frame = synth.observations.views[2][0].frame;
+    for p in &mut synth.observations.views[2][0].corners {
+        p.x *= 2.0;
+        p.y *= 2.0;
+    }
+    let err = solve_board(
+        &synth.observations,
+        &spec(),
+        Some(&truth),
+        &BoardOptions::default(),
+    )
+    .expect_err("a 1280x960 view for a 640x480 camera");
+    let text = err.to_string();
+    assert!(
+        text.contains("cam02")
+            && text.contains(&format!("frame {frame}"))
+            && text.contains("mixed image sizes"),
+        "{text}"
+    );
+    // Intrinsics for another image size are refused too.
+    let mut wrong = truth.clone();
+    wrong[4].width = 1280;
+    let (truth2, synth2) = twelve();
+    let err = solve_board(
+        &synth2.observations,
+        &spec(),
+        Some(&wrong),
+        &BoardOptions::default(),
+    )
+    .expect_err("size mismatch");
+    assert!(err.to_string().contains("cam04"), "{err}");
+    drop(truth2);
+}
+
+#[test]
+fn a_split_rig_names_the_disconnected_groups() {
+    let (truth, mut synth) = twelve();
+    // Cameras 0-5 keep the even frames, 6-11 the odd ones: no shared view.
+    for (c, views) in synth.observations.views.iter_mut().enumerate() {
+        views.retain(|v| (v.frame % 2 == 0) == (c < 6));
+    }
+    let err = solve_board(
+        &synth.observations,
+        &spec(),
+        Some(&truth),
+        &BoardOptions::default(),
+    )
+    .expect_err("split");
+    let CalibError::Disconnected {
+        target,
+        disconnected,
+        groups,
+        ..
+    } = &err
+    else {
+        panic!("{err}");
+    };
+    assert_eq!(*target, "board");
+    assert!(groups.len() >= 2, "{err}");
+    assert_eq!(disconnected.len(), 6, "{err}");
+    assert!(
+        err.to_string().contains("mutual board observations"),
+        "{err}"
+    );
+}
+
+#[test]
+fn a_scrambled_view_is_rejected_as_an_outlier() {
+    let (truth, mut synth) = twelve();
+    synth.observations.views[7][4].corners.reverse();
+    let solution = solve_board(
+        &synth.observations,
+        &spec(),
+        Some(&truth),
+        &BoardOptions::default(),
+    )
+    .expect("solves");
+    assert!(
+        solution.report.outliers >= 48,
+        "{}",
+        solution.report.table()
+    );
+    assert_accurate(&solution, &truth, 0.3, false);
+}
+
+#[test]
+fn a_noisy_camera_is_flagged_and_with_exclude_dropped() {
+    let (truth, mut synth) = twelve();
+    let mut k = 0.0f64;
+    for v in &mut synth.observations.views[2] {
+        for p in &mut v.corners {
+            // Deterministic +-1.5 px jitter: a camera five times worse.
+            k += 1.0;
+            p.x += 1.5 * (k * 2.1).sin();
+            p.y += 1.5 * (k * 3.7).cos();
+        }
+    }
+    let solution = solve_board(
+        &synth.observations,
+        &spec(),
+        Some(&truth),
+        &BoardOptions::default(),
+    )
+    .expect("solves");
+    let flagged: Vec<&str> = solution
+        .report
+        .cameras
+        .iter()
+        .filter(|c| c.flagged)
+        .map(|c| c.name.as_str())
+        .collect();
+    assert_eq!(flagged, vec!["cam02"], "{}", solution.report.table());
+    let options = BoardOptions {
+        exclude: true,
+        ..BoardOptions::default()
+    };
+    let solution =
+        solve_board(&synth.observations, &spec(), Some(&truth), &options).expect("solves");
+    assert_eq!(solution.excluded, vec!["cam02".to_string()]);
+    assert_eq!(solution.cameras.len(), 11);
+    assert!(solution.report.cameras.iter().all(|c| !c.flagged));
+}
+
+#[test]
+fn intrinsics_need_three_views_to_initialize() {
+    let (_, mut synth) = twelve();
+    synth.observations.views[9].truncate(2);
+    let err = solve_board(&synth.observations, &spec(), None, &BoardOptions::default())
+        .expect_err("two views");
+    let CalibError::BoardIntrinsics { camera, problem } = &err else {
+        panic!("{err}");
+    };
+    assert_eq!(camera, "cam09");
+    assert!(problem.contains("at least 3"), "{err}");
+}
+
+#[test]
+fn an_unseen_home_frame_is_refused() {
+    let (truth, synth) = twelve();
+    let options = BoardOptions {
+        home_frame: Some(1000),
+        ..BoardOptions::default()
+    };
+    let err = solve_board(&synth.observations, &spec(), Some(&truth), &options)
+        .expect_err("no frame 1000");
+    assert!(
+        matches!(
+            err,
+            CalibError::Option {
+                field: "home_frame",
+                ..
+            }
+        ),
+        "{err}"
+    );
+}
+
+#[test]
+fn intrinsics_initialized_from_the_board_are_refined_to_the_truth() {
+    let truth = stage(8);
+    let synth = board(&truth, 150, 0.3);
+    let solution =
+        solve_board(&synth.observations, &spec(), None, &BoardOptions::default()).expect("solves");
+    let r = &solution.report;
+    assert!(r.refined_intrinsics && r.converged, "{}", r.table());
+    let injected = 0.3 * std::f64::consts::SQRT_2;
+    assert!((r.rms_px / injected - 1.0).abs() < 0.15, "{}", r.table());
+    let focal = focal_error(&solution.cameras, &truth);
+    assert!(focal < 0.005, "focal off by up to {:.3}%", focal * 100.0);
+    for (s, t) in solution.cameras.iter().zip(&truth) {
+        assert!(
+            (s.cx() - t.cx()).abs() < 3.0 && (s.cy() - t.cy()).abs() < 3.0,
+            "{}",
+            s.name
+        );
+    }
 }
