@@ -220,7 +220,7 @@ pub(crate) fn focal_from_homographies(
     }
     let eig = SymmetricEigen::new(ata);
     let (lo, hi) = (eig.eigenvalues.min(), eig.eigenvalues.max());
-    if !(lo > 1e-10 * hi) {
+    if lo.is_nan() || lo <= 1e-10 * hi {
         return Err("the board views are (nearly) parallel to each other: \
                     tilt the board differently between views"
             .into());
