@@ -76,7 +76,8 @@ pub struct CalibrationReport {
     pub frames_solved: usize,
     /// Frames held out for validation.
     pub frames_held_out: usize,
-    /// Detections dropped before the solve for non-finite coordinates.
+    /// Detections dropped before the solve for non-finite coordinates
+    /// (board solves: views whose board pose could not be found).
     pub dropped_detections: usize,
     /// Detections whose marker order the solver took as swapped.
     pub swapped_detections: usize,

@@ -31,7 +31,8 @@ const OUTLIER_ROUNDS: usize = 3;
 ///
 /// A camera without any view is left out (named in
 /// [`BoardSolution::excluded`] and warned about) as long as the rest
-/// connect. Errors name the camera and frame concerned: shapes that
+/// connect; with `exclude`, so is a camera whose intrinsics cannot be
+/// initialized from its views. Errors name the camera and frame concerned: shapes that
 /// disagree, a view with the wrong corner count, non-finite corners or
 /// corners outside the image (views of mixed image sizes), unusable or
 /// un-initializable intrinsics, fewer than two cameras with views, a rig
@@ -57,31 +58,36 @@ pub fn solve_board(
         }
     }
     require_two(&active, obs)?;
-    let start: Vec<Option<Camera>> = (0..obs.cameras.len())
-        .map(|c| {
-            if !active.contains(&c) {
-                return Ok(None);
-            }
-            let name = &obs.cameras[c];
-            let cam = match intrinsics {
-                Some(given) => Camera {
-                    name: name.clone(),
-                    ..given[c].clone()
-                },
-                None => {
-                    let corners: Vec<&[Point2]> =
-                        views[c].iter().map(|v| v.corners.as_slice()).collect();
-                    plane::initial_camera(name, obs.image_sizes[c], &object, &corners).map_err(
-                        |problem| CalibError::BoardIntrinsics {
+    let mut start: Vec<Option<Camera>> = vec![None; obs.cameras.len()];
+    for &c in &active {
+        let name = &obs.cameras[c];
+        start[c] = Some(match intrinsics {
+            Some(given) => Camera {
+                name: name.clone(),
+                ..given[c].clone()
+            },
+            None => {
+                let corners: Vec<&[Point2]> =
+                    views[c].iter().map(|v| v.corners.as_slice()).collect();
+                match plane::initial_camera(name, obs.image_sizes[c], &object, &corners) {
+                    Ok(cam) => cam,
+                    Err(problem) if options.exclude => {
+                        tracing::warn!(camera = %name, %problem, "no intrinsics from the board: excluded");
+                        excluded.push(name.clone());
+                        continue;
+                    }
+                    Err(problem) => {
+                        return Err(CalibError::BoardIntrinsics {
                             camera: name.clone(),
                             problem,
-                        },
-                    )?
+                        });
+                    }
                 }
-            };
-            Ok(Some(cam))
-        })
-        .collect::<Result<_, CalibError>>()?;
+            }
+        });
+    }
+    active.retain(|&c| start[c].is_some());
+    require_two(&active, obs)?;
     let refine = options.refine_intrinsics || intrinsics.is_none();
     let input = RoundInput {
         names: &obs.cameras,

@@ -441,6 +441,14 @@ fn intrinsics_need_three_views_to_initialize() {
     };
     assert_eq!(camera, "cam09");
     assert!(problem.contains("at least 3"), "{err}");
+    let options = BoardOptions {
+        exclude: true,
+        ..BoardOptions::default()
+    };
+    let solution =
+        solve_board(&synth.observations, &spec(), None, &options).expect("the rest solve");
+    assert_eq!(solution.excluded, vec!["cam09".to_string()]);
+    assert_eq!(solution.cameras.len(), 11);
 }
 
 #[test]
