@@ -1,11 +1,11 @@
 //! Checkerboard extrinsics (thesis 4.2; issue 6, item 2), pure Rust: every
 //! camera's views of a planar checkerboard moved through the volume give
-//! per-view board poses (a planar solvePnP, [`plane`]), a pose graph over
+//! per-view board poses (a planar solvePnP, `plane`), a pose graph over
 //! cameras and board poses whose home pose is the world frame, transforms
-//! chained for cameras that never see that pose ([`init`]), then one
+//! chained for cameras that never see that pose (`init`), then one
 //! sparse Levenberg-Marquardt over every camera (extrinsics, optionally
 //! intrinsics) and every board pose, the rigid board of known square side
-//! fixing metric scale ([`adjust`], on the bundle adjustment shared with
+//! fixing metric scale (`adjust`, on the bundle adjustment shared with
 //! the wand). Without given intrinsics each camera's are initialized from
 //! its board homographies (Zhang 2000) and refined.
 //!
