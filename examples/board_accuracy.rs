@@ -15,6 +15,22 @@
 //! ```
 //! (defaults: 200 frames, 20 cameras; the issue's variants are 20 and 32
 //! cameras).
+//!
+//! Measured (2026-12-13, figures are deterministic; targets: RMS within
+//! 15% of the injected 0.424 px, centres within 2 mm, focal within 0.5%):
+//!
+//! | run | RMS px | centres max / RMS mm | focal max | rigidity mm |
+//! |---|---|---|---|---|
+//! | 20 cams, 200 poses, exact intrinsics | 0.4227 (-0.4%) | 0.70 / 0.40 | exact | 0.70 |
+//! | 20 cams, 200 poses, intrinsics from the board | 0.4225 (-0.4%) | 5.11 / 2.43 | 0.30% | 0.70 |
+//! | 20 cams, 600 poses, intrinsics from the board | 0.4226 (-0.4%) | 2.04 / 1.04 | 0.20% | 0.71 |
+//! | 32 cams, 200 poses, exact intrinsics | 0.4230 (-0.3%) | 0.88 / 0.43 | exact | 0.54 |
+//! | 32 cams, 200 poses, intrinsics from the board | 0.4229 (-0.3%) | 6.25 / 2.59 | 0.46% | 0.54 |
+//!
+//! With intrinsics from the board the centre target is missed: a camera's
+//! distance trades against its focal length (0.1% of focal is ~1.5 mm at
+//! 1.5 m) and a 35 x 25 cm board in the middle of the volume constrains
+//! focal lengths to ~0.2-0.5%; more poses shrink it (600 poses: 2.0 mm).
 
 use std::time::Instant;
 use vocap::calib::board::{BoardOptions, BoardSolution, BoardSpec, solve_board};
