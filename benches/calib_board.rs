@@ -4,7 +4,9 @@
 //! pose graph, bundle adjustment, outlier rounds, report), from the true
 //! intrinsics and with intrinsics initialized from the board and refined.
 //!
-//! Run: `cargo bench --bench calib_board`.
+//! Run: `cargo bench --bench calib_board`. Measured 2026-12-13 on the
+//! shared 2-core machine under load (load average ~18): 0.89 s from the
+//! true intrinsics, 1.98 s with intrinsics from the board.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
