@@ -4,20 +4,28 @@
 //! /session/stop`, `--duration`, `--frames`, or every stream ended).
 
 use anyhow::{Context, Result, bail};
-use clap::Args;
+use clap::{ArgGroup, Args, ValueEnum};
+use serde_json::{Value, json};
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 use vocap::geometry::rig::estimate_capture_volume;
-use vocap::live::http::{self, DEFAULT_LISTEN};
+use vocap::calib::detect::DetectConfig;
+use vocap::calib::solve::WandOptions;
+use vocap::live::calibrate::WandCapture;
+use vocap::live::control::IdleSessions;
+use vocap::live::http::{self, DEFAULT_LISTEN, LiveViews};
+use vocap::live::online_spine::{OnlineSpine, OnlineSpineConfig};
+use vocap::live::preview::{Preview, PreviewConfig};
 use vocap::live::recorder::DiskFullAfter;
-use vocap::live::stream::{replay_streams, synthetic_streams};
+use vocap::live::stream::{loop_streams, replay_streams, synthetic_streams};
 use vocap::live::{
-    CameraStream, CaptureService, DiskSink, Fault, FaultyStream, LiveRig, Pacing, RecordSink,
-    Recorder, RecorderConfig, ServiceConfig,
+    CameraStream, CaptureService, DiskSink, Fault, FaultyStream, FrameTap, LiveRig, Pacing,
+    RecordSink, Recorder, RecorderConfig, ServiceConfig, SessionControl,
 };
+use vocap::source::synthetic::wand::{PriorError, WandConfig, prior_cameras, wand_motion};
 use vocap::pipeline::offline::session_backgrounds;
 use vocap::segment::Background;
 use vocap::session::{
@@ -27,7 +35,17 @@ use vocap::source::synthetic::creature::{Creature, CreatureKind};
 use vocap::source::synthetic::render::Renderer;
 use vocap::source::synthetic::stage::{StageConfig, stage_cameras};
 
+/// What `--calibrate` captures.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum CalibrateKind {
+    /// A two-marker wand waved through the volume.
+    Wand,
+    /// A checkerboard (needs the `opencv` feature).
+    Checkerboard,
+}
+
 #[derive(Args)]
+#[command(group = ArgGroup::new("synthetic_source").args(["synthetic", "synthetic_wand"]))]
 pub struct CaptureArgs {
     /// Replay this recorded session as live cameras (one capture thread per
     /// camera, frames at their recorded timestamps).
@@ -44,23 +62,59 @@ pub struct CaptureArgs {
     /// Capture the in-memory synthetic stage showing this creature
     /// (starfish, quadruped, biped, tarantula): a loop of frame sets is
     /// rendered first, then delivered at --fps in real time.
-    #[arg(long, value_name = "CREATURE")]
+    #[arg(long, value_name = "CREATURE", conflicts_with = "synthetic_wand")]
     synthetic: Option<CreatureKind>,
+    /// Capture the synthetic stage with a wand waved through the volume
+    /// (for --calibrate wand; the prior calibration is perturbed as in
+    /// `vocap synth --calibration wand`).
+    #[arg(long, conflicts_with = "replay", requires = "calibrate")]
+    synthetic_wand: bool,
     /// Synthetic: cameras on the ring.
-    #[arg(long, default_value_t = 20, requires = "synthetic")]
+    #[arg(long, default_value_t = 20, requires = "synthetic_source")]
     cameras: usize,
     /// Synthetic: image size WIDTHxHEIGHT.
-    #[arg(long, default_value = "640x480", value_parser = vocap::source::synthetic::stage::parse_size, requires = "synthetic")]
+    #[arg(long, default_value = "640x480", value_parser = vocap::source::synthetic::stage::parse_size, requires = "synthetic_source")]
     size: (u32, u32),
     /// Synthetic: frames per second delivered by each camera.
-    #[arg(long, default_value_t = 30.0, requires = "synthetic")]
+    #[arg(long, default_value_t = 30.0, requires = "synthetic_source")]
     fps: f64,
-    /// Synthetic: frame sets rendered into the loop.
-    #[arg(long, default_value_t = 15, requires = "synthetic")]
+    /// Synthetic: frame sets rendered into the loop (default 15; a wand
+    /// needs more to sweep the volume, e.g. 120).
+    #[arg(long, default_value_t = 15, requires = "synthetic_source")]
     loop_frames: usize,
     /// Synthetic: random seed of the stage.
-    #[arg(long, default_value_t = 0, requires = "synthetic")]
+    #[arg(long, default_value_t = 0, requires = "synthetic_source")]
     seed: u64,
+    /// Calibration capture: detect the wand live (per-camera counts,
+    /// coverage, co-observation graph, running wand score in /status and
+    /// on the page) and solve when the capture stops, writing
+    /// --calibration-out and its report. `checkerboard` needs the opencv
+    /// feature.
+    #[arg(long, value_name = "KIND", conflicts_with = "idle")]
+    calibrate: Option<CalibrateKind>,
+    /// Calibration capture: the calibration file to write (anipose; the
+    /// report goes beside it as NAME.report.json).
+    #[arg(long, value_name = "FILE", requires = "calibrate")]
+    calibration_out: Option<PathBuf>,
+    /// Calibration capture: distance between the wand's two markers,
+    /// session units.
+    #[arg(long, default_value_t = 0.5, value_name = "L", requires = "calibrate")]
+    wand_length: f64,
+    /// Start without a session: the cameras stream and the page is live;
+    /// POST /session/start begins one (recording into a new numbered
+    /// directory under --record-root when given), POST /session/stop
+    /// finalizes it (and its Spine) and goes back to idle. Runs until
+    /// SIGINT, --duration or --frames.
+    #[arg(long, conflicts_with = "record")]
+    idle: bool,
+    /// With --idle: record each session into ROOT/<name>-<nnn>/, its final
+    /// Spine into ROOT/<name>-<nnn>-out/.
+    #[arg(long, value_name = "ROOT", requires = "idle")]
+    record_root: Option<PathBuf>,
+    /// Write the final Spine (spine.json, skeletons/) of the session here
+    /// when it stops (default with --record DIR: DIR-out).
+    #[arg(long, value_name = "DIR", conflicts_with = "idle")]
+    spine_out: Option<PathBuf>,
     /// Record every delivered frame into this new session directory
     /// (crash-safe; `vocap inspect` / `vocap process` read it).
     #[arg(long, value_name = "DIR")]
@@ -209,6 +263,85 @@ fn prepare_synthetic(args: &CaptureArgs, kind: CreatureKind) -> Result<Prepared>
     })
 }
 
+fn prepare_synthetic_wand(args: &CaptureArgs) -> Result<Prepared> {
+    if !(2..=64).contains(&args.cameras) {
+        bail!("--cameras must be between 2 and 64 (got {})", args.cameras);
+    }
+    if !(args.fps > 0.0 && args.fps.is_finite() && args.fps <= 1000.0) {
+        bail!(
+            "--fps must be a positive number up to 1000 (got {})",
+            args.fps
+        );
+    }
+    if args.loop_frames < 2 {
+        bail!("--loop-frames must be at least 2 for a wand");
+    }
+    let stage = StageConfig {
+        cameras: args.cameras,
+        width: args.size.0,
+        height: args.size.1,
+        seed: args.seed,
+        ..StageConfig::default()
+    };
+    let truth = stage_cameras(&stage)?;
+    let wand = WandConfig {
+        length: args.wand_length,
+        ..WandConfig::default()
+    };
+    wand.validate(&stage.volume)?;
+    let renderer = Renderer::new(truth.clone(), stage.seed).emissive();
+    let poses = wand_motion(&wand, &stage.volume, args.loop_frames, stage.seed);
+    let t = Instant::now();
+    let sets: Vec<_> = {
+        use rayon::prelude::*;
+        poses
+            .par_iter()
+            .enumerate()
+            .map(|(i, p)| renderer.render_frame_set(&p.bones(&wand), i))
+            .collect()
+    };
+    tracing::info!(
+        "rendered a wand loop of {} frame sets in {:.1} s",
+        sets.len(),
+        t.elapsed().as_secs_f64()
+    );
+    let streams = loop_streams(&truth, sets, args.fps, args.frames.map(|n| n as usize));
+    let prior = prior_cameras(&truth, &PriorError::default(), stage.seed);
+    let backgrounds = blank_backgrounds(&prior);
+    Ok(Prepared {
+        calibration: Calibration {
+            cameras: prior.clone(),
+            metadata: CalibrationMetadata {
+                adjusted: Some(false),
+                error: None,
+                extra: Default::default(),
+            },
+        },
+        rig: LiveRig {
+            cameras: prior,
+            streams: streams
+                .into_iter()
+                .map(|s| Box::new(s) as Box<dyn CameraStream>)
+                .collect(),
+            backgrounds,
+            volume: stage.volume,
+            fps: args.fps,
+            start_ns: 0,
+        },
+        name: "capture-wand".into(),
+        units: "m".into(),
+        pacing: Pacing::Speed(1.0),
+    })
+}
+
+/// Black clean plates: calibration capture segments nothing.
+fn blank_backgrounds(cameras: &[vocap::geometry::Camera]) -> Vec<Background> {
+    cameras
+        .iter()
+        .map(|c| Background::from_plate(c.name.clone(), image::RgbImage::new(c.width, c.height)))
+        .collect()
+}
+
 fn prepare_replay(args: &CaptureArgs, dir: &Path) -> Result<Prepared> {
     let session = Session::open(dir)?;
     let calibration = session.require_calibration()?.clone();
@@ -222,7 +355,11 @@ fn prepare_replay(args: &CaptureArgs, dir: &Path) -> Result<Prepared> {
             )
         })?,
     };
-    let backgrounds = session_backgrounds(&session)?;
+    let backgrounds = if args.calibrate.is_some() {
+        blank_backgrounds(&cameras)
+    } else {
+        session_backgrounds(&session)?
+    };
     let pacing = match (args.realtime, args.rate) {
         (true, _) => Pacing::Speed(1.0),
         (false, Some(r)) if r > 0.0 && r.is_finite() => Pacing::Speed(r),
@@ -279,12 +416,27 @@ pub fn capture(args: CaptureArgs, quiet: bool) -> Result<()> {
         .iter()
         .map(|s| parse_injection(s))
         .collect::<Result<_>>()?;
-    let mut prepared = match (&args.replay, args.synthetic) {
-        (Some(dir), None) => {
+    if args.calibrate == Some(CalibrateKind::Checkerboard) {
+        bail!(
+            "--calibrate checkerboard needs the OpenCV corner detector (build with --features opencv); --calibrate wand works without it"
+        );
+    }
+    if args.calibrate.is_some() && args.calibration_out.is_none() {
+        bail!("--calibrate needs --calibration-out FILE (the calibration.toml to write)");
+    }
+    if args.calibrate.is_some() && !(args.wand_length.is_finite() && args.wand_length > 0.0) {
+        bail!(
+            "--wand-length must be a positive length (got {})",
+            args.wand_length
+        );
+    }
+    let mut prepared = match (&args.replay, args.synthetic, args.synthetic_wand) {
+        (Some(dir), None, false) => {
             prepare_replay(&args, dir).with_context(|| format!("replaying {}", dir.display()))?
         }
-        (None, Some(kind)) => prepare_synthetic(&args, kind)?,
-        _ => bail!("give --replay SESSION or --synthetic CREATURE"),
+        (None, Some(kind), false) => prepare_synthetic(&args, kind)?,
+        (None, None, true) => prepare_synthetic_wand(&args)?,
+        _ => bail!("give --replay SESSION, --synthetic CREATURE or --synthetic-wand"),
     };
     let mut disk_full = None;
     let rig = &mut prepared.rig;
@@ -312,9 +464,7 @@ pub fn capture(args: CaptureArgs, quiet: bool) -> Result<()> {
         })
         .collect();
 
-    let recorder = match &args.record {
-        Some(dir) => {
-            let manifest = SessionManifest {
+    let manifest = SessionManifest {
                 session: SessionInfo {
                     name: prepared.name.clone(),
                     fps: prepared.rig.fps,
@@ -330,29 +480,65 @@ pub fn capture(args: CaptureArgs, quiet: bool) -> Result<()> {
                     .collect(),
                 volume: Some(prepared.rig.volume),
             };
+    let make_recorder = {
+        let calibration = prepared.calibration.clone();
+        let backgrounds = prepared.rig.backgrounds.clone();
+        move |dir: &Path| {
             let disk = DiskSink::default();
             let sink: Arc<dyn RecordSink> = match disk_full {
                 Some(n) => Arc::new(DiskFullAfter::new(disk, n)),
                 None => Arc::new(disk),
             };
-            Some(
-                Recorder::start(
-                    dir,
-                    &manifest,
-                    &prepared.calibration,
-                    &prepared.rig.backgrounds,
-                    sink,
-                    &RecorderConfig::default(),
-                )
-                .with_context(|| format!("recording to {}", dir.display()))?,
+            Recorder::start(
+                dir,
+                &manifest,
+                &calibration,
+                &backgrounds,
+                sink,
+                &RecorderConfig::default(),
             )
         }
+    };
+    let recorder = match &args.record {
+        Some(dir) => Some(
+            make_recorder(dir).with_context(|| format!("recording to {}", dir.display()))?,
+        ),
         None => None,
     };
 
+    // The live page's previews, the online Spine, the calibration capture.
+    let preview = Arc::new(Preview::new(
+        prepared.rig.cameras.clone(),
+        prepared.rig.volume,
+        PreviewConfig::default(),
+    ));
+    let online = (args.calibrate.is_none() && !args.no_skeleton)
+        .then(|| OnlineSpine::new(OnlineSpineConfig::default(), prepared.rig.fps, &prepared.units))
+        .transpose()?
+        .map(Arc::new);
+    let wand = args.calibrate.map(|_| {
+        Arc::new(WandCapture::new(
+            prepared.rig.cameras.clone(),
+            DetectConfig::default(),
+            args.wand_length,
+            WandOptions::default().min_shared_frames,
+        ))
+    });
+    let mut taps: Vec<Arc<dyn FrameTap>> = vec![preview.clone()];
+    if let Some(o) = &online {
+        taps.push(o.clone());
+    }
+    if let Some(w) = &wand {
+        taps.push(w.clone());
+    }
+    let spine_out = args
+        .spine_out
+        .clone()
+        .or_else(|| args.record.as_deref().map(sibling_out));
+
     let config = ServiceConfig {
         stages: args.volume.options(false)?,
-        skeleton: if args.no_skeleton {
+        skeleton: if args.no_skeleton || args.calibrate.is_some() {
             None
         } else {
             Some(vocap::skeleton::Skeletonizer::new(
@@ -363,11 +549,41 @@ pub fn capture(args: CaptureArgs, quiet: bool) -> Result<()> {
         ring_capacity: args.ring,
         workers: args.workers,
         sync_wait: args.sync_wait.map(Duration::from_millis),
+        taps,
+        run_stages: args.calibrate.is_none(),
     };
     let cameras = prepared.rig.cameras.len();
+    let prepared_name = prepared.name.clone();
     let service = CaptureService::start(prepared.rig, config, recorder)?;
     let handle = service.handle();
-    let server = match http::serve(args.listen, args.token.clone(), handle.clone()) {
+    let idle = args.idle.then(|| {
+        let begin = online.clone();
+        let finish = online.clone();
+        Arc::new(IdleSessions::new(
+            handle.clone(),
+            args.record_root.clone(),
+            &prepared_name,
+            Box::new(make_recorder),
+            Box::new(move || {
+                if let Some(o) = &begin {
+                    o.begin_session();
+                }
+            }),
+            Box::new(move |dir: Option<&Path>| {
+                Ok(match (&finish, dir) {
+                    (Some(o), Some(dir)) => final_spine(o, &sibling_out(dir)),
+                    _ => Value::Null,
+                })
+            }),
+        ))
+    });
+    let views = LiveViews {
+        preview: Some(preview),
+        spine: online.clone(),
+        calibration: wand.clone(),
+        control: idle.clone().map(|c| c as Arc<dyn SessionControl>),
+    };
+    let server = match http::serve(args.listen, args.token.clone(), handle.clone(), views) {
         Ok(s) => s,
         Err(e) => {
             let _ = service.stop();
@@ -403,7 +619,7 @@ pub fn capture(args: CaptureArgs, quiet: bool) -> Result<()> {
         if handle.stop_requested() {
             break "stopped by POST /session/stop";
         }
-        if handle.is_finished() {
+        if idle.is_none() && handle.is_finished() {
             break "every stream ended";
         }
         if args
@@ -435,9 +651,19 @@ pub fn capture(args: CaptureArgs, quiet: bool) -> Result<()> {
         }
     };
     eprintln!("vocap capture: {why}; finishing the queued frame sets");
+    if let Some(Ok(answer)) = idle.as_ref().and_then(|c| c.stop_if_running()) {
+        eprintln!("vocap capture: the running session was finalized: {answer}");
+    }
     let (status, recording) = service.stop();
     server.shutdown();
     println!("{}", status.summary_table());
+    if let (Some(o), Some(out)) = (&online, &spine_out) {
+        let done = final_spine(o, out);
+        println!("  final Spine: {done}");
+    }
+    if let (Some(w), Some(out)) = (&wand, &args.calibration_out) {
+        calibrate_at_stop(w, out)?;
+    }
     if let Some(path) = &args.status_json {
         let json = serde_json::to_string_pretty(&status)?;
         std::fs::write(path, json).with_context(|| format!("writing {}", path.display()))?;
@@ -455,5 +681,55 @@ pub fn capture(args: CaptureArgs, quiet: bool) -> Result<()> {
         Some(Err(e)) => return Err(e.into()),
         None => {}
     }
+    Ok(())
+}
+
+/// Where the final Spine of a recording in `dir` goes: `dir-out` beside it.
+fn sibling_out(dir: &Path) -> PathBuf {
+    let mut name = dir.file_name().unwrap_or_default().to_os_string();
+    name.push("-out");
+    dir.with_file_name(name)
+}
+
+/// Compute the session's final offline Spine and write it under `out`;
+/// what was written (or why not) as JSON.
+fn final_spine(online: &OnlineSpine, out: &Path) -> Value {
+    let skeletons = online.take_session();
+    if skeletons.is_empty() {
+        return json!({ "dir": out.display().to_string(), "error": "no skeletons in this session" });
+    }
+    match online.write_final(&skeletons, out) {
+        Ok(built) => json!({
+            "dir": out.display().to_string(),
+            "frames": built.spine.frame_indices.len(),
+            "k": built.spine.tip_limbs().len(),
+            "limbs": built.spine.limbs.len(),
+        }),
+        Err(e) => {
+            tracing::warn!("final Spine into {}: {e}", out.display());
+            json!({ "dir": out.display().to_string(), "error": e.to_string() })
+        }
+    }
+}
+
+/// Solve the wand calibration from what was captured and write it.
+fn calibrate_at_stop(wand: &WandCapture, out: &Path) -> Result<()> {
+    let live = wand.summary();
+    println!(
+        "wand capture: {} frame sets, {} with the wand in 2+ cameras{}",
+        live.frames,
+        live.usable_frames,
+        live.alarm
+            .as_ref()
+            .map(|a| format!("; {a}"))
+            .unwrap_or_default()
+    );
+    let solution = wand
+        .solve(&WandOptions::default())
+        .context("solving the wand calibration")?;
+    let report = wand.write(&solution, out)?;
+    print!("{}", solution.report.table());
+    println!("  calibration        {}", out.display());
+    println!("  report             {}", report.display());
     Ok(())
 }

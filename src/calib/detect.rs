@@ -187,7 +187,9 @@ impl CameraDetections {
         self.no_blob + self.one_blob + self.too_many + self.too_large
     }
 
-    fn count(&mut self, outcome: Option<Result<(), Rejection>>) {
+    /// Count one frame set's outcome: `None` when the camera had no frame,
+    /// else the detector's answer.
+    pub fn count(&mut self, outcome: Option<Result<(), Rejection>>) {
         self.frames += 1;
         match outcome {
             None => self.dropped += 1,

@@ -9,18 +9,31 @@
 //! - [`service`]: the threads and their wiring, [`CaptureService`];
 //! - [`recorder`]: the session directory written while capturing;
 //! - [`stats`]: what is measured, [`LiveStatus`];
-//! - [`http`]: `GET /status`, `GET /metrics`, `POST /session/start|stop`.
+//! - [`http`]: `GET /status`, `GET /metrics`, `POST /session/start|stop`,
+//!   the live page and its data (`/camera/<i>.png`, `/mesh`, `/spine`);
+//! - [`tap`]: what workers hand on after each frame set ([`FrameTap`]):
+//!   [`preview`] (thumbnails, mesh and skeleton for the page),
+//!   [`online_spine`] (limb identities while capturing) and [`calibrate`]
+//!   (wand calibration capture);
+//! - [`control`]: `POST /session/start|stop` ([`SessionControl`]).
 //!
 //! Sync, the ring buffer and the per-frame worker live in `pipeline/`
 //! (`sync`, `ring`, `worker`), beside offline processing.
 
+pub mod calibrate;
+pub mod control;
 pub mod http;
+pub mod online_spine;
+pub mod preview;
 pub mod recorder;
 pub mod service;
 pub mod stats;
 pub mod stream;
+pub mod tap;
 
 pub use recorder::{DiskSink, RecordError, RecordSink, RecordStatus, Recorder, RecorderConfig};
 pub use service::{CaptureService, LiveRig, ServiceConfig, ServiceError, StatusHandle};
 pub use stats::LiveStatus;
+pub use control::{ControlError, SessionControl};
 pub use stream::{CameraStream, Fault, FaultyStream, Pacing};
+pub use tap::FrameTap;

@@ -19,6 +19,7 @@ use super::stats::{
     StageLatencies,
 };
 use super::stream::{CameraStream, Pacing};
+use super::tap::FrameTap;
 use crate::geometry::{Aabb, Camera};
 use crate::pipeline::ProcessOptions;
 use crate::pipeline::ring::{Overload, RingCounters, ring};
@@ -71,6 +72,12 @@ pub struct ServiceConfig {
     /// 20 ms), 2 s unpaced. Replay that decodes on the capture threads may
     /// need more than a live camera.
     pub sync_wait: Option<Duration>,
+    /// Consumers of every processed frame set (live page, online Spine,
+    /// calibration capture); each adds its section to the status.
+    pub taps: Vec<Arc<dyn FrameTap>>,
+    /// Run the per-frame stages (default true); false hands the frame sets
+    /// straight to the taps (calibration capture needs no carving).
+    pub run_stages: bool,
 }
 
 impl Default for ServiceConfig {
@@ -82,6 +89,8 @@ impl Default for ServiceConfig {
             ring_capacity: 2,
             workers: 2,
             sync_wait: None,
+            taps: Vec::new(),
+            run_stages: true,
         }
     }
 }
@@ -161,6 +170,8 @@ struct Shared {
     ring_capacity: usize,
     recorder: Mutex<Option<Arc<Recorder>>>,
     final_recording: Mutex<Option<RecordStatus>>,
+    taps: Vec<Arc<dyn FrameTap>>,
+    run_stages: bool,
 }
 
 /// A cheap handle on a running service: its status and a stop request
@@ -186,6 +197,57 @@ impl StatusHandle {
     /// Whether a stop was requested.
     pub fn stop_requested(&self) -> bool {
         self.shared.stop.load(Ordering::SeqCst)
+    }
+
+    /// Start recording into `recorder` (a session begun while capturing:
+    /// each camera's frames are numbered from 0 from here on). Gives the
+    /// recorder back when one is already recording.
+    pub fn begin_recording(&self, recorder: Recorder) -> Result<(), Recorder> {
+        let mut current = self
+            .shared
+            .recorder
+            .lock()
+            .unwrap_or_else(|e| e.into_inner());
+        if current.is_some() {
+            return Err(recorder);
+        }
+        *current = Some(Arc::new(recorder));
+        *self
+            .shared
+            .final_recording
+            .lock()
+            .unwrap_or_else(|e| e.into_inner()) = None;
+        Ok(())
+    }
+
+    /// Stop the current recording (if any) and finalize it; capture goes
+    /// on. `None` when nothing was recording.
+    pub fn end_recording(&self) -> Option<Result<RecordStatus, super::RecordError>> {
+        let mut recorder = self
+            .shared
+            .recorder
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .take()?;
+        // Capture threads hold a clone only while offering a frame.
+        let recorder = loop {
+            match Arc::try_unwrap(recorder) {
+                Ok(r) => break r,
+                Err(r) => {
+                    recorder = r;
+                    std::thread::sleep(Duration::from_millis(1));
+                }
+            }
+        };
+        let done = recorder.finish();
+        if let Ok(r) = &done {
+            *self
+                .shared
+                .final_recording
+                .lock()
+                .unwrap_or_else(|e| e.into_inner()) = Some(r.clone());
+        }
+        Some(done)
     }
 
     /// Whether every stream has ended and every frame set is processed.
@@ -293,8 +355,14 @@ impl Shared {
             },
             tips: s.tips,
             k,
+            tip_histogram: s.tip_histogram.clone(),
             last_error: s.last_error.clone(),
             recording,
+            extra: self
+                .taps
+                .iter()
+                .filter_map(|t| t.status().map(|v| (t.key().to_string(), v)))
+                .collect(),
         }
     }
 }
@@ -389,6 +457,8 @@ impl CaptureService {
             ring_capacity: ring.capacity(),
             recorder: Mutex::new(recorder.clone()),
             final_recording: Mutex::new(None),
+            taps: config.taps,
+            run_stages: config.run_stages,
         });
 
         // Sync's input: room for a few frames per camera.
@@ -404,7 +474,6 @@ impl CaptureService {
                     camera,
                     tx: tx.clone(),
                     shared: shared.clone(),
-                    recorder: recorder.clone(),
                     speed,
                     start_ns: rig.start_ns,
                     origin: start,

@@ -213,10 +213,17 @@ pub struct LiveStatus {
     pub tips: Option<usize>,
     /// K, the mode of |E_t| so far (thesis 3.3), when known.
     pub k: Option<usize>,
+    /// How many frames had each |E_t| so far (the thesis' tip-count
+    /// histograms, Figures 16, 24, 27): tip count -> frames.
+    pub tip_histogram: std::collections::BTreeMap<usize, u64>,
     /// The last frame set error, if any.
     pub last_error: Option<String>,
     /// The recording, when `--record` is given.
     pub recording: Option<RecordingStatus>,
+    /// The sections added by the service's frame taps (`spine`,
+    /// `calibration`, `preview`), each under its key, at the top level.
+    #[serde(flatten)]
+    pub extra: std::collections::BTreeMap<String, serde_json::Value>,
 }
 
 /// A per-camera metric: name, type, help, and how to read it.

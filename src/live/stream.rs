@@ -84,16 +84,29 @@ pub fn synthetic_streams(
         .into_par_iter()
         .map(|i| renderer.render_frame_set(&creature.pose(i as f64 / fps).bones, i))
         .collect();
-    let cameras = renderer.cameras().len();
-    let mut per_camera: Vec<Vec<Arc<RgbImage>>> = vec![Vec::with_capacity(sets.len()); cameras];
+    loop_streams(renderer.cameras(), sets, fps, frames)
+}
+
+/// One endless stream per camera (or `frames` long) over the pre-rendered
+/// frame sets `sets` (`sets[i][c]`: camera `c`'s image of set `i`), frame
+/// `k` at the nominal time `k / fps`: the synthetic creature loop, or any
+/// other footage rendered into memory (e.g. a wand for calibration).
+pub fn loop_streams(
+    cameras: &[crate::geometry::Camera],
+    sets: Vec<Vec<RgbImage>>,
+    fps: f64,
+    frames: Option<usize>,
+) -> Vec<SyntheticStream> {
+    let mut per_camera: Vec<Vec<Arc<RgbImage>>> =
+        vec![Vec::with_capacity(sets.len()); cameras.len()];
     for set in sets {
-        for (c, image) in set.into_iter().enumerate() {
+        for (c, image) in set.into_iter().enumerate().take(cameras.len()) {
             per_camera[c].push(Arc::new(image));
         }
     }
     per_camera
         .into_iter()
-        .zip(renderer.cameras())
+        .zip(cameras)
         .map(|(images, cam)| SyntheticStream {
             name: cam.name.clone(),
             images: Arc::new(images),

@@ -9,10 +9,10 @@
 //! segmentation, surface and skeleton of different frame sets overlap.
 
 use crate::carve::{CarveError, Carver};
-use crate::geometry::{Aabb, Camera};
+use crate::geometry::{Aabb, Camera, Mesh};
 use crate::pipeline::ProcessOptions;
-use crate::segment::{Background, SegmentError, Segmenter};
-use crate::skeleton::{SkeletonError, Skeletonizer};
+use crate::segment::{Background, Masks, SegmentError, Segmenter};
+use crate::skeleton::{Skeleton, SkeletonError, Skeletonizer};
 use crate::source::FrameSet;
 use crate::surface::{SurfaceError, Surfacer};
 use std::sync::Mutex;
@@ -95,6 +95,20 @@ pub struct FrameOutcome {
     pub times: WorkerTimes,
 }
 
+/// The intermediate results of one frame set, for whoever shows or
+/// integrates them (the live page, the online Spine): moved out of the
+/// stages, not copied.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FrameProducts {
+    /// The silhouettes (thesis 4.2), camera order.
+    pub masks: Masks,
+    /// The surface mesh, world coordinates, session units.
+    pub mesh: Mesh,
+    /// The frame's skeleton S_t (thesis 3.2), when the skeleton stage ran
+    /// on a non-empty surface.
+    pub skeleton: Option<Skeleton>,
+}
+
 /// The stages of one session, ready for frame sets.
 pub struct FrameWorker {
     segmenter: Segmenter,
@@ -140,6 +154,15 @@ impl FrameWorker {
 
     /// Run the stages on one frame set (callable from many threads).
     pub fn process(&self, set: &FrameSet) -> Result<FrameOutcome, WorkerError> {
+        self.process_keeping(set).map(|(outcome, _)| outcome)
+    }
+
+    /// As [`FrameWorker::process`], also handing back the silhouettes, the
+    /// mesh and the skeleton.
+    pub fn process_keeping(
+        &self,
+        set: &FrameSet,
+    ) -> Result<(FrameOutcome, FrameProducts), WorkerError> {
         let frame = set.index;
         let t = Instant::now();
         let masks = self
@@ -161,30 +184,34 @@ impl FrameWorker {
             .map_err(|source| WorkerError::Surface { frame, source })?;
         let surface_s = t.elapsed().as_secs_f64();
         let t = Instant::now();
-        let tips = match &self.skeletonizer {
+        let skeleton = match &self.skeletonizer {
             Some(s) if !surface.mesh.triangles.is_empty() => Some(
                 s.process(&surface.mesh, frame)
                     .map_err(|source| WorkerError::Skeleton { frame, source })?
-                    .skeleton
-                    .tips
-                    .len(),
+                    .skeleton,
             ),
             _ => None,
         };
         let skeleton_s = t.elapsed().as_secs_f64();
-        Ok(FrameOutcome {
+        let outcome = FrameOutcome {
             frame,
             cameras: set.present(),
             voxels: carving.occupancy.count(),
             triangles: surface.mesh.triangles.len(),
-            tips,
+            tips: skeleton.as_ref().map(|s| s.tips.len()),
             times: WorkerTimes {
                 segment_s,
                 carve_s,
                 surface_s,
                 skeleton_s,
             },
-        })
+        };
+        let products = FrameProducts {
+            masks,
+            mesh: surface.mesh,
+            skeleton,
+        };
+        Ok((outcome, products))
     }
 }
 

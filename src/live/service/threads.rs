@@ -10,7 +10,7 @@ use crate::pipeline::ring::RingProducer;
 use crate::pipeline::sync::{FrameSync, SyncedSet};
 use crate::pipeline::worker::FrameWorker;
 use crossbeam_channel::{Receiver, RecvTimeoutError, Sender, TrySendError};
-use std::sync::Arc;
+use std::sync::{Arc, Weak};
 use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
@@ -20,7 +20,6 @@ pub(super) struct Capture {
     pub(super) camera: Camera,
     pub(super) tx: Sender<Delivery>,
     pub(super) shared: Arc<Shared>,
-    pub(super) recorder: Option<Arc<Recorder>>,
     pub(super) speed: f64,
     pub(super) start_ns: u64,
     pub(super) origin: Instant,
@@ -41,6 +40,10 @@ impl Capture {
         let mut ended = false;
         let mut last_raw: Option<u64> = None;
         let mut pace_offset = 0u64;
+        // The recorder frames are offered to, and this camera's counter
+        // when it began (a session started mid-capture numbers from 0).
+        // (Weak: stopping a recording never waits for this thread's next frame.)
+        let mut recording: Option<(Weak<Recorder>, usize)> = None;
         while !self.shared.stop.load(Ordering::Relaxed) {
             let mut frame = match stream.next_frame() {
                 Ok(Some(f)) => f,
@@ -110,8 +113,27 @@ impl Capture {
                 }
                 k.last_sequence = frame.sequence.or(k.last_sequence);
             }
-            if let Some(r) = &self.recorder {
-                r.offer(c, &frame);
+            let current = self
+                .shared
+                .recorder
+                .lock()
+                .unwrap_or_else(|e| e.into_inner())
+                .clone();
+            if let Some(r) = current {
+                let base = match &recording {
+                    Some((was, base)) if std::ptr::eq(was.as_ptr(), Arc::as_ptr(&r)) => *base,
+                    _ => frame.frame,
+                };
+                recording = Some((Arc::downgrade(&r), base));
+                if base == 0 {
+                    r.offer(c, &frame);
+                } else {
+                    let mut rebased = frame.clone();
+                    rebased.frame -= base;
+                    r.offer(c, &rebased);
+                }
+            } else {
+                recording = None;
             }
             let delivery = Delivery::Frame(c, frame, captured);
             if self.speed.is_finite() {
@@ -199,7 +221,30 @@ pub(super) fn run_worker(rx: &Receiver<SyncedSet>, worker: &FrameWorker, shared:
             s.queue.add(queue_ms);
             continue;
         }
-        let result = worker.process(&synced.set);
+        if !shared.run_stages {
+            for tap in &shared.taps {
+                tap.frame_set(&synced.set, None);
+            }
+            let done = Instant::now();
+            let mut s = shared.lock();
+            s.queue.add(queue_ms);
+            s.processed += 1;
+            s.first_done.get_or_insert(done);
+            s.last_done = Some(done);
+            s.throughput.tick(done);
+            s.end_to_end
+                .add(ms(done.saturating_duration_since(synced.captured)));
+            continue;
+        }
+        let result = match worker.process_keeping(&synced.set) {
+            Ok((out, products)) => {
+                for tap in &shared.taps {
+                    tap.frame_set(&synced.set, Some(&products));
+                }
+                Ok(out)
+            }
+            Err(e) => Err(e),
+        };
         let done = Instant::now();
         let mut s = shared.lock();
         s.queue.add(queue_ms);
