@@ -4,165 +4,13 @@
 //! wrong-size frames, timestamps going backwards, a full disk, overload).
 //! Small sizes (4 cameras, 160x120, 32 voxels) so CI's 2 cores cope.
 
+mod common;
+
+use common::live::{SMALL, get_bytes, interrupt, post, request, start, vocap};
 use serde_json::Value;
-use std::io::{BufRead, BufReader, Read, Write};
-use std::net::{SocketAddr, TcpStream};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Output, Stdio};
-use std::sync::mpsc;
-use std::time::{Duration, Instant};
-
-fn vocap() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_vocap"));
-    c.env("RUST_LOG", "vocap=warn");
-    c
-}
-
-/// The small synthetic rig every test captures from.
-const SMALL: &[&str] = &[
-    "--synthetic",
-    "starfish",
-    "--cameras",
-    "4",
-    "--size",
-    "160x120",
-    "--loop-frames",
-    "4",
-    "--resolution",
-    "32",
-    "--listen",
-    "127.0.0.1:0",
-];
-
-/// A running `vocap capture`, its HTTP address and the rest of its stderr.
-struct Running {
-    child: Child,
-    addr: SocketAddr,
-    stderr: mpsc::Receiver<String>,
-}
-
-fn start(args: &[&str]) -> Running {
-    let mut child = vocap()
-        .arg("capture")
-        .args(args)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("start vocap capture");
-    let stderr = child.stderr.take().unwrap();
-    let (tx, rx) = mpsc::channel();
-    std::thread::spawn(move || {
-        for line in BufReader::new(stderr).lines().map_while(Result::ok) {
-            if tx.send(line).is_err() {
-                break;
-            }
-        }
-    });
-    let deadline = Instant::now() + Duration::from_secs(120);
-    let mut seen = Vec::new();
-    let addr = loop {
-        let left = deadline.saturating_duration_since(Instant::now());
-        match rx.recv_timeout(left) {
-            Ok(line) => {
-                if let Some(rest) = line.split("status on http://").nth(1) {
-                    break rest.trim_end_matches("/status").parse().unwrap();
-                }
-                seen.push(line);
-            }
-            Err(_) => {
-                let _ = child.kill();
-                panic!("vocap capture never served: {}", seen.join("\n"));
-            }
-        }
-    };
-    Running {
-        child,
-        addr,
-        stderr: rx,
-    }
-}
-
-impl Running {
-    /// Wait for the exit; returns (success, stdout, stderr after the start).
-    fn wait(mut self) -> (bool, String, String) {
-        let deadline = Instant::now() + Duration::from_secs(120);
-        let status = loop {
-            if let Some(s) = self.child.try_wait().unwrap() {
-                break s;
-            }
-            if Instant::now() > deadline {
-                let _ = self.child.kill();
-                panic!("vocap capture did not stop");
-            }
-            std::thread::sleep(Duration::from_millis(50));
-        };
-        let mut out = String::new();
-        self.child
-            .stdout
-            .take()
-            .unwrap()
-            .read_to_string(&mut out)
-            .unwrap();
-        let err: Vec<String> = self.stderr.try_iter().collect();
-        (status.success(), out, err.join("\n"))
-    }
-
-    fn status(&self) -> Value {
-        let (code, body) = request(self.addr, "GET /status HTTP/1.1\r\n\r\n");
-        assert_eq!(code, 200, "{body}");
-        serde_json::from_str(&body).unwrap()
-    }
-
-    /// Poll /status until `ok` holds (or fail after a minute).
-    fn wait_for(&self, what: &str, ok: impl Fn(&Value) -> bool) -> Value {
-        let deadline = Instant::now() + Duration::from_secs(60);
-        loop {
-            let s = self.status();
-            if ok(&s) {
-                return s;
-            }
-            assert!(Instant::now() < deadline, "never reached: {what}; last {s}");
-            std::thread::sleep(Duration::from_millis(100));
-        }
-    }
-}
-
-/// Send a raw request (Host and Connection: close are added after the
-/// request line when it ends in a blank line) and read the answer.
-fn request(addr: SocketAddr, raw: &str) -> (u16, String) {
-    let raw = match raw.split_once("\r\n") {
-        Some((line, rest)) if line.contains("HTTP/1.1") => {
-            format!("{line}\r\nHost: {addr}\r\nConnection: close\r\n{rest}")
-        }
-        _ => raw.to_string(),
-    };
-    let mut s = TcpStream::connect(addr).unwrap();
-    s.set_read_timeout(Some(Duration::from_secs(20))).unwrap();
-    s.write_all(raw.as_bytes()).unwrap();
-    let mut answer = String::new();
-    let _ = s.read_to_string(&mut answer);
-    let code = answer
-        .split_whitespace()
-        .nth(1)
-        .and_then(|c| c.parse().ok())
-        .unwrap_or(0);
-    let body = answer
-        .split_once("\r\n\r\n")
-        .map(|(_, b)| b.to_string())
-        .unwrap_or_default();
-    (code, body)
-}
-
-fn post(addr: SocketAddr, path: &str, token: Option<&str>) -> u16 {
-    let auth = token
-        .map(|t| format!("Authorization: Bearer {t}\r\n"))
-        .unwrap_or_default();
-    request(
-        addr,
-        &format!("POST {path} HTTP/1.1\r\n{auth}Content-Length: 0\r\n\r\n"),
-    )
-    .0
-}
+use std::process::Output;
+use std::time::Duration;
 
 fn run(args: &[&str]) -> Output {
     vocap().args(args).output().expect("run vocap")
@@ -245,7 +93,20 @@ fn synthetic_capture_serves_a_status_that_advances_and_stops_on_request() {
     }
     let (code, page) = request(r.addr, "GET / HTTP/1.1\r\n\r\n");
     assert_eq!(code, 200);
-    assert!(page.contains("<title>vocap capture</title>") && page.contains("fetch(\"/status\""));
+    assert!(page.contains("<title>vocap capture</title>") && page.contains("/app.js"));
+    for asset in ["/app.js", "/view3d.js", "/style.css"] {
+        let (code, body) = request(r.addr, &format!("GET {asset} HTTP/1.1\r\n\r\n"));
+        assert_eq!(code, 200, "{asset}");
+        assert!(
+            !body.contains("http://") && !body.contains("https://"),
+            "{asset}: no CDN, served offline"
+        );
+    }
+    assert!(
+        request(r.addr, "GET /app.js HTTP/1.1\r\n\r\n")
+            .1
+            .contains("fetch(\"/status\"")
+    );
     assert!(
         !page.contains("http://") && !page.contains("https://"),
         "no CDN: served offline"
@@ -430,14 +291,7 @@ fn sigint_while_recording_finalizes_a_session_that_replays() {
     r.wait_for("frames recorded", |s| {
         s["recording"]["frames_written"].as_u64().unwrap_or(0) >= 24
     });
-    let pid = r.child.id().to_string();
-    assert!(
-        Command::new("kill")
-            .args(["-INT", &pid])
-            .status()
-            .unwrap()
-            .success()
-    );
+    interrupt(&r);
     let (success, out, err) = r.wait();
     assert!(success, "{out}\n{err}");
     assert!(err.contains("interrupted (SIGINT)"), "{err}");
@@ -567,4 +421,217 @@ fn replay_at_4x_realtime_stays_bounded_counts_every_set_and_answers() {
         .sum();
     assert_eq!(delivered, 4 * 90, "every recorded frame was delivered");
     assert!(out.contains("ring dropped"), "{out}");
+}
+
+/// The body of a JSON answer.
+fn json_body(r: &common::live::Running, path: &str) -> (u16, Value) {
+    let (code, body) = request(r.addr, &format!("GET {path} HTTP/1.1\r\n\r\n"));
+    (code, serde_json::from_str(&body).unwrap_or(Value::Null))
+}
+
+#[test]
+fn the_live_page_gets_thumbnails_the_mesh_and_the_online_spine_of_the_latest_frame() {
+    let r = start(&[SMALL, &["--duration", "120"]].concat());
+    let s = r.wait_for("the online Spine tracking", |s| {
+        s["spine"]["state"] == "tracking" && s["preview"]["triangles"].as_u64().unwrap_or(0) > 0
+    });
+    let k = s["spine"]["k"].as_u64().unwrap();
+    assert!(k >= 1, "{s}");
+    assert_eq!(
+        s["spine"]["limbs"].as_object().unwrap().len() as u64,
+        k,
+        "one identity per tip limb: {s}"
+    );
+    assert!(s["tip_histogram"].as_object().is_some_and(|h| !h.is_empty()));
+    assert_eq!(s["session"]["mode"], "single");
+
+    // Thumbnails: a PNG per camera at the reduced size, 404 for others.
+    let (code, png) = get_bytes(r.addr, "/camera/0.png");
+    assert_eq!(code, 200);
+    let thumb = image::load_from_memory(&png).expect("a PNG").to_rgb8();
+    assert_eq!(thumb.dimensions(), (160, 120), "192 px at most: 160x120 kept");
+    assert_eq!(get_bytes(r.addr, "/camera/4.png").0, 404, "4 cameras: 0-3");
+    assert_eq!(get_bytes(r.addr, "/camera/one.png").0, 404);
+
+    // The mesh: the VOCM binary, every index inside the vertices.
+    let (code, mesh) = get_bytes(r.addr, "/mesh");
+    assert_eq!(code, 200);
+    assert_eq!(&mesh[..4], b"VOCM");
+    let word = |i: usize| u32::from_le_bytes(mesh[4 * i..4 * i + 4].try_into().unwrap()) as usize;
+    let (nv, nt) = (word(2), word(3));
+    assert!(nt > 0 && nv > 0);
+    assert_eq!(mesh.len(), 16 + 12 * nv + 12 * nt);
+    let indices = &mesh[16 + 12 * nv..];
+    assert!(
+        indices
+            .chunks_exact(4)
+            .all(|b| (u32::from_le_bytes(b.try_into().unwrap()) as usize) < nv)
+    );
+
+    // The Spine: limbs with identities, and the frame's skeleton.
+    let (code, spine) = json_body(&r, "/spine");
+    assert_eq!(code, 200);
+    let limbs = spine["spine"]["limbs"].as_array().unwrap();
+    assert!(limbs.iter().filter(|l| !l["id"].is_null()).count() as u64 >= k.min(1));
+    assert!(limbs.iter().all(|l| l["nodes"].as_array().unwrap().len() == 15));
+    assert!(!spine["skeleton"]["nodes"].as_array().unwrap().is_empty());
+    let (code, rig) = json_body(&r, "/rig");
+    assert_eq!(code, 200);
+    assert_eq!(rig["cameras"].as_array().unwrap().len(), 4);
+    assert_eq!(post(r.addr, "/session/stop", None), 202);
+    assert_eq!(post(r.addr, "/session/stop", None), 409, "already stopping");
+    assert!(r.wait().0);
+}
+
+#[test]
+fn idle_sessions_start_and_stop_on_request_each_recording_its_own_directory() {
+    let tmp = tempfile::tempdir().unwrap();
+    let root = tmp.path().join("sessions");
+    let r = start(
+        &[
+            SMALL,
+            &[
+                "--duration",
+                "300",
+                "--idle",
+                "--record-root",
+                root.to_str().unwrap(),
+                "--token",
+                "s3cret",
+            ],
+        ]
+        .concat(),
+    );
+    let s = r.status();
+    assert_eq!(s["session"]["state"], "idle", "{s}");
+    assert!(s["recording"].is_null(), "nothing recorded while idle");
+    assert_eq!(post(r.addr, "/session/start", None), 401, "token required");
+    assert_eq!(post(r.addr, "/session/stop", Some("s3cret")), 409, "not running");
+    for n in 1..=2 {
+        assert_eq!(post(r.addr, "/session/start", Some("s3cret")), 202);
+        assert_eq!(
+            post(r.addr, "/session/start", Some("s3cret")),
+            409,
+            "already started"
+        );
+        r.wait_for("frames recorded", |s| {
+            s["recording"]["frames_written"].as_u64().unwrap_or(0) >= 60
+        });
+        assert_eq!(post(r.addr, "/session/stop", Some("s3cret")), 202);
+        let s = r.status();
+        assert_eq!(s["session"]["state"], "idle", "{s}");
+        assert_eq!(s["session"]["sessions"], n);
+        let dir = root.join(format!("capture-starfish-{n:03}"));
+        let frames = manifest_frames(&dir).expect("finalized: frames written in session.toml");
+        assert!(frames >= 15, "session {n}: {frames} frames");
+        let inspect = ok(&run(&["inspect", dir.to_str().unwrap()]));
+        assert!(inspect.contains("cam03"), "{inspect}");
+        // Each session's frames are numbered from 0.
+        assert!(dir.join("frames/cam00/000000.png").is_file() || dir.join("frames/cam00/000000.jpg").is_file());
+        let last = &s["session"]["last"]["outputs"];
+        assert!(
+            last["k"].as_u64().is_some() || last["error"].is_string(),
+            "the final Spine was attempted: {last}"
+        );
+    }
+    assert_eq!(post(r.addr, "/session/stop", Some("s3cret")), 409, "stopped already");
+    interrupt(&r);
+    let (success, out, err) = r.wait();
+    assert!(success, "{out}\n{err}");
+}
+
+#[test]
+fn a_recorded_session_gets_its_final_spine_when_it_stops() {
+    let tmp = tempfile::tempdir().unwrap();
+    let rec = tmp.path().join("rec");
+    let r = start(
+        &[
+            SMALL,
+            &["--duration", "120", "--record", rec.to_str().unwrap()],
+        ]
+        .concat(),
+    );
+    r.wait_for("skeletons kept", |s| {
+        s["spine"]["session_frames"].as_u64().unwrap_or(0) >= 30
+    });
+    assert_eq!(post(r.addr, "/session/stop", None), 202);
+    let (success, out, err) = r.wait();
+    assert!(success, "{out}\n{err}");
+    assert!(out.contains("final Spine"), "{out}");
+    let out_dir = tmp.path().join("rec-out");
+    let spine: Value =
+        serde_json::from_str(&std::fs::read_to_string(out_dir.join("spine.json")).unwrap())
+            .unwrap();
+    assert_eq!(spine["format"], "vocap.spine/1");
+    assert!(spine["frame_indices"].as_array().unwrap().len() >= 30);
+    assert!(out_dir.join("skeletons").is_dir());
+    // `vocap export` reads it like `vocap process` output.
+    ok(&run(&["export", out_dir.to_str().unwrap(), "--format", "bvh"]));
+}
+
+#[test]
+fn wand_calibration_capture_counts_detections_links_cameras_and_solves_at_stop() {
+    let tmp = tempfile::tempdir().unwrap();
+    let cal = tmp.path().join("cal/calibration.toml");
+    let r = start(&[
+        "--synthetic-wand",
+        "--calibrate",
+        "wand",
+        "--calibration-out",
+        cal.to_str().unwrap(),
+        "--cameras",
+        "4",
+        "--size",
+        "320x240",
+        "--loop-frames",
+        "60",
+        "--frames",
+        "90",
+        "--listen",
+        "127.0.0.1:0",
+    ]);
+    let s = r.wait_for("wand frames", |s| {
+        s["calibration"]["usable_frames"].as_u64().unwrap_or(0) >= 20
+    });
+    let c = &s["calibration"];
+    assert_eq!(c["mode"], "wand");
+    let cams = c["cameras"].as_array().unwrap();
+    assert_eq!(cams.len(), 4);
+    for cam in cams {
+        assert!(cam["detected"].as_u64().unwrap() > 0, "{cam}");
+        assert_eq!(cam["heat"].as_array().unwrap().len(), 10);
+        assert!(cam["coverage"].as_f64().unwrap() > 0.0);
+    }
+    assert!(!c["pairs"].as_array().unwrap().is_empty());
+    let (success, out, err) = r.wait();
+    assert!(success, "{out}\n{err}");
+    assert!(out.contains("wand capture"), "{out}");
+    let text = std::fs::read_to_string(&cal).unwrap();
+    assert!(text.contains("[cam_0]") && text.contains("[metadata]"), "{text}");
+    let report: Value = serde_json::from_str(
+        &std::fs::read_to_string(cal.with_file_name("calibration.report.json")).unwrap(),
+    )
+    .unwrap();
+    let rms = report["solve"]["rms_px"].as_f64().unwrap();
+    assert!(rms < 1.0, "the solve fits the detections: {rms} px");
+    assert_eq!(report["live"]["connected"], true);
+}
+
+#[test]
+fn checkerboard_capture_says_it_needs_opencv() {
+    let out = run(&[
+        "capture",
+        "--synthetic-wand",
+        "--calibrate",
+        "checkerboard",
+        "--calibration-out",
+        "/nonexistent/c.toml",
+        "--cameras",
+        "2",
+        "--size",
+        "32x24",
+    ]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("opencv"), "{err}");
 }

@@ -3,6 +3,8 @@
 
 #![allow(dead_code)]
 
+pub mod live;
+
 use std::path::Path;
 use std::process::{Command, Output};
 use vocap::geometry::basis::perpendicular_pair;

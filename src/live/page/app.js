@@ -48,7 +48,8 @@ function figures(s) {
   }));
   const lat = document.querySelector("#latency tbody");
   lat.replaceChildren();
-  for (const [name, p] of Object.entries(s.latency_ms)) {
+  for (const name of ["segment", "carve", "surface", "skeleton", "queue", "end_to_end"]) {
+    const p = s.latency_ms[name];
     if (!p) continue;
     const r = lat.insertRow();
     cell(r, name.replace("_", " ")); cell(r, fixed(p.p50, 1)); cell(r, fixed(p.p95, 1)); cell(r, fixed(p.p99, 1));

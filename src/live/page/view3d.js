@@ -72,7 +72,7 @@ function create(canvas) {
     gl.bufferData(target || gl.ARRAY_BUFFER, data, gl.DYNAMIC_DRAW);
   }
   const ext = gl.getExtension("OES_element_index_uint");
-  const view = { yaw: -0.9, pitch: 0.45, dist: 2.2, target: [0, 0, 0.35], show: {} };
+  const view = { yaw: -0.9, pitch: 0.5, dist: 1.5, target: [0, 0, 0.35], show: {} };
   let mesh = null, rig = null, spine = null;
   let rigLines = new Lines(), rigPoints = new Lines(), spineLines = new Lines(), spinePoints = new Lines(),
     skelLines = new Lines();
@@ -100,7 +100,7 @@ function create(canvas) {
       far = Math.max(far, Math.hypot(c.centre[0], c.centre[1]));
     }
     view.target = [(x0 + x1) / 2, (y0 + y1) / 2, (z0 + z1) / 2];
-    view.dist = Math.max(1.2 * Math.max(x1 - x0, y1 - y0, z1 - z0) * 2.2, 0.5);
+    view.dist = 1.9 * Math.max(x1 - x0, y1 - y0, z1 - z0);
     view.far = Math.max(far * 3, view.dist * 4);
   }
 

@@ -1,0 +1,207 @@
+//! The live page in a real browser (issue 7, item 8): headless Chromium
+//! loads the page of `vocap capture --synthetic` (4 cameras, 160x120),
+//! the test waits until the page's frame counter has advanced, saves a
+//! screenshot and checks its pixels: the WebGL view of the mesh and the
+//! Spine is not blank, and the camera thumbnails differ from each other.
+//!
+//! Chromium is Debian's `chromium` (or `$VOCAP_CHROMIUM`), with WebGL on
+//! SwiftShader (`--use-angle=swiftshader --enable-unsafe-swiftshader`: no
+//! GPU in CI). Without it the test is skipped, except under `CI=true`,
+//! where it fails (`.ci/run` installs it).
+
+mod common;
+
+use common::live::{SMALL, Running, post, start};
+use image::RgbImage;
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+/// The browser window, CSS pixels (the page's layout is written for it).
+const WINDOW: (u32, u32) = (1280, 1400);
+
+fn chromium() -> Option<PathBuf> {
+    if let Ok(p) = std::env::var("VOCAP_CHROMIUM") {
+        return Some(PathBuf::from(p));
+    }
+    let path = std::env::var_os("PATH")?;
+    ["chromium", "chromium-browser", "google-chrome"]
+        .iter()
+        .flat_map(|name| std::env::split_paths(&path).map(move |d| d.join(name)))
+        .find(|p| p.is_file())
+}
+
+/// Headless Chromium on `url`, with `mode` (`--dump-dom` or
+/// `--screenshot=FILE`), after `budget_ms` of virtual time.
+fn headless(browser: &Path, profile: &Path, url: &str, mode: &str, budget_ms: u32) -> String {
+    let out = Command::new(browser)
+        .args([
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu-sandbox",
+            "--use-angle=swiftshader",
+            "--enable-unsafe-swiftshader",
+            "--hide-scrollbars",
+            "--no-first-run",
+            "--disable-extensions",
+            &format!("--user-data-dir={}", profile.display()),
+            &format!("--window-size={},{}", WINDOW.0, WINDOW.1),
+            &format!("--virtual-time-budget={budget_ms}"),
+            mode,
+            url,
+        ])
+        .output()
+        .expect("run chromium");
+    assert!(
+        out.status.success(),
+        "chromium {mode} failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+/// The `data-NAME` attribute of the page's `<body>` in a DOM dump.
+fn body_data(dom: &str, name: &str) -> Option<String> {
+    let body = &dom[dom.find("<body")?..];
+    let tag = &body[..body.find('>')?];
+    let key = format!("data-{name}=\"");
+    let at = tag.find(&key)? + key.len();
+    let value = &tag[at..];
+    Some(
+        value[..value.find('"')?]
+            .replace("&quot;", "\"")
+            .replace("&amp;", "&"),
+    )
+}
+
+/// A rectangle `[left, top, width, height]` from the page's layout.
+type Rect = [u32; 4];
+
+/// Mean and standard deviation of the luminance inside `r`.
+fn luminance_stats(img: &RgbImage, r: Rect) -> (f64, f64) {
+    let values: Vec<f64> = (r[1]..(r[1] + r[3]).min(img.height()))
+        .flat_map(|y| (r[0]..(r[0] + r[2]).min(img.width())).map(move |x| (x, y)))
+        .map(|(x, y)| {
+            let p = img.get_pixel(x, y).0;
+            0.299 * p[0] as f64 + 0.587 * p[1] as f64 + 0.114 * p[2] as f64
+        })
+        .collect();
+    let n = values.len().max(1) as f64;
+    let mean = values.iter().sum::<f64>() / n;
+    let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n;
+    (mean, var.sqrt())
+}
+
+/// Pixels inside `r` with a channel above 170: the lit surface and the
+/// Spine's limb colours (the background, floor grid and volume box of
+/// the view stay below).
+fn bright_pixels(img: &RgbImage, r: Rect) -> usize {
+    (r[1]..(r[1] + r[3]).min(img.height()))
+        .flat_map(|y| (r[0]..(r[0] + r[2]).min(img.width())).map(move |x| (x, y)))
+        .filter(|&(x, y)| img.get_pixel(x, y).0.iter().any(|&v| v > 170))
+        .count()
+}
+
+/// Mean absolute RGB difference of two same-size rectangles.
+fn difference(img: &RgbImage, a: Rect, b: Rect) -> f64 {
+    let (w, h) = (a[2].min(b[2]), a[3].min(b[3]));
+    let mut sum = 0u64;
+    for y in 0..h {
+        for x in 0..w {
+            let p = img.get_pixel(a[0] + x, a[1] + y).0;
+            let q = img.get_pixel(b[0] + x, b[1] + y).0;
+            sum += (0..3).map(|k| p[k].abs_diff(q[k]) as u64).sum::<u64>();
+        }
+    }
+    sum as f64 / (3 * w * h).max(1) as f64
+}
+
+fn rect(v: &Value) -> Rect {
+    let a = v.as_array().expect("a rectangle");
+    std::array::from_fn(|k| a[k].as_f64().unwrap().max(0.0).round() as u32)
+}
+
+#[test]
+fn the_live_page_shows_a_3d_view_and_distinct_camera_thumbnails_in_chromium() {
+    let Some(browser) = chromium() else {
+        assert!(
+            std::env::var("CI").as_deref() != Ok("true"),
+            "CI=true but no chromium: install Debian's `chromium` (.ci/run does) or set VOCAP_CHROMIUM"
+        );
+        eprintln!("skipping: no chromium (set VOCAP_CHROMIUM or install Debian's `chromium`)");
+        return;
+    };
+    let r: Running = start(&[SMALL, &["--duration", "300"]].concat());
+    // The page has something to draw once a surface and a skeleton exist.
+    r.wait_for("a surface in the preview", |s| {
+        s["preview"]["triangles"].as_u64().unwrap_or(0) > 0
+    });
+    let tmp = tempfile::tempdir().unwrap();
+    let url = format!("http://{}/", r.addr);
+
+    // The DOM after a few seconds: the page writes its layout and the
+    // frame counters it saw into <body data-*>; retry while the machine
+    // is too slow for the counter to move within the budget.
+    let deadline = Instant::now() + Duration::from_secs(180);
+    let dom = loop {
+        let dom = headless(&browser, &tmp.path().join("p1"), &url, "--dump-dom", 6000);
+        let advanced = match (
+            body_data(&dom, "frames-first").and_then(|v| v.parse::<u64>().ok()),
+            body_data(&dom, "frames-last").and_then(|v| v.parse::<u64>().ok()),
+        ) {
+            (Some(a), Some(b)) => b > a,
+            _ => false,
+        };
+        if advanced {
+            break dom;
+        }
+        assert!(
+            Instant::now() < deadline,
+            "the page's frame counter never advanced: {:?} -> {:?}",
+            body_data(&dom, "frames-first"),
+            body_data(&dom, "frames-last")
+        );
+    };
+    assert_eq!(body_data(&dom, "webgl").as_deref(), Some("yes"), "WebGL available");
+    let view: Value = serde_json::from_str(&body_data(&dom, "view3d").unwrap()).unwrap();
+    let thumbs: Value = serde_json::from_str(&body_data(&dom, "thumbnails").unwrap()).unwrap();
+    let thumbs: Vec<Rect> = thumbs.as_array().unwrap().iter().map(rect).collect();
+    assert_eq!(thumbs.len(), 4, "one loaded thumbnail per camera");
+
+    let shot = tmp.path().join("page.png");
+    headless(
+        &browser,
+        &tmp.path().join("p2"),
+        &url,
+        &format!("--screenshot={}", shot.display()),
+        6000,
+    );
+    if let Ok(dir) = std::env::var("VOCAP_SCREENSHOT_DIR") {
+        let _ = std::fs::copy(&shot, Path::new(&dir).join("live-page.png"));
+    }
+    let img = image::open(&shot).expect("the screenshot").to_rgb8();
+    assert_eq!(img.dimensions(), WINDOW, "screenshot size");
+
+    let view = rect(&view);
+    let (mean, std) = luminance_stats(&img, view);
+    assert!(
+        std > 6.0,
+        "the 3D view's canvas {view:?} is blank: luminance {mean:.1} +- {std:.1}"
+    );
+    for (i, a) in thumbs.iter().enumerate() {
+        let (_, std) = luminance_stats(&img, *a);
+        assert!(std > 6.0, "thumbnail {i} at {a:?} is blank ({std:.1})");
+        for (j, b) in thumbs.iter().enumerate().skip(i + 1) {
+            let d = difference(&img, *a, *b);
+            assert!(d > 3.0, "thumbnails {i} and {j} look alike (mean |diff| {d:.1})");
+        }
+    }
+    let drawn = bright_pixels(&img, view);
+    assert!(
+        drawn >= 100,
+        "the 3D view shows no surface or Spine: {drawn} pixels brighter than the rig's lines"
+    );
+    assert_eq!(post(r.addr, "/session/stop", None), 202);
+    assert!(r.wait().0, "the capture stops cleanly");
+}
