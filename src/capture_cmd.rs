@@ -11,9 +11,9 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
-use vocap::geometry::rig::estimate_capture_volume;
 use vocap::calib::detect::DetectConfig;
 use vocap::calib::solve::WandOptions;
+use vocap::geometry::rig::estimate_capture_volume;
 use vocap::live::calibrate::WandCapture;
 use vocap::live::control::IdleSessions;
 use vocap::live::http::{self, DEFAULT_LISTEN, LiveViews};
@@ -25,7 +25,6 @@ use vocap::live::{
     CameraStream, CaptureService, DiskSink, Fault, FaultyStream, FrameTap, LiveRig, Pacing,
     RecordSink, Recorder, RecorderConfig, ServiceConfig, SessionControl,
 };
-use vocap::source::synthetic::wand::{PriorError, WandConfig, prior_cameras, wand_motion};
 use vocap::pipeline::offline::session_backgrounds;
 use vocap::segment::Background;
 use vocap::session::{
@@ -34,6 +33,7 @@ use vocap::session::{
 use vocap::source::synthetic::creature::{Creature, CreatureKind};
 use vocap::source::synthetic::render::Renderer;
 use vocap::source::synthetic::stage::{StageConfig, stage_cameras};
+use vocap::source::synthetic::wand::{PriorError, WandConfig, prior_cameras, wand_motion};
 
 /// What `--calibrate` captures.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -465,21 +465,21 @@ pub fn capture(args: CaptureArgs, quiet: bool) -> Result<()> {
         .collect();
 
     let manifest = SessionManifest {
-                session: SessionInfo {
-                    name: prepared.name.clone(),
-                    fps: prepared.rig.fps,
-                    frames: None,
-                    units: prepared.units.clone(),
-                    empty_frames: None,
-                },
-                cameras: prepared
-                    .rig
-                    .cameras
-                    .iter()
-                    .map(ManifestCamera::of)
-                    .collect(),
-                volume: Some(prepared.rig.volume),
-            };
+        session: SessionInfo {
+            name: prepared.name.clone(),
+            fps: prepared.rig.fps,
+            frames: None,
+            units: prepared.units.clone(),
+            empty_frames: None,
+        },
+        cameras: prepared
+            .rig
+            .cameras
+            .iter()
+            .map(ManifestCamera::of)
+            .collect(),
+        volume: Some(prepared.rig.volume),
+    };
     let make_recorder = {
         let calibration = prepared.calibration.clone();
         let backgrounds = prepared.rig.backgrounds.clone();
@@ -500,9 +500,9 @@ pub fn capture(args: CaptureArgs, quiet: bool) -> Result<()> {
         }
     };
     let recorder = match &args.record {
-        Some(dir) => Some(
-            make_recorder(dir).with_context(|| format!("recording to {}", dir.display()))?,
-        ),
+        Some(dir) => {
+            Some(make_recorder(dir).with_context(|| format!("recording to {}", dir.display()))?)
+        }
         None => None,
     };
 
@@ -513,7 +513,13 @@ pub fn capture(args: CaptureArgs, quiet: bool) -> Result<()> {
         PreviewConfig::default(),
     ));
     let online = (args.calibrate.is_none() && !args.no_skeleton)
-        .then(|| OnlineSpine::new(OnlineSpineConfig::default(), prepared.rig.fps, &prepared.units))
+        .then(|| {
+            OnlineSpine::new(
+                OnlineSpineConfig::default(),
+                prepared.rig.fps,
+                &prepared.units,
+            )
+        })
         .transpose()?
         .map(Arc::new);
     let wand = args.calibrate.map(|_| {

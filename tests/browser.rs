@@ -11,7 +11,7 @@
 
 mod common;
 
-use common::live::{SMALL, Running, post, start};
+use common::live::{Running, SMALL, post, start};
 use image::RgbImage;
 use serde_json::Value;
 use std::path::{Path, PathBuf};
@@ -163,7 +163,11 @@ fn the_live_page_shows_a_3d_view_and_distinct_camera_thumbnails_in_chromium() {
             body_data(&dom, "frames-last")
         );
     };
-    assert_eq!(body_data(&dom, "webgl").as_deref(), Some("yes"), "WebGL available");
+    assert_eq!(
+        body_data(&dom, "webgl").as_deref(),
+        Some("yes"),
+        "WebGL available"
+    );
     let view: Value = serde_json::from_str(&body_data(&dom, "view3d").unwrap()).unwrap();
     let thumbs: Value = serde_json::from_str(&body_data(&dom, "thumbnails").unwrap()).unwrap();
     let thumbs: Vec<Rect> = thumbs.as_array().unwrap().iter().map(rect).collect();
@@ -194,7 +198,10 @@ fn the_live_page_shows_a_3d_view_and_distinct_camera_thumbnails_in_chromium() {
         assert!(std > 6.0, "thumbnail {i} at {a:?} is blank ({std:.1})");
         for (j, b) in thumbs.iter().enumerate().skip(i + 1) {
             let d = difference(&img, *a, *b);
-            assert!(d > 3.0, "thumbnails {i} and {j} look alike (mean |diff| {d:.1})");
+            assert!(
+                d > 3.0,
+                "thumbnails {i} and {j} look alike (mean |diff| {d:.1})"
+            );
         }
     }
     let drawn = bright_pixels(&img, view);

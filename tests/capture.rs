@@ -442,14 +442,22 @@ fn the_live_page_gets_thumbnails_the_mesh_and_the_online_spine_of_the_latest_fra
         k,
         "one identity per tip limb: {s}"
     );
-    assert!(s["tip_histogram"].as_object().is_some_and(|h| !h.is_empty()));
+    assert!(
+        s["tip_histogram"]
+            .as_object()
+            .is_some_and(|h| !h.is_empty())
+    );
     assert_eq!(s["session"]["mode"], "single");
 
     // Thumbnails: a PNG per camera at the reduced size, 404 for others.
     let (code, png) = get_bytes(r.addr, "/camera/0.png");
     assert_eq!(code, 200);
     let thumb = image::load_from_memory(&png).expect("a PNG").to_rgb8();
-    assert_eq!(thumb.dimensions(), (160, 120), "192 px at most: 160x120 kept");
+    assert_eq!(
+        thumb.dimensions(),
+        (160, 120),
+        "192 px at most: 160x120 kept"
+    );
     assert_eq!(get_bytes(r.addr, "/camera/4.png").0, 404, "4 cameras: 0-3");
     assert_eq!(get_bytes(r.addr, "/camera/one.png").0, 404);
 
@@ -473,7 +481,11 @@ fn the_live_page_gets_thumbnails_the_mesh_and_the_online_spine_of_the_latest_fra
     assert_eq!(code, 200);
     let limbs = spine["spine"]["limbs"].as_array().unwrap();
     assert!(limbs.iter().filter(|l| !l["id"].is_null()).count() as u64 >= k.min(1));
-    assert!(limbs.iter().all(|l| l["nodes"].as_array().unwrap().len() == 15));
+    assert!(
+        limbs
+            .iter()
+            .all(|l| l["nodes"].as_array().unwrap().len() == 15)
+    );
     assert!(!spine["skeleton"]["nodes"].as_array().unwrap().is_empty());
     let (code, rig) = json_body(&r, "/rig");
     assert_eq!(code, 200);
@@ -506,7 +518,11 @@ fn idle_sessions_start_and_stop_on_request_each_recording_its_own_directory() {
     assert_eq!(s["session"]["state"], "idle", "{s}");
     assert!(s["recording"].is_null(), "nothing recorded while idle");
     assert_eq!(post(r.addr, "/session/start", None), 401, "token required");
-    assert_eq!(post(r.addr, "/session/stop", Some("s3cret")), 409, "not running");
+    assert_eq!(
+        post(r.addr, "/session/stop", Some("s3cret")),
+        409,
+        "not running"
+    );
     for n in 1..=2 {
         assert_eq!(post(r.addr, "/session/start", Some("s3cret")), 202);
         assert_eq!(
@@ -527,14 +543,21 @@ fn idle_sessions_start_and_stop_on_request_each_recording_its_own_directory() {
         let inspect = ok(&run(&["inspect", dir.to_str().unwrap()]));
         assert!(inspect.contains("cam03"), "{inspect}");
         // Each session's frames are numbered from 0.
-        assert!(dir.join("frames/cam00/000000.png").is_file() || dir.join("frames/cam00/000000.jpg").is_file());
+        assert!(
+            dir.join("frames/cam00/000000.png").is_file()
+                || dir.join("frames/cam00/000000.jpg").is_file()
+        );
         let last = &s["session"]["last"]["outputs"];
         assert!(
             last["k"].as_u64().is_some() || last["error"].is_string(),
             "the final Spine was attempted: {last}"
         );
     }
-    assert_eq!(post(r.addr, "/session/stop", Some("s3cret")), 409, "stopped already");
+    assert_eq!(
+        post(r.addr, "/session/stop", Some("s3cret")),
+        409,
+        "stopped already"
+    );
     interrupt(&r);
     let (success, out, err) = r.wait();
     assert!(success, "{out}\n{err}");
@@ -566,7 +589,12 @@ fn a_recorded_session_gets_its_final_spine_when_it_stops() {
     assert!(spine["frame_indices"].as_array().unwrap().len() >= 30);
     assert!(out_dir.join("skeletons").is_dir());
     // `vocap export` reads it like `vocap process` output.
-    ok(&run(&["export", out_dir.to_str().unwrap(), "--format", "bvh"]));
+    ok(&run(&[
+        "export",
+        out_dir.to_str().unwrap(),
+        "--format",
+        "bvh",
+    ]));
 }
 
 #[test]
@@ -607,7 +635,10 @@ fn wand_calibration_capture_counts_detections_links_cameras_and_solves_at_stop()
     assert!(success, "{out}\n{err}");
     assert!(out.contains("wand capture"), "{out}");
     let text = std::fs::read_to_string(&cal).unwrap();
-    assert!(text.contains("[cam_0]") && text.contains("[metadata]"), "{text}");
+    assert!(
+        text.contains("[cam_0]") && text.contains("[metadata]"),
+        "{text}"
+    );
     let report: Value = serde_json::from_str(
         &std::fs::read_to_string(cal.with_file_name("calibration.report.json")).unwrap(),
     )

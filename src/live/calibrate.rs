@@ -225,7 +225,11 @@ impl WandCapture {
         }
         s.frames.insert(at, set.index);
         for (c, outcome) in found.into_iter().enumerate().take(n) {
-            s.counts[c].count(outcome.as_ref().map(|r| r.as_ref().map(|_| ()).map_err(|e| *e)));
+            s.counts[c].count(
+                outcome
+                    .as_ref()
+                    .map(|r| r.as_ref().map(|_| ()).map_err(|e| *e)),
+            );
             let detection = outcome.and_then(Result::ok);
             if let Some(d) = &detection {
                 let (w, h) = (self.prior[c].width as f64, self.prior[c].height as f64);
@@ -386,8 +390,8 @@ impl WandCapture {
             solve: &solution.report,
             excluded: &solution.excluded,
         };
-        let json = serde_json::to_string_pretty(&report)
-            .map_err(|e| fail(&report_path, e.to_string()))?;
+        let json =
+            serde_json::to_string_pretty(&report).map_err(|e| fail(&report_path, e.to_string()))?;
         std::fs::write(&report_path, json).map_err(|e| fail(&report_path, e.to_string()))?;
         Ok(report_path)
     }

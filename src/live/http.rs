@@ -195,8 +195,14 @@ const VIEW3D_JS: &str = include_str!("page/view3d.js");
 fn router(state: AppState) -> Router {
     Router::new()
         .route("/", get(index))
-        .route("/style.css", get(|| asset("text/css; charset=utf-8", STYLE_CSS)))
-        .route("/app.js", get(|| asset("text/javascript; charset=utf-8", APP_JS)))
+        .route(
+            "/style.css",
+            get(|| asset("text/css; charset=utf-8", STYLE_CSS)),
+        )
+        .route(
+            "/app.js",
+            get(|| asset("text/javascript; charset=utf-8", APP_JS)),
+        )
         .route(
             "/view3d.js",
             get(|| asset("text/javascript; charset=utf-8", VIEW3D_JS)),
@@ -258,7 +264,10 @@ async fn camera_png(State(app): State<AppState>, Path(file): Path<String>) -> Re
     if camera >= cameras {
         return json_error(
             StatusCode::NOT_FOUND,
-            &format!("no camera {camera}: the rig has {cameras} (0 to {})", cameras.saturating_sub(1)),
+            &format!(
+                "no camera {camera}: the rig has {cameras} (0 to {})",
+                cameras.saturating_sub(1)
+            ),
         );
     }
     let Some(preview) = app.views.preview else {
@@ -296,11 +305,7 @@ async fn spine(State(app): State<AppState>) -> Response {
             "tips": s.tips,
         })),
     });
-    (
-        [(header::CACHE_CONTROL, "no-store")],
-        axum::Json(body),
-    )
-        .into_response()
+    ([(header::CACHE_CONTROL, "no-store")], axum::Json(body)).into_response()
 }
 
 async fn rig(State(app): State<AppState>) -> Response {

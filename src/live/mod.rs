@@ -31,9 +31,9 @@ pub mod stats;
 pub mod stream;
 pub mod tap;
 
+pub use control::{ControlError, SessionControl};
 pub use recorder::{DiskSink, RecordError, RecordSink, RecordStatus, Recorder, RecorderConfig};
 pub use service::{CaptureService, LiveRig, ServiceConfig, ServiceError, StatusHandle};
 pub use stats::LiveStatus;
-pub use control::{ControlError, SessionControl};
 pub use stream::{CameraStream, Fault, FaultyStream, Pacing};
 pub use tap::FrameTap;

@@ -78,7 +78,7 @@ pub enum OnlineSpineError {
     Spine(#[from] SpineError),
     /// A skeleton file could not be written.
     #[error(transparent)]
-    Skeleton(#[from] PipelineError),
+    Skeleton(Box<PipelineError>),
     /// `spine.json` could not be written.
     #[error(transparent)]
     File(#[from] crate::spine::SpineFileError),
@@ -252,11 +252,7 @@ fn carry_identities(
 
 impl OnlineSpine {
     /// An online Spine for a capture at `fps`, positions in `units`.
-    pub fn new(
-        config: OnlineSpineConfig,
-        fps: f64,
-        units: &str,
-    ) -> Result<Self, OnlineSpineError> {
+    pub fn new(config: OnlineSpineConfig, fps: f64, units: &str) -> Result<Self, OnlineSpineError> {
         let builder = SpineBuilder::new(config.spine.clone())?;
         if config.window < config.spine.min_run.max(2) {
             return Err(OnlineSpineError::Config {
@@ -320,9 +316,9 @@ impl OnlineSpine {
             while s.window.len() > self.config.window {
                 s.window.pop_front();
             }
-            let due = s.last_build.is_none_or(|t| {
-                t.elapsed() >= Duration::from_millis(self.config.interval_ms)
-            });
+            let due = s
+                .last_build
+                .is_none_or(|t| t.elapsed() >= Duration::from_millis(self.config.interval_ms));
             if s.reference.is_none()
                 || s.building
                 || !due
@@ -458,7 +454,8 @@ impl OnlineSpine {
             source,
         })?;
         for s in skeletons {
-            write_skeleton(&skeleton_path(out, s.frame), s)?;
+            write_skeleton(&skeleton_path(out, s.frame), s)
+                .map_err(|e| OnlineSpineError::Skeleton(Box::new(e)))?;
         }
         let built = self.builder.process(skeletons, self.fps, &self.units)?;
         write_spine_json(&out.join("spine.json"), &built.spine)?;

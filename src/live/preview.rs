@@ -145,7 +145,7 @@ pub fn decimate(mesh: &Mesh, max_triangles: usize) -> (Vec<[f32; 3]>, Vec<[u32; 
     }
     let b = mesh.bounds();
     let extent = (0..3).map(|k| b.max[k] - b.min[k]).fold(0.0, f64::max);
-    if !(extent > 0.0) {
+    if !extent.is_finite() || extent <= 0.0 {
         return exact();
     }
     // Triangles scale with the square of the cells per side.
@@ -179,7 +179,13 @@ pub fn decimate(mesh: &Mesh, max_triangles: usize) -> (Vec<[f32; 3]>, Vec<[u32; 
         let triangles: Vec<[u32; 3]> = mesh
             .triangles
             .iter()
-            .map(|t| [remap[t[0] as usize], remap[t[1] as usize], remap[t[2] as usize]])
+            .map(|t| {
+                [
+                    remap[t[0] as usize],
+                    remap[t[1] as usize],
+                    remap[t[2] as usize],
+                ]
+            })
             .filter(|t| t[0] != t[1] && t[1] != t[2] && t[0] != t[2])
             .filter(|t| {
                 let mut k = *t;
@@ -256,10 +262,8 @@ impl Preview {
             t.clone()
         };
         let mut png = Vec::new();
-        let encoded = image::DynamicImage::ImageRgb8(thumb.image).write_to(
-            &mut std::io::Cursor::new(&mut png),
-            image::ImageFormat::Png,
-        );
+        let encoded = image::DynamicImage::ImageRgb8(thumb.image)
+            .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png);
         if let Err(e) = encoded {
             tracing::warn!("thumbnail of camera {camera}: {e}");
             return None;
@@ -329,9 +333,9 @@ impl FrameTap for Preview {
     fn frame_set(&self, set: &FrameSet, products: Option<&FrameProducts>) {
         {
             let l = self.lock();
-            let due = l.kept_at.is_none_or(|t| {
-                t.elapsed() >= Duration::from_millis(self.config.interval_ms)
-            });
+            let due = l
+                .kept_at
+                .is_none_or(|t| t.elapsed() >= Duration::from_millis(self.config.interval_ms));
             if !due || l.frame.is_some_and(|f| f >= set.index) {
                 return;
             }
@@ -391,7 +395,11 @@ mod tests {
             let th = std::f64::consts::PI * i as f64 / n as f64;
             for j in 0..2 * n {
                 let ph = std::f64::consts::PI * j as f64 / n as f64;
-                v.push(Point3::new(th.sin() * ph.cos(), th.sin() * ph.sin(), th.cos()));
+                v.push(Point3::new(
+                    th.sin() * ph.cos(),
+                    th.sin() * ph.sin(),
+                    th.cos(),
+                ));
             }
         }
         let w = 2 * n as u32;

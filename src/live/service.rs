@@ -202,14 +202,14 @@ impl StatusHandle {
     /// Start recording into `recorder` (a session begun while capturing:
     /// each camera's frames are numbered from 0 from here on). Gives the
     /// recorder back when one is already recording.
-    pub fn begin_recording(&self, recorder: Recorder) -> Result<(), Recorder> {
+    pub fn begin_recording(&self, recorder: Recorder) -> Result<(), Box<Recorder>> {
         let mut current = self
             .shared
             .recorder
             .lock()
             .unwrap_or_else(|e| e.into_inner());
         if current.is_some() {
-            return Err(recorder);
+            return Err(Box::new(recorder));
         }
         *current = Some(Arc::new(recorder));
         *self

@@ -190,7 +190,10 @@ pub fn get_bytes(addr: SocketAddr, path: &str) -> (u16, Vec<u8>) {
         .and_then(|c| c.parse().ok())
         .unwrap_or(0);
     let mut body = answer[(split + 4).min(answer.len())..].to_vec();
-    if head.to_ascii_lowercase().contains("transfer-encoding: chunked") {
+    if head
+        .to_ascii_lowercase()
+        .contains("transfer-encoding: chunked")
+    {
         body = dechunk(&body);
     }
     (code, body)
@@ -200,7 +203,8 @@ pub fn get_bytes(addr: SocketAddr, path: &str) -> (u16, Vec<u8>) {
 fn dechunk(mut b: &[u8]) -> Vec<u8> {
     let mut out = Vec::new();
     while let Some(eol) = b.windows(2).position(|w| w == b"\r\n") {
-        let size = usize::from_str_radix(String::from_utf8_lossy(&b[..eol]).trim(), 16).unwrap_or(0);
+        let size =
+            usize::from_str_radix(String::from_utf8_lossy(&b[..eol]).trim(), 16).unwrap_or(0);
         if size == 0 {
             break;
         }

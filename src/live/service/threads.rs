@@ -10,8 +10,8 @@ use crate::pipeline::ring::RingProducer;
 use crate::pipeline::sync::{FrameSync, SyncedSet};
 use crate::pipeline::worker::FrameWorker;
 use crossbeam_channel::{Receiver, RecvTimeoutError, Sender, TrySendError};
-use std::sync::{Arc, Weak};
 use std::sync::atomic::Ordering;
+use std::sync::{Arc, Weak};
 use std::time::{Duration, Instant};
 
 /// One camera's capture thread.
