@@ -52,7 +52,7 @@ function figures(s) {
     const p = s.latency_ms[name];
     if (!p) continue;
     const r = lat.insertRow();
-    cell(r, name.replace("_", " ")); cell(r, fixed(p.p50, 1)); cell(r, fixed(p.p95, 1)); cell(r, fixed(p.p99, 1));
+    cell(r, name.replace(/_/g, " ")); cell(r, fixed(p.p50, 1)); cell(r, fixed(p.p95, 1)); cell(r, fixed(p.p99, 1));
   }
 }
 
