@@ -112,6 +112,7 @@ function calibration(s) {
   const c = s.calibration, panel = $("calibration-panel");
   panel.hidden = !c;
   if (!c) return;
+  $("view-info").textContent = "calibration capture: no surface is carved";
   $("calibration-info").textContent = c.frames + " frame sets, " + c.usable_frames + " with the wand in 2+ cameras; wand score (prior) " +
     fixed(c.wand_score, 2) + ", mean length " + fixed(c.wand_length_mean, 3) + " of " + fixed(c.wand_length, 3);
   // The co-observation graph: cameras on a circle, linked pairs drawn thick.
@@ -147,7 +148,7 @@ function calibration(s) {
       kg.fillStyle = cam.heat[y][x] ? `rgb(${255 * Math.min(1, 2 * v)},${255 * Math.min(1, 2 * v) * 0.6 + 60},${80 * (1 - v)})` : "#2a2f38";
       kg.fillRect(x * k.width / cols, y * k.height / rows, k.width / cols - 1, k.height / rows - 1);
     }
-    f.querySelector("figcaption").textContent = cam.camera + " " + cam.detected + " wand, " + cam.no_blob + cam.one_blob + cam.too_many + cam.too_large +
+    f.querySelector("figcaption").textContent = cam.camera + " " + cam.detected + " wand, " + (cam.no_blob + cam.one_blob + cam.too_many + cam.too_large) +
       " rejected, " + Math.round(100 * cam.coverage) + "% covered";
   });
 }
