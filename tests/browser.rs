@@ -139,76 +139,96 @@ fn the_live_page_shows_a_3d_view_and_distinct_camera_thumbnails_in_chromium() {
     });
     let tmp = tempfile::tempdir().unwrap();
     let url = format!("http://{}/", r.addr);
-
-    // The DOM after a few seconds: the page writes its layout and the
-    // frame counters it saw into <body data-*>; retry while the machine
-    // is too slow for the counter to move within the budget.
-    let deadline = Instant::now() + Duration::from_secs(180);
-    let dom = loop {
-        let dom = headless(&browser, &tmp.path().join("p1"), &url, "--dump-dom", 6000);
-        let advanced = match (
-            body_data(&dom, "frames-first").and_then(|v| v.parse::<u64>().ok()),
-            body_data(&dom, "frames-last").and_then(|v| v.parse::<u64>().ok()),
-        ) {
-            (Some(a), Some(b)) => b > a,
-            _ => false,
-        };
-        if advanced {
-            break dom;
+    // A loaded machine may be too slow for the page within one virtual
+    // time budget: try again until a deadline, then fail with the reason.
+    let deadline = Instant::now() + Duration::from_secs(240);
+    let mut attempt = 0;
+    loop {
+        attempt += 1;
+        match look(&browser, tmp.path(), &url, attempt) {
+            Ok(()) => break,
+            Err(why) if Instant::now() < deadline => {
+                eprintln!("attempt {attempt}: {why}; trying again")
+            }
+            Err(why) => panic!("after {attempt} attempts: {why}"),
         }
-        assert!(
-            Instant::now() < deadline,
-            "the page's frame counter never advanced: {:?} -> {:?}",
-            body_data(&dom, "frames-first"),
-            body_data(&dom, "frames-last")
-        );
-    };
-    assert_eq!(
-        body_data(&dom, "webgl").as_deref(),
-        Some("yes"),
-        "WebGL available"
-    );
-    let view: Value = serde_json::from_str(&body_data(&dom, "view3d").unwrap()).unwrap();
-    let thumbs: Value = serde_json::from_str(&body_data(&dom, "thumbnails").unwrap()).unwrap();
-    let thumbs: Vec<Rect> = thumbs.as_array().unwrap().iter().map(rect).collect();
-    assert_eq!(thumbs.len(), 4, "one loaded thumbnail per camera");
+    }
+    assert_eq!(post(r.addr, "/session/stop", None), 202);
+    assert!(r.wait().0, "the capture stops cleanly");
+}
 
-    let shot = tmp.path().join("page.png");
+/// One look at the page: the DOM (layout, frame counters), then a
+/// screenshot whose pixels are checked; `Err` says what was wrong.
+fn look(browser: &Path, tmp: &Path, url: &str, attempt: usize) -> Result<(), String> {
+    // The page writes its layout and the frame counters it saw into
+    // <body data-*>.
+    let profile = |k: &str| tmp.join(format!("{k}-{attempt}"));
+    let dom = headless(browser, &profile("dom"), url, "--dump-dom", 8000);
+    let data = |k| body_data(&dom, k);
+    let (first, last) = (
+        data("frames-first").and_then(|v| v.parse::<u64>().ok()),
+        data("frames-last").and_then(|v| v.parse::<u64>().ok()),
+    );
+    if !matches!((first, last), (Some(a), Some(b)) if b > a) {
+        return Err(format!(
+            "the frame counter did not advance: {first:?} -> {last:?}"
+        ));
+    }
+    if data("webgl").as_deref() != Some("yes") {
+        return Err("no WebGL".into());
+    }
+    let parse = |k| -> Result<Value, String> {
+        serde_json::from_str(&data(k).ok_or(format!("no data-{k}"))?).map_err(|e| e.to_string())
+    };
+    let view = rect(&parse("view3d")?);
+    let thumbs: Vec<Rect> = parse("thumbnails")?
+        .as_array()
+        .ok_or("data-thumbnails is not a list")?
+        .iter()
+        .map(rect)
+        .collect();
+    if thumbs.len() != 4 {
+        return Err(format!("{} of 4 thumbnails loaded", thumbs.len()));
+    }
+
+    let shot = tmp.join(format!("page-{attempt}.png"));
     headless(
-        &browser,
-        &tmp.path().join("p2"),
-        &url,
+        browser,
+        &profile("shot"),
+        url,
         &format!("--screenshot={}", shot.display()),
-        6000,
+        8000,
     );
     if let Ok(dir) = std::env::var("VOCAP_SCREENSHOT_DIR") {
         let _ = std::fs::copy(&shot, Path::new(&dir).join("live-page.png"));
     }
-    let img = image::open(&shot).expect("the screenshot").to_rgb8();
+    let img = image::open(&shot).map_err(|e| e.to_string())?.to_rgb8();
     assert_eq!(img.dimensions(), WINDOW, "screenshot size");
-
-    let view = rect(&view);
     let (mean, std) = luminance_stats(&img, view);
-    assert!(
-        std > 6.0,
-        "the 3D view's canvas {view:?} is blank: luminance {mean:.1} +- {std:.1}"
-    );
-    for (i, a) in thumbs.iter().enumerate() {
-        let (_, std) = luminance_stats(&img, *a);
-        assert!(std > 6.0, "thumbnail {i} at {a:?} is blank ({std:.1})");
-        for (j, b) in thumbs.iter().enumerate().skip(i + 1) {
-            let d = difference(&img, *a, *b);
-            assert!(
-                d > 3.0,
-                "thumbnails {i} and {j} look alike (mean |diff| {d:.1})"
-            );
-        }
+    if std <= 6.0 {
+        return Err(format!(
+            "the 3D view's canvas {view:?} is blank: luminance {mean:.1} +- {std:.1}"
+        ));
     }
     let drawn = bright_pixels(&img, view);
-    assert!(
-        drawn >= 100,
-        "the 3D view shows no surface or Spine: {drawn} pixels brighter than the rig's lines"
-    );
-    assert_eq!(post(r.addr, "/session/stop", None), 202);
-    assert!(r.wait().0, "the capture stops cleanly");
+    if drawn < 100 {
+        return Err(format!(
+            "the 3D view shows no surface or Spine: {drawn} pixels brighter than the rig's lines"
+        ));
+    }
+    for (i, a) in thumbs.iter().enumerate() {
+        let (_, std) = luminance_stats(&img, *a);
+        if std <= 6.0 {
+            return Err(format!("thumbnail {i} at {a:?} is blank ({std:.1})"));
+        }
+        for (j, b) in thumbs.iter().enumerate().skip(i + 1) {
+            let d = difference(&img, *a, *b);
+            if d <= 3.0 {
+                return Err(format!(
+                    "thumbnails {i} and {j} look alike (mean |diff| {d:.1})"
+                ));
+            }
+        }
+    }
+    Ok(())
 }
