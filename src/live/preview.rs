@@ -36,9 +36,8 @@ pub struct PreviewConfig {
     /// Most triangles sent to the browser; larger meshes are decimated by
     /// vertex clustering. Default 40000.
     pub max_triangles: usize,
-    /// Shortest time between two kept frame sets, ms (the page refreshes
-    /// a few times a second; keeping every set would only cost). Default
-    /// 150.
+    /// Shortest time between two kept frame sets, ms (the page polls
+    /// twice a second; keeping every set would only cost). Default 250.
     pub interval_ms: u64,
 }
 
@@ -47,7 +46,7 @@ impl Default for PreviewConfig {
         Self {
             thumbnail_width: 192,
             max_triangles: 40_000,
-            interval_ms: 150,
+            interval_ms: 250,
         }
     }
 }
@@ -86,43 +85,48 @@ pub struct Preview {
     latest: Mutex<Latest>,
 }
 
-/// Reduce `image` by the integer `factor` (box average) and tint the
-/// pixels whose block is mostly foreground in `mask`.
+/// Reduce `image` by the integer `factor` and tint the pixels whose block
+/// is mostly foreground in `mask`. Each output pixel averages (and votes
+/// the mask over) the 2 x 2 samples at its block's centre: a quarter of
+/// the reads of a box filter at factor 4, quick enough for the workers.
 fn thumbnail(image: &RgbImage, mask: Option<&Silhouette>, factor: u32) -> RgbImage {
     let f = factor.max(1);
     let (w, h) = (image.width() / f, image.height() / f);
     let mut out = RgbImage::new(w.max(1), h.max(1));
     let raw = image.as_raw();
-    let stride = image.width() as usize * 3;
+    let width = image.width() as usize;
+    let mask = mask.filter(|m| m.width == image.width() && m.height == image.height());
+    // Sample offsets inside a block: its centre 2 x 2 (1 x 1 at factor 1).
+    let offsets: &[u32] = if f == 1 { &[0] } else { &[f / 2 - 1, f / 2] };
+    let n = (offsets.len() * offsets.len()) as u32;
+    let out_raw: &mut [u8] = &mut out;
     for ty in 0..h {
         for tx in 0..w {
             let mut acc = [0u32; 3];
             let mut fg = 0u32;
-            for dy in 0..f {
-                let y = (ty * f + dy) as usize;
-                for dx in 0..f {
-                    let x = (tx * f + dx) as usize;
-                    let p = &raw[y * stride + x * 3..y * stride + x * 3 + 3];
-                    acc[0] += p[0] as u32;
-                    acc[1] += p[1] as u32;
-                    acc[2] += p[2] as u32;
-                    if mask.is_some_and(|m| m.get(x as i64, y as i64)) {
+            for &dy in offsets {
+                let row = (ty * f + dy) as usize * width;
+                for &dx in offsets {
+                    let i = row + (tx * f + dx) as usize;
+                    acc[0] += raw[3 * i] as u32;
+                    acc[1] += raw[3 * i + 1] as u32;
+                    acc[2] += raw[3 * i + 2] as u32;
+                    if mask.is_some_and(|m| m.data[i] != 0) {
                         fg += 1;
                     }
                 }
             }
-            let n = (f * f) as f32;
-            let tinted = 2 * fg >= f * f;
-            let px = std::array::from_fn(|k| {
-                let v = acc[k] as f32 / n;
+            let tinted = 2 * fg >= n && fg > 0;
+            let o = 3 * (ty as usize * w as usize + tx as usize);
+            for k in 0..3 {
+                let v = acc[k] as f32 / n as f32;
                 let v = if tinted {
                     v * (1.0 - TINT_WEIGHT) + TINT[k] * TINT_WEIGHT
                 } else {
                     v
                 };
-                v.round().clamp(0.0, 255.0) as u8
-            });
-            out.put_pixel(tx, ty, image::Rgb(px));
+                out_raw[o + k] = v.round().clamp(0.0, 255.0) as u8;
+            }
         }
     }
     out
