@@ -46,6 +46,7 @@ fn bench_plumbing(c: &mut Criterion) {
                     frame: k as usize,
                     timestamp_ns: k * PERIOD_NS + cam as u64 * 1000,
                     sequence: Some(k),
+                    jpeg: None,
                 };
                 out += sync.push(cam, f, now, now).len();
             }

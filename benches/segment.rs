@@ -34,6 +34,7 @@ fn bench_segment(c: &mut Criterion) {
                 frame: 7,
                 timestamp_ns: 0,
                 sequence: None,
+                jpeg: None,
             })
         })
         .collect();

@@ -123,6 +123,7 @@ fn main() -> anyhow::Result<()> {
                             image: std::sync::Arc::new(image),
                             timestamp_ns: ts,
                             sequence: Some(i as u64),
+                            jpeg: None,
                             frame: i,
                         })
                     })

@@ -98,6 +98,7 @@ fn main() -> anyhow::Result<()> {
                             image: std::sync::Arc::new(image),
                             timestamp_ns: nominal_timestamp_ns(i, 30.0),
                             sequence: Some(i as u64),
+                            jpeg: None,
                             frame: i,
                         })
                     })

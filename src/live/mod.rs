@@ -8,19 +8,27 @@
 //!   injection for the reliability checks;
 //! - [`service`]: the threads and their wiring, [`CaptureService`];
 //! - [`recorder`]: the session directory written while capturing;
+//! - [`jpeg`]: MJPEG frames (standard Huffman tables inserted), YUYV
+//!   conversion, JPEG encoding and decoding;
 //! - [`stats`]: what is measured, [`LiveStatus`];
+//! - [`rig`]: the rig configuration (`config/*.toml`), [`RigConfig`];
+//! - [`v4l`]: the V4L2 cameras (device code behind the `v4l` feature);
 //! - [`http`]: `GET /status`, `GET /metrics`, `POST /session/start|stop`.
 //!
 //! Sync, the ring buffer and the per-frame worker live in `pipeline/`
 //! (`sync`, `ring`, `worker`), beside offline processing.
 
 pub mod http;
+pub mod jpeg;
 pub mod recorder;
+pub mod rig;
 pub mod service;
 pub mod stats;
 pub mod stream;
+pub mod v4l;
 
 pub use recorder::{DiskSink, RecordError, RecordSink, RecordStatus, Recorder, RecorderConfig};
 pub use service::{CaptureService, LiveRig, ServiceConfig, ServiceError, StatusHandle};
+pub use rig::{RigConfig, RigError};
 pub use stats::LiveStatus;
 pub use stream::{CameraStream, Fault, FaultyStream, Pacing};

@@ -5,6 +5,13 @@
 //! frame to a bounded queue and never waits (a full queue is a counted
 //! recording drop).
 //!
+//! A frame that carries the camera's own JPEG (an MJPEG camera's frame,
+//! Huffman tables already inserted by its stream) is stored as those bytes,
+//! undecoded and unchanged, as `frames/<cam>/<i>.jpg`. Other frames (YUYV
+//! cameras, replay, the synthetic stage) are encoded by the writer threads,
+//! off the capture threads: PNG by default (lossless), or JPEG at
+//! [`RecorderConfig::jpeg_quality`] (the rig's YUYV cameras: quality 90).
+//!
 //! Crash safety: `session.toml` (without `frames`, so the count is the
 //! highest index present + 1), `calibration.toml` and the clean plates are
 //! written first; each frame goes to a temporary name, is flushed to disk
@@ -146,11 +153,14 @@ pub enum RecordError {
 /// Settings of a [`Recorder`].
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct RecorderConfig {
-    /// Writer threads (PNG encoding and writing; default 2).
+    /// Writer threads (encoding and writing; default 2).
     pub threads: usize,
     /// Frames queued for the writers at most; beyond that a frame is not
     /// recorded and counted (default 512).
     pub queue: usize,
+    /// Encode frames that carry no camera JPEG as JPEG at this quality
+    /// (1-100; `.jpg`) instead of PNG (`None`, the default: lossless).
+    pub jpeg_quality: Option<u8>,
 }
 
 impl Default for RecorderConfig {
@@ -158,6 +168,7 @@ impl Default for RecorderConfig {
         Self {
             threads: 2,
             queue: 512,
+            jpeg_quality: None,
         }
     }
 }
@@ -268,9 +279,10 @@ impl Recorder {
                 let shared = shared.clone();
                 let writer = writer.clone();
                 let sink = sink.clone();
+                let jpeg_quality = config.jpeg_quality;
                 std::thread::Builder::new()
                     .name(format!("vocap-record-{i}"))
-                    .spawn(move || write_loop(&rx, &shared, &writer, sink.as_ref()))
+                    .spawn(move || write_loop(&rx, &shared, &writer, sink.as_ref(), jpeg_quality))
                     .expect("spawn a recorder thread")
             })
             .collect();
@@ -357,7 +369,35 @@ impl Recorder {
 /// Frames written between two appends to timestamps.csv.
 const BATCH: usize = 32;
 
-fn write_loop(rx: &Receiver<Job>, shared: &Shared, writer: &SessionWriter, sink: &dyn RecordSink) {
+/// A frame's file bytes and extension: the camera's JPEG unchanged, or the
+/// image encoded as JPEG at `jpeg_quality`, or as PNG.
+fn encode_frame(
+    frame: &CameraFrame,
+    jpeg_quality: Option<u8>,
+) -> Result<(std::borrow::Cow<'_, [u8]>, &'static str), String> {
+    if let Some(jpeg) = &frame.jpeg {
+        return Ok((std::borrow::Cow::Borrowed(jpeg), "jpg"));
+    }
+    if let Some(q) = jpeg_quality {
+        return super::jpeg::encode_rgb(&frame.image, q)
+            .map(|b| (b.into(), "jpg"))
+            .map_err(|e| e.to_string());
+    }
+    let (w, h) = frame.image.dimensions();
+    let mut bytes = Vec::with_capacity(frame.image.as_raw().len() / 2);
+    PngEncoder::new_with_quality(&mut bytes, CompressionType::Fast, FilterType::Sub)
+        .write_image(frame.image.as_raw(), w, h, ExtendedColorType::Rgb8)
+        .map_err(|e| e.to_string())?;
+    Ok((bytes.into(), "png"))
+}
+
+fn write_loop(
+    rx: &Receiver<Job>,
+    shared: &Shared,
+    writer: &SessionWriter,
+    sink: &dyn RecordSink,
+    jpeg_quality: Option<u8>,
+) {
     let csv = shared.dir.join(TIMESTAMPS_FILE);
     while let Ok(first) = rx.recv() {
         let mut batch = vec![first];
@@ -377,15 +417,14 @@ fn write_loop(rx: &Receiver<Job>, shared: &Shared, writer: &SessionWriter, sink:
                     continue;
                 }
             };
-            let (w, h) = f.image.dimensions();
-            let mut bytes = Vec::with_capacity(f.image.as_raw().len() / 2);
-            let encoded =
-                PngEncoder::new_with_quality(&mut bytes, CompressionType::Fast, FilterType::Sub)
-                    .write_image(f.image.as_raw(), w, h, ExtendedColorType::Rgb8);
-            if let Err(e) = encoded {
-                shared.fail(format!("{}: cannot encode: {e}", path.display()));
-                continue;
-            }
+            let (bytes, ext) = match encode_frame(f, jpeg_quality) {
+                Ok(b) => b,
+                Err(e) => {
+                    shared.fail(format!("{}: cannot encode: {e}", path.display()));
+                    continue;
+                }
+            };
+            let path = path.with_extension(ext);
             if let Err(e) = sink.write_file(&path, &bytes) {
                 shared.fail(format!("{}: {e}", path.display()));
                 shared.unrecorded[job.camera].fetch_add(1, Ordering::Relaxed);
@@ -416,5 +455,74 @@ fn write_loop(rx: &Receiver<Job>, shared: &Shared, writer: &SessionWriter, sink:
             }
             Err(e) => shared.fail(format!("{}: {e}", csv.display())),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::live::jpeg;
+    use crate::session::Session;
+    use crate::session::testing::{H, W, calibration, image, manifest};
+
+    fn record(frames: &[(usize, CameraFrame)], config: &RecorderConfig) -> tempfile::TempDir {
+        let dir = tempfile::tempdir().unwrap();
+        let root = dir.path().join("rec");
+        let r = Recorder::start(
+            &root,
+            &manifest(2, None),
+            &calibration(2),
+            &[],
+            Arc::new(DiskSink { fsync: false }),
+            config,
+        )
+        .unwrap();
+        for (c, f) in frames {
+            assert!(r.offer(*c, f));
+        }
+        let status = r.finish().unwrap();
+        assert_eq!(status.total_written(), frames.len() as u64);
+        dir
+    }
+
+    fn frame(camera: usize, i: usize) -> CameraFrame {
+        CameraFrame::new(Arc::new(image(camera, i)), i, i as u64 * 33_000_000, Some(i as u64))
+    }
+
+    #[test]
+    fn a_camera_jpeg_is_recorded_byte_for_byte_and_replays() {
+        // An MJPEG camera's frame: encoded once by the camera, never again.
+        let bytes: Arc<[u8]> = jpeg::encode_rgb(&image(0, 0), 95).unwrap().into();
+        let mut f0 = frame(0, 0);
+        f0.jpeg = Some(bytes.clone());
+        let dir = record(&[(0, f0), (1, frame(1, 0))], &RecorderConfig::default());
+        let root = dir.path().join("rec");
+        let on_disk = std::fs::read(root.join("frames/cam00/000000.jpg")).unwrap();
+        assert_eq!(on_disk, &bytes[..], "stored undecoded, unchanged");
+        assert!(
+            root.join("frames/cam01/000000.png").is_file(),
+            "a raw frame stays PNG by default"
+        );
+        let s = Session::open(&root).unwrap();
+        assert_eq!(s.load_frame(0, 0).unwrap().unwrap().dimensions(), (W, H));
+        assert_eq!(s.load_frame(1, 0).unwrap().unwrap(), image(1, 0));
+    }
+
+    #[test]
+    fn raw_frames_are_jpeg_encoded_when_asked() {
+        let config = RecorderConfig {
+            jpeg_quality: Some(90),
+            ..RecorderConfig::default()
+        };
+        let dir = record(&[(0, frame(0, 0)), (0, frame(0, 1))], &config);
+        let root = dir.path().join("rec");
+        for i in 0..2 {
+            let path = root.join(format!("frames/cam00/00000{i}.jpg"));
+            let bytes = std::fs::read(&path).unwrap();
+            assert_eq!(jpeg::dimensions(&bytes).unwrap(), (W, H), "{path:?}");
+        }
+        let s = Session::open(&root).unwrap();
+        assert_eq!(s.frame_count(), 2);
+        assert!(s.timestamps().is_some());
     }
 }

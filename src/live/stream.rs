@@ -66,6 +66,7 @@ impl CameraStream for SyntheticStream {
             frame: k,
             timestamp_ns: nominal_timestamp_ns(k, self.fps),
             sequence: Some(k as u64),
+            jpeg: None,
         }))
     }
 }
@@ -184,6 +185,7 @@ impl CameraStream for ReplayStream {
             frame,
             timestamp_ns,
             sequence,
+            jpeg: None,
         }))
     }
 }

@@ -311,6 +311,7 @@ mod tests {
             frame: 0,
             timestamp_ns: ts,
             sequence: None,
+            jpeg: None,
         }
     }
 

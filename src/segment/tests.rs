@@ -32,6 +32,7 @@ fn frame_set(index: usize, images: Vec<Option<RgbImage>>) -> FrameSet {
                     frame: index,
                     timestamp_ns: index as u64 * 1000,
                     sequence: None,
+                    jpeg: None,
                 })
             })
             .collect(),

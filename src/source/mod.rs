@@ -25,6 +25,23 @@ pub struct CameraFrame {
     /// The camera's own frame counter (V4L2 sequence), when known; a gap is a
     /// dropped frame.
     pub sequence: Option<u64>,
+    /// The frame as the camera encoded it (an MJPEG frame, with Huffman
+    /// tables), when it delivered one: the recorder stores these bytes
+    /// unchanged as `frames/<cam>/<i>.jpg`; `image` is their decoding.
+    pub jpeg: Option<Arc<[u8]>>,
+}
+
+impl CameraFrame {
+    /// A decoded frame without an encoded payload.
+    pub fn new(image: Arc<RgbImage>, frame: usize, timestamp_ns: u64, sequence: Option<u64>) -> Self {
+        Self {
+            image,
+            frame,
+            timestamp_ns,
+            sequence,
+            jpeg: None,
+        }
+    }
 }
 
 /// The frames of all cameras that belong to one instant (FORMATS.md 1:

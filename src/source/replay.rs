@@ -356,6 +356,7 @@ impl FrameSource for ReplaySource {
                     frame: m.frame,
                     timestamp_ns: m.timestamp_ns,
                     sequence: m.sequence,
+                    jpeg: None,
                 }))
             })
             .collect::<Vec<Result<_, SourceError>>>();

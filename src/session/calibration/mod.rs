@@ -8,7 +8,7 @@
 //! ([`write`]) lays the file out as aniposelib's `CameraGroup.dump` does and
 //! writes floats so that they read back bit-exact.
 
-pub(super) mod parse;
+pub(crate) mod parse;
 pub(super) mod write;
 
 use crate::geometry::Camera;

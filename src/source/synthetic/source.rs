@@ -67,6 +67,7 @@ impl FrameSource for SyntheticSource {
                     frame: index,
                     timestamp_ns,
                     sequence: Some(index as u64),
+                    jpeg: None,
                 })
             })
             .collect();
