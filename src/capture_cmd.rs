@@ -1,5 +1,6 @@
-//! `vocap capture`: the live service on a replayed session or the in-memory
-//! synthetic stage (V4L2 cameras later), with optional recording and the
+//! `vocap capture`: the live service on V4L2 cameras (`--config RIG.toml`,
+//! with the `v4l` feature), a replayed session or the in-memory synthetic
+//! stage, with optional recording and the
 //! HTTP status API; prints a summary table when it stops (SIGINT, `POST
 //! /session/stop`, `--duration`, `--frames`, or every stream ended).
 
@@ -16,7 +17,7 @@ use vocap::live::recorder::DiskFullAfter;
 use vocap::live::stream::{replay_streams, synthetic_streams};
 use vocap::live::{
     CameraStream, CaptureService, DiskSink, Fault, FaultyStream, LiveRig, Pacing, RecordSink,
-    Recorder, RecorderConfig, ServiceConfig,
+    Recorder, RecorderConfig, RigConfig, ServiceConfig,
 };
 use vocap::pipeline::offline::session_backgrounds;
 use vocap::segment::Background;
@@ -29,6 +30,14 @@ use vocap::source::synthetic::stage::{StageConfig, stage_cameras};
 
 #[derive(Args)]
 pub struct CaptureArgs {
+    /// Capture from the V4L2 cameras of this rig file (config/stage20.toml,
+    /// config/laptop.toml); needs a vocap built with `--features v4l`.
+    #[arg(long, value_name = "RIG.toml", conflicts_with_all = ["replay", "synthetic"])]
+    config: Option<PathBuf>,
+    /// With --config: print the parsed rig (cameras, formats, estimated USB
+    /// load) and exit, without opening any device.
+    #[arg(long, requires = "config")]
+    check: bool,
     /// Replay this recorded session as live cameras (one capture thread per
     /// camera, frames at their recorded timestamps).
     #[arg(long, value_name = "SESSION", conflicts_with = "synthetic")]
@@ -65,9 +74,15 @@ pub struct CaptureArgs {
     /// (crash-safe; `vocap inspect` / `vocap process` read it).
     #[arg(long, value_name = "DIR")]
     record: Option<PathBuf>,
-    /// Serve GET /status, GET /metrics, POST /session/start|stop here.
-    #[arg(long, value_name = "ADDR:PORT", default_value = DEFAULT_LISTEN)]
-    listen: SocketAddr,
+    /// Record frames that the camera did not encode as JPEG at this quality
+    /// (default 90 when given without a value) instead of PNG; a rig's
+    /// YUYV cameras always are (its `record.jpeg_quality`).
+    #[arg(long, value_name = "QUALITY", num_args = 0..=1, default_missing_value = "90", requires = "record")]
+    record_jpeg: Option<u8>,
+    /// Serve GET /status, GET /metrics, POST /session/start|stop here
+    /// (default 127.0.0.1:8750, or the rig file's `rig.listen`).
+    #[arg(long, value_name = "ADDR:PORT")]
+    listen: Option<SocketAddr>,
     /// Bearer token the control endpoints demand (required to listen on a
     /// non-loopback address).
     #[arg(long)]
@@ -258,9 +273,155 @@ fn prepare_replay(args: &CaptureArgs, dir: &Path) -> Result<Prepared> {
     })
 }
 
+/// `--config`: the rig's cameras, opened (feature `v4l`).
+#[cfg(feature = "v4l")]
+fn prepare_rig(rig: &RigConfig) -> Result<Prepared> {
+    use vocap::live::v4l::device::{V4lSettings, V4lStream, monotonic_now_ns};
+    use vocap::live::v4l::{placements, usb};
+    let placed: Vec<_> = placements(&rig.cameras, &rig.usb)
+        .into_iter()
+        .map(|(p, _)| p)
+        .collect();
+    let loads = usb::bus_loads(&placed, &rig.usb);
+    for w in loads.iter().filter_map(|l| l.warning()) {
+        tracing::warn!("{w}");
+        eprintln!("warning: {w}");
+    }
+    let origin = monotonic_now_ns();
+    let mut streams = Vec::new();
+    let mut failed = Vec::new();
+    for (cam, p) in rig.cameras.iter().zip(&placed) {
+        let bus = loads
+            .iter()
+            .find(|l| l.bus.is_some() && l.bus == p.bus)
+            .cloned();
+        let settings = V4lSettings {
+            camera: cam.clone(),
+            buffers: rig.rig.buffers,
+            timeout: Duration::from_millis(rig.rig.frame_timeout_ms),
+            clock_origin_ns: origin,
+            bus,
+        };
+        match V4lStream::open(settings) {
+            Ok(s) => streams.push(s),
+            Err(e) => failed.push(format!("camera {}: {e}", cam.name)),
+        }
+    }
+    if !failed.is_empty() {
+        bail!(
+            "{}: {} of {} cameras could not be opened:\n  {}",
+            rig.path.display(),
+            failed.len(),
+            rig.cameras.len(),
+            failed.join("\n  ")
+        );
+    }
+    // The background of each camera: the median of its first frames, the
+    // subject out of the volume (thesis 4.2).
+    let n = rig.rig.background_frames;
+    eprintln!("vocap capture: grabbing {n} background frames per camera; keep the volume empty");
+    let backgrounds: Vec<Result<Background>> = std::thread::scope(|scope| {
+        let handles: Vec<_> = streams
+            .iter_mut()
+            .map(|s| {
+                scope.spawn(move || -> Result<Background> {
+                    let mut images = Vec::with_capacity(n);
+                    let mut errors = 0;
+                    while images.len() < n {
+                        match s.next_frame() {
+                            Ok(Some(f)) => images.push(f.image),
+                            Ok(None) => bail!("camera {}: stream ended", s.name()),
+                            Err(e) if errors < 10 => {
+                                errors += 1;
+                                tracing::warn!("{e}");
+                            }
+                            Err(e) => bail!("{e}"),
+                        }
+                    }
+                    let refs: Vec<&image::RgbImage> = images.iter().map(|i| &**i).collect();
+                    Ok(Background::median(s.name().to_string(), &refs)?)
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| h.join().unwrap_or_else(|_| Err(anyhow::anyhow!("a background thread panicked"))))
+            .collect()
+    });
+    let backgrounds = backgrounds
+        .into_iter()
+        .collect::<Result<Vec<_>>>()
+        .context("grabbing the backgrounds")?;
+    let cameras = rig.calibration.cameras.clone();
+    let volume = match rig.volume {
+        Some(v) => v,
+        None => estimate_capture_volume(&cameras).ok_or_else(|| {
+            anyhow::anyhow!(
+                "{}: no [volume] and the cameras do not look at a common region; add [volume] min, max",
+                rig.path.display()
+            )
+        })?,
+    };
+    Ok(Prepared {
+        calibration: rig.calibration.clone(),
+        rig: LiveRig {
+            cameras,
+            streams: streams
+                .into_iter()
+                .map(|s| Box::new(s) as Box<dyn CameraStream>)
+                .collect(),
+            backgrounds,
+            volume,
+            fps: rig.rig.fps,
+            // Pace from now: frames arrive when captured, never ahead.
+            start_ns: monotonic_now_ns().saturating_sub(origin),
+        },
+        name: format!("capture-{}", rig.rig.name),
+        units: rig.rig.units.clone(),
+        pacing: Pacing::Speed(1.0),
+    })
+}
+
+/// `--config` in a vocap built without V4L2.
+#[cfg(not(feature = "v4l"))]
+fn prepare_rig(rig: &RigConfig) -> Result<Prepared> {
+    bail!(
+        "{}: this vocap was built without V4L2 camera support; rebuild it with `cargo build --release --features v4l` \
+         (`vocap capture --config {} --check` tests the config without cameras)",
+        rig.path.display(),
+        rig.path.display()
+    )
+}
+
 pub fn capture(args: CaptureArgs, quiet: bool) -> Result<()> {
+    let rig_config = match &args.config {
+        Some(path) => Some(RigConfig::load(path)?),
+        None => None,
+    };
+    if let Some(rig) = &rig_config
+        && args.check
+    {
+        let (report, warnings) = rig.check_report();
+        print!("{report}");
+        for w in &warnings {
+            eprintln!("warning: {w}");
+        }
+        println!(
+            "rig config OK{}",
+            if warnings.is_empty() {
+                String::new()
+            } else {
+                format!(" ({} USB warning(s))", warnings.len())
+            }
+        );
+        return Ok(());
+    }
+    let listen = args
+        .listen
+        .or(rig_config.as_ref().map(|r| r.rig.listen))
+        .unwrap_or_else(|| DEFAULT_LISTEN.parse().expect("the default address parses"));
     // Refuse a bad address before any work.
-    http::check_listen(args.listen, args.token.as_deref())?;
+    http::check_listen(listen, args.token.as_deref())?;
     if let Some(d) = args.duration
         && !(d > 0.0 && d.is_finite())
     {
@@ -280,11 +441,12 @@ pub fn capture(args: CaptureArgs, quiet: bool) -> Result<()> {
         .map(|s| parse_injection(s))
         .collect::<Result<_>>()?;
     let mut prepared = match (&args.replay, args.synthetic) {
+        _ if rig_config.is_some() => prepare_rig(rig_config.as_ref().expect("a rig"))?,
         (Some(dir), None) => {
             prepare_replay(&args, dir).with_context(|| format!("replaying {}", dir.display()))?
         }
         (None, Some(kind)) => prepare_synthetic(&args, kind)?,
-        _ => bail!("give --replay SESSION or --synthetic CREATURE"),
+        _ => bail!("give --config RIG.toml, --replay SESSION or --synthetic CREATURE"),
     };
     let mut disk_full = None;
     let rig = &mut prepared.rig;
@@ -330,6 +492,22 @@ pub fn capture(args: CaptureArgs, quiet: bool) -> Result<()> {
                     .collect(),
                 volume: Some(prepared.rig.volume),
             };
+            let recorder_config = match &rig_config {
+                Some(r) => RecorderConfig {
+                    threads: r.record.threads,
+                    queue: r.record.queue,
+                    jpeg_quality: Some(args.record_jpeg.unwrap_or(r.record.jpeg_quality)),
+                },
+                None => RecorderConfig {
+                    jpeg_quality: args.record_jpeg,
+                    ..RecorderConfig::default()
+                },
+            };
+            if let Some(q) = recorder_config.jpeg_quality
+                && !(1..=100).contains(&q)
+            {
+                bail!("--record-jpeg must be a JPEG quality 1 to 100 (got {q})");
+            }
             let disk = DiskSink::default();
             let sink: Arc<dyn RecordSink> = match disk_full {
                 Some(n) => Arc::new(DiskFullAfter::new(disk, n)),
@@ -342,7 +520,7 @@ pub fn capture(args: CaptureArgs, quiet: bool) -> Result<()> {
                     &prepared.calibration,
                     &prepared.rig.backgrounds,
                     sink,
-                    &RecorderConfig::default(),
+                    &recorder_config,
                 )
                 .with_context(|| format!("recording to {}", dir.display()))?,
             )
@@ -350,14 +528,22 @@ pub fn capture(args: CaptureArgs, quiet: bool) -> Result<()> {
         None => None,
     };
 
+    let mut stages = args.volume.options(false)?;
+    let mut skeleton_config = vocap::skeleton::SkeletonConfig::default();
+    if let Some(r) = &rig_config {
+        // The rig file's stage tables (the command line's volume flags are
+        // for replay and the synthetic stage).
+        stages.segment = r.segment.clone();
+        stages.carve = r.carve.clone();
+        stages.surface = r.surface;
+        skeleton_config = r.skeleton.clone();
+    }
     let config = ServiceConfig {
-        stages: args.volume.options(false)?,
+        stages,
         skeleton: if args.no_skeleton {
             None
         } else {
-            Some(vocap::skeleton::Skeletonizer::new(
-                vocap::skeleton::SkeletonConfig::default(),
-            )?)
+            Some(vocap::skeleton::Skeletonizer::new(skeleton_config)?)
         },
         pacing: prepared.pacing,
         ring_capacity: args.ring,
@@ -367,7 +553,7 @@ pub fn capture(args: CaptureArgs, quiet: bool) -> Result<()> {
     let cameras = prepared.rig.cameras.len();
     let service = CaptureService::start(prepared.rig, config, recorder)?;
     let handle = service.handle();
-    let server = match http::serve(args.listen, args.token.clone(), handle.clone()) {
+    let server = match http::serve(listen, args.token.clone(), handle.clone()) {
         Ok(s) => s,
         Err(e) => {
             let _ = service.stop();

@@ -437,6 +437,132 @@ impl RigConfig {
     }
 }
 
+impl RigConfig {
+    /// The rig as `vocap capture --config RIG --check` prints it (cameras,
+    /// formats, controls, the estimated load of each USB bus) and the USB
+    /// warnings, found without opening any device (sysfs only).
+    pub fn check_report(&self) -> (String, Vec<String>) {
+        use std::fmt::Write;
+        let r = &self.rig;
+        let mut out = String::new();
+        let _ = writeln!(
+            out,
+            "rig {:?} ({}): {} cameras at {} fps; calibration {} ({} cameras{})",
+            r.name,
+            self.path.display(),
+            self.cameras.len(),
+            r.fps,
+            self.calibration_path.display(),
+            self.calibration.cameras.len(),
+            self.calibration
+                .metadata
+                .error
+                .map(|e| format!(", RMS error {e:.2} px"))
+                .unwrap_or_default()
+        );
+        let _ = writeln!(
+            out,
+            "listen {}; {} V4L2 buffers per camera; reopen after {:.1} s without a frame; background from {} frames",
+            r.listen,
+            r.buffers,
+            r.frame_timeout_ms as f64 / 1e3,
+            r.background_frames
+        );
+        let _ = writeln!(
+            out,
+            "record: MJPEG frames as they arrive, YUYV frames as JPEG quality {} ({} writer threads)",
+            self.record.jpeg_quality, self.record.threads
+        );
+        let _ = writeln!(
+            out,
+            "stages: segment threshold {}, carve {}, tolerate {}, skeleton levels {}",
+            self.segment.threshold,
+            self.carve
+                .voxel
+                .map(|v| format!("voxel {v} {}", r.units))
+                .unwrap_or_else(|| format!("resolution {}", self.carve.resolution)),
+            self.carve.tolerate,
+            self.skeleton
+                .levels
+                .map_or("auto".to_string(), |l| l.to_string())
+        );
+        let dash = |v: Option<i64>| v.map_or("-".to_string(), |v| v.to_string());
+        let placed = super::v4l::placements(&self.cameras, &self.usb);
+        let width = self
+            .cameras
+            .iter()
+            .map(|c| c.device.display().to_string().len())
+            .max()
+            .unwrap_or(6)
+            .max(6);
+        let _ = writeln!(
+            out,
+            "\n{:<8} {:<width$} {:>9} {:>6} {:<6} {:>8} {:>6} {:>5} {:>7}  bus",
+            "camera", "device", "size", "fps", "format", "exposure", "wb", "gain", "Mbit/s"
+        );
+        for (c, (p, _)) in self.cameras.iter().zip(&placed) {
+            let _ = writeln!(
+                out,
+                "{:<8} {:<width$} {:>9} {:>6} {:<6} {:>8} {:>6} {:>5} {:>7.1}  {}{}",
+                c.name,
+                c.device.display(),
+                format!("{}x{}", c.width, c.height),
+                c.fps,
+                c.pixel_format.to_string(),
+                dash(c.exposure),
+                dash(c.white_balance),
+                dash(c.gain),
+                p.mbps,
+                p.bus.as_ref().map_or("-", |b| b.bus.as_str()),
+                if c.controls.is_empty() {
+                    String::new()
+                } else {
+                    format!("  (+{} controls)", c.controls.len())
+                }
+            );
+        }
+        let placements: Vec<_> = placed.iter().map(|(p, _)| p.clone()).collect();
+        let loads = super::v4l::usb::bus_loads(&placements, &self.usb);
+        let _ = writeln!(
+            out,
+            "\nUSB load (estimate: YUYV width x height x 2 B x fps, MJPEG that / {}; a bus reserves {:.0} % of its rate):",
+            self.usb.mjpeg_compression,
+            self.usb.usable_fraction * 100.0
+        );
+        let mut warnings = Vec::new();
+        for l in &loads {
+            match &l.bus {
+                Some(b) => {
+                    let _ = writeln!(
+                        out,
+                        "  {}{}: {} -- {:.1} of {:.0} Mbit/s{}",
+                        b.bus,
+                        b.controller
+                            .as_ref()
+                            .map(|c| format!(" (controller {c})"))
+                            .unwrap_or_default(),
+                        l.cameras.join(", "),
+                        l.mbps,
+                        l.capacity_mbps,
+                        if l.overloaded() { "  OVERLOADED" } else { "" }
+                    );
+                    warnings.extend(l.warning());
+                }
+                None => {
+                    let _ = writeln!(
+                        out,
+                        "  bus unknown (device not present or not USB): {} camera(s), {:.1} Mbit/s in all; spread them over controllers so that none carries more than {:.0} Mbit/s",
+                        l.cameras.len(),
+                        l.mbps,
+                        self.usb.default_speed_mbps * self.usb.usable_fraction
+                    );
+                }
+            }
+        }
+        (out, warnings)
+    }
+}
+
 /// Parse the TOML, naming the key of any unknown or bad value.
 fn parse(text: &str, path: &Path) -> Result<RigFile, RigError> {
     let de = toml::de::Deserializer::parse(text).map_err(|e| RigError::Syntax {

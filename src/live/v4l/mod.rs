@@ -65,14 +65,16 @@ pub fn frame_from_buffer(
 }
 
 /// Place every camera on its USB bus from sysfs (without opening it) and
-/// estimate its stream rate; a camera whose device is absent has no bus.
+/// estimate its stream rate; a camera whose device is absent is placed by
+/// its `/dev/v4l/by-path/` name, or has no bus.
 pub fn placements(cameras: &[RigCamera], model: &UsbModel) -> Vec<(CameraPlacement, Option<String>)> {
     cameras
         .iter()
         .map(|c| {
             let (bus, speed, note) = match usb::locate(&c.device) {
                 Ok((bus, speed)) => (Some(bus), speed, None),
-                Err(e) => (None, None, Some(e)),
+                // Not plugged in: a by-path name still tells the controller.
+                Err(e) => (usb::bus_of_by_path_name(&c.device), None, Some(e)),
             };
             (
                 CameraPlacement {

@@ -112,6 +112,22 @@ pub fn bus_of_sysfs_path(path: &Path) -> Option<UsbBus> {
     })
 }
 
+/// The controller of a udev `/dev/v4l/by-path/` name such as
+/// `pci-0000:00:14.0-usb-0:1.4:1.0-video-index0`, for planning a rig whose
+/// cameras are not plugged in: the bus is then named after the controller.
+pub fn bus_of_by_path_name(device: &Path) -> Option<UsbBus> {
+    let name = device.file_name()?.to_str()?;
+    let rest = name.strip_prefix("pci-")?;
+    let (controller, tail) = rest.split_once("-usb")?;
+    if controller.is_empty() || !tail.starts_with('-') && !tail.starts_with("v2-") {
+        return None;
+    }
+    Some(UsbBus {
+        bus: format!("pci-{controller}"),
+        controller: Some(controller.to_string()),
+    })
+}
+
 /// Where a V4L2 device is, from sysfs (without opening it): its bus and
 /// the signalling rate of its USB device (sysfs `speed`, Mbit/s).
 pub fn locate(device: &Path) -> Result<(UsbBus, Option<f64>), String> {
@@ -267,6 +283,15 @@ mod tests {
             bus_of_sysfs_path(Path::new("/sys/devices/platform/vivid.0/video4linux/video0")),
             None
         );
+    }
+
+    #[test]
+    fn a_by_path_name_gives_the_controller_without_the_device() {
+        let p = Path::new("/dev/v4l/by-path/pci-0000:03:00.0-usb-0:1.4:1.0-video-index0");
+        let b = bus_of_by_path_name(p).unwrap();
+        assert_eq!(b.controller.as_deref(), Some("0000:03:00.0"));
+        assert_eq!(bus_of_by_path_name(Path::new("/dev/video0")), None);
+        assert_eq!(bus_of_by_path_name(Path::new("/dev/v4l/by-path/platform-vivid.0-video-index0")), None);
     }
 
     #[test]
