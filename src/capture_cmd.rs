@@ -345,7 +345,10 @@ fn prepare_rig(rig: &RigConfig) -> Result<Prepared> {
             .collect();
         handles
             .into_iter()
-            .map(|h| h.join().unwrap_or_else(|_| Err(anyhow::anyhow!("a background thread panicked"))))
+            .map(|h| {
+                h.join()
+                    .unwrap_or_else(|_| Err(anyhow::anyhow!("a background thread panicked")))
+            })
             .collect()
     });
     let backgrounds = backgrounds

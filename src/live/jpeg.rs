@@ -299,7 +299,10 @@ pub static STANDARD_DHT: LazyLock<Vec<u8>> = LazyLock::new(|| {
     let mut seg = vec![0xFF, DHT];
     seg.extend_from_slice(&((body + 2) as u16).to_be_bytes());
     for (class_id, bits, values) in tables {
-        debug_assert_eq!(bits.iter().map(|&b| b as usize).sum::<usize>(), values.len());
+        debug_assert_eq!(
+            bits.iter().map(|&b| b as usize).sum::<usize>(),
+            values.len()
+        );
         seg.push(class_id);
         seg.extend_from_slice(bits);
         seg.extend_from_slice(values);
@@ -366,7 +369,10 @@ mod tests {
     fn a_frame_with_its_own_tables_is_left_unchanged() {
         let jpeg = encode_rgb(&picture(32, 16), 95).unwrap();
         assert!(has_huffman_tables(&jpeg).unwrap());
-        assert!(matches!(with_huffman_tables(&jpeg).unwrap(), Cow::Borrowed(_)));
+        assert!(matches!(
+            with_huffman_tables(&jpeg).unwrap(),
+            Cow::Borrowed(_)
+        ));
         assert_eq!(dimensions(&jpeg).unwrap(), (32, 16));
     }
 
@@ -434,7 +440,10 @@ mod tests {
         assert!(red[0] >= 250 && red[1] <= 5 && red[2] <= 5, "red {red:?}");
         // A padded stride is skipped; a short buffer is an error.
         let padded = [row.as_slice(), &[0; 4], &row].concat();
-        assert_eq!(yuyv_to_rgb(&padded, 4, 2, 12).unwrap().get_pixel(1, 1).0, [255; 3]);
+        assert_eq!(
+            yuyv_to_rgb(&padded, 4, 2, 12).unwrap().get_pixel(1, 1).0,
+            [255; 3]
+        );
         assert!(matches!(
             yuyv_to_rgb(&row[..6], 4, 1, 8),
             Err(JpegError::RawSize { needed: 8, .. })

@@ -28,7 +28,7 @@ pub mod stream;
 pub mod v4l;
 
 pub use recorder::{DiskSink, RecordError, RecordSink, RecordStatus, Recorder, RecorderConfig};
-pub use service::{CaptureService, LiveRig, ServiceConfig, ServiceError, StatusHandle};
 pub use rig::{RigConfig, RigError};
+pub use service::{CaptureService, LiveRig, ServiceConfig, ServiceError, StatusHandle};
 pub use stats::LiveStatus;
 pub use stream::{CameraStream, Fault, FaultyStream, Pacing};

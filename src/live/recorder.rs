@@ -486,7 +486,12 @@ mod tests {
     }
 
     fn frame(camera: usize, i: usize) -> CameraFrame {
-        CameraFrame::new(Arc::new(image(camera, i)), i, i as u64 * 33_000_000, Some(i as u64))
+        CameraFrame::new(
+            Arc::new(image(camera, i)),
+            i,
+            i as u64 * 33_000_000,
+            Some(i as u64),
+        )
     }
 
     #[test]

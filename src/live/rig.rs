@@ -79,7 +79,7 @@ pub enum RigError {
         /// The rig file.
         path: PathBuf,
         /// Why the calibration could not be loaded (names its file).
-        source: CalibrationError,
+        source: Box<CalibrationError>,
     },
 }
 
@@ -298,13 +298,19 @@ impl RigConfig {
         if !(r.fps.is_finite() && r.fps > 0.0 && r.fps <= 1000.0) {
             return Err(key_err(
                 "rig.fps".into(),
-                format!("must be a frame rate above 0 and up to 1000, found {}", r.fps),
+                format!(
+                    "must be a frame rate above 0 and up to 1000, found {}",
+                    r.fps
+                ),
             ));
         }
         if !(2..=32).contains(&r.buffers) {
             return Err(key_err(
                 "rig.buffers".into(),
-                format!("must be 2 to 32 V4L2 buffers (6 to 8 advised), found {}", r.buffers),
+                format!(
+                    "must be 2 to 32 V4L2 buffers (6 to 8 advised), found {}",
+                    r.buffers
+                ),
             ));
         }
         if r.frame_timeout_ms < 100 {
@@ -339,10 +345,7 @@ impl RigConfig {
         if file.cameras.len() < 2 {
             return Err(key_err(
                 "cameras".into(),
-                format!(
-                    "{} camera(s): carving needs at least 2",
-                    file.cameras.len()
-                ),
+                format!("{} camera(s): carving needs at least 2", file.cameras.len()),
             ));
         }
         for (key, given) in [
@@ -371,24 +374,17 @@ impl RigConfig {
             if !devices.insert(camera.device.clone()) {
                 return Err(key_err(
                     format!("cameras[{i}].device"),
-                    format!(
-                        "device {} is given to two cameras",
-                        camera.device.display()
-                    ),
+                    format!("device {} is given to two cameras", camera.device.display()),
                 ));
             }
             cameras.push(camera);
         }
-        let calibration_path = path
-            .parent()
-            .unwrap_or(Path::new("."))
-            .join(&r.calibration);
-        let loaded = Calibration::load(&calibration_path).map_err(|source| {
-            RigError::Calibration {
+        let calibration_path = path.parent().unwrap_or(Path::new(".")).join(&r.calibration);
+        let loaded =
+            Calibration::load(&calibration_path).map_err(|source| RigError::Calibration {
                 path: path.to_path_buf(),
-                source,
-            }
-        })?;
+                source: Box::new(source),
+            })?;
         let mut ordered = Vec::with_capacity(cameras.len());
         for (i, cam) in cameras.iter().enumerate() {
             let Some(calibrated) = loaded.camera(&cam.name) else {
@@ -644,10 +640,7 @@ fn resolve(
         ));
     }
     if pixel_format == PixelFormat::Yuyv && width % 2 == 1 {
-        return Err((
-            "width".into(),
-            format!("{width}: YUYV needs an even width"),
-        ));
+        return Err(("width".into(), format!("{width}: YUYV needs an even width")));
     }
     let fps = s.fps.or(defaults.fps).unwrap_or(rig_fps);
     if !(fps.is_finite() && fps > 0.0 && fps <= 1000.0) {
@@ -748,7 +741,10 @@ exposure = 100
     fn bad_values_name_their_key() {
         let e = load(&BASE.replace("\"YUYV\"", "\"RGB3\"")).unwrap_err();
         let msg = e.to_string();
-        assert!(msg.contains("cameras[1].pixel_format") && msg.contains("RGB3"), "{msg}");
+        assert!(
+            msg.contains("cameras[1].pixel_format") && msg.contains("RGB3"),
+            "{msg}"
+        );
         let e = load(&BASE.replace("fps = 30.0", "fps = -1.0")).unwrap_err();
         assert_eq!(key_of(e), "rig.fps");
         let e = load(&BASE.replace("name = \"cam01\"", "name = \"cam00\"")).unwrap_err();
@@ -757,7 +753,10 @@ exposure = 100
         assert_eq!(key_of(e), "cameras[1].device");
         let e = load(&BASE.replace("height = 6", "height = 7")).unwrap_err();
         let msg = e.to_string();
-        assert!(msg.contains("cameras[0].width") && msg.contains("calibrated at 8x6"), "{msg}");
+        assert!(
+            msg.contains("cameras[0].width") && msg.contains("calibrated at 8x6"),
+            "{msg}"
+        );
         let e = load(&BASE.replace("name = \"cam01\"", "name = \"cam09\"")).unwrap_err();
         assert!(e.to_string().contains("not in the calibration"), "{e}");
         let e = load(&BASE.replace("calibration = \"cal.toml\"", "")).unwrap_err();
@@ -768,6 +767,9 @@ exposure = 100
     fn a_missing_calibration_file_is_named() {
         let e = load(&BASE.replace("cal.toml", "nope.toml")).unwrap_err();
         let msg = e.to_string();
-        assert!(msg.contains("rig.calibration") && msg.contains("nope.toml"), "{msg}");
+        assert!(
+            msg.contains("rig.calibration") && msg.contains("nope.toml"),
+            "{msg}"
+        );
     }
 }

@@ -33,7 +33,12 @@ pub struct CameraFrame {
 
 impl CameraFrame {
     /// A decoded frame without an encoded payload.
-    pub fn new(image: Arc<RgbImage>, frame: usize, timestamp_ns: u64, sequence: Option<u64>) -> Self {
+    pub fn new(
+        image: Arc<RgbImage>,
+        frame: usize,
+        timestamp_ns: u64,
+        sequence: Option<u64>,
+    ) -> Self {
         Self {
             image,
             frame,

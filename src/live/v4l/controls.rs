@@ -82,7 +82,12 @@ pub fn plan(camera: &RigCamera) -> Vec<ControlSetting> {
         })
     };
     if let Some(e) = camera.exposure {
-        push(CID_EXPOSURE_AUTO, EXPOSURE_MANUAL, "exposure (auto off)", true);
+        push(
+            CID_EXPOSURE_AUTO,
+            EXPOSURE_MANUAL,
+            "exposure (auto off)",
+            true,
+        );
         push(CID_EXPOSURE_ABSOLUTE, e, "exposure", false);
     }
     if let Some(w) = camera.white_balance {
@@ -149,10 +154,22 @@ mod tests {
 
     #[test]
     fn driver_names_match_as_v4l2_ctl_prints_them() {
-        assert_eq!(normalize_name("Exposure Time, Absolute"), "exposure_time_absolute");
-        assert_eq!(normalize_name("White Balance, Automatic"), "white_balance_automatic");
-        assert_eq!(parse_ref("0x009a0902"), ControlRef::Id(CID_EXPOSURE_ABSOLUTE));
-        assert_eq!(parse_ref("power_line_frequency"), ControlRef::Name("power_line_frequency".into()));
+        assert_eq!(
+            normalize_name("Exposure Time, Absolute"),
+            "exposure_time_absolute"
+        );
+        assert_eq!(
+            normalize_name("White Balance, Automatic"),
+            "white_balance_automatic"
+        );
+        assert_eq!(
+            parse_ref("0x009a0902"),
+            ControlRef::Id(CID_EXPOSURE_ABSOLUTE)
+        );
+        assert_eq!(
+            parse_ref("power_line_frequency"),
+            ControlRef::Name("power_line_frequency".into())
+        );
     }
 
     #[test]
@@ -174,10 +191,14 @@ mod tests {
             (0x0098_0918, "Power Line Frequency".to_string()),
         ];
         let p = plan(&camera());
-        let resolved: Vec<Option<u32>> = p.iter().map(|s| resolve(&s.control, &available)).collect();
+        let resolved: Vec<Option<u32>> =
+            p.iter().map(|s| resolve(&s.control, &available)).collect();
         assert_eq!(resolved[1], Some(CID_EXPOSURE_ABSOLUTE));
         assert_eq!(resolved[3], None, "no gain control");
-        let by_name = p.iter().position(|s| s.label == "Power Line Frequency").unwrap();
+        let by_name = p
+            .iter()
+            .position(|s| s.label == "Power Line Frequency")
+            .unwrap();
         assert_eq!(resolved[by_name], Some(0x0098_0918));
         let w = missing_warning("cam03", &p[3]);
         assert!(w.contains("cam03") && w.contains("`gain`"), "{w}");

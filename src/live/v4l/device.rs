@@ -204,14 +204,24 @@ impl CameraStream for V4lStream {
                 }
             }
             Err(e) => {
-                let why = describe_read_error(&e, self.settings.timeout, self.settings.bus.as_ref(), self.camera_name());
+                let why = describe_read_error(
+                    &e,
+                    self.settings.timeout,
+                    self.settings.bus.as_ref(),
+                    self.camera_name(),
+                );
                 Err(self.went_away(&why))
             }
         }
     }
 }
 
-fn describe_read_error(e: &io::Error, timeout: Duration, bus: Option<&BusLoad>, name: &str) -> String {
+fn describe_read_error(
+    e: &io::Error,
+    timeout: Duration,
+    bus: Option<&BusLoad>,
+    name: &str,
+) -> String {
     match e.raw_os_error() {
         Some(ENOSPC) => enospc_message(name, bus),
         Some(ENODEV) => "the device is gone (ENODEV: unplugged?)".into(),

@@ -134,7 +134,10 @@ const FPS_TOLERANCE: f64 = 0.01;
 /// the requested rate (the exact rate when the modes give no list). `Err`
 /// says what the camera offers instead.
 pub fn negotiate(request: &Request, modes: &[Mode]) -> Result<Interval, String> {
-    let same_format: Vec<&Mode> = modes.iter().filter(|m| m.format == request.format).collect();
+    let same_format: Vec<&Mode> = modes
+        .iter()
+        .filter(|m| m.format == request.format)
+        .collect();
     if same_format.is_empty() {
         let offered: Vec<String> = dedup(modes.iter().map(|m| m.format.to_string()));
         return Err(format!(
@@ -151,7 +154,11 @@ pub fn negotiate(request: &Request, modes: &[Mode]) -> Result<Interval, String> 
         .iter()
         .find(|m| (m.width, m.height) == (request.width, request.height))
     else {
-        let sizes = dedup(same_format.iter().map(|m| format!("{}x{}", m.width, m.height)));
+        let sizes = dedup(
+            same_format
+                .iter()
+                .map(|m| format!("{}x{}", m.width, m.height)),
+        );
         return Err(format!(
             "{} {}x{} is not offered (its {} sizes: {})",
             request.format,
@@ -169,7 +176,12 @@ pub fn negotiate(request: &Request, modes: &[Mode]) -> Result<Interval, String> 
         return Ok(Interval::of_fps(request.fps));
     };
     if ((best.fps() - request.fps) / request.fps).abs() > FPS_TOLERANCE {
-        let rates = dedup(mode.intervals.iter().map(|i| format!("{:.4}", i.fps()).trim_end_matches('0').trim_end_matches('.').to_string()));
+        let rates = dedup(mode.intervals.iter().map(|i| {
+            format!("{:.4}", i.fps())
+                .trim_end_matches('0')
+                .trim_end_matches('.')
+                .to_string()
+        }));
         return Err(format!(
             "{request} is not offered (at {}x{} {}: {} fps)",
             request.width,
@@ -270,7 +282,10 @@ mod tests {
         assert!(e.contains("1280x720") && e.contains("640x480"), "{e}");
         let e = negotiate(&req(PixelFormat::Mjpeg, 1280, 720, 60.0), &modes()).unwrap_err();
         assert!(e.contains("60 fps") && e.contains(": 30 fps"), "{e}");
-        let only_yuyv: Vec<Mode> = modes().into_iter().filter(|m| m.format == PixelFormat::Yuyv).collect();
+        let only_yuyv: Vec<Mode> = modes()
+            .into_iter()
+            .filter(|m| m.format == PixelFormat::Yuyv)
+            .collect();
         let e = negotiate(&req(PixelFormat::Mjpeg, 640, 480, 30.0), &only_yuyv).unwrap_err();
         assert!(e.contains("offers YUYV"), "{e}");
     }
@@ -281,7 +296,14 @@ mod tests {
         let ntsc = Interval::of_fps(29.97);
         assert_eq!((ntsc.numerator, ntsc.denominator), (1001, 30000));
         assert!((ntsc.fps() - 29.97).abs() < 1e-3);
-        assert_eq!(Interval { numerator: 0, denominator: 1 }.fps(), 0.0);
+        assert_eq!(
+            Interval {
+                numerator: 0,
+                denominator: 1
+            }
+            .fps(),
+            0.0
+        );
     }
 
     #[test]

@@ -67,7 +67,10 @@ pub fn frame_from_buffer(
 /// Place every camera on its USB bus from sysfs (without opening it) and
 /// estimate its stream rate; a camera whose device is absent is placed by
 /// its `/dev/v4l/by-path/` name, or has no bus.
-pub fn placements(cameras: &[RigCamera], model: &UsbModel) -> Vec<(CameraPlacement, Option<String>)> {
+pub fn placements(
+    cameras: &[RigCamera],
+    model: &UsbModel,
+) -> Vec<(CameraPlacement, Option<String>)> {
     cameras
         .iter()
         .map(|c| {
@@ -96,7 +99,8 @@ mod tests {
 
     #[test]
     fn an_mjpeg_buffer_without_tables_becomes_a_recordable_decoded_frame() {
-        let picture = RgbImage::from_fn(32, 24, |x, y| image::Rgb([x as u8 * 8, y as u8 * 10, 128]));
+        let picture =
+            RgbImage::from_fn(32, 24, |x, y| image::Rgb([x as u8 * 8, y as u8 * 10, 128]));
         let encoded = jpeg::encode_rgb(&picture, 90).unwrap();
         // Drop the encoder's DHT segments, as a UVC camera sends frames.
         let stripped = strip_dht_segments(&encoded);

@@ -70,9 +70,7 @@ mod tests {
 
     /// Gaps as the capture thread counts them.
     fn gaps(seqs: &[u64]) -> u64 {
-        seqs.windows(2)
-            .map(|w| w[1].saturating_sub(w[0] + 1))
-            .sum()
+        seqs.windows(2).map(|w| w[1].saturating_sub(w[0] + 1)).sum()
     }
 
     #[test]

@@ -51,13 +51,19 @@ impl UsbModel {
         if !(self.mjpeg_compression.is_finite() && self.mjpeg_compression >= 1.0) {
             return Err((
                 "mjpeg_compression".into(),
-                format!("must be a ratio of at least 1, found {}", self.mjpeg_compression),
+                format!(
+                    "must be a ratio of at least 1, found {}",
+                    self.mjpeg_compression
+                ),
             ));
         }
         if !(self.usable_fraction > 0.0 && self.usable_fraction <= 1.0) {
             return Err((
                 "usable_fraction".into(),
-                format!("must be above 0 and at most 1, found {}", self.usable_fraction),
+                format!(
+                    "must be above 0 and at most 1, found {}",
+                    self.usable_fraction
+                ),
             ));
         }
         if !(self.default_speed_mbps.is_finite() && self.default_speed_mbps > 0.0) {
@@ -131,17 +137,22 @@ pub fn bus_of_by_path_name(device: &Path) -> Option<UsbBus> {
 /// Where a V4L2 device is, from sysfs (without opening it): its bus and
 /// the signalling rate of its USB device (sysfs `speed`, Mbit/s).
 pub fn locate(device: &Path) -> Result<(UsbBus, Option<f64>), String> {
-    let dev = std::fs::canonicalize(device)
-        .map_err(|e| format!("{}: {e}", device.display()))?;
+    let dev = std::fs::canonicalize(device).map_err(|e| format!("{}: {e}", device.display()))?;
     let node = dev
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .ok_or_else(|| format!("{}: not a device node", dev.display()))?;
-    let sys = PathBuf::from("/sys/class/video4linux").join(&node).join("device");
-    let resolved =
-        std::fs::canonicalize(&sys).map_err(|e| format!("{}: {e}", sys.display()))?;
-    let bus = bus_of_sysfs_path(&resolved)
-        .ok_or_else(|| format!("{} ({}) is not a USB device", device.display(), resolved.display()))?;
+    let sys = PathBuf::from("/sys/class/video4linux")
+        .join(&node)
+        .join("device");
+    let resolved = std::fs::canonicalize(&sys).map_err(|e| format!("{}: {e}", sys.display()))?;
+    let bus = bus_of_sysfs_path(&resolved).ok_or_else(|| {
+        format!(
+            "{} ({}) is not a USB device",
+            device.display(),
+            resolved.display()
+        )
+    })?;
     // The interface's parent is the USB device, which knows its speed.
     let speed = resolved
         .ancestors()
@@ -249,7 +260,9 @@ pub fn enospc_message(camera: &str, load: Option<&BusLoad>) -> String {
             l.capacity_mbps
         ));
     }
-    m.push_str("; move cameras to another USB controller, use MJPEG, or lower resolution or frame rate");
+    m.push_str(
+        "; move cameras to another USB controller, use MJPEG, or lower resolution or frame rate",
+    );
     m
 }
 
@@ -280,7 +293,9 @@ mod tests {
         let hubbed = Path::new("/sys/devices/pci0000:00/0000:00:1d.0/usb3/3-1/3-1.4/3-1.4:1.0");
         assert_eq!(bus_of_sysfs_path(hubbed).unwrap().bus, "usb3");
         assert_eq!(
-            bus_of_sysfs_path(Path::new("/sys/devices/platform/vivid.0/video4linux/video0")),
+            bus_of_sysfs_path(Path::new(
+                "/sys/devices/platform/vivid.0/video4linux/video0"
+            )),
             None
         );
     }
@@ -291,7 +306,10 @@ mod tests {
         let b = bus_of_by_path_name(p).unwrap();
         assert_eq!(b.controller.as_deref(), Some("0000:03:00.0"));
         assert_eq!(bus_of_by_path_name(Path::new("/dev/video0")), None);
-        assert_eq!(bus_of_by_path_name(Path::new("/dev/v4l/by-path/platform-vivid.0-video-index0")), None);
+        assert_eq!(
+            bus_of_by_path_name(Path::new("/dev/v4l/by-path/platform-vivid.0-video-index0")),
+            None
+        );
     }
 
     #[test]
@@ -319,9 +337,15 @@ mod tests {
         assert_eq!(loads[0].cameras, ["cam00", "cam01", "cam02"]);
         assert!((loads[0].capacity_mbps - 384.0).abs() < 1e-9);
         let w = loads[0].warning().expect("442 > 384 Mbit/s");
-        assert!(w.contains("usb1") && w.contains("cam00, cam01, cam02") && w.contains("ENOSPC"), "{w}");
+        assert!(
+            w.contains("usb1") && w.contains("cam00, cam01, cam02") && w.contains("ENOSPC"),
+            "{w}"
+        );
         assert!(loads[1].warning().is_none(), "one camera fits");
-        assert!(loads[2].bus.is_none() && loads[2].warning().is_none(), "unknown bus last, unchecked");
+        assert!(
+            loads[2].bus.is_none() && loads[2].warning().is_none(),
+            "unknown bus last, unchecked"
+        );
     }
 
     #[test]
@@ -329,16 +353,26 @@ mod tests {
         let m = UsbModel::default();
         let r = m.camera_mbps(PixelFormat::Mjpeg, 640, 480, 30.0);
         let spread: Vec<_> = (0..20)
-            .map(|i| cam(&format!("cam{i:02}"), Some(["usb1", "usb2", "usb3", "usb4"][i % 4]), r))
+            .map(|i| {
+                cam(
+                    &format!("cam{i:02}"),
+                    Some(["usb1", "usb2", "usb3", "usb4"][i % 4]),
+                    r,
+                )
+            })
             .collect();
         assert!(bus_loads(&spread, &m).iter().all(|l| !l.overloaded()));
-        let one: Vec<_> = (0..20).map(|i| cam(&format!("cam{i:02}"), Some("usb1"), r)).collect();
+        let one: Vec<_> = (0..20)
+            .map(|i| cam(&format!("cam{i:02}"), Some("usb1"), r))
+            .collect();
         assert!(bus_loads(&one, &m)[0].overloaded());
     }
 
     #[test]
     fn the_enospc_message_says_so_in_those_words() {
         let m = enospc_message("cam07", None);
-        assert!(m.contains("cam07") && m.contains("ENOSPC") && m.contains("No space left on device"));
+        assert!(
+            m.contains("cam07") && m.contains("ENOSPC") && m.contains("No space left on device")
+        );
     }
 }
