@@ -42,12 +42,11 @@ pub(crate) fn inscribed_centre(
         }
         (best.0.sqrt(), best.1)
     };
-    let all: Vec<(Point3, Vector3)> = vertices
+    let r0 = vertices
         .iter()
-        .copied()
-        .zip(normals.iter().copied())
-        .collect();
-    let (r0, _) = nearest(&start, &all);
+        .map(|v| (v - start).norm_squared())
+        .fold(f64::INFINITY, f64::min)
+        .sqrt();
     if !r0.is_finite() || r0 <= 0.0 {
         return (start, r0.max(0.0));
     }
@@ -55,9 +54,11 @@ pub(crate) fn inscribed_centre(
     // vertices within r0 + 2 travel can be nearest to a point of the search.
     let travel = travel.max(r0);
     let reach = (r0 + 2.0 * travel + 2.0 * softness).powi(2);
-    let local: Vec<(Point3, Vector3)> = all
-        .into_iter()
-        .filter(|(v, _)| (v - start).norm_squared() <= reach)
+    let local: Vec<(Point3, Vector3)> = vertices
+        .iter()
+        .zip(normals)
+        .filter(|(v, _)| (*v - start).norm_squared() <= reach)
+        .map(|(v, n)| (*v, *n))
         .collect();
     let tau = softness.max(1e-12);
     let mut p = start;

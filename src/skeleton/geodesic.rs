@@ -1,35 +1,78 @@
 //! Geodesic distance on the mesh graph (issue 4 item 2): single-source
-//! Dijkstra over the CSR adjacency with a binary heap, its buffers kept
-//! between calls so a worker runs many sources without reallocating.
-//! Distances are shortest edge paths (session units), which overestimate
-//! the true surface geodesic by a few percent on a marching-cubes mesh; the
-//! level sets built on them are what the thesis used.
+//! Dijkstra over the CSR adjacency with a radix heap (a monotone priority
+//! queue keyed by the bits of the non-negative `f64` distance, whose
+//! integer order is their numeric order: exact, and a few times faster
+//! than a binary heap on meshes), its buffers kept between calls so a
+//! worker runs many sources without reallocating. Distances are shortest
+//! edge paths (session units), which overestimate the true surface
+//! geodesic by a few percent on a marching-cubes mesh; the level sets built
+//! on them are what the thesis used.
 
 use super::graph::MeshGraph;
-use std::cmp::Ordering;
-use std::collections::BinaryHeap;
 
-/// A heap entry: tentative distance (bits of a non-negative `f64`, whose
-/// order as integers is their numeric order) and vertex; the smallest
-/// distance, then the smallest vertex index, pops first.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-struct Entry {
-    bits: u64,
-    vertex: u32,
+/// A radix heap over `u64` keys (Ahuja et al. 1990): bucket `b > 0` holds
+/// the entries whose key first differs from the last popped key at bit
+/// `b - 1`; bucket 0 holds the entries equal to it. Keys pushed must not be
+/// below the last popped key (Dijkstra's distances never are).
+#[derive(Debug)]
+struct RadixHeap {
+    last: u64,
+    len: usize,
+    buckets: Vec<Vec<(u64, u32)>>,
 }
 
-impl Ord for Entry {
-    fn cmp(&self, other: &Self) -> Ordering {
-        other
-            .bits
-            .cmp(&self.bits)
-            .then_with(|| other.vertex.cmp(&self.vertex))
+impl Default for RadixHeap {
+    fn default() -> Self {
+        Self {
+            last: 0,
+            len: 0,
+            buckets: (0..65).map(|_| Vec::new()).collect(),
+        }
     }
 }
 
-impl PartialOrd for Entry {
-    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
-        Some(self.cmp(other))
+impl RadixHeap {
+    #[inline]
+    fn bucket(&self, key: u64) -> usize {
+        (64 - (key ^ self.last).leading_zeros()) as usize
+    }
+
+    fn clear(&mut self) {
+        self.last = 0;
+        self.len = 0;
+        for b in &mut self.buckets {
+            b.clear();
+        }
+    }
+
+    #[inline]
+    fn push(&mut self, key: u64, vertex: u32) {
+        debug_assert!(key >= self.last);
+        let b = self.bucket(key);
+        self.buckets[b].push((key, vertex));
+        self.len += 1;
+    }
+
+    /// The entry of smallest key (among equal keys, any; deterministic).
+    #[inline]
+    fn pop(&mut self) -> Option<(u64, u32)> {
+        if self.len == 0 {
+            return None;
+        }
+        if self.buckets[0].is_empty() {
+            let i = (1..65).find(|&i| !self.buckets[i].is_empty())?;
+            let mut moved = std::mem::take(&mut self.buckets[i]);
+            self.last = moved.iter().map(|e| e.0).min().unwrap_or(self.last);
+            for &(key, vertex) in &moved {
+                let b = self.bucket(key);
+                self.buckets[b].push((key, vertex));
+            }
+            moved.clear();
+            // Keep the emptied bucket's allocation.
+            self.buckets[i] = moved;
+        }
+        self.len -= 1;
+        self.buckets[0].pop()
     }
 }
 
@@ -41,7 +84,7 @@ pub(crate) struct Dijkstra {
     pub dist: Vec<f64>,
     /// The vertices settled by the last run, in order of distance.
     pub order: Vec<u32>,
-    heap: BinaryHeap<Entry>,
+    heap: RadixHeap,
 }
 
 impl Dijkstra {
@@ -61,9 +104,9 @@ impl Dijkstra {
         self.heap.clear();
         for &s in sources {
             self.dist[s as usize] = 0.0;
-            self.heap.push(Entry { bits: 0, vertex: s });
+            self.heap.push(0, s);
         }
-        while let Some(Entry { bits, vertex }) = self.heap.pop() {
+        while let Some((bits, vertex)) = self.heap.pop() {
             let d = f64::from_bits(bits);
             if d > self.dist[vertex as usize] {
                 continue;
@@ -77,10 +120,7 @@ impl Dijkstra {
                 let nd = d + graph.weight[k];
                 if nd < self.dist[u] {
                     self.dist[u] = nd;
-                    self.heap.push(Entry {
-                        bits: nd.to_bits(),
-                        vertex: u as u32,
-                    });
+                    self.heap.push(nd.to_bits(), u as u32);
                 }
             }
         }

@@ -8,6 +8,7 @@
 
 use super::{SkeletonError, SkeletonFlag};
 use crate::geometry::{Mesh, Point3};
+use rayon::prelude::*;
 
 /// Fewest triangles of a closed surface (a tetrahedron); meshes with fewer
 /// usable triangles are refused.
@@ -128,8 +129,12 @@ impl MeshGraph {
             flags.push(SkeletonFlag::Components);
             let largest = components.largest().unwrap_or(0);
             cleaned.retain_triangles(|t| components.triangle_labels[t] == largest)
-        } else {
+        } else if flags.contains(&SkeletonFlag::IsolatedVertices) {
             cleaned.retain_triangles(|_| true)
+        } else {
+            // One component using every vertex (the usual marching-cubes
+            // mesh): nothing to compact.
+            cleaned
         };
         if kept.triangles.len() < MIN_TRIANGLES {
             return Err(SkeletonError::TooSmall {
@@ -212,13 +217,21 @@ impl MeshGraph {
             }
             offsets.push(adj.len() as u32);
         }
-        let mut weight = Vec::with_capacity(adj.len());
+        let points = &pos;
+        let weight: Vec<f64> = (0..n)
+            .into_par_iter()
+            .flat_map_iter(|v| {
+                let p = points[v];
+                adj[offsets[v] as usize..offsets[v + 1] as usize]
+                    .iter()
+                    .map(move |&u| (p - points[u as usize]).norm())
+            })
+            .collect();
         let mut edges = Vec::with_capacity(adj.len() / 2);
         let mut total = 0.0;
         for v in 0..n {
-            for &u in &adj[offsets[v] as usize..offsets[v + 1] as usize] {
-                let w = (pos[v] - pos[u as usize]).norm();
-                weight.push(w);
+            let range = offsets[v] as usize..offsets[v + 1] as usize;
+            for (&u, &w) in adj[range.clone()].iter().zip(&weight[range]) {
                 if (v as u32) < u {
                     edges.push([v as u32, u]);
                     total += w;
@@ -243,7 +256,7 @@ impl MeshGraph {
             first_edge[lo as usize] + rank as u32
         };
         let tri_edges = triangles
-            .iter()
+            .par_iter()
             .map(|t| {
                 [
                     edge_id(t[0], t[1]),

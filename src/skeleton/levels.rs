@@ -242,16 +242,24 @@ pub(crate) fn tip_skeleton(
         let (lo, hi) = ends(e);
         let j = bin[lo as usize] + 1 + (p - pbase[e]);
         let r = ring_of_point[p as usize] as usize;
-        below[r].push(if j == bin[lo as usize] + 1 {
+        let under = if j == bin[lo as usize] + 1 {
             Side::Band(bands.find(lo))
         } else {
             Side::Ring(ring_of_point[p as usize - 1])
-        });
-        above[r].push(if j == bin[hi as usize] {
+        };
+        let over = if j == bin[hi as usize] {
             Side::Band(bands.find(hi))
         } else {
             Side::Ring(ring_of_point[p as usize + 1])
-        });
+        };
+        // Neighbouring points mostly share their sides: skip repeats of
+        // the last one (sorted and deduplicated below).
+        if below[r].last() != Some(&under) {
+            below[r].push(under);
+        }
+        if above[r].last() != Some(&over) {
+            above[r].push(over);
+        }
     }
     for r in 0..nrings {
         below[r].sort_unstable();
@@ -285,11 +293,24 @@ pub(crate) fn tip_skeleton(
         }
     }
 
-    // Band membership after merging: lower rings (rings whose upper side is
-    // the band) and upper rings.
-    let band_root: Vec<u32> = (0..n as u32).map(|v| bands.find(v)).collect();
-    let mut lower: Vec<Vec<u32>> = vec![Vec::new(); n];
-    let mut upper: Vec<Vec<u32>> = vec![Vec::new(); n];
+    // Band membership after merging: dense band ids (in order of first
+    // vertex), lower rings (rings whose upper side is the band) and upper
+    // rings.
+    let mut dense_of_root = vec![u32::MAX; n];
+    let mut band_rep: Vec<u32> = Vec::new();
+    let band: Vec<u32> = (0..n as u32)
+        .map(|v| {
+            let root = bands.find(v) as usize;
+            if dense_of_root[root] == u32::MAX {
+                dense_of_root[root] = band_rep.len() as u32;
+                band_rep.push(root as u32);
+            }
+            dense_of_root[root]
+        })
+        .collect();
+    let nbands = band_rep.len();
+    let mut lower: Vec<Vec<u32>> = vec![Vec::new(); nbands];
+    let mut upper: Vec<Vec<u32>> = vec![Vec::new(); nbands];
     let mut ring_links: Vec<[u32; 2]> = Vec::new();
     for r in 0..nrings {
         if !kept[r] {
@@ -297,13 +318,13 @@ pub(crate) fn tip_skeleton(
         }
         for s in &above[r] {
             match *s {
-                Side::Band(b) => lower[bands.find(b) as usize].push(r as u32),
+                Side::Band(b) => lower[band[b as usize] as usize].push(r as u32),
                 Side::Ring(q) => ring_links.push([r as u32, q]),
             }
         }
         for s in &below[r] {
             if let Side::Band(b) = *s {
-                upper[bands.find(b) as usize].push(r as u32);
+                upper[band[b as usize] as usize].push(r as u32);
             }
         }
     }
@@ -314,7 +335,7 @@ pub(crate) fn tip_skeleton(
 
     // Nodes: the tip, kept rings, then bands that need one.
     let tip_vertex = tips[own];
-    let tip_band = band_root[tip_vertex as usize];
+    let tip_band = band[tip_vertex as usize] as usize;
     let (tip_pos, tip_info, tip_level) =
         cap_centre_full(graph, d, order, tip_vertex, params.cap_factor);
     let mut nodes = vec![SkelNode {
@@ -337,26 +358,23 @@ pub(crate) fn tip_skeleton(
     }
     // Bands with a node: junctions (three rings or more), ends (no ring
     // above) and any band with no ring below but the tip's.
-    let mut band_node = vec![u32::MAX; n];
-    band_node[tip_band as usize] = 0;
-    let mut band_acc: Vec<(u32, RingAccum)> = Vec::new();
-    let mut band_slot = vec![u32::MAX; n];
-    for (v, &root) in band_root.iter().enumerate() {
-        let b = root as usize;
-        if root == tip_band {
-            continue;
-        }
-        let (lo, up) = (lower[b].len(), upper[b].len());
-        if lo + up >= 3 || up == 0 || lo == 0 {
-            if band_slot[b] == u32::MAX {
-                band_slot[b] = band_acc.len() as u32;
-                band_acc.push((b as u32, RingAccum::default()));
-            }
-            band_acc[band_slot[b] as usize].1.add(&graph.pos[v], 1.0);
+    let mut band_node = vec![u32::MAX; nbands];
+    band_node[tip_band] = 0;
+    let needs_node: Vec<bool> = (0..nbands)
+        .map(|b| {
+            let (lo, up) = (lower[b].len(), upper[b].len());
+            b != tip_band && (lo + up >= 3 || up == 0 || lo == 0)
+        })
+        .collect();
+    let mut band_acc = vec![RingAccum::default(); nbands];
+    for (v, &b) in band.iter().enumerate() {
+        if needs_node[b as usize] {
+            band_acc[b as usize].add(&graph.pos[v], 1.0);
         }
     }
-    for (b, a) in &band_acc {
-        band_node[*b as usize] = nodes.len() as u32;
+    for b in (0..nbands).filter(|&b| needs_node[b]) {
+        let a = &band_acc[b];
+        band_node[b] = nodes.len() as u32;
         nodes.push(SkelNode {
             pos: a.centroid(),
             info: NodeInfo {
@@ -365,7 +383,7 @@ pub(crate) fn tip_skeleton(
                 radius: a.covariance().trace().max(0.0).sqrt(),
             },
             kind: NodeKind::Band,
-            level: (bin[*b as usize] as f64 + 0.5) * w,
+            level: (bin[band_rep[b] as usize] as f64 + 0.5) * w,
         });
     }
 
@@ -376,10 +394,7 @@ pub(crate) fn tip_skeleton(
             edges.push([a.min(b), a.max(b)]);
         }
     };
-    for b in 0..n {
-        if band_root[b] as usize != b {
-            continue;
-        }
+    for b in 0..nbands {
         let node = band_node[b];
         if node != u32::MAX {
             for &r in lower[b].iter().chain(&upper[b]) {
@@ -397,7 +412,7 @@ pub(crate) fn tip_skeleton(
 
     // The node of each tip vertex: its band's node, else the ring below.
     let node_of_vertex = |v: u32| -> u32 {
-        let b = band_root[v as usize] as usize;
+        let b = band[v as usize] as usize;
         if band_node[b] != u32::MAX {
             band_node[b]
         } else if let Some(&r) = lower[b].first() {
