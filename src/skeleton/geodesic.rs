@@ -10,15 +10,17 @@
 
 use super::graph::MeshGraph;
 
-/// A radix heap over `u64` keys (Ahuja et al. 1990): bucket `b > 0` holds
+/// A radix heap over `u32` keys (Ahuja et al. 1990): bucket `b > 0` holds
 /// the entries whose key first differs from the last popped key at bit
 /// `b - 1`; bucket 0 holds the entries equal to it. Keys pushed must not be
-/// below the last popped key (Dijkstra's distances never are).
+/// below the last popped key (Dijkstra's distances never are). A bit mask
+/// of the non-empty buckets finds the next one in one instruction.
 #[derive(Debug)]
 struct RadixHeap {
-    last: u64,
+    last: u32,
     len: usize,
-    buckets: Vec<Vec<(u64, u32)>>,
+    nonempty: u64,
+    buckets: Vec<Vec<(u32, u32)>>,
 }
 
 impl Default for RadixHeap {
@@ -26,54 +28,71 @@ impl Default for RadixHeap {
         Self {
             last: 0,
             len: 0,
-            buckets: (0..65).map(|_| Vec::new()).collect(),
+            nonempty: 0,
+            buckets: (0..33).map(|_| Vec::new()).collect(),
         }
     }
 }
 
 impl RadixHeap {
     #[inline]
-    fn bucket(&self, key: u64) -> usize {
-        (64 - (key ^ self.last).leading_zeros()) as usize
+    fn bucket(&self, key: u32) -> usize {
+        (32 - (key ^ self.last).leading_zeros()) as usize
     }
 
     fn clear(&mut self) {
         self.last = 0;
         self.len = 0;
+        self.nonempty = 0;
         for b in &mut self.buckets {
             b.clear();
         }
     }
 
     #[inline]
-    fn push(&mut self, key: u64, vertex: u32) {
+    fn push(&mut self, key: u32, vertex: u32) {
         debug_assert!(key >= self.last);
         let b = self.bucket(key);
         self.buckets[b].push((key, vertex));
+        self.nonempty |= 1 << b;
         self.len += 1;
     }
 
-    /// The entry of smallest key (among equal keys, any; deterministic).
+    /// An entry of smallest key (among equal keys, the last pushed).
     #[inline]
-    fn pop(&mut self) -> Option<(u64, u32)> {
+    fn pop(&mut self) -> Option<(u32, u32)> {
         if self.len == 0 {
             return None;
         }
-        if self.buckets[0].is_empty() {
-            let i = (1..65).find(|&i| !self.buckets[i].is_empty())?;
+        if self.nonempty & 1 == 0 {
+            let i = self.nonempty.trailing_zeros() as usize;
             let mut moved = std::mem::take(&mut self.buckets[i]);
+            self.nonempty &= !(1 << i);
             self.last = moved.iter().map(|e| e.0).min().unwrap_or(self.last);
             for &(key, vertex) in &moved {
                 let b = self.bucket(key);
                 self.buckets[b].push((key, vertex));
+                self.nonempty |= 1 << b;
             }
             moved.clear();
             // Keep the emptied bucket's allocation.
             self.buckets[i] = moved;
         }
         self.len -= 1;
-        self.buckets[0].pop()
+        let entry = self.buckets[0].pop();
+        if self.buckets[0].is_empty() {
+            self.nonempty &= !1;
+        }
+        entry
     }
+}
+
+/// The queue key of a distance: the bits of the distance rounded to `f32`
+/// (monotone in the distance, so the radix heap's order is the distances'
+/// up to one `f32` step, about 1e-7 relative: far below an edge length).
+#[inline]
+fn key(d: f64) -> u32 {
+    (d as f32).to_bits()
 }
 
 /// Dijkstra's algorithm with reusable buffers.
@@ -82,9 +101,13 @@ pub(crate) struct Dijkstra {
     /// Distance of every vertex from the sources of the last run, session
     /// units; `f64::INFINITY` where unreachable.
     pub dist: Vec<f64>,
-    /// The vertices settled by the last run, in order of distance.
+    /// The vertices settled by the last run, in order of distance (up to
+    /// the queue's `f32` resolution).
     pub order: Vec<u32>,
     heap: RadixHeap,
+    /// `settled[v] == run` once `v` is settled in run number `run`.
+    settled: Vec<u32>,
+    run: u32,
 }
 
 impl Dijkstra {
@@ -98,29 +121,44 @@ impl Dijkstra {
     /// is settled: their distances are exact, farther vertices keep
     /// `f64::INFINITY` or an upper bound.
     pub fn run_bounded(&mut self, graph: &MeshGraph, sources: &[u32], limit: f64) -> &[f64] {
+        let n = graph.len();
         self.dist.clear();
-        self.dist.resize(graph.len(), f64::INFINITY);
+        self.dist.resize(n, f64::INFINITY);
         self.order.clear();
         self.heap.clear();
+        self.run = self.run.wrapping_add(1);
+        if self.run == 0 || self.settled.len() != n {
+            self.settled.clear();
+            self.settled.resize(n, 0);
+            self.run = 1;
+        }
+        let run = self.run;
         for &s in sources {
             self.dist[s as usize] = 0.0;
             self.heap.push(0, s);
         }
-        while let Some((bits, vertex)) = self.heap.pop() {
-            let d = f64::from_bits(bits);
-            if d > self.dist[vertex as usize] {
+        let limit_key = if limit.is_finite() {
+            key(limit)
+        } else {
+            u32::MAX
+        };
+        while let Some((k, vertex)) = self.heap.pop() {
+            let v = vertex as usize;
+            if self.settled[v] == run {
                 continue;
             }
-            if d > limit {
+            if k > limit_key {
                 break;
             }
+            self.settled[v] = run;
             self.order.push(vertex);
-            for k in graph.range(vertex) {
-                let u = graph.adj[k] as usize;
-                let nd = d + graph.weight[k];
+            let d = self.dist[v];
+            for e in graph.range(vertex) {
+                let u = graph.adj[e] as usize;
+                let nd = d + graph.weight[e];
                 if nd < self.dist[u] {
                     self.dist[u] = nd;
-                    self.heap.push(nd.to_bits(), u as u32);
+                    self.heap.push(key(nd), u as u32);
                 }
             }
         }

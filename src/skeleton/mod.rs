@@ -15,6 +15,7 @@
 //!
 //! - `graph`: the CSR mesh graph and the validation of the mesh (flags).
 //! - `geodesic`: Dijkstra with reused buffers (bounded or whole).
+//! - `coarse`: the clustered graph the AGD is computed on.
 //! - `tips`: AGD from farthest-point base points, persistent maxima.
 //! - `levels`: the per-tip level-set skeleton (exact contours, rings,
 //!   fragments, junction and end bands, end-cap centres, cycle breaking).
@@ -28,6 +29,7 @@
 //! bit-identical whatever the thread count.
 
 mod centre;
+mod coarse;
 mod geodesic;
 mod graph;
 mod levels;
@@ -63,6 +65,15 @@ pub struct SkeletonConfig {
     /// Base points of the approximate average geodesic distance, spread by
     /// farthest-point sampling (Hilaga et al. 2001; default 8).
     pub agd_samples: usize,
+    /// Side of the grid cells that cluster the mesh for the AGD, in mean
+    /// edge lengths, or 0 (the default) to compute the AGD on the mesh
+    /// itself. With cells (e.g. 2.5: about 8 vertices a cluster) the AGD's
+    /// Dijkstras run on an eighth of the vertices and each maximum is then
+    /// placed on the mesh vertex of largest carried-back AGD near it; that
+    /// vertex can sit a few edges off a round end cap's apex, which tilts
+    /// the level sets (a rod's mid-limb ring normal fails the 0.95 test),
+    /// so it is off by default until the apex is refined on the mesh.
+    pub agd_cell_edges: f64,
     /// A limb tip's significance: the persistence of its AGD maximum (the
     /// AGD drop to the saddle where it joins a higher maximum, about the
     /// limb's length beyond the body) must reach this many local limb radii
@@ -99,6 +110,7 @@ impl Default for SkeletonConfig {
             levels: None,
             level_width_edges: 2.5,
             agd_samples: 8,
+            agd_cell_edges: 0.0,
             tip_radii: 1.5,
             tip_body_fraction: 0.1,
             fragment: 0.2,
@@ -276,6 +288,7 @@ impl Skeletonizer {
         }
         let non_negative = [
             ("tip_body_fraction", config.tip_body_fraction),
+            ("agd_cell_edges", config.agd_cell_edges),
             ("fragment", config.fragment),
             ("metanode_radii", config.metanode_radii),
             ("junction_ball", config.junction_ball),
@@ -304,6 +317,32 @@ impl Skeletonizer {
         &self.config
     }
 
+    /// The AGD maxima of `graph`, most persistent first, and the largest
+    /// geodesic distance seen (a lower bound of the geodesic diameter):
+    /// on the clustered graph, each maximum then placed on the mesh vertex
+    /// of largest AGD near it (or on the mesh itself for
+    /// `agd_cell_edges = 0`).
+    fn tip_candidates(&self, graph: &MeshGraph) -> (Vec<tips::TipCandidate>, f64) {
+        let cfg = &self.config;
+        if cfg.agd_cell_edges <= 0.0 {
+            let (agd, diameter) = tips::average_geodesic(graph, cfg.agd_samples);
+            return (tips::persistent_maxima(graph, &agd), diameter);
+        }
+        let coarse = coarse::Coarse::build(graph, cfg.agd_cell_edges * graph.mean_edge);
+        let fields = tips::base_fields(&coarse.graph, cfg.agd_samples);
+        let (agd, diameter) = tips::mean_field(&fields, coarse.graph.len());
+        let mut seen = std::collections::BTreeSet::new();
+        let candidates = tips::persistent_maxima(&coarse.graph, &agd)
+            .into_iter()
+            .filter_map(|c| {
+                let vertex = coarse.refine_maximum(graph, &fields, c.vertex);
+                seen.insert(vertex)
+                    .then_some(tips::TipCandidate { vertex, ..c })
+            })
+            .collect();
+        (candidates, diameter)
+    }
+
     /// The skeleton of one frame's mesh (`frame` is copied into the
     /// result).
     pub fn process(&self, mesh: &Mesh, frame: usize) -> Result<SkeletonOutput, SkeletonError> {
@@ -314,7 +353,7 @@ impl Skeletonizer {
 
         let t1 = Instant::now();
         // Geodesic diameter estimate: the farthest distance from a base.
-        let (agd, diameter) = tips::average_geodesic(&graph, cfg.agd_samples);
+        let (candidates, diameter) = self.tip_candidates(&graph);
         let width = match cfg.levels {
             Some(n) => diameter / n as f64,
             None => cfg.level_width_edges * graph.mean_edge,
@@ -325,7 +364,6 @@ impl Skeletonizer {
             fragment: cfg.fragment,
             cap_factor: cfg.cap_factor,
         };
-        let candidates = tips::persistent_maxima(&graph, &agd);
         // Significance: against the body first (cheap), then against the
         // tip's own end-cap radius.
         let body_floor = cfg.tip_body_fraction * 0.5 * diameter;

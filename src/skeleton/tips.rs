@@ -29,12 +29,17 @@ pub(crate) struct TipCandidate {
 }
 
 /// The AGD of every vertex, approximated as the mean geodesic distance to
-/// `samples` base points spread by farthest-point sampling (Euclidean, so
-/// the base points are known before any Dijkstra and their Dijkstras run
-/// in parallel; the first is the vertex of largest `x + y + z`). Also
-/// returns the largest geodesic distance found (a lower bound of the
-/// geodesic diameter).
+/// `samples` base points ([`base_fields`]). Also returns the largest
+/// geodesic distance found (a lower bound of the geodesic diameter).
 pub(crate) fn average_geodesic(graph: &MeshGraph, samples: usize) -> (Vec<f64>, f64) {
+    mean_field(&base_fields(graph, samples), graph.len())
+}
+
+/// The geodesic distance fields of `samples` base points spread by
+/// farthest-point sampling (Euclidean, so the base points are known before
+/// any Dijkstra and their Dijkstras run in parallel; the first is the
+/// vertex of largest `x + y + z`).
+pub(crate) fn base_fields(graph: &MeshGraph, samples: usize) -> Vec<Vec<f64>> {
     let n = graph.len();
     let samples = samples.clamp(1, n.max(1));
     let mut bases = Vec::with_capacity(samples);
@@ -57,20 +62,31 @@ pub(crate) fn average_geodesic(graph: &MeshGraph, samples: usize) -> (Vec<f64>, 
             .max_by(|&a, &b| nearest[a].total_cmp(&nearest[b]).then(b.cmp(&a)))
             .unwrap_or(0);
     }
-    let fields: Vec<Vec<f64>> = bases
+    bases
         .par_iter()
-        .map_init(Dijkstra::default, |dj, &b| dj.run(graph, &[b]).to_vec())
-        .collect();
+        .map_init(Dijkstra::default, |dj, &b| {
+            dj.run(graph, &[b]);
+            // Unreachable vertices (other components) count as 0.
+            dj.dist
+                .iter()
+                .map(|&d| if d.is_finite() { d } else { 0.0 })
+                .collect()
+        })
+        .collect()
+}
+
+/// The mean of distance `fields` over `n` vertices, and their largest
+/// value.
+pub(crate) fn mean_field(fields: &[Vec<f64>], n: usize) -> (Vec<f64>, f64) {
     let mut agd = vec![0.0; n];
     let mut far = 0.0f64;
-    for field in &fields {
+    for field in fields {
         for (a, &d) in agd.iter_mut().zip(field) {
-            let d = if d.is_finite() { d } else { 0.0 };
             *a += d;
             far = far.max(d);
         }
     }
-    let k = samples as f64;
+    let k = fields.len().max(1) as f64;
     agd.iter_mut().for_each(|a| *a /= k);
     (agd, far)
 }
