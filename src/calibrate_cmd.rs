@@ -1,5 +1,6 @@
-//! `vocap calibrate wand` and `vocap synth --calibration wand`: the command
-//! line of the wand calibration (issue 6). Argument parsing, progress and
+//! `vocap calibrate wand|checkerboard` and `vocap synth --calibration
+//! wand|checkerboard`: the command line of the calibrations (issue 6); the
+//! checkerboard's half is the submodule `checkerboard`. Argument parsing, progress and
 //! reporting only: detection is `vocap::calib::detect`, the solve
 //! `vocap::calib::solve`, the footage `vocap::source::synthetic::wand`.
 //!
@@ -7,6 +8,7 @@
 //! calibration `NAME.toml` (with `[metadata] error`), the report
 //! `NAME.report.json` and the plot `NAME.png` beside it.
 
+mod checkerboard;
 mod plot;
 
 use anyhow::{Context, Result, bail};
@@ -28,12 +30,16 @@ pub enum Footage {
     /// A two-ball wand (50 mm and 25 mm balls, --wand-length apart) waved
     /// through the capture volume.
     Wand,
+    /// A printed checkerboard (--board, default 9x6 inner corners of 5 cm)
+    /// moved and turned through the capture volume.
+    Checkerboard,
 }
 
 /// The calibration options of `vocap synth`.
 #[derive(Args, Clone)]
 pub struct FootageArgs {
-    /// Render calibration footage instead of a creature: `wand`. The
+    /// Render calibration footage instead of a creature: `wand` or
+    /// `checkerboard`. The
     /// session's calibration.toml is then a perturbed PRIOR (about 1% focal
     /// length, 3 px principal point, 2 degrees, 5 cm); the truth goes to
     /// OUT.calibration-truth.toml and the wand's marker positions to
@@ -44,6 +50,10 @@ pub struct FootageArgs {
     /// Distance between the wand's two ball centres, metres.
     #[arg(long, default_value_t = 0.5, value_name = "L")]
     pub wand_length: f64,
+    /// The checkerboard of `--calibration checkerboard`: COLSxROWS:SQUARE
+    /// (inner corners, square side in metres); asymmetric.
+    #[arg(long, default_value = "9x6:0.05", value_name = "COLSxROWS:SQUARE", value_parser = checkerboard::parse_board)]
+    pub board: vocap::calib::board::BoardSpec,
 }
 
 /// `vocap calibrate ...`.
@@ -62,6 +72,14 @@ enum CalibrateCommand {
     /// format), NAME.report.json and NAME.png beside it, and prints the
     /// per-camera table.
     Wand(WandArgs),
+    /// Checkerboard calibration (needs the cargo feature `opencv`): detect
+    /// the board's inner corners in every image (OpenCV
+    /// findChessboardCornersSB), solve each camera's intrinsics (OpenCV
+    /// calibrateCamera, outlier views rejected), then the extrinsics from
+    /// the board poses; with --intrinsics-only, SESSION may be a folder of
+    /// images of one camera. Writes the calibration (anipose format),
+    /// NAME.report.json (and NAME.png) beside it, and prints the tables.
+    Checkerboard(checkerboard::CheckerboardArgs),
 }
 
 /// The world frame of a wand calibration.
@@ -116,11 +134,20 @@ struct WandArgs {
 pub fn run(args: CalibrateArgs, quiet: bool) -> Result<()> {
     match args.command {
         CalibrateCommand::Wand(args) => wand(args, quiet),
+        CalibrateCommand::Checkerboard(args) => checkerboard::run(args, quiet),
+    }
+}
+
+/// `vocap synth --calibration KIND`.
+pub fn synth(args: &super::SynthArgs, quiet: bool) -> Result<()> {
+    match args.calibration.kind {
+        Some(Footage::Checkerboard) => checkerboard::synth(args, quiet),
+        _ => synth_wand(args, quiet),
     }
 }
 
 /// `vocap synth --calibration wand`.
-pub fn synth(args: &super::SynthArgs, quiet: bool) -> Result<()> {
+fn synth_wand(args: &super::SynthArgs, quiet: bool) -> Result<()> {
     let stage = &args.stage;
     if stage.frames < 2 {
         bail!("--frames must be at least 2 for calibration footage");

@@ -366,13 +366,13 @@ impl WandFootage {
 
 /// One frame set: its index and each camera's frame index (`None`:
 /// dropped).
-type PlannedSet = (usize, Vec<Option<usize>>);
+pub(crate) type PlannedSet = (usize, Vec<Option<usize>>);
 
 /// The frame sets of `session`: (set index, each camera's frame index or
 /// `None`), as replay forms them (by timestamp with `timestamps.csv`,
 /// which needs the session's calibration; else by index), without the
 /// manifest's empty frames.
-fn frame_plan(session: &Session) -> Result<Vec<PlannedSet>, DetectError> {
+pub(crate) fn frame_plan(session: &Session) -> Result<Vec<PlannedSet>, DetectError> {
     if session.timestamps().is_some() && session.calibration().is_some() {
         let replay =
             ReplaySource::new(session.clone(), ReplayOptions::default()).map_err(|e| match e {

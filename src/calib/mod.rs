@@ -5,8 +5,11 @@
 //! ([`WandObservations`]), the cameras initialized from pairwise relative
 //! poses, and all extrinsics (optionally intrinsics) and wand positions
 //! refined together by a sparse Levenberg-Marquardt bundle adjustment, the
-//! wand length fixing metric scale. The checkerboard path (cargo feature
-//! `opencv`) is separate.
+//! wand length fixing metric scale. The checkerboard path: [`board_detect`]
+//! (the board's corners per camera per frame, numbered in object-point
+//! order, through a corner finder), `opencv` (cargo feature `opencv`: the
+//! OpenCV corner finder and `calibrateCamera` intrinsics per camera with
+//! outlier views rejected) and [`board`] (extrinsics from board poses).
 //!
 //! This file is the contract between the detector and the solver. The
 //! detector: [`detect`] (the wand's markers per camera per frame, from a
@@ -17,7 +20,11 @@
 //! sparse Levenberg-Marquardt), `stats` and [`report`] (the figures),
 //! [`synthetic`] (observations with known truth for tests and benches).
 
+pub mod board;
+pub mod board_detect;
 pub mod detect;
+#[cfg(feature = "opencv")]
+pub mod opencv;
 
 use crate::geometry::Point2;
 use serde::{Deserialize, Serialize};

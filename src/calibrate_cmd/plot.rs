@@ -3,7 +3,7 @@
 //! as a bar (flagged cameras red), with the rig's 2 x median line (grey)
 //! and the `--max-rms` line (orange); on the right, the camera layout seen
 //! from above: camera centres with their viewing directions, and the
-//! triangulated wand markers as a faint cloud. "Above" is the mean of the
+//! triangulated wand markers (or the board's corners) as a faint cloud. "Above" is the mean of the
 //! cameras' image-up directions (cameras stand upright on a stage), so the
 //! view is from above whatever the calibration's world frame (e.g. the
 //! first camera's); the first camera lies towards the bottom of the panel.
@@ -16,7 +16,8 @@ use image::{Rgb, RgbImage};
 use vocap::calib::WandObservations;
 use vocap::calib::solve::WandSolution;
 use vocap::geometry::triangulate::triangulate;
-use vocap::geometry::{Point2, Vector3};
+use vocap::calib::report::CalibrationReport;
+use vocap::geometry::{Camera, Point2, Point3, Vector3};
 
 const WIDTH: u32 = 1200;
 const HEIGHT: u32 = 520;
@@ -153,15 +154,27 @@ fn label(value: f64, step: f64) -> String {
 /// The plot of `solution` (cameras and report) with the wand cloud
 /// triangulated from `obs`; `max_rms` draws the absolute limit.
 pub fn render(solution: &WandSolution, obs: &WandObservations, max_rms: Option<f64>) -> RgbImage {
+    let cloud = wand_cloud(solution, obs);
+    render_rig(&solution.report, &solution.cameras, &cloud, max_rms)
+}
+
+/// The plot of any calibration: `report`'s per-camera errors, the solved
+/// `cameras` from above and `cloud` (target points, world) as a faint
+/// cloud; `max_rms` draws the absolute limit.
+pub fn render_rig(
+    report: &CalibrationReport,
+    cameras: &[Camera],
+    cloud: &[Point3],
+    max_rms: Option<f64>,
+) -> RgbImage {
     let mut canvas = Canvas::new();
-    bars(&mut canvas, solution, max_rms);
-    layout(&mut canvas, solution, obs);
+    bars(&mut canvas, report, max_rms);
+    layout(&mut canvas, report, cameras, cloud);
     canvas.image
 }
 
 /// Left panel: one bar per camera.
-fn bars(canvas: &mut Canvas, solution: &WandSolution, max_rms: Option<f64>) {
-    let report = &solution.report;
+fn bars(canvas: &mut Canvas, report: &CalibrationReport, max_rms: Option<f64>) {
     let n = report.cameras.len().max(1) as f64;
     let twice_median = 2.0 * report.median_camera_rms_px;
     let highest = report
@@ -239,9 +252,8 @@ fn bars(canvas: &mut Canvas, solution: &WandSolution, max_rms: Option<f64>) {
     }
 }
 
-/// Right panel: the rig from above.
-fn layout(canvas: &mut Canvas, solution: &WandSolution, obs: &WandObservations) {
-    // The wand markers, triangulated by the solved cameras.
+/// The wand markers, triangulated by the solved cameras.
+fn wand_cloud(solution: &WandSolution, obs: &WandObservations) -> Vec<Point3> {
     let index: Vec<Option<usize>> = obs
         .cameras
         .iter()
@@ -269,13 +281,18 @@ fn layout(canvas: &mut Canvas, solution: &WandSolution, obs: &WandObservations) 
             }
         }
     }
-    let centres: Vec<_> = solution.cameras.iter().map(|c| c.centre()).collect();
-    let Some((e1, e2)) = ground_axes(solution) else {
+    cloud
+}
+
+/// Right panel: the rig from above.
+fn layout(canvas: &mut Canvas, report: &CalibrationReport, cameras: &[Camera], cloud: &[Point3]) {
+    let centres: Vec<_> = cameras.iter().map(|c| c.centre()).collect();
+    let Some((e1, e2)) = ground_axes(cameras) else {
         return;
     };
     let ground = |p: &Vector3| [p.dot(&e1), p.dot(&e2)];
     let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
-    for p in centres.iter().chain(&cloud) {
+    for p in centres.iter().chain(cloud) {
         let g = ground(&p.coords);
         for k in 0..2 {
             lo[k] = lo[k].min(g[k]);
@@ -301,23 +318,21 @@ fn layout(canvas: &mut Canvas, solution: &WandSolution, obs: &WandObservations) 
         GRID,
         false,
     );
-    for p in &cloud {
+    for p in cloud {
         let g = ground(&p.coords);
         let (x, y) = to_px(g[0], g[1]);
         canvas.disc(x, y, 1.5, CLOUD, 0.2);
     }
-    let flagged: Vec<bool> = solution
-        .cameras
+    let flagged: Vec<bool> = cameras
         .iter()
         .map(|c| {
-            solution
-                .report
+            report
                 .cameras
                 .iter()
                 .any(|r| r.name == c.name && r.flagged)
         })
         .collect();
-    for (i, (cam, c)) in solution.cameras.iter().zip(&centres).enumerate() {
+    for (i, (cam, c)) in cameras.iter().zip(&centres).enumerate() {
         let axis = ground(&(cam.pose.rotation.inverse() * Vector3::z()));
         let g = ground(&c.coords);
         let from = to_px(g[0], g[1]);
@@ -343,8 +358,7 @@ fn layout(canvas: &mut Canvas, solution: &WandSolution, obs: &WandObservations) 
 /// above: up is the mean image-up direction of the cameras, "forward"
 /// points from the first camera towards the centroid of all cameras.
 /// `None` when the cameras do not agree on an up direction.
-fn ground_axes(solution: &WandSolution) -> Option<(Vector3, Vector3)> {
-    let cams = &solution.cameras;
+fn ground_axes(cams: &[Camera]) -> Option<(Vector3, Vector3)> {
     let up: Vector3 = cams
         .iter()
         .map(|c| c.pose.rotation.inverse() * -Vector3::y())

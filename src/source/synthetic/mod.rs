@@ -23,8 +23,12 @@
 //! - `wand`: wand calibration footage: a two-ball wand waved through the
 //!   volume, a prior calibration inside the session, the truth beside it
 //!   (`vocap synth --calibration wand`).
+//! - `checkerboard`: checkerboard calibration footage: a printed board moved
+//!   and turned through the volume, antialiased, with the same prior inside
+//!   and truth beside (`vocap synth --calibration checkerboard`).
 
 pub mod accuracy;
+pub mod checkerboard;
 pub mod creature;
 pub mod recording;
 pub mod render;

@@ -1,0 +1,192 @@
+//! Checkerboard calibration on rendered footage at full size (issue 6):
+//! render a 9x6 board moved through the synthetic stage (the footage of
+//! `vocap synth --calibration checkerboard`, kept in memory: PNG is
+//! lossless, the detector sees the same pixels), detect its corners in
+//! every image (OpenCV findChessboardCornersSB, numbered by vocap), solve
+//! every camera's intrinsics (OpenCV calibrateCamera, outlier views
+//! rejected), then the extrinsics from the board poses (`solve_board`,
+//! with the OpenCV intrinsics kept and with them refined), and compare
+//! with the truth: detection error against the true corner projections,
+//! focal lengths, camera centres after a similarity alignment (Umeyama)
+//! onto the truth, and the refined focal lengths against OpenCV's.
+//!
+//! ```sh
+//! cargo run --release --features opencv --example checkerboard_calibration -- [FRAMES] [CAMERAS] [WIDTHxHEIGHT]
+//! ```
+//! (defaults: 300 frames, 20 cameras, 640x480). `VOCAP_PER_CAMERA=1`
+//! prints every camera's figures.
+
+use rayon::prelude::*;
+use std::time::Instant;
+use vocap::calib::board::{BoardSpec, BoardView};
+use vocap::calib::board_detect::{ImageDetection, detect_image};
+use vocap::calib::opencv::{
+    IntrinsicsConfig, IntrinsicsSolution, OpencvCornerFinder, calibrate_intrinsics,
+};
+use vocap::geometry::Camera;
+use vocap::source::synthetic::checkerboard::render::BoardRenderer;
+use vocap::source::synthetic::checkerboard::{
+    CheckerboardConfig, CheckerboardSynthOptions, board_motion, true_corners,
+};
+use vocap::source::synthetic::stage::{StageConfig, parse_size, stage_cameras};
+
+/// Largest and mean relative focal error (fx and fy) of `solved` against
+/// the true camera of the same name.
+fn focal_errors<'a>(solved: impl Iterator<Item = &'a Camera>, truth: &[Camera]) -> (f64, f64) {
+    let errors: Vec<f64> = solved
+        .map(|s| {
+            let t = truth.iter().find(|t| t.name == s.name).expect("true camera");
+            (s.fx() / t.fx() - 1.0)
+                .abs()
+                .max((s.fy() / t.fy() - 1.0).abs())
+        })
+        .collect();
+    (
+        errors.iter().copied().fold(0.0, f64::max),
+        errors.iter().sum::<f64>() / errors.len().max(1) as f64,
+    )
+}
+
+fn main() -> anyhow::Result<()> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let frames: usize = args.first().map(|s| s.parse()).transpose()?.unwrap_or(300);
+    let cameras: usize = args.get(1).map(|s| s.parse()).transpose()?.unwrap_or(20);
+    let (width, height) = args
+        .get(2)
+        .map(|s| parse_size(s))
+        .transpose()
+        .map_err(anyhow::Error::msg)?
+        .unwrap_or((640, 480));
+    let stage = StageConfig {
+        cameras,
+        width,
+        height,
+        ..StageConfig::default()
+    };
+    let options = CheckerboardSynthOptions {
+        frames,
+        stage: stage.clone(),
+        ..CheckerboardSynthOptions::default()
+    };
+    let board: CheckerboardConfig = options.board.clone();
+    let spec = BoardSpec {
+        cols: board.cols,
+        rows: board.rows,
+        square: board.square,
+    };
+    println!(
+        "checkerboard calibration: {frames} frames, {cameras} cameras at {width}x{height}, \
+         board {}x{} inner corners of {} m",
+        board.cols, board.rows, board.square
+    );
+    let truth = stage_cameras(&stage)?;
+    let poses = board_motion(&board, &stage.volume, frames, stage.seed);
+    let renderer = BoardRenderer::new(truth.clone(), board.clone(), stage.seed);
+    let finder = OpencvCornerFinder::default();
+    let (mut render_s, mut detect_s) = (0.0, 0.0);
+    let mut views: Vec<Vec<BoardView>> = vec![Vec::new(); cameras];
+    let (mut unordered, mut shown) = (0usize, 0usize);
+    let (mut err_sum, mut err_max, mut err_n) = (0.0, 0.0f64, 0usize);
+    for (i, pose) in poses.iter().enumerate() {
+        let t = Instant::now();
+        let images = renderer.render_frame_set(pose, i);
+        render_s += t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        let found: Vec<ImageDetection> = images
+            .par_iter()
+            .map(|im| {
+                detect_image(&image::imageops::grayscale(im), &spec, &finder)
+                    .expect("the OpenCV finder runs")
+            })
+            .collect();
+        detect_s += t.elapsed().as_secs_f64();
+        for (c, d) in found.into_iter().enumerate() {
+            let true_px = true_corners(&truth[c], &board, pose, 0.0);
+            shown += true_px.is_some() as usize;
+            match d {
+                ImageDetection::Found(corners) => {
+                    let true_px = true_px.expect("a detected board is in view");
+                    for (a, b) in corners.iter().zip(&true_px) {
+                        let e = (a - b).norm();
+                        err_sum += e;
+                        err_max = err_max.max(e);
+                        err_n += 1;
+                    }
+                    views[c].push(BoardView { frame: i, corners });
+                }
+                ImageDetection::Unordered => unordered += 1,
+                ImageDetection::NotFound => {}
+            }
+        }
+    }
+    let detected: usize = views.iter().map(Vec::len).sum();
+    println!(
+        "  render {render_s:.2} s, detect {detect_s:.2} s ({:.1} ms per image): {detected} boards \
+         found in {} images ({shown} show the whole printed face), {unordered} unnumbered",
+        1e3 * detect_s / (frames * cameras) as f64,
+        frames * cameras
+    );
+    println!(
+        "  detection error vs true corner projections: mean {:.4} px, max {err_max:.4} px \
+         ({err_n} corners)",
+        err_sum / err_n.max(1) as f64
+    );
+
+    // OpenCV intrinsics per camera.
+    let t = Instant::now();
+    let object = spec.object_points();
+    let intrinsics: Vec<IntrinsicsSolution> = truth
+        .par_iter()
+        .zip(&views)
+        .map(|(cam, v)| {
+            calibrate_intrinsics(
+                &cam.name,
+                (width, height),
+                &object,
+                v,
+                &IntrinsicsConfig::default(),
+            )
+        })
+        .collect::<Result<_, _>>()?;
+    let (f_max, f_mean) = focal_errors(intrinsics.iter().map(|s| &s.camera), &truth);
+    let rejected: usize = intrinsics.iter().map(|s| s.report.views_rejected).sum();
+    let rms_max = intrinsics
+        .iter()
+        .map(|s| s.report.rms_px)
+        .fold(0.0, f64::max);
+    println!(
+        "  OpenCV intrinsics {:.2} s: focal max {:.3}% (mean {:.3}%), rms max {rms_max:.3} px, \
+         {rejected} views rejected",
+        t.elapsed().as_secs_f64(),
+        100.0 * f_max,
+        100.0 * f_mean
+    );
+    if std::env::var_os("VOCAP_PER_CAMERA").is_some() {
+        for (s, t) in intrinsics.iter().zip(&truth) {
+            println!(
+                "    {}: {} views ({} rejected), rms {:.3} px, coverage {:.0}%, focal {:+.3}%, \
+                 cx {:+.2} px, cy {:+.2} px",
+                t.name,
+                s.report.views_used,
+                s.report.views_rejected,
+                s.report.rms_px,
+                100.0 * s.report.coverage,
+                100.0 * (s.camera.fx() / t.fx() - 1.0),
+                s.camera.cx() - t.cx(),
+                s.camera.cy() - t.cy()
+            );
+        }
+    }
+    extrinsics(&spec, &truth, &views, &intrinsics, (width, height))
+}
+
+/// The extrinsics from the board poses (pending the board solver).
+fn extrinsics(
+    _spec: &BoardSpec,
+    _truth: &[Camera],
+    _views: &[Vec<BoardView>],
+    _intrinsics: &[IntrinsicsSolution],
+    _size: (u32, u32),
+) -> anyhow::Result<()> {
+    Ok(())
+}

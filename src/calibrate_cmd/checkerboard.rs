@@ -1,0 +1,133 @@
+//! `vocap calibrate checkerboard` and `vocap synth --calibration
+//! checkerboard` (issue 6, items 1, 2 and 5): argument parsing, progress
+//! and reporting only. Detection is `vocap::calib::board_detect` with the
+//! OpenCV corner finder, the intrinsics `vocap::calib::opencv`, the
+//! extrinsics `vocap::calib::board`, the footage
+//! `vocap::source::synthetic::checkerboard`.
+//!
+//! Without the cargo feature `opencv` the command exists but says how to
+//! rebuild with it. Outputs of `... --out DIR/NAME.toml`: the anipose
+//! calibration `NAME.toml` (with `[metadata] error`), the report
+//! `NAME.report.json` and (for the full calibration) the plot `NAME.png`.
+
+use anyhow::{Context, Result, bail};
+use clap::{Args, ValueEnum};
+use std::path::PathBuf;
+use vocap::calib::board::BoardSpec;
+use vocap::source::synthetic::checkerboard::{
+    CheckerboardConfig, CheckerboardSynthOptions, synthesize_checkerboard_session,
+};
+
+/// Parse `--board COLSxROWS:SQUARE` (inner corners, square side).
+pub fn parse_board(text: &str) -> Result<BoardSpec, String> {
+    let spec = BoardSpec::parse(text).map_err(|e| format!("{e}"))?;
+    vocap::calib::board_detect::check_board(&spec).map_err(|e| e.to_string())?;
+    Ok(spec)
+}
+
+/// Which OpenCV detector finds the corners.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Method {
+    /// findChessboardCornersSB (sector based; sub-pixel by itself).
+    Sb,
+    /// findChessboardCorners + cornerSubPix.
+    Classic,
+}
+
+/// `vocap calibrate checkerboard`.
+#[derive(Args)]
+pub struct CheckerboardArgs {
+    /// Session directory whose frames show the board moved through the
+    /// volume, or (with --intrinsics-only) a folder of images of one camera.
+    session: PathBuf,
+    /// The board: COLSxROWS:SQUARE, inner corners per row and per column
+    /// and the square side in session units, e.g. 9x6:0.05. Use an
+    /// asymmetric board (one count even, the other odd): a symmetric one
+    /// looks the same turned 180 degrees and cannot be numbered.
+    #[arg(long, value_name = "COLSxROWS:SQUARE", value_parser = parse_board)]
+    board: BoardSpec,
+    /// Output calibration file (anipose format); the report (and plot) go
+    /// beside it as NAME.report.json (and NAME.png).
+    #[arg(long, value_name = "FILE")]
+    out: PathBuf,
+    /// Solve each camera's intrinsics only (OpenCV calibrateCamera); the
+    /// poses in the output are identity.
+    #[arg(long)]
+    intrinsics_only: bool,
+    /// Camera name for a folder of images (default: the folder's name).
+    #[arg(long, value_name = "NAME")]
+    camera: Option<String>,
+    /// Also refine the intrinsics in the extrinsics' bundle adjustment.
+    #[arg(long)]
+    refine_intrinsics: bool,
+    /// Flag cameras whose RMS reprojection error exceeds PX pixels (the
+    /// thesis cut is 0.2); cameras above twice the rig's median are always
+    /// flagged.
+    #[arg(long, value_name = "PX", allow_negative_numbers = true)]
+    max_rms: Option<f64>,
+    /// Drop flagged cameras and solve again without them.
+    #[arg(long)]
+    exclude: bool,
+    /// Board views over this multiple of the camera's median view error
+    /// are rejected from its intrinsics.
+    #[arg(long, default_value_t = 3.0, value_name = "FACTOR")]
+    outlier_factor: f64,
+    /// The corner detector.
+    #[arg(long, value_enum, default_value = "sb")]
+    method: Method,
+}
+
+/// `vocap synth --calibration checkerboard`.
+pub fn synth(args: &crate::SynthArgs, quiet: bool) -> Result<()> {
+    let stage = &args.stage;
+    if stage.frames < 2 {
+        bail!("--frames must be at least 2 for calibration footage");
+    }
+    let spec = &args.calibration.board;
+    let options = CheckerboardSynthOptions {
+        frames: stage.frames,
+        fps: stage.fps,
+        stage: stage.stage_config()?,
+        board: CheckerboardConfig {
+            cols: spec.cols,
+            rows: spec.rows,
+            square: spec.square,
+            ..CheckerboardConfig::default()
+        },
+        ..CheckerboardSynthOptions::default()
+    };
+    crate::prepare_out(&args.out, args.force)?;
+    if args.force
+        && let Some(path) = vocap::source::synthetic::wand::calibration_truth_path(&args.out)
+    {
+        let _ = std::fs::remove_file(path);
+    }
+    let bar = super::progress(quiet, options.frames as u64, "rendering", "frame sets");
+    let report = synthesize_checkerboard_session(&options, &args.out, &|n| {
+        bar.set_position(n as u64)
+    })
+    .with_context(|| {
+        format!(
+            "writing synthetic checkerboard session {}",
+            args.out.display()
+        )
+    })?;
+    bar.finish_and_clear();
+    println!("{report}");
+    Ok(())
+}
+
+/// `vocap calibrate checkerboard` without OpenCV.
+#[cfg(not(feature = "opencv"))]
+pub fn run(_args: CheckerboardArgs, _quiet: bool) -> Result<()> {
+    bail!(
+        "this vocap was built without OpenCV, which `vocap calibrate checkerboard` needs \
+         (corner detection and calibrateCamera): rebuild with `cargo build --release --features opencv` \
+         (needs the system packages libopencv-dev, clang and libclang-dev)"
+    )
+}
+
+#[cfg(feature = "opencv")]
+mod solve;
+#[cfg(feature = "opencv")]
+pub use solve::run;

@@ -1,0 +1,493 @@
+//! Synthetic checkerboard calibration footage (issue 6, item 5; thesis
+//! 4.2: "intrinsics from a checkerboard with OpenCV; extrinsics from one
+//! checkerboard pose as the home frame"): a printed checkerboard moved and
+//! turned through the stage's capture volume, rendered through the real,
+//! distorted camera model of every stage camera, with its exact truth
+//! beside the session.
+//!
+//! The board ([`CheckerboardConfig`]) has `cols x rows` inner corners
+//! `square` apart, `(cols + 1) x (rows + 1)` squares whose top-left one
+//! (the one at the board origin's upper left) is dark, and a light border.
+//! Its object frame is OpenCV's: inner corner `(c, r)` (column `c`, row
+//! `r`) at `(c * square, r * square, 0)`, index `r * cols + c`, and the
+//! printed face is the side of negative board z (a camera that sees the
+//! pattern upright sees board x to the right and board y down). The back
+//! is a plain grey panel, as a real board's is. The board must be
+//! asymmetric (`cols + rows` odd, e.g. 9x6): a symmetric one looks the
+//! same turned 180 degrees and no detector can number its corners.
+//!
+//! Rendering ([`render::BoardRenderer`]) is analytic antialiasing: each
+//! pixel's ray meets the board plane at board coordinates `(u, v)`; the
+//! pixel's footprint on the board (from the neighbouring pixels'
+//! intersections) box-filters the checker pattern and the board's outline
+//! exactly (the integral of a square wave is a triangle wave), so edges
+//! carry the partial coverage a real sensor records, and the corners keep
+//! their true sub-pixel positions. Then the stage's static background
+//! shows around the board and the stage's sensor noise is added.
+//!
+//! What `vocap synth --calibration checkerboard` writes:
+//!
+//! - `<session>/`: an ordinary session directory (FORMATS.md 1) whose
+//!   `calibration.toml` holds a PRIOR calibration, never the truth (the
+//!   wand footage's [`PriorError`]: about 1% in focal length, 3 px in
+//!   principal point, a degree or two and a few cm in pose).
+//! - `<session>.calibration-truth.toml`: the true calibration (anipose).
+//! - `<session>.truth.json`: the board's truth in `vocap.truth/1`
+//!   (FORMATS.md 4), creature `checkerboard`: per frame one tip per inner
+//!   corner, named `r<row>c<col>`, in object-point order, at its world
+//!   position (`visible` is always true: whether a camera sees it is the
+//!   camera's business), and no bones.
+
+pub mod render;
+
+use super::recording::{SynthError, truth_path};
+use super::render::noise::{Stream, stream_key};
+use super::stage::{StageConfig, stage_cameras};
+use super::truth::{TRUTH_FORMAT, Truth, TruthFrame, TruthTip};
+use super::wand::{PriorError, calibration_truth_path, prior_cameras};
+use crate::geometry::{Aabb, Camera, Point2, Point3, RigidTransform, Vector3};
+use crate::session::{
+    Calibration, CalibrationMetadata, ManifestCamera, SessionError, SessionInfo, SessionManifest,
+    SessionWriter,
+};
+use nalgebra::Rotation3;
+use render::BoardRenderer;
+use serde::{Deserialize, Serialize};
+use std::fmt;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// The creature name of a checkerboard truth file.
+pub const CHECKERBOARD_CREATURE: &str = "checkerboard";
+
+/// The printed board. Defaults: 9 x 6 inner corners (10 x 7 squares,
+/// asymmetric), 50 mm squares, a border one square wide, near-black and
+/// near-white print, a mid-grey back.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct CheckerboardConfig {
+    /// Inner corners per row (along board x), default 9.
+    pub cols: usize,
+    /// Inner corners per column (along board y), default 6.
+    pub rows: usize,
+    /// Side of one square, metres (default 0.05).
+    pub square: f64,
+    /// Width of the light border around the squares, in squares (default 1).
+    pub margin: f64,
+    /// Grey level of the dark squares under full light, 8-bit (default 25).
+    pub dark: u8,
+    /// Grey level of the light squares and border under full light, 8-bit
+    /// (default 235).
+    pub light: u8,
+    /// Grey level of the plain back, 8-bit (default 110).
+    pub back: u8,
+}
+
+impl Default for CheckerboardConfig {
+    fn default() -> Self {
+        Self {
+            cols: 9,
+            rows: 6,
+            square: 0.05,
+            margin: 1.0,
+            dark: 25,
+            light: 235,
+            back: 110,
+        }
+    }
+}
+
+impl CheckerboardConfig {
+    /// Check the board: at least 2 x 2 inner corners, asymmetric
+    /// (`cols + rows` odd), a positive square and non-negative border, dark
+    /// squares darker than light ones, and small enough to turn inside
+    /// `volume` (its longer side below the volume's smallest side).
+    pub fn validate(&self, volume: &Aabb) -> Result<(), SynthError> {
+        let bad = |m: String| Err(SynthError::Options(format!("checkerboard: {m}")));
+        if self.cols < 2 || self.rows < 2 {
+            return bad(format!(
+                "{}x{} inner corners: at least 2x2 are needed",
+                self.cols, self.rows
+            ));
+        }
+        if (self.cols + self.rows) % 2 == 0 {
+            return bad(format!(
+                "a {}x{} board looks the same turned 180 degrees, so its corners cannot be \
+                 numbered: use an asymmetric board (one side even, the other odd, e.g. 9x6)",
+                self.cols, self.rows
+            ));
+        }
+        if !(self.square.is_finite() && self.square > 0.0) {
+            return bad(format!("square {} must be a positive length", self.square));
+        }
+        if !(self.margin.is_finite() && self.margin >= 0.0) {
+            return bad(format!("margin {} must be non-negative", self.margin));
+        }
+        if self.dark as i16 + 40 > self.light as i16 {
+            return bad(format!(
+                "dark squares ({}) must be at least 40 levels darker than light ones ({})",
+                self.dark, self.light
+            ));
+        }
+        let side = volume.size().iter().copied().fold(f64::INFINITY, f64::min);
+        let [w, h] = self.extent();
+        if w.max(h) >= side {
+            return bad(format!(
+                "a {w:.3} x {h:.3} m board does not turn inside the capture volume \
+                 (smallest side {side:.3} m)"
+            ));
+        }
+        Ok(())
+    }
+
+    /// Number of inner corners, `cols * rows`.
+    pub fn corner_count(&self) -> usize {
+        self.cols * self.rows
+    }
+
+    /// Inner corner `index` (row major, `r * cols + c`) in the board frame,
+    /// metres: `(c * square, r * square, 0)` (OpenCV's object points).
+    pub fn corner(&self, index: usize) -> Point3 {
+        let (r, c) = (index / self.cols, index % self.cols);
+        Point3::new(c as f64 * self.square, r as f64 * self.square, 0.0)
+    }
+
+    /// Width and height of the whole board (squares and border), metres.
+    pub fn extent(&self) -> [f64; 2] {
+        let border = 2.0 * self.margin * self.square;
+        [
+            (self.cols + 1) as f64 * self.square + border,
+            (self.rows + 1) as f64 * self.square + border,
+        ]
+    }
+
+    /// Centre of the inner-corner grid in the board frame, metres.
+    pub fn centre(&self) -> Point3 {
+        Point3::new(
+            0.5 * (self.cols - 1) as f64 * self.square,
+            0.5 * (self.rows - 1) as f64 * self.square,
+            0.0,
+        )
+    }
+}
+
+/// How far the board's centre swings from the volume's centre, as a
+/// fraction of the volume's half side per axis: far enough that the
+/// board's images reach the image borders (the intrinsics need corners
+/// everywhere, distortion is largest there), at the price of the board
+/// leaving some views partly.
+const SWING: f64 = 0.8;
+
+/// The board moved through `volume` over `frames` frames, as
+/// board-to-world transforms (`x_world = R x_board + t`), deterministic
+/// from `seed`. The grid's centre follows a smooth Lissajous path over
+/// most of the volume ([`SWING`]; 3 to 5.5 cycles per axis); the printed face's
+/// normal turns twice around the vertical over the sequence, so every ring
+/// camera sees the pattern from the front in two passes, from nearly
+/// head-on to about 70 degrees off, while the normal's elevation swings
+/// between about -5 and +45 degrees (cameras stand low to high) and the
+/// board rolls about its normal by up to 35 degrees. Views of one camera
+/// thus differ in tilt about both image axes, which the intrinsics need.
+pub fn board_motion(
+    config: &CheckerboardConfig,
+    volume: &Aabb,
+    frames: usize,
+    seed: u64,
+) -> Vec<RigidTransform> {
+    let mut rng = Stream::new(stream_key(seed, &[0xB0A2D]));
+    let tau = std::f64::consts::TAU;
+    let freq: Vec<f64> = [3.0, 4.0, 5.0]
+        .iter()
+        .map(|f| f * (1.0 + 0.1 * rng.unit()))
+        .collect();
+    let phase: Vec<f64> = (0..3).map(|_| rng.range(0.0, tau)).collect();
+    let azimuth0 = rng.range(0.0, tau);
+    let elevation_phase = rng.range(0.0, tau);
+    let roll_phase = rng.range(0.0, tau);
+    let centre = volume.centre();
+    let grid_centre = config.centre();
+    (0..frames)
+        .map(|i| {
+            let u = i as f64 / frames.max(1) as f64;
+            let mut c = centre;
+            for k in 0..3 {
+                let half = 0.5 * volume.size()[k];
+                c[k] += SWING * half * (tau * freq[k] * u + phase[k]).sin();
+            }
+            let azimuth = azimuth0 + tau * 2.0 * u;
+            let elevation = (20.0 + 25.0 * (tau * 3.5 * u + elevation_phase).sin()).to_radians();
+            let roll = (35.0 * (tau * 4.5 * u + roll_phase).sin()).to_radians();
+            // The printed face looks along `normal`; board z points away.
+            let normal = Vector3::new(
+                elevation.cos() * azimuth.cos(),
+                elevation.cos() * azimuth.sin(),
+                elevation.sin(),
+            );
+            let z = -normal;
+            let x0 = Vector3::z().cross(&z).normalize();
+            let y0 = z.cross(&x0);
+            let (s, co) = roll.sin_cos();
+            let x = x0 * co + y0 * s;
+            let y = z.cross(&x);
+            let rotation = Rotation3::from_basis_unchecked(&[x, y, z]);
+            let translation = c.coords - rotation * grid_centre.coords;
+            RigidTransform::new(rotation, translation)
+        })
+        .collect()
+}
+
+/// Where `camera` sees the board's inner corners with the board at `pose`
+/// (board to world), in object-point order, pixels (distorted, OpenCV
+/// convention): `None` unless the printed face is turned towards the camera
+/// by more than `min_facing` (the cosine between the face's normal and the
+/// direction to the camera, 0 for any front view) and every corner lies
+/// inside the image. The truth a corner detector is scored against.
+pub fn true_corners(
+    camera: &Camera,
+    board: &CheckerboardConfig,
+    pose: &RigidTransform,
+    min_facing: f64,
+) -> Option<Vec<Point2>> {
+    let normal = pose.apply_vector(&-Vector3::z());
+    let to_camera = (camera.centre() - pose.apply(&board.centre())).normalize();
+    if normal.dot(&to_camera) <= min_facing {
+        return None;
+    }
+    (0..board.corner_count())
+        .map(|k| {
+            camera
+                .project(&pose.apply(&board.corner(k)))
+                .filter(|px| camera.in_image(px))
+        })
+        .collect()
+}
+
+/// Tip name of inner corner `index` in the truth file: `r<row>c<col>`.
+pub fn corner_name(config: &CheckerboardConfig, index: usize) -> String {
+    format!("r{}c{}", index / config.cols, index % config.cols)
+}
+
+/// The truth file of a board sequence (format `vocap.truth/1`, creature
+/// `checkerboard`; see the module documentation).
+pub fn board_truth(config: &CheckerboardConfig, fps: f64, poses: &[RigidTransform]) -> Truth {
+    let names: Vec<String> = (0..config.corner_count())
+        .map(|k| corner_name(config, k))
+        .collect();
+    let frames = poses
+        .iter()
+        .enumerate()
+        .map(|(frame, pose)| TruthFrame {
+            frame,
+            tips: names
+                .iter()
+                .enumerate()
+                .map(|(k, name)| TruthTip {
+                    name: name.clone(),
+                    position: pose.apply(&config.corner(k)).into(),
+                    visible: true,
+                })
+                .collect(),
+            bones: Vec::new(),
+        })
+        .collect();
+    Truth {
+        format: TRUTH_FORMAT.to_string(),
+        creature: CHECKERBOARD_CREATURE.to_string(),
+        units: "m".to_string(),
+        fps,
+        tip_names: names,
+        frames,
+    }
+}
+
+/// What to synthesize for checkerboard calibration.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CheckerboardSynthOptions {
+    /// Number of frame sets (indices `0..frames`, at least 2).
+    pub frames: usize,
+    /// Frames per second of the session.
+    pub fps: f64,
+    /// The camera stage (count, resolution, ring, volume, seed); the seed
+    /// also fixes the board's motion, the noise and the prior's errors.
+    pub stage: StageConfig,
+    /// The board.
+    pub board: CheckerboardConfig,
+    /// How far the session's prior calibration is from the truth.
+    pub prior: PriorError,
+}
+
+impl Default for CheckerboardSynthOptions {
+    fn default() -> Self {
+        Self {
+            frames: 300,
+            fps: 30.0,
+            stage: StageConfig::default(),
+            board: CheckerboardConfig::default(),
+            prior: PriorError::default(),
+        }
+    }
+}
+
+/// What a checkerboard synthesis wrote, and how long it took.
+#[derive(Debug, Clone)]
+pub struct CheckerboardSynthReport {
+    /// The session directory.
+    pub session_dir: PathBuf,
+    /// The board truth (`<session>.truth.json`).
+    pub truth_path: PathBuf,
+    /// The true calibration (`<session>.calibration-truth.toml`).
+    pub calibration_truth_path: PathBuf,
+    /// Frame sets written.
+    pub frames: usize,
+    /// Cameras.
+    pub cameras: usize,
+    /// Image width, pixels.
+    pub width: u32,
+    /// Image height, pixels.
+    pub height: u32,
+    /// The board.
+    pub board: CheckerboardConfig,
+    /// Seconds spent rendering.
+    pub render_s: f64,
+    /// Seconds spent encoding and writing images.
+    pub write_s: f64,
+    /// Bytes of images written.
+    pub bytes: u64,
+}
+
+impl fmt::Display for CheckerboardSynthReport {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        writeln!(
+            f,
+            "synthetic checkerboard ({}x{} inner corners, {} m squares: --board {}x{}:{}): \
+             {} frame sets x {} cameras at {}x{}",
+            self.board.cols,
+            self.board.rows,
+            self.board.square,
+            self.board.cols,
+            self.board.rows,
+            self.board.square,
+            self.frames,
+            self.cameras,
+            self.width,
+            self.height
+        )?;
+        writeln!(
+            f,
+            "  render             {:>7.2} s  ({:.1} frame sets/s)",
+            self.render_s,
+            self.frames as f64 / self.render_s.max(1e-9)
+        )?;
+        writeln!(
+            f,
+            "  encode + write     {:>7.2} s  ({:.0} MB)",
+            self.write_s,
+            self.bytes as f64 / 1e6
+        )?;
+        writeln!(f, "  session            {}", self.session_dir.display())?;
+        writeln!(
+            f,
+            "  true calibration   {}",
+            self.calibration_truth_path.display()
+        )?;
+        write!(f, "  board truth        {}", self.truth_path.display())
+    }
+}
+
+/// Render a checkerboard moved through the stage into a new session
+/// directory `dir` (which must not hold a session yet), with the prior
+/// calibration inside and the true calibration and board truth beside it
+/// (see the module documentation). `on_frame` is called after each frame
+/// set is written, with the number written so far.
+pub fn synthesize_checkerboard_session(
+    options: &CheckerboardSynthOptions,
+    dir: &Path,
+    on_frame: &dyn Fn(usize),
+) -> Result<CheckerboardSynthReport, SynthError> {
+    if options.frames < 2 {
+        return Err(SynthError::Options(format!(
+            "a checkerboard calibration needs at least 2 frames, got {}",
+            options.frames
+        )));
+    }
+    if !(options.fps.is_finite() && options.fps > 0.0) {
+        return Err(SynthError::Options(format!(
+            "fps must be positive, got {}",
+            options.fps
+        )));
+    }
+    options.stage.validate()?;
+    options.board.validate(&options.stage.volume)?;
+    let no_room = || SynthError::Options(format!("{} cannot hold a session", dir.display()));
+    let truth_file = truth_path(dir).ok_or_else(no_room)?;
+    let calibration_file = calibration_truth_path(dir).ok_or_else(no_room)?;
+
+    let truth_cameras = stage_cameras(&options.stage)?;
+    let seed = options.stage.seed;
+    let prior = Calibration {
+        cameras: prior_cameras(&truth_cameras, &options.prior, seed),
+        metadata: CalibrationMetadata {
+            adjusted: Some(false),
+            error: None,
+            extra: Default::default(),
+        },
+    };
+    let manifest = SessionManifest {
+        session: SessionInfo {
+            name: format!("synthetic-{CHECKERBOARD_CREATURE}"),
+            fps: options.fps,
+            frames: Some(options.frames),
+            units: "m".into(),
+            empty_frames: None,
+        },
+        cameras: truth_cameras.iter().map(ManifestCamera::of).collect(),
+        volume: Some(options.stage.volume),
+    };
+    let poses = board_motion(&options.board, &options.stage.volume, options.frames, seed);
+    let writer = SessionWriter::create(dir, &manifest, &prior)?;
+    Calibration {
+        cameras: truth_cameras.clone(),
+        metadata: CalibrationMetadata {
+            adjusted: Some(false),
+            error: Some(0.0),
+            extra: Default::default(),
+        },
+    }
+    .save(&calibration_file)
+    .map_err(SessionError::from)?;
+    let renderer = BoardRenderer::new(truth_cameras, options.board.clone(), seed);
+
+    let (mut render_s, mut write_s, mut bytes) = (0.0, 0.0, 0u64);
+    for (i, pose) in poses.iter().enumerate() {
+        let t = Instant::now();
+        let images = renderer.render_frame_set(pose, i);
+        render_s += t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        bytes += writer.write_frame_set(i, &images)?;
+        write_s += t.elapsed().as_secs_f64();
+        on_frame(i + 1);
+    }
+    board_truth(&options.board, options.fps, &poses).save(&truth_file)?;
+    tracing::info!(
+        "wrote {} checkerboard frame sets of {} cameras to {}",
+        options.frames,
+        manifest.cameras.len(),
+        dir.display()
+    );
+    Ok(CheckerboardSynthReport {
+        session_dir: dir.to_path_buf(),
+        truth_path: truth_file,
+        calibration_truth_path: calibration_file,
+        frames: options.frames,
+        cameras: manifest.cameras.len(),
+        width: options.stage.width,
+        height: options.stage.height,
+        board: options.board.clone(),
+        render_s,
+        write_s,
+        bytes,
+    })
+}
+
+#[cfg(test)]
+mod tests;

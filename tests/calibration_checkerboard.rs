@@ -1,0 +1,274 @@
+//! Checkerboard calibration through the real CLI (issue 6): `vocap synth
+//! --calibration checkerboard` renders a 9x6 board moved through a reduced
+//! synthetic stage (6 cameras at 640x480, 40 frames), and `vocap calibrate
+//! checkerboard` detects it (OpenCV findChessboardCornersSB), solves every
+//! camera's intrinsics (OpenCV calibrateCamera) and the extrinsics, checked
+//! against the truth written beside the session. Bad input: a camera that
+//! never sees the board, no board anywhere, images of mixed sizes, a
+//! symmetric board, a build without OpenCV. The full twenty-camera figures
+//! come from `cargo run --release --features opencv --example
+//! checkerboard_calibration`.
+
+mod common;
+
+use common::{s, vocap_err, vocap_ok};
+use std::path::{Path, PathBuf};
+use vocap::session::Calibration;
+
+/// A synthetic checkerboard session `<tmp>/<name>` of `cameras` x
+/// `frames` at `size`.
+fn board_session(tmp: &Path, name: &str, cameras: usize, frames: usize, size: &str) -> PathBuf {
+    let dir = tmp.join(name);
+    let stdout = vocap_ok(&[
+        "synth",
+        "--calibration",
+        "checkerboard",
+        "--frames",
+        &frames.to_string(),
+        "--cameras",
+        &cameras.to_string(),
+        "--size",
+        size,
+        "--out",
+        s(&dir),
+        "-q",
+    ]);
+    assert!(stdout.contains("--board 9x6:0.05"), "{stdout}");
+    dir
+}
+
+#[test]
+fn synthetic_board_footage_is_a_session_with_a_prior_and_the_truth_beside_it() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = board_session(tmp.path(), "board", 3, 4, "320x240");
+    let truth = Calibration::load(tmp.path().join("board.calibration-truth.toml")).unwrap();
+    let prior = Calibration::load(dir.join("calibration.toml")).unwrap();
+    assert_eq!(truth.cameras.len(), 3);
+    for (t, p) in truth.cameras.iter().zip(&prior.cameras) {
+        assert!((p.fx() / t.fx() - 1.0).abs() > 0.004, "{}", t.name);
+    }
+    assert!(tmp.path().join("board.truth.json").is_file());
+    assert!(dir.join("frames/cam02/000003.png").is_file());
+    // A symmetric board is refused with the reason.
+    let err = vocap_err(&[
+        "synth",
+        "--calibration",
+        "checkerboard",
+        "--board",
+        "8x6:0.05",
+        "--out",
+        s(&tmp.path().join("sym")),
+        "-q",
+    ]);
+    assert!(err.contains("asymmetric"), "{err}");
+}
+
+#[cfg(not(feature = "opencv"))]
+#[test]
+fn without_opencv_the_command_says_how_to_rebuild() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = board_session(tmp.path(), "board", 2, 2, "160x120");
+    let err = vocap_err(&[
+        "calibrate",
+        "checkerboard",
+        s(&dir),
+        "--board",
+        "9x6:0.05",
+        "--out",
+        s(&tmp.path().join("cal.toml")),
+    ]);
+    assert!(err.contains("--features opencv"), "{err}");
+}
+
+#[cfg(feature = "opencv")]
+mod with_opencv {
+    use super::*;
+
+    fn report(path: &Path) -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+    }
+
+    fn frame(dir: &Path, camera: &str, i: usize) -> PathBuf {
+        dir.join(format!("frames/{camera}/{i:06}.png"))
+    }
+
+    /// Largest relative focal-length error of `solved` against `truth`.
+    fn focal_error(solved: &Calibration, truth: &Calibration) -> f64 {
+        solved
+            .cameras
+            .iter()
+            .map(|c| {
+                let t = truth.camera(&c.name).expect("a true camera");
+                (c.fx() / t.fx() - 1.0)
+                    .abs()
+                    .max((c.fy() / t.fy() - 1.0).abs())
+            })
+            .fold(0.0, f64::max)
+    }
+
+    #[test]
+    fn intrinsics_of_every_camera_match_the_truth_from_a_session_and_from_a_folder() {
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = board_session(tmp.path(), "board", 6, 40, "640x480");
+        let truth = Calibration::load(tmp.path().join("board.calibration-truth.toml")).unwrap();
+        let out = tmp.path().join("intr/calibration.toml");
+        let stdout = vocap_ok(&[
+            "calibrate",
+            "checkerboard",
+            s(&dir),
+            "--board",
+            "9x6:0.05",
+            "--intrinsics-only",
+            "--out",
+            s(&out),
+            "-q",
+        ]);
+        assert!(stdout.contains("cam05") && stdout.contains("coverage"), "{stdout}");
+        let solved = Calibration::load(&out).unwrap();
+        assert_eq!(solved.cameras.len(), 6);
+        let focal = focal_error(&solved, &truth);
+        let json = report(&tmp.path().join("intr/calibration.report.json"));
+        let rms = solved.metadata.error.unwrap();
+        eprintln!("intrinsics: focal within {:.3}%, rms {rms:.3} px", 100.0 * focal);
+        assert!(focal < 0.005, "focal lengths off by {focal}");
+        assert!(rms < 0.2, "rms {rms} px");
+        let intrinsics = json["intrinsics"].as_array().unwrap();
+        assert_eq!(intrinsics.len(), 6);
+        for cam in intrinsics {
+            assert!(cam["views_used"].as_u64().unwrap() >= 5, "{cam}");
+            assert!(cam["coverage"].as_f64().unwrap() > 0.1, "{cam}");
+            assert_eq!(
+                cam["views"].as_array().unwrap().len() as u64,
+                cam["views_used"].as_u64().unwrap() + cam["views_rejected"].as_u64().unwrap()
+            );
+        }
+
+        // One camera's frames as a plain folder of images.
+        let folder = dir.join("frames/cam02");
+        let out = tmp.path().join("cam02.toml");
+        vocap_ok(&[
+            "calibrate",
+            "checkerboard",
+            s(&folder),
+            "--board",
+            "9x6:0.05",
+            "--intrinsics-only",
+            "--out",
+            s(&out),
+            "-q",
+        ]);
+        let single = Calibration::load(&out).unwrap();
+        assert_eq!(single.cameras.len(), 1);
+        assert_eq!(single.cameras[0].name, "cam02");
+        assert!(focal_error(&single, &truth) < 0.005);
+        // A folder holds one camera: extrinsics need a session.
+        let err = vocap_err(&[
+            "calibrate",
+            "checkerboard",
+            s(&folder),
+            "--board",
+            "9x6:0.05",
+            "--out",
+            s(&out),
+        ]);
+        assert!(err.contains("--intrinsics-only"), "{err}");
+    }
+
+    #[test]
+    fn a_blind_camera_is_named_and_left_out_and_no_board_anywhere_is_an_error() {
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = board_session(tmp.path(), "blind", 4, 30, "640x480");
+        // cam01 sees only its background.
+        let blank = image::RgbImage::from_pixel(640, 480, image::Rgb([120, 120, 120]));
+        for i in 0..30 {
+            blank.save(frame(&dir, "cam01", i)).unwrap();
+        }
+        let out = tmp.path().join("cal.toml");
+        let stdout = vocap_ok(&[
+            "calibrate",
+            "checkerboard",
+            s(&dir),
+            "--board",
+            "9x6:0.05",
+            "--intrinsics-only",
+            "--out",
+            s(&out),
+            "-q",
+        ]);
+        assert!(
+            stdout.contains("cam01") && stdout.contains("no board found"),
+            "{stdout}"
+        );
+        let solved = Calibration::load(&out).unwrap();
+        assert_eq!(solved.cameras.len(), 3);
+        assert!(solved.camera("cam01").is_none());
+
+        // No board in any image.
+        for c in 0..4 {
+            for i in 0..30 {
+                blank.save(frame(&dir, &format!("cam{c:02}"), i)).unwrap();
+            }
+        }
+        let err = vocap_err(&[
+            "calibrate",
+            "checkerboard",
+            s(&dir),
+            "--board",
+            "9x6:0.05",
+            "--out",
+            s(&tmp.path().join("none.toml")),
+            "-q",
+        ]);
+        assert!(err.contains("no 9x6 board found in any image"), "{err}");
+    }
+
+    #[test]
+    fn images_of_mixed_sizes_and_symmetric_boards_are_refused() {
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = board_session(tmp.path(), "mixed", 2, 3, "320x240");
+        image::RgbImage::new(160, 120)
+            .save(frame(&dir, "cam01", 2))
+            .unwrap();
+        let out = tmp.path().join("cal.toml");
+        let err = vocap_err(&[
+            "calibrate",
+            "checkerboard",
+            s(&dir),
+            "--board",
+            "9x6:0.05",
+            "--out",
+            s(&out),
+        ]);
+        assert!(
+            err.contains("cam01") && err.contains("000002.png") && err.contains("160x120"),
+            "{err}"
+        );
+        // The same in a folder of one camera.
+        let folder = dir.join("frames/cam01");
+        let err = vocap_err(&[
+            "calibrate",
+            "checkerboard",
+            s(&folder),
+            "--board",
+            "9x6:0.05",
+            "--intrinsics-only",
+            "--out",
+            s(&out),
+        ]);
+        assert!(
+            err.contains("camera cam01") && err.contains("000002.png") && err.contains("160x120"),
+            "{err}"
+        );
+        let err = vocap_err(&[
+            "calibrate",
+            "checkerboard",
+            s(&dir),
+            "--board",
+            "7x7:0.05",
+            "--out",
+            s(&out),
+        ]);
+        assert!(err.contains("asymmetric"), "{err}");
+        assert!(!out.exists());
+    }
+}
