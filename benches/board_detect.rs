@@ -10,7 +10,6 @@
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
-use vocap::calib::board::BoardSpec;
 use vocap::calib::board_detect::{ImageDetection, detect_image};
 use vocap::calib::opencv::{FinderConfig, FinderMethod, OpencvCornerFinder};
 use vocap::source::synthetic::checkerboard::render::BoardRenderer;
@@ -21,11 +20,7 @@ fn detect(c: &mut Criterion) {
     let stage = StageConfig::default();
     let cameras = stage_cameras(&stage).expect("default stage");
     let board = CheckerboardConfig::default();
-    let spec = BoardSpec {
-        cols: board.cols,
-        rows: board.rows,
-        square: board.square,
-    };
+    let spec = board.spec;
     let poses = board_motion(&board, &stage.volume, 300, 0);
     let renderer = BoardRenderer::new(cameras.clone(), board.clone(), 0);
     let (frame, camera) = (0..poses.len())
@@ -34,8 +29,10 @@ fn detect(c: &mut Criterion) {
         .expect("a camera sees the board head-on");
     let with_board = image::imageops::grayscale(&renderer.render(camera, &poses[frame], frame));
     let back = (0..cameras.len())
-        .find(|&c| true_corners(&cameras[c], &board, &poses[frame], -2.0).is_some()
-            && true_corners(&cameras[c], &board, &poses[frame], 0.0).is_none())
+        .find(|&c| {
+            true_corners(&cameras[c], &board, &poses[frame], -2.0).is_some()
+                && true_corners(&cameras[c], &board, &poses[frame], 0.0).is_none()
+        })
         .unwrap_or((camera + cameras.len() / 2) % cameras.len());
     let without = image::imageops::grayscale(&renderer.render(back, &poses[frame], frame));
     let sb = OpencvCornerFinder::default();

@@ -18,12 +18,13 @@
 
 use rayon::prelude::*;
 use std::time::Instant;
-use vocap::calib::board::{BoardSpec, BoardView};
+use vocap::calib::board::{BoardObservations, BoardOptions, BoardSpec, BoardView, solve_board};
 use vocap::calib::board_detect::{ImageDetection, detect_image};
 use vocap::calib::opencv::{
     IntrinsicsConfig, IntrinsicsSolution, OpencvCornerFinder, calibrate_intrinsics,
 };
-use vocap::geometry::Camera;
+use vocap::geometry::align::umeyama;
+use vocap::geometry::{Camera, Point3};
 use vocap::source::synthetic::checkerboard::render::BoardRenderer;
 use vocap::source::synthetic::checkerboard::{
     CheckerboardConfig, CheckerboardSynthOptions, board_motion, true_corners,
@@ -35,7 +36,10 @@ use vocap::source::synthetic::stage::{StageConfig, parse_size, stage_cameras};
 fn focal_errors<'a>(solved: impl Iterator<Item = &'a Camera>, truth: &[Camera]) -> (f64, f64) {
     let errors: Vec<f64> = solved
         .map(|s| {
-            let t = truth.iter().find(|t| t.name == s.name).expect("true camera");
+            let t = truth
+                .iter()
+                .find(|t| t.name == s.name)
+                .expect("true camera");
             (s.fx() / t.fx() - 1.0)
                 .abs()
                 .max((s.fy() / t.fy() - 1.0).abs())
@@ -69,15 +73,11 @@ fn main() -> anyhow::Result<()> {
         ..CheckerboardSynthOptions::default()
     };
     let board: CheckerboardConfig = options.board.clone();
-    let spec = BoardSpec {
-        cols: board.cols,
-        rows: board.rows,
-        square: board.square,
-    };
+    let spec = board.spec;
     println!(
         "checkerboard calibration: {frames} frames, {cameras} cameras at {width}x{height}, \
          board {}x{} inner corners of {} m",
-        board.cols, board.rows, board.square
+        board.spec.cols, board.spec.rows, board.spec.square
     );
     let truth = stage_cameras(&stage)?;
     let poses = board_motion(&board, &stage.volume, frames, stage.seed);
@@ -180,13 +180,86 @@ fn main() -> anyhow::Result<()> {
     extrinsics(&spec, &truth, &views, &intrinsics, (width, height))
 }
 
-/// The extrinsics from the board poses (pending the board solver).
+/// The extrinsics from the board poses (`solve_board`) with the OpenCV
+/// intrinsics kept and refined, against the truth and against OpenCV.
 fn extrinsics(
-    _spec: &BoardSpec,
-    _truth: &[Camera],
-    _views: &[Vec<BoardView>],
-    _intrinsics: &[IntrinsicsSolution],
-    _size: (u32, u32),
+    spec: &BoardSpec,
+    truth: &[Camera],
+    views: &[Vec<BoardView>],
+    intrinsics: &[IntrinsicsSolution],
+    size: (u32, u32),
 ) -> anyhow::Result<()> {
+    let obs = BoardObservations {
+        cameras: truth.iter().map(|c| c.name.clone()).collect(),
+        image_sizes: vec![size; truth.len()],
+        views: views.to_vec(),
+    };
+    let opencv: Vec<Camera> = intrinsics.iter().map(|s| s.camera.clone()).collect();
+    for refine in [false, true] {
+        let t = Instant::now();
+        let solution = solve_board(
+            &obs,
+            spec,
+            Some(&opencv),
+            &BoardOptions {
+                refine_intrinsics: refine,
+                ..BoardOptions::default()
+            },
+        )?;
+        let solve_s = t.elapsed().as_secs_f64();
+        let pairs: Vec<(&Camera, &Camera)> = solution
+            .cameras
+            .iter()
+            .map(|s| {
+                (
+                    s,
+                    truth
+                        .iter()
+                        .find(|t| t.name == s.name)
+                        .expect("true camera"),
+                )
+            })
+            .collect();
+        let from: Vec<Point3> = pairs.iter().map(|(s, _)| s.centre()).collect();
+        let to: Vec<Point3> = pairs.iter().map(|(_, t)| t.centre()).collect();
+        let align = umeyama(&from, &to, true).expect("alignment");
+        let errors: Vec<f64> = from
+            .iter()
+            .zip(&to)
+            .map(|(a, b)| (align.apply(a) - b).norm())
+            .collect();
+        let (f_max, f_mean) = focal_errors(solution.cameras.iter(), truth);
+        // vocap's refined focal lengths against OpenCV's calibrateCamera.
+        let agree = solution
+            .cameras
+            .iter()
+            .map(|s| {
+                let o = opencv
+                    .iter()
+                    .find(|o| o.name == s.name)
+                    .expect("opencv camera");
+                (s.fx() / o.fx() - 1.0)
+                    .abs()
+                    .max((s.fy() / o.fy() - 1.0).abs())
+            })
+            .fold(0.0, f64::max);
+        let r = &solution.report;
+        println!(
+            "  board solve{} {solve_s:>6.2} s: rms {:.3} px, validation {}; centres max {:.2} mm \
+             (mean {:.2} mm, similarity scale {:.5}), focal max {:.3}% (mean {:.3}%), \
+             vs OpenCV max {:.3}%; {} excluded",
+            if refine { " (refine)" } else { "         " },
+            r.rms_px,
+            r.validation_rms_px
+                .map_or("n/a".into(), |v| format!("{v:.3} px")),
+            1e3 * errors.iter().copied().fold(0.0, f64::max),
+            1e3 * errors.iter().sum::<f64>() / errors.len().max(1) as f64,
+            align.scale,
+            100.0 * f_max,
+            100.0 * f_mean,
+            100.0 * agree,
+            solution.excluded.len()
+        );
+    }
     Ok(())
 }

@@ -123,13 +123,19 @@ mod with_opencv {
             s(&out),
             "-q",
         ]);
-        assert!(stdout.contains("cam05") && stdout.contains("coverage"), "{stdout}");
+        assert!(
+            stdout.contains("cam05") && stdout.contains("coverage"),
+            "{stdout}"
+        );
         let solved = Calibration::load(&out).unwrap();
         assert_eq!(solved.cameras.len(), 6);
         let focal = focal_error(&solved, &truth);
         let json = report(&tmp.path().join("intr/calibration.report.json"));
         let rms = solved.metadata.error.unwrap();
-        eprintln!("intrinsics: focal within {:.3}%, rms {rms:.3} px", 100.0 * focal);
+        eprintln!(
+            "intrinsics: focal within {:.3}%, rms {rms:.3} px",
+            100.0 * focal
+        );
         assert!(focal < 0.005, "focal lengths off by {focal}");
         assert!(rms < 0.2, "rms {rms} px");
         let intrinsics = json["intrinsics"].as_array().unwrap();

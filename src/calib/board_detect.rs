@@ -18,6 +18,7 @@
 //! cols + 1` is dark too. Looking at the printed face, board x runs to the
 //! right of board y (a right-handed image basis, image y down).
 
+use crate::calib::CalibError;
 use crate::calib::board::{BoardObservations, BoardSpec, BoardView};
 use crate::calib::detect::{DetectError, frame_plan};
 use crate::geometry::Point2;
@@ -64,8 +65,8 @@ pub enum BoardDetectError {
         rows: usize,
     },
     /// The board description is unusable.
-    #[error("board {0}")]
-    Board(String),
+    #[error(transparent)]
+    Board(#[from] CalibError),
     /// A folder holds no images.
     #[error("{} holds no images ({})", .path.display(), IMAGE_EXTENSIONS.join(", "))]
     NoImages {
@@ -110,22 +111,11 @@ pub enum BoardDetectError {
     },
 }
 
-/// Check that `spec` can be detected and numbered: at least 2x2 inner
-/// corners, a positive square, and asymmetric (see the module docs).
+/// Check that `spec` can be detected and numbered: a valid board
+/// ([`BoardSpec::validate`]) and asymmetric (see the module docs).
 pub fn check_board(spec: &BoardSpec) -> Result<(), BoardDetectError> {
-    if spec.cols < 2 || spec.rows < 2 {
-        return Err(BoardDetectError::Board(format!(
-            "{}x{}: at least 2x2 inner corners are needed",
-            spec.cols, spec.rows
-        )));
-    }
-    if !(spec.square.is_finite() && spec.square > 0.0) {
-        return Err(BoardDetectError::Board(format!(
-            "square {} is not a positive length",
-            spec.square
-        )));
-    }
-    if (spec.cols + spec.rows) % 2 == 0 {
+    spec.validate()?;
+    if (spec.cols + spec.rows).is_multiple_of(2) {
         return Err(BoardDetectError::Symmetric {
             cols: spec.cols,
             rows: spec.rows,
@@ -184,7 +174,8 @@ pub fn orient_corners(
                 at(&grid, c, r + 1),
                 at(&grid, c + 1, r + 1),
             ];
-            let centre = Point2::from((q[0].coords + q[1].coords + q[2].coords + q[3].coords) / 4.0);
+            let centre =
+                Point2::from((q[0].coords + q[1].coords + q[2].coords + q[3].coords) / 4.0);
             // The centre and four points halfway to the corners.
             let mut grey = sample(image, centre);
             for p in q {
@@ -197,7 +188,7 @@ pub fn orient_corners(
     let squares = ((rows - 1) * (cols - 1)) as f64;
     // Dark even squares give a negative score; demand a clear contrast
     // (the mean dark/light difference above 8 grey levels).
-    if !(score.abs() >= 8.0 * squares / 2.0) {
+    if score.is_nan() || score.abs() < 8.0 * squares / 2.0 {
         return None;
     }
     if score > 0.0 {
@@ -335,23 +326,23 @@ fn run_jobs(
     }
     let total = jobs.len();
     let done = AtomicUsize::new(0);
-    let outcomes: Vec<Outcome> = jobs
-        .par_iter()
-        .map(|job| {
-            let outcome = match (job.load)()? {
-                None => Outcome::Missing,
-                Some(image) => Outcome::Searched(detect_image(&image, spec, finder).map_err(
-                    |message| BoardDetectError::Finder {
-                        camera: names[job.camera].clone(),
-                        frame: job.frame,
-                        message,
-                    },
-                )?),
-            };
-            on_progress(done.fetch_add(1, Ordering::Relaxed) + 1, total);
-            Ok(outcome)
-        })
-        .collect::<Result<_, BoardDetectError>>()?;
+    let outcomes: Vec<Outcome> =
+        jobs.par_iter()
+            .map(|job| {
+                let outcome = match (job.load)()? {
+                    None => Outcome::Missing,
+                    Some(image) => Outcome::Searched(detect_image(&image, spec, finder).map_err(
+                        |message| BoardDetectError::Finder {
+                            camera: names[job.camera].clone(),
+                            frame: job.frame,
+                            message,
+                        },
+                    )?),
+                };
+                on_progress(done.fetch_add(1, Ordering::Relaxed) + 1, total);
+                Ok(outcome)
+            })
+            .collect::<Result<_, BoardDetectError>>()?;
     let mut cameras: Vec<CameraBoardDetections> = names
         .iter()
         .zip(sizes)

@@ -5,11 +5,13 @@
 //! ([`WandObservations`]), the cameras initialized from pairwise relative
 //! poses, and all extrinsics (optionally intrinsics) and wand positions
 //! refined together by a sparse Levenberg-Marquardt bundle adjustment, the
-//! wand length fixing metric scale. The checkerboard path: [`board_detect`]
-//! (the board's corners per camera per frame, numbered in object-point
-//! order, through a corner finder), `opencv` (cargo feature `opencv`: the
-//! OpenCV corner finder and `calibrateCamera` intrinsics per camera with
-//! outlier views rejected) and [`board`] (extrinsics from board poses).
+//! wand length fixing metric scale. The checkerboard extrinsics
+//! ([`board`]) are pure Rust too and share the bundle adjustment, the
+//! co-observation graph and the report; the board's corners come from
+//! [`board_detect`] (per camera per frame, numbered in object-point order,
+//! through a corner finder) and the corner finder and OpenCV's
+//! `calibrateCamera` intrinsics (outlier views rejected) from `opencv`,
+//! behind the cargo feature `opencv`.
 //!
 //! This file is the contract between the detector and the solver. The
 //! detector: [`detect`] (the wand's markers per camera per frame, from a
@@ -20,7 +22,6 @@
 //! sparse Levenberg-Marquardt), `stats` and [`report`] (the figures),
 //! [`synthetic`] (observations with known truth for tests and benches).
 
-pub mod board;
 pub mod board_detect;
 pub mod detect;
 #[cfg(feature = "opencv")]
@@ -66,6 +67,7 @@ pub struct WandObservations {
 }
 
 mod ba;
+pub mod board;
 mod error;
 mod graph;
 mod init;

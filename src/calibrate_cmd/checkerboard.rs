@@ -20,7 +20,7 @@ use vocap::source::synthetic::checkerboard::{
 
 /// Parse `--board COLSxROWS:SQUARE` (inner corners, square side).
 pub fn parse_board(text: &str) -> Result<BoardSpec, String> {
-    let spec = BoardSpec::parse(text).map_err(|e| format!("{e}"))?;
+    let spec = BoardSpec::parse(text).map_err(|e| e.to_string())?;
     vocap::calib::board_detect::check_board(&spec).map_err(|e| e.to_string())?;
     Ok(spec)
 }
@@ -89,9 +89,7 @@ pub fn synth(args: &crate::SynthArgs, quiet: bool) -> Result<()> {
         fps: stage.fps,
         stage: stage.stage_config()?,
         board: CheckerboardConfig {
-            cols: spec.cols,
-            rows: spec.rows,
-            square: spec.square,
+            spec: *spec,
             ..CheckerboardConfig::default()
         },
         ..CheckerboardSynthOptions::default()
@@ -103,15 +101,14 @@ pub fn synth(args: &crate::SynthArgs, quiet: bool) -> Result<()> {
         let _ = std::fs::remove_file(path);
     }
     let bar = super::progress(quiet, options.frames as u64, "rendering", "frame sets");
-    let report = synthesize_checkerboard_session(&options, &args.out, &|n| {
-        bar.set_position(n as u64)
-    })
-    .with_context(|| {
-        format!(
-            "writing synthetic checkerboard session {}",
-            args.out.display()
-        )
-    })?;
+    let report =
+        synthesize_checkerboard_session(&options, &args.out, &|n| bar.set_position(n as u64))
+            .with_context(|| {
+                format!(
+                    "writing synthetic checkerboard session {}",
+                    args.out.display()
+                )
+            })?;
     bar.finish_and_clear();
     println!("{report}");
     Ok(())

@@ -14,9 +14,9 @@
 
 use image::{Rgb, RgbImage};
 use vocap::calib::WandObservations;
+use vocap::calib::report::CalibrationReport;
 use vocap::calib::solve::WandSolution;
 use vocap::geometry::triangulate::triangulate;
-use vocap::calib::report::CalibrationReport;
 use vocap::geometry::{Camera, Point2, Point3, Vector3};
 
 const WIDTH: u32 = 1200;
@@ -325,12 +325,7 @@ fn layout(canvas: &mut Canvas, report: &CalibrationReport, cameras: &[Camera], c
     }
     let flagged: Vec<bool> = cameras
         .iter()
-        .map(|c| {
-            report
-                .cameras
-                .iter()
-                .any(|r| r.name == c.name && r.flagged)
-        })
+        .map(|c| report.cameras.iter().any(|r| r.name == c.name && r.flagged))
         .collect();
     for (i, (cam, c)) in cameras.iter().zip(&centres).enumerate() {
         let axis = ground(&(cam.pose.rotation.inverse() * Vector3::z()));

@@ -109,9 +109,15 @@ impl CornerFinder for Fixed {
 #[test]
 fn a_folder_of_mixed_sizes_is_refused_naming_the_camera_and_file() {
     let dir = tempfile::tempdir().unwrap();
-    GrayImage::new(64, 48).save(dir.path().join("a.png")).unwrap();
-    GrayImage::new(64, 48).save(dir.path().join("b.png")).unwrap();
-    GrayImage::new(80, 48).save(dir.path().join("c.png")).unwrap();
+    GrayImage::new(64, 48)
+        .save(dir.path().join("a.png"))
+        .unwrap();
+    GrayImage::new(64, 48)
+        .save(dir.path().join("b.png"))
+        .unwrap();
+    GrayImage::new(80, 48)
+        .save(dir.path().join("c.png"))
+        .unwrap();
     let err = detect_board_folder(dir.path(), "left", &spec(), &Blind, &|_, _| {}).unwrap_err();
     let message = err.to_string();
     assert!(
@@ -131,9 +137,14 @@ fn a_folder_scan_numbers_views_in_name_order() {
         image.save(dir.path().join(name)).unwrap();
     }
     std::fs::write(dir.path().join("notes.txt"), "not an image").unwrap();
-    let footage =
-        detect_board_folder(dir.path(), "cam", &spec(), &Fixed(truth.clone()), &|_, _| {})
-            .unwrap();
+    let footage = detect_board_folder(
+        dir.path(),
+        "cam",
+        &spec(),
+        &Fixed(truth.clone()),
+        &|_, _| {},
+    )
+    .unwrap();
     let cam = &footage.cameras[0];
     assert_eq!((cam.images, cam.detected, cam.unordered), (3, 3, 0));
     assert_eq!(cam.image_size, image.dimensions());

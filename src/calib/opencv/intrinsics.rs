@@ -249,7 +249,12 @@ fn camera_of(name: &str, size: (u32, u32), solve: &Solve) -> Camera {
 
 /// Reprojection errors (Euclidean, pixels) of one view's corners through
 /// `camera` with the board at `pose` (board to camera).
-fn view_errors(camera: &Camera, pose: &RigidTransform, object: &[Point3], view: &BoardView) -> Vec<f64> {
+fn view_errors(
+    camera: &Camera,
+    pose: &RigidTransform,
+    object: &[Point3],
+    view: &BoardView,
+) -> Vec<f64> {
     object
         .iter()
         .zip(&view.corners)
@@ -309,7 +314,12 @@ pub fn calibrate_intrinsics(
     let mut kept: Vec<&BoardView> = views.iter().collect();
     // The last pose each view was solved with (for rejected views' errors).
     let mut last_pose: Vec<Option<RigidTransform>> = vec![None; views.len()];
-    let index = |v: &BoardView| views.iter().position(|w| std::ptr::eq(w, v)).expect("own view");
+    let index = |v: &BoardView| {
+        views
+            .iter()
+            .position(|w| std::ptr::eq(w, v))
+            .expect("own view")
+    };
     let mut solves = 0;
     let solve = loop {
         let solve = calibrate_once(name, size, object, &kept)?;
@@ -327,8 +337,7 @@ pub fn calibrate_intrinsics(
         let limit = config.outlier_factor * median;
         let keep: Vec<bool> = rms_per_view.iter().map(|&e| e <= limit).collect();
         let kept_count = keep.iter().filter(|&&k| k).count();
-        if kept_count == kept.len() || kept_count < config.min_views || solves > config.max_rounds
-        {
+        if kept_count == kept.len() || kept_count < config.min_views || solves > config.max_rounds {
             break solve;
         }
         tracing::debug!(
@@ -345,10 +354,14 @@ pub fn calibrate_intrinsics(
     };
     let camera = camera_of(name, size, &solve);
     let (fx, fy) = (camera.fx(), camera.fy());
-    if !(fx.is_finite() && fy.is_finite() && fx > 0.0 && fy > 0.0)
-        || !solve.distortion.iter().all(|d| d.is_finite())
-        || !(camera.cx().is_finite() && camera.cy().is_finite())
-    {
+    let usable = fx.is_finite()
+        && fy.is_finite()
+        && fx > 0.0
+        && fy > 0.0
+        && solve.distortion.iter().all(|d| d.is_finite())
+        && camera.cx().is_finite()
+        && camera.cy().is_finite();
+    if !usable {
         return Err(OpencvError::Degenerate {
             camera: name.to_string(),
             problem: format!(
@@ -373,7 +386,9 @@ pub fn calibrate_intrinsics(
         .map(|(i, v)| {
             let rejected = !kept.iter().any(|k| std::ptr::eq(*k, v));
             let rms_px = match (rejected, last_pose[i]) {
-                (false, _) => view_rms[kept.iter().position(|k| std::ptr::eq(*k, v)).expect("kept")],
+                (false, _) => {
+                    view_rms[kept.iter().position(|k| std::ptr::eq(*k, v)).expect("kept")]
+                }
                 (true, Some(p)) => rms(&view_errors(&camera, &p, object, v)),
                 (true, None) => f64::NAN,
             };

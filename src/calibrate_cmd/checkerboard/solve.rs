@@ -2,12 +2,12 @@
 //! per camera, extrinsics, outputs.
 
 use super::{CheckerboardArgs, Method};
-use crate::calibrate_cmd::{beside_output, progress};
+use crate::calibrate_cmd::{beside_output, plot, progress};
 use anyhow::{Context, Result, bail};
 use rayon::prelude::*;
 use serde::Serialize;
 use std::path::Path;
-use vocap::calib::board::BoardSpec;
+use vocap::calib::board::{BoardObservations, BoardOptions, BoardSolution, BoardSpec, solve_board};
 use vocap::calib::board_detect::{
     BoardFootage, CameraBoardDetections, detect_board_folder, detect_board_session,
 };
@@ -55,7 +55,7 @@ pub fn run(args: CheckerboardArgs, quiet: bool) -> Result<()> {
             args.outlier_factor
         );
     }
-    let (report_path, _plot_path) = beside_output(&args.out)?;
+    let (report_path, plot_path) = beside_output(&args.out)?;
     let finder = OpencvCornerFinder::new(FinderConfig {
         method: match args.method {
             Method::Sb => FinderMethod::Sb,
@@ -64,10 +64,7 @@ pub fn run(args: CheckerboardArgs, quiet: bool) -> Result<()> {
         ..FinderConfig::default()
     });
     let spec = args.board;
-    let is_session = args
-        .session
-        .join(vocap::session::MANIFEST_FILE)
-        .is_file();
+    let is_session = args.session.join(vocap::session::MANIFEST_FILE).is_file();
     let bar = progress(quiet, 0, "detecting", "images");
     let on_progress = |done: usize, total: usize| {
         bar.set_length(total as u64);
@@ -185,7 +182,105 @@ pub fn run(args: CheckerboardArgs, quiet: bool) -> Result<()> {
         println!("  report             {}", report_path.display());
         return Ok(());
     }
-    bail!("the checkerboard extrinsics are not wired yet: use --intrinsics-only")
+
+    // Extrinsics from the board poses, with the OpenCV intrinsics.
+    let obs_all = footage.observations();
+    let keep: Vec<usize> = obs_all
+        .cameras
+        .iter()
+        .enumerate()
+        .filter(|(_, n)| solved.iter().any(|s| &s.camera.name == *n))
+        .map(|(i, _)| i)
+        .collect();
+    let obs = BoardObservations {
+        cameras: keep.iter().map(|&i| obs_all.cameras[i].clone()).collect(),
+        image_sizes: keep.iter().map(|&i| obs_all.image_sizes[i]).collect(),
+        views: keep.iter().map(|&i| obs_all.views[i].clone()).collect(),
+    };
+    let intrinsics: Vec<Camera> = obs
+        .cameras
+        .iter()
+        .map(|n| {
+            solved
+                .iter()
+                .find(|s| &s.camera.name == n)
+                .expect("solved camera")
+                .camera
+                .clone()
+        })
+        .collect();
+    let options = BoardOptions {
+        refine_intrinsics: args.refine_intrinsics,
+        max_rms: args.max_rms,
+        exclude: args.exclude,
+        ..BoardOptions::default()
+    };
+    options.validate()?;
+    let spinner = if quiet {
+        indicatif::ProgressBar::hidden()
+    } else {
+        indicatif::ProgressBar::new_spinner().with_message("bundle adjustment")
+    };
+    spinner.enable_steady_tick(std::time::Duration::from_millis(200));
+    let started = std::time::Instant::now();
+    let solution: BoardSolution = solve_board(&obs, &spec, Some(&intrinsics), &options)?;
+    spinner.finish_and_clear();
+    let solve_s = started.elapsed().as_secs_f64();
+    if let Some(dir) = args.out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    solution.calibration().save(&args.out)?;
+    for name in &solution.excluded {
+        if !left_out.iter().any(|(n, _)| n == name) {
+            left_out.push((name.clone(), "excluded by the extrinsics solve".into()));
+        }
+    }
+    let report = SolveReportFile {
+        base: ReportFile {
+            format: "vocap.calibration-report/1",
+            method: "checkerboard",
+            source,
+            board: board(&spec),
+            finder: finder.config(),
+            intrinsics_config: &config,
+            detection: &footage.cameras,
+            intrinsics: solved.iter().map(|s| &s.report).collect(),
+            left_out: &left_out,
+        },
+        options: &options,
+        home_frame: solution.home_frame,
+        solve: &solution.report,
+    };
+    write_json(&report_path, &report)?;
+    // The board's corners in every solved pose, as the plot's cloud.
+    let cloud: Vec<vocap::geometry::Point3> = solution
+        .board_poses
+        .iter()
+        .flat_map(|p| object.iter().map(move |o| p.pose.apply(o)))
+        .collect();
+    plot::render_rig(&solution.report, &solution.cameras, &cloud, args.max_rms)
+        .save(&plot_path)
+        .with_context(|| format!("writing {}", plot_path.display()))?;
+    println!(
+        "\ncheckerboard extrinsics ({solve_s:.2} s, world frame = the board in frame {}):",
+        solution.home_frame
+    );
+    print!("{}", solution.report.table());
+    print_left_out(&left_out, &args.out);
+    println!("  calibration        {}", args.out.display());
+    println!("  report             {}", report_path.display());
+    println!("  plot               {}", plot_path.display());
+    Ok(())
+}
+
+/// `NAME.report.json` of a full checkerboard calibration.
+#[derive(Serialize)]
+struct SolveReportFile<'a> {
+    #[serde(flatten)]
+    base: ReportFile<'a>,
+    options: &'a BoardOptions,
+    home_frame: usize,
+    solve: &'a vocap::calib::report::CalibrationReport,
 }
 
 /// RMS over every kept corner of every camera (`corners` per view), pixels.

@@ -5,8 +5,8 @@
 //! distorted camera model of every stage camera, with its exact truth
 //! beside the session.
 //!
-//! The board ([`CheckerboardConfig`]) has `cols x rows` inner corners
-//! `square` apart, `(cols + 1) x (rows + 1)` squares whose top-left one
+//! The board ([`CheckerboardConfig`], its geometry a [`BoardSpec`]) has
+//! `cols x rows` inner corners `square` apart, `(cols + 1) x (rows + 1)` squares whose top-left one
 //! (the one at the board origin's upper left) is dark, and a light border.
 //! Its object frame is OpenCV's: inner corner `(c, r)` (column `c`, row
 //! `r`) at `(c * square, r * square, 0)`, index `r * cols + c`, and the
@@ -45,6 +45,7 @@ use super::render::noise::{Stream, stream_key};
 use super::stage::{StageConfig, stage_cameras};
 use super::truth::{TRUTH_FORMAT, Truth, TruthFrame, TruthTip};
 use super::wand::{PriorError, calibration_truth_path, prior_cameras};
+use crate::calib::board::BoardSpec;
 use crate::geometry::{Aabb, Camera, Point2, Point3, RigidTransform, Vector3};
 use crate::session::{
     Calibration, CalibrationMetadata, ManifestCamera, SessionError, SessionInfo, SessionManifest,
@@ -66,12 +67,9 @@ pub const CHECKERBOARD_CREATURE: &str = "checkerboard";
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct CheckerboardConfig {
-    /// Inner corners per row (along board x), default 9.
-    pub cols: usize,
-    /// Inner corners per column (along board y), default 6.
-    pub rows: usize,
-    /// Side of one square, metres (default 0.05).
-    pub square: f64,
+    /// Inner corners and square side (default 9 x 6 inner corners of
+    /// 0.05 m, `9x6:0.05`).
+    pub spec: BoardSpec,
     /// Width of the light border around the squares, in squares (default 1).
     pub margin: f64,
     /// Grey level of the dark squares under full light, 8-bit (default 25).
@@ -86,9 +84,11 @@ pub struct CheckerboardConfig {
 impl Default for CheckerboardConfig {
     fn default() -> Self {
         Self {
-            cols: 9,
-            rows: 6,
-            square: 0.05,
+            spec: BoardSpec {
+                cols: 9,
+                rows: 6,
+                square: 0.05,
+            },
             margin: 1.0,
             dark: 25,
             light: 235,
@@ -104,21 +104,15 @@ impl CheckerboardConfig {
     /// `volume` (its longer side below the volume's smallest side).
     pub fn validate(&self, volume: &Aabb) -> Result<(), SynthError> {
         let bad = |m: String| Err(SynthError::Options(format!("checkerboard: {m}")));
-        if self.cols < 2 || self.rows < 2 {
-            return bad(format!(
-                "{}x{} inner corners: at least 2x2 are needed",
-                self.cols, self.rows
-            ));
+        if let Err(e) = self.spec.validate() {
+            return bad(e.to_string());
         }
-        if (self.cols + self.rows) % 2 == 0 {
+        let (cols, rows) = (self.spec.cols, self.spec.rows);
+        if (cols + rows).is_multiple_of(2) {
             return bad(format!(
-                "a {}x{} board looks the same turned 180 degrees, so its corners cannot be \
-                 numbered: use an asymmetric board (one side even, the other odd, e.g. 9x6)",
-                self.cols, self.rows
+                "a {cols}x{rows} board looks the same turned 180 degrees, so its corners cannot be \
+                 numbered: use an asymmetric board (one side even, the other odd, e.g. 9x6)"
             ));
-        }
-        if !(self.square.is_finite() && self.square > 0.0) {
-            return bad(format!("square {} must be a positive length", self.square));
         }
         if !(self.margin.is_finite() && self.margin >= 0.0) {
             return bad(format!("margin {} must be non-negative", self.margin));
@@ -140,32 +134,20 @@ impl CheckerboardConfig {
         Ok(())
     }
 
-    /// Number of inner corners, `cols * rows`.
-    pub fn corner_count(&self) -> usize {
-        self.cols * self.rows
-    }
-
-    /// Inner corner `index` (row major, `r * cols + c`) in the board frame,
-    /// metres: `(c * square, r * square, 0)` (OpenCV's object points).
-    pub fn corner(&self, index: usize) -> Point3 {
-        let (r, c) = (index / self.cols, index % self.cols);
-        Point3::new(c as f64 * self.square, r as f64 * self.square, 0.0)
-    }
-
     /// Width and height of the whole board (squares and border), metres.
     pub fn extent(&self) -> [f64; 2] {
-        let border = 2.0 * self.margin * self.square;
+        let (sq, border) = (self.spec.square, 2.0 * self.margin * self.spec.square);
         [
-            (self.cols + 1) as f64 * self.square + border,
-            (self.rows + 1) as f64 * self.square + border,
+            (self.spec.cols + 1) as f64 * sq + border,
+            (self.spec.rows + 1) as f64 * sq + border,
         ]
     }
 
     /// Centre of the inner-corner grid in the board frame, metres.
     pub fn centre(&self) -> Point3 {
         Point3::new(
-            0.5 * (self.cols - 1) as f64 * self.square,
-            0.5 * (self.rows - 1) as f64 * self.square,
+            0.5 * (self.spec.cols - 1) as f64 * self.spec.square,
+            0.5 * (self.spec.rows - 1) as f64 * self.spec.square,
             0.0,
         )
     }
@@ -253,10 +235,13 @@ pub fn true_corners(
     if normal.dot(&to_camera) <= min_facing {
         return None;
     }
-    (0..board.corner_count())
-        .map(|k| {
+    board
+        .spec
+        .object_points()
+        .iter()
+        .map(|p| {
             camera
-                .project(&pose.apply(&board.corner(k)))
+                .project(&pose.apply(p))
                 .filter(|px| camera.in_image(px))
         })
         .collect()
@@ -264,15 +249,17 @@ pub fn true_corners(
 
 /// Tip name of inner corner `index` in the truth file: `r<row>c<col>`.
 pub fn corner_name(config: &CheckerboardConfig, index: usize) -> String {
-    format!("r{}c{}", index / config.cols, index % config.cols)
+    let cols = config.spec.cols;
+    format!("r{}c{}", index / cols, index % cols)
 }
 
 /// The truth file of a board sequence (format `vocap.truth/1`, creature
 /// `checkerboard`; see the module documentation).
 pub fn board_truth(config: &CheckerboardConfig, fps: f64, poses: &[RigidTransform]) -> Truth {
-    let names: Vec<String> = (0..config.corner_count())
+    let names: Vec<String> = (0..config.spec.corner_count())
         .map(|k| corner_name(config, k))
         .collect();
+    let object = config.spec.object_points();
     let frames = poses
         .iter()
         .enumerate()
@@ -283,7 +270,7 @@ pub fn board_truth(config: &CheckerboardConfig, fps: f64, poses: &[RigidTransfor
                 .enumerate()
                 .map(|(k, name)| TruthTip {
                     name: name.clone(),
-                    position: pose.apply(&config.corner(k)).into(),
+                    position: pose.apply(&object[k]).into(),
                     visible: true,
                 })
                 .collect(),
@@ -361,12 +348,12 @@ impl fmt::Display for CheckerboardSynthReport {
             f,
             "synthetic checkerboard ({}x{} inner corners, {} m squares: --board {}x{}:{}): \
              {} frame sets x {} cameras at {}x{}",
-            self.board.cols,
-            self.board.rows,
-            self.board.square,
-            self.board.cols,
-            self.board.rows,
-            self.board.square,
+            self.board.spec.cols,
+            self.board.spec.rows,
+            self.board.spec.square,
+            self.board.spec.cols,
+            self.board.spec.rows,
+            self.board.spec.square,
             self.frames,
             self.cameras,
             self.width,

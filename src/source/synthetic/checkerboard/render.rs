@@ -147,7 +147,7 @@ impl BoardRenderer {
         let to_board = pose.inverse();
         let rt = to_board.rotation;
         let o = to_board.apply(&nalgebra::Point3::from(view.origin));
-        let inv_sq = 1.0 / board.square;
+        let inv_sq = 1.0 / board.spec.square;
         // Board coordinates (U, V) of every pixel's plane hit; NaN where the
         // ray misses the plane; the sign of the ray's board z tells the face.
         let mut hits = vec![[f64::NAN; 2]; w * h];
@@ -178,9 +178,12 @@ impl BoardRenderer {
         let light = light_direction();
         let shade_front = AMBIENT + (1.0 - AMBIENT) * normal.dot(&light).max(0.0);
         let shade_back = AMBIENT + (1.0 - AMBIENT) * (-normal.dot(&light)).max(0.0);
-        let (cols, rows) = ((board.cols + 1) as f64, (board.rows + 1) as f64);
+        let (cols, rows) = ((board.spec.cols + 1) as f64, (board.spec.rows + 1) as f64);
         let m = board.margin;
-        let key = stream_key(self.seed, &[BOARD_NOISE_STREAM, camera as u64, frame as u64]);
+        let key = stream_key(
+            self.seed,
+            &[BOARD_NOISE_STREAM, camera as u64, frame as u64],
+        );
         let mut pixels = vec![0u8; w * h * 3];
         pixels
             .par_chunks_mut(3 * w.max(1))
@@ -227,7 +230,8 @@ impl BoardRenderer {
                         continue;
                     }
                     let value = if front[y * w + x] {
-                        let dark = 0.5 * (1.0 + filtered_square_wave(u, wu) * filtered_square_wave(v, wv))
+                        let dark = 0.5
+                            * (1.0 + filtered_square_wave(u, wu) * filtered_square_wave(v, wv))
                             * filtered_interval(u, wu, 0.0, cols)
                             * filtered_interval(v, wv, 0.0, rows);
                         shade_front
@@ -237,7 +241,8 @@ impl BoardRenderer {
                     };
                     for c in 0..3 {
                         let b = bg[3 * x + c] as f64;
-                        clean[3 * x + c] = (b + cover * (value - b)).round().clamp(0.0, 255.0) as u8;
+                        clean[3 * x + c] =
+                            (b + cover * (value - b)).round().clamp(0.0, 255.0) as u8;
                     }
                 }
                 add_row_noise(key, y as u64, &clean, out);

@@ -23,7 +23,7 @@ fn corner_pixel(
     k: usize,
 ) -> Option<Point2> {
     let normal = pose.apply_vector(&-Vector3::z());
-    let p = pose.apply(&board.corner(k));
+    let p = pose.apply(&board.spec.object_points()[k]);
     if normal.dot(&(cam.centre() - p)) <= 0.0 {
         return None;
     }
@@ -40,19 +40,27 @@ fn symmetric_and_degenerate_boards_are_refused_with_the_reason() {
     let volume = StageConfig::default().volume;
     assert!(CheckerboardConfig::default().validate(&volume).is_ok());
     let symmetric = CheckerboardConfig {
-        cols: 8,
-        rows: 6,
+        spec: BoardSpec {
+            cols: 8,
+            ..CheckerboardConfig::default().spec
+        },
         ..CheckerboardConfig::default()
     };
     let message = symmetric.validate(&volume).unwrap_err().to_string();
     assert!(message.contains("asymmetric"), "{message}");
     let tiny = CheckerboardConfig {
-        cols: 1,
+        spec: BoardSpec {
+            cols: 1,
+            ..CheckerboardConfig::default().spec
+        },
         ..CheckerboardConfig::default()
     };
     assert!(tiny.validate(&volume).is_err());
     let huge = CheckerboardConfig {
-        square: 0.2,
+        spec: BoardSpec {
+            square: 0.2,
+            ..CheckerboardConfig::default().spec
+        },
         ..CheckerboardConfig::default()
     };
     let message = huge.validate(&volume).unwrap_err().to_string();
@@ -60,11 +68,9 @@ fn symmetric_and_degenerate_boards_are_refused_with_the_reason() {
 }
 
 #[test]
-fn corners_are_opencv_object_points_in_row_major_order() {
+fn corners_are_named_by_row_and_column() {
     let board = CheckerboardConfig::default();
-    assert_eq!(board.corner(0), Point3::origin());
-    assert_eq!(board.corner(1), Point3::new(0.05, 0.0, 0.0));
-    assert_eq!(board.corner(9), Point3::new(0.0, 0.05, 0.0));
+    assert_eq!(corner_name(&board, 0), "r0c0");
     assert_eq!(corner_name(&board, 10), "r1c1");
 }
 
@@ -85,7 +91,9 @@ fn the_board_stays_rigid_and_every_camera_sees_its_face_in_many_tilts() {
     for cam in &cameras {
         let full: Vec<f64> = poses
             .iter()
-            .filter(|p| (0..board.corner_count()).all(|k| corner_pixel(cam, &board, p, k).is_some()))
+            .filter(|p| {
+                (0..board.spec.corner_count()).all(|k| corner_pixel(cam, &board, p, k).is_some())
+            })
             .map(|p| {
                 let normal = p.apply_vector(&-Vector3::z());
                 let to_cam = (cam.centre() - p.apply(&board.centre())).normalize();
@@ -96,7 +104,11 @@ fn the_board_stays_rigid_and_every_camera_sees_its_face_in_many_tilts() {
         let (lo, hi) = full
             .iter()
             .fold((f64::MAX, f64::MIN), |(a, b), &t| (a.min(t), b.max(t)));
-        assert!(lo < 25.0 && hi > 50.0, "{}: tilts {lo:.0}..{hi:.0}", cam.name);
+        assert!(
+            lo < 25.0 && hi > 50.0,
+            "{}: tilts {lo:.0}..{hi:.0}",
+            cam.name
+        );
     }
 }
 
@@ -117,11 +129,15 @@ fn rendered_squares_are_dark_and_light_where_the_truth_puts_them() {
             // The square inside corners 0, 1, cols, cols + 1 is dark; the
             // last one (diagonally opposite) is light.
             let centre = |i: usize| {
-                let q = board.corner(i) + Vector3::new(0.5, 0.5, 0.0) * board.square;
+                let q =
+                    board.spec.object_points()[i] + Vector3::new(0.5, 0.5, 0.0) * board.spec.square;
                 cam.project(&pose.apply(&q)).unwrap()
             };
             let first = grey(&image, &centre(0));
-            let last = grey(&image, &centre(board.corner_count() - board.cols - 2));
+            let last = grey(
+                &image,
+                &centre(board.spec.corner_count() - board.spec.cols - 2),
+            );
             assert!(first < 80.0, "camera {c} frame {f}: first square {first}");
             assert!(last > 160.0, "camera {c} frame {f}: last square {last}");
             checked += 1;
@@ -146,14 +162,14 @@ fn edges_are_antialiased_and_the_image_is_noisy() {
     // Pixels on the board strictly between the print's dark and light
     // levels (beyond the noise): partial coverage at the edges.
     let mut between = 0;
-    for k in 0..board.corner_count() {
+    for k in 0..board.spec.corner_count() {
         let p = corner_pixel(&cameras[c], &board, &poses[f], k).unwrap();
         let g = grey(&a, &p);
         if g > 60.0 && g < 180.0 {
             between += 1;
         }
     }
-    assert!(between > board.corner_count() / 2, "{between}");
+    assert!(between > board.spec.corner_count() / 2, "{between}");
     // The same view in another frame differs only by sensor noise.
     let diff: Vec<i16> = a
         .as_raw()
