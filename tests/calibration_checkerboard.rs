@@ -83,6 +83,8 @@ fn without_opencv_the_command_says_how_to_rebuild() {
 #[cfg(feature = "opencv")]
 mod with_opencv {
     use super::*;
+    use vocap::geometry::Point3;
+    use vocap::geometry::align::umeyama;
 
     fn report(path: &Path) -> serde_json::Value {
         serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
@@ -106,8 +108,28 @@ mod with_opencv {
             .fold(0.0, f64::max)
     }
 
+    /// Largest and mean camera-centre error after the best similarity
+    /// (Umeyama) of the solved centres onto the true ones, metres.
+    fn centre_errors(solved: &Calibration, truth: &Calibration) -> (f64, f64) {
+        let (from, to): (Vec<Point3>, Vec<Point3>) = solved
+            .cameras
+            .iter()
+            .map(|c| (c.centre(), truth.camera(&c.name).unwrap().centre()))
+            .unzip();
+        let align = umeyama(&from, &to, true).expect("an alignment");
+        let errors: Vec<f64> = from
+            .iter()
+            .zip(&to)
+            .map(|(a, b)| (align.apply(a) - b).norm())
+            .collect();
+        (
+            errors.iter().copied().fold(0.0, f64::max),
+            errors.iter().sum::<f64>() / errors.len() as f64,
+        )
+    }
+
     #[test]
-    fn intrinsics_of_every_camera_match_the_truth_from_a_session_and_from_a_folder() {
+    fn intrinsics_and_the_rig_match_the_truth_from_a_session_and_intrinsics_from_a_folder() {
         let tmp = tempfile::tempdir().unwrap();
         let dir = board_session(tmp.path(), "board", 6, 40, "640x480");
         let truth = Calibration::load(tmp.path().join("board.calibration-truth.toml")).unwrap();
@@ -148,6 +170,64 @@ mod with_opencv {
                 cam["views_used"].as_u64().unwrap() + cam["views_rejected"].as_u64().unwrap()
             );
         }
+
+        // The whole rig: extrinsics from the board poses, intrinsics
+        // refined by vocap's bundle adjustment.
+        let full = tmp.path().join("full/calibration.toml");
+        let stdout = vocap_ok(&[
+            "calibrate",
+            "checkerboard",
+            s(&dir),
+            "--board",
+            "9x6:0.05",
+            "--refine-intrinsics",
+            "--out",
+            s(&full),
+            "-q",
+        ]);
+        assert!(
+            stdout.contains("world frame = the board in frame"),
+            "{stdout}"
+        );
+        let rig = Calibration::load(&full).unwrap();
+        assert_eq!(rig.cameras.len(), 6);
+        let (centre, mean_centre) = centre_errors(&rig, &truth);
+        let rig_focal = focal_error(&rig, &truth);
+        // vocap's refined focal lengths against OpenCV's on the same
+        // detections.
+        let agree = rig
+            .cameras
+            .iter()
+            .map(|c| {
+                let o = solved.camera(&c.name).unwrap();
+                (c.fx() / o.fx() - 1.0)
+                    .abs()
+                    .max((c.fy() / o.fy() - 1.0).abs())
+            })
+            .fold(0.0, f64::max);
+        let rig_rms = rig.metadata.error.unwrap();
+        eprintln!(
+            "rig: centres within {:.2} mm (mean {:.2} mm), focal within {:.3}%, \
+             vs OpenCV {:.3}%, rms {rig_rms:.3} px",
+            centre * 1e3,
+            mean_centre * 1e3,
+            100.0 * rig_focal,
+            100.0 * agree
+        );
+        assert!(rig_rms < 0.2, "rms {rig_rms} px");
+        assert!(rig_focal < 0.005, "focal lengths off by {rig_focal}");
+        // The 2 mm target is for the full stage (the example); 6 cameras
+        // and 40 frames hold it to a few mm.
+        assert!(centre < 0.006, "camera centres off by up to {centre} m");
+        assert!(
+            agree < 0.005,
+            "refined focal lengths differ from OpenCV's by {agree}"
+        );
+        let json = report(&tmp.path().join("full/calibration.report.json"));
+        assert_eq!(json["method"], "checkerboard");
+        assert_eq!(json["solve"]["cameras"].as_array().unwrap().len(), 6);
+        let plot = image::open(tmp.path().join("full/calibration.png")).unwrap();
+        assert!(plot.width() >= 800);
 
         // One camera's frames as a plain folder of images.
         let folder = dir.join("frames/cam02");

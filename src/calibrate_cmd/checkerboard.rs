@@ -27,6 +27,7 @@ pub fn parse_board(text: &str) -> Result<BoardSpec, String> {
 
 /// Which OpenCV detector finds the corners.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+#[cfg_attr(not(feature = "opencv"), allow(dead_code))]
 pub enum Method {
     /// findChessboardCornersSB (sector based; sub-pixel by itself).
     Sb,
@@ -36,6 +37,7 @@ pub enum Method {
 
 /// `vocap calibrate checkerboard`.
 #[derive(Args)]
+#[cfg_attr(not(feature = "opencv"), allow(dead_code))]
 pub struct CheckerboardArgs {
     /// Session directory whose frames show the board moved through the
     /// volume, or (with --intrinsics-only) a folder of images of one camera.
