@@ -7,8 +7,11 @@
 //! refined together by a sparse Levenberg-Marquardt bundle adjustment, the
 //! wand length fixing metric scale. The checkerboard extrinsics
 //! ([`board`]) are pure Rust too and share the bundle adjustment, the
-//! co-observation graph and the report; corner detection and OpenCV's
-//! intrinsics are behind the cargo feature `opencv`.
+//! co-observation graph and the report; the board's corners come from
+//! [`board_detect`] (per camera per frame, numbered in object-point order,
+//! through a corner finder) and the corner finder and OpenCV's
+//! `calibrateCamera` intrinsics (outlier views rejected) from `opencv`,
+//! behind the cargo feature `opencv`.
 //!
 //! This file is the contract between the detector and the solver. The
 //! detector: [`detect`] (the wand's markers per camera per frame, from a
@@ -19,7 +22,10 @@
 //! sparse Levenberg-Marquardt), `stats` and [`report`] (the figures),
 //! [`synthetic`] (observations with known truth for tests and benches).
 
+pub mod board_detect;
 pub mod detect;
+#[cfg(feature = "opencv")]
+pub mod opencv;
 
 use crate::geometry::Point2;
 use serde::{Deserialize, Serialize};
