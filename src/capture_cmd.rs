@@ -601,7 +601,9 @@ pub fn capture(args: CaptureArgs, quiet: bool) -> Result<()> {
         }
         (None, Some(kind), false) => prepare_synthetic(&args, kind)?,
         (None, None, true) => prepare_synthetic_wand(&args)?,
-        _ => bail!("give --config RIG.toml, --replay SESSION, --synthetic CREATURE or --synthetic-wand"),
+        _ => bail!(
+            "give --config RIG.toml, --replay SESSION, --synthetic CREATURE or --synthetic-wand"
+        ),
     };
     let mut disk_full = None;
     let rig = &mut prepared.rig;

@@ -27,9 +27,9 @@
 pub mod calibrate;
 pub mod control;
 pub mod http;
+pub mod jpeg;
 pub mod online_spine;
 pub mod preview;
-pub mod jpeg;
 pub mod recorder;
 pub mod rig;
 pub mod service;
