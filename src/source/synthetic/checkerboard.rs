@@ -40,23 +40,18 @@
 
 pub mod render;
 
-use super::recording::{SynthError, truth_path};
+use super::recording::SynthError;
 use super::render::noise::{Stream, stream_key};
-use super::stage::{StageConfig, stage_cameras};
+use super::stage::StageConfig;
 use super::truth::{TRUTH_FORMAT, Truth, TruthFrame, TruthTip};
-use super::wand::{PriorError, calibration_truth_path, prior_cameras};
+use super::wand::{FootagePlan, PriorError, write_calibration_footage};
 use crate::calib::board::BoardSpec;
 use crate::geometry::{Aabb, Camera, Point2, Point3, RigidTransform, Vector3};
-use crate::session::{
-    Calibration, CalibrationMetadata, ManifestCamera, SessionError, SessionInfo, SessionManifest,
-    SessionWriter,
-};
 use nalgebra::Rotation3;
 use render::BoardRenderer;
 use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::path::{Path, PathBuf};
-use std::time::Instant;
 
 /// The creature name of a checkerboard truth file.
 pub const CHECKERBOARD_CREATURE: &str = "checkerboard";
@@ -391,88 +386,44 @@ pub fn synthesize_checkerboard_session(
     dir: &Path,
     on_frame: &dyn Fn(usize),
 ) -> Result<CheckerboardSynthReport, SynthError> {
-    if options.frames < 2 {
-        return Err(SynthError::Options(format!(
-            "a checkerboard calibration needs at least 2 frames, got {}",
-            options.frames
-        )));
-    }
-    if !(options.fps.is_finite() && options.fps > 0.0) {
-        return Err(SynthError::Options(format!(
-            "fps must be positive, got {}",
-            options.fps
-        )));
-    }
-    options.stage.validate()?;
     options.board.validate(&options.stage.volume)?;
-    let no_room = || SynthError::Options(format!("{} cannot hold a session", dir.display()));
-    let truth_file = truth_path(dir).ok_or_else(no_room)?;
-    let calibration_file = calibration_truth_path(dir).ok_or_else(no_room)?;
-
-    let truth_cameras = stage_cameras(&options.stage)?;
-    let seed = options.stage.seed;
-    let prior = Calibration {
-        cameras: prior_cameras(&truth_cameras, &options.prior, seed),
-        metadata: CalibrationMetadata {
-            adjusted: Some(false),
-            error: None,
-            extra: Default::default(),
-        },
-    };
-    let manifest = SessionManifest {
-        session: SessionInfo {
-            name: format!("synthetic-{CHECKERBOARD_CREATURE}"),
-            fps: options.fps,
-            frames: Some(options.frames),
-            units: "m".into(),
-            empty_frames: None,
-        },
-        cameras: truth_cameras.iter().map(ManifestCamera::of).collect(),
-        volume: Some(options.stage.volume),
-    };
-    let poses = board_motion(&options.board, &options.stage.volume, options.frames, seed);
-    let writer = SessionWriter::create(dir, &manifest, &prior)?;
-    Calibration {
-        cameras: truth_cameras.clone(),
-        metadata: CalibrationMetadata {
-            adjusted: Some(false),
-            error: Some(0.0),
-            extra: Default::default(),
-        },
-    }
-    .save(&calibration_file)
-    .map_err(SessionError::from)?;
-    let renderer = BoardRenderer::new(truth_cameras, options.board.clone(), seed);
-
-    let (mut render_s, mut write_s, mut bytes) = (0.0, 0.0, 0u64);
-    for (i, pose) in poses.iter().enumerate() {
-        let t = Instant::now();
-        let images = renderer.render_frame_set(pose, i);
-        render_s += t.elapsed().as_secs_f64();
-        let t = Instant::now();
-        bytes += writer.write_frame_set(i, &images)?;
-        write_s += t.elapsed().as_secs_f64();
-        on_frame(i + 1);
-    }
-    board_truth(&options.board, options.fps, &poses).save(&truth_file)?;
-    tracing::info!(
-        "wrote {} checkerboard frame sets of {} cameras to {}",
+    let poses = board_motion(
+        &options.board,
+        &options.stage.volume,
         options.frames,
-        manifest.cameras.len(),
-        dir.display()
+        options.stage.seed,
     );
+    let frames = &poses;
+    let written = write_calibration_footage(
+        &FootagePlan {
+            what: "checkerboard",
+            name: CHECKERBOARD_CREATURE,
+            stage: &options.stage,
+            prior: &options.prior,
+            frames: options.frames,
+            fps: options.fps,
+        },
+        dir,
+        |cameras, seed| {
+            let renderer = BoardRenderer::new(cameras, options.board.clone(), seed);
+            move |i| renderer.render_frame_set(&frames[i], i)
+        },
+        on_frame,
+    )?;
+    let (truth_file, calibration_file) = (written.truth_path, written.calibration_truth_path);
+    board_truth(&options.board, options.fps, &poses).save(&truth_file)?;
     Ok(CheckerboardSynthReport {
         session_dir: dir.to_path_buf(),
         truth_path: truth_file,
         calibration_truth_path: calibration_file,
         frames: options.frames,
-        cameras: manifest.cameras.len(),
+        cameras: written.cameras,
         width: options.stage.width,
         height: options.stage.height,
         board: options.board.clone(),
-        render_s,
-        write_s,
-        bytes,
+        render_s: written.render_s,
+        write_s: written.write_s,
+        bytes: written.bytes,
     })
 }
 

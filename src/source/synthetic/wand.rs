@@ -406,28 +406,116 @@ pub fn synthesize_wand_session(
     dir: &Path,
     on_frame: &dyn Fn(usize),
 ) -> Result<WandSynthReport, SynthError> {
-    if options.frames < 2 {
+    options.wand.validate(&options.stage.volume)?;
+    let poses = wand_motion(
+        &options.wand,
+        &options.stage.volume,
+        options.frames,
+        options.stage.seed,
+    );
+    let frames = &poses;
+    let written = write_calibration_footage(
+        &FootagePlan {
+            what: "wand",
+            name: WAND_CREATURE,
+            stage: &options.stage,
+            prior: &options.prior,
+            frames: options.frames,
+            fps: options.fps,
+        },
+        dir,
+        |cameras, seed| {
+            let renderer = Renderer::new(cameras, seed).emissive();
+            move |i| renderer.render_frame_set(&frames[i].bones(&options.wand), i)
+        },
+        on_frame,
+    )?;
+    let (truth_file, calibration_file) = (written.truth_path, written.calibration_truth_path);
+    wand_truth(&options.wand, options.fps, &poses).save(&truth_file)?;
+    Ok(WandSynthReport {
+        session_dir: dir.to_path_buf(),
+        truth_path: truth_file,
+        calibration_truth_path: calibration_file,
+        frames: options.frames,
+        cameras: written.cameras,
+        width: options.stage.width,
+        height: options.stage.height,
+        length: options.wand.length,
+        render_s: written.render_s,
+        write_s: written.write_s,
+        bytes: written.bytes,
+    })
+}
+
+/// What a synthetic calibration session is: the target's name (in
+/// messages and the session name), the stage, how far the prior
+/// calibration is off, and the frame count and rate.
+pub(crate) struct FootagePlan<'a> {
+    /// The target in messages ("wand", "checkerboard").
+    pub what: &'a str,
+    /// The session is named `synthetic-<name>`.
+    pub name: &'a str,
+    /// The stage the footage is rendered on.
+    pub stage: &'a StageConfig,
+    /// How far the session's prior `calibration.toml` is off the truth.
+    pub prior: &'a PriorError,
+    /// Frame sets to render (at least 2).
+    pub frames: usize,
+    /// Frame rate, frames per second.
+    pub fps: f64,
+}
+
+/// What [`write_calibration_footage`] wrote, for the caller's report.
+pub(crate) struct FootageWritten {
+    /// Where the caller saves its target's truth (`DIR.truth.json`).
+    pub truth_path: PathBuf,
+    /// The true calibration, beside the session.
+    pub calibration_truth_path: PathBuf,
+    /// Number of cameras.
+    pub cameras: usize,
+    /// Seconds spent rendering and encoding + writing, bytes written.
+    pub render_s: f64,
+    pub write_s: f64,
+    pub bytes: u64,
+}
+
+/// The session part shared by every synthetic calibration footage (wand,
+/// checkerboard): checks the frame count and rate, writes the session with
+/// a perturbed *prior* calibration inside and the true calibration beside
+/// it, and writes the frame sets that `make_render(true cameras, seed)`
+/// renders, frame set by frame set. The caller validates its own target
+/// first and saves its target's truth at `truth_path` afterwards.
+pub(crate) fn write_calibration_footage<R, F>(
+    plan: &FootagePlan<'_>,
+    dir: &Path,
+    make_render: impl FnOnce(Vec<Camera>, u64) -> F,
+    on_frame: &dyn Fn(usize),
+) -> Result<FootageWritten, SynthError>
+where
+    F: Fn(usize) -> R,
+    R: AsRef<[image::RgbImage]>,
+{
+    if plan.frames < 2 {
         return Err(SynthError::Options(format!(
-            "a wand calibration needs at least 2 frames, got {}",
-            options.frames
+            "a {} calibration needs at least 2 frames, got {}",
+            plan.what, plan.frames
         )));
     }
-    if !(options.fps.is_finite() && options.fps > 0.0) {
+    if !(plan.fps.is_finite() && plan.fps > 0.0) {
         return Err(SynthError::Options(format!(
             "fps must be positive, got {}",
-            options.fps
+            plan.fps
         )));
     }
-    options.stage.validate()?;
-    options.wand.validate(&options.stage.volume)?;
+    plan.stage.validate()?;
     let no_room = || SynthError::Options(format!("{} cannot hold a session", dir.display()));
     let truth_file = truth_path(dir).ok_or_else(no_room)?;
     let calibration_file = calibration_truth_path(dir).ok_or_else(no_room)?;
 
-    let truth_cameras = stage_cameras(&options.stage)?;
-    let seed = options.stage.seed;
+    let truth_cameras = stage_cameras(plan.stage)?;
+    let seed = plan.stage.seed;
     let prior = Calibration {
-        cameras: prior_cameras(&truth_cameras, &options.prior, seed),
+        cameras: prior_cameras(&truth_cameras, plan.prior, seed),
         metadata: CalibrationMetadata {
             adjusted: Some(false),
             error: None,
@@ -436,56 +524,50 @@ pub fn synthesize_wand_session(
     };
     let manifest = SessionManifest {
         session: SessionInfo {
-            name: format!("synthetic-{WAND_CREATURE}"),
-            fps: options.fps,
-            frames: Some(options.frames),
+            name: format!("synthetic-{}", plan.name),
+            fps: plan.fps,
+            frames: Some(plan.frames),
             units: "m".into(),
             empty_frames: None,
         },
         cameras: truth_cameras.iter().map(ManifestCamera::of).collect(),
-        volume: Some(options.stage.volume),
+        volume: Some(plan.stage.volume),
     };
-    let poses = wand_motion(&options.wand, &options.stage.volume, options.frames, seed);
     let writer = SessionWriter::create(dir, &manifest, &prior)?;
-    let truth_calibration = Calibration {
+    Calibration {
         cameras: truth_cameras.clone(),
         metadata: CalibrationMetadata {
             adjusted: Some(false),
             error: Some(0.0),
             extra: Default::default(),
         },
-    };
-    truth_calibration
-        .save(&calibration_file)
-        .map_err(SessionError::from)?;
-    let renderer = Renderer::new(truth_cameras, seed).emissive();
+    }
+    .save(&calibration_file)
+    .map_err(SessionError::from)?;
+    let cameras = truth_cameras.len();
+    let render = make_render(truth_cameras, seed);
 
     let (mut render_s, mut write_s, mut bytes) = (0.0, 0.0, 0u64);
-    for (i, pose) in poses.iter().enumerate() {
+    for i in 0..plan.frames {
         let t = Instant::now();
-        let images = renderer.render_frame_set(&pose.bones(&options.wand), i);
+        let images = render(i);
         render_s += t.elapsed().as_secs_f64();
         let t = Instant::now();
-        bytes += writer.write_frame_set(i, &images)?;
+        bytes += writer.write_frame_set(i, images.as_ref())?;
         write_s += t.elapsed().as_secs_f64();
         on_frame(i + 1);
     }
-    wand_truth(&options.wand, options.fps, &poses).save(&truth_file)?;
     tracing::info!(
-        "wrote {} wand frame sets of {} cameras to {}",
-        options.frames,
-        manifest.cameras.len(),
+        "wrote {} {} frame sets of {} cameras to {}",
+        plan.frames,
+        plan.what,
+        cameras,
         dir.display()
     );
-    Ok(WandSynthReport {
-        session_dir: dir.to_path_buf(),
+    Ok(FootageWritten {
         truth_path: truth_file,
         calibration_truth_path: calibration_file,
-        frames: options.frames,
-        cameras: manifest.cameras.len(),
-        width: options.stage.width,
-        height: options.stage.height,
-        length: options.wand.length,
+        cameras,
         render_s,
         write_s,
         bytes,

@@ -3,6 +3,8 @@
 //! written.
 
 use super::*;
+use crate::session::Calibration;
+use crate::source::synthetic::stage::stage_cameras;
 use image::RgbImage;
 
 fn stage() -> StageConfig {
