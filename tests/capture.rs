@@ -6,7 +6,7 @@
 
 mod common;
 
-use common::live::{SMALL, get_bytes, interrupt, post, request, start, vocap};
+use common::live::{SMALL, get_bytes, interrupt, post, request, start, try_request, vocap};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::Output;
@@ -391,10 +391,10 @@ fn replay_at_4x_realtime_stays_bounded_counts_every_set_and_answers() {
     // Poll while it runs: the status answers and the ring never holds more
     // than its capacity.
     while r.child.try_wait().unwrap().is_none() {
-        let (code, body) = request(r.addr, "GET /status HTTP/1.1\r\n\r\n");
-        if code != 200 {
-            break; // the service has just stopped
-        }
+        // Refused or not 200: the service has just stopped.
+        let Some((200, body)) = try_request(r.addr, "GET /status HTTP/1.1\r\n\r\n") else {
+            break;
+        };
         let s: Value = serde_json::from_str(&body).unwrap();
         assert!(
             s["queue"]["depth"].as_u64() <= s["queue"]["capacity"].as_u64(),

@@ -133,15 +133,23 @@ impl Running {
 /// Send a raw request (Host and Connection: close are added after the
 /// request line when it ends in a blank line) and read the answer.
 pub fn request(addr: SocketAddr, raw: &str) -> (u16, String) {
+    try_request(addr, raw).expect("connect to vocap capture")
+}
+
+/// [`request`], or `None` when the connection is refused (the service has
+/// closed its listener on the way out).
+pub fn try_request(addr: SocketAddr, raw: &str) -> Option<(u16, String)> {
     let raw = match raw.split_once("\r\n") {
         Some((line, rest)) if line.contains("HTTP/1.1") => {
             format!("{line}\r\nHost: {addr}\r\nConnection: close\r\n{rest}")
         }
         _ => raw.to_string(),
     };
-    let mut s = TcpStream::connect(addr).unwrap();
+    let mut s = TcpStream::connect(addr).ok()?;
     s.set_read_timeout(Some(Duration::from_secs(20))).unwrap();
-    s.write_all(raw.as_bytes()).unwrap();
+    if s.write_all(raw.as_bytes()).is_err() {
+        return Some((0, String::new()));
+    }
     let mut answer = String::new();
     let _ = s.read_to_string(&mut answer);
     let code = answer
@@ -153,7 +161,7 @@ pub fn request(addr: SocketAddr, raw: &str) -> (u16, String) {
         .split_once("\r\n\r\n")
         .map(|(_, b)| b.to_string())
         .unwrap_or_default();
-    (code, body)
+    Some((code, body))
 }
 
 /// `POST path` with an optional bearer token; the status code.
