@@ -9,6 +9,7 @@
 //! `NAME.report.json` and the plot `NAME.png` beside it.
 
 mod checkerboard;
+mod floor;
 mod plot;
 
 use anyhow::{Context, Result, bail};
@@ -54,6 +55,15 @@ pub struct FootageArgs {
     /// (inner corners, square side in metres); asymmetric.
     #[arg(long, default_value = "9x6:0.05", value_name = "COLSxROWS:SQUARE", value_parser = checkerboard::parse_board)]
     pub board: vocap::calib::board::BoardSpec,
+    /// Put world-frame marks in the footage, the synthetic stage's own
+    /// frame (floor at z = 0): for the wand, frames 0, 1, 2 hold it lying
+    /// flat with its centre at the origin, on +x and on +y (then
+    /// `vocap calibrate wand --world wand-points:0,1,2`); for the
+    /// checkerboard, frame 0 shows the board lying face up on the floor,
+    /// first inner corner at the origin, columns along +x (then
+    /// `--world floor-board:0`).
+    #[arg(long)]
+    pub floor_marks: bool,
 }
 
 /// `vocap calibrate ...`.
@@ -82,14 +92,54 @@ enum CalibrateCommand {
     Checkerboard(checkerboard::CheckerboardArgs),
 }
 
-/// The world frame of a wand calibration.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-enum World {
-    /// The first calibrated camera's frame (anipose's convention).
+/// The world frame of a wand calibration (`--world`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum World {
+    /// `first-camera`: the first calibrated camera's frame (anipose's
+    /// convention).
     FirstCamera,
-    /// The prior calibration's frame: the solved rig moved rigidly onto
-    /// the prior's camera centres (keeps e.g. the floor at z = 0).
+    /// `prior`: the prior calibration's frame, the solved rig moved rigidly
+    /// onto the prior's camera centres.
     Prior,
+    /// `wand-points:F1,F2,F3`: the wand's centre in frame F1 is the
+    /// origin, in F2 a point on +x, in F3 a point in the xy-plane; z up
+    /// toward the cameras.
+    WandPoints([usize; 3]),
+    /// `floor-board:FRAME`: a checkerboard (--board) lying on the floor in
+    /// frame FRAME.
+    FloorBoard(usize),
+}
+
+/// Parse `--world` of `vocap calibrate wand`.
+pub fn parse_world(text: &str) -> Result<World, String> {
+    let frame = |s: &str| {
+        s.trim()
+            .parse::<usize>()
+            .map_err(|_| format!("`{s}` is not a frame index (a whole number)"))
+    };
+    match text.trim().split_once(':') {
+        None if text.trim() == "first-camera" => Ok(World::FirstCamera),
+        None if text.trim() == "prior" => Ok(World::Prior),
+        Some(("floor-board", f)) => Ok(World::FloorBoard(frame(f)?)),
+        Some(("wand-points", list)) => {
+            let frames: Vec<usize> = list.split(',').map(frame).collect::<Result<_, _>>()?;
+            let [a, b, c] = frames[..] else {
+                return Err(format!(
+                    "wand-points needs three frames (origin, +x, xy-plane), got {}",
+                    frames.len()
+                ));
+            };
+            if a == b || b == c || a == c {
+                return Err(format!(
+                    "wand-points:{a},{b},{c}: the three frames must differ"
+                ));
+            }
+            Ok(World::WandPoints([a, b, c]))
+        }
+        _ => Err(format!(
+            "`{text}`: expected first-camera, prior, wand-points:F1,F2,F3 or floor-board:FRAME"
+        )),
+    }
 }
 
 #[derive(Args)]
@@ -125,9 +175,21 @@ struct WandArgs {
     /// Fraction of the frames held out of the solve for the validation error.
     #[arg(long, default_value_t = 0.1, value_name = "FRACTION")]
     holdout: f64,
-    /// World frame of the result.
-    #[arg(long, value_enum, default_value = "first-camera")]
+    /// World frame of the result: `first-camera` (its pose is the
+    /// identity), `prior` (the prior calibration's frame, rigidly),
+    /// `wand-points:F1,F2,F3` (the wand's centre in frame F1 is the origin,
+    /// in F2 on +x, in F3 in the xy-plane; z = x cross y up toward the
+    /// cameras; the plane of the three wand centres is z = 0) or
+    /// `floor-board:FRAME` (needs --board and the `opencv` feature: a
+    /// checkerboard lying printed face up on the floor in frame FRAME;
+    /// origin at its first inner corner, x along its columns, z up toward
+    /// the cameras). Frames are frame-set indices of the session.
+    #[arg(long, default_value = "first-camera", value_name = "FRAME", value_parser = parse_world)]
     world: World,
+    /// The floor board of `--world floor-board:FRAME`: COLSxROWS:SQUARE
+    /// (inner corners, square side in session units).
+    #[arg(long, value_name = "COLSxROWS:SQUARE", value_parser = checkerboard::parse_board)]
+    board: Option<vocap::calib::board::BoardSpec>,
 }
 
 /// Dispatch `vocap calibrate`.
@@ -160,6 +222,7 @@ fn synth_wand(args: &super::SynthArgs, quiet: bool) -> Result<()> {
             length: args.calibration.wand_length,
             ..WandConfig::default()
         },
+        floor_marks: args.calibration.floor_marks,
         ..WandSynthOptions::default()
     };
     super::prepare_out(&args.out, args.force)?;
@@ -318,12 +381,31 @@ fn wand(args: WandArgs, quiet: bool) -> Result<()> {
         exclude: args.exclude,
         holdout_fraction: args.holdout,
         world_frame: match args.world {
-            World::FirstCamera => WorldFrame::FirstCamera,
+            World::FirstCamera | World::FloorBoard(_) => WorldFrame::FirstCamera,
             World::Prior => WorldFrame::Prior,
+            World::WandPoints([origin, x_axis, xy_plane]) => WorldFrame::WandPoints {
+                origin,
+                x_axis,
+                xy_plane,
+            },
         },
         ..WandOptions::default()
     };
     options.validate()?;
+    let floor_board = match (args.world, args.board) {
+        (World::FloorBoard(frame), Some(spec)) => Some((frame, spec)),
+        (World::FloorBoard(frame), None) => bail!(
+            "--world floor-board:{frame} needs --board COLSxROWS:SQUARE, the board lying on the floor"
+        ),
+        _ => None,
+    };
+    if floor_board.is_some() && !cfg!(feature = "opencv") {
+        bail!(
+            "--world floor-board needs the board's corners, found by OpenCV: rebuild with \
+             `cargo build --release --features opencv` (system packages libopencv-dev, clang, \
+             libclang-dev), or use --world wand-points:F1,F2,F3"
+        );
+    }
 
     let session = Session::open(&args.session)?;
     let (prior, source) = prior_cameras(&session, args.intrinsics.as_deref())?;
@@ -356,9 +438,12 @@ fn wand(args: WandArgs, quiet: bool) -> Result<()> {
     };
     spinner.enable_steady_tick(std::time::Duration::from_millis(200));
     let solved = std::time::Instant::now();
-    let solution: WandSolution = solve_wand(&footage.observations, &prior, &options)?;
+    let mut solution: WandSolution = solve_wand(&footage.observations, &prior, &options)?;
     spinner.finish_and_clear();
     let solve_s = solved.elapsed().as_secs_f64();
+    if let Some((frame, spec)) = floor_board {
+        floor::to_floor_board(&session, &spec, frame, &mut solution.cameras)?;
+    }
 
     if let Some(dir) = args.out.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
@@ -387,7 +472,11 @@ fn wand(args: WandArgs, quiet: bool) -> Result<()> {
         .save(&plot_path)
         .with_context(|| format!("writing {}", plot_path.display()))?;
 
-    println!("\nwand calibration ({:.2} s):", solve_s);
+    println!(
+        "\nwand calibration ({:.2} s, world frame: {}):",
+        solve_s,
+        world_name(&args.world)
+    );
     print!("{}", solution.report.table());
     if !solution.excluded.is_empty() {
         println!(
@@ -400,4 +489,14 @@ fn wand(args: WandArgs, quiet: bool) -> Result<()> {
     println!("  report             {}", report_path.display());
     println!("  plot               {}", plot_path.display());
     Ok(())
+}
+
+/// How the report line names the world frame.
+fn world_name(world: &World) -> String {
+    match world {
+        World::FirstCamera => "the first camera".into(),
+        World::Prior => "the prior calibration's".into(),
+        World::WandPoints([a, b, c]) => format!("wand points in frames {a}, {b}, {c}"),
+        World::FloorBoard(f) => format!("the floor board in frame {f}"),
+    }
 }

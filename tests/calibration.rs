@@ -324,3 +324,88 @@ fn bad_options_are_refused_before_any_work() {
         "{err}"
     );
 }
+
+/// Largest camera-centre distance (session units) and rotation angle
+/// (radians) between solved and true cameras as they are: no alignment.
+fn unaligned(solved: &Calibration, truth: &Calibration) -> (f64, f64) {
+    solved
+        .cameras
+        .iter()
+        .map(|cam| {
+            let t = truth.camera(&cam.name).expect("a true camera");
+            (
+                (cam.centre() - t.centre()).norm(),
+                cam.pose.rotation.angle_to(&t.pose.rotation),
+            )
+        })
+        .fold((0.0, 0.0), |(d, a), (e, b)| {
+            (f64::max(d, e), f64::max(a, b))
+        })
+}
+
+#[test]
+fn three_wand_points_on_the_floor_put_the_rig_in_the_stage_frame_without_alignment() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("marks");
+    ok(&[
+        "synth",
+        "--calibration",
+        "wand",
+        "--floor-marks",
+        "--frames",
+        "160",
+        "--cameras",
+        "8",
+        "--size",
+        "320x240",
+        "--out",
+        dir.to_str().unwrap(),
+        "-q",
+    ]);
+    let truth = Calibration::load(tmp.path().join("marks.calibration-truth.toml")).unwrap();
+    let out = tmp.path().join("cal.toml");
+    let calibrate = |world: &str| {
+        vocap(&[
+            "calibrate",
+            "wand",
+            dir.to_str().unwrap(),
+            "--length",
+            "0.5",
+            "--world",
+            world,
+            "--out",
+            out.to_str().unwrap(),
+            "-q",
+        ])
+    };
+    let run = calibrate("wand-points:0,1,2");
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    assert!(stdout.contains("wand points in frames 0, 1, 2"), "{stdout}");
+    let solved = Calibration::load(&out).unwrap();
+    let (centre, angle) = unaligned(&solved, &truth);
+    let (aligned, _, _) = compare(&solved, &truth);
+    eprintln!(
+        "wand points: centres within {:.2} mm of the truth unaligned ({:.2} mm after Kabsch), \
+         rotations within {:.2} mrad",
+        centre * 1e3,
+        aligned * 1e3,
+        angle * 1e3
+    );
+    // The solver's own accuracy at this size is 8 mm after alignment (the
+    // test above); the frame of three wand points adds little to it.
+    assert!(centre < 0.010, "camera centres {centre} m from the truth");
+    assert!(angle < 0.005, "camera rotations {angle} rad from the truth");
+
+    // A frame without the wand, a frame that is not there, a malformed list.
+    let err = String::from_utf8_lossy(&calibrate("wand-points:0,1,900").stderr).into_owned();
+    assert!(err.contains("frame 900"), "{err}");
+    let err = String::from_utf8_lossy(&calibrate("wand-points:0,1").stderr).into_owned();
+    assert!(err.contains("three frames"), "{err}");
+    let err = String::from_utf8_lossy(&calibrate("floor-board:0").stderr).into_owned();
+    assert!(err.contains("--board"), "{err}");
+}

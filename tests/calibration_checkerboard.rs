@@ -357,4 +357,75 @@ mod with_opencv {
         assert!(err.contains("asymmetric"), "{err}");
         assert!(!out.exists());
     }
+
+    #[test]
+    fn a_floor_board_puts_the_rig_in_the_stage_frame_without_alignment() {
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = tmp.path().join("floor");
+        vocap_ok(&[
+            "synth",
+            "--calibration",
+            "checkerboard",
+            "--floor-marks",
+            "--frames",
+            "40",
+            "--cameras",
+            "6",
+            "--size",
+            "640x480",
+            "--out",
+            s(&dir),
+            "-q",
+        ]);
+        let truth = Calibration::load(tmp.path().join("floor.calibration-truth.toml")).unwrap();
+        let out = tmp.path().join("cal.toml");
+        let stdout = vocap_ok(&[
+            "calibrate",
+            "checkerboard",
+            s(&dir),
+            "--board",
+            "9x6:0.05",
+            "--world",
+            "floor-board:0",
+            "--out",
+            s(&out),
+            "-q",
+        ]);
+        assert!(
+            stdout.contains("world frame = the floor board in frame 0"),
+            "{stdout}"
+        );
+        let rig = Calibration::load(&out).unwrap();
+        let (mut centre, mut angle) = (0.0f64, 0.0f64);
+        for c in &rig.cameras {
+            let t = truth.camera(&c.name).unwrap();
+            centre = centre.max((c.centre() - t.centre()).norm());
+            angle = angle.max(c.pose.rotation.angle_to(&t.pose.rotation));
+        }
+        let (aligned, _) = centre_errors(&rig, &truth);
+        eprintln!(
+            "floor board: centres within {:.2} mm unaligned ({:.2} mm after Umeyama), \
+             rotations within {:.2} mrad",
+            centre * 1e3,
+            aligned * 1e3,
+            angle * 1e3
+        );
+        // 6 cameras and 40 frames hold the rig to a few mm (the test
+        // above); the floor board's own pose adds little.
+        assert!(centre < 0.010, "camera centres {centre} m from the truth");
+        assert!(angle < 0.005, "camera rotations {angle} rad from the truth");
+
+        let err = vocap_err(&[
+            "calibrate",
+            "checkerboard",
+            s(&dir),
+            "--board",
+            "9x6:0.05",
+            "--world",
+            "floor-board:900",
+            "--out",
+            s(&out),
+        ]);
+        assert!(err.contains("frame 900"), "{err}");
+    }
 }

@@ -414,6 +414,47 @@ pub fn detect_board_session(
     run_jobs(jobs, &names, &sizes, spec, finder, on_progress)
 }
 
+/// Detect the board in one frame set `set` of `session` (its index as
+/// the wand's observations and replay number frame sets): per session
+/// camera, the corners in object-point order, `None` where the camera has
+/// no frame there or the whole board is not found (or not numbered). A
+/// set that is not in the session gives `None` everywhere. For a floor
+/// board ([`crate::calib::world::floor_board_frame`]) in wand footage.
+pub fn detect_board_in_set(
+    session: &Session,
+    spec: &BoardSpec,
+    finder: &dyn CornerFinder,
+    set: usize,
+) -> Result<Vec<Option<Vec<Point2>>>, BoardDetectError> {
+    check_board(spec)?;
+    let plan = frame_plan(session)?;
+    let Some((_, members)) = plan.iter().find(|(i, _)| *i == set) else {
+        return Ok(vec![None; session.camera_count()]);
+    };
+    members
+        .par_iter()
+        .enumerate()
+        .map(|(camera, frame)| {
+            let Some(frame) = *frame else {
+                return Ok(None);
+            };
+            let Some(image) = session.load_frame(camera, frame)? else {
+                return Ok(None);
+            };
+            let grey = image::imageops::grayscale(&image);
+            match detect_image(&grey, spec, finder) {
+                Ok(ImageDetection::Found(corners)) => Ok(Some(corners)),
+                Ok(_) => Ok(None),
+                Err(message) => Err(BoardDetectError::Finder {
+                    camera: session.camera_name(camera).to_string(),
+                    frame: set,
+                    message,
+                }),
+            }
+        })
+        .collect()
+}
+
 /// The image files of `dir` (extensions [`IMAGE_EXTENSIONS`], any case),
 /// sorted by name.
 pub fn folder_images(dir: &Path) -> Result<Vec<PathBuf>, BoardDetectError> {

@@ -130,4 +130,12 @@ pub enum CalibError {
         /// What is wrong.
         problem: String,
     },
+    /// The world frame cannot be set as asked: the wand or the floor board
+    /// is not seen (by enough calibrated cameras) in the frame named, or
+    /// the points given set no frame.
+    #[error("world frame: {problem}")]
+    WorldFrame {
+        /// What is wrong, naming the frame(s) and cameras concerned.
+        problem: String,
+    },
 }

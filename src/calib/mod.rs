@@ -76,6 +76,7 @@ mod round;
 pub mod solve;
 mod stats;
 pub mod synthetic;
+pub mod world;
 
 pub use error::CalibError;
 

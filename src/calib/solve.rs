@@ -8,26 +8,14 @@
 
 use super::report::CalibrationReport;
 use super::round::{Prepared, solve_round};
+use super::world::{move_cameras, wand_points_frame};
 use super::{CalibError, WandObservations};
 use crate::geometry::Camera;
 use crate::geometry::align::umeyama;
 use crate::session::calibration::{Calibration, CalibrationMetadata};
 use serde::{Deserialize, Serialize};
 
-/// Which frame the solved cameras are expressed in.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum WorldFrame {
-    /// The first calibrated camera's frame (its pose is the identity), as
-    /// anipose does. The default.
-    #[default]
-    FirstCamera,
-    /// The prior's world frame: the solved rig is moved rigidly (no scale:
-    /// the wand fixes it) onto the prior's camera centres (Kabsch). Use it
-    /// when the prior's extrinsics are a rough but meaningful layout, e.g.
-    /// a rig configuration with the floor at z = 0.
-    Prior,
-}
+pub use super::world::WorldFrame;
 
 /// Options of the wand calibration. Every field has a default
 /// (`WandOptions::default()`), documented on the field.
@@ -193,6 +181,25 @@ pub fn solve_wand(
 ) -> Result<WandSolution, CalibError> {
     options.validate()?;
     let prepared = Prepared::new(obs, prior)?;
+    if let WorldFrame::WandPoints {
+        origin,
+        x_axis,
+        xy_plane,
+    } = options.world_frame
+    {
+        for f in [origin, x_axis, xy_plane] {
+            if !obs.frames.contains(&f) {
+                return Err(CalibError::WorldFrame {
+                    problem: format!(
+                        "frame {f} (a wand point) is not among the footage's {} frames ({}..={})",
+                        obs.frames.len(),
+                        obs.frames.first().copied().unwrap_or(0),
+                        obs.frames.last().copied().unwrap_or(0)
+                    ),
+                });
+            }
+        }
+    }
     let mut excluded = Vec::new();
     let mut active = Vec::new();
     for (c, name) in obs.cameras.iter().enumerate() {
@@ -240,11 +247,26 @@ pub fn solve_wand(
         round.report.flag(options.max_rms);
     }
     let mut cameras = round.cameras;
-    if options.world_frame == WorldFrame::Prior {
-        to_prior_frame(
+    match options.world_frame {
+        WorldFrame::FirstCamera => {}
+        WorldFrame::Prior => to_prior_frame(
             &mut cameras,
             &active.iter().map(|&c| prior[c].clone()).collect::<Vec<_>>(),
-        )?;
+        )?,
+        WorldFrame::WandPoints {
+            origin,
+            x_axis,
+            xy_plane,
+        } => {
+            let frame = wand_points_frame(&cameras, [origin, x_axis, xy_plane], |f| {
+                let k = obs.frames.iter().position(|&g| g == f);
+                active
+                    .iter()
+                    .map(|&c| k.and_then(|k| prepared.detections[c][k]))
+                    .collect()
+            })?;
+            move_cameras(&mut cameras, &frame);
+        }
     }
     let mut report = round.report;
     report.iterations = iterations;

@@ -12,7 +12,7 @@
 use super::{WandDetection, WandObservations};
 use crate::geometry::{Aabb, Camera, Point3, RigidTransform, Vector3};
 use crate::source::synthetic::render::noise::{Stream, stream_key};
-use crate::source::synthetic::wand::{PriorError, prior_cameras};
+use crate::source::synthetic::wand::{FLOOR_MARK_FRAMES, PriorError, floor_marks, prior_cameras};
 
 /// How the synthetic wand moves and is seen.
 #[derive(Debug, Clone, PartialEq)]
@@ -33,6 +33,11 @@ pub struct WandMotion {
     pub swapped: usize,
     /// Seed of positions, orientations, noise and swaps (default 1).
     pub seed: u64,
+    /// Frames `FLOOR_MARK_FRAMES` (0, 1, 2) hold the wand at the floor
+    /// marks of `source::synthetic::wand::floor_marks` (its centre at the
+    /// origin, on +x, in the xy-plane of the world) instead of a random
+    /// pose. Default false.
+    pub floor_marks: bool,
 }
 
 impl Default for WandMotion {
@@ -44,6 +49,7 @@ impl Default for WandMotion {
             volume: Aabb::new([-0.375, -0.375, 0.0], [0.375, 0.375, 0.75]),
             swapped: 0,
             seed: 1,
+            floor_marks: false,
         }
     }
 }
@@ -74,6 +80,15 @@ pub fn synthesize_wand(cameras: &[Camera], motion: &WandMotion) -> SyntheticWand
             [mid + dir * half, mid - dir * half]
         })
         .collect();
+    let mut markers = markers;
+    if motion.floor_marks {
+        let marks = floor_marks(&motion.volume, motion.length);
+        for (&f, mark) in FLOOR_MARK_FRAMES.iter().zip(&marks) {
+            if let Some(m) = markers.get_mut(f) {
+                *m = mark.markers;
+            }
+        }
+    }
     let mut detections: Vec<Vec<Option<WandDetection>>> = cameras
         .iter()
         .map(|cam| {
@@ -175,6 +190,11 @@ pub struct BoardMotion {
     pub max_view_angle_deg: f64,
     /// Seed of poses and noise (default 1).
     pub seed: u64,
+    /// Frame 0 shows the board lying on the floor at
+    /// `source::synthetic::checkerboard::floor_board_pose` (first corner
+    /// at the origin, columns along +x, printed face up) instead of a
+    /// random pose. Default false.
+    pub floor_board: bool,
 }
 
 impl Default for BoardMotion {
@@ -191,6 +211,7 @@ impl Default for BoardMotion {
             elevation_deg: [-30.0, 45.0],
             max_view_angle_deg: 70.0,
             seed: 1,
+            floor_board: false,
         }
     }
 }
@@ -241,6 +262,10 @@ pub fn synthesize_board(cameras: &[Camera], motion: &BoardMotion) -> SyntheticBo
             RigidTransform::new(r, centre - r * half)
         })
         .collect();
+    let mut poses = poses;
+    if motion.floor_board && !poses.is_empty() {
+        poses[0] = crate::source::synthetic::checkerboard::floor_board_pose();
+    }
     let cos_max = motion.max_view_angle_deg.to_radians().cos();
     let views: Vec<Vec<BoardView>> = cameras
         .iter()

@@ -77,6 +77,37 @@ pub struct CheckerboardArgs {
     /// The corner detector.
     #[arg(long, value_enum, default_value = "sb")]
     method: Method,
+    /// World frame of the result: `board` (the board's first well-seen
+    /// pose: origin at its first inner corner, x along its columns, y
+    /// along its rows, z = x cross y into the printed face) or
+    /// `floor-board:FRAME` (the board lies printed face up on the floor in
+    /// frame set FRAME: origin at its first inner corner, x along its
+    /// columns, z up toward the cameras, y = z cross x).
+    #[arg(long, default_value = "board", value_name = "FRAME", value_parser = parse_board_world)]
+    world: BoardWorld,
+}
+
+/// The world frame of a checkerboard calibration (`--world`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(not(feature = "opencv"), allow(dead_code))]
+pub enum BoardWorld {
+    /// `board`: the board's first well-seen pose.
+    Board,
+    /// `floor-board:FRAME`: the board lying on the floor in frame FRAME.
+    FloorBoard(usize),
+}
+
+/// Parse `--world` of `vocap calibrate checkerboard`.
+pub fn parse_board_world(text: &str) -> Result<BoardWorld, String> {
+    match text.trim().split_once(':') {
+        None if text.trim() == "board" => Ok(BoardWorld::Board),
+        Some(("floor-board", f)) => f
+            .trim()
+            .parse()
+            .map(BoardWorld::FloorBoard)
+            .map_err(|_| format!("`{f}` is not a frame index (a whole number)")),
+        _ => Err(format!("`{text}`: expected board or floor-board:FRAME")),
+    }
 }
 
 /// `vocap synth --calibration checkerboard`.
@@ -94,6 +125,7 @@ pub fn synth(args: &crate::SynthArgs, quiet: bool) -> Result<()> {
             spec: *spec,
             ..CheckerboardConfig::default()
         },
+        floor_board: args.calibration.floor_marks,
         ..CheckerboardSynthOptions::default()
     };
     crate::prepare_out(&args.out, args.force)?;

@@ -151,6 +151,13 @@ pub struct BoardOptions {
     /// board's first well-seen pose (seen by the most cameras, earliest on
     /// ties).
     pub home_frame: Option<usize>,
+    /// The home board lies printed face up on the floor (a floor board,
+    /// [`crate::calib::world`]): the world frame is turned about the
+    /// board's x so that z points up toward the cameras (origin at corner
+    /// 0, x along the columns, y = z cross x, i.e. against the rows).
+    /// Needs `home_frame`. Default false: the home board pose as it is
+    /// (z = x cross y, into the printed face).
+    pub floor: bool,
     /// Flag a camera whose RMS error exceeds this many pixels (the thesis
     /// cut is 0.2). Default `None`: only the relative test (twice the
     /// rig's median camera RMS) flags.
@@ -185,6 +192,7 @@ impl Default for BoardOptions {
             refine_intrinsics: false,
             refine_distortion: true,
             home_frame: None,
+            floor: false,
             max_rms: None,
             exclude: false,
             holdout_fraction: 0.1,
@@ -224,6 +232,12 @@ impl BoardOptions {
                 format!("{} must be at least 2", self.outlier_sigma),
             );
         }
+        if self.floor && self.home_frame.is_none() {
+            return bad(
+                "floor",
+                "needs `home_frame`: the frame in which the board lies on the floor".into(),
+            );
+        }
         if self.min_shared_views == 0 {
             return bad("min_shared_views", "must be at least 1".into());
         }
@@ -246,7 +260,7 @@ pub struct BoardPose {
     /// The session frame index.
     pub frame: usize,
     /// Board-to-world transform: `x_world = R x_board + t` (the identity
-    /// for the home frame).
+    /// for the home frame, a half turn about x for a floor board).
     pub pose: RigidTransform,
 }
 
@@ -256,7 +270,8 @@ pub struct BoardSolution {
     /// The calibrated cameras, in the observations' order, excluded ones
     /// left out; named; world frame = the home board pose (x along the
     /// board's columns, y along its rows, z = x cross y, origin at corner
-    /// 0), session units (those of the square side).
+    /// 0; with [`BoardOptions::floor`] turned so z points up toward the
+    /// cameras), session units (those of the square side).
     pub cameras: Vec<Camera>,
     /// The figures of the final solve.
     pub report: CalibrationReport,
@@ -278,6 +293,7 @@ impl BoardSolution {
     }
 }
 
+pub(crate) use plane::board_pose;
 pub use solve::solve_board;
 
 #[cfg(test)]

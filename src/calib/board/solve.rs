@@ -14,6 +14,7 @@ use crate::calib::ba::{CAM_PARAMS, FIRST_DISTORTION, FIRST_INTRINSIC, LmSettings
 use crate::calib::graph::CoObservations;
 use crate::calib::report::CalibrationReport;
 use crate::calib::round::{check_intrinsics, held_out};
+use crate::calib::world::{move_cameras, move_pose, up_toward_cameras};
 use crate::geometry::{Camera, Point2, RigidTransform};
 use rayon::prelude::*;
 use std::collections::BTreeMap;
@@ -119,6 +120,21 @@ pub fn solve_board(
         round.report.flag(options.max_rms);
     }
     excluded.sort_by_key(|name| obs.cameras.iter().position(|n| n == name));
+    if options.floor {
+        let frame =
+            up_toward_cameras(&RigidTransform::identity(), &round.cameras).ok_or_else(|| {
+                CalibError::WorldFrame {
+                    problem: format!(
+                        "frame {}: the cameras stand in the floor board's plane",
+                        round.home_frame
+                    ),
+                }
+            })?;
+        move_cameras(&mut round.cameras, &frame);
+        for b in &mut round.board_poses {
+            b.pose = move_pose(&b.pose, &frame);
+        }
+    }
     let mut report = round.report;
     report.iterations = iterations;
     report.excluded = excluded.clone();
@@ -274,12 +290,20 @@ fn solve_round(input: &RoundInput, active: &[usize]) -> Result<Round, CalibError
     let table: Vec<Vec<Option<&BoardView>>> = index.into_values().collect();
     let seen_by = |k: usize| table[k].iter().flatten().count();
     let home = match options.home_frame {
-        Some(f) => frame_ids
-            .binary_search(&f)
-            .map_err(|_| CalibError::Option {
-                field: "home_frame",
-                problem: format!("frame {f} has no board view in any camera being solved"),
-            })?,
+        Some(f) => frame_ids.binary_search(&f).map_err(|_| {
+            if options.floor {
+                CalibError::WorldFrame {
+                    problem: format!(
+                        "frame {f}: no camera being solved sees the whole floor board there"
+                    ),
+                }
+            } else {
+                CalibError::Option {
+                    field: "home_frame",
+                    problem: format!("frame {f} has no board view in any camera being solved"),
+                }
+            }
+        })?,
         None => (0..frame_ids.len())
             .max_by_key(|&k| (seen_by(k), std::cmp::Reverse(k)))
             .expect("active cameras have views"),

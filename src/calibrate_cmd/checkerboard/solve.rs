@@ -1,7 +1,7 @@
 //! The OpenCV half of `vocap calibrate checkerboard`: detect, intrinsics
 //! per camera, extrinsics, outputs.
 
-use super::{CheckerboardArgs, Method};
+use super::{BoardWorld, CheckerboardArgs, Method};
 use crate::calibrate_cmd::{beside_output, plot, progress};
 use anyhow::{Context, Result, bail};
 use rayon::prelude::*;
@@ -213,6 +213,11 @@ pub fn run(args: CheckerboardArgs, quiet: bool) -> Result<()> {
         refine_intrinsics: args.refine_intrinsics,
         max_rms: args.max_rms,
         exclude: args.exclude,
+        home_frame: match args.world {
+            BoardWorld::Board => None,
+            BoardWorld::FloorBoard(frame) => Some(frame),
+        },
+        floor: matches!(args.world, BoardWorld::FloorBoard(_)),
         ..BoardOptions::default()
     };
     options.validate()?;
@@ -262,7 +267,12 @@ pub fn run(args: CheckerboardArgs, quiet: bool) -> Result<()> {
         .save(&plot_path)
         .with_context(|| format!("writing {}", plot_path.display()))?;
     println!(
-        "\ncheckerboard extrinsics ({solve_s:.2} s, world frame = the board in frame {}):",
+        "\ncheckerboard extrinsics ({solve_s:.2} s, world frame = the {} in frame {}):",
+        if options.floor {
+            "floor board"
+        } else {
+            "board"
+        },
         solution.home_frame
     );
     print!("{}", solution.report.table());

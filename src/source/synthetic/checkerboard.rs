@@ -213,6 +213,22 @@ pub fn board_motion(
         .collect()
 }
 
+/// The frame of the floor board in footage that has one
+/// ([`CheckerboardSynthOptions::floor_board`]).
+pub const FLOOR_BOARD_FRAME: usize = 0;
+
+/// A board lying printed face up on the floor (z = 0) with its first
+/// inner corner at the world origin and its columns along world +x: board
+/// z points down into the floor, so its rows run along world -y (a half
+/// turn about x). The floor board of [`crate::calib::world`] whose frame
+/// is the synthetic stage's own.
+pub fn floor_board_pose() -> RigidTransform {
+    RigidTransform::new(
+        Rotation3::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI),
+        Vector3::zeros(),
+    )
+}
+
 /// Where `camera` sees the board's inner corners with the board at `pose`
 /// (board to world), in object-point order, pixels (distorted, OpenCV
 /// convention): `None` unless the printed face is turned towards the camera
@@ -296,6 +312,10 @@ pub struct CheckerboardSynthOptions {
     pub board: CheckerboardConfig,
     /// How far the session's prior calibration is from the truth.
     pub prior: PriorError,
+    /// Frame [`FLOOR_BOARD_FRAME`] shows the board lying on the floor at
+    /// [`floor_board_pose`] instead of moving, for a world frame from a
+    /// floor board. Default false.
+    pub floor_board: bool,
 }
 
 impl Default for CheckerboardSynthOptions {
@@ -306,6 +326,7 @@ impl Default for CheckerboardSynthOptions {
             stage: StageConfig::default(),
             board: CheckerboardConfig::default(),
             prior: PriorError::default(),
+            floor_board: false,
         }
     }
 }
@@ -387,12 +408,15 @@ pub fn synthesize_checkerboard_session(
     on_frame: &dyn Fn(usize),
 ) -> Result<CheckerboardSynthReport, SynthError> {
     options.board.validate(&options.stage.volume)?;
-    let poses = board_motion(
+    let mut poses = board_motion(
         &options.board,
         &options.stage.volume,
         options.frames,
         options.stage.seed,
     );
+    if options.floor_board {
+        poses[FLOOR_BOARD_FRAME] = floor_board_pose();
+    }
     let frames = &poses;
     let written = write_calibration_footage(
         &FootagePlan {

@@ -205,6 +205,31 @@ pub fn wand_motion(config: &WandConfig, volume: &Aabb, frames: usize, seed: u64)
         .collect()
 }
 
+/// Frames of the floor marks ([`floor_marks`]) in footage that has them:
+/// the wand's centre at the origin, on +x, in the xy-plane, i.e.
+/// `vocap calibrate wand --world wand-points:0,1,2`.
+pub const FLOOR_MARK_FRAMES: [usize; 3] = [0, 1, 2];
+
+/// The three wand poses that set a world frame from wand points
+/// ([`crate::calib::world::WorldFrame::WandPoints`]): the wand lying flat
+/// (both centres at z = 0) with its centre at the origin, at `reach` on
+/// +x, and at `reach` on +y; along y, y and x respectively. `reach` is
+/// 0.4 of the volume's smaller horizontal side, so a wand of `length`
+/// up to that side stays over the floor of the volume.
+pub fn floor_marks(volume: &Aabb, length: f64) -> [WandPose; 3] {
+    let size = volume.size();
+    let reach = 0.4 * size[0].min(size[1]);
+    let h = 0.5 * length;
+    let at = |c: Point3, d: Vector3| WandPose {
+        markers: [c + d * h, c - d * h],
+    };
+    [
+        at(Point3::origin(), Vector3::y()),
+        at(Point3::new(reach, 0.0, 0.0), Vector3::y()),
+        at(Point3::new(0.0, reach, 0.0), Vector3::x()),
+    ]
+}
+
 /// How far the prior calibration written into a synthetic wand session is
 /// from the truth: what a board calibration of each camera's intrinsics and
 /// a rough rig measurement leave. Each camera's errors are drawn
@@ -326,6 +351,10 @@ pub struct WandSynthOptions {
     pub wand: WandConfig,
     /// How far the session's prior calibration is from the truth.
     pub prior: PriorError,
+    /// Frames [`FLOOR_MARK_FRAMES`] hold the wand at the [`floor_marks`]
+    /// (origin, +x, xy-plane) instead of waving it, for a world frame
+    /// from three wand points; needs at least 4 frames. Default false.
+    pub floor_marks: bool,
 }
 
 impl Default for WandSynthOptions {
@@ -336,6 +365,7 @@ impl Default for WandSynthOptions {
             stage: StageConfig::default(),
             wand: WandConfig::default(),
             prior: PriorError::default(),
+            floor_marks: false,
         }
     }
 }
@@ -407,12 +437,24 @@ pub fn synthesize_wand_session(
     on_frame: &dyn Fn(usize),
 ) -> Result<WandSynthReport, SynthError> {
     options.wand.validate(&options.stage.volume)?;
-    let poses = wand_motion(
+    let mut poses = wand_motion(
         &options.wand,
         &options.stage.volume,
         options.frames,
         options.stage.seed,
     );
+    if options.floor_marks {
+        if options.frames < 4 {
+            return Err(SynthError::Options(format!(
+                "floor marks need at least 4 frames (3 marks and the waving), not {}",
+                options.frames
+            )));
+        }
+        let marks = floor_marks(&options.stage.volume, options.wand.length);
+        for (f, mark) in FLOOR_MARK_FRAMES.iter().zip(marks) {
+            poses[*f] = mark;
+        }
+    }
     let frames = &poses;
     let written = write_calibration_footage(
         &FootagePlan {
