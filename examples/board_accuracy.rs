@@ -11,7 +11,8 @@
 //! errors, the board-rigidity error and the solve time.
 //!
 //! ```sh
-//! cargo run --release --example board_accuracy -- [FRAMES] [CAMERAS] [--noise PX] [--board COLSxROWS:SQUARE] [--quiet]
+//! cargo run --release --example board_accuracy -- [FRAMES] [CAMERAS] [--noise PX] [--board COLSxROWS:SQUARE]
+//!     [--volume X0,Y0,Z0,X1,Y1,Z1] [--elevation LO,HI] [--max-angle DEG] [--quiet]
 //! ```
 //! (defaults: 200 frames, 20 cameras; the issue's variants are 20 and 32
 //! cameras).
@@ -128,6 +129,34 @@ fn main() -> anyhow::Result<()> {
         noise_px: noise,
         ..BoardMotion::default()
     };
+    // Pose variants (coverage, tilt): `--volume X0,Y0,Z0,X1,Y1,Z1` (where
+    // the board's centre is drawn from, metres), `--elevation LO,HI` (of
+    // the board's front normal, degrees), `--max-angle DEG` (views seen
+    // more obliquely are dropped).
+    let list = |flag: &str| -> anyhow::Result<Option<Vec<f64>>> {
+        match args.iter().position(|a| a == flag) {
+            None => Ok(None),
+            Some(i) => Ok(Some(
+                args.get(i + 1)
+                    .ok_or_else(|| anyhow::anyhow!("{flag} needs a value"))?
+                    .split(',')
+                    .map(|v| v.trim().parse::<f64>())
+                    .collect::<Result<_, _>>()?,
+            )),
+        }
+    };
+    if let Some(v) = list("--volume")? {
+        anyhow::ensure!(v.len() == 6, "--volume X0,Y0,Z0,X1,Y1,Z1");
+        motion.volume = vocap::geometry::Aabb::new([v[0], v[1], v[2]], [v[3], v[4], v[5]]);
+    }
+    if let Some(v) = list("--elevation")? {
+        anyhow::ensure!(v.len() == 2, "--elevation LO,HI");
+        motion.elevation_deg = [v[0], v[1]];
+    }
+    if let Some(v) = list("--max-angle")? {
+        anyhow::ensure!(v.len() == 1, "--max-angle DEG");
+        motion.max_view_angle_deg = v[0];
+    }
     if let Some(i) = args.iter().position(|a| a == "--board") {
         let text = args
             .get(i + 1)

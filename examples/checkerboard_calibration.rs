@@ -29,6 +29,7 @@ use vocap::source::synthetic::checkerboard::render::BoardRenderer;
 use vocap::source::synthetic::checkerboard::{
     CheckerboardConfig, CheckerboardSynthOptions, board_motion, true_corners,
 };
+use vocap::source::synthetic::render::noise::{Stream, stream_key};
 use vocap::source::synthetic::stage::{StageConfig, parse_size, stage_cameras};
 
 /// Largest and mean relative focal error (fx and fy) of `solved` against
@@ -85,6 +86,10 @@ fn main() -> anyhow::Result<()> {
     let finder = OpencvCornerFinder::default();
     let (mut render_s, mut detect_s) = (0.0, 0.0);
     let mut views: Vec<Vec<BoardView>> = vec![Vec::new(); cameras];
+    // The true corners of every detected view: OpenCV on them tells the
+    // views' geometry (how well they fix a focal length) from detection
+    // error.
+    let mut true_views: Vec<Vec<BoardView>> = vec![Vec::new(); cameras];
     let (mut unordered, mut shown) = (0usize, 0usize);
     let (mut err_sum, mut err_max, mut err_n) = (0.0, 0.0f64, 0usize);
     for (i, pose) in poses.iter().enumerate() {
@@ -113,6 +118,10 @@ fn main() -> anyhow::Result<()> {
                         err_n += 1;
                     }
                     views[c].push(BoardView { frame: i, corners });
+                    true_views[c].push(BoardView {
+                        frame: i,
+                        corners: true_px,
+                    });
                 }
                 ImageDetection::Unordered => unordered += 1,
                 ImageDetection::NotFound => {}
@@ -176,6 +185,55 @@ fn main() -> anyhow::Result<()> {
                 s.camera.cy() - t.cy()
             );
         }
+    }
+    // Controls: OpenCV on the true corners of the same views, exact and
+    // with Gaussian noise of the detection's mean error per axis. If these
+    // miss the truth as much as the detected corners do, the views (their
+    // number, tilt and coverage), not the detections, limit the focal.
+    let mean_err = err_sum / err_n.max(1) as f64;
+    let sigma = mean_err / (std::f64::consts::PI / 2.0).sqrt();
+    for (label, noise) in [("true corners", 0.0), ("true corners + noise", sigma)] {
+        let mut rng = Stream::new(stream_key(7, &[0xC0A7]));
+        let noisy: Vec<Vec<BoardView>> = true_views
+            .iter()
+            .map(|v| {
+                v.iter()
+                    .map(|view| BoardView {
+                        frame: view.frame,
+                        corners: view
+                            .corners
+                            .iter()
+                            .map(|p| {
+                                vocap::geometry::Point2::new(
+                                    p.x + noise * rng.gaussian(),
+                                    p.y + noise * rng.gaussian(),
+                                )
+                            })
+                            .collect(),
+                    })
+                    .collect()
+            })
+            .collect();
+        let control: Vec<IntrinsicsSolution> = truth
+            .par_iter()
+            .zip(&noisy)
+            .map(|(cam, v)| {
+                calibrate_intrinsics(
+                    &cam.name,
+                    (width, height),
+                    &object,
+                    v,
+                    &IntrinsicsConfig::default(),
+                )
+            })
+            .collect::<Result<_, _>>()?;
+        let (c_max, c_mean) = focal_errors(control.iter().map(|s| &s.camera), &truth);
+        println!(
+            "  control, OpenCV on the {label} ({noise:.3} px per axis): focal max {:.3}% \
+             (mean {:.3}%)",
+            100.0 * c_max,
+            100.0 * c_mean
+        );
     }
     extrinsics(&spec, &truth, &views, &intrinsics, (width, height))
 }

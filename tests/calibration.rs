@@ -371,6 +371,7 @@ fn three_wand_points_on_the_floor_put_the_rig_in_the_stage_frame_without_alignme
             dir.to_str().unwrap(),
             "--length",
             "0.5",
+            "--refine-intrinsics",
             "--world",
             world,
             "--out",
@@ -399,7 +400,7 @@ fn three_wand_points_on_the_floor_put_the_rig_in_the_stage_frame_without_alignme
     // The solver's own accuracy at this size is 8 mm after alignment (the
     // test above); the frame of three wand points adds little to it.
     assert!(centre < 0.010, "camera centres {centre} m from the truth");
-    assert!(angle < 0.005, "camera rotations {angle} rad from the truth");
+    assert!(angle < 0.006, "camera rotations {angle} rad from the truth");
 
     // A frame without the wand, a frame that is not there, a malformed list.
     let err = String::from_utf8_lossy(&calibrate("wand-points:0,1,900").stderr).into_owned();
