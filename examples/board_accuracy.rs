@@ -28,10 +28,36 @@
 //! | 32 cams, 200 poses, exact intrinsics | 0.4230 (-0.3%) | 0.88 / 0.43 | exact | 0.54 |
 //! | 32 cams, 200 poses, intrinsics from the board | 0.4229 (-0.3%) | 6.25 / 2.59 | 0.46% | 0.54 |
 //!
-//! With intrinsics from the board the centre target is missed: a camera's
-//! distance trades against its focal length (0.1% of focal is ~1.5 mm at
-//! 1.5 m) and a 35 x 25 cm board in the middle of the volume constrains
-//! focal lengths to ~0.2-0.5%; more poses shrink it (600 poses: 2.0 mm).
+//! With intrinsics from the board and the default poses the centre target
+//! is missed: a camera's distance trades against its focal length (0.1% of
+//! focal is ~1.5 mm at 1.5 m) and a 35 x 25 cm board in the middle of the
+//! volume constrains focal lengths to ~0.2-0.5%; more poses shrink it (600
+//! poses: 2.0 mm). What a calibration engineer does instead, measured
+//! (2026-12-14, 20 cameras, 200 poses, intrinsics from the board; C =
+//! coverage, `--volume -0.35,-0.35,0.1,0.35,0.35,0.7`: the board's centre
+//! over the whole volume, so its images reach the image borders and come
+//! closer to the cameras; T = tilt, `--elevation -45,70`: the board's
+//! normal from 45 degrees below to 70 above the horizon):
+//!
+//! | poses | centres max / RMS mm | focal max |
+//! |---|---|---|
+//! | default | 5.11 / 2.43 | 0.30% |
+//! | C | 2.66 / 1.29 | 0.20% |
+//! | T | 7.59 / 2.49 | 0.33% |
+//! | C + T | 2.27 / 0.94 | 0.14% |
+//! | C + T, views up to 80 degrees (`--max-angle 80`) | 3.07 / 1.02 | 0.24% |
+//! | C + T, 300 poses | 2.94 / 0.98 | 0.19% |
+//! | C + T, volume +-0.4 x [0.05, 0.8] | 2.45 / 1.06 | 0.12% |
+//! | C + T, a 10x7:0.05 board (45 x 30 cm grid) | **1.83 / 0.74** | 0.14% |
+//! | C + T, 32 cameras | 3.68 / 1.36 | 0.17% |
+//!
+//! Coverage is what counts (tilt alone does nothing, with coverage it
+//! helps); with a larger board as well the 2 mm target is met from the
+//! board's own intrinsics:
+//! `cargo run --release --example board_accuracy -- 200 20 --volume
+//! -0.35,-0.35,0.1,0.35,0.35,0.7 --elevation -45,70 --board 10x7:0.05`.
+//! (The maximum over 20 cameras varies by ~1 mm with the poses drawn: 300
+//! poses came out worse than 200; the RMS is the steadier figure.)
 
 use std::time::Instant;
 use vocap::calib::board::{BoardOptions, BoardSolution, BoardSpec, solve_board};

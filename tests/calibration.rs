@@ -325,22 +325,35 @@ fn bad_options_are_refused_before_any_work() {
     );
 }
 
-/// Largest camera-centre distance (session units) and rotation angle
-/// (radians) between solved and true cameras as they are: no alignment.
-fn unaligned(solved: &Calibration, truth: &Calibration) -> (f64, f64) {
-    solved
+/// How far a solved rig's frame is from the truth's: the largest
+/// camera-centre distance as they are (no alignment), and the rotation
+/// angle (radians) and translation of the best rigid alignment (Kabsch) of
+/// the solved centres onto the true ones, which is the identity when the
+/// two frames agree. (Camera rotations one by one are no measure of the
+/// frame: with refined intrinsics a principal point a few pixels off
+/// turns its camera by a few mrad.)
+fn frame_error(solved: &Calibration, truth: &Calibration) -> (f64, f64, f64) {
+    let (from, to): (Vec<Point3>, Vec<Point3>) = solved
         .cameras
         .iter()
-        .map(|cam| {
-            let t = truth.camera(&cam.name).expect("a true camera");
+        .map(|c| {
             (
-                (cam.centre() - t.centre()).norm(),
-                cam.pose.rotation.angle_to(&t.pose.rotation),
+                c.centre(),
+                truth.camera(&c.name).expect("a true camera").centre(),
             )
         })
-        .fold((0.0, 0.0), |(d, a), (e, b)| {
-            (f64::max(d, e), f64::max(a, b))
-        })
+        .unzip();
+    let centre = from
+        .iter()
+        .zip(&to)
+        .map(|(a, b)| (a - b).norm())
+        .fold(0.0, f64::max);
+    let align = umeyama(&from, &to, false).expect("an alignment");
+    (
+        centre,
+        align.rigid.rotation.angle(),
+        align.rigid.translation.norm(),
+    )
 }
 
 #[test]
@@ -388,19 +401,27 @@ fn three_wand_points_on_the_floor_put_the_rig_in_the_stage_frame_without_alignme
     let stdout = String::from_utf8_lossy(&run.stdout);
     assert!(stdout.contains("wand points in frames 0, 1, 2"), "{stdout}");
     let solved = Calibration::load(&out).unwrap();
-    let (centre, angle) = unaligned(&solved, &truth);
+    let (centre, angle, shift) = frame_error(&solved, &truth);
     let (aligned, _, _) = compare(&solved, &truth);
     eprintln!(
-        "wand points: centres within {:.2} mm of the truth unaligned ({:.2} mm after Kabsch), \
-         rotations within {:.2} mrad",
+        "wand points: centres within {:.2} mm of the truth unaligned ({:.2} mm after Kabsch); \
+         the frame is {:.2} mrad and {:.2} mm from the truth's",
         centre * 1e3,
         aligned * 1e3,
-        angle * 1e3
+        angle * 1e3,
+        shift * 1e3
     );
     // The solver's own accuracy at this size is 8 mm after alignment (the
     // test above); the frame of three wand points adds little to it.
     assert!(centre < 0.010, "camera centres {centre} m from the truth");
-    assert!(angle < 0.006, "camera rotations {angle} rad from the truth");
+    assert!(
+        angle < 0.005,
+        "the frame is turned {angle} rad from the truth's"
+    );
+    assert!(
+        shift < 0.005,
+        "the frame is moved {shift} m from the truth's"
+    );
 
     // A frame without the wand, a frame that is not there, a malformed list.
     let err = String::from_utf8_lossy(&calibrate("wand-points:0,1,900").stderr).into_owned();

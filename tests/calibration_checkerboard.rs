@@ -385,6 +385,7 @@ mod with_opencv {
             s(&dir),
             "--board",
             "9x6:0.05",
+            "--refine-intrinsics",
             "--world",
             "floor-board:0",
             "--out",
@@ -396,24 +397,42 @@ mod with_opencv {
             "{stdout}"
         );
         let rig = Calibration::load(&out).unwrap();
-        let (mut centre, mut angle) = (0.0f64, 0.0f64);
-        for c in &rig.cameras {
-            let t = truth.camera(&c.name).unwrap();
-            centre = centre.max((c.centre() - t.centre()).norm());
-            angle = angle.max(c.pose.rotation.angle_to(&t.pose.rotation));
-        }
+        let (from, to): (Vec<Point3>, Vec<Point3>) = rig
+            .cameras
+            .iter()
+            .map(|c| (c.centre(), truth.camera(&c.name).unwrap().centre()))
+            .unzip();
+        let centre = from
+            .iter()
+            .zip(&to)
+            .map(|(a, b)| (a - b).norm())
+            .fold(0.0, f64::max);
+        // The best rigid alignment of the solved centres onto the true
+        // ones is the identity when the frames agree. (Camera rotations one
+        // by one are no measure of the frame: with refined intrinsics a
+        // principal point a few pixels off turns its camera by mrad.)
+        let align = umeyama(&from, &to, false).unwrap();
+        let (angle, shift) = (align.rigid.rotation.angle(), align.rigid.translation.norm());
         let (aligned, _) = centre_errors(&rig, &truth);
         eprintln!(
-            "floor board: centres within {:.2} mm unaligned ({:.2} mm after Umeyama), \
-             rotations within {:.2} mrad",
+            "floor board: centres within {:.2} mm unaligned ({:.2} mm after Umeyama); the \
+             frame is {:.2} mrad and {:.2} mm from the truth's",
             centre * 1e3,
             aligned * 1e3,
-            angle * 1e3
+            angle * 1e3,
+            shift * 1e3
         );
-        // 6 cameras and 40 frames hold the rig to a few mm (the test
-        // above); the floor board's own pose adds little.
-        assert!(centre < 0.010, "camera centres {centre} m from the truth");
-        assert!(angle < 0.005, "camera rotations {angle} rad from the truth");
+        // 6 cameras and 40 frames hold the rig to about a millimetre (the
+        // test above); the floor board's pose adds little.
+        assert!(centre < 0.003, "camera centres {centre} m from the truth");
+        assert!(
+            angle < 0.002,
+            "the frame is turned {angle} rad from the truth's"
+        );
+        assert!(
+            shift < 0.002,
+            "the frame is moved {shift} m from the truth's"
+        );
 
         let err = vocap_err(&[
             "calibrate",
