@@ -408,6 +408,15 @@ fn wand(args: WandArgs, quiet: bool) -> Result<()> {
     }
 
     let session = Session::open(&args.session)?;
+    match args.world {
+        World::WandPoints(frames) => {
+            for f in frames {
+                require_frame(&session, f, "a wand point")?;
+            }
+        }
+        World::FloorBoard(f) => require_frame(&session, f, "the floor board")?,
+        World::FirstCamera | World::Prior => {}
+    }
     let (prior, source) = prior_cameras(&session, args.intrinsics.as_deref())?;
     let detector = WandDetector::new(DetectConfig {
         threshold: args.threshold,
@@ -499,4 +508,16 @@ fn world_name(world: &World) -> String {
         World::WandPoints([a, b, c]) => format!("wand points in frames {a}, {b}, {c}"),
         World::FloorBoard(f) => format!("the floor board in frame {f}"),
     }
+}
+
+/// Refuse a `--world` frame beyond the session's frames before any work.
+fn require_frame(session: &Session, frame: usize, what: &str) -> Result<()> {
+    if frame >= session.frame_count() {
+        bail!(
+            "--world: frame {frame} ({what}) is not in {} (frames 0..{})",
+            session.root().display(),
+            session.frame_count()
+        );
+    }
+    Ok(())
 }

@@ -72,6 +72,9 @@ pub fn run(args: CheckerboardArgs, quiet: bool) -> Result<()> {
     };
     let footage: BoardFootage = if is_session {
         let session = Session::open(&args.session)?;
+        if let BoardWorld::FloorBoard(frame) = args.world {
+            crate::calibrate_cmd::require_frame(&session, frame, "the floor board")?;
+        }
         detect_board_session(&session, &spec, &finder, &on_progress)?
     } else if args.session.is_dir() {
         if !args.intrinsics_only {
