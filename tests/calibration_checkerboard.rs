@@ -357,4 +357,94 @@ mod with_opencv {
         assert!(err.contains("asymmetric"), "{err}");
         assert!(!out.exists());
     }
+
+    #[test]
+    fn a_floor_board_puts_the_rig_in_the_stage_frame_without_alignment() {
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = tmp.path().join("floor");
+        vocap_ok(&[
+            "synth",
+            "--calibration",
+            "checkerboard",
+            "--floor-marks",
+            "--frames",
+            "40",
+            "--cameras",
+            "6",
+            "--size",
+            "640x480",
+            "--out",
+            s(&dir),
+            "-q",
+        ]);
+        let truth = Calibration::load(tmp.path().join("floor.calibration-truth.toml")).unwrap();
+        let out = tmp.path().join("cal.toml");
+        let stdout = vocap_ok(&[
+            "calibrate",
+            "checkerboard",
+            s(&dir),
+            "--board",
+            "9x6:0.05",
+            "--refine-intrinsics",
+            "--world",
+            "floor-board:0",
+            "--out",
+            s(&out),
+            "-q",
+        ]);
+        assert!(
+            stdout.contains("world frame = the floor board in frame 0"),
+            "{stdout}"
+        );
+        let rig = Calibration::load(&out).unwrap();
+        let (from, to): (Vec<Point3>, Vec<Point3>) = rig
+            .cameras
+            .iter()
+            .map(|c| (c.centre(), truth.camera(&c.name).unwrap().centre()))
+            .unzip();
+        let centre = from
+            .iter()
+            .zip(&to)
+            .map(|(a, b)| (a - b).norm())
+            .fold(0.0, f64::max);
+        // The best rigid alignment of the solved centres onto the true
+        // ones is the identity when the frames agree. (Camera rotations one
+        // by one are no measure of the frame: with refined intrinsics a
+        // principal point a few pixels off turns its camera by mrad.)
+        let align = umeyama(&from, &to, false).unwrap();
+        let (angle, shift) = (align.rigid.rotation.angle(), align.rigid.translation.norm());
+        let (aligned, _) = centre_errors(&rig, &truth);
+        eprintln!(
+            "floor board: centres within {:.2} mm unaligned ({:.2} mm after Umeyama); the \
+             frame is {:.2} mrad and {:.2} mm from the truth's",
+            centre * 1e3,
+            aligned * 1e3,
+            angle * 1e3,
+            shift * 1e3
+        );
+        // 6 cameras and 40 frames hold the rig to about a millimetre (the
+        // test above); the floor board's pose adds little.
+        assert!(centre < 0.003, "camera centres {centre} m from the truth");
+        assert!(
+            angle < 0.002,
+            "the frame is turned {angle} rad from the truth's"
+        );
+        assert!(
+            shift < 0.002,
+            "the frame is moved {shift} m from the truth's"
+        );
+
+        let err = vocap_err(&[
+            "calibrate",
+            "checkerboard",
+            s(&dir),
+            "--board",
+            "9x6:0.05",
+            "--world",
+            "floor-board:900",
+            "--out",
+            s(&out),
+        ]);
+        assert!(err.contains("frame 900"), "{err}");
+    }
 }
