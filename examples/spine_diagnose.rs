@@ -1,0 +1,149 @@
+//! Where a Spine built from a `vocap process` output goes wrong: the
+//! skeletons of `OUT/skeletons/*.json` are integrated again (the Spine stage
+//! alone, so it can be changed and rerun in seconds) and scored against
+//! the synthetic truth of the creature, then the failures are listed: per
+//! frame, the tip limbs whose observed tip is nearest another true tip
+//! (identity breaks), the tip errors over a threshold, and the Spine node
+//! to true bone axis error by node position along the limb (proximal 0 to
+//! distal `samples - 1`), split into nodes inside the creature's body (the
+//! bones with no limb) and nodes outside it.
+//!
+//! ```sh
+//! vocap synth --creature tarantula --frames 60 --cameras 20 --size 640x480 --out /tmp/t
+//! vocap process /tmp/t --out /tmp/t-out
+//! cargo run --example spine_diagnose -- /tmp/t-out tarantula 30
+//! ```
+
+use std::path::PathBuf;
+use vocap::geometry::Point3;
+use vocap::skeleton::Skeleton;
+use vocap::source::synthetic::creature::{Creature, CreatureKind};
+use vocap::spine::synthetic::{axis_distance, score_spine};
+use vocap::spine::{SpineConfig, build_spine};
+
+fn main() -> anyhow::Result<()> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let dir = PathBuf::from(args.first().map_or("out", String::as_str));
+    let kind: CreatureKind = args.get(1).map_or("tarantula", String::as_str).parse()?;
+    let fps: f64 = args.get(2).map(|s| s.parse()).transpose()?.unwrap_or(30.0);
+    let verbose = args.iter().any(|a| a == "-v");
+    let mut paths: Vec<PathBuf> = std::fs::read_dir(dir.join("skeletons"))?
+        .map(|e| e.map(|e| e.path()))
+        .collect::<Result<_, _>>()?;
+    paths.sort();
+    let skeletons: Vec<Skeleton> = paths
+        .iter()
+        .map(|p| Ok(serde_json::from_str(&std::fs::read_to_string(p)?)?))
+        .collect::<anyhow::Result<_>>()?;
+    let creature = Creature::new(kind, 1.0)?;
+    let size = creature.rest_bounds().diagonal();
+    let start = std::time::Instant::now();
+    let out = build_spine(&skeletons, fps, "m", &SpineConfig::default())?;
+    let build_ms = start.elapsed().as_secs_f64() * 1e3;
+    let spine = &out.spine;
+    let poses: Vec<_> = spine
+        .frame_indices
+        .iter()
+        .map(|&f| creature.pose(f as f64 / fps))
+        .collect();
+    let visible: Vec<Vec<bool>> = poses
+        .iter()
+        .map(|p| p.tips.iter().map(|t| t.visible).collect())
+        .collect();
+    let s = score_spine(spine, &poses, size, Some(&visible));
+    println!(
+        "{}: {} frames, K {}/{}, {} limbs, identity {:.2}%, tip err {:.3}%, axis {:.3}, observed {:.2}%, {:.0} ms{}",
+        kind.name(),
+        spine.frame_indices.len(),
+        s.tip_limbs,
+        s.true_tips,
+        spine.limbs.len(),
+        100.0 * s.identity_consistency,
+        100.0 * s.mean_tip_error,
+        s.mean_axis_error,
+        100.0 * s.observed_agreement,
+        build_ms,
+        if s.distinct { "" } else { " (mapping not one-to-one)" }
+    );
+    println!("report: {:?}", out.report);
+    println!("mapping (tip limb -> true tip): {:?}", s.mapping);
+    let counts: Vec<usize> = spine.tip_counts.clone();
+    println!("|E_t| per frame: {counts:?}");
+    let tip_limbs = spine.tip_limbs();
+    // Identity breaks and large tip errors.
+    for (k, pose) in poses.iter().enumerate() {
+        let mut line = Vec::new();
+        for (&id, &t) in tip_limbs.iter().zip(&s.mapping) {
+            let lp = &spine.poses[k].limbs[id];
+            if !lp.observed {
+                if pose.tips[t].visible && verbose {
+                    line.push(format!("L{id}(t{t}) unobserved"));
+                }
+                continue;
+            }
+            let p = Point3::from(*lp.nodes.last().unwrap_or(&[0.0; 3]));
+            let nearest = (0..pose.tips.len())
+                .min_by(|&a, &b| {
+                    (pose.tips[a].position - p)
+                        .norm()
+                        .total_cmp(&(pose.tips[b].position - p).norm())
+                })
+                .unwrap_or(0);
+            let err = (pose.tips[t].position - p).norm() / size;
+            if nearest != t || err > 0.02 {
+                line.push(format!(
+                    "L{id}(t{t}) near t{nearest} err {:.1}%",
+                    100.0 * err
+                ));
+            }
+        }
+        if !line.is_empty() {
+            println!(
+                "frame {:>3} ({} tips): {}",
+                spine.frame_indices[k],
+                counts[k],
+                line.join(", ")
+            );
+        }
+    }
+    // Axis error by node position and inside/outside the body.
+    let n = spine.limbs.first().map_or(0, |l| l.samples);
+    let mut by_node = vec![(0.0, 0usize); n];
+    let (mut inside, mut outside) = ((0.0, 0usize), (0.0, 0usize));
+    for (k, pose) in poses.iter().enumerate() {
+        let body: Vec<_> = pose.bones.iter().filter(|b| b.limb.is_none()).collect();
+        for &id in &tip_limbs {
+            let lp = &spine.poses[k].limbs[id];
+            if !lp.observed {
+                continue;
+            }
+            for (i, q) in lp.nodes.iter().enumerate() {
+                let p = Point3::from(*q);
+                let e = axis_distance(pose, &p);
+                by_node[i].0 += e;
+                by_node[i].1 += 1;
+                let in_body = body.iter().any(|b| b.capsule.sdf(&p) < 0.0);
+                let slot = if in_body { &mut inside } else { &mut outside };
+                slot.0 += e;
+                slot.1 += 1;
+            }
+        }
+    }
+    let mean = |(s, n): (f64, usize)| if n == 0 { 0.0 } else { s / n as f64 };
+    println!(
+        "axis error by node (proximal..distal): {}",
+        by_node
+            .iter()
+            .map(|&x| format!("{:.3}", mean(x)))
+            .collect::<Vec<_>>()
+            .join(" ")
+    );
+    println!(
+        "axis error inside the body {:.3} ({} nodes), outside {:.3} ({} nodes)",
+        mean(inside),
+        inside.1,
+        mean(outside),
+        outside.1
+    );
+    Ok(())
+}
