@@ -52,18 +52,29 @@ fn main() -> anyhow::Result<()> {
         .collect();
     let s = score_spine(spine, &poses, size, Some(&visible));
     println!(
-        "{}: {} frames, K {}/{}, {} limbs, identity {:.2}%, tip err {:.3}%, axis {:.3}, observed {:.2}%, {:.0} ms{}",
+        "{}: {} frames, K {}/{}, {} limbs, identity {:.2}% (by limb {:.2}%{}), tip err {:.3}%, axis {:.3} (outside the body {:.3}), observed {:.2}%, {:.0} ms{}",
         kind.name(),
         spine.frame_indices.len(),
         s.tip_limbs,
         s.true_tips,
         spine.limbs.len(),
         100.0 * s.identity_consistency,
+        100.0 * s.limb_identity_consistency,
+        if s.limb_distinct {
+            ""
+        } else {
+            ", not one-to-one"
+        },
         100.0 * s.mean_tip_error,
         s.mean_axis_error,
+        s.mean_limb_axis_error,
         100.0 * s.observed_agreement,
         build_ms,
-        if s.distinct { "" } else { " (mapping not one-to-one)" }
+        if s.distinct {
+            ""
+        } else {
+            " (mapping not one-to-one)"
+        }
     );
     println!("report: {:?}", out.report);
     println!("mapping (tip limb -> true tip): {:?}", s.mapping);
@@ -106,6 +117,86 @@ fn main() -> anyhow::Result<()> {
             );
         }
     }
+    // The input: each skeleton tip against the truth (nearest true tip and
+    // nearest bone), to tell the Spine's errors from its input's.
+    let (mut tip_sum, mut tip_n) = (0.0, 0usize);
+    let mut bone_hits: std::collections::BTreeMap<String, usize> = Default::default();
+    for (k, skeleton) in skeletons.iter().enumerate() {
+        let pose = &poses[k];
+        for &t in &skeleton.tips {
+            let p = skeleton.node(t as usize);
+            let d = pose
+                .tips
+                .iter()
+                .map(|x| (x.position - p).norm())
+                .fold(f64::INFINITY, f64::min);
+            tip_sum += d / size;
+            tip_n += 1;
+            let bone = pose
+                .bones
+                .iter()
+                .min_by(|a, b| a.capsule.sdf(&p).total_cmp(&b.capsule.sdf(&p)))
+                .map(|b| b.name.split('.').nth(1).unwrap_or("body").to_string())
+                .unwrap_or_default();
+            *bone_hits.entry(bone).or_default() += 1;
+        }
+    }
+    // The tracker's labels against the true limb of each tip (the limb of
+    // the bone nearest it): one row per Spine tip limb.
+    let true_limbs = poses.first().map_or(0, |p| p.tips.len());
+    let mut confusion = vec![vec![0usize; true_limbs + 1]; spine.limbs.len() + 1];
+    for (k, skeleton) in skeletons.iter().enumerate() {
+        for (i, &t) in skeleton.tips.iter().enumerate() {
+            let p = skeleton.node(t as usize);
+            let limb = poses[k]
+                .bones
+                .iter()
+                .min_by(|a, b| a.capsule.sdf(&p).total_cmp(&b.capsule.sdf(&p)))
+                .and_then(|b| b.limb)
+                .unwrap_or(true_limbs);
+            let row = out.tip_limbs[k][i].unwrap_or(spine.limbs.len());
+            confusion[row][limb] += 1;
+            if verbose
+                && out.tip_limbs[k][i].is_some_and(|id| {
+                    s.mapping
+                        .get(tip_limbs.iter().position(|&x| x == id).unwrap_or(0))
+                        != Some(&limb)
+                })
+            {
+                let seg = poses[k]
+                    .bones
+                    .iter()
+                    .min_by(|a, b| a.capsule.sdf(&p).total_cmp(&b.capsule.sdf(&p)))
+                    .map_or("", |b| b.name.as_str());
+                let others: Vec<String> = skeleton
+                    .tips
+                    .iter()
+                    .enumerate()
+                    .map(|(j, &u)| {
+                        let q = skeleton.node(u as usize);
+                        let b = poses[k]
+                            .bones
+                            .iter()
+                            .min_by(|a, b| a.capsule.sdf(&q).total_cmp(&b.capsule.sdf(&q)))
+                            .map_or("", |b| b.name.as_str());
+                        format!("{b}->{:?}", out.tip_limbs[k][j])
+                    })
+                    .collect();
+                println!(
+                    "frame {k}: tip {i} of true limb {limb} ({seg}) labelled L{row}; all tips: {}",
+                    others.join(" ")
+                );
+            }
+        }
+    }
+    println!("labels (rows: Spine limb, last = culled) x true limb (columns, last = body):");
+    for (row, counts) in confusion.iter().enumerate() {
+        println!("  L{row:<2} {counts:?}");
+    }
+    println!(
+        "input skeleton tips: {tip_n}, mean distance to the nearest true tip {:.2}% of size; nearest bone segment (0 = proximal): {bone_hits:?}",
+        100.0 * tip_sum / tip_n.max(1) as f64
+    );
     // Axis error by node position and inside/outside the body.
     let n = spine.limbs.first().map_or(0, |l| l.samples);
     let mut by_node = vec![(0.0, 0usize); n];

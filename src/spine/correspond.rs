@@ -2,7 +2,10 @@
 //! propagated frame to frame, forward and then backward from the reference
 //! frame, by an optimal assignment ([`assign_gated`], the Hungarian method,
 //! O(n^3) in the tip count instead of the thesis' n! permutations) of each
-//! frame's tips to predicted tip positions; the assignment is then checked
+//! frame's tips to predicted tip positions, limbs compared as chains (a tip
+//! is close to a track when it is near the predicted tip or on the distal
+//! part of the track's limb chain, or the other way round: a leg whose
+//! foot the carving lost is the same leg); the assignment is then checked
 //! against the least-squares rigid alignment (Arun et al. 1987) of the
 //! tracked limbs' body-frame references and replaced by the rigid one when
 //! that explains the frame much better (a swap after a gap). Tips left over
@@ -16,7 +19,7 @@
 
 use super::assign::assign_gated;
 use super::count::{self, Candidate};
-use super::limbs::{FrameTree, MAX_LIMBS};
+use super::limbs::{FrameTree, MAX_LIMBS, limb_distance};
 use super::{SpineConfig, SpineReport};
 use crate::geometry::{Point3, RigidTransform, Vector3, fit_rigid};
 
@@ -29,7 +32,9 @@ const REPAIR_FACTOR: f64 = 0.5;
 const REFERENCE_WINDOW: usize = 30;
 /// Weight of the newest velocity estimate (exponential smoothing).
 const VELOCITY_WEIGHT: f64 = 0.5;
-
+/// A tip's limb chain ([`FrameTree::tip_chain`]) is followed inward for at
+/// most this fraction of the subject's size.
+const CHAIN_LENGTH: f64 = 0.75;
 /// The tips of a sequence with their limbs identified.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Tracking {
@@ -54,6 +59,8 @@ struct Track {
     /// Last observation in the current pass: (frame index, position).
     last: Option<(usize, Point3)>,
     velocity: Option<Vector3>,
+    /// The limb chain of the last observation, body frame.
+    chain: Vec<Point3>,
 }
 
 /// Median of the frames' sizes (frames with at least two nodes); 1 when
@@ -153,9 +160,15 @@ fn pass(
         let tree = &trees[k];
         let frame = tree.frame as f64;
         let tips: Vec<Point3> = (0..tree.tips.len()).map(|t| tree.tip_point(t)).collect();
-        // Temporal predictions, or rigid ones for limbs unseen too long.
+        let chains: Vec<Vec<Point3>> = (0..tree.tips.len())
+            .map(|t| tree.tip_chain(t, CHAIN_LENGTH * size))
+            .collect();
+        // Temporal predictions, or rigid ones for limbs unseen too long;
+        // limbs compared as chains, so a tip that moved along its own limb
+        // (a foot lost or found again) is not taken for another limb.
         let (rows, cols) = (tracks.len(), tips.len());
         let mut costs = vec![0.0; rows * cols];
+        let mut along_chain = vec![false; rows * cols];
         for (j, track) in tracks.iter().enumerate() {
             let (pred, gate) = match track.last {
                 Some((f, p)) if (frame - trees[f].frame as f64).abs() <= config.max_gap as f64 => {
@@ -168,8 +181,12 @@ fn pass(
                     config.reacquire_gate * size,
                 ),
             };
+            let pred_chain: Vec<Point3> = track.chain.iter().map(|p| prev_body.apply(p)).collect();
             for (i, x) in tips.iter().enumerate() {
-                costs[j * cols + i] = (x - pred).norm() / gate;
+                let tip = (x - pred).norm();
+                let d = limb_distance(x, &chains[i], &pred, &pred_chain);
+                costs[j * cols + i] = d / gate;
+                along_chain[j * cols + i] = d < tip;
             }
         }
         let mut a = assign_gated(rows, cols, &costs, 1.0);
@@ -205,7 +222,11 @@ fn pass(
             let x = tips[i];
             if let Some((f, p)) = track.last {
                 let dt = frame - trees[f].frame as f64;
-                if dt != 0.0 && dt.abs() <= config.max_gap as f64 {
+                // A tip that moved along its limb (a foot lost or found)
+                // says nothing of the limb's velocity.
+                if along_chain[j * cols + i] {
+                    track.velocity = None;
+                } else if dt != 0.0 && dt.abs() <= config.max_gap as f64 {
                     let v = (x - p) / dt;
                     track.velocity = Some(match track.velocity {
                         Some(old) => old * (1.0 - VELOCITY_WEIGHT) + v * VELOCITY_WEIGHT,
@@ -216,6 +237,7 @@ fn pass(
                 }
             }
             track.last = Some((k, x));
+            track.chain = chains[i].iter().map(|p| inverse.apply(p)).collect();
             let c = inverse.apply(&x);
             track.seen[k] = Some(c);
             track.references += 1;
@@ -236,6 +258,7 @@ fn pass(
                 seen,
                 last: Some((k, *x)),
                 velocity: None,
+                chain: chains[i].iter().map(|p| inverse.apply(p)).collect(),
             });
         }
         body[k] = motion;
@@ -289,6 +312,7 @@ pub fn track(trees: &[FrameTree], config: &SpineConfig, report: &mut SpineReport
                 seen,
                 last: Some((reference, x)),
                 velocity: None,
+                chain: trees[reference].tip_chain(t, CHAIN_LENGTH * size),
             });
         }
     }
@@ -310,6 +334,7 @@ pub fn track(trees: &[FrameTree], config: &SpineConfig, report: &mut SpineReport
     }
     for (t, j) in assigned_reference(&assigned, reference) {
         tracks[j].last = Some((reference, trees[reference].tip_point(t)));
+        tracks[j].chain = trees[reference].tip_chain(t, CHAIN_LENGTH * size);
     }
     pass(
         trees,
@@ -328,6 +353,7 @@ pub fn track(trees: &[FrameTree], config: &SpineConfig, report: &mut SpineReport
         .iter()
         .map(|t| Candidate {
             canonical: t.canonical,
+            chain: t.chain.clone(),
             observed: t.seen.iter().map(Option::is_some).collect(),
         })
         .collect();
@@ -340,12 +366,7 @@ pub fn track(trees: &[FrameTree], config: &SpineConfig, report: &mut SpineReport
             }
         }
     }
-    let c = count::consolidate(
-        &candidates,
-        config.reacquire_gate * size,
-        config.min_run,
-        MAX_LIMBS,
-    );
+    let c = count::consolidate(&candidates, config.gate * size, config.min_run, MAX_LIMBS);
     if tracks.len() > MAX_LIMBS && c.kept == MAX_LIMBS {
         report.warnings.push(format!(
             "more than {MAX_LIMBS} consistent limbs: the {MAX_LIMBS} most observed are kept"

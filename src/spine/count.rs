@@ -6,6 +6,7 @@
 //! frames is kept, and candidates that are one limb lost and found again are
 //! joined.
 
+use super::limbs::limb_distance;
 use crate::geometry::Point3;
 
 /// The mode of the tip counts of the frames that have at least one tip
@@ -59,6 +60,9 @@ pub fn reference_frame(counts: &[usize], k: usize) -> Option<usize> {
 pub struct Candidate {
     /// Its tip's mean position in the reference body frame.
     pub canonical: Point3,
+    /// Its limb chain as last seen, reference body frame, tip first
+    /// ([`super::limbs::FrameTree::tip_chain`]); may be empty.
+    pub chain: Vec<Point3>,
     /// Whether it was observed in each frame (parallel to the frames).
     pub observed: Vec<bool>,
 }
@@ -130,7 +134,8 @@ pub struct Consolidation {
 }
 
 /// Join candidates that are one limb lost and found again (never observed
-/// in the same frame, body-frame positions closer than `join_distance`;
+/// in the same frame, closer than `join_distance` in the body frame by
+/// [`limb_distance`]: tip to tip, or one's tip to the other's limb chain;
 /// closest pairs first), then keep every joined limb tracked for at least
 /// `min_run` consecutive frames (capped at the number of frames), at most
 /// `max_limbs` of them (the most observed). Labels follow the body-frame
@@ -149,7 +154,8 @@ pub fn consolidate(
     let mut pairs: Vec<(f64, usize, usize)> = Vec::new();
     for a in 0..n {
         for b in a + 1..n {
-            let d = (candidates[a].canonical - candidates[b].canonical).norm();
+            let (ca, cb) = (&candidates[a], &candidates[b]);
+            let d = limb_distance(&ca.canonical, &ca.chain, &cb.canonical, &cb.chain);
             if d < join_distance {
                 pairs.push((d, a, b));
             }
@@ -245,6 +251,7 @@ mod tests {
     fn candidate(x: f64, observed: &str) -> Candidate {
         Candidate {
             canonical: Point3::new(x, 0.0, 0.0),
+            chain: Vec::new(),
             observed: observed.chars().map(|c| c == '#').collect(),
         }
     }

@@ -31,6 +31,46 @@ pub struct Topology {
     pub splits: BTreeSet<Labels>,
 }
 
+/// Only the distal part of a chain (this fraction of its arc length, from
+/// the tip) is matched against: near the body, chains of neighbouring
+/// limbs converge.
+pub const CHAIN_DISTAL: f64 = 2.0 / 3.0;
+
+/// Distance from `p` to the distal part of `chain` (tip first; see
+/// [`CHAIN_DISTAL`]); infinite for a chain of fewer than two points.
+pub fn distance_to_distal(p: &Point3, chain: &[Point3]) -> f64 {
+    let total: f64 = chain.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
+    let limit = total * CHAIN_DISTAL;
+    let mut best = f64::INFINITY;
+    let mut along = 0.0;
+    for w in chain.windows(2) {
+        if along > limit {
+            break;
+        }
+        let d = w[1] - w[0];
+        let len2 = d.norm_squared();
+        let t = if len2 > 0.0 {
+            ((p - w[0]).dot(&d) / len2).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        best = best.min((w[0] + d * t - p).norm());
+        along += len2.sqrt();
+    }
+    best
+}
+
+/// How far an observed tip `x` with limb chain `chain` is from a track
+/// predicted at `pred` with chain `pred_chain`: the tip distance, or, when
+/// less, how far one limb's tip is from the other's distal chain: a limb
+/// seen shorter (its foot lost) or longer than before is still the same
+/// limb, where a neighbour's tip is not on it.
+pub fn limb_distance(x: &Point3, chain: &[Point3], pred: &Point3, pred_chain: &[Point3]) -> f64 {
+    let tip = (x - pred).norm();
+    tip.min(distance_to_distal(x, pred_chain))
+        .min(distance_to_distal(pred, chain))
+}
+
 /// One frame's skeleton as a queryable tree.
 #[derive(Debug, Clone)]
 pub struct FrameTree {
@@ -51,6 +91,8 @@ pub struct FrameTree {
     component: Vec<u32>,
     /// Nodes in breadth-first order (parents before children).
     order: Vec<u32>,
+    /// Neighbours in the spanning forest.
+    forest: Vec<Vec<u32>>,
 }
 
 impl FrameTree {
@@ -136,6 +178,14 @@ impl FrameTree {
             }
             c += 1;
         }
+        let mut forest: Vec<Vec<u32>> = vec![Vec::new(); n];
+        for v in 0..n {
+            let p = parent[v] as usize;
+            if p != v {
+                forest[v].push(p as u32);
+                forest[p].push(v as u32);
+            }
+        }
         let size = if nodes.is_empty() {
             0.0
         } else {
@@ -158,7 +208,41 @@ impl FrameTree {
             dist,
             component,
             order,
+            forest,
         })
+    }
+
+    /// The limb chain of tip `t` (index into [`FrameTree::tips`]): node
+    /// positions from the tip inward along the tree, up to and including
+    /// the first junction (a node with three or more neighbours) or until
+    /// `max_length` of arc is covered. It is what a limb looks like in this
+    /// frame whatever happened to its far end: a leg whose foot the carving
+    /// lost still has its femur and tibia (thesis 3.3 matches limbs, not
+    /// points).
+    pub fn tip_chain(&self, t: usize, max_length: f64) -> Vec<Point3> {
+        let mut v = self.tips[t];
+        let mut from = u32::MAX;
+        let mut out = vec![self.nodes[v as usize]];
+        let mut length = 0.0;
+        loop {
+            let next: Vec<u32> = self.forest[v as usize]
+                .iter()
+                .copied()
+                .filter(|&w| w != from)
+                .collect();
+            if next.len() != 1 || (from != u32::MAX && self.forest[v as usize].len() > 2) {
+                break;
+            }
+            let w = next[0];
+            length += (self.nodes[w as usize] - self.nodes[v as usize]).norm();
+            out.push(self.nodes[w as usize]);
+            if length >= max_length || self.forest[w as usize].len() > 2 {
+                break;
+            }
+            from = v;
+            v = w;
+        }
+        out
     }
 
     /// Position of tip `t` (index into [`FrameTree::tips`]).
@@ -354,6 +438,23 @@ mod tests {
             flags: vec![],
             info: vec![],
         }
+    }
+
+    #[test]
+    fn a_tip_chain_runs_inward_to_the_first_junction_or_its_length() {
+        let t = FrameTree::new(&forked()).unwrap();
+        let at = |v: &[Point3]| v.iter().map(|p| [p.x, p.y]).collect::<Vec<_>>();
+        // Tip 2 (index 0) runs to the junction 0 through node 1.
+        assert_eq!(
+            at(&t.tip_chain(0, 10.0)),
+            vec![[-2.0, 0.0], [-1.0, 0.0], [0.0, 0.0]]
+        );
+        // Tip 8 (index 3) stops at junction 5; with 1 unit of arc, at 7.
+        assert_eq!(
+            at(&t.tip_chain(3, 10.0)),
+            vec![[0.0, -3.0], [0.0, -2.0], [0.0, -1.0]]
+        );
+        assert_eq!(at(&t.tip_chain(3, 1.0)), vec![[0.0, -3.0], [0.0, -2.0]]);
     }
 
     #[test]

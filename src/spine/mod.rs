@@ -63,7 +63,11 @@ pub struct SpineConfig {
     /// Largest distance from a tip's predicted position (its motion over
     /// the previous frames) at which a tracked tip is matched, as a
     /// fraction of the subject's size (the median over frames of the
-    /// diagonal of the skeleton's bounding box). Default 0.15.
+    /// diagonal of the skeleton's bounding box). Distances are between
+    /// limbs: tip to tip, or one tip to the distal part of the other's limb
+    /// chain, so a tip that moved along its own limb (a foot lost by the
+    /// carving) still matches. Candidate limbs never seen together are
+    /// joined within the same distance. Default 0.15.
     pub gate: f64,
     /// Same, for a limb not seen for more than `max_gap` frames, predicted
     /// by the rigid motion of the others.

@@ -17,6 +17,7 @@ use crate::geometry::basis::perpendicular_pair;
 use crate::geometry::{Point3, Vector3};
 use crate::skeleton::{NodeInfo, Skeleton};
 use crate::source::synthetic::CreaturePose;
+use crate::source::synthetic::skeleton_accuracy::SkeletonTruth;
 
 /// How a truth skeleton departs from the exact truth.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -31,6 +32,12 @@ pub struct TruthSkeletonOptions {
     pub drop: f64,
     /// Shuffle node and tip order.
     pub shuffle: bool,
+    /// Probability per frame and limb that the skeleton ends one joint
+    /// short of the true tip (its last bone lost, as carving at 640x480
+    /// loses the tarantula's 3 mm tarsi: the tip then sits at the ankle),
+    /// drawn again for the next joint (the knee), never shorter than the
+    /// limb's first bone.
+    pub truncate: f64,
     /// Seed of the deterministic randomness.
     pub seed: u64,
 }
@@ -43,6 +50,7 @@ impl Default for TruthSkeletonOptions {
             spurious: 0.0,
             drop: 0.0,
             shuffle: false,
+            truncate: 0.0,
             seed: 1,
         }
     }
@@ -57,7 +65,19 @@ impl TruthSkeletonOptions {
             spurious: 0.05,
             drop: 0.03,
             shuffle: true,
+            truncate: 0.0,
             seed,
+        }
+    }
+
+    /// What the carved tarantula shows (examples/spine_diagnose.rs on a
+    /// `vocap process` output: 58% of its skeleton tips at an ankle or
+    /// knee instead of the foot): [`Self::noisy`] with half the limbs
+    /// ending a joint short in each frame.
+    pub fn carved(seed: u64) -> Self {
+        Self {
+            truncate: 0.5,
+            ..Self::noisy(seed)
         }
     }
 }
@@ -277,8 +297,12 @@ pub fn truth_skeleton(
     for ((_, members), &j) in clusters.iter().zip(&junction_nodes) {
         for &k in members {
             let Some(limb) = &limbs[k] else { continue };
+            let mut joints = limb.joints.len();
+            while joints > 2 && rng.unit() < options.truncate {
+                joints -= 1;
+            }
             let mut last = b.segment(j, limb.joints[0], limb.radii[0], limb.radii[0]);
-            for i in 1..limb.joints.len() {
+            for i in 1..joints {
                 last = b.segment(last, limb.joints[i], limb.radii[i - 1], limb.radii[i]);
             }
             tips.push(last);
@@ -368,6 +392,14 @@ pub struct SpineScore {
     /// Fraction of frames in which every observed tip limb's tip is nearest
     /// to its mapped true tip.
     pub identity_consistency: f64,
+    /// Like `identity_consistency`, with the true limb of a Spine tip taken
+    /// as the limb of the bone it is nearest (inside or outside), each tip
+    /// limb mapped to the true limb it lies on in most observed frames: the
+    /// identity itself, where a tip short of the true tip (a lost foot: a
+    /// tip at the knee) is nearer a neighbour's tip than its own.
+    pub limb_identity_consistency: f64,
+    /// Whether the mapping by the limb a tip lies on is one-to-one.
+    pub limb_distinct: bool,
     /// Mean distance from an observed tip limb's last node to its mapped
     /// true tip, as a fraction of the creature's size.
     pub mean_tip_error: f64,
@@ -375,6 +407,14 @@ pub struct SpineScore {
     /// axis, in radii of that bone (nodes inside the body's main part are
     /// measured against it as well).
     pub mean_axis_error: f64,
+    /// The same over the nodes outside the body solid only (the union of
+    /// the bones of no limb,
+    /// [`crate::source::synthetic::skeleton_accuracy::SkeletonTruth::outside_body`]):
+    /// the per-frame skeleton issue's "limb node" figure, where the true
+    /// axis is unambiguous. Inside the body a leg's axis starts in the
+    /// torso and torso nodes beside it are divided by the thin leg's
+    /// radius, so the all-node mean is not comparable with it.
+    pub mean_limb_axis_error: f64,
     /// Fraction of (tip limb, frame) pairs where `observed` equals whether
     /// the mapped true limb was shown to the Spine (`emitted`), when given.
     pub observed_agreement: f64,
@@ -419,6 +459,41 @@ pub fn score_spine(
                 .unwrap_or(0)
         })
         .collect();
+    let on_limb = |pose: &CreaturePose, p: &Point3| {
+        pose.bones
+            .iter()
+            .min_by(|a, b| a.capsule.sdf(p).total_cmp(&b.capsule.sdf(p)))
+            .and_then(|b| b.limb)
+    };
+    let limb_mapping: Vec<Option<usize>> = tip_limbs
+        .iter()
+        .map(|&id| {
+            let mut votes = vec![0usize; true_tips.max(1)];
+            for (k, pose) in poses.iter().enumerate() {
+                if let Some(l) = tip_of(k, id).and_then(|p| on_limb(pose, &p)) {
+                    let last = votes.len() - 1;
+                    votes[l.min(last)] += 1;
+                }
+            }
+            (0..votes.len())
+                .filter(|&t| votes[t] > 0)
+                .max_by_key(|&t| (votes[t], std::cmp::Reverse(t)))
+        })
+        .collect();
+    let limb_distinct = {
+        let mut m: Vec<Option<usize>> = limb_mapping.clone();
+        m.sort_unstable();
+        m.dedup();
+        m.len() == limb_mapping.len() && m.iter().all(Option::is_some)
+    };
+    let mut limb_consistent = 0;
+    for (k, pose) in poses.iter().enumerate() {
+        let ok = tip_limbs
+            .iter()
+            .zip(&limb_mapping)
+            .all(|(&id, &l)| tip_of(k, id).is_none_or(|p| l.is_some() && on_limb(pose, &p) == l));
+        limb_consistent += usize::from(ok);
+    }
     let mut sorted = mapping.clone();
     sorted.sort_unstable();
     sorted.dedup();
@@ -426,8 +501,10 @@ pub fn score_spine(
     let mut consistent = 0;
     let (mut err, mut err_n) = (0.0, 0usize);
     let (mut axis, mut axis_n) = (0.0, 0usize);
+    let (mut limb_axis, mut limb_axis_n) = (0.0, 0usize);
     let (mut agree, mut agree_n) = (0usize, 0usize);
     for (k, pose) in poses.iter().enumerate() {
+        let truth = SkeletonTruth::from_pose(pose);
         let mut ok = true;
         for (&id, &t) in tip_limbs.iter().zip(&mapping) {
             if let Some(e) = emitted {
@@ -439,8 +516,14 @@ pub fn score_spine(
             err += (pose.tips[t].position - p).norm() / size;
             err_n += 1;
             for q in &spine.poses[k].limbs[id].nodes {
-                axis += axis_distance(pose, &Point3::from(*q));
+                let q = Point3::from(*q);
+                let d = axis_distance(pose, &q);
+                axis += d;
                 axis_n += 1;
+                if truth.outside_body(&q) {
+                    limb_axis += d;
+                    limb_axis_n += 1;
+                }
             }
         }
         consistent += usize::from(ok);
@@ -452,8 +535,11 @@ pub fn score_spine(
         mapping,
         distinct,
         identity_consistency: mean(consistent as f64, poses.len()),
+        limb_identity_consistency: mean(limb_consistent as f64, poses.len()),
+        limb_distinct,
         mean_tip_error: mean(err, err_n),
         mean_axis_error: mean(axis, axis_n),
+        mean_limb_axis_error: mean(limb_axis, limb_axis_n),
         observed_agreement: if agree_n == 0 {
             1.0
         } else {
