@@ -68,13 +68,15 @@ fn main() -> anyhow::Result<()> {
         "{frames} frames at {fps} fps per creature, 20 cameras at {width}x{height}, default pipeline"
     );
     println!(
-        "{:<10} {:>5} {:>6} {:>9} {:>9} {:>9} {:>9} {:>7} {:>8} {:>8}",
+        "{:<10} {:>5} {:>6} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9} {:>7} {:>8} {:>8}",
         "creature",
         "K",
         "limbs",
         "identity",
+        "by limb",
         "tip err",
         "axis err",
+        "outside",
         "observed",
         "interp",
         "synth s",
@@ -125,14 +127,16 @@ fn main() -> anyhow::Result<()> {
             .as_ref()
             .map_or(0, |summary| summary.report.interpolated);
         println!(
-            "{:<10} {:>2}/{:<2} {:>6} {:>8.2}% {:>8.3}% {:>9.3} {:>8.2}% {:>7} {:>8.1} {:>8.1}{}",
+            "{:<10} {:>2}/{:<2} {:>6} {:>8.2}% {:>8.2}% {:>8.3}% {:>9.3} {:>9.3} {:>8.2}% {:>7} {:>8.1} {:>8.1}{}",
             kind.name(),
             s.tip_limbs,
             s.true_tips,
             spine.limbs.len(),
             100.0 * s.identity_consistency,
+            100.0 * s.limb_identity_consistency,
             100.0 * s.mean_tip_error,
             s.mean_axis_error,
+            s.mean_limb_axis_error,
             100.0 * s.observed_agreement,
             interpolated,
             synth_s,

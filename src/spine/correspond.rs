@@ -35,6 +35,9 @@ const VELOCITY_WEIGHT: f64 = 0.5;
 /// A tip's limb chain ([`FrameTree::tip_chain`]) is followed inward for at
 /// most this fraction of the subject's size.
 const CHAIN_LENGTH: f64 = 0.75;
+/// A tip is on a limb chain within this many limb radii (the median ring
+/// radius of its own chain; no chain matching without radii).
+const CHAIN_RADII: f64 = 3.0;
 /// The tips of a sequence with their limbs identified.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Tracking {
@@ -163,6 +166,9 @@ fn pass(
         let chains: Vec<Vec<Point3>> = (0..tree.tips.len())
             .map(|t| tree.tip_chain(t, CHAIN_LENGTH * size))
             .collect();
+        let reach: Vec<f64> = (0..tree.tips.len())
+            .map(|t| CHAIN_RADII * tree.chain_radius(t, CHAIN_LENGTH * size))
+            .collect();
         // Temporal predictions, or rigid ones for limbs unseen too long;
         // limbs compared as chains, so a tip that moved along its own limb
         // (a foot lost or found again) is not taken for another limb.
@@ -170,21 +176,35 @@ fn pass(
         let mut costs = vec![0.0; rows * cols];
         let mut along_chain = vec![false; rows * cols];
         for (j, track) in tracks.iter().enumerate() {
-            let (pred, gate) = match track.last {
+            let (pred, gate, recent) = match track.last {
                 Some((f, p)) if (frame - trees[f].frame as f64).abs() <= config.max_gap as f64 => {
                     let dt = frame - trees[f].frame as f64;
                     let v = track.velocity.unwrap_or_else(Vector3::zeros);
-                    (p + v * dt, config.gate * size)
+                    (p + v * dt, config.gate * size, true)
                 }
                 _ => (
                     prev_body.apply(&nearest_seen(&track.seen, k).unwrap_or(track.canonical)),
                     config.reacquire_gate * size,
+                    false,
                 ),
             };
-            let pred_chain: Vec<Point3> = track.chain.iter().map(|p| prev_body.apply(p)).collect();
+            // A chain is only as good as it is recent: a limb found again
+            // after a gap is matched by its tip, as the thesis does.
+            let pred_chain: Vec<Point3> = if recent {
+                track.chain.iter().map(|p| prev_body.apply(p)).collect()
+            } else {
+                Vec::new()
+            };
             for (i, x) in tips.iter().enumerate() {
                 let tip = (x - pred).norm();
-                let d = limb_distance(x, &chains[i], &pred, &pred_chain);
+                // On the chain means within a few limb radii of it: a tip
+                // beside a limb (a bump, a neighbour) is not on it.
+                let on_chain = if recent {
+                    limb_distance(x, &chains[i], &pred, &pred_chain)
+                } else {
+                    f64::INFINITY
+                };
+                let d = if on_chain < reach[i] { on_chain } else { tip };
                 costs[j * cols + i] = d / gate;
                 along_chain[j * cols + i] = d < tip;
             }
@@ -366,7 +386,12 @@ pub fn track(trees: &[FrameTree], config: &SpineConfig, report: &mut SpineReport
             }
         }
     }
-    let c = count::consolidate(&candidates, config.gate * size, config.min_run, MAX_LIMBS);
+    let c = count::consolidate(
+        &candidates,
+        config.reacquire_gate * size,
+        config.min_run,
+        MAX_LIMBS,
+    );
     if tracks.len() > MAX_LIMBS && c.kept == MAX_LIMBS {
         report.warnings.push(format!(
             "more than {MAX_LIMBS} consistent limbs: the {MAX_LIMBS} most observed are kept"

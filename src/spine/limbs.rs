@@ -220,9 +220,32 @@ impl FrameTree {
     /// lost still has its femur and tibia (thesis 3.3 matches limbs, not
     /// points).
     pub fn tip_chain(&self, t: usize, max_length: f64) -> Vec<Point3> {
+        self.tip_chain_nodes(t, max_length)
+            .iter()
+            .map(|&v| self.nodes[v as usize])
+            .collect()
+    }
+
+    /// The median ring radius along the limb chain of tip `t` (see
+    /// [`FrameTree::tip_chain`]); 0 when the skeleton has no radii.
+    pub fn chain_radius(&self, t: usize, max_length: f64) -> f64 {
+        if self.radius.is_empty() {
+            return 0.0;
+        }
+        let mut r: Vec<f64> = self
+            .tip_chain_nodes(t, max_length)
+            .iter()
+            .map(|&v| self.radius[v as usize])
+            .collect();
+        r.sort_by(f64::total_cmp);
+        r[r.len() / 2]
+    }
+
+    /// Node indices of the limb chain of tip `t`, tip first.
+    fn tip_chain_nodes(&self, t: usize, max_length: f64) -> Vec<u32> {
         let mut v = self.tips[t];
         let mut from = u32::MAX;
-        let mut out = vec![self.nodes[v as usize]];
+        let mut out = vec![v];
         let mut length = 0.0;
         loop {
             let next: Vec<u32> = self.forest[v as usize]
@@ -235,7 +258,7 @@ impl FrameTree {
             }
             let w = next[0];
             length += (self.nodes[w as usize] - self.nodes[v as usize]).norm();
-            out.push(self.nodes[w as usize]);
+            out.push(w);
             if length >= max_length || self.forest[w as usize].len() > 2 {
                 break;
             }

@@ -7,7 +7,9 @@
 //!    frame is the middle of the longest run of K0-tip frames.
 //! 2. Tip correspondence ([`correspond`]): tip identities are propagated
 //!    frame to frame, outward from the reference, by an optimal assignment
-//!    ([`assign`], the Hungarian method) on predicted tip positions, and
+//!    ([`assign`], the Hungarian method) on predicted tip positions, limbs
+//!    compared as chains (a tip on the distal part of a track's limb chain
+//!    matches it: a leg whose foot the carving lost is the same leg), and
 //!    checked against the rigid alignment (Arun et al.) of the tracked
 //!    tips' body-frame references. Tips left over start candidate limbs;
 //!    candidates that never co-occur and sit at the same place are joined,
@@ -66,13 +68,13 @@ pub struct SpineConfig {
     /// diagonal of the skeleton's bounding box). Distances are between
     /// limbs: tip to tip, or one tip to the distal part of the other's limb
     /// chain, so a tip that moved along its own limb (a foot lost by the
-    /// carving) still matches. Candidate limbs never seen together are
-    /// joined within the same distance. Default 0.15.
+    /// carving) still matches. Default 0.15.
     pub gate: f64,
     /// Same, for a limb not seen for more than `max_gap` frames, predicted
     /// by the rigid motion of the others.
     /// The prediction is where the limb was last seen, in the body frame:
-    /// a tucked arm comes back out where it went in. Default 0.2.
+    /// a tucked arm comes back out where it went in. Candidate limbs never
+    /// seen together are joined within the same limb distance. Default 0.2.
     pub reacquire_gate: f64,
     /// Frames after which an unseen tip is predicted from the body's rigid
     /// motion instead of its own. Default 3.

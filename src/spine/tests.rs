@@ -103,6 +103,28 @@ fn the_tarantula_keeps_all_eleven_limbs_apart() {
     check_creature(CreatureKind::Tarantula, 90, 13);
 }
 
+/// The carved tarantula's skeletons end at an ankle or a knee in about half
+/// of its limbs and frames (the carving loses the 3 mm tarsi; measured with
+/// examples/spine_diagnose.rs): each tip limb still keeps to one true limb,
+/// the limb its tip lies on, in every frame.
+#[test]
+fn the_tarantulas_legs_keep_their_identity_when_the_carving_loses_their_feet() {
+    let (skeletons, poses, emitted, size) = sequence(
+        CreatureKind::Tarantula,
+        90,
+        &TruthSkeletonOptions::carved(15),
+    );
+    let out = build(&skeletons);
+    let s = score_spine(&out.spine, &poses, size, Some(&emitted));
+    assert_eq!(s.tip_limbs, 11, "{:?}", out.report);
+    assert!(s.limb_distinct, "two Spine limbs on one true limb: {s:?}");
+    assert!(
+        s.limb_identity_consistency >= 0.99,
+        "identity by the limb a tip lies on {:.3}: {s:?}",
+        s.limb_identity_consistency
+    );
+}
+
 #[test]
 fn the_biped_has_five_limbs_with_each_arm_observed_only_where_extended() {
     // A whole cycle (4 s): each arm punches out and tucks twice.
