@@ -298,7 +298,9 @@ pub fn truth_skeleton(
         for &k in members {
             let Some(limb) = &limbs[k] else { continue };
             let mut joints = limb.joints.len();
-            while joints > 2 && rng.unit() < options.truncate {
+            // No draw without truncation: the other options' random
+            // streams stay as they were.
+            while joints > 2 && options.truncate > 0.0 && rng.unit() < options.truncate {
                 joints -= 1;
             }
             let mut last = b.segment(j, limb.joints[0], limb.radii[0], limb.radii[0]);
