@@ -127,11 +127,17 @@ impl Coarse {
         } else {
             total / edges.len() as f64
         };
+        let arcs = adj
+            .iter()
+            .zip(&weight)
+            .map(|(&to, &len)| super::graph::Arc { to, len })
+            .collect();
         let graph = MeshGraph {
             pos,
             offsets,
             adj,
             weight,
+            arcs,
             edges,
             triangles: Vec::new(),
             tri_edges: Vec::new(),

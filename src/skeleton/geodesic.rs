@@ -121,22 +121,37 @@ impl Dijkstra {
     /// is settled: their distances are exact, farther vertices keep
     /// `f64::INFINITY` or an upper bound.
     pub fn run_bounded(&mut self, graph: &MeshGraph, sources: &[u32], limit: f64) -> &[f64] {
-        let n = graph.len();
+        self.start(graph.len());
+        for &s in sources {
+            self.dist[s as usize] = 0.0;
+            self.heap.push(0, s);
+        }
+        self.settle(graph, limit);
+        &self.dist
+    }
+
+    /// Reset the buffers for a whole-graph run over `n` vertices.
+    fn start(&mut self, n: usize) {
         self.dist.clear();
         self.dist.resize(n, f64::INFINITY);
         self.order.clear();
         self.heap.clear();
+        self.next_run(n);
+    }
+
+    /// A fresh run number (the settled stamps of earlier runs expire).
+    fn next_run(&mut self, n: usize) {
         self.run = self.run.wrapping_add(1);
         if self.run == 0 || self.settled.len() != n {
             self.settled.clear();
             self.settled.resize(n, 0);
             self.run = 1;
         }
+    }
+
+    /// Settle vertices from the queue in order of distance up to `limit`.
+    fn settle(&mut self, graph: &MeshGraph, limit: f64) {
         let run = self.run;
-        for &s in sources {
-            self.dist[s as usize] = 0.0;
-            self.heap.push(0, s);
-        }
         let limit_key = if limit.is_finite() {
             key(limit)
         } else {
@@ -153,16 +168,15 @@ impl Dijkstra {
             self.settled[v] = run;
             self.order.push(vertex);
             let d = self.dist[v];
-            for e in graph.range(vertex) {
-                let u = graph.adj[e] as usize;
-                let nd = d + graph.weight[e];
+            for &arc in graph.arcs_of(vertex) {
+                let u = arc.to as usize;
+                let nd = d + arc.len;
                 if nd < self.dist[u] {
                     self.dist[u] = nd;
                     self.heap.push(key(nd), u as u32);
                 }
             }
         }
-        &self.dist
     }
 }
 

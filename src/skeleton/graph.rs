@@ -14,6 +14,17 @@ use rayon::prelude::*;
 /// usable triangles are refused.
 pub(crate) const MIN_TRIANGLES: usize = 4;
 
+/// One CSR entry with its length, packed together so that Dijkstra's inner
+/// loop reads one stream (12 bytes an arc) instead of two.
+#[derive(Debug, Clone, Copy)]
+#[repr(C, packed(4))]
+pub(crate) struct Arc {
+    /// The neighbour vertex.
+    pub to: u32,
+    /// The edge's length, session units (bit-identical to `weight`).
+    pub len: f64,
+}
+
 /// The kept component of a mesh as an edge-weighted graph (CSR), with its
 /// triangles and undirected edges indexed for the level-set contours.
 #[derive(Debug, Clone)]
@@ -26,6 +37,8 @@ pub(crate) struct MeshGraph {
     pub adj: Vec<u32>,
     /// Length of each CSR entry's edge, session units.
     pub weight: Vec<f64>,
+    /// `adj` and `weight` interleaved (the same CSR offsets).
+    pub arcs: Vec<Arc>,
     /// Undirected edges `[lo, hi]` (`lo < hi`), ordered by `lo` then `hi`.
     pub edges: Vec<[u32; 2]>,
     /// Triangles of the kept component (degenerate index triples removed).
@@ -62,19 +75,27 @@ impl MeshGraph {
     }
 
     /// Area-weighted outward vertex normals (unit; zero where undefined).
+    /// Each vertex sums its triangles' normals in ascending triangle order
+    /// (in parallel over vertices, the same bits whatever the threads).
     pub fn vertex_normals(&self) -> Vec<crate::geometry::Vector3> {
-        let mut normals = vec![crate::geometry::Vector3::zeros(); self.len()];
-        for t in &self.triangles {
-            let [a, b, c] = t.map(|v| self.pos[v as usize]);
-            let n = (b - a).cross(&(c - a));
-            for &v in t {
-                normals[v as usize] += n;
-            }
-        }
-        for n in &mut normals {
-            *n = n.try_normalize(0.0).unwrap_or_default();
-        }
-        normals
+        (0..self.len())
+            .into_par_iter()
+            .map(|v| {
+                let mut n = crate::geometry::Vector3::zeros();
+                let range = self.tri_offsets[v] as usize..self.tri_offsets[v + 1] as usize;
+                for &t in &self.vertex_tris[range] {
+                    let [a, b, c] = self.triangles[t as usize].map(|v| self.pos[v as usize]);
+                    n += (b - a).cross(&(c - a));
+                }
+                n.try_normalize(0.0).unwrap_or_default()
+            })
+            .collect()
+    }
+
+    /// The arcs leaving `v` (neighbour and length).
+    #[inline]
+    pub fn arcs_of(&self, v: u32) -> &[Arc] {
+        &self.arcs[self.range(v)]
     }
 
     /// The CSR range of `v`'s neighbours.
@@ -201,20 +222,47 @@ impl MeshGraph {
                 fill[b as usize] += 1;
             }
         }
-        // Sort and deduplicate each vertex's list into the final CSR.
+        // Sort and deduplicate each vertex's list in place, in parallel over
+        // blocks of vertices, then compact into the final CSR.
+        const BLOCK: usize = 2048;
+        let mut degree = vec![0u32; n];
+        {
+            let mut blocks = Vec::with_capacity(n / BLOCK + 1);
+            let (mut rest, mut degrees): (&mut [u32], &mut [u32]) = (&mut raw, &mut degree);
+            let mut v0 = 0;
+            while v0 < n {
+                let v1 = (v0 + BLOCK).min(n);
+                let (lists, r) =
+                    std::mem::take(&mut rest).split_at_mut((start[v1] - start[v0]) as usize);
+                let (degs, dr) = std::mem::take(&mut degrees).split_at_mut(v1 - v0);
+                blocks.push((v0, lists, degs));
+                (rest, degrees) = (r, dr);
+                v0 = v1;
+            }
+            let start = &start;
+            blocks.into_par_iter().for_each(|(v0, lists, degs)| {
+                let base = start[v0];
+                for (i, deg) in degs.iter_mut().enumerate() {
+                    let v = v0 + i;
+                    let list = &mut lists[(start[v] - base) as usize..(start[v + 1] - base) as usize];
+                    list.sort_unstable();
+                    let mut k = 0;
+                    for j in 0..list.len() {
+                        if k == 0 || list[j] != list[k - 1] {
+                            list[k] = list[j];
+                            k += 1;
+                        }
+                    }
+                    *deg = k as u32;
+                }
+            });
+        }
         let mut offsets = Vec::with_capacity(n + 1);
         let mut adj = Vec::with_capacity(raw.len() / 2);
         offsets.push(0u32);
         for v in 0..n {
-            let list = &mut raw[start[v] as usize..start[v + 1] as usize];
-            list.sort_unstable();
-            let mut last = u32::MAX;
-            for &u in list.iter() {
-                if u != last {
-                    adj.push(u);
-                    last = u;
-                }
-            }
+            let s0 = start[v] as usize;
+            adj.extend_from_slice(&raw[s0..s0 + degree[v] as usize]);
             offsets.push(adj.len() as u32);
         }
         let points = &pos;
@@ -226,6 +274,11 @@ impl MeshGraph {
                     .iter()
                     .map(move |&u| (p - points[u as usize]).norm())
             })
+            .collect();
+        let arcs = adj
+            .iter()
+            .zip(&weight)
+            .map(|(&to, &len)| Arc { to, len })
             .collect();
         let mut edges = Vec::with_capacity(adj.len() / 2);
         let mut total = 0.0;
@@ -293,6 +346,7 @@ impl MeshGraph {
             offsets,
             adj,
             weight,
+            arcs,
             edges,
             triangles,
             tri_edges,
@@ -336,5 +390,20 @@ mod tests {
         let (g, report) = MeshGraph::build(&m).unwrap();
         assert_eq!(g.triangles.len(), 4);
         assert_eq!(report.flags, vec![SkeletonFlag::Degenerate]);
+    }
+
+    #[test]
+    fn arcs_mirror_the_csr_and_normals_point_outward() {
+        let (g, _) = MeshGraph::build(&tetrahedron()).unwrap();
+        assert_eq!(g.arcs.len(), g.adj.len());
+        for (k, a) in g.arcs.iter().enumerate() {
+            let (to, len) = (a.to, a.len);
+            assert_eq!((to, len.to_bits()), (g.adj[k], g.weight[k].to_bits()));
+        }
+        let centre = g.pos.iter().fold(Point3::origin(), |c, p| c + p.coords / 4.0);
+        for (p, n) in g.pos.iter().zip(g.vertex_normals()) {
+            assert!((n.norm() - 1.0).abs() < 1e-12);
+            assert!((p - centre).dot(&n) > 0.0, "normal {n} at {p}");
+        }
     }
 }

@@ -15,7 +15,8 @@
 //!
 //! - `graph`: the CSR mesh graph and the validation of the mesh (flags).
 //! - `geodesic`: Dijkstra with reused buffers (bounded or whole).
-//! - `coarse`: the clustered graph the AGD is computed on.
+//! - `coarse`: the clustered graph the AGD is computed on, and the
+//!   placement of its maxima on the mesh.
 //! - `tips`: AGD from farthest-point base points, persistent maxima.
 //! - `levels`: the per-tip level-set skeleton (exact contours, rings,
 //!   fragments, junction and end bands, end-cap centres, cycle breaking).
@@ -66,13 +67,14 @@ pub struct SkeletonConfig {
     /// farthest-point sampling (Hilaga et al. 2001; default 8).
     pub agd_samples: usize,
     /// Side of the grid cells that cluster the mesh for the AGD, in mean
-    /// edge lengths, or 0 (the default) to compute the AGD on the mesh
-    /// itself. With cells (e.g. 2.5: about 8 vertices a cluster) the AGD's
-    /// Dijkstras run on an eighth of the vertices and each maximum is then
-    /// placed on the mesh vertex of largest carried-back AGD near it; that
-    /// vertex can sit a few edges off a round end cap's apex, which tilts
-    /// the level sets (a rod's mid-limb ring normal fails the 0.95 test),
-    /// so it is off by default until the apex is refined on the mesh.
+    /// edge lengths, or 0 to compute the AGD on the mesh itself. With cells
+    /// (default 2.5: about 8 vertices a cluster) the AGD's Dijkstras run on
+    /// an eighth of the vertices; each significant maximum is then moved
+    /// to its end cap's apex on the mesh, found from the limb's axis (the
+    /// carried-back AGD alone sits a few edges off the apex, which tilts
+    /// the level sets). On the SDF meshes of every
+    /// creature this finds the same tips as the mesh's own AGD, as close to
+    /// the axes, for about a seventh of the AGD's Dijkstra work.
     pub agd_cell_edges: f64,
     /// A limb tip's significance: the persistence of its AGD maximum (the
     /// AGD drop to the saddle where it joins a higher maximum, about the
@@ -110,7 +112,7 @@ impl Default for SkeletonConfig {
             levels: None,
             level_width_edges: 2.5,
             agd_samples: 8,
-            agd_cell_edges: 0.0,
+            agd_cell_edges: 2.5,
             tip_radii: 1.5,
             tip_body_fraction: 0.1,
             fragment: 0.2,
@@ -318,10 +320,12 @@ impl Skeletonizer {
     }
 
     /// The AGD maxima of `graph`, most persistent first, and the largest
-    /// geodesic distance seen (a lower bound of the geodesic diameter):
-    /// on the clustered graph, each maximum then placed on the mesh vertex
-    /// of largest AGD near it (or on the mesh itself for
-    /// `agd_cell_edges = 0`).
+    /// geodesic distance seen (a lower bound of the geodesic diameter).
+    /// With `agd_cell_edges > 0` the AGD is computed on the clustered graph
+    /// and each maximum placed on the mesh vertex of largest carried-back
+    /// AGD near it (the caller then moves it to its end cap's apex,
+    /// [`Skeletonizer::apex_of`]); with `agd_cell_edges = 0` the AGD is the
+    /// mesh's own.
     fn tip_candidates(&self, graph: &MeshGraph) -> (Vec<tips::TipCandidate>, f64) {
         let cfg = &self.config;
         if cfg.agd_cell_edges <= 0.0 {
@@ -341,6 +345,82 @@ impl Skeletonizer {
             })
             .collect();
         (candidates, diameter)
+    }
+
+    /// The apex of the end cap around mesh vertex `vertex`: of the vertices
+    /// inside the cap contour ([`levels::cap_centre`]), the one farthest
+    /// along the limb's axis, the axis running from the centroid of a
+    /// contour further down the limb ([`APEX_AXIS_FACTOR`] times the cap's
+    /// distance) to the cap contour's centroid. A planar cut of a
+    /// cylinder, tilted or not, is centred on its axis, so the axis (and the
+    /// apex) do not depend on where in the cap `vertex` sits. `None` when
+    /// either contour is not found (no limb around `vertex`).
+    fn apex_of(
+        &self,
+        graph: &MeshGraph,
+        dj: &mut Dijkstra,
+        vertex: u32,
+        diameter: f64,
+    ) -> Option<u32> {
+        let factor = self.config.cap_factor;
+        let max_s = 0.5 * diameter;
+        let mut reach = 48.0 * graph.mean_edge + 2.0 * graph.max_edge;
+        loop {
+            dj.run_bounded(graph, &[vertex], reach);
+            let near = levels::cap_centre(graph, &dj.dist, &dj.order, factor, reach, max_s);
+            let far = levels::cap_centre(
+                graph,
+                &dj.dist,
+                &dj.order,
+                APEX_AXIS_FACTOR * factor,
+                reach,
+                max_s,
+            );
+            if let (Some((c1, _, s1)), Some((c2, _, _))) = (near, far) {
+                let axis = (c1 - c2).try_normalize(1e-12)?;
+                let mut best = (f64::NEG_INFINITY, vertex);
+                for &v in &dj.order {
+                    if dj.dist[v as usize] >= s1 {
+                        continue;
+                    }
+                    let h = (graph.pos[v as usize] - c1).dot(&axis);
+                    if h > best.0 || (h == best.0 && v < best.1) {
+                        best = (h, v);
+                    }
+                }
+                return Some(best.1);
+            }
+            if reach > diameter {
+                return None;
+            }
+            reach *= 2.0;
+        }
+    }
+
+    /// The end-cap radius around `vertex` and the geodesic distance of its
+    /// cap contour ([`levels::cap_centre`]), from a Dijkstra bounded to the
+    /// cap (doubled until the cap's equator is inside); `(0, 0)` when no
+    /// contour meets the condition within the mesh.
+    fn cap_of(&self, graph: &MeshGraph, dj: &mut Dijkstra, vertex: u32, diameter: f64) -> (f64, f64) {
+        let mut reach = 24.0 * graph.mean_edge + 2.0 * graph.max_edge;
+        loop {
+            dj.run_bounded(graph, &[vertex], reach);
+            let max_s = 0.5 * diameter;
+            if let Some((_, info, s)) = levels::cap_centre(
+                graph,
+                &dj.dist,
+                &dj.order,
+                self.config.cap_factor,
+                reach,
+                max_s,
+            ) {
+                return (info.radius, s);
+            }
+            if reach > diameter {
+                return (0.0, 0.0);
+            }
+            reach *= 2.0;
+        }
     }
 
     /// The skeleton of one frame's mesh (`frame` is copied into the
@@ -389,35 +469,26 @@ impl Skeletonizer {
             .filter(|c| c.persistence >= body_floor)
             .take(merge::MAX_TIPS)
             .collect();
-        // Each candidate's end-cap radius, from a Dijkstra bounded to the
-        // cap (doubled until the cap's equator is inside).
-        let caps: Vec<(f64, f64)> = shortlist
+        // Each candidate's end-cap radius (and, from the clustered AGD, its
+        // place on the mesh, then the cap again from there).
+        let clustered = cfg.agd_cell_edges > 0.0;
+        let caps: Vec<(u32, f64)> = shortlist
             .par_iter()
             .map_init(Dijkstra::default, |dj, c| {
-                let mut reach = 24.0 * graph.mean_edge + 2.0 * graph.max_edge;
-                loop {
-                    dj.run_bounded(&graph, &[c.vertex], reach);
-                    let max_s = 0.5 * diameter;
-                    if let Some((_, info, s)) = levels::cap_centre(
-                        &graph,
-                        &dj.dist,
-                        &dj.order,
-                        cfg.cap_factor,
-                        reach,
-                        max_s,
-                    ) {
-                        return (info.radius, s);
-                    }
-                    if reach > diameter {
-                        return (0.0, 0.0);
-                    }
-                    reach *= 2.0;
-                }
+                let vertex = if clustered {
+                    self.apex_of(&graph, dj, c.vertex, diameter)
+                        .unwrap_or(c.vertex)
+                } else {
+                    c.vertex
+                };
+                (vertex, self.cap_of(&graph, dj, vertex, diameter).0)
             })
             .collect();
-        let mut keep = Vec::new();
-        for (c, (radius, _)) in shortlist.drain(..).zip(caps) {
-            let p = graph.pos[c.vertex as usize];
+        let mut keep: Vec<tips::TipCandidate> = Vec::new();
+        for (c, (vertex, radius)) in shortlist.drain(..).zip(caps) {
+            let p = graph.pos[vertex as usize];
+            let kept = c.persistence >= cfg.tip_radii * radius
+                && !keep.iter().any(|k| k.vertex == vertex);
             tracing::debug!(
                 frame,
                 x = p.x,
@@ -426,11 +497,11 @@ impl Skeletonizer {
                 persistence = c.persistence,
                 radius,
                 body_floor,
-                kept = c.persistence >= cfg.tip_radii * radius,
+                kept,
                 "tip candidate"
             );
-            if c.persistence >= cfg.tip_radii * radius {
-                keep.push(c);
+            if kept {
+                keep.push(tips::TipCandidate { vertex, ..c });
             }
         }
         // A surface always has its global AGD maximum: with no significant
@@ -508,6 +579,11 @@ impl Skeletonizer {
         })
     }
 }
+
+/// The axial contour of [`Skeletonizer::apex_of`] lies this many times
+/// farther from the tip than the cap contour (about 1.6 limb radii past the
+/// cap's equator, on the limb's cylinder).
+const APEX_AXIS_FACTOR: f64 = 2.0;
 
 /// Milliseconds since `t`.
 fn ms(t: Instant) -> f64 {

@@ -345,3 +345,46 @@ fn the_skeleton_does_not_depend_on_the_thread_count() {
         serde_json::to_string(&two).unwrap()
     );
 }
+
+#[test]
+fn the_clustered_agd_finds_the_mesh_agds_tips_on_the_axes() {
+    // The default (AGD on clustered cells, maxima placed on the mesh) and
+    // the AGD on the mesh itself find the same five arms, their tip nodes
+    // as close to the true axes.
+    let pose = Creature::new(CreatureKind::Starfish, 1.0)
+        .unwrap()
+        .pose(1.9);
+    let capsules: Vec<Capsule> = pose.bones.iter().map(|b| b.capsule).collect();
+    let mesh = sdf_mesh(&capsules, 1.5 * default_voxel(&pose));
+    let exact = Skeletonizer::new(SkeletonConfig {
+        agd_cell_edges: 0.0,
+        ..SkeletonConfig::default()
+    })
+    .unwrap()
+    .process(&mesh, 0)
+    .unwrap()
+    .skeleton;
+    let clustered = stage().process(&mesh, 0).unwrap().skeleton;
+    assert!(SkeletonConfig::default().agd_cell_edges > 0.0);
+    assert_eq!(exact.tips.len(), 5);
+    assert_eq!(clustered.tips.len(), 5);
+    let tip_offset = |s: &Skeleton| {
+        s.tips
+            .iter()
+            .map(|&t| axis_distance(&capsules, &s.node(t as usize)))
+            .sum::<f64>()
+            / s.tips.len() as f64
+    };
+    let (e, c) = (tip_offset(&exact), tip_offset(&clustered));
+    assert!(c < 0.1 && c <= e + 0.02, "tips off the axes: clustered {c}, exact {e} radii");
+    // Every clustered tip is near one of the exact ones.
+    for &t in &clustered.tips {
+        let p = clustered.node(t as usize);
+        let near = exact
+            .tips
+            .iter()
+            .map(|&u| (exact.node(u as usize) - p).norm())
+            .fold(f64::INFINITY, f64::min);
+        assert!(near < 0.02, "clustered tip {p} is {near} from every exact tip");
+    }
+}
