@@ -136,7 +136,6 @@ impl Coarse {
             pos,
             offsets,
             adj,
-            weight,
             arcs,
             edges,
             triangles: Vec::new(),

@@ -21,7 +21,7 @@ pub(crate) const MIN_TRIANGLES: usize = 4;
 pub(crate) struct Arc {
     /// The neighbour vertex.
     pub to: u32,
-    /// The edge's length, session units (bit-identical to `weight`).
+    /// The edge's length, session units.
     pub len: f64,
 }
 
@@ -35,9 +35,8 @@ pub(crate) struct MeshGraph {
     pub offsets: Vec<u32>,
     /// Neighbour vertex of each CSR entry, ascending per vertex.
     pub adj: Vec<u32>,
-    /// Length of each CSR entry's edge, session units.
-    pub weight: Vec<f64>,
-    /// `adj` and `weight` interleaved (the same CSR offsets).
+    /// Each CSR entry with its edge's length (session units): `adj`
+    /// interleaved with the lengths, the same offsets.
     pub arcs: Vec<Arc>,
     /// Undirected edges `[lo, hi]` (`lo < hi`), ordered by `lo` then `hi`.
     pub edges: Vec<[u32; 2]>,
@@ -244,7 +243,8 @@ impl MeshGraph {
                 let base = start[v0];
                 for (i, deg) in degs.iter_mut().enumerate() {
                     let v = v0 + i;
-                    let list = &mut lists[(start[v] - base) as usize..(start[v + 1] - base) as usize];
+                    let list =
+                        &mut lists[(start[v] - base) as usize..(start[v + 1] - base) as usize];
                     list.sort_unstable();
                     let mut k = 0;
                     for j in 0..list.len() {
@@ -345,7 +345,6 @@ impl MeshGraph {
             pos,
             offsets,
             adj,
-            weight,
             arcs,
             edges,
             triangles,
@@ -380,7 +379,7 @@ mod tests {
                 assert_eq!((lo, hi), (a.min(b), a.max(b)));
             }
         }
-        assert!((g.weight[0] - 1.0).abs() < 1e-12);
+        assert!((g.arcs[0].len - 1.0).abs() < 1e-12);
     }
 
     #[test]
@@ -398,9 +397,14 @@ mod tests {
         assert_eq!(g.arcs.len(), g.adj.len());
         for (k, a) in g.arcs.iter().enumerate() {
             let (to, len) = (a.to, a.len);
-            assert_eq!((to, len.to_bits()), (g.adj[k], g.weight[k].to_bits()));
+            let from = g.offsets.partition_point(|&o| o as usize <= k) - 1;
+            assert_eq!(to, g.adj[k]);
+            assert_eq!(len, (g.pos[from] - g.pos[to as usize]).norm());
         }
-        let centre = g.pos.iter().fold(Point3::origin(), |c, p| c + p.coords / 4.0);
+        let centre = g
+            .pos
+            .iter()
+            .fold(Point3::origin(), |c, p| c + p.coords / 4.0);
         for (p, n) in g.pos.iter().zip(g.vertex_normals()) {
             assert!((n.norm() - 1.0).abs() < 1e-12);
             assert!((p - centre).dot(&n) > 0.0, "normal {n} at {p}");

@@ -364,44 +364,49 @@ impl Skeletonizer {
     ) -> Option<u32> {
         let factor = self.config.cap_factor;
         let max_s = 0.5 * diameter;
-        let mut reach = 48.0 * graph.mean_edge + 2.0 * graph.max_edge;
-        loop {
-            dj.run_bounded(graph, &[vertex], reach);
-            let near = levels::cap_centre(graph, &dj.dist, &dj.order, factor, reach, max_s);
-            let far = levels::cap_centre(
-                graph,
-                &dj.dist,
-                &dj.order,
-                APEX_AXIS_FACTOR * factor,
-                reach,
-                max_s,
-            );
-            if let (Some((c1, _, s1)), Some((c2, _, _))) = (near, far) {
-                let axis = (c1 - c2).try_normalize(1e-12)?;
-                let mut best = (f64::NEG_INFINITY, vertex);
-                for &v in &dj.order {
-                    if dj.dist[v as usize] >= s1 {
-                        continue;
-                    }
-                    let h = (graph.pos[v as usize] - c1).dot(&axis);
-                    if h > best.0 || (h == best.0 && v < best.1) {
-                        best = (h, v);
-                    }
-                }
-                return Some(best.1);
-            }
-            if reach > diameter {
-                return None;
-            }
-            reach *= 2.0;
+        // The cap contour's distance, then one Dijkstra past the axial
+        // contour (where a limb has it: a body has none, and its search
+        // must not grow to the whole mesh).
+        let (_, s) = self.cap_of(graph, dj, vertex, diameter);
+        if s <= 0.0 {
+            return None;
         }
+        let reach = 1.5 * APEX_AXIS_FACTOR * s + 2.0 * graph.max_edge;
+        dj.run_bounded(graph, &[vertex], reach);
+        let (c1, _, s1) = levels::cap_centre(graph, &dj.dist, &dj.order, factor, reach, max_s)?;
+        let (c2, _, _) = levels::cap_centre(
+            graph,
+            &dj.dist,
+            &dj.order,
+            APEX_AXIS_FACTOR * factor,
+            reach,
+            max_s,
+        )?;
+        let axis = (c1 - c2).try_normalize(1e-12)?;
+        let mut best = (f64::NEG_INFINITY, vertex);
+        for &v in &dj.order {
+            if dj.dist[v as usize] >= s1 {
+                continue;
+            }
+            let h = (graph.pos[v as usize] - c1).dot(&axis);
+            if h > best.0 || (h == best.0 && v < best.1) {
+                best = (h, v);
+            }
+        }
+        Some(best.1)
     }
 
     /// The end-cap radius around `vertex` and the geodesic distance of its
     /// cap contour ([`levels::cap_centre`]), from a Dijkstra bounded to the
     /// cap (doubled until the cap's equator is inside); `(0, 0)` when no
     /// contour meets the condition within the mesh.
-    fn cap_of(&self, graph: &MeshGraph, dj: &mut Dijkstra, vertex: u32, diameter: f64) -> (f64, f64) {
+    fn cap_of(
+        &self,
+        graph: &MeshGraph,
+        dj: &mut Dijkstra,
+        vertex: u32,
+        diameter: f64,
+    ) -> (f64, f64) {
         let mut reach = 24.0 * graph.mean_edge + 2.0 * graph.max_edge;
         loop {
             dj.run_bounded(graph, &[vertex], reach);
@@ -487,8 +492,8 @@ impl Skeletonizer {
         let mut keep: Vec<tips::TipCandidate> = Vec::new();
         for (c, (vertex, radius)) in shortlist.drain(..).zip(caps) {
             let p = graph.pos[vertex as usize];
-            let kept = c.persistence >= cfg.tip_radii * radius
-                && !keep.iter().any(|k| k.vertex == vertex);
+            let kept =
+                c.persistence >= cfg.tip_radii * radius && !keep.iter().any(|k| k.vertex == vertex);
             tracing::debug!(
                 frame,
                 x = p.x,

@@ -376,7 +376,10 @@ fn the_clustered_agd_finds_the_mesh_agds_tips_on_the_axes() {
             / s.tips.len() as f64
     };
     let (e, c) = (tip_offset(&exact), tip_offset(&clustered));
-    assert!(c < 0.1 && c <= e + 0.02, "tips off the axes: clustered {c}, exact {e} radii");
+    assert!(
+        c < 0.1 && c <= e + 0.02,
+        "tips off the axes: clustered {c}, exact {e} radii"
+    );
     // Every clustered tip is near one of the exact ones.
     for &t in &clustered.tips {
         let p = clustered.node(t as usize);
@@ -385,6 +388,9 @@ fn the_clustered_agd_finds_the_mesh_agds_tips_on_the_axes() {
             .iter()
             .map(|&u| (exact.node(u as usize) - p).norm())
             .fold(f64::INFINITY, f64::min);
-        assert!(near < 0.02, "clustered tip {p} is {near} from every exact tip");
+        assert!(
+            near < 0.02,
+            "clustered tip {p} is {near} from every exact tip"
+        );
     }
 }
