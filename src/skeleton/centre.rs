@@ -95,6 +95,65 @@ pub(crate) fn inscribed_centre(
     (p, r)
 }
 
+/// Depth of `p` inside the surface sampled at `vertices`: the distance to
+/// the nearest vertex, negative when `p` is in front of that vertex's
+/// outward normal (outside).
+fn depth(vertices: &[Point3], normals: &[Vector3], p: &Point3) -> f64 {
+    let mut best = (f64::INFINITY, 0usize);
+    for (k, v) in vertices.iter().enumerate() {
+        let d = (v - p).norm_squared();
+        if d < best.0 {
+            best = (d, k);
+        }
+    }
+    if !best.0.is_finite() {
+        return 0.0;
+    }
+    let d = best.0.sqrt();
+    if (p - vertices[best.1]).dot(&normals[best.1]) <= 0.0 {
+        d
+    } else {
+        -d
+    }
+}
+
+/// Where each junction's ascent starts, with that point's depth: the
+/// junction itself, or the deepest of its non-tip neighbours where that is
+/// more than twice as deep. A junction made from the band where two limbs
+/// part (a crotch, the notch between two arms) has its vertex centroid
+/// between the limbs, outside the surface or just inside it, where an
+/// ascent cannot reach the axis; the ring on the body side of the split is
+/// inside, on the axis.
+fn start_points(
+    skel: &Merged,
+    adj: &[Vec<u32>],
+    is_tip: &[bool],
+    junctions: &[usize],
+    vertices: &[Point3],
+    normals: &[Vector3],
+) -> Vec<(Point3, f64)> {
+    junctions
+        .iter()
+        .map(|&j| {
+            let own = (skel.nodes[j], depth(vertices, normals, &skel.nodes[j]));
+            adj[j]
+                .iter()
+                .filter(|&&u| !is_tip[u as usize])
+                .map(|&u| {
+                    let p = skel.nodes[u as usize];
+                    (p, depth(vertices, normals, &p))
+                })
+                .fold(own, |best, c| {
+                    if c.1 > best.1 && own.1 < 0.5 * c.1 {
+                        c
+                    } else {
+                        best
+                    }
+                })
+        })
+        .collect()
+}
+
 /// Re-centre every junction (node of three neighbours or more) of
 /// `skel` on its inscribed ball, drop the limb nodes inside the ball
 /// (`ball` scales its radius), and merge junctions joined by a limb no
@@ -127,14 +186,13 @@ pub(crate) fn refine_junctions(
     let mut nodes = skel.nodes.clone();
     let mut info = skel.info.clone();
     let mut radius = vec![0.0; n];
-    for &j in &junctions {
-        let (c, r) = inscribed_centre(
-            vertices,
-            normals,
-            skel.nodes[j],
-            skel.info[j].radius,
-            softness,
-        );
+    let starts = start_points(&skel, &adj, &is_tip, &junctions, vertices, normals);
+    for (&j, &(start, depth)) in junctions.iter().zip(&starts) {
+        // The ascent climbs the medial ridge at most the start's own depth:
+        // far enough to reach the centre of the cross-section the split
+        // lies in, not so far that two junctions of one thick body (a
+        // quadruped's shoulders and hips) slide to the same widest ball.
+        let (c, r) = inscribed_centre(vertices, normals, start, depth, softness);
         nodes[j] = c;
         radius[j] = r;
         info[j].radius = r;
@@ -195,9 +253,10 @@ pub(crate) fn refine_junctions(
         }
         edges.push(ends);
     }
-    // Junctions joined by a limb no longer than the sum of their ball
-    // radii (the balls touch) are one metanode, at the centre of the
-    // larger ball; the nodes of that limb go.
+    // Junctions joined by a limb whose re-centred ends lie within the
+    // larger of their ball radii (the larger ball holds the other's centre)
+    // are one metanode, at the centre of the larger ball; the nodes of that
+    // limb go.
     let mut adj2 = vec![Vec::new(); n];
     for &[a, b] in &edges {
         adj2[a as usize].push(b);
@@ -223,7 +282,8 @@ pub(crate) fn refine_junctions(
                 v = next;
             }
             let k = v as usize;
-            if k != j && radius[k] > 0.0 && length <= metanode * (radius[j] + radius[k]) {
+            let apart = (nodes[k] - nodes[j]).norm().min(length);
+            if k != j && radius[k] > 0.0 && apart <= metanode * radius[j].max(radius[k]) {
                 dsu.union(j as u32, k as u32);
                 for x in run {
                     gone[x as usize] = true;

@@ -18,7 +18,7 @@
 //! tree. The result is one tree whose leaves are exactly the tips.
 
 use super::NodeInfo;
-use super::levels::{Dsu, SkelNode, TipSkeleton};
+use super::levels::{Dsu, NodeKind, SkelNode, TipSkeleton};
 use crate::geometry::Point3;
 
 /// Tips beyond this count are not merged (masks are 128-bit).
@@ -125,10 +125,21 @@ fn topology(skel: &TipSkeleton, own: usize, ntips: usize, metanode: f64) -> Topo
                 .windows(2)
                 .map(|w| (skel.nodes[w[0] as usize].pos - skel.nodes[w[1] as usize].pos).norm())
                 .sum();
-            let radius = chain
+            // The limb's radius from its rings: a junction band's spread
+            // (its vertices reach into every limb it joins) is no radius.
+            let rings = chain
                 .iter()
+                .filter(|&&x| skel.nodes[x as usize].kind == NodeKind::Ring)
                 .map(|&x| skel.nodes[x as usize].info.radius)
                 .fold(0.0, f64::max);
+            let radius = if rings > 0.0 {
+                rings
+            } else {
+                chain
+                    .iter()
+                    .map(|&x| skel.nodes[x as usize].info.radius)
+                    .fold(0.0, f64::max)
+            };
             if length < metanode * radius {
                 junction_dsu.union(k, v);
                 contracted.push(chain);
