@@ -118,6 +118,14 @@ fn main() -> anyhow::Result<()> {
             a.spurious_at_bumps,
             a.missed
         );
+        for t in truth.tips.iter().filter(|t| t.visible) {
+            println!(
+                "  tip {:<8} protrudes {:.2} radii{}",
+                t.name,
+                t.protrusion_radii,
+                if t.short() { " (short)" } else { "" }
+            );
+        }
         let mut degree = vec![0usize; s.nodes.len()];
         for e in &s.edges {
             degree[e[0] as usize] += 1;

@@ -619,3 +619,53 @@ fn cap_centre_full(
         )
     })
 }
+
+/// The mean radius of the whole contour `d = s` around the source of `d`
+/// (every component together: the length-weighted mean distance of its
+/// segments from their common centroid), or `None` when no triangle crosses
+/// it. `order` lists the vertices by increasing `d`, exact beyond `s` by at
+/// least an edge. Near a limb's base the contour is the ring around the
+/// limb where it leaves the body: how thick the protrusion is there.
+pub(crate) fn contour_radius(graph: &MeshGraph, d: &[f64], order: &[u32], s: f64) -> Option<f64> {
+    let mut seen = std::collections::BTreeSet::new();
+    let mut segs: Vec<(Point3, f64)> = Vec::new();
+    let mut acc = RingAccum::default();
+    for &v in order {
+        let v = v as usize;
+        if d[v] >= s {
+            break;
+        }
+        for k in graph.tri_offsets[v] as usize..graph.tri_offsets[v + 1] as usize {
+            let t = graph.vertex_tris[k];
+            if !seen.insert(t) {
+                continue;
+            }
+            let tri = graph.triangles[t as usize];
+            let mut pts = [Point3::origin(); 2];
+            let mut found = 0;
+            for e in 0..3 {
+                let (a, b) = (tri[e] as usize, tri[(e + 1) % 3] as usize);
+                let (da, db) = (d[a], d[b]);
+                if (da < s) != (db < s) && found < 2 {
+                    let f = ((s - da) / (db - da)).clamp(0.0, 1.0);
+                    pts[found] = graph.pos[a] + (graph.pos[b] - graph.pos[a]) * f;
+                    found += 1;
+                }
+            }
+            if found == 2 {
+                let len = (pts[1] - pts[0]).norm() + 1e-12;
+                let mid = Point3::from((pts[0].coords + pts[1].coords) * 0.5);
+                acc.add(&mid, len);
+                segs.push((mid, len));
+            }
+        }
+    }
+    if acc.weight <= 0.0 {
+        return None;
+    }
+    let c = acc.centroid();
+    for (m, len) in &segs {
+        acc.dist += (m - c).norm() * len;
+    }
+    Some(acc.info().radius)
+}

@@ -395,7 +395,7 @@ impl Skeletonizer {
             .par_iter()
             .map_init(Dijkstra::default, |dj, c| {
                 let mut reach = 24.0 * graph.mean_edge + 2.0 * graph.max_edge;
-                loop {
+                let cap = loop {
                     dj.run_bounded(&graph, &[c.vertex], reach);
                     let max_s = 0.5 * diameter;
                     if let Some((_, info, s)) = levels::cap_centre(
@@ -406,17 +406,31 @@ impl Skeletonizer {
                         reach,
                         max_s,
                     ) {
-                        return (info.radius, s);
+                        break (info.radius, s);
                     }
                     if reach > diameter {
-                        return (0.0, 0.0);
+                        break (0.0, 0.0);
                     }
                     reach *= 2.0;
-                }
+                };
+                // A short protrusion (persistence within BASE_TEST times the
+                // cap test) is also measured one cap radius past its cap:
+                // a limb keeps its girth there (or narrows, at a neck),
+                // while a bump on a wide body part (a hump, a rump) has its
+                // small cap on a contour that keeps growing into the body.
+                let (cap, s_cap) = cap;
+                let base = if cap > 0.0 && c.persistence < BASE_TEST * cfg.tip_radii * cap {
+                    let s = s_cap + cap;
+                    dj.run_bounded(&graph, &[c.vertex], s + 2.0 * graph.max_edge);
+                    levels::contour_radius(&graph, &dj.dist, &dj.order, s).unwrap_or(0.0)
+                } else {
+                    0.0
+                };
+                (cap, base)
             })
             .collect();
         let mut keep = Vec::new();
-        for (c, (radius, _)) in shortlist.drain(..).zip(caps) {
+        for (c, (radius, base)) in shortlist.drain(..).zip(caps) {
             let p = graph.pos[c.vertex as usize];
             tracing::debug!(
                 frame,
@@ -425,11 +439,12 @@ impl Skeletonizer {
                 z = p.z,
                 persistence = c.persistence,
                 radius,
+                base,
                 body_floor,
-                kept = c.persistence >= cfg.tip_radii * radius,
+                kept = c.persistence >= cfg.tip_radii * radius && base <= BASE_GROWTH * radius,
                 "tip candidate"
             );
-            if c.persistence >= cfg.tip_radii * radius {
+            if c.persistence >= cfg.tip_radii * radius && base <= BASE_GROWTH * radius {
                 keep.push(c);
             }
         }
@@ -508,6 +523,15 @@ impl Skeletonizer {
         })
     }
 }
+
+/// Tip candidates whose persistence is below this many times the cap test
+/// (`tip_radii` cap radii) are also measured one cap radius past the cap.
+const BASE_TEST: f64 = 2.0;
+
+/// ... and are no limb where the contour there is wider than this many cap
+/// radii (a limb tapering to its tip grows by ~1.35 there: the starfish's
+/// arms; a bump on the quadruped's rump or hump by 1.6 or more).
+const BASE_GROWTH: f64 = 1.5;
 
 /// Milliseconds since `t`.
 fn ms(t: Instant) -> f64 {

@@ -12,7 +12,13 @@
 //!   to the centre crosses bone-free space; a leg's axis starts inside the
 //!   torso, so torso nodes beside it are divided by the thin leg's radius.
 //!   The limb-node figure is the one where the truth is unambiguous.
-//! - **Tips**: |E_t| against the true number of visible tips; skeleton tips
+//! - **Tips**: |E_t| against the true number of visible tips. A visible
+//!   tip whose end cap clears the body by less than [`LIMB_MIN_RADII`] of
+//!   its radii is *short*: the truth marks a tip visible from one radius
+//!   of protrusion, while the issue's rule is that a protrusion shorter
+//!   than ~2 local radii is no limb (a bump protrudes one radius), so for a
+//!   short tip either answer agrees with one of the two rules and |E_t| is
+//!   right anywhere from the long tips to all visible ones. Skeleton tips
 //!   are assigned to true visible tips by minimum total distance (Kuhn's
 //!   Hungarian method), a pair counting only within [`TIP_MATCH_RADII`] tip
 //!   radii of the true tip; the matched distance is in tip radii. A skeleton
@@ -32,6 +38,11 @@ use std::collections::BTreeMap;
 /// radii accept that and still never reach a neighbouring limb's tip.
 pub const TIP_MATCH_RADII: f64 = 4.0;
 
+/// A visible tip whose end cap reaches less than this many of its radii
+/// beyond the body is short (see the module doc): the issue's "limbs
+/// shorter than ~2 local radii" that a skeleton may prune.
+pub const LIMB_MIN_RADII: f64 = 2.0;
+
 /// An unmatched skeleton tip within this many bump radii of a bump's centre
 /// is a tip "at a bump" (the bump grew a false limb).
 pub const BUMP_NEAR_RADII: f64 = 3.0;
@@ -47,6 +58,17 @@ pub struct TrueTip {
     pub radius: f64,
     /// False where the tip is tucked (not a protrusion of the surface).
     pub visible: bool,
+    /// How far the end cap reaches beyond the body solid (the tip's
+    /// distance to the body bones plus its radius), in tip radii; infinite
+    /// without body bones.
+    pub protrusion_radii: f64,
+}
+
+impl TrueTip {
+    /// Visible, but protruding less than [`LIMB_MIN_RADII`] radii.
+    pub fn short(&self) -> bool {
+        self.visible && self.protrusion_radii < LIMB_MIN_RADII
+    }
 }
 
 /// The truth of one frame for skeleton scoring: every bone axis and every
@@ -116,16 +138,27 @@ impl SkeletonTruth {
                     position,
                     radius,
                     visible,
+                    protrusion_radii: f64::INFINITY,
                 }
             })
             .collect();
-        let body = bones
+        let body: Vec<bool> = bones
             .iter()
             .map(|(bone, _)| {
                 let part = bone.rsplit_once('.').map_or(*bone, |(p, _)| p);
                 !tips.iter().any(|t: &TrueTip| t.name == part)
             })
             .collect();
+        let mut tips = tips;
+        for t in &mut tips {
+            let to_body = capsules
+                .iter()
+                .zip(&body)
+                .filter(|(_, b)| **b)
+                .map(|(c, _)| c.sdf(&t.position))
+                .fold(f64::INFINITY, f64::min);
+            t.protrusion_radii = (to_body + t.radius) / t.radius;
+        }
         Self {
             bones: capsules,
             body,
@@ -136,6 +169,11 @@ impl SkeletonTruth {
     /// Number of visible tips: the true |E_t|.
     pub fn visible_tips(&self) -> usize {
         self.tips.iter().filter(|t| t.visible).count()
+    }
+
+    /// Number of visible tips that are short ([`TrueTip::short`]).
+    pub fn short_tips(&self) -> usize {
+        self.tips.iter().filter(|t| t.short()).count()
     }
 
     /// True when `p` is outside the body solid (the union of the body
@@ -189,6 +227,10 @@ pub struct SkeletonAccuracy {
     pub tips_found: usize,
     /// True visible tips.
     pub tips_true: usize,
+    /// Of them, short ones (protruding less than [`LIMB_MIN_RADII`]).
+    pub tips_short: usize,
+    /// Short tips a skeleton tip was matched to.
+    pub short_found: usize,
     /// Nodes of the skeleton.
     pub nodes: usize,
     /// Junction nodes (degree >= 3).
@@ -219,8 +261,17 @@ pub struct SkeletonAccuracy {
 }
 
 impl SkeletonAccuracy {
-    /// True when |E_t| equals the true visible tip count.
+    /// True when |E_t| is right: at least the long visible tips, and
+    /// beyond them no more tips than the short tips found (equal to the
+    /// visible count without short tips).
     pub fn count_correct(&self) -> bool {
+        let long = self.tips_true - self.tips_short;
+        (long..=long + self.short_found).contains(&self.tips_found)
+    }
+
+    /// True when |E_t| equals the visible tip count exactly, short tips
+    /// included.
+    pub fn count_exact(&self) -> bool {
         self.tips_found == self.tips_true
     }
 
@@ -319,6 +370,8 @@ pub fn skeleton_accuracy(
         frame: skeleton.frame,
         tips_found: skeleton.tips.len(),
         tips_true: visible.len(),
+        tips_short: truth.short_tips(),
+        short_found: matches.iter().filter(|m| truth.tips[m.tip].short()).count(),
         nodes: n,
         junctions: degree.iter().filter(|&&d| d >= 3).count(),
         mean_node: mean(distances.iter().copied()),
@@ -419,8 +472,12 @@ fn assignment(cost: &[Vec<f64>]) -> Vec<(usize, usize)> {
 pub struct AccuracySummary {
     /// Frames scored.
     pub frames: usize,
-    /// Frames whose |E_t| equals the true visible count.
+    /// Frames whose |E_t| is right ([`SkeletonAccuracy::count_correct`]).
     pub count_correct: usize,
+    /// Frames whose |E_t| equals the visible count exactly.
+    pub count_exact: usize,
+    /// Frames with a short visible tip.
+    pub frames_with_short: usize,
     /// |E_t| -> frames (the thesis' Figures 16, 24, 27).
     pub histogram: BTreeMap<usize, usize>,
     /// Spurious tips over all frames.
@@ -442,6 +499,8 @@ impl AccuracySummary {
     pub fn add(&mut self, a: &SkeletonAccuracy) {
         self.frames += 1;
         self.count_correct += a.count_correct() as usize;
+        self.count_exact += a.count_exact() as usize;
+        self.frames_with_short += (a.tips_short > 0) as usize;
         *self.histogram.entry(a.tips_found).or_default() += 1;
         self.spurious += a.spurious.len();
         self.spurious_at_bumps += a.spurious_at_bumps;

@@ -149,6 +149,7 @@ fn tips_are_assigned_by_least_total_distance() {
         position: Point3::new(x, 0.0, 0.0),
         radius,
         visible: true,
+        protrusion_radii: f64::INFINITY,
     };
     let truth = SkeletonTruth {
         bones: vec![Capsule::new(
@@ -236,4 +237,65 @@ fn the_pose_and_its_truth_file_frame_score_alike() {
             crate::source::synthetic::creature::measure::last_bone(&pose.bones, bone).unwrap();
         assert_eq!(tip.radius, last.capsule.radius_b, "{}", tip.name);
     }
+}
+
+#[test]
+fn a_tip_protruding_less_than_two_radii_may_be_found_or_pruned() {
+    // The body ball (radius 0.2) with the long arm to x = 1 and a stub
+    // along +y whose end cap (radius 0.05, centre at y = 0.22) clears the
+    // body by 1.4 radii: visible by the truth's rule, no limb by the
+    // issue's.
+    let mut t = truth();
+    let mut frame_bones = t.bones.clone();
+    frame_bones.push(Capsule::new(
+        Point3::origin(),
+        Point3::new(0.0, 0.22, 0.0),
+        0.05,
+        0.05,
+    ));
+    t.bones = frame_bones;
+    t.body.push(false);
+    t.tips.push(TrueTip {
+        name: "stub".into(),
+        position: Point3::new(0.0, 0.22, 0.0),
+        radius: 0.05,
+        visible: true,
+        protrusion_radii: 1.4,
+    });
+    assert!(t.tips[1].short() && !t.tips[0].short());
+    assert_eq!((t.visible_tips(), t.short_tips()), (2, 1));
+    let arm_only = skeleton(
+        vec![[0.0, 0.0, 0.0], [0.98, 0.0, 0.0]],
+        vec![[0, 1]],
+        vec![1],
+    );
+    let a = skeleton_accuracy(&arm_only, &t, &[]);
+    assert!(a.count_correct() && !a.count_exact(), "{a:?}");
+    let both = skeleton(
+        vec![[0.0, 0.0, 0.0], [0.98, 0.0, 0.0], [0.0, 0.2, 0.0]],
+        vec![[0, 1], [0, 2]],
+        vec![1, 2],
+    );
+    let a = skeleton_accuracy(&both, &t, &[]);
+    assert!(a.count_correct() && a.count_exact(), "{a:?}");
+    assert!(a.spurious.is_empty());
+    let stub_only = skeleton(
+        vec![[0.0, 0.0, 0.0], [0.0, 0.2, 0.0]],
+        vec![[0, 1]],
+        vec![1],
+    );
+    let a = skeleton_accuracy(&stub_only, &t, &[]);
+    assert!(!a.count_correct(), "the long arm is missing: {a:?}");
+}
+
+#[test]
+fn protrusion_is_measured_from_the_body_bones() {
+    // truth(): the arm's cap (radius 0.05 at x = 1) is 0.8 beyond the body
+    // ball of radius 0.2: 0.85 / 0.05 = 17 radii.
+    let t = truth();
+    assert!(
+        (t.tips[0].protrusion_radii - 17.0).abs() < 1e-9,
+        "{:?}",
+        t.tips[0]
+    );
 }
