@@ -60,11 +60,13 @@ fn skeletonize(mesh: &Mesh, dir: &Path, name: &str, frame: usize) -> Skeleton {
 /// The figures of a summary, one line.
 fn figures(what: &str, sum: &AccuracySummary) -> String {
     format!(
-        "{what}: |E_t| right on {}/{} frames (histogram {}), {} spurious ({} at bumps), {} missed; \
+        "{what}: |E_t| right on {}/{} frames ({} exact, {} with a short tip; histogram {}), {} spurious ({} at bumps), {} missed; \
          mean node {:.3} (outside the body {:.3}), tip {:.3}, junction {:.3} radii (worst node {:.2}), \
          matched tips {:.2} tip radii",
         sum.count_correct,
         sum.frames,
+        sum.count_exact,
+        sum.frames_with_short,
         sum.histogram_line(),
         sum.spurious,
         sum.spurious_at_bumps,
@@ -92,39 +94,12 @@ enum Figure {
 /// Targets the skeleton stage misses today, as measured by these tests
 /// (`test`, creature, figure, measured value): printed, and asserted only
 /// by the ignored `..._meets_all_issue_targets` test (`cargo test --test
-/// skeleton -- --ignored`). Remove a line when the stage reaches it. Where
-/// the truth has no axis (a starfish's disc between its arm roots, a
-/// biped's pelvis between its hips) junction figures are large for any
-/// skeleton; the junction misses are reported to the issue.
-const KNOWN_MISSES: &[(&str, CreatureKind, Figure, f64)] = &[
-    ("SDF mesh", CreatureKind::Starfish, Figure::Junction, 0.281),
-    ("SDF mesh", CreatureKind::Biped, Figure::Count, 1.0 / 3.0),
-    ("SDF mesh", CreatureKind::Biped, Figure::Junction, 0.540),
-    (
-        "SDF mesh, 8 bumps + noise",
-        CreatureKind::Starfish,
-        Figure::Junction,
-        0.366,
-    ),
-    (
-        "carved, 20 cameras at 320x240",
-        CreatureKind::Starfish,
-        Figure::Junction,
-        0.552,
-    ),
-    (
-        "carved, 20 cameras at 320x240",
-        CreatureKind::Quadruped,
-        Figure::Junction,
-        0.795,
-    ),
-    (
-        "carved, 20 cameras at 320x240",
-        CreatureKind::Biped,
-        Figure::Junction,
-        0.804,
-    ),
-];
+/// skeleton -- --ignored`). Remove a line when the stage reaches it. The
+/// biped's left arm, half punched out at 3.16 s, clears the torso by 2.08
+/// of its radii (a long tip, just) but its AGD maximum persists only 0.025
+/// m, below the body floor (10% of the geodesic radius): 2 of 3 poses.
+const KNOWN_MISSES: &[(&str, CreatureKind, Figure, f64)] =
+    &[("SDF mesh", CreatureKind::Biped, Figure::Count, 2.0 / 3.0)];
 
 /// True when `figure` of `kind` in test `what` is a known miss (and `all`
 /// is not asking for every target).
@@ -383,7 +358,19 @@ fn carved_starfish_quadruped_and_biped_have_their_tips_on_most_frames() {
         "carved, 20 cameras at 320x240",
         CARVED_TARGETS,
         false,
-        |kind| carved_summary(kind, 4, &["--size", "320x240"], tmp.path()),
+        |kind| {
+            let sum = carved_summary(kind, 4, &["--size", "320x240"], tmp.path());
+            if kind == CreatureKind::Quadruped {
+                // Shoulders (front legs and neck) and hips apart, not one
+                // merged junction in the middle of the torso.
+                assert!(
+                    sum.junctions_per_frame() >= 1.75,
+                    "quadruped: front and hind junctions, {} per frame",
+                    sum.junctions_per_frame()
+                );
+            }
+            sum
+        },
     );
 }
 

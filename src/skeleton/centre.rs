@@ -6,7 +6,11 @@
 //! is moved to the centre of the largest ball inscribed in the surface near
 //! it (a point of the medial axis where the limbs' axes meet): gradient
 //! ascent of the distance to the nearest mesh vertex, with a soft minimum
-//! so the step follows the medial ridge. The limb nodes inside that ball
+//! so the step follows the medial ridge. The ascent starts inside the body
+//! (a band where two limbs part has its centroid between them, outside)
+//! and climbs no farther than its start's depth, so the two junctions of
+//! a long thick body (a quadruped's shoulders and hips) do not slide to
+//! one widest ball. The limb nodes inside that ball
 //! are dropped (their rings cross the junction, not a limb), and junctions
 //! whose balls contain each other's centres become one node (a metanode).
 

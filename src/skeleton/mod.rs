@@ -93,8 +93,9 @@ pub struct SkeletonConfig {
     /// end cap's equator for 1; default 1.1, just past it on the axis.
     pub cap_factor: f64,
     /// Junctions joined by a limb shorter than this many ring radii (in a
-    /// per-tip tree), or than this times the sum of their inscribed-ball
-    /// radii (after re-centring), are one metanode (default 1).
+    /// per-tip tree), or whose re-centred positions lie within this times
+    /// the larger of their inscribed-ball radii, are one metanode
+    /// (default 1).
     pub metanode_radii: f64,
     /// Re-centre junctions on the largest inscribed ball near them (the
     /// distance field) and drop the limb nodes inside it (default true).

@@ -548,6 +548,15 @@ impl AccuracySummary {
         ratio(self.junction)
     }
 
+    /// Junction nodes (degree >= 3) per frame (0 without frames).
+    pub fn junctions_per_frame(&self) -> f64 {
+        if self.frames == 0 {
+            0.0
+        } else {
+            self.junction.1 as f64 / self.frames as f64
+        }
+    }
+
     /// Mean matched tip distance to the true tip, tip radii.
     pub fn mean_match(&self) -> f64 {
         ratio(self.matched)
