@@ -261,12 +261,11 @@ pub struct SkeletonAccuracy {
 }
 
 impl SkeletonAccuracy {
-    /// True when |E_t| is right: at least the long visible tips, and
-    /// beyond them no more tips than the short tips found (equal to the
-    /// visible count without short tips).
+    /// True when |E_t| is right: the tips other than those matched to short
+    /// tips number the long visible tips (|E_t| equals the visible count
+    /// without short tips).
     pub fn count_correct(&self) -> bool {
-        let long = self.tips_true - self.tips_short;
-        (long..=long + self.short_found).contains(&self.tips_found)
+        self.tips_found - self.short_found == self.tips_true - self.tips_short
     }
 
     /// True when |E_t| equals the visible tip count exactly, short tips
