@@ -95,8 +95,9 @@ pub struct SkeletonConfig {
     /// end cap's equator for 1; default 1.1, just past it on the axis.
     pub cap_factor: f64,
     /// Junctions joined by a limb shorter than this many ring radii (in a
-    /// per-tip tree), or than this times the sum of their inscribed-ball
-    /// radii (after re-centring), are one metanode (default 1).
+    /// per-tip tree), or whose re-centred positions lie within this times
+    /// the larger of their inscribed-ball radii, are one metanode
+    /// (default 1).
     pub metanode_radii: f64,
     /// Re-centre junctions on the largest inscribed ball near them (the
     /// distance field) and drop the limb nodes inside it (default true).
@@ -477,7 +478,7 @@ impl Skeletonizer {
         // Each candidate's end-cap radius (and, from the clustered AGD, its
         // place on the mesh, then the cap again from there).
         let clustered = cfg.agd_cell_edges > 0.0;
-        let caps: Vec<(u32, f64)> = shortlist
+        let caps: Vec<(u32, f64, f64)> = shortlist
             .par_iter()
             .map_init(Dijkstra::default, |dj, c| {
                 let vertex = if clustered {
@@ -486,14 +487,28 @@ impl Skeletonizer {
                 } else {
                     c.vertex
                 };
-                (vertex, self.cap_of(&graph, dj, vertex, diameter).0)
+                let (cap, s_cap) = self.cap_of(&graph, dj, vertex, diameter);
+                // A short protrusion (persistence within BASE_TEST times the
+                // cap test) is also measured one cap radius past its cap:
+                // a limb keeps its girth there (or narrows, at a neck),
+                // while a bump on a wide body part (a hump, a rump) has its
+                // small cap on a contour that keeps growing into the body.
+                let base = if cap > 0.0 && c.persistence < BASE_TEST * cfg.tip_radii * cap {
+                    let s = s_cap + cap;
+                    dj.run_bounded(&graph, &[vertex], s + 2.0 * graph.max_edge);
+                    levels::contour_radius(&graph, &dj.dist, &dj.order, s).unwrap_or(0.0)
+                } else {
+                    0.0
+                };
+                (vertex, cap, base)
             })
             .collect();
         let mut keep: Vec<tips::TipCandidate> = Vec::new();
-        for (c, (vertex, radius)) in shortlist.drain(..).zip(caps) {
+        for (c, (vertex, radius, base)) in shortlist.drain(..).zip(caps) {
             let p = graph.pos[vertex as usize];
-            let kept =
-                c.persistence >= cfg.tip_radii * radius && !keep.iter().any(|k| k.vertex == vertex);
+            let kept = c.persistence >= cfg.tip_radii * radius
+                && base <= BASE_GROWTH * radius
+                && !keep.iter().any(|k| k.vertex == vertex);
             tracing::debug!(
                 frame,
                 x = p.x,
@@ -501,6 +516,7 @@ impl Skeletonizer {
                 z = p.z,
                 persistence = c.persistence,
                 radius,
+                base,
                 body_floor,
                 kept,
                 "tip candidate"
@@ -589,6 +605,15 @@ impl Skeletonizer {
 /// farther from the tip than the cap contour (about 1.6 limb radii past the
 /// cap's equator, on the limb's cylinder).
 const APEX_AXIS_FACTOR: f64 = 2.0;
+
+/// Tip candidates whose persistence is below this many times the cap test
+/// (`tip_radii` cap radii) are also measured one cap radius past the cap.
+const BASE_TEST: f64 = 2.0;
+
+/// ... and are no limb where the contour there is wider than this many cap
+/// radii (a limb tapering to its tip grows by ~1.35 there: the starfish's
+/// arms; a bump on the quadruped's rump or hump by 1.6 or more).
+const BASE_GROWTH: f64 = 1.5;
 
 /// Milliseconds since `t`.
 fn ms(t: Instant) -> f64 {
