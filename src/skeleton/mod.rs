@@ -67,14 +67,16 @@ pub struct SkeletonConfig {
     /// farthest-point sampling (Hilaga et al. 2001; default 8).
     pub agd_samples: usize,
     /// Side of the grid cells that cluster the mesh for the AGD, in mean
-    /// edge lengths, or 0 to compute the AGD on the mesh itself. With cells
-    /// (default 2.5: about 8 vertices a cluster) the AGD's Dijkstras run on
+    /// edge lengths, or 0 (the default) to compute the AGD on the mesh
+    /// itself. With cells (2.5: about 8 vertices a cluster) the AGD's Dijkstras run on
     /// an eighth of the vertices; each significant maximum is then moved
     /// to its end cap's apex on the mesh, found from the limb's axis (the
     /// carried-back AGD alone sits a few edges off the apex, which tilts
     /// the level sets). On the SDF meshes of every
     /// creature this finds the same tips as the mesh's own AGD, as close to
-    /// the axes, for about a seventh of the AGD's Dijkstra work.
+    /// the axes, for about a seventh of the AGD's Dijkstra work; but with
+    /// the junction re-centring it merged the carved quadruped's front and
+    /// hind junctions on 2 of 4 test frames, so it is off by default.
     pub agd_cell_edges: f64,
     /// A limb tip's significance: the persistence of its AGD maximum (the
     /// AGD drop to the saddle where it joins a higher maximum, about the
@@ -113,7 +115,7 @@ impl Default for SkeletonConfig {
             levels: None,
             level_width_edges: 2.5,
             agd_samples: 8,
-            agd_cell_edges: 2.5,
+            agd_cell_edges: 0.0,
             tip_radii: 1.5,
             tip_body_fraction: 0.1,
             fragment: 0.2,

@@ -348,8 +348,8 @@ fn the_skeleton_does_not_depend_on_the_thread_count() {
 
 #[test]
 fn the_clustered_agd_finds_the_mesh_agds_tips_on_the_axes() {
-    // The default (AGD on clustered cells, maxima placed on the mesh) and
-    // the AGD on the mesh itself find the same five arms, their tip nodes
+    // The AGD on clustered cells (maxima placed on the mesh) and the AGD
+    // on the mesh itself (the default) find the same five arms, their tip nodes
     // as close to the true axes.
     let pose = Creature::new(CreatureKind::Starfish, 1.0)
         .unwrap()
@@ -364,8 +364,14 @@ fn the_clustered_agd_finds_the_mesh_agds_tips_on_the_axes() {
     .process(&mesh, 0)
     .unwrap()
     .skeleton;
-    let clustered = stage().process(&mesh, 0).unwrap().skeleton;
-    assert!(SkeletonConfig::default().agd_cell_edges > 0.0);
+    let clustered = Skeletonizer::new(SkeletonConfig {
+        agd_cell_edges: 2.5,
+        ..SkeletonConfig::default()
+    })
+    .unwrap()
+    .process(&mesh, 0)
+    .unwrap()
+    .skeleton;
     assert_eq!(exact.tips.len(), 5);
     assert_eq!(clustered.tips.len(), 5);
     let tip_offset = |s: &Skeleton| {
