@@ -26,8 +26,10 @@ pub const SMALL: &[&str] = &[
     "160x120",
     "--loop-frames",
     "4",
+    // 40 voxels: at 32 the starfish's 2k-triangle mesh loses an arm in one
+    // of the four looped poses, so |E_t| never agrees for a reference.
     "--resolution",
-    "32",
+    "40",
     "--listen",
     "127.0.0.1:0",
 ];
