@@ -130,7 +130,10 @@ impl Coarse {
         let arcs = adj
             .iter()
             .zip(&weight)
-            .map(|(&to, &len)| super::graph::Arc { to, len })
+            .map(|(&to, &len)| super::graph::Arc {
+                to,
+                len: len as f32,
+            })
             .collect();
         let graph = MeshGraph {
             pos,

@@ -1,113 +1,52 @@
 //! Geodesic distance on the mesh graph (issue 4 item 2): single-source
-//! Dijkstra over the CSR adjacency with a radix heap (a monotone priority
-//! queue keyed by the bits of the non-negative `f64` distance, whose
-//! integer order is their numeric order: exact, and a few times faster
-//! than a binary heap on meshes), its buffers kept between calls so a
-//! worker runs many sources without reallocating. Distances are shortest
-//! edge paths (session units), which overestimate the true surface
-//! geodesic by a few percent on a marching-cubes mesh; the level sets built
-//! on them are what the thesis used.
+//! shortest edge paths over the CSR adjacency, by a bucket queue
+//! (Dial 1969; with buckets wider than the shortest edge it is the
+//! label-correcting "delta-stepping" of Meyer & Sanders 2003 run on one
+//! thread): the distance axis is cut into buckets of width `delta` (a
+//! fraction of the mean edge); the lowest non-empty bucket is emptied
+//! repeatedly (a vertex improved into the bucket being emptied is relaxed
+//! again), after which every vertex in it has its final distance, because
+//! any shorter path would pass through a vertex of that bucket or a lower
+//! one, all done. The distances are exactly Dijkstra's; a vertex costs one
+//! bucket push and pop (a radix or binary heap costs several moves or
+//! comparisons), and re-relaxations are rare with `delta` below an edge.
+//! Buffers are kept between calls so a worker runs many sources without
+//! reallocating. Distances are shortest edge paths (session units), which
+//! overestimate the true surface geodesic by a few percent on a
+//! marching-cubes mesh; the level sets built on them are what the thesis
+//! used.
 
 use super::graph::MeshGraph;
 
-/// A radix heap over `u32` keys (Ahuja et al. 1990): bucket `b > 0` holds
-/// the entries whose key first differs from the last popped key at bit
-/// `b - 1`; bucket 0 holds the entries equal to it. Keys pushed must not be
-/// below the last popped key (Dijkstra's distances never are). A bit mask
-/// of the non-empty buckets finds the next one in one instruction.
-#[derive(Debug)]
-struct RadixHeap {
-    last: u32,
-    len: usize,
-    nonempty: u64,
-    buckets: Vec<Vec<(u32, u32)>>,
-}
+/// Bucket width as a fraction of the mesh's mean edge length.
+const DELTA_EDGES: f64 = 0.5;
 
-impl Default for RadixHeap {
-    fn default() -> Self {
-        Self {
-            last: 0,
-            len: 0,
-            nonempty: 0,
-            buckets: (0..33).map(|_| Vec::new()).collect(),
-        }
-    }
-}
+/// At most this many buckets in the circular queue (a mesh with an edge
+/// far longer than its mean gets wider buckets instead).
+const MAX_BUCKETS: usize = 1 << 12;
 
-impl RadixHeap {
-    #[inline]
-    fn bucket(&self, key: u32) -> usize {
-        (32 - (key ^ self.last).leading_zeros()) as usize
-    }
-
-    fn clear(&mut self) {
-        self.last = 0;
-        self.len = 0;
-        self.nonempty = 0;
-        for b in &mut self.buckets {
-            b.clear();
-        }
-    }
-
-    #[inline]
-    fn push(&mut self, key: u32, vertex: u32) {
-        debug_assert!(key >= self.last);
-        let b = self.bucket(key);
-        self.buckets[b].push((key, vertex));
-        self.nonempty |= 1 << b;
-        self.len += 1;
-    }
-
-    /// An entry of smallest key (among equal keys, the last pushed).
-    #[inline]
-    fn pop(&mut self) -> Option<(u32, u32)> {
-        if self.len == 0 {
-            return None;
-        }
-        if self.nonempty & 1 == 0 {
-            let i = self.nonempty.trailing_zeros() as usize;
-            let mut moved = std::mem::take(&mut self.buckets[i]);
-            self.nonempty &= !(1 << i);
-            self.last = moved.iter().map(|e| e.0).min().unwrap_or(self.last);
-            for &(key, vertex) in &moved {
-                let b = self.bucket(key);
-                self.buckets[b].push((key, vertex));
-                self.nonempty |= 1 << b;
-            }
-            moved.clear();
-            // Keep the emptied bucket's allocation.
-            self.buckets[i] = moved;
-        }
-        self.len -= 1;
-        let entry = self.buckets[0].pop();
-        if self.buckets[0].is_empty() {
-            self.nonempty &= !1;
-        }
-        entry
-    }
-}
-
-/// The queue key of a distance: the bits of the distance rounded to `f32`
-/// (monotone in the distance, so the radix heap's order is the distances'
-/// up to one `f32` step, about 1e-7 relative: far below an edge length).
-#[inline]
-fn key(d: f64) -> u32 {
-    (d as f32).to_bits()
-}
-
-/// Dijkstra's algorithm with reusable buffers.
+/// Shortest edge path distances with reusable buffers. The search runs on
+/// `f32` distances (half the memory traffic of `f64`), summed in `f32`
+/// along a path: about 1e-7 relative error per edge, below 1e-4 of an edge
+/// over the few hundred edges of a creature's diameter.
 #[derive(Debug, Default)]
 pub(crate) struct Dijkstra {
     /// Distance of every vertex from the sources of the last run, session
-    /// units; `f64::INFINITY` where unreachable.
+    /// units; `f64::INFINITY` where unreachable (or, after a bounded run,
+    /// beyond its limit).
     pub dist: Vec<f64>,
-    /// The vertices settled by the last run, in order of distance (up to
-    /// the queue's `f32` resolution).
+    /// The vertices whose distance the last run fixed, in order of
+    /// distance (ties by vertex index).
     pub order: Vec<u32>,
-    heap: RadixHeap,
-    /// `settled[v] == run` once `v` is settled in run number `run`.
-    settled: Vec<u32>,
-    run: u32,
+    /// The search's own distances.
+    d32: Vec<f32>,
+    /// The distance each vertex was last relaxed at (`INFINITY`: never).
+    relaxed: Vec<f32>,
+    /// The circular bucket queue.
+    buckets: Vec<Vec<u32>>,
+    /// The vertices fixed by the bucket being emptied, as sort keys
+    /// (distance bits, then vertex).
+    fixed: Vec<u64>,
 }
 
 impl Dijkstra {
@@ -118,65 +57,97 @@ impl Dijkstra {
     }
 
     /// Like [`Dijkstra::run`], stopping once every vertex within `limit`
-    /// is settled: their distances are exact, farther vertices keep
-    /// `f64::INFINITY` or an upper bound.
+    /// is fixed: their distances are exact (a few vertices a little beyond
+    /// `limit` are too), farther vertices keep `f64::INFINITY`.
     pub fn run_bounded(&mut self, graph: &MeshGraph, sources: &[u32], limit: f64) -> &[f64] {
-        self.start(graph.len());
-        for &s in sources {
-            self.dist[s as usize] = 0.0;
-            self.heap.push(0, s);
-        }
-        self.settle(graph, limit);
-        &self.dist
-    }
-
-    /// Reset the buffers for a whole-graph run over `n` vertices.
-    fn start(&mut self, n: usize) {
-        self.dist.clear();
-        self.dist.resize(n, f64::INFINITY);
+        let n = graph.len();
+        self.d32.clear();
+        self.d32.resize(n, f32::INFINITY);
+        self.relaxed.clear();
+        self.relaxed.resize(n, f32::INFINITY);
         self.order.clear();
-        self.heap.clear();
-        self.next_run(n);
-    }
-
-    /// A fresh run number (the settled stamps of earlier runs expire).
-    fn next_run(&mut self, n: usize) {
-        self.run = self.run.wrapping_add(1);
-        if self.run == 0 || self.settled.len() != n {
-            self.settled.clear();
-            self.settled.resize(n, 0);
-            self.run = 1;
-        }
-    }
-
-    /// Settle vertices from the queue in order of distance up to `limit`.
-    fn settle(&mut self, graph: &MeshGraph, limit: f64) {
-        let run = self.run;
-        let limit_key = if limit.is_finite() {
-            key(limit)
+        let mean = if graph.mean_edge > 0.0 && graph.mean_edge.is_finite() {
+            graph.mean_edge
         } else {
-            u32::MAX
+            1.0
         };
-        while let Some((k, vertex)) = self.heap.pop() {
-            let v = vertex as usize;
-            if self.settled[v] == run {
-                continue;
+        let longest = if graph.max_edge.is_finite() {
+            graph.max_edge.max(0.0)
+        } else {
+            mean
+        };
+        let delta = (DELTA_EDGES * mean).max(longest / (MAX_BUCKETS - 2) as f64);
+        // An arc spans at most `longest / delta + 1` buckets ahead of the
+        // one being emptied.
+        let nb = ((longest / delta).ceil() as usize + 2).min(MAX_BUCKETS);
+        if self.buckets.len() < nb {
+            self.buckets.resize_with(nb, Vec::new);
+        }
+        for b in &mut self.buckets {
+            b.clear();
+        }
+        let mut queued = 0usize;
+        for &s in sources {
+            // A repeated source is queued once.
+            if self.d32[s as usize] != 0.0 {
+                self.d32[s as usize] = 0.0;
+                self.buckets[0].push(s);
+                queued += 1;
             }
-            if k > limit_key {
-                break;
-            }
-            self.settled[v] = run;
-            self.order.push(vertex);
-            let d = self.dist[v];
-            for &arc in graph.arcs_of(vertex) {
-                let u = arc.to as usize;
-                let nd = d + arc.len;
-                if nd < self.dist[u] {
-                    self.dist[u] = nd;
-                    self.heap.push(key(nd), u as u32);
+        }
+        let inv = 1.0 / delta;
+        let stop = if limit.is_finite() {
+            (limit.max(0.0) * inv).floor() as u64
+        } else {
+            u64::MAX
+        };
+        let (d32, relaxed, buckets, fixed) = (
+            &mut self.d32,
+            &mut self.relaxed,
+            &mut self.buckets,
+            &mut self.fixed,
+        );
+        let mut cur = 0u64;
+        while queued > 0 && cur <= stop {
+            let slot = (cur % nb as u64) as usize;
+            fixed.clear();
+            while let Some(v) = buckets[slot].pop() {
+                queued -= 1;
+                let d = d32[v as usize];
+                // Stale: improved into an earlier bucket since, or
+                // already relaxed at this distance.
+                if (d as f64 * inv) as u64 != cur || relaxed[v as usize] == d {
+                    continue;
+                }
+                if relaxed[v as usize] == f32::INFINITY {
+                    fixed.push(v as u64);
+                }
+                relaxed[v as usize] = d;
+                for &arc in graph.arcs_of(v) {
+                    let u = arc.to as usize;
+                    let nd = d + arc.len;
+                    if nd < d32[u] {
+                        d32[u] = nd;
+                        let b = ((nd as f64 * inv) as u64).max(cur);
+                        buckets[(b % nb as u64) as usize].push(arc.to);
+                        queued += 1;
+                    }
                 }
             }
+            // Non-negative `f32` bits sort as the distances do.
+            for k in fixed.iter_mut() {
+                *k |= (d32[*k as usize].to_bits() as u64) << 32;
+            }
+            fixed.sort_unstable();
+            self.order.extend(fixed.iter().map(|&k| k as u32));
+            cur += 1;
         }
+        self.dist.clear();
+        self.dist.resize(n, f64::INFINITY);
+        for &v in &self.order {
+            self.dist[v as usize] = self.d32[v as usize] as f64;
+        }
+        &self.dist
     }
 }
 
@@ -209,9 +180,82 @@ mod tests {
         assert_eq!(d[0], 0.0);
         assert!((d[10] - 5.0).abs() < 1e-12);
         // Opposite corner: along the bottom, then one diagonal.
-        assert!((d[11] - (4.0 + 2f64.sqrt())).abs() < 1e-12);
+        // (`f32` sums: within 1e-6.)
+        assert!((d[11] - (4.0 + 2f64.sqrt())).abs() < 1e-6);
         // Reused buffers give the same answer from two sources.
         let d2 = dj.run(&g, &[0, 10]).to_vec();
         assert!((d2[4] - 2.0).abs() < 1e-12 && (d2[6] - 2.0).abs() < 1e-12);
+    }
+
+    /// Plain Dijkstra with a binary heap, in `f64`: the reference.
+    fn reference(g: &MeshGraph, source: u32) -> Vec<f64> {
+        use std::cmp::Reverse;
+        use std::collections::BinaryHeap;
+        let mut dist = vec![f64::INFINITY; g.len()];
+        let mut heap = BinaryHeap::new();
+        dist[source as usize] = 0.0;
+        heap.push(Reverse((0u64, source)));
+        while let Some(Reverse((bits, v))) = heap.pop() {
+            let d = f64::from_bits(bits);
+            if d > dist[v as usize] {
+                continue;
+            }
+            for &u in &g.adj[g.range(v)] {
+                let nd = d + (g.pos[v as usize] - g.pos[u as usize]).norm();
+                if nd < dist[u as usize] {
+                    dist[u as usize] = nd;
+                    heap.push(Reverse((nd.to_bits(), u)));
+                }
+            }
+        }
+        dist
+    }
+
+    /// A bumpy closed mesh with edges from a tenth to twice the mean
+    /// (a marching-cubes creature), so buckets see many in-bucket arcs.
+    fn creature_graph() -> MeshGraph {
+        use crate::geometry::Capsule;
+        use crate::source::synthetic::creature::{Creature, CreatureKind};
+        use crate::source::synthetic::sdf_mesh::sdf_mesh;
+        let pose = Creature::new(CreatureKind::Starfish, 1.0)
+            .expect("starfish")
+            .pose(0.3);
+        let caps: Vec<Capsule> = pose.bones.iter().map(|b| b.capsule).collect();
+        let voxel = crate::source::synthetic::creature::measure::default_voxel(&pose);
+        let mesh = sdf_mesh(&caps, voxel);
+        MeshGraph::build(&mesh).expect("graph").0
+    }
+
+    #[test]
+    fn bucket_queue_distances_are_dijkstras_and_order_is_sorted() {
+        let g = creature_graph();
+        assert!(g.len() > 1000, "{} vertices", g.len());
+        let mut dj = Dijkstra::default();
+        for source in [0u32, g.len() as u32 / 2, g.len() as u32 - 1] {
+            let want = reference(&g, source);
+            dj.run(&g, &[source]);
+            assert_eq!(dj.order.len(), g.len(), "every vertex is reached once");
+            for (v, (&got, &want)) in dj.dist.iter().zip(&want).enumerate() {
+                assert!(
+                    (got - want).abs() <= 1e-5 * want.max(g.mean_edge),
+                    "vertex {v}: {got} vs {want}"
+                );
+            }
+            for pair in dj.order.windows(2) {
+                let (a, b) = (dj.dist[pair[0] as usize], dj.dist[pair[1] as usize]);
+                assert!(a < b || (a == b && pair[0] < pair[1]), "order at {pair:?}");
+            }
+            // Bounded: exact within the limit, nothing far beyond it.
+            let limit = 0.3 * want.iter().copied().fold(0.0, f64::max);
+            dj.run_bounded(&g, &[source], limit);
+            for (v, &w) in want.iter().enumerate() {
+                let got = dj.dist[v];
+                if w <= limit {
+                    assert!((got - w).abs() <= 1e-5 * w.max(g.mean_edge), "vertex {v}");
+                } else if got.is_finite() {
+                    assert!(w <= limit + g.mean_edge, "vertex {v} at {w} past {limit}");
+                }
+            }
+        }
     }
 }

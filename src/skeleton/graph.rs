@@ -21,8 +21,9 @@ pub(crate) const MIN_TRIANGLES: usize = 4;
 pub(crate) struct Arc {
     /// The neighbour vertex.
     pub to: u32,
-    /// The edge's length, session units.
-    pub len: f64,
+    /// The edge's length, session units, as `f32` (what the Dijkstra
+    /// sums; half the size of an `f64` arc).
+    pub len: f32,
 }
 
 /// The kept component of a mesh as an edge-weighted graph (CSR), with its
@@ -278,7 +279,10 @@ impl MeshGraph {
         let arcs = adj
             .iter()
             .zip(&weight)
-            .map(|(&to, &len)| Arc { to, len })
+            .map(|(&to, &len)| Arc {
+                to,
+                len: len as f32,
+            })
             .collect();
         let mut edges = Vec::with_capacity(adj.len() / 2);
         let mut total = 0.0;
@@ -399,7 +403,7 @@ mod tests {
             let (to, len) = (a.to, a.len);
             let from = g.offsets.partition_point(|&o| o as usize <= k) - 1;
             assert_eq!(to, g.adj[k]);
-            assert_eq!(len, (g.pos[from] - g.pos[to as usize]).norm());
+            assert_eq!(len, (g.pos[from] - g.pos[to as usize]).norm() as f32);
         }
         let centre = g
             .pos

@@ -527,7 +527,6 @@ pub(crate) fn cap_centre(
     let stop = max_s.min(reach - 2.0 * graph.max_edge);
     let half_pi = std::f64::consts::FRAC_PI_2;
     let min_s = 1.5 * graph.mean_edge;
-    let mut added = vec![false; graph.triangles.len()];
     let mut cands: Vec<(f64, f64, u32)> = Vec::new();
     let mut next = 0;
     let mut prev: Option<(f64, Point3, f64)> = None;
@@ -538,8 +537,7 @@ pub(crate) fn cap_centre(
             let v = order[next] as usize;
             for k in graph.tri_offsets[v] as usize..graph.tri_offsets[v + 1] as usize {
                 let t = graph.vertex_tris[k] as usize;
-                if !added[t] {
-                    added[t] = true;
+                if lowest_vertex(&graph.triangles[t], d) == v as u32 {
                     let x = graph.triangles[t].map(|v| d[v as usize]);
                     cands.push((x[0].min(x[1]).min(x[2]), x[0].max(x[1]).max(x[2]), t as u32));
                 }
@@ -627,17 +625,17 @@ fn cap_centre_full(
 /// least an edge. Near a limb's base the contour is the ring around the
 /// limb where it leaves the body: how thick the protrusion is there.
 pub(crate) fn contour_radius(graph: &MeshGraph, d: &[f64], order: &[u32], s: f64) -> Option<f64> {
-    let mut seen = std::collections::BTreeSet::new();
     let mut segs: Vec<(Point3, f64)> = Vec::new();
     let mut acc = RingAccum::default();
     for &v in order {
-        let v = v as usize;
-        if d[v] >= s {
+        if d[v as usize] >= s {
             break;
         }
+        let v = v as usize;
         for k in graph.tri_offsets[v] as usize..graph.tri_offsets[v + 1] as usize {
             let t = graph.vertex_tris[k];
-            if !seen.insert(t) {
+            // Each triangle once: from its nearest vertex.
+            if lowest_vertex(&graph.triangles[t as usize], d) != v as u32 {
                 continue;
             }
             let tri = graph.triangles[t as usize];
@@ -668,4 +666,21 @@ pub(crate) fn contour_radius(graph: &MeshGraph, d: &[f64], order: &[u32], s: f64
         acc.dist += (m - c).norm() * len;
     }
     Some(acc.info().radius)
+}
+
+/// The vertex of `tri` of smallest `d` (ties: smallest index): the one a
+/// walk over the vertices in order of `d` reaches first, so a triangle is
+/// visited once, from it, without a set of visited triangles.
+#[inline]
+fn lowest_vertex(tri: &[u32; 3], d: &[f64]) -> u32 {
+    let key = |v: u32| (d[v as usize], v);
+    let lower = |a: u32, b: u32| {
+        let (ka, kb) = (key(a), key(b));
+        if ka.0 < kb.0 || (ka.0 == kb.0 && ka.1 < kb.1) {
+            a
+        } else {
+            b
+        }
+    };
+    lower(lower(tri[0], tri[1]), tri[2])
 }
