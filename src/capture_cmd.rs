@@ -162,12 +162,23 @@ pub struct CaptureArgs {
     /// (limb tips |E_t| in /status), e.g. to measure the volume stages.
     #[arg(long)]
     no_skeleton: bool,
+    /// Run the per-frame skeleton on the carve reduced by this factor (a
+    /// coarse voxel per N^3 block, majority vote) and surfaced again: about
+    /// N^2 times fewer triangles for the skeleton, which is what lets the
+    /// live chain keep up; the page's mesh stays at the carve's resolution
+    /// and `vocap process` of a recording is never coarsened. 1: the
+    /// carve's own surface. Default: the rig file's `rig.skeleton_coarsen`,
+    /// else 1.
+    #[arg(long, value_name = "N")]
+    skeleton_coarsen: Option<usize>,
     /// Write the final status as JSON to this file.
     #[arg(long, value_name = "FILE")]
     status_json: Option<PathBuf>,
     /// Inject a fault (drills and tests): end:CAM@N (stream ends after N
     /// frames), wrong-size:CAM@N, backwards:CAM@N (timestamps jump back 1 s
-    /// at frame N), disk-full@N (the recording disk fills after N files).
+    /// at frame N), stall:CAM@N[/K] (the camera stops delivering at frame N,
+    /// K reconnect attempts fail, default 2, then it resumes), disk-full@N
+    /// (the recording disk fills after N files).
     #[arg(long, hide = true, value_name = "FAULT")]
     inject: Vec<String>,
     #[command(flatten)]
@@ -183,7 +194,7 @@ enum Injection {
 fn parse_injection(s: &str) -> Result<Injection> {
     let bad = || {
         anyhow::anyhow!(
-            "--inject {s:?}: expected end:CAM@N, wrong-size:CAM@N, backwards:CAM@N or disk-full@N"
+            "--inject {s:?}: expected end:CAM@N, wrong-size:CAM@N, backwards:CAM@N, stall:CAM@N[/K] or disk-full@N"
         )
     };
     if let Some(n) = s.strip_prefix("disk-full@") {
@@ -191,6 +202,14 @@ fn parse_injection(s: &str) -> Result<Injection> {
     }
     let (kind, rest) = s.split_once(':').ok_or_else(bad)?;
     let (cam, n) = rest.split_once('@').ok_or_else(bad)?;
+    if kind == "stall" {
+        let (n, failures) = n.split_once('/').unwrap_or((n, "2"));
+        let fault = Fault::StallAt {
+            at: n.parse().map_err(|_| bad())?,
+            failures: failures.parse().map_err(|_| bad())?,
+        };
+        return Ok(Injection::Camera(cam.to_string(), fault));
+    }
     let n: usize = n.parse().map_err(|_| bad())?;
     let fault = match kind {
         "end" => Fault::EndAfter(n),
@@ -471,6 +490,14 @@ fn prepare_rig(rig: &RigConfig) -> Result<Prepared> {
                             Err(e) if errors < 10 => {
                                 errors += 1;
                                 tracing::warn!("{e}");
+                                if s.is_down() {
+                                    // Reopen it (as the capture thread
+                                    // would), after a short wait.
+                                    std::thread::sleep(Duration::from_millis(250));
+                                    if let Err(e) = s.reconnect() {
+                                        tracing::warn!("{e}");
+                                    }
+                                }
                             }
                             Err(e) => bail!("{e}"),
                         }
@@ -574,6 +601,11 @@ pub fn capture(args: CaptureArgs, quiet: bool) -> Result<()> {
         bail!(
             "--exclude-inconsistent is for `vocap process`; capture does not exclude cameras yet"
         );
+    }
+    if let Some(n) = args.skeleton_coarsen
+        && !(1..=8).contains(&n)
+    {
+        bail!("--skeleton-coarsen must be a factor from 1 to 8 (got {n})");
     }
     let injections: Vec<Injection> = args
         .inject
@@ -742,12 +774,14 @@ pub fn capture(args: CaptureArgs, quiet: bool) -> Result<()> {
         } else {
             Some(vocap::skeleton::Skeletonizer::new(skeleton_config)?)
         },
+        skeleton_coarsening: args.skeleton_coarsen.unwrap_or(1),
         pacing: prepared.pacing,
         ring_capacity: args.ring,
         workers: args.workers,
         sync_wait: args.sync_wait.map(Duration::from_millis),
         taps,
         run_stages: args.calibrate.is_none(),
+        reconnect: Default::default(),
     };
     let cameras = prepared.rig.cameras.len();
     let prepared_name = prepared.name.clone();
@@ -825,12 +859,14 @@ pub fn capture(args: CaptureArgs, quiet: bool) -> Result<()> {
         {
             break "--duration reached";
         }
-        let status = handle.status();
-        if args.frames.is_some_and(|n| status.frame_sets >= n) {
+        // Only the counter every 20 ms; the whole status (percentiles, the
+        // taps' sections) every 2 s for the progress line.
+        if args.frames.is_some_and(|n| handle.frame_sets() >= n) {
             break "--frames reached";
         }
         if !quiet && last_line.elapsed() >= Duration::from_secs(2) {
             last_line = Instant::now();
+            let status = handle.status();
             eprintln!(
                 "  {:>6.1} s  {} frame sets, {} processed, {:.1}/s, queue {}/{}, p95 end-to-end {}",
                 status.uptime_s,

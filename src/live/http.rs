@@ -260,7 +260,7 @@ async fn camera_png(State(app): State<AppState>, Path(file): Path<String>) -> Re
             "GET /camera/<i>.png: i is the camera's index in session order",
         );
     };
-    let cameras = app.handle.status().cameras.len();
+    let cameras = app.handle.camera_count();
     if camera >= cameras {
         return json_error(
             StatusCode::NOT_FOUND,

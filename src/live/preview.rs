@@ -3,8 +3,11 @@
 //! foreground mask each camera votes with), the carved surface mesh
 //! (decimated by vertex clustering when large, for the browser) and the
 //! frame's skeleton S_t. A [`FrameTap`]: the workers hand it every frame
-//! set, it keeps a copy a few times a second (reduced: thumbnails, not
-//! frames), and the HTTP handlers encode on request.
+//! set and it keeps the latest a few times a second by reference (the
+//! frames' and silhouettes' `Arc`s: nothing is copied or reduced on the
+//! workers), and the HTTP handlers reduce, tint and encode on request,
+//! once per kept frame set (cached), so a live page nobody watches costs
+//! the workers nothing.
 //!
 //! The mesh travels as a small binary (`GET /mesh`, little-endian):
 //!
@@ -17,7 +20,7 @@
 use super::tap::FrameTap;
 use crate::geometry::{Aabb, Camera, Mesh};
 use crate::pipeline::worker::FrameProducts;
-use crate::segment::Silhouette;
+use crate::segment::{Masks, Silhouette};
 use crate::skeleton::Skeleton;
 use crate::source::FrameSet;
 use image::RgbImage;
@@ -55,20 +58,24 @@ impl Default for PreviewConfig {
 const TINT: [f32; 3] = [0.0, 190.0, 255.0];
 const TINT_WEIGHT: f32 = 0.55;
 
-/// One camera's reduced frame with its silhouette tinted.
+/// One camera's latest kept frame and the silhouettes it was segmented
+/// with (shared with the stages, not copied).
 #[derive(Debug, Clone)]
-struct Thumbnail {
+struct Kept {
     frame: usize,
-    image: RgbImage,
-    /// Foreground pixels of the full-size silhouette.
-    area: usize,
+    image: Arc<RgbImage>,
+    /// The frame set's silhouettes (this camera's is `masks.silhouettes[c]`).
+    masks: Option<Arc<Masks>>,
 }
 
 #[derive(Default)]
 struct Latest {
     frame: Option<usize>,
     kept_at: Option<Instant>,
-    thumbnails: Vec<Option<Thumbnail>>,
+    kept: Vec<Option<Kept>>,
+    /// Foreground pixels per camera of the kept silhouettes, counted on the
+    /// first status request after a keep (frame, areas).
+    areas: Option<(usize, Vec<Option<usize>>)>,
     mesh: Option<Arc<Mesh>>,
     skeleton: Option<Arc<Skeleton>>,
     /// Encoded PNGs, by camera, with the frame they show.
@@ -88,44 +95,53 @@ pub struct Preview {
 /// Reduce `image` by the integer `factor` and tint the pixels whose block
 /// is mostly foreground in `mask`. Each output pixel averages (and votes
 /// the mask over) the 2 x 2 samples at its block's centre: a quarter of
-/// the reads of a box filter at factor 4, quick enough for the workers.
-fn thumbnail(image: &RgbImage, mask: Option<&Silhouette>, factor: u32) -> RgbImage {
+/// the reads of a box filter at factor 4. Integer arithmetic throughout
+/// (the tint is a fixed-point blend), so a 20-camera set reduces in about
+/// a millisecond.
+pub fn thumbnail(image: &RgbImage, mask: Option<&Silhouette>, factor: u32) -> RgbImage {
     let f = factor.max(1);
     let (w, h) = (image.width() / f, image.height() / f);
     let mut out = RgbImage::new(w.max(1), h.max(1));
     let raw = image.as_raw();
     let width = image.width() as usize;
-    let mask = mask.filter(|m| m.width == image.width() && m.height == image.height());
+    let mask = mask
+        .filter(|m| m.width == image.width() && m.height == image.height())
+        .map(|m| m.data.as_slice());
     // Sample offsets inside a block: its centre 2 x 2 (1 x 1 at factor 1).
     let offsets: &[u32] = if f == 1 { &[0] } else { &[f / 2 - 1, f / 2] };
     let n = (offsets.len() * offsets.len()) as u32;
+    // The blend in 1/256ths: v' = (v (256 - a) + tint a) / 256.
+    let alpha = (TINT_WEIGHT * 256.0).round() as u32;
+    let tint = TINT.map(|t| (t * TINT_WEIGHT * 256.0).round() as u32);
     let out_raw: &mut [u8] = &mut out;
-    for ty in 0..h {
-        for tx in 0..w {
+    for ty in 0..h as usize {
+        for tx in 0..w as usize {
             let mut acc = [0u32; 3];
             let mut fg = 0u32;
             for &dy in offsets {
-                let row = (ty * f + dy) as usize * width;
+                let row = (ty * f as usize + dy as usize) * width;
                 for &dx in offsets {
-                    let i = row + (tx * f + dx) as usize;
-                    acc[0] += raw[3 * i] as u32;
-                    acc[1] += raw[3 * i + 1] as u32;
-                    acc[2] += raw[3 * i + 2] as u32;
-                    if mask.is_some_and(|m| m.data[i] != 0) {
-                        fg += 1;
+                    let i = row + tx * f as usize + dx as usize;
+                    let px = &raw[3 * i..3 * i + 3];
+                    acc[0] += px[0] as u32;
+                    acc[1] += px[1] as u32;
+                    acc[2] += px[2] as u32;
+                    if let Some(m) = mask {
+                        fg += (m[i] != 0) as u32;
                     }
                 }
             }
             let tinted = 2 * fg >= n && fg > 0;
-            let o = 3 * (ty as usize * w as usize + tx as usize);
+            let o = 3 * (ty * w as usize + tx);
             for k in 0..3 {
-                let v = acc[k] as f32 / n as f32;
+                // Rounded mean of the samples.
+                let v = (acc[k] + n / 2) / n;
                 let v = if tinted {
-                    v * (1.0 - TINT_WEIGHT) + TINT[k] * TINT_WEIGHT
+                    (v * (256 - alpha) + tint[k] + 128) >> 8
                 } else {
                     v
                 };
-                out_raw[o + k] = v.round().clamp(0.0, 255.0) as u8;
+                out_raw[o + k] = v.min(255) as u8;
             }
         }
     }
@@ -237,7 +253,7 @@ impl Preview {
             cameras,
             volume,
             latest: Mutex::new(Latest {
-                thumbnails: vec![None; n],
+                kept: vec![None; n],
                 ..Latest::default()
             }),
         }
@@ -252,28 +268,34 @@ impl Preview {
         self.lock().frame
     }
 
-    /// Camera `camera`'s thumbnail as PNG (its latest frame, silhouette
-    /// tinted); `None` for an unknown camera or before its first frame.
+    /// Camera `camera`'s thumbnail as PNG (its latest kept frame reduced,
+    /// silhouette tinted), made on the first request after each keep and
+    /// cached; `None` for an unknown camera or before its first frame.
     pub fn thumbnail_png(&self, camera: usize) -> Option<Arc<Vec<u8>>> {
-        let thumb = {
+        let kept = {
             let l = self.lock();
-            let t = l.thumbnails.get(camera)?.as_ref()?;
+            let k = l.kept.get(camera)?.as_ref()?;
             if let Some((f, png)) = l.png.get(&camera)
-                && *f == t.frame
+                && *f == k.frame
             {
                 return Some(png.clone());
             }
-            t.clone()
+            k.clone()
         };
+        let mask = kept
+            .masks
+            .as_ref()
+            .and_then(|m| m.silhouettes.get(camera)?.as_ref());
+        let image = thumbnail(&kept.image, mask, self.factor(camera));
         let mut png = Vec::new();
-        let encoded = image::DynamicImage::ImageRgb8(thumb.image)
+        let encoded = image::DynamicImage::ImageRgb8(image)
             .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png);
         if let Err(e) = encoded {
             tracing::warn!("thumbnail of camera {camera}: {e}");
             return None;
         }
         let png = Arc::new(png);
-        self.lock().png.insert(camera, (thumb.frame, png.clone()));
+        self.lock().png.insert(camera, (kept.frame, png.clone()));
         Some(png)
     }
 
@@ -335,53 +357,53 @@ impl FrameTap for Preview {
     }
 
     fn frame_set(&self, set: &FrameSet, products: Option<&FrameProducts>) {
-        {
-            let l = self.lock();
-            let due = l
-                .kept_at
-                .is_none_or(|t| t.elapsed() >= Duration::from_millis(self.config.interval_ms));
-            if !due || l.frame.is_some_and(|f| f >= set.index) {
-                return;
-            }
-        }
-        let thumbs: Vec<Option<Thumbnail>> = set
-            .frames
-            .iter()
-            .enumerate()
-            .map(|(c, frame)| {
-                let frame = frame.as_ref()?;
-                let mask = products.and_then(|p| p.masks.silhouettes.get(c)?.as_ref());
-                Some(Thumbnail {
-                    frame: set.index,
-                    image: thumbnail(&frame.image, mask, self.factor(c)),
-                    area: mask.map_or(0, |m| m.area()),
-                })
-            })
-            .collect();
         let mut l = self.lock();
-        if l.frame.is_some_and(|f| f >= set.index) {
+        let due = l
+            .kept_at
+            .is_none_or(|t| t.elapsed() >= Duration::from_millis(self.config.interval_ms));
+        if !due || l.frame.is_some_and(|f| f >= set.index) {
             return;
         }
+        // Keep by reference: `Arc` clones only, under the lock for
+        // microseconds; the HTTP handlers do the reducing.
+        let masks = products.map(|p| p.masks.clone());
         l.frame = Some(set.index);
         l.kept_at = Some(Instant::now());
-        for (slot, t) in l.thumbnails.iter_mut().zip(thumbs) {
-            if t.is_some() {
-                *slot = t;
+        for (slot, frame) in l.kept.iter_mut().zip(&set.frames) {
+            if let Some(frame) = frame {
+                *slot = Some(Kept {
+                    frame: set.index,
+                    image: frame.image.clone(),
+                    masks: masks.clone(),
+                });
             }
         }
         if let Some(p) = products {
-            l.mesh = Some(Arc::new(p.mesh.clone()));
+            l.mesh = Some(p.mesh.clone());
             l.skeleton = p.skeleton.clone().map(Arc::new);
         }
     }
 
     fn status(&self) -> Option<serde_json::Value> {
-        let l = self.lock();
+        let mut l = self.lock();
         let frame = l.frame?;
+        if l.areas.as_ref().is_none_or(|(f, _)| *f != frame) {
+            let areas = l
+                .kept
+                .iter()
+                .enumerate()
+                .map(|(c, k)| {
+                    let k = k.as_ref()?;
+                    let m = k.masks.as_ref()?.silhouettes.get(c)?.as_ref()?;
+                    Some(m.area())
+                })
+                .collect();
+            l.areas = Some((frame, areas));
+        }
         Some(serde_json::json!({
             "frame": frame,
             "triangles": l.mesh.as_ref().map(|m| m.triangles.len()),
-            "silhouette_px": l.thumbnails.iter().map(|t| t.as_ref().map(|t| t.area)).collect::<Vec<_>>(),
+            "silhouette_px": l.areas.as_ref().map(|(_, a)| a.clone()),
         }))
     }
 }

@@ -34,6 +34,7 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
+pub use threads::Backoff;
 use threads::{Capture, run_sync, run_worker};
 
 /// What the service captures from: the cameras, one stream each, and what
@@ -59,6 +60,10 @@ pub struct ServiceConfig {
     pub stages: ProcessOptions,
     /// The skeleton stage, or `None` to stop at the surface.
     pub skeleton: Option<Skeletonizer>,
+    /// The skeleton runs on the carve's occupancy reduced by this factor
+    /// and surfaced again (see [`FrameWorker::with_skeleton_coarsening`]);
+    /// 1: on the carve's own surface, as `vocap process`. Default 1.
+    pub skeleton_coarsening: usize,
     /// How capture threads pace recorded footage.
     pub pacing: Pacing,
     /// Frame sets the ring buffer holds (default 2: under overload a set
@@ -78,6 +83,9 @@ pub struct ServiceConfig {
     /// Run the per-frame stages (default true); false hands the frame sets
     /// straight to the taps (calibration capture needs no carving).
     pub run_stages: bool,
+    /// Waits between the attempts to reconnect a camera that stopped
+    /// delivering (default 0.25 s doubling to 2 s).
+    pub reconnect: Backoff,
 }
 
 impl Default for ServiceConfig {
@@ -85,12 +93,14 @@ impl Default for ServiceConfig {
         Self {
             stages: ProcessOptions::default(),
             skeleton: None,
+            skeleton_coarsening: 1,
             pacing: Pacing::Speed(1.0),
             ring_capacity: 2,
             workers: 2,
             sync_wait: None,
             taps: Vec::new(),
             run_stages: true,
+            reconnect: Backoff::default(),
         }
     }
 }
@@ -129,6 +139,10 @@ struct CaptureCounters {
     last_sequence: Option<u64>,
     last_error: Option<String>,
     ended: bool,
+    /// Stopped delivering; the capture thread is reconnecting it.
+    down: bool,
+    /// Times it stopped delivering and was reconnected.
+    reconnects: u64,
 }
 
 /// Everything the status reports, under one lock.
@@ -192,6 +206,17 @@ impl StatusHandle {
     /// finalized.
     pub fn request_stop(&self) {
         self.shared.stop.store(true, Ordering::SeqCst);
+    }
+
+    /// Frame sets assembled so far: what a `--frames N` limit polls,
+    /// without building the whole status.
+    pub fn frame_sets(&self) -> u64 {
+        self.shared.lock().frame_sets
+    }
+
+    /// Cameras of the rig.
+    pub fn camera_count(&self) -> usize {
+        self.shared.lock().capture.len()
     }
 
     /// Whether a stop was requested.
@@ -308,6 +333,8 @@ impl Shared {
                 sync_skew_ms: y.mean_skew_ms(),
                 sync_skew_max_ms: y.skew_max_ns as f64 / 1e6,
                 ended: c.ended,
+                down: c.down,
+                reconnects: c.reconnects,
                 last_error: c.last_error.clone(),
             })
             .collect();
@@ -317,12 +344,22 @@ impl Shared {
             }
             _ => 0.0,
         };
+        // The windows are copied under the lock and sorted outside it: the
+        // capture threads and workers take this lock for every frame.
+        let windows = [
+            s.segment.clone(),
+            s.carve.clone(),
+            s.surface.clone(),
+            s.skeleton.clone(),
+            s.queue.clone(),
+            s.end_to_end.clone(),
+        ];
         let k = s
             .tip_histogram
             .iter()
             .max_by_key(|&(t, n)| (*n, std::cmp::Reverse(*t)))
             .map(|(t, _)| *t);
-        LiveStatus {
+        let mut status = LiveStatus {
             state: if s.stopped {
                 "stopped"
             } else if s.stopping {
@@ -345,25 +382,32 @@ impl Shared {
                 capacity: self.ring_capacity,
                 dropped: self.ring.dropped(),
             },
-            latency_ms: StageLatencies {
-                segment: s.segment.percentiles(),
-                carve: s.carve.percentiles(),
-                surface: s.surface.percentiles(),
-                skeleton: s.skeleton.percentiles(),
-                queue: s.queue.percentiles(),
-                end_to_end: s.end_to_end.percentiles(),
-            },
+            // Filled in below, outside the lock.
+            latency_ms: StageLatencies::default(),
             tips: s.tips,
             k,
             tip_histogram: s.tip_histogram.clone(),
             last_error: s.last_error.clone(),
             recording,
-            extra: self
-                .taps
-                .iter()
-                .filter_map(|t| t.status().map(|v| (t.key().to_string(), v)))
-                .collect(),
-        }
+            extra: Default::default(),
+        };
+        drop(s);
+        let [segment, carve, surface, skeleton, queue, end_to_end] =
+            windows.map(|w| w.percentiles());
+        status.latency_ms = StageLatencies {
+            segment,
+            carve,
+            surface,
+            skeleton,
+            queue,
+            end_to_end,
+        };
+        status.extra = self
+            .taps
+            .iter()
+            .filter_map(|t| t.status().map(|v| (t.key().to_string(), v)))
+            .collect();
+        status
     }
 }
 
@@ -409,7 +453,8 @@ impl CaptureService {
             rig.backgrounds,
             rig.volume,
             config.skeleton,
-        )?);
+        )?
+        .with_skeleton_coarsening(config.skeleton_coarsening));
         let (policy, speed) = match config.pacing {
             Pacing::Speed(s) if s.is_finite() && s > 0.0 => (Overload::DropOldest, s),
             _ => (Overload::Block, f64::INFINITY),
@@ -478,6 +523,7 @@ impl CaptureService {
                     start_ns: rig.start_ns,
                     origin: start,
                     period_ns: (1e9 / rig.fps).round() as u64,
+                    backoff: config.reconnect,
                 };
                 std::thread::Builder::new()
                     .name(format!("vocap-capture-{c}"))

@@ -137,6 +137,11 @@ pub struct CameraStatus {
     pub sync_skew_max_ms: f64,
     /// The stream has ended (camera gone); the session goes on without it.
     pub ended: bool,
+    /// The camera stopped delivering and is being reconnected (with
+    /// backoff) now; the session goes on with the rest.
+    pub down: bool,
+    /// Times the camera stopped delivering and was reconnected.
+    pub reconnects: u64,
     /// The last problem reported for this camera, if any.
     pub last_error: Option<String>,
 }
@@ -309,7 +314,7 @@ impl LiveStatus {
             "Frame sets dropped by the full ring.",
         );
         let _ = writeln!(o, "vocap_queue_dropped_total {}", self.queue.dropped);
-        let per_camera: [CameraMetric; 6] = [
+        let per_camera: [CameraMetric; 8] = [
             ("camera_fps", "gauge", "Frames per second delivered.", |c| {
                 c.fps
             }),
@@ -333,6 +338,18 @@ impl LiveStatus {
                 "counter",
                 "Frames of the wrong size or unreadable.",
                 |c| c.bad_frames as f64,
+            ),
+            (
+                "camera_reconnects_total",
+                "counter",
+                "Times the camera stopped delivering and was reconnected.",
+                |c| c.reconnects as f64,
+            ),
+            (
+                "camera_down",
+                "gauge",
+                "1 while the camera is down and being reconnected.",
+                |c| c.down as u8 as f64,
             ),
             (
                 "camera_sync_skew_ms",
@@ -426,6 +443,13 @@ impl LiveStatus {
                 c.backwards,
                 c.sync_skew_ms,
                 match (&c.last_error, c.ended) {
+                    _ if c.down => format!(
+                        "down, reconnecting: {}",
+                        c.last_error.as_deref().unwrap_or("")
+                    ),
+                    (Some(e), _) if c.reconnects > 0 => {
+                        format!("{} reconnect(s); last: {e}", c.reconnects)
+                    }
                     (Some(e), _) => e.clone(),
                     (None, true) => "ended".into(),
                     (None, false) => "ok".into(),

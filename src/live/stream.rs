@@ -23,8 +23,27 @@ pub trait CameraStream: Send {
     fn name(&self) -> &str;
 
     /// The next frame, `Ok(None)` when the stream has ended. An `Err` is
-    /// one bad frame (reported; the capture thread goes on reading).
+    /// one bad frame (reported; the capture thread goes on reading), or,
+    /// when [`CameraStream::is_down`] says so afterwards, the camera
+    /// stopped delivering.
     fn next_frame(&mut self) -> Result<Option<CameraFrame>, SourceError>;
+
+    /// Whether the camera stopped delivering and was closed (no frame
+    /// within its timeout, unplugged): the capture thread then calls
+    /// [`CameraStream::reconnect`] with backoff until it is back, while the
+    /// other cameras go on. Default false: a stream that cannot go down
+    /// (recorded or rendered footage).
+    fn is_down(&self) -> bool {
+        false
+    }
+
+    /// One attempt to reopen a camera that [`is_down`](Self::is_down),
+    /// without waiting (the capture thread does the backoff). `Ok`: frames
+    /// flow again, continuing the sequence after the frames missed;
+    /// `Err`: still away (named camera, device and reason).
+    fn reconnect(&mut self) -> Result<(), SourceError> {
+        Ok(())
+    }
 }
 
 /// How a capture thread paces a stream of recorded footage.
@@ -213,6 +232,18 @@ pub enum Fault {
     WrongSizeFrom(usize),
     /// At this frame the timestamps jump back by 1 s (a clock reset).
     BackwardsAt(usize),
+    /// At frame `at` the camera stops delivering (as a V4L2 camera whose
+    /// read times out or that is unplugged and plugged back): it is down,
+    /// its first `failures` reconnect attempts fail, the next succeeds and
+    /// it resumes with the frame due then (the frames of the outage are
+    /// skipped, a gap in its sequence numbers, as a driver's). The skip
+    /// assumes real-time pacing.
+    StallAt {
+        /// Frames delivered before it stops.
+        at: usize,
+        /// Reconnect attempts that fail before one succeeds.
+        failures: usize,
+    },
 }
 
 /// A stream with a [`Fault`] injected.
@@ -220,6 +251,14 @@ pub struct FaultyStream {
     inner: Box<dyn CameraStream>,
     fault: Fault,
     delivered: usize,
+    /// [`Fault::StallAt`]: when it went down, the last timestamp delivered
+    /// and the reconnect attempts so far; `None` while up.
+    stall: Option<(std::time::Instant, u64, usize)>,
+    /// The stall happened (it stalls once).
+    stalled: bool,
+    last_timestamp_ns: u64,
+    /// The first frame after a stall, read while skipping the outage.
+    pending: Option<CameraFrame>,
 }
 
 impl FaultyStream {
@@ -229,6 +268,10 @@ impl FaultyStream {
             inner,
             fault,
             delivered: 0,
+            stall: None,
+            stalled: false,
+            last_timestamp_ns: 0,
+            pending: None,
         }
     }
 }
@@ -245,10 +288,30 @@ impl CameraStream for FaultyStream {
         {
             return Ok(None);
         }
-        let Some(mut f) = self.inner.next_frame()? else {
+        if let Fault::StallAt { at, .. } = self.fault
+            && k >= at
+            && !self.stalled
+        {
+            self.stalled = true;
+            self.stall = Some((std::time::Instant::now(), self.last_timestamp_ns, 0));
+        }
+        if self.stall.is_some() {
+            return Err(SourceError::Frame {
+                camera: self.name().to_string(),
+                frame: k,
+                message: "no frame within the timeout (injected stall); closed, reconnecting"
+                    .into(),
+            });
+        }
+        let next = match self.pending.take() {
+            Some(f) => Some(f),
+            None => self.inner.next_frame()?,
+        };
+        let Some(mut f) = next else {
             return Ok(None);
         };
         self.delivered += 1;
+        self.last_timestamp_ns = f.timestamp_ns;
         match self.fault {
             Fault::WrongSizeFrom(n) if k >= n => {
                 let (w, h) = f.image.dimensions();
@@ -260,6 +323,42 @@ impl CameraStream for FaultyStream {
             _ => {}
         }
         Ok(Some(f))
+    }
+
+    fn is_down(&self) -> bool {
+        self.stall.is_some() || self.inner.is_down()
+    }
+
+    fn reconnect(&mut self) -> Result<(), SourceError> {
+        let Some((since, last_ns, attempts)) = self.stall else {
+            return self.inner.reconnect();
+        };
+        let Fault::StallAt { failures, .. } = self.fault else {
+            return Ok(());
+        };
+        if attempts < failures {
+            self.stall = Some((since, last_ns, attempts + 1));
+            return Err(SourceError::Frame {
+                camera: self.name().to_string(),
+                frame: self.delivered,
+                message: format!("reconnect attempt {} failed (injected)", attempts + 1),
+            });
+        }
+        self.stall = None;
+        // Skip what the camera would have delivered while away: the next
+        // frame is the first due after the outage (real time).
+        let away_ns = since.elapsed().as_nanos() as u64;
+        let resume_ns = last_ns.saturating_add(away_ns);
+        let mut skipped = 0usize;
+        while let Some(f) = self.inner.next_frame()? {
+            if f.timestamp_ns >= resume_ns {
+                self.pending = Some(f);
+                break;
+            }
+            skipped += 1;
+        }
+        tracing::debug!("{}: {skipped} frames of the outage skipped", self.name());
+        Ok(())
     }
 }
 

@@ -25,6 +25,28 @@ pub(super) struct Capture {
     pub(super) origin: Instant,
     /// The nominal frame period, ns.
     pub(super) period_ns: u64,
+    /// Waits between reconnect attempts of a camera that went down.
+    pub(super) backoff: Backoff,
+}
+
+/// How long a capture thread waits before each attempt to reconnect a
+/// camera that stopped delivering: `first`, doubling up to `max`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Backoff {
+    /// Wait before the first attempt.
+    pub first: Duration,
+    /// Longest wait between two attempts.
+    pub max: Duration,
+}
+
+impl Default for Backoff {
+    /// 0.25 s doubling to 2 s (a USB camera re-enumerates in about 1 s).
+    fn default() -> Self {
+        Self {
+            first: Duration::from_millis(250),
+            max: Duration::from_secs(2),
+        }
+    }
 }
 
 /// Consecutive read errors after which a camera is given up.
@@ -50,6 +72,21 @@ impl Capture {
                 Ok(None) => {
                     ended = true;
                     break;
+                }
+                Err(e) if stream.is_down() => {
+                    // The camera stopped delivering: reconnect it with
+                    // backoff; the other cameras go on meanwhile.
+                    tracing::warn!("{e}");
+                    {
+                        let mut s = self.shared.lock();
+                        s.capture[c].down = true;
+                        s.capture[c].last_error = Some(e.to_string());
+                    }
+                    if !self.reconnect(stream.as_mut()) {
+                        break;
+                    }
+                    errors = 0;
+                    continue;
                 }
                 Err(e) => {
                     errors += 1;
@@ -155,6 +192,51 @@ impl Capture {
         }
         let _ = self.tx.send(Delivery::End(c));
         self.shared.running_captures.fetch_sub(1, Ordering::SeqCst);
+    }
+}
+
+impl Capture {
+    /// Reconnect `stream`, which is down: wait (by the backoff, waking for
+    /// a stop request), try, repeat until it is back (true) or a stop is
+    /// requested (false). Each failed attempt is this camera's
+    /// `last_error`; success counts a reconnect.
+    fn reconnect(&self, stream: &mut dyn CameraStream) -> bool {
+        let c = self.index;
+        let since = Instant::now();
+        let mut wait = self.backoff.first;
+        let mut attempts = 0u32;
+        loop {
+            let until = Instant::now() + wait;
+            while Instant::now() < until {
+                if self.shared.stop.load(Ordering::Relaxed) {
+                    return false;
+                }
+                std::thread::sleep((until - Instant::now()).min(Duration::from_millis(20)));
+            }
+            attempts += 1;
+            match stream.reconnect() {
+                Ok(()) => {
+                    let message = format!(
+                        "camera {}: reconnected after {:.1} s ({attempts} attempt{})",
+                        self.camera.name,
+                        since.elapsed().as_secs_f64(),
+                        if attempts == 1 { "" } else { "s" }
+                    );
+                    tracing::info!("{message}");
+                    let mut s = self.shared.lock();
+                    let k = &mut s.capture[c];
+                    k.down = false;
+                    k.reconnects += 1;
+                    k.last_error = Some(message);
+                    return true;
+                }
+                Err(e) => {
+                    tracing::warn!("{e}");
+                    self.shared.lock().capture[c].last_error = Some(e.to_string());
+                    wait = (wait * 2).min(self.backoff.max).max(self.backoff.first);
+                }
+            }
+        }
     }
 }
 

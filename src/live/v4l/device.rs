@@ -6,9 +6,11 @@
 //!
 //! A camera that stops delivering (no frame within the rig's timeout,
 //! ENODEV when unplugged, any other read error) is closed and reported as
-//! a frame error, and every later read tries to reopen it, waiting longer
-//! each time (0.25 s doubling to 2 s), while the other cameras go on; when
-//! it is back its sequence continues after the frames it missed.
+//! a frame error, and is then [`is_down`](CameraStream::is_down): its
+//! capture thread calls [`reconnect`](CameraStream::reconnect), one
+//! attempt to open it again, with backoff (0.25 s doubling to 2 s, the
+//! service's `Backoff`) while the other cameras go on; when it is back its
+//! sequence continues after the frames it missed.
 
 use super::controls::{self, ControlSetting};
 use super::format::{self, Interval, Mode, PixelFormat, Request};
@@ -77,8 +79,8 @@ pub struct V4lStream {
     settings: V4lSettings,
     open: Option<Open>,
     sequence: SequenceTracker,
-    /// When the camera went away, and how long to wait before the next try.
-    down: Option<(Instant, Duration, u32)>,
+    /// When the camera went away, and the reopen attempts since.
+    down: Option<(Instant, u32)>,
 }
 
 impl V4lStream {
@@ -114,7 +116,7 @@ impl V4lStream {
             // fails with anything but ENODEV: contain it.
             let _ = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| drop(open)));
         }
-        self.down = Some((Instant::now(), Duration::from_millis(250), 0));
+        self.down = Some((Instant::now(), 0));
         let message = format!(
             "{} ({}): {why}; closed, reopening with backoff while the session goes on",
             self.camera_name(),
@@ -124,12 +126,12 @@ impl V4lStream {
         self.error(message)
     }
 
-    /// Try to reopen a camera that went away, after its backoff.
+    /// One attempt to reopen a camera that went away (the capture thread
+    /// waits between attempts).
     fn reopen(&mut self) -> Result<(), SourceError> {
-        let Some((since, wait, attempts)) = self.down else {
+        let Some((since, attempts)) = self.down else {
             return Ok(());
         };
-        std::thread::sleep(wait);
         match open_device(&self.settings) {
             Ok(open) => {
                 let away = since.elapsed().as_secs_f64();
@@ -144,8 +146,7 @@ impl V4lStream {
                 Ok(())
             }
             Err(e) => {
-                let next = (wait * 2).min(Duration::from_secs(2));
-                self.down = Some((since, next, attempts + 1));
+                self.down = Some((since, attempts + 1));
                 Err(self.error(format!(
                     "reopening {} (attempt {}): {e}",
                     self.settings.camera.device.display(),
@@ -161,13 +162,18 @@ impl CameraStream for V4lStream {
         &self.settings.camera.name
     }
 
+    fn is_down(&self) -> bool {
+        self.open.is_none()
+    }
+
+    fn reconnect(&mut self) -> Result<(), SourceError> {
+        self.reopen()
+    }
+
     fn next_frame(&mut self) -> Result<Option<CameraFrame>, SourceError> {
-        if self.open.is_none() {
-            self.reopen()?;
-        }
         let origin = self.settings.clock_origin_ns;
         let Some(open) = self.open.as_mut() else {
-            return Err(self.error("not open".into()));
+            return Err(self.error("closed after a failure; reconnecting".into()));
         };
         let (format, width, height, stride) = (open.format, open.width, open.height, open.stride);
         let read = match open.stream.next() {
