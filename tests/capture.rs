@@ -1,7 +1,7 @@
 //! `vocap capture` through the real CLI: the live service on the synthetic
 //! stage and on replayed sessions, its HTTP API, recording under `kill -9`
-//! and SIGINT, and the reliability checks of issue 7 (a camera ending,
-//! wrong-size frames, timestamps going backwards, a full disk, overload).
+//! and SIGINT, and the reliability checks of issue 7 (a camera ending, a
+//! camera that stops delivering and is reconnected, wrong-size frames, timestamps going backwards, a full disk, overload).
 //! Small sizes (4 cameras, 160x120, 32 voxels) so CI's 2 cores cope.
 
 mod common;
@@ -214,6 +214,65 @@ fn wrong_size_frames_are_reported_skipped_and_the_session_goes_on() {
     );
     assert_eq!(bad["frames"], 5, "only the right-size frames are delivered");
     assert!(s["frames_processed"].as_u64().unwrap() >= 30, "{s}");
+}
+
+#[test]
+fn a_camera_that_stops_delivering_is_reported_reconnected_and_the_session_goes_on() {
+    // cam01 stops at its 30th frame; its first reconnect attempt fails
+    // (after 0.25 s), the second (0.5 s later) brings it back.
+    let mut args: Vec<&str> = SMALL.to_vec();
+    args.extend_from_slice(&["--duration", "5", "--inject", "stall:cam01@30/1"]);
+    let tmp = tempfile::tempdir().unwrap();
+    let json = tmp.path().join("status.json");
+    args.extend_from_slice(&["--status-json", json.to_str().unwrap()]);
+    let r = start(&args);
+    let down = r.wait_for("cam01 reported down", |s| {
+        camera(s, "cam01")["down"] == true || camera(s, "cam01")["reconnects"] == 1
+    });
+    let error = camera(&down, "cam01")["last_error"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    assert!(
+        error.contains("cam01"),
+        "the error names the camera: {error}"
+    );
+    let back = r.wait_for("cam01 reconnected and delivering", |s| {
+        let c = camera(s, "cam01");
+        c["reconnects"] == 1 && c["down"] == false && c["frames"].as_u64().unwrap() > 40
+    });
+    let (code, metrics) = request(r.addr, "GET /metrics HTTP/1.1\r\n\r\n");
+    assert_eq!(code, 200);
+    assert!(
+        metrics.contains("vocap_camera_reconnects_total{camera=\"cam01\"} 1"),
+        "{metrics}"
+    );
+    assert!(metrics.contains("vocap_camera_reconnects_total{camera=\"cam00\"} 0"));
+    assert!(metrics.contains("vocap_camera_down{camera=\"cam01\"} 0"));
+    let processed = back["frames_processed"].as_u64().unwrap();
+    let (success, out, err) = r.wait();
+    assert!(success, "{out}\n{err}");
+    assert!(out.contains("1 reconnect(s)"), "the summary says so: {out}");
+    let s: Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let cam = camera(&s, "cam01");
+    assert_eq!(cam["ended"], false, "reconnected, not given up: {cam}");
+    assert!(
+        cam["last_error"]
+            .as_str()
+            .unwrap()
+            .contains("reconnected after"),
+        "{cam}"
+    );
+    // About 0.75 s away at 30 fps: its frames of the outage are missing from
+    // their sets and a gap in its sequence, and the others lost nothing.
+    let missed = cam["sequence_gaps"].as_u64().unwrap();
+    assert!((10..=60).contains(&missed), "{cam}");
+    assert!(cam["missing"].as_u64().unwrap() >= 10, "{cam}");
+    let other = camera(&s, "cam00");
+    assert_eq!(other["sequence_gaps"], 0, "{other}");
+    assert_eq!(other["reconnects"], 0, "{other}");
+    let total = s["frames_processed"].as_u64().unwrap();
+    assert!(total > processed, "processing went on after the reconnect");
 }
 
 #[test]

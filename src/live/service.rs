@@ -447,14 +447,16 @@ impl CaptureService {
         if !(rig.fps.is_finite() && rig.fps > 0.0) {
             return Err(ServiceError::Fps(rig.fps));
         }
-        let worker = Arc::new(FrameWorker::new(
-            &config.stages,
-            rig.cameras.clone(),
-            rig.backgrounds,
-            rig.volume,
-            config.skeleton,
-        )?
-        .with_skeleton_coarsening(config.skeleton_coarsening));
+        let worker = Arc::new(
+            FrameWorker::new(
+                &config.stages,
+                rig.cameras.clone(),
+                rig.backgrounds,
+                rig.volume,
+                config.skeleton,
+            )?
+            .with_skeleton_coarsening(config.skeleton_coarsening),
+        );
         let (policy, speed) = match config.pacing {
             Pacing::Speed(s) if s.is_finite() && s > 0.0 => (Overload::DropOldest, s),
             _ => (Overload::Block, f64::INFINITY),

@@ -373,7 +373,10 @@ mod tests {
         assert_eq!(c.origin, occ.origin, "same minimum corner");
         assert!(c.get(0, 0, 0) && c.get(2, 2, 2), "the cube's blocks stay");
         assert!(!c.get(3, 3, 3), "empty blocks stay empty");
-        assert!(c.get(4, 0, 0), "the partial block is judged on its own voxels");
+        assert!(
+            c.get(4, 0, 0),
+            "the partial block is judged on its own voxels"
+        );
         // A block with 3 of 8 fine voxels is no majority.
         let sparse = block([2, 2, 2], |i, j, k| i + j + k == 1);
         assert!(!coarsen(&sparse, 2).get(0, 0, 0), "3 of 8: empty");
@@ -415,7 +418,10 @@ mod tests {
         let set = source.next_frame_set().unwrap().unwrap();
         let a = full.process(&set).unwrap();
         let (b, products) = coarse.process_keeping(&set).unwrap();
-        assert_eq!(a.skeleton_triangles, a.triangles, "full: the carve's surface");
+        assert_eq!(
+            a.skeleton_triangles, a.triangles,
+            "full: the carve's surface"
+        );
         assert_eq!(b.triangles, a.triangles, "the page's mesh is not coarsened");
         assert_eq!(products.mesh.triangles.len(), a.triangles);
         assert!(
