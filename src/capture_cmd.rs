@@ -774,7 +774,10 @@ pub fn capture(args: CaptureArgs, quiet: bool) -> Result<()> {
         } else {
             Some(vocap::skeleton::Skeletonizer::new(skeleton_config)?)
         },
-        skeleton_coarsening: args.skeleton_coarsen.unwrap_or(1),
+        skeleton_coarsening: args
+            .skeleton_coarsen
+            .or(rig_config.as_ref().map(|r| r.rig.skeleton_coarsen))
+            .unwrap_or(1),
         pacing: prepared.pacing,
         ring_capacity: args.ring,
         workers: args.workers,

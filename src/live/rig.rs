@@ -116,6 +116,14 @@ pub struct RigInfo {
     /// reopened (default 2000).
     #[serde(default = "default_frame_timeout_ms")]
     pub frame_timeout_ms: u64,
+    /// Live only: the per-frame skeleton runs on the carve reduced by this
+    /// integer factor (majority of each N^3 block) and surfaced again,
+    /// about N^2 times fewer triangles, so it keeps up with the cameras;
+    /// the page's mesh, the recording and `vocap process` keep the full
+    /// `[carve]` resolution. 1 to 8; default 1 (the carve's own surface);
+    /// `--skeleton-coarsen` overrides it.
+    #[serde(default = "default_skeleton_coarsen")]
+    pub skeleton_coarsen: usize,
 }
 
 fn default_units() -> String {
@@ -134,6 +142,9 @@ fn default_buffers() -> u32 {
 }
 fn default_frame_timeout_ms() -> u64 {
     2000
+}
+fn default_skeleton_coarsen() -> usize {
+    1
 }
 
 /// One `[[cameras]]` entry as written, or `[camera_defaults]`: the
@@ -317,6 +328,15 @@ impl RigConfig {
             return Err(key_err(
                 "rig.frame_timeout_ms".into(),
                 format!("must be at least 100 ms, found {}", r.frame_timeout_ms),
+            ));
+        }
+        if !(1..=8).contains(&r.skeleton_coarsen) {
+            return Err(key_err(
+                "rig.skeleton_coarsen".into(),
+                format!(
+                    "must be a factor from 1 to 8 (1: no coarsening), found {}",
+                    r.skeleton_coarsen
+                ),
             ));
         }
         if r.background_frames == 0 {
@@ -724,6 +744,7 @@ exposure = 100
         assert_eq!((rig.cameras[0].width, rig.cameras[0].fps), (8, 30.0));
         assert_eq!(rig.calibration.cameras[1].name, "cam01");
         assert_eq!(rig.rig.buffers, 6);
+        assert_eq!(rig.rig.skeleton_coarsen, 1, "no coarsening unless asked");
         assert_eq!(rig.record.jpeg_quality, 90);
     }
 
@@ -761,6 +782,8 @@ exposure = 100
         assert!(e.to_string().contains("not in the calibration"), "{e}");
         let e = load(&BASE.replace("calibration = \"cal.toml\"", "")).unwrap_err();
         assert_eq!(key_of(e), "rig.calibration");
+        let e = load(&BASE.replace("fps = 30.0", "fps = 30.0\nskeleton_coarsen = 0")).unwrap_err();
+        assert_eq!(key_of(e), "rig.skeleton_coarsen");
     }
 
     #[test]
