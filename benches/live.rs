@@ -6,9 +6,13 @@
 //! milliseconds; the worker's time is what limits the live throughput
 //! (target 30 frame sets/s, p95 end-to-end <= 200 ms).
 //!
+//! The skeleton stage is measured after it, on the carve's own surface and
+//! on the carve coarsened 2x (the live setting, `--skeleton-coarsen 2`).
+//!
 //! Run: `cargo bench --bench live`. The end-to-end figure of the running
 //! service: `vocap capture --synthetic quadruped --cameras 20 --size 640x480
-//! --fps 30 --duration 10` (release build), which prints the summary.
+//! --fps 30 --duration 10 [--skeleton-coarsen 2]` (release build), which
+//! prints the summary.
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use image::RgbImage;
@@ -22,6 +26,7 @@ use vocap::pipeline::ring::{Overload, ring};
 use vocap::pipeline::sync::{FrameSync, SyncConfig};
 use vocap::pipeline::worker::FrameWorker;
 use vocap::segment::Background;
+use vocap::skeleton::Skeletonizer;
 use vocap::source::synthetic::creature::{Creature, CreatureKind};
 use vocap::source::synthetic::render::Renderer;
 use vocap::source::synthetic::stage::{StageConfig, stage_cameras};
@@ -79,25 +84,39 @@ fn bench_worker(c: &mut Criterion) {
             .map(|s| s.next_frame().unwrap())
             .collect(),
     };
-    let backgrounds = (0..cameras.len())
+    let backgrounds: Vec<Background> = (0..cameras.len())
         .map(|i| {
             Background::from_plate(cameras[i].name.clone(), renderer.clean_plate(i, stage.seed))
         })
         .collect();
-    let worker = FrameWorker::new(
-        &ProcessOptions::default(),
-        cameras,
-        backgrounds,
-        stage.volume,
-        None,
-    )
-    .expect("stages");
+    let make = |skeleton: Option<Skeletonizer>| {
+        FrameWorker::new(
+            &ProcessOptions::default(),
+            cameras.clone(),
+            backgrounds.clone(),
+            stage.volume,
+            skeleton,
+        )
+        .expect("stages")
+    };
+    let skeletonizer = || Some(Skeletonizer::new(Default::default()).expect("defaults"));
+    let worker = make(None);
+    let full = make(skeletonizer());
+    let coarse = make(skeletonizer()).with_skeleton_coarsening(2);
     let mut g = c.benchmark_group("live");
     g.sample_size(10);
     g.throughput(Throughput::Elements(1));
     g.bench_function(
         "worker: one 20x640x480 frame set, segment+carve+surface",
         |b| b.iter(|| black_box(worker.process(&set).expect("processes"))),
+    );
+    g.bench_function(
+        "worker: one 20x640x480 frame set, through the skeleton at 128",
+        |b| b.iter(|| black_box(full.process(&set).expect("processes"))),
+    );
+    g.bench_function(
+        "worker: one 20x640x480 frame set, skeleton coarsened 2x (64)",
+        |b| b.iter(|| black_box(coarse.process(&set).expect("processes"))),
     );
     g.finish();
 }
