@@ -105,8 +105,14 @@ fn an_unknown_key_is_an_error_naming_it() {
 #[test]
 fn the_stage_s_live_skeleton_runs_coarsened_and_a_bad_factor_names_its_key() {
     let rig = vocap::live::RigConfig::load(repo("config/stage20.toml")).unwrap();
-    assert_eq!(rig.rig.skeleton_coarsen, 2, "the live skeleton at 64 voxels");
-    assert_eq!(rig.carve.resolution, 128, "the carve (and recordings) at full");
+    assert_eq!(
+        rig.rig.skeleton_coarsen, 2,
+        "the live skeleton at 64 voxels"
+    );
+    assert_eq!(
+        rig.carve.resolution, 128,
+        "the carve (and recordings) at full"
+    );
     let tmp = tempfile::tempdir().unwrap();
     let rig = laptop_with(tmp.path(), |t| {
         t.replace("[rig]\n", "[rig]\nskeleton_coarsen = 9\n")
