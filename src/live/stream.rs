@@ -434,4 +434,31 @@ mod tests {
         assert!(ts[40] < ts[39], "went backwards at frame 40");
         assert!(ts[..40].windows(2).all(|w| w[1] > w[0]), "and not before");
     }
+
+    #[test]
+    fn a_stalled_stream_is_down_until_a_reconnect_succeeds_then_resumes_after_a_gap() {
+        let inner = streams(None).remove(0);
+        let mut s = FaultyStream::new(Box::new(inner), Fault::StallAt { at: 3, failures: 1 });
+        for _ in 0..3 {
+            assert!(s.next_frame().unwrap().is_some());
+            assert!(!s.is_down());
+        }
+        let err = s.next_frame().unwrap_err().to_string();
+        assert!(err.contains("cam00"), "names the camera: {err}");
+        assert!(s.is_down(), "stopped delivering");
+        assert!(s.next_frame().is_err(), "and stays silent");
+        assert!(s.reconnect().is_err(), "the first attempt fails");
+        assert!(s.is_down());
+        std::thread::sleep(std::time::Duration::from_millis(120));
+        s.reconnect().unwrap();
+        assert!(!s.is_down(), "back");
+        let f = s.next_frame().unwrap().unwrap();
+        let gap = f.sequence.unwrap() - 2 - 1;
+        assert!(
+            gap >= 3,
+            "the ~4 frames of the 120 ms outage are skipped: {gap}"
+        );
+        let g = s.next_frame().unwrap().unwrap();
+        assert_eq!(g.sequence, Some(f.sequence.unwrap() + 1), "then in order");
+    }
 }
