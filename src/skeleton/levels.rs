@@ -142,14 +142,20 @@ pub(crate) fn tip_skeleton(
     }
 
     // Contour points: one per (edge, crossed iso-value).
-    let ends = |e: usize| {
-        let [a, b] = graph.edges[e];
-        if d[a as usize] <= d[b as usize] {
-            (a, b)
-        } else {
-            (b, a)
-        }
-    };
+    // Each edge's ends, nearer the tip first (looked up by every pass
+    // below).
+    let ends_of: Vec<(u32, u32)> = graph
+        .edges
+        .iter()
+        .map(|&[a, b]| {
+            if d[a as usize] <= d[b as usize] {
+                (a, b)
+            } else {
+                (b, a)
+            }
+        })
+        .collect();
+    let ends = |e: usize| ends_of[e];
     let mut pbase = vec![0u32; graph.edges.len() + 1];
     for e in 0..graph.edges.len() {
         let (lo, hi) = ends(e);
