@@ -21,7 +21,7 @@ fn detect(c: &mut Criterion) {
     let cameras = stage_cameras(&stage).expect("default stage");
     let board = CheckerboardConfig::default();
     let spec = board.spec;
-    let poses = board_motion(&board, &stage.volume, 300, 0);
+    let poses = board_motion(&board, &cameras, &stage.volume, 300, 0);
     let renderer = BoardRenderer::new(cameras.clone(), board.clone(), 0);
     let (frame, camera) = (0..poses.len())
         .flat_map(|f| (0..cameras.len()).map(move |c| (f, c)))

@@ -81,7 +81,7 @@ fn main() -> anyhow::Result<()> {
         board.spec.cols, board.spec.rows, board.spec.square
     );
     let truth = stage_cameras(&stage)?;
-    let poses = board_motion(&board, &stage.volume, frames, stage.seed);
+    let poses = board_motion(&board, &truth, &stage.volume, frames, stage.seed);
     let renderer = BoardRenderer::new(truth.clone(), board.clone(), stage.seed);
     let finder = OpencvCornerFinder::default();
     let (mut render_s, mut detect_s) = (0.0, 0.0);

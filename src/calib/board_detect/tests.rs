@@ -24,7 +24,7 @@ fn rendered_view() -> (GrayImage, Vec<Point2>) {
     };
     let board = CheckerboardConfig::default();
     let cameras: Vec<Camera> = stage_cameras(&stage).unwrap();
-    let poses: Vec<RigidTransform> = board_motion(&board, &stage.volume, 40, 0);
+    let poses: Vec<RigidTransform> = board_motion(&board, &cameras, &stage.volume, 40, 0);
     let renderer = BoardRenderer::new(cameras.clone(), board.clone(), 0);
     for (f, pose) in poses.iter().enumerate() {
         for (c, cam) in cameras.iter().enumerate() {

@@ -27,7 +27,7 @@ fn detected_views(frames: usize) -> (Camera, Vec<Detected>, usize) {
     };
     let board = CheckerboardConfig::default();
     let cameras = stage_cameras(&stage).unwrap();
-    let poses = board_motion(&board, &stage.volume, frames, 4);
+    let poses = board_motion(&board, &cameras, &stage.volume, frames, 4);
     let renderer = BoardRenderer::new(cameras.clone(), board.clone(), 4);
     let finder = OpencvCornerFinder::default();
     let mut out = Vec::new();

@@ -38,11 +38,13 @@
 //!   position (`visible` is always true: whether a camera sees it is the
 //!   camera's business), and no bones.
 
+pub mod motion;
 pub mod render;
 
+pub use motion::{BoardShot, board_motion, board_shot};
+
 use super::recording::SynthError;
-use super::render::noise::{Stream, stream_key};
-use super::stage::StageConfig;
+use super::stage::{StageConfig, stage_cameras};
 use super::truth::{TRUTH_FORMAT, Truth, TruthFrame, TruthTip};
 use super::wand::{FootagePlan, PriorError, write_calibration_footage};
 use crate::calib::board::BoardSpec;
@@ -146,71 +148,6 @@ impl CheckerboardConfig {
             0.0,
         )
     }
-}
-
-/// How far the board's centre swings from the volume's centre, as a
-/// fraction of the volume's half side per axis: far enough that the
-/// board's images reach the image borders (the intrinsics need corners
-/// everywhere, distortion is largest there), at the price of the board
-/// leaving some views partly.
-const SWING: f64 = 0.8;
-
-/// The board moved through `volume` over `frames` frames, as
-/// board-to-world transforms (`x_world = R x_board + t`), deterministic
-/// from `seed`. The grid's centre follows a smooth Lissajous path over
-/// most of the volume ([`SWING`]; 3 to 5.5 cycles per axis); the printed face's
-/// normal turns twice around the vertical over the sequence, so every ring
-/// camera sees the pattern from the front in two passes, from nearly
-/// head-on to about 70 degrees off, while the normal's elevation swings
-/// between about -5 and +45 degrees (cameras stand low to high) and the
-/// board rolls about its normal by up to 35 degrees. Views of one camera
-/// thus differ in tilt about both image axes, which the intrinsics need.
-pub fn board_motion(
-    config: &CheckerboardConfig,
-    volume: &Aabb,
-    frames: usize,
-    seed: u64,
-) -> Vec<RigidTransform> {
-    let mut rng = Stream::new(stream_key(seed, &[0xB0A2D]));
-    let tau = std::f64::consts::TAU;
-    let freq: Vec<f64> = [3.0, 4.0, 5.0]
-        .iter()
-        .map(|f| f * (1.0 + 0.1 * rng.unit()))
-        .collect();
-    let phase: Vec<f64> = (0..3).map(|_| rng.range(0.0, tau)).collect();
-    let azimuth0 = rng.range(0.0, tau);
-    let elevation_phase = rng.range(0.0, tau);
-    let roll_phase = rng.range(0.0, tau);
-    let centre = volume.centre();
-    let grid_centre = config.centre();
-    (0..frames)
-        .map(|i| {
-            let u = i as f64 / frames.max(1) as f64;
-            let mut c = centre;
-            for k in 0..3 {
-                let half = 0.5 * volume.size()[k];
-                c[k] += SWING * half * (tau * freq[k] * u + phase[k]).sin();
-            }
-            let azimuth = azimuth0 + tau * 2.0 * u;
-            let elevation = (20.0 + 25.0 * (tau * 3.5 * u + elevation_phase).sin()).to_radians();
-            let roll = (35.0 * (tau * 4.5 * u + roll_phase).sin()).to_radians();
-            // The printed face looks along `normal`; board z points away.
-            let normal = Vector3::new(
-                elevation.cos() * azimuth.cos(),
-                elevation.cos() * azimuth.sin(),
-                elevation.sin(),
-            );
-            let z = -normal;
-            let x0 = Vector3::z().cross(&z).normalize();
-            let y0 = z.cross(&x0);
-            let (s, co) = roll.sin_cos();
-            let x = x0 * co + y0 * s;
-            let y = z.cross(&x);
-            let rotation = Rotation3::from_basis_unchecked(&[x, y, z]);
-            let translation = c.coords - rotation * grid_centre.coords;
-            RigidTransform::new(rotation, translation)
-        })
-        .collect()
 }
 
 /// The frame of the floor board in footage that has one
@@ -408,8 +345,10 @@ pub fn synthesize_checkerboard_session(
     on_frame: &dyn Fn(usize),
 ) -> Result<CheckerboardSynthReport, SynthError> {
     options.board.validate(&options.stage.volume)?;
+    let cameras = stage_cameras(&options.stage)?;
     let mut poses = board_motion(
         &options.board,
+        &cameras,
         &options.stage.volume,
         options.frames,
         options.stage.seed,

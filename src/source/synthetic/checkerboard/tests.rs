@@ -81,14 +81,16 @@ fn the_board_stays_rigid_and_every_camera_sees_its_face_in_many_tilts() {
     let config = stage();
     let board = CheckerboardConfig::default();
     let cameras = stage_cameras(&config).unwrap();
-    let poses = board_motion(&board, &config.volume, 120, 0);
-    for pose in &poses {
+    let poses = board_motion(&board, &cameras, &config.volume, 120, 0);
+    for (i, pose) in poses.iter().enumerate() {
         let r = pose.rotation.matrix();
         assert!((r.determinant() - 1.0).abs() < 1e-9);
         assert!((r.transpose() * r - nalgebra::Matrix3::identity()).norm() < 1e-9);
-        // The grid centre stays inside the volume.
-        let c = pose.apply(&board.centre());
-        assert!(config.volume.contains(&c), "{c:?}");
+        // The shared views' grid centre stays inside the volume.
+        if board_shot(i, cameras.len()) == BoardShot::Shared {
+            let c = pose.apply(&board.centre());
+            assert!(config.volume.contains(&c), "{c:?}");
+        }
     }
     for cam in &cameras {
         let full: Vec<f64> = poses
@@ -115,11 +117,72 @@ fn the_board_stays_rigid_and_every_camera_sees_its_face_in_many_tilts() {
 }
 
 #[test]
+fn every_camera_gets_tilted_close_ups_that_cover_its_image_at_a_range_of_distances() {
+    let config = stage();
+    let board = CheckerboardConfig::default();
+    let cameras = stage_cameras(&config).unwrap();
+    let frames = 120;
+    let poses = board_motion(&board, &cameras, &config.volume, frames, 0);
+    let grid = 10;
+    for (c, cam) in cameras.iter().enumerate() {
+        let mut cells = vec![false; grid * grid];
+        let mut spans = Vec::new();
+        let mut close_ups = 0;
+        for (i, pose) in poses.iter().enumerate() {
+            if board_shot(i, cameras.len())
+                != (BoardShot::CloseUp {
+                    camera: c,
+                    pass: close_ups,
+                })
+            {
+                continue;
+            }
+            close_ups += 1;
+            let corners = true_corners(cam, &board, pose, 0.0)
+                .unwrap_or_else(|| panic!("{}: close-up {i} does not show the board", cam.name));
+            let normal = pose.apply_vector(&-Vector3::z());
+            let to_cam = (cam.centre() - pose.apply(&board.centre())).normalize();
+            let tilt = normal.dot(&to_cam).acos().to_degrees();
+            assert!(
+                (19.0..=51.0).contains(&tilt),
+                "{}: close-up {i} tilted {tilt:.1} degrees",
+                cam.name
+            );
+            let (xs, xe) = corners
+                .iter()
+                .fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.x), b.max(p.x)));
+            spans.push((xe - xs) / cam.width as f64);
+            for p in &corners {
+                let gx = (p.x / cam.width as f64 * grid as f64) as usize;
+                let gy = (p.y / cam.height as f64 * grid as f64) as usize;
+                cells[gy.min(grid - 1) * grid + gx.min(grid - 1)] = true;
+            }
+        }
+        // Two thirds of the frames are close-ups, shared out in turn.
+        assert!(
+            close_ups >= 2 * frames / 3 / cameras.len(),
+            "{}: {close_ups}",
+            cam.name
+        );
+        let coverage = cells.iter().filter(|&&x| x).count() as f64 / (grid * grid) as f64;
+        assert!(
+            coverage > 0.6,
+            "{}: close-ups cover {coverage:.2}",
+            cam.name
+        );
+        let (lo, hi) = spans
+            .iter()
+            .fold((f64::MAX, f64::MIN), |(a, b), &t| (a.min(t), b.max(t)));
+        assert!(lo < 0.3 && hi > 0.4, "{}: spans {lo:.2}..{hi:.2}", cam.name);
+    }
+}
+
+#[test]
 fn rendered_squares_are_dark_and_light_where_the_truth_puts_them() {
     let config = stage();
     let board = CheckerboardConfig::default();
     let cameras = stage_cameras(&config).unwrap();
-    let poses = board_motion(&board, &config.volume, 60, 1);
+    let poses = board_motion(&board, &cameras, &config.volume, 60, 1);
     let renderer = BoardRenderer::new(cameras.clone(), board.clone(), 1);
     let mut checked = 0;
     for (f, pose) in poses.iter().enumerate().step_by(7) {
@@ -153,7 +216,7 @@ fn edges_are_antialiased_and_the_image_is_noisy() {
     let config = stage();
     let board = CheckerboardConfig::default();
     let cameras = stage_cameras(&config).unwrap();
-    let poses = board_motion(&board, &config.volume, 60, 2);
+    let poses = board_motion(&board, &cameras, &config.volume, 60, 2);
     let renderer = BoardRenderer::new(cameras.clone(), board.clone(), 2);
     let (f, c) = (0..60)
         .flat_map(|f| (0..cameras.len()).map(move |c| (f, c)))
