@@ -53,7 +53,14 @@ fn focal_errors<'a>(solved: impl Iterator<Item = &'a Camera>, truth: &[Camera]) 
 }
 
 fn main() -> anyhow::Result<()> {
-    let args: Vec<String> = std::env::args().skip(1).collect();
+    let all: Vec<String> = std::env::args().skip(1).collect();
+    let flag = |name: &str| all.iter().any(|a| a == name);
+    let config = IntrinsicsConfig {
+        fix_k3: flag("--fix-k3"),
+        square_pixels: flag("--square-pixels"),
+        ..IntrinsicsConfig::default()
+    };
+    let args: Vec<String> = all.into_iter().filter(|a| !a.starts_with("--")).collect();
     let frames: usize = args.first().map(|s| s.parse()).transpose()?.unwrap_or(300);
     let cameras: usize = args.get(1).map(|s| s.parse()).transpose()?.unwrap_or(20);
     let (width, height) = args
@@ -77,8 +84,16 @@ fn main() -> anyhow::Result<()> {
     let spec = board.spec;
     println!(
         "checkerboard calibration: {frames} frames, {cameras} cameras at {width}x{height}, \
-         board {}x{} inner corners of {} m",
-        board.spec.cols, board.spec.rows, board.spec.square
+         board {}x{} inner corners of {} m; OpenCV with k3 {}, {}",
+        board.spec.cols,
+        board.spec.rows,
+        board.spec.square,
+        if config.fix_k3 { "fixed at 0" } else { "free" },
+        if config.square_pixels {
+            "fx = fy"
+        } else {
+            "fx, fy free"
+        }
     );
     let truth = stage_cameras(&stage)?;
     let poses = board_motion(&board, &truth, &stage.volume, frames, stage.seed);
@@ -147,15 +162,7 @@ fn main() -> anyhow::Result<()> {
     let intrinsics: Vec<IntrinsicsSolution> = truth
         .par_iter()
         .zip(&views)
-        .map(|(cam, v)| {
-            calibrate_intrinsics(
-                &cam.name,
-                (width, height),
-                &object,
-                v,
-                &IntrinsicsConfig::default(),
-            )
-        })
+        .map(|(cam, v)| calibrate_intrinsics(&cam.name, (width, height), &object, v, &config))
         .collect::<Result<_, _>>()?;
     let (f_max, f_mean) = focal_errors(intrinsics.iter().map(|s| &s.camera), &truth);
     let rejected: usize = intrinsics.iter().map(|s| s.report.views_rejected).sum();
@@ -217,15 +224,7 @@ fn main() -> anyhow::Result<()> {
         let control: Vec<IntrinsicsSolution> = truth
             .par_iter()
             .zip(&noisy)
-            .map(|(cam, v)| {
-                calibrate_intrinsics(
-                    &cam.name,
-                    (width, height),
-                    &object,
-                    v,
-                    &IntrinsicsConfig::default(),
-                )
-            })
+            .map(|(cam, v)| calibrate_intrinsics(&cam.name, (width, height), &object, v, &config))
             .collect::<Result<_, _>>()?;
         let (c_max, c_mean) = focal_errors(control.iter().map(|s| &s.camera), &truth);
         println!(
@@ -247,10 +246,21 @@ fn extrinsics(
     intrinsics: &[IntrinsicsSolution],
     size: (u32, u32),
 ) -> anyhow::Result<()> {
+    // The same detections as OpenCV's solve: the views it kept.
+    let kept: Vec<Vec<BoardView>> = views
+        .iter()
+        .zip(intrinsics)
+        .map(|(v, s)| {
+            v.iter()
+                .filter(|view| s.kept.contains(&view.frame))
+                .cloned()
+                .collect()
+        })
+        .collect();
     let obs = BoardObservations {
         cameras: truth.iter().map(|c| c.name.clone()).collect(),
         image_sizes: vec![size; truth.len()],
-        views: views.to_vec(),
+        views: kept,
     };
     let opencv: Vec<Camera> = intrinsics.iter().map(|s| s.camera.clone()).collect();
     for refine in [false, true] {
@@ -318,6 +328,50 @@ fn extrinsics(
             100.0 * agree,
             solution.excluded.len()
         );
+        if refine {
+            per_camera(&solution.cameras, intrinsics, truth);
+        }
     }
     Ok(())
+}
+
+/// Relative focal difference `a / b - 1` of fx and fy, the larger in size.
+fn focal_gap(a: &Camera, b: &Camera) -> f64 {
+    let (x, y) = (a.fx() / b.fx() - 1.0, a.fy() / b.fy() - 1.0);
+    if x.abs() >= y.abs() { x } else { y }
+}
+
+/// Per camera: OpenCV's focal against the truth, vocap's refined focal
+/// against the truth and against OpenCV's (the larger of fx, fy in size).
+fn per_camera(refined: &[Camera], intrinsics: &[IntrinsicsSolution], truth: &[Camera]) {
+    println!("    camera  views  coverage  OpenCV-truth  refined-truth  refined-OpenCV");
+    let mut agree: Vec<f64> = Vec::new();
+    for r in refined {
+        let t = truth
+            .iter()
+            .find(|t| t.name == r.name)
+            .expect("true camera");
+        let o = intrinsics
+            .iter()
+            .find(|o| o.camera.name == r.name)
+            .expect("opencv camera");
+        let gap = focal_gap(r, &o.camera);
+        agree.push(gap.abs());
+        println!(
+            "    {:<6} {:>6} {:>8.0}% {:>12.3}% {:>13.3}% {:>14.3}%",
+            r.name,
+            o.report.views_used,
+            100.0 * o.report.coverage,
+            100.0 * focal_gap(&o.camera, t),
+            100.0 * focal_gap(r, t),
+            100.0 * gap
+        );
+    }
+    let within = agree.iter().filter(|&&a| a <= 1e-3).count();
+    println!(
+        "    refined vs OpenCV focal: {within} of {} cameras within 0.1%, max {:.3}%, mean {:.3}%",
+        agree.len(),
+        100.0 * agree.iter().copied().fold(0.0, f64::max),
+        100.0 * agree.iter().sum::<f64>() / agree.len().max(1) as f64
+    );
 }

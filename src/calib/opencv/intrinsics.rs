@@ -38,6 +38,16 @@ pub struct IntrinsicsConfig {
     pub max_rounds: usize,
     /// Cells per side of the coverage grid (default 10).
     pub coverage_grid: usize,
+    /// Hold k3 at zero (`CALIB_FIX_K3`), as OpenCV's documentation advises
+    /// for lenses that are not wide-angle: with mild distortion k3 trades
+    /// against k1, k2 and the focal length. Default false: all five
+    /// coefficients free.
+    pub fix_k3: bool,
+    /// Square pixels: solve one focal length, fx = fy
+    /// (`CALIB_FIX_ASPECT_RATIO` with a ratio of 1), physically right for
+    /// every sensor whose pixels are square (nearly all modern ones).
+    /// Default false: fx and fy free.
+    pub square_pixels: bool,
 }
 
 impl Default for IntrinsicsConfig {
@@ -47,6 +57,8 @@ impl Default for IntrinsicsConfig {
             min_views: 5,
             max_rounds: 4,
             coverage_grid: 10,
+            fix_k3: false,
+            square_pixels: false,
         }
     }
 }
@@ -155,6 +167,7 @@ fn calibrate_once(
     size: (u32, u32),
     object: &[Point3],
     views: &[&BoardView],
+    config: &IntrinsicsConfig,
 ) -> Result<Solve, OpencvError> {
     let err = cv_error(camera, "calibrateCamera");
     let obj: Vector<Point3f> = object
@@ -172,7 +185,20 @@ fn calibrate_once(
                 .collect(),
         );
     }
-    let mut matrix = Mat::default();
+    let mut flags = 0;
+    if config.fix_k3 {
+        flags |= calib3d::CALIB_FIX_K3;
+    }
+    // With a fixed aspect ratio OpenCV reads the ratio fx / fy from the
+    // input matrix (the identity: 1) and ignores the values.
+    let mut matrix = if config.square_pixels {
+        flags |= calib3d::CALIB_FIX_ASPECT_RATIO;
+        Mat::eye(3, 3, opencv::core::CV_64F)
+            .and_then(|m| m.to_mat())
+            .map_err(&err)?
+    } else {
+        Mat::default()
+    };
     let mut dist = Mat::default();
     let mut rvecs = Vector::<Mat>::new();
     let mut tvecs = Vector::<Mat>::new();
@@ -190,7 +216,7 @@ fn calibrate_once(
         &mut dist,
         &mut rvecs,
         &mut tvecs,
-        0,
+        flags,
         criteria,
     )
     .map_err(&err)?;
@@ -322,7 +348,7 @@ pub fn calibrate_intrinsics(
     };
     let mut solves = 0;
     let solve = loop {
-        let solve = calibrate_once(name, size, object, &kept)?;
+        let solve = calibrate_once(name, size, object, &kept, config)?;
         solves += 1;
         let camera = camera_of(name, size, &solve);
         let rms_per_view: Vec<f64> = kept
