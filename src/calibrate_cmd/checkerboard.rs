@@ -70,6 +70,16 @@ pub struct CheckerboardArgs {
     /// Drop flagged cameras and solve again without them.
     #[arg(long)]
     exclude: bool,
+    /// Hold the radial coefficient k3 at zero in the intrinsics (OpenCV's
+    /// CALIB_FIX_K3), as OpenCV advises for lenses that are not
+    /// wide-angle: k3 otherwise trades against k1, k2 and the focal length.
+    #[arg(long)]
+    fix_k3: bool,
+    /// Square pixels: one focal length per camera (fx = fy) in the
+    /// intrinsics and, with --refine-intrinsics, in the refinement. Right
+    /// for nearly every modern sensor; check the camera's data sheet.
+    #[arg(long)]
+    square_pixels: bool,
     /// Board views over this multiple of the camera's median view error
     /// are rejected from its intrinsics.
     #[arg(long, default_value_t = 3.0, value_name = "FACTOR")]

@@ -240,6 +240,9 @@ pub(crate) trait Structure<const P: usize>: Sync {
 pub(crate) struct LmSettings {
     /// Per camera, which of its [`CAM_PARAMS`] parameters are free.
     pub free: Vec<[bool; CAM_PARAMS]>,
+    /// Square pixels: where fx and fy are both free, they move together
+    /// as one focal length (the cameras must start with fx = fy).
+    pub square_pixels: bool,
     /// Huber threshold on a point's pixel error, pixels.
     pub huber_px: f64,
     /// Iteration limit.
@@ -290,10 +293,14 @@ fn damped_inverse<const P: usize>(
 }
 
 /// Solve the damped normal equations for the camera and frame updates.
+/// With `square_pixels`, a camera whose fx and fy are both free gets one
+/// focal update: the reduced system is restricted to `d_fy = d_fx`
+/// (`S' = T^T S T`), solved, and `d_fy` set to `d_fx`.
 fn solve_step<const P: usize>(
     blocks: &[FrameBlocks<P>],
     n_cams: usize,
     free: &[[bool; CAM_PARAMS]],
+    square_pixels: bool,
     lambda: f64,
 ) -> Option<(DVector<f64>, Vec<SVector<f64, P>>)> {
     let dim = n_cams * CAM_PARAMS;
@@ -338,7 +345,28 @@ fn solve_step<const P: usize>(
         }
     }
     s.fill_lower_triangle_with_upper_triangle();
+    let (fx, fy) = (FIRST_INTRINSIC, FIRST_INTRINSIC + 1);
+    let tied: Vec<bool> = free
+        .iter()
+        .take(n_cams)
+        .map(|f| square_pixels && f[fx] && f[fy])
+        .collect();
+    for (c, _) in tied.iter().enumerate().filter(|(_, t)| **t) {
+        let (i, j) = (c * CAM_PARAMS + fx, c * CAM_PARAMS + fy);
+        let row = s.row(j).clone_owned();
+        let mut ri = s.row_mut(i);
+        ri += row;
+        let col = s.column(j).clone_owned();
+        let mut ci = s.column_mut(i);
+        ci += col;
+        b[i] += b[j];
+        udiag[i] += udiag[j];
+    }
     for (c, flags) in free.iter().enumerate().take(n_cams) {
+        let mut flags = *flags;
+        if tied[c] {
+            flags[fy] = false;
+        }
         for (k, &is_free) in flags.iter().enumerate() {
             let i = c * CAM_PARAMS + k;
             if is_free && udiag[i] > 0.0 {
@@ -351,7 +379,10 @@ fn solve_step<const P: usize>(
             }
         }
     }
-    let dc = s.cholesky()?.solve(&b);
+    let mut dc = s.cholesky()?.solve(&b);
+    for (c, _) in tied.iter().enumerate().filter(|(_, t)| **t) {
+        dc[c * CAM_PARAMS + fy] = dc[c * CAM_PARAMS + fx];
+    }
     if !dc.iter().all(|x| x.is_finite()) {
         return None;
     }
@@ -421,7 +452,13 @@ pub(crate) fn levenberg_marquardt<const P: usize, S: Structure<P>>(
             .collect();
         let mut accepted = None;
         while lambda < 1e12 {
-            if let Some((dc, df)) = solve_step(&blocks, cams.len(), &settings.free, lambda) {
+            if let Some((dc, df)) = solve_step(
+                &blocks,
+                cams.len(),
+                &settings.free,
+                settings.square_pixels,
+                lambda,
+            ) {
                 let new_cams: Vec<Camera> = cams
                     .iter()
                     .enumerate()

@@ -238,6 +238,7 @@ pub(crate) fn adjust(
         resolve_swaps: settings.resolve_swaps,
     };
     let lm = LmSettings {
+        square_pixels: false,
         free: settings.free.clone(),
         huber_px: settings.huber_px,
         max_iterations: settings.max_iterations,

@@ -147,6 +147,12 @@ pub struct BoardOptions {
     /// With refined intrinsics, also refine the radial distortion k1, k2.
     /// Default true.
     pub refine_distortion: bool,
+    /// With refined intrinsics, square pixels: one focal length per camera
+    /// (fx = fy, started from their mean), physically right for sensors
+    /// whose pixels are square (nearly all modern ones; check the sensor's
+    /// data sheet) and one unknown fewer per camera. Default false: fx and
+    /// fy refined apart, as OpenCV's `calibrateCamera` does by default.
+    pub square_pixels: bool,
     /// The frame whose board pose is the world frame. Default `None`: the
     /// board's first well-seen pose (seen by the most cameras, earliest on
     /// ties).
@@ -191,6 +197,7 @@ impl Default for BoardOptions {
         Self {
             refine_intrinsics: false,
             refine_distortion: true,
+            square_pixels: false,
             home_frame: None,
             floor: false,
             max_rms: None,

@@ -431,6 +431,7 @@ fn solve_round(input: &RoundInput, active: &[usize]) -> Result<Round, CalibError
             };
             cams.len()
         ],
+        square_pixels: options.square_pixels,
         huber_px: options.huber_px,
         max_iterations: options.max_iterations,
         tolerance: options.tolerance,
@@ -450,6 +451,14 @@ fn solve_round(input: &RoundInput, active: &[usize]) -> Result<Round, CalibError
         };
         for f in &mut settings.free {
             f[FIRST_INTRINSIC..end].fill(true);
+        }
+        if options.square_pixels {
+            // One focal length from here on: start from the mean.
+            for c in cams.iter_mut() {
+                let f = 0.5 * (c.fx() + c.fy());
+                c.matrix[(0, 0)] = f;
+                c.matrix[(1, 1)] = f;
+            }
         }
         outcome = run(&mut board, &mut cams, &mut boards, &settings)?;
         iterations += outcome.iterations;

@@ -492,3 +492,48 @@ fn intrinsics_initialized_from_the_board_are_refined_to_the_truth() {
         );
     }
 }
+
+#[test]
+fn square_pixels_refine_one_focal_length_per_camera() {
+    let (truth, synth) = twelve();
+    // A prior whose fx and fy differ by 1.5% (the stage's pixels are
+    // square: fx = fy in the truth).
+    let prior: Vec<Camera> = truth
+        .iter()
+        .map(|t| {
+            let mut c = t.clone();
+            c.matrix[(0, 0)] *= 1.01;
+            c.matrix[(1, 1)] *= 0.995;
+            c
+        })
+        .collect();
+    let options = BoardOptions {
+        refine_intrinsics: true,
+        square_pixels: true,
+        ..BoardOptions::default()
+    };
+    let solution =
+        solve_board(&synth.observations, &spec(), Some(&prior), &options).expect("solves");
+    for c in &solution.cameras {
+        assert_eq!(c.fx(), c.fy(), "{}: fx != fy", c.name);
+    }
+    assert_accurate(&solution, &truth, 0.3, true);
+    let free = solve_board(
+        &synth.observations,
+        &spec(),
+        Some(&prior),
+        &BoardOptions {
+            square_pixels: false,
+            ..options
+        },
+    )
+    .expect("solves");
+    assert!(free.cameras.iter().any(|c| c.fx() != c.fy()));
+    // One unknown fewer per camera, and the right one: the focal length
+    // is no worse than with fx and fy apart.
+    let (tied, apart) = (
+        focal_error(&solution.cameras, &truth),
+        focal_error(&free.cameras, &truth),
+    );
+    assert!(tied <= apart * 1.05, "fx = fy {tied}, apart {apart}");
+}

@@ -121,6 +121,8 @@ pub fn run(args: CheckerboardArgs, quiet: bool) -> Result<()> {
     // Intrinsics per camera (cameras in parallel).
     let config = IntrinsicsConfig {
         outlier_factor: args.outlier_factor,
+        fix_k3: args.fix_k3,
+        square_pixels: args.square_pixels,
         ..IntrinsicsConfig::default()
     };
     let object = spec.object_points();
@@ -158,7 +160,11 @@ pub fn run(args: CheckerboardArgs, quiet: bool) -> Result<()> {
                 .join("; ")
         );
     }
-    println!("\nintrinsics (OpenCV calibrateCamera, k1 k2 p1 p2 k3):");
+    println!(
+        "\nintrinsics (OpenCV calibrateCamera, k1 k2 p1 p2 {}{}):",
+        if args.fix_k3 { "and k3 = 0" } else { "k3" },
+        if args.square_pixels { ", fx = fy" } else { "" }
+    );
     println!("{}", IntrinsicsReport::header());
     for s in &solved {
         println!("{}", s.report.row());
@@ -198,7 +204,23 @@ pub fn run(args: CheckerboardArgs, quiet: bool) -> Result<()> {
     let obs = BoardObservations {
         cameras: keep.iter().map(|&i| obs_all.cameras[i].clone()).collect(),
         image_sizes: keep.iter().map(|&i| obs_all.image_sizes[i]).collect(),
-        views: keep.iter().map(|&i| obs_all.views[i].clone()).collect(),
+        // The views OpenCV's intrinsics kept: the refinement and OpenCV
+        // work from the same detections.
+        views: keep
+            .iter()
+            .map(|&i| {
+                let kept = &solved
+                    .iter()
+                    .find(|s| s.camera.name == obs_all.cameras[i])
+                    .expect("solved camera")
+                    .kept;
+                obs_all.views[i]
+                    .iter()
+                    .filter(|v| kept.contains(&v.frame))
+                    .cloned()
+                    .collect()
+            })
+            .collect(),
     };
     let intrinsics: Vec<Camera> = obs
         .cameras
@@ -214,6 +236,7 @@ pub fn run(args: CheckerboardArgs, quiet: bool) -> Result<()> {
         .collect();
     let options = BoardOptions {
         refine_intrinsics: args.refine_intrinsics,
+        square_pixels: args.square_pixels,
         max_rms: args.max_rms,
         exclude: args.exclude,
         home_frame: match args.world {
