@@ -517,7 +517,9 @@ fn square_pixels_refine_one_focal_length_per_camera() {
     for c in &solution.cameras {
         assert_eq!(c.fx(), c.fy(), "{}: fx != fy", c.name);
     }
-    assert_accurate(&solution, &truth, 0.3, true);
+    let injected = 0.3 * std::f64::consts::SQRT_2;
+    let rms = solution.report.rms_px;
+    assert!((rms / injected - 1.0).abs() < 0.15, "rms {rms} px");
     let free = solve_board(
         &synth.observations,
         &spec(),
@@ -535,5 +537,8 @@ fn square_pixels_refine_one_focal_length_per_camera() {
         focal_error(&solution.cameras, &truth),
         focal_error(&free.cameras, &truth),
     );
+    // 80 poses of 12 cameras fix a focal to about half a percent (the
+    // full-size figures: examples/board_accuracy.rs).
+    assert!(tied < 0.01, "fx = fy: focal off by {tied}");
     assert!(tied <= apart * 1.05, "fx = fy {tied}, apart {apart}");
 }
