@@ -16,20 +16,13 @@ use vocap::geometry::{Capsule, Mesh};
 use vocap::skeleton::{SkeletonConfig, SkeletonTimings, Skeletonizer};
 use vocap::source::synthetic::creature::measure::default_voxel;
 use vocap::source::synthetic::creature::{Creature, CreatureKind};
-use vocap::source::synthetic::sdf_mesh::sdf_mesh;
+use vocap::source::synthetic::sdf_mesh::{sdf_mesh, sdf_mesh_sized};
 
 /// The creature's mesh at the voxel that gives about `target` triangles.
 fn mesh_of(kind: CreatureKind, target: usize) -> Mesh {
     let pose = Creature::new(kind, 1.0).expect("creature").pose(0.5);
     let capsules: Vec<Capsule> = pose.bones.iter().map(|b| b.capsule).collect();
-    let mut voxel = default_voxel(&pose);
-    let mut mesh = sdf_mesh(&capsules, voxel);
-    for _ in 0..3 {
-        // Triangle count goes as 1 / voxel^2.
-        voxel *= (mesh.triangles.len() as f64 / target as f64).sqrt();
-        mesh = sdf_mesh(&capsules, voxel);
-    }
-    mesh
+    sdf_mesh_sized(&capsules, default_voxel(&pose), target)
 }
 
 /// The creature's mesh at the carving default (128 voxels along the longest

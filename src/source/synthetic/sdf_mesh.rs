@@ -25,6 +25,22 @@ pub fn sdf_mesh(capsules: &[Capsule], voxel: f64) -> Mesh {
     sdf_mesh_with(capsules, voxel, |_| 0.0)
 }
 
+/// [`sdf_mesh`] at the voxel that gives about `triangles` triangles,
+/// starting from `voxel` (the count goes as 1 / voxel^2; three
+/// corrections): the fixed-size meshes of the skeleton's speed figures.
+pub fn sdf_mesh_sized(capsules: &[Capsule], voxel: f64, triangles: usize) -> Mesh {
+    let mut voxel = voxel;
+    let mut mesh = sdf_mesh(capsules, voxel);
+    for _ in 0..3 {
+        if mesh.triangles.is_empty() || triangles == 0 {
+            break;
+        }
+        voxel *= (mesh.triangles.len() as f64 / triangles as f64).sqrt();
+        mesh = sdf_mesh(capsules, voxel);
+    }
+    mesh
+}
+
 /// Like [`sdf_mesh`], with `extra(p)` added to the signed distance at every
 /// sample (negative values grow the solid there): bumps, dents or noise on
 /// the true surface.
