@@ -557,21 +557,7 @@ pub(crate) fn cap_centre(
             if lo >= s {
                 continue;
             }
-            let tri = graph.triangles[t as usize];
-            let mut pts = [Point3::origin(); 2];
-            let mut k = 0;
-            for e in 0..3 {
-                let (a, b) = (tri[e] as usize, tri[(e + 1) % 3] as usize);
-                let (da, db) = (d[a], d[b]);
-                if (da < s) != (db < s) && k < 2 {
-                    let f = ((s - da) / (db - da)).clamp(0.0, 1.0);
-                    pts[k] = graph.pos[a] + (graph.pos[b] - graph.pos[a]) * f;
-                    k += 1;
-                }
-            }
-            if k == 2 {
-                let len = (pts[1] - pts[0]).norm() + 1e-12;
-                let mid = Point3::from((pts[0].coords + pts[1].coords) * 0.5);
+            if let Some((mid, len)) = crossing(graph, t, d, s) {
                 acc.add(&mid, len);
                 segs.push((mid, len));
             }
@@ -644,21 +630,7 @@ pub(crate) fn contour_radius(graph: &MeshGraph, d: &[f64], order: &[u32], s: f64
             if lowest_vertex(&graph.triangles[t as usize], d) != v as u32 {
                 continue;
             }
-            let tri = graph.triangles[t as usize];
-            let mut pts = [Point3::origin(); 2];
-            let mut found = 0;
-            for e in 0..3 {
-                let (a, b) = (tri[e] as usize, tri[(e + 1) % 3] as usize);
-                let (da, db) = (d[a], d[b]);
-                if (da < s) != (db < s) && found < 2 {
-                    let f = ((s - da) / (db - da)).clamp(0.0, 1.0);
-                    pts[found] = graph.pos[a] + (graph.pos[b] - graph.pos[a]) * f;
-                    found += 1;
-                }
-            }
-            if found == 2 {
-                let len = (pts[1] - pts[0]).norm() + 1e-12;
-                let mid = Point3::from((pts[0].coords + pts[1].coords) * 0.5);
+            if let Some((mid, len)) = crossing(graph, t, d, s) {
                 acc.add(&mid, len);
                 segs.push((mid, len));
             }
@@ -689,4 +661,28 @@ fn lowest_vertex(tri: &[u32; 3], d: &[f64]) -> u32 {
         }
     };
     lower(lower(tri[0], tri[1]), tri[2])
+}
+
+/// The segment where the contour `d = s` crosses triangle `t`: its
+/// midpoint and length (plus 1e-12, so a degenerate one still counts), the
+/// crossing points interpolated on the triangle's edges; `None` when the
+/// contour does not cross it.
+#[inline]
+fn crossing(graph: &MeshGraph, t: u32, d: &[f64], s: f64) -> Option<(Point3, f64)> {
+    let tri = graph.triangles[t as usize];
+    let mut pts = [Point3::origin(); 2];
+    let mut found = 0;
+    for e in 0..3 {
+        let (a, b) = (tri[e] as usize, tri[(e + 1) % 3] as usize);
+        let (da, db) = (d[a], d[b]);
+        if (da < s) != (db < s) && found < 2 {
+            let f = ((s - da) / (db - da)).clamp(0.0, 1.0);
+            pts[found] = graph.pos[a] + (graph.pos[b] - graph.pos[a]) * f;
+            found += 1;
+        }
+    }
+    (found == 2).then(|| {
+        let len = (pts[1] - pts[0]).norm() + 1e-12;
+        (Point3::from((pts[0].coords + pts[1].coords) * 0.5), len)
+    })
 }
