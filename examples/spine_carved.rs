@@ -50,14 +50,19 @@ fn main() -> anyhow::Result<()> {
         Some(s) => parse_size(s).map_err(anyhow::Error::msg)?,
         None => (640, 480),
     };
-    let kinds: Vec<CreatureKind> = {
-        let named: Vec<CreatureKind> = args
+    // `CREATURE` or `CREATURE@SCALE` (the creature's scale, as `vocap
+    // synth --scale`).
+    let kinds: Vec<(CreatureKind, f64)> = {
+        let named: Vec<(CreatureKind, f64)> = args
             .iter()
             .skip(2)
-            .map(|a| a.parse())
+            .map(|a| -> anyhow::Result<(CreatureKind, f64)> {
+                let (name, scale) = a.split_once('@').unwrap_or((a, "1"));
+                Ok((name.parse()?, scale.parse()?))
+            })
             .collect::<Result<_, _>>()?;
         if named.is_empty() {
-            CreatureKind::ALL.to_vec()
+            CreatureKind::ALL.iter().map(|&k| (k, 1.0)).collect()
         } else {
             named
         }
@@ -82,13 +87,14 @@ fn main() -> anyhow::Result<()> {
         "synth s",
         "proc s"
     );
-    for kind in kinds {
-        let creature = Creature::new(kind, 1.0)?;
+    for (kind, scale) in kinds {
+        let creature = Creature::new(kind, scale)?;
         let size = creature.rest_bounds().diagonal();
         let session_dir = tmp.path().join(kind.name());
         let out = tmp.path().join(format!("{}-out", kind.name()));
         let options = SynthOptions {
             creature: kind,
+            scale,
             frames,
             fps,
             stage: StageConfig {
@@ -128,7 +134,11 @@ fn main() -> anyhow::Result<()> {
             .map_or(0, |summary| summary.report.interpolated);
         println!(
             "{:<10} {:>2}/{:<2} {:>6} {:>8.2}% {:>8.2}% {:>8.3}% {:>9.3} {:>9.3} {:>8.2}% {:>7} {:>8.1} {:>8.1}{}",
-            kind.name(),
+            if scale == 1.0 {
+                kind.name().to_string()
+            } else {
+                format!("{}@{scale}", kind.name())
+            },
             s.tip_limbs,
             s.true_tips,
             spine.limbs.len(),

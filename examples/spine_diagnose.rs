@@ -18,13 +18,19 @@ use std::path::PathBuf;
 use vocap::geometry::Point3;
 use vocap::skeleton::Skeleton;
 use vocap::source::synthetic::creature::{Creature, CreatureKind};
-use vocap::spine::synthetic::{axis_distance, score_spine};
+use vocap::source::synthetic::skeleton_accuracy::SkeletonTruth;
+use vocap::spine::synthetic::score_spine;
 use vocap::spine::{SpineConfig, build_spine};
 
 fn main() -> anyhow::Result<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let dir = PathBuf::from(args.first().map_or("out", String::as_str));
-    let kind: CreatureKind = args.get(1).map_or("tarantula", String::as_str).parse()?;
+    // `CREATURE` or `CREATURE@SCALE` (as `vocap synth --scale`).
+    let (kind, scale) = {
+        let a = args.get(1).map_or("tarantula", String::as_str);
+        let (name, scale) = a.split_once('@').unwrap_or((a, "1"));
+        (name.parse::<CreatureKind>()?, scale.parse::<f64>()?)
+    };
     let fps: f64 = args.get(2).map(|s| s.parse()).transpose()?.unwrap_or(30.0);
     let verbose = args.iter().any(|a| a == "-v");
     let mut paths: Vec<PathBuf> = std::fs::read_dir(dir.join("skeletons"))?
@@ -35,7 +41,7 @@ fn main() -> anyhow::Result<()> {
         .iter()
         .map(|p| Ok(serde_json::from_str(&std::fs::read_to_string(p)?)?))
         .collect::<anyhow::Result<_>>()?;
-    let creature = Creature::new(kind, 1.0)?;
+    let creature = Creature::new(kind, scale)?;
     let size = creature.rest_bounds().diagonal();
     let start = std::time::Instant::now();
     let out = build_spine(&skeletons, fps, "m", &SpineConfig::default())?;
@@ -203,6 +209,7 @@ fn main() -> anyhow::Result<()> {
     let (mut inside, mut outside) = ((0.0, 0usize), (0.0, 0usize));
     for (k, pose) in poses.iter().enumerate() {
         let body: Vec<_> = pose.bones.iter().filter(|b| b.limb.is_none()).collect();
+        let truth = SkeletonTruth::from_pose(pose);
         for &id in &tip_limbs {
             let lp = &spine.poses[k].limbs[id];
             if !lp.observed {
@@ -210,7 +217,7 @@ fn main() -> anyhow::Result<()> {
             }
             for (i, q) in lp.nodes.iter().enumerate() {
                 let p = Point3::from(*q);
-                let e = axis_distance(pose, &p);
+                let e = truth.axis_distance_radii(&p);
                 by_node[i].0 += e;
                 by_node[i].1 += 1;
                 let in_body = body.iter().any(|b| b.capsule.sdf(&p) < 0.0);
@@ -236,5 +243,42 @@ fn main() -> anyhow::Result<()> {
         mean(outside),
         outside.1
     );
+    // Per tip limb: the error by node, and the bone each node is nearest
+    // (by axis distance in radii) in the reference pose, to see which part
+    // of the body a limb's proximal nodes cross.
+    for &id in &tip_limbs {
+        let mut by = vec![(0.0, 0usize); n];
+        for (k, pose) in poses.iter().enumerate() {
+            let lp = &spine.poses[k].limbs[id];
+            let truth = SkeletonTruth::from_pose(pose);
+            if lp.observed {
+                for (i, q) in lp.nodes.iter().enumerate() {
+                    by[i].0 += truth.axis_distance_radii(&Point3::from(*q));
+                    by[i].1 += 1;
+                }
+            }
+        }
+        let k = spine.poses.len() / 2;
+        let nearest: Vec<&str> = spine.poses[k].limbs[id]
+            .nodes
+            .iter()
+            .map(|q| {
+                let p = Point3::from(*q);
+                poses[k]
+                    .bones
+                    .iter()
+                    .min_by(|a, b| a.capsule.sdf(&p).total_cmp(&b.capsule.sdf(&p)))
+                    .map_or("", |b| b.name.as_str())
+            })
+            .collect();
+        println!(
+            "  L{id}: {}  [{}]",
+            by.iter()
+                .map(|&x| format!("{:.2}", mean(x)))
+                .collect::<Vec<_>>()
+                .join(" "),
+            nearest.join(" ")
+        );
+    }
     Ok(())
 }

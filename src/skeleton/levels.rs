@@ -572,12 +572,17 @@ pub(crate) fn cap_centre(
             // Below ~1.5 edges the contour is a vertex fan, its radius
             // meaningless.
             if g >= 0.0 && s >= min_s {
+                // Interpolate to the crossing g = 0 only from a contour
+                // below it: a previous contour skipped for `s < min_s` may
+                // already have g >= 0, and interpolating between two
+                // non-negative g would extrapolate the centre far outside
+                // (a thin limb's cap at under 1.5 edges).
                 return Some(match prev {
-                    Some((gp, cp, sp)) => {
+                    Some((gp, cp, sp)) if gp < 0.0 => {
                         let f = gp / (gp - g);
                         (cp + (c - cp) * f, info, sp + (s - sp) * f)
                     }
-                    None => (c, info, s),
+                    _ => (c, info, s),
                 });
             }
             prev = Some((g, c, s));

@@ -400,3 +400,63 @@ fn the_clustered_agd_finds_the_mesh_agds_tips_on_the_axes() {
         );
     }
 }
+
+/// A closed cone along +z: apex at `(0, 0, height)`, base circle of
+/// `radius` at z = 0 (closed by a fan), `rings` circles of `sectors`
+/// vertices between them.
+fn cone(height: f64, radius: f64, rings: usize, sectors: usize) -> Mesh {
+    let mut vertices = vec![p(0.0, 0.0, height)];
+    for i in 1..=rings {
+        let f = i as f64 / rings as f64;
+        for j in 0..sectors {
+            let a = std::f64::consts::TAU * j as f64 / sectors as f64;
+            vertices.push(p(
+                f * radius * a.cos(),
+                f * radius * a.sin(),
+                height * (1.0 - f),
+            ));
+        }
+    }
+    let centre = vertices.len() as u32;
+    vertices.push(p(0.0, 0.0, 0.0));
+    let ring = |i: usize, j: usize| (1 + (i - 1) * sectors + j % sectors) as u32;
+    let mut triangles = Vec::new();
+    for j in 0..sectors {
+        triangles.push([0, ring(1, j), ring(1, j + 1)]);
+        for i in 1..rings {
+            triangles.push([ring(i, j), ring(i + 1, j), ring(i + 1, j + 1)]);
+            triangles.push([ring(i, j), ring(i + 1, j + 1), ring(i, j + 1)]);
+        }
+        triangles.push([ring(rings, j), centre, ring(rings, j + 1)]);
+    }
+    Mesh {
+        vertices,
+        triangles,
+    }
+}
+
+/// On a sharp tip (a thin limb a voxel or two thick comes out of marching
+/// cubes as a spike) the cap condition already holds on the contours
+/// closer than 1.5 edges that [`levels::cap_centre`] skips; the centre must
+/// then be the first accepted contour's centroid, inside the cone, not an
+/// extrapolation between two contours that both meet the condition (which
+/// once put a pedipalp's tip node 17 cm outside the tarantula).
+#[test]
+fn the_cap_centre_of_a_sharp_tip_lies_inside_it() {
+    let (height, radius) = (1.0, 0.12);
+    let mesh = cone(height, radius, 40, 12);
+    let (g, _) = graph::MeshGraph::build(&mesh).unwrap();
+    let mut dj = geodesic::Dijkstra::default();
+    dj.run(&g, &[0]);
+    let (q, info, s) =
+        levels::cap_centre(&g, &dj.dist, &dj.order, 1.1, f64::INFINITY, 0.5 * height).unwrap();
+    // The first contour accepted is 1.5 mean edges from the apex and
+    // centred about as far down the axis; an extrapolation between two
+    // contours that both meet the condition lands back at (or past) the
+    // apex.
+    assert!(
+        height - q.z > g.mean_edge && q.z > 0.5 * height && q.x.hypot(q.y) < 0.01,
+        "cap centre {q} (contour radius {}, s {s}) is not inside the cone's tip",
+        info.radius
+    );
+}

@@ -519,7 +519,7 @@ pub fn score_spine(
             err_n += 1;
             for q in &spine.poses[k].limbs[id].nodes {
                 let q = Point3::from(*q);
-                let d = axis_distance(pose, &q);
+                let d = truth.axis_distance_radii(&q);
                 axis += d;
                 axis_n += 1;
                 if truth.outside_body(&q) {
@@ -547,29 +547,5 @@ pub fn score_spine(
         } else {
             agree as f64 / agree_n as f64
         },
-    }
-}
-
-/// Distance from `p` to the nearest bone axis of `pose`, in radii of that
-/// bone at the nearest axis point.
-pub fn axis_distance(pose: &CreaturePose, p: &Point3) -> f64 {
-    let mut best = (f64::INFINITY, 1.0);
-    for bone in &pose.bones {
-        let c = &bone.capsule;
-        let d = c.b - c.a;
-        let t = if d.norm_squared() > 0.0 {
-            ((p - c.a).dot(&d) / d.norm_squared()).clamp(0.0, 1.0)
-        } else {
-            0.0
-        };
-        let dist = (c.a + d * t - p).norm();
-        if dist < best.0 {
-            best = (dist, c.radius_a + (c.radius_b - c.radius_a) * t);
-        }
-    }
-    if best.1 > 0.0 {
-        best.0 / best.1
-    } else {
-        best.0
     }
 }

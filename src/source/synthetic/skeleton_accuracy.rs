@@ -82,6 +82,16 @@ pub struct SkeletonTruth {
     pub body: Vec<bool>,
     /// Every limb tip, visible or tucked.
     pub tips: Vec<TrueTip>,
+    /// Per limb with bones (tip order, tipless limbs skipped), the segment
+    /// from the nearest point of the body bones' axes to the limb's root
+    /// joint, radius the body's there tapering to the limb's root radius.
+    /// A creature's limbs are rooted inside its body, off the body's axis
+    /// (a shoulder, a hip, a neck above the torso's end), so the bone axes
+    /// alone leave a gap there that every curve skeleton has to cross; the
+    /// true skeleton joins each limb to the body's axis (as the truth
+    /// skeletons of [`crate::spine::synthetic`] and the thesis' junctions
+    /// do), and node distances are measured against these links too.
+    pub links: Vec<Capsule>,
 }
 
 impl SkeletonTruth {
@@ -149,6 +159,34 @@ impl SkeletonTruth {
                 !tips.iter().any(|t: &TrueTip| t.name == part)
             })
             .collect();
+        let body_bones: Vec<Capsule> = capsules
+            .iter()
+            .zip(&body)
+            .filter(|(_, b)| **b)
+            .map(|(c, _)| *c)
+            .collect();
+        let links = tips
+            .iter()
+            .filter_map(|tip| {
+                // The limb's root: the proximal end of its lowest bone.
+                let root = bones
+                    .iter()
+                    .filter_map(|(bone, c)| {
+                        let (part, k) = bone.rsplit_once('.')?;
+                        (part == tip.name).then(|| (k.parse::<u32>().unwrap_or(0), c))
+                    })
+                    .min_by_key(|(k, _)| *k)?
+                    .1;
+                let (at, radius) = body_bones
+                    .iter()
+                    .map(|c| {
+                        let t = c.nearest_axis_parameter(&root.a);
+                        (c.axis_point(t), c.radius_at(t))
+                    })
+                    .min_by(|x, y| (x.0 - root.a).norm().total_cmp(&(y.0 - root.a).norm()))?;
+                Some(Capsule::new(at, root.a, radius, root.radius_a))
+            })
+            .collect();
         let mut tips = tips;
         for t in &mut tips {
             let to_body = capsules
@@ -163,6 +201,7 @@ impl SkeletonTruth {
             bones: capsules,
             body,
             tips,
+            links,
         }
     }
 
@@ -186,19 +225,21 @@ impl SkeletonTruth {
             .all(|(c, _)| c.sdf(p) > 0.0)
     }
 
-    /// Distance from `p` to the nearest point of any bone axis, divided by
-    /// that bone's radius there (limb radii); `inf` without bones.
+    /// Distance from `p` to the nearest point of the true skeleton's axes
+    /// (every bone axis and the [`Self::links`] joining the limbs to the
+    /// body's axis), divided by the radius there (limb radii); `inf`
+    /// without bones.
     pub fn axis_distance_radii(&self, p: &Point3) -> f64 {
-        let (d, r) = nearest_axis(&self.bones, p);
+        let (d, r) = nearest_axis(self.bones.iter().chain(&self.links), p);
         d / r
     }
 }
 
 /// `(distance, radius there)` of the nearest bone axis point to `p`;
 /// `(inf, 1)` without bones.
-fn nearest_axis(bones: &[Capsule], p: &Point3) -> (f64, f64) {
+fn nearest_axis<'a>(bones: impl IntoIterator<Item = &'a Capsule>, p: &Point3) -> (f64, f64) {
     bones
-        .iter()
+        .into_iter()
         .map(|c| {
             let t = c.nearest_axis_parameter(p);
             ((p - c.axis_point(t)).norm(), c.radius_at(t))

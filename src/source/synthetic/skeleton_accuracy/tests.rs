@@ -160,6 +160,7 @@ fn tips_are_assigned_by_least_total_distance() {
         )],
         body: vec![false],
         tips: vec![tip("a", 0.0), tip("b", 0.5)],
+        links: Vec::new(),
     };
     let s = skeleton(
         vec![[0.1, 0.0, 0.0], [-0.11, 0.0, 0.0]],
