@@ -206,6 +206,11 @@ fn the_biped_keeps_its_tucking_arms_observed_only_when_extended() {
         "mean tip error {:.2}% of size",
         100.0 * score.mean_tip_error
     );
+    assert!(
+        score.mean_axis_error <= 0.2,
+        "Spine nodes {:.3} limb radii from the true axes",
+        score.mean_axis_error
+    );
     // The tucking arms: observed exactly where extended, in most frames
     // (the frame an arm crosses the torso's surface may go either way).
     let arms: Vec<usize> = (0..poses[0].tips.len())
@@ -237,4 +242,72 @@ fn the_biped_keeps_its_tucking_arms_observed_only_when_extended() {
             poses.len()
         );
     }
+}
+
+/// Frames of the tarantula's CI check, at 15 fps (a third of its cycle:
+/// every leg steps).
+const TARANTULA_FRAMES: usize = 20;
+/// The tarantula's scale in the CI check: at 3x (36 cm across, legs 12-15
+/// mm thick) its legs are 2-2.5 pixels wide at 640x480 on the built-in
+/// stage, as in the thesis' footage; at 1x they are under a pixel wide and
+/// the carving loses its feet (the issue note has both figures).
+const TARANTULA_SCALE: &str = "3";
+
+/// The 11-limbed creature end to end, the case the thesis' permutation
+/// matching could not integrate over time: every limb found and kept
+/// apart, tips and nodes on the true limbs.
+#[test]
+fn the_tarantulas_eleven_limbs_keep_their_identity_through_the_pipeline() {
+    let tmp = tempfile::tempdir().unwrap();
+    let session = tmp.path().join("tarantula");
+    let out = tmp.path().join("out");
+    let frames = TARANTULA_FRAMES;
+    let fps = 15.0;
+    vocap_ok(&[
+        "--quiet",
+        "synth",
+        "--creature",
+        "tarantula",
+        "--scale",
+        TARANTULA_SCALE,
+        "--frames",
+        &frames.to_string(),
+        "--fps",
+        &fps.to_string(),
+        "--cameras",
+        "20",
+        "--size",
+        "640x480",
+        "--out",
+        s(&session),
+    ]);
+    vocap_ok(&["--quiet", "process", s(&session), "--out", s(&out)]);
+    let spine = read_spine_json(&out.join("spine.json")).unwrap();
+    let scale: f64 = TARANTULA_SCALE.parse().unwrap();
+    let creature = Creature::new(CreatureKind::Tarantula, scale).unwrap();
+    let poses: Vec<_> = spine
+        .frame_indices
+        .iter()
+        .map(|&f| creature.pose(f as f64 / fps))
+        .collect();
+    let size = creature.rest_bounds().diagonal();
+    let score = score_spine(&spine, &poses, size, None);
+    eprintln!("tarantula x{scale}: {score:?}");
+    assert_eq!(score.tip_limbs, 11, "K: eight legs, two palps, abdomen");
+    assert!(score.distinct, "each limb a different body part: {score:?}");
+    assert!(
+        score.identity_consistency >= 0.99,
+        "identity consistency {:.3}",
+        score.identity_consistency
+    );
+    assert!(
+        score.mean_tip_error <= 0.02,
+        "mean tip error {:.2}% of size",
+        100.0 * score.mean_tip_error
+    );
+    assert!(
+        score.mean_axis_error <= 0.2,
+        "Spine nodes {:.3} limb radii from the true axes",
+        score.mean_axis_error
+    );
 }
