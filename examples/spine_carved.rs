@@ -15,24 +15,29 @@
 //! (defaults: 60 frames at 30 fps, 640x480, every creature; 20 cameras).
 //! Sessions are written to a temporary directory and removed afterwards.
 //!
-//! Measured on the shared 2-core development machine (60 frames, 640x480,
-//! release build; identity = frames where every observed tip limb is
-//! nearest its own true tip; observed = agreement of `observed` with the
-//! truth's `visible`):
+//! `CREATURE@SCALE` films the creature at that scale (`vocap synth
+//! --scale`). Measured 2026-12-18 (release build, 60 frames, 640x480;
+//! identity = frames where every observed tip limb is nearest its own true
+//! tip; by limb = the same by the limb a tip lies on; axis err over every
+//! observed node, outside = over the nodes outside the body; observed =
+//! agreement of `observed` with the truth's `visible`):
 //!
 //! ```text
-//! creature       K  limbs  identity   tip err  axis err  observed  interp
-//! starfish    5/5       6   100.00%    0.574%     0.247   100.00%      14
-//! quadruped   5/5       5   100.00%    0.441%     0.293   100.00%       0
-//! biped       5/5       6   100.00%    0.473%     0.319    98.33%      43
-//! tarantula  11/11     11    78.33%    8.104%     0.318    67.42%     215  (mapping not one-to-one)
+//! creature       K  limbs  identity   by limb   tip err  axis err   outside  observed  interp
+//! starfish    5/5       5   100.00%   100.00%    0.574%     0.184     0.048   100.00%       0
+//! quadruped   5/5       6   100.00%   100.00%    0.441%     0.145     0.053   100.00%      12
+//! biped       5/5       6   100.00%   100.00%    0.473%     0.183     0.072    98.33%      45
+//! tarantula  10/11     10    66.67%   100.00%    8.608%     0.246     0.199    81.00%     114
+//! tarantula@2 11/11    11   100.00%   100.00%    0.694%     0.149     0.113   100.00%       0
+//! tarantula@3 11/11    11   100.00%   100.00%    0.493%     0.133     0.093   100.00%       0
 //! ```
 //!
 //! The biped's arms: observed in 39 and 38 of the frames they are
 //! extended, interpolated in all 19 frames each is tucked, interpolated in
 //! 2 and 3 extended frames (at the tuck transitions). Targets (issue 5):
-//! identity >= 99%, tip error <= 2%, axis <= 0.2 radius: the axis target
-//! is missed by every creature, and the tarantula misses all three.
+//! identity >= 99%, tip error <= 2%, axis <= 0.2 radius: met by every
+//! creature but the tarantula at scale 1, whose legs are under a pixel wide
+//! at 640x480 and lose their feet in the carving.
 
 use std::time::Instant;
 use vocap::pipeline::offline::{ProcessOptions, process_session};

@@ -7,7 +7,8 @@
 //! Four creatures echo the thesis' subjects (chapter 5): a starfish, a
 //! camel-like quadruped with a hump that is body and not a limb, a biped
 //! whose arms tuck into the torso (the thesis' adult human showed 4 of 5
-//! tips), and an 11-limbed tarantula with legs a few pixels thick.
+//! tips), and an 11-limbed tarantula with legs under a pixel thick at
+//! 640x480 on the built-in stage (a few pixels at scale 3).
 //!
 //! Coordinates: world frame, metres, z up, floor at z = 0; every creature
 //! stands or lies on the floor centred on the origin, facing +x, inside the

@@ -3,8 +3,10 @@
 //! end); eight three-segment legs, knees up, walking in place in the
 //! alternating tetrapod gait of spiders (L1 R2 L3 R4 against R1 L2 R3 L4);
 //! two short pedipalps. Eleven tips, the thesis' creature that permutation
-//! matching could not handle (thesis 5). The legs are only ~5 mm thick, a
-//! few pixels at 640x480, as in the thesis' footage.
+//! matching could not handle (thesis 5). The legs are only 3-5 mm thick:
+//! under a pixel at 640x480 on the built-in stage (about 6 mm per pixel at
+//! its centre), where the carving loses the feet; at scale 3 they are 2-2.5
+//! pixels wide, as in the thesis' footage.
 
 use super::kinematics::{Chain, Gait, bend, forward, leg_reaching, palette, wave};
 use crate::geometry::{Point3, Vector3};
