@@ -213,6 +213,10 @@ fn wrong_size_frames_are_reported_skipped_and_the_session_goes_on() {
         "{error}"
     );
     assert_eq!(bad["frames"], 5, "only the right-size frames are delivered");
+    // Each skipped frame is one drop, not also a set "missing" the camera.
+    let n = |k: &str| bad[k].as_u64().unwrap();
+    assert_eq!(n("missing"), 0, "every absence is a bad frame: {bad}");
+    assert_eq!(n("drops"), 35 + n("late") + n("overflow"), "{bad}");
     assert!(s["frames_processed"].as_u64().unwrap() >= 30, "{s}");
 }
 
@@ -263,11 +267,23 @@ fn a_camera_that_stops_delivering_is_reported_reconnected_and_the_session_goes_o
             .contains("reconnected after"),
         "{cam}"
     );
-    // About 0.75 s away at 30 fps: its frames of the outage are missing from
-    // their sets and a gap in its sequence, and the others lost nothing.
-    let missed = cam["sequence_gaps"].as_u64().unwrap();
+    // About 0.75 s away at 30 fps: its frames of the outage are a gap in
+    // its sequence and absent from their sets, counted once as drops (the
+    // gap, not also "missing"), and the others lost nothing.
+    let n = |k: &str| cam[k].as_u64().unwrap();
+    let missed = n("sequence_gaps");
     assert!((10..=60).contains(&missed), "{cam}");
-    assert!(cam["missing"].as_u64().unwrap() >= 10, "{cam}");
+    assert!(n("absent") >= 10, "{cam}");
+    assert_eq!(
+        n("missing"),
+        0,
+        "every absence is a frame of the gap: {cam}"
+    );
+    assert_eq!(
+        n("drops"),
+        missed + n("late") + n("overflow") + n("bad_frames"),
+        "{cam}"
+    );
     let other = camera(&s, "cam00");
     assert_eq!(other["sequence_gaps"], 0, "{other}");
     assert_eq!(other["reconnects"], 0, "{other}");

@@ -326,6 +326,7 @@ impl Shared {
                 drops: y.late + y.missing + c.overflow + c.bad + c.gaps,
                 late: y.late,
                 missing: y.missing,
+                absent: y.absent,
                 overflow: c.overflow,
                 bad_frames: c.bad,
                 sequence_gaps: c.gaps,
@@ -411,10 +412,17 @@ impl Shared {
     }
 }
 
-/// What a capture thread hands to sync.
+/// What a capture thread hands to sync. Each carries the frames the camera
+/// lost since its previous delivery (discarded by capture or dropped by the
+/// driver; counted under their cause in [`CaptureCounters`]) so that sync
+/// does not count the sets they leave without the camera a second time.
 enum Delivery {
-    Frame(usize, CameraFrame, Instant),
-    End(usize),
+    /// A frame, captured at the instant, after `lost` lost frames.
+    Frame(usize, CameraFrame, Instant, u64),
+    /// Frames lost (a bad frame, with nothing else to deliver).
+    Lost(usize, u64),
+    /// The stream ended, after `lost` lost frames.
+    End(usize, u64),
 }
 
 /// The running capture service.

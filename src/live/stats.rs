@@ -116,13 +116,17 @@ pub struct CameraStatus {
     pub fps: f64,
     /// Frames delivered since the start.
     pub frames: u64,
-    /// All frames lost to processing: `late + missing + overflow +
-    /// bad_frames + sequence_gaps`.
+    /// All frames lost to processing, each counted once under one cause:
+    /// `late + missing + overflow + bad_frames + sequence_gaps`.
     pub drops: u64,
     /// Frames that reached sync after their set was emitted.
     pub late: u64,
-    /// Frame sets emitted without this camera.
+    /// Frame sets emitted without this camera for no known cause (no late,
+    /// overflowed, bad or driver-dropped frame of it explains them).
     pub missing: u64,
+    /// Frame sets emitted without this camera, whatever the cause (the
+    /// effect of its drops: not added to them).
+    pub absent: u64,
     /// Frames lost because sync's input queue was full (capture never waits).
     pub overflow: u64,
     /// Frames of the wrong size (or unreadable), skipped.
@@ -415,8 +419,9 @@ impl LiveStatus {
         o
     }
 
-    /// The end-of-session table: per camera fps, drops and sync skew, then
-    /// frames processed, latency percentiles and throughput.
+    /// The end-of-session table: per camera fps, drops (each lost frame
+    /// once: late + over + bad + gaps + miss) and sync skew, then frames
+    /// processed, latency percentiles and throughput.
     pub fn summary_table(&self) -> String {
         let mut o = String::new();
         let _ = writeln!(
@@ -426,20 +431,32 @@ impl LiveStatus {
         );
         let _ = writeln!(
             o,
-            "  {:<10} {:>7} {:>7} {:>6} {:>6} {:>6} {:>5} {:>5} {:>9}  status",
-            "camera", "frames", "fps", "drops", "late", "miss", "bad", "back", "skew ms"
+            "  {:<10} {:>7} {:>7} {:>6} {:>6} {:>6} {:>5} {:>6} {:>6} {:>5} {:>9}  status",
+            "camera",
+            "frames",
+            "fps",
+            "drops",
+            "late",
+            "over",
+            "bad",
+            "gaps",
+            "miss",
+            "back",
+            "skew ms"
         );
         for c in &self.cameras {
             let _ = writeln!(
                 o,
-                "  {:<10} {:>7} {:>7.1} {:>6} {:>6} {:>6} {:>5} {:>5} {:>9.2}  {}",
+                "  {:<10} {:>7} {:>7.1} {:>6} {:>6} {:>6} {:>5} {:>6} {:>6} {:>5} {:>9.2}  {}",
                 c.name,
                 c.frames,
                 c.frames as f64 / self.uptime_s.max(1e-9),
                 c.drops,
                 c.late,
-                c.missing,
+                c.overflow,
                 c.bad_frames,
+                c.sequence_gaps,
+                c.missing,
                 c.backwards,
                 c.sync_skew_ms,
                 match (&c.last_error, c.ended) {

@@ -16,9 +16,18 @@
 //! previous one: a clock reset does not stall the camera for the rest of
 //! the session. This is a plain state machine (no threads, no clock of its
 //! own: callers pass `now`), so it is tested alone.
+//!
+//! Every frame a camera loses is counted once, under one cause. A frame
+//! that capture discarded (sync's queue full, wrong size, unreadable) or
+//! that the driver dropped (a gap in its sequence numbers) is reported with
+//! [`FrameSync::lost`]; a late frame is counted here. Either explains the
+//! set emitted without that camera, so that set is not counted again as
+//! `missing`: `missing` is left for the sets a camera sat out for no known
+//! reason (a stall without sequence numbers), and `absent` counts every set
+//! emitted without the camera whatever the cause.
 
 use crate::source::{CameraFrame, FrameSet};
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, VecDeque};
 use std::time::{Duration, Instant};
 
 /// Settings of [`FrameSync`].
@@ -53,8 +62,17 @@ pub struct CameraSyncStats {
     pub used: u64,
     /// Frames that arrived after their tick's set was emitted.
     pub late: u64,
-    /// Emitted sets this (active) camera had no frame for.
+    /// Emitted sets this (active) camera had no frame for that no lost
+    /// frame explains: neither a late frame nor one reported through
+    /// [`FrameSync::lost`] (discarded by capture, dropped by the driver).
+    /// Each is one frame lost for no known reason, so together with `late`
+    /// and the causes reported to [`FrameSync::lost`] every lost frame is
+    /// counted exactly once.
     pub missing: u64,
+    /// Emitted sets this (active) camera had no frame for, whatever the
+    /// cause (an effect, not a count of lost frames: not to be added to
+    /// them).
+    pub absent: u64,
     /// Frames discarded because a nearer frame of the same camera fell in
     /// the same tick window.
     pub duplicate: u64,
@@ -111,7 +129,54 @@ struct CameraState {
     offset: u64,
     /// Highest tick this camera delivered a frame for.
     latest_tick: Option<usize>,
+    /// Ticks emitted without this camera that no lost frame explains yet,
+    /// ascending (counted in `missing` until explained; at most
+    /// [`MAX_HOLES`], the oldest are final).
+    holes: VecDeque<usize>,
+    /// Frames lost after `latest_tick` not yet matched to an emitted set.
+    lost_open: u64,
+    /// Frames lost between two delivered frames, not yet matched to an
+    /// emitted set: (after this tick, before this tick, frames).
+    lost_between: VecDeque<(Option<usize>, usize, u64)>,
     stats: CameraSyncStats,
+}
+
+/// Unexplained holes remembered per camera (about two minutes at 30 fps):
+/// a lost frame reported later than that no longer explains one.
+const MAX_HOLES: usize = 4096;
+
+impl CameraState {
+    /// Whether tick `k` lies after the camera's latest delivered frame.
+    fn after_latest(&self, k: usize) -> bool {
+        self.latest_tick.is_none_or(|l| k > l)
+    }
+
+    /// Tick `k` was emitted without this camera: explain it by a lost
+    /// frame if one is known, else count it missing.
+    fn absent_from(&mut self, k: usize) {
+        self.stats.absent += 1;
+        if let Some(r) = self
+            .lost_between
+            .iter_mut()
+            .find(|(lo, hi, n)| *n > 0 && lo.is_none_or(|lo| k > lo) && k < *hi)
+        {
+            r.2 -= 1;
+        } else if self.lost_open > 0 && self.after_latest(k) {
+            self.lost_open -= 1;
+        } else {
+            self.stats.missing += 1;
+            if self.holes.len() == MAX_HOLES {
+                self.holes.pop_front();
+            }
+            self.holes.push_back(k);
+        }
+    }
+
+    /// A lost frame explains hole `k`: it is no longer missing.
+    fn explain(&mut self, at: usize) {
+        self.holes.remove(at);
+        self.stats.missing -= 1;
+    }
 }
 
 /// Assembles frame sets from independently delivered camera frames.
@@ -205,9 +270,20 @@ impl FrameSync {
         let k = ((t - t0.min(t)) as f64 / period + 0.5).floor() as usize;
         let k = if t < t0 { 0 } else { k };
         let state = &mut self.cameras[camera];
+        if state.lost_open > 0 && state.after_latest(k) {
+            // The frames lost since the previous one lie before this one.
+            state
+                .lost_between
+                .push_back((state.latest_tick, k, state.lost_open));
+            state.lost_open = 0;
+        }
         state.latest_tick = Some(state.latest_tick.map_or(k, |l| l.max(k)));
         if k < self.next_tick {
             state.stats.late += 1;
+            // Its set went without it: that absence is this late frame.
+            if let Ok(at) = state.holes.binary_search(&k) {
+                state.explain(at);
+            }
             return self.poll(now);
         }
         let tick = self.tick_ns(k);
@@ -230,6 +306,28 @@ impl FrameSync {
             None => *slot = Some(frame),
         }
         self.poll(now)
+    }
+
+    /// Camera `camera` lost `frames` frames after the last one it delivered
+    /// to sync (capture discarded them, or the driver dropped them: a gap
+    /// in its sequence numbers): each explains one set emitted without the
+    /// camera after that frame, earliest first, so that set is not also
+    /// counted `missing`. The caller counts the frames under their cause.
+    /// An unknown camera index is ignored.
+    pub fn lost(&mut self, camera: usize, frames: u64) {
+        let Some(state) = self.cameras.get_mut(camera) else {
+            return;
+        };
+        if frames == 0 {
+            return;
+        }
+        let mut left = frames;
+        let first = state.holes.partition_point(|&h| !state.after_latest(h));
+        while left > 0 && first < state.holes.len() {
+            state.explain(first);
+            left -= 1;
+        }
+        state.lost_open += left;
     }
 
     /// Camera `camera`'s stream ended: it no longer holds sets back.
@@ -278,11 +376,17 @@ impl FrameSync {
                     lo = lo.min(f.timestamp_ns);
                     hi = hi.max(f.timestamp_ns);
                 }
-                None if !s.ended => s.missing += 1,
+                None if !s.ended => self.cameras[c].absent_from(k),
                 None => {}
             }
         }
         self.next_tick = k + 1;
+        for c in &mut self.cameras {
+            // No set is emitted before `next_tick` any more.
+            while c.lost_between.front().is_some_and(|r| r.1 <= k + 1) {
+                c.lost_between.pop_front();
+            }
+        }
         self.emitted += 1;
         SyncedSet {
             set: FrameSet {
@@ -368,12 +472,82 @@ mod tests {
         assert_eq!(out[0].set.present(), 2);
         assert!(out[0].set.frames[2].is_none());
         assert_eq!(s.stats()[2].missing, 1);
-        // Its frame arriving now is late: counted, not processed.
+        // Its frame arriving now is late: counted, not processed; the set
+        // it sat out is that late frame, not a second loss.
         assert!(
             s.push(2, frame(10), t, t + Duration::from_millis(80))
                 .is_empty()
         );
         assert_eq!(s.stats()[2].late, 1);
+        assert_eq!(s.stats()[2].missing, 0, "one lost frame, counted once");
+        assert_eq!(s.stats()[2].absent, 1);
+    }
+
+    /// Camera 1 delivers ticks 0 and 3; its frames of ticks 1 and 2 were
+    /// lost before sync (the driver dropped them, or capture discarded them)
+    /// and are reported with `lost` before the frame of tick 3.
+    fn two_lost_frames(report_late: bool) -> FrameSync {
+        let mut s = sync(2);
+        let t = Instant::now();
+        s.push(0, frame(0), t, t);
+        s.push(1, frame(0), t, t);
+        s.push(0, frame(T), t, t);
+        s.push(0, frame(2 * T), t, t);
+        s.push(0, frame(3 * T), t, t);
+        if report_late {
+            // Ticks 1 and 2 go out at the deadline before the report comes.
+            let out = s.poll(t + Duration::from_millis(100));
+            assert_eq!(out.len(), 3, "ticks 1, 2 and 3 are due");
+            assert_eq!(s.stats()[1].missing, 3, "unexplained so far");
+        }
+        s.lost(1, 2);
+        s.push(1, frame(3 * T), t, t + Duration::from_millis(100));
+        s
+    }
+
+    #[test]
+    fn frames_lost_before_sync_explain_the_sets_without_the_camera_once() {
+        let s = two_lost_frames(false);
+        assert_eq!(s.emitted(), 4);
+        let c = &s.stats()[1];
+        assert_eq!(c.absent, 2, "ticks 1 and 2 went without camera 1");
+        assert_eq!(
+            c.missing, 0,
+            "both are the two lost frames: not counted twice"
+        );
+        assert_eq!(c.late, 0);
+    }
+
+    #[test]
+    fn lost_frames_reported_after_their_sets_went_out_still_explain_them() {
+        let s = two_lost_frames(true);
+        let c = &s.stats()[1];
+        assert_eq!(c.absent, 3);
+        assert_eq!(c.late, 1, "its frame of tick 3 came after the deadline");
+        assert_eq!(
+            c.missing, 0,
+            "ticks 1-2 are the lost frames, tick 3 the late one"
+        );
+    }
+
+    #[test]
+    fn a_lost_frame_explains_only_sets_after_the_cameras_last_frame() {
+        let mut s = sync(2);
+        let t = Instant::now();
+        s.push(0, frame(0), t, t);
+        // Camera 1 sits out tick 0 for no known reason, delivers tick 1...
+        s.push(0, frame(T), t, t);
+        s.push(1, frame(T), t, t);
+        assert_eq!(s.stats()[1].missing, 1);
+        // ...then loses a frame: that cannot be the absence at tick 0.
+        s.lost(1, 1);
+        assert_eq!(s.stats()[1].missing, 1);
+        s.push(0, frame(2 * T), t, t);
+        s.push(0, frame(3 * T), t, t);
+        let out = s.poll(t + Duration::from_millis(100));
+        assert_eq!(out.len(), 2);
+        let c = &s.stats()[1];
+        assert_eq!((c.absent, c.missing), (3, 2), "tick 2 is the lost frame");
     }
 
     #[test]

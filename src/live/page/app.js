@@ -62,8 +62,9 @@ function cameraTable(s) {
   for (const c of s.cameras) {
     const r = cams.insertRow();
     cell(r, c.name); cell(r, fixed(c.fps, 1)); cell(r, c.frames);
-    cell(r, c.drops, c.drops ? "bad" : ""); cell(r, c.late); cell(r, c.missing);
-    cell(r, c.bad_frames, c.bad_frames ? "bad" : ""); cell(r, c.backwards);
+    cell(r, c.drops, c.drops ? "bad" : ""); cell(r, c.late); cell(r, c.overflow);
+    cell(r, c.bad_frames, c.bad_frames ? "bad" : ""); cell(r, c.sequence_gaps); cell(r, c.missing);
+    cell(r, c.backwards);
     cell(r, fixed(c.sync_skew_ms, 2)); cell(r, fixed(c.sync_skew_max_ms, 2));
     cell(r, c.last_error || (c.ended ? "ended" : "ok"), c.last_error || c.ended ? "bad" : "");
   }

@@ -66,6 +66,8 @@ impl Capture {
         // when it began (a session started mid-capture numbers from 0).
         // (Weak: stopping a recording never waits for this thread's next frame.)
         let mut recording: Option<(Weak<Recorder>, usize)> = None;
+        // Frames lost (counted under their cause) not yet reported to sync.
+        let mut lost = 0u64;
         while !self.shared.stop.load(Ordering::Relaxed) {
             let mut frame = match stream.next_frame() {
                 Ok(Some(f)) => f,
@@ -95,6 +97,8 @@ impl Capture {
                     s.capture[c].last_error = Some(e.to_string());
                     drop(s);
                     tracing::warn!("{e}");
+                    lost += 1;
+                    self.report_lost(&mut lost);
                     if errors >= MAX_CONSECUTIVE_ERRORS {
                         tracing::error!(
                             "camera {}: {errors} bad frames in a row; giving it up",
@@ -115,6 +119,9 @@ impl Capture {
                     tracing::warn!("{message}");
                 }
                 s.capture[c].last_error = Some(message);
+                drop(s);
+                lost += 1;
+                self.report_lost(&mut lost);
                 continue;
             }
             counter += 1;
@@ -147,6 +154,7 @@ impl Capture {
                     && seq > last + 1
                 {
                     k.gaps += seq - last - 1;
+                    lost += seq - last - 1;
                 }
                 k.last_sequence = frame.sequence.or(k.last_sequence);
             }
@@ -172,15 +180,20 @@ impl Capture {
             } else {
                 recording = None;
             }
-            let delivery = Delivery::Frame(c, frame, captured);
+            let delivery = Delivery::Frame(c, frame, captured, lost);
             if self.speed.is_finite() {
                 match self.tx.try_send(delivery) {
-                    Ok(()) => {}
-                    Err(TrySendError::Full(_)) => self.shared.lock().capture[c].overflow += 1,
+                    Ok(()) => lost = 0,
+                    Err(TrySendError::Full(_)) => {
+                        self.shared.lock().capture[c].overflow += 1;
+                        lost += 1;
+                    }
                     Err(TrySendError::Disconnected(_)) => break,
                 }
             } else if self.tx.send(delivery).is_err() {
                 break;
+            } else {
+                lost = 0;
             }
         }
         if ended {
@@ -190,12 +203,26 @@ impl Capture {
                 self.camera.name
             );
         }
-        let _ = self.tx.send(Delivery::End(c));
+        let _ = self.tx.send(Delivery::End(c, lost));
         self.shared.running_captures.fetch_sub(1, Ordering::SeqCst);
     }
 }
 
 impl Capture {
+    /// Tell sync about `lost` frames (bad ones: nothing else goes to sync
+    /// for them) without ever waiting when paced; what cannot be sent now
+    /// goes with the next delivery.
+    fn report_lost(&self, lost: &mut u64) {
+        let sent = if self.speed.is_finite() {
+            self.tx.try_send(Delivery::Lost(self.index, *lost)).is_ok()
+        } else {
+            self.tx.send(Delivery::Lost(self.index, *lost)).is_ok()
+        };
+        if sent {
+            *lost = 0;
+        }
+    }
+
     /// Reconnect `stream`, which is down: wait (by the backoff, waking for
     /// a stop request), try, repeat until it is back (true) or a stop is
     /// requested (false). Each failed attempt is this camera's
@@ -266,11 +293,17 @@ pub(super) fn run_sync(
     };
     loop {
         match rx.recv_timeout(Duration::from_millis(5)) {
-            Ok(Delivery::Frame(c, frame, captured)) => {
+            Ok(Delivery::Frame(c, frame, captured, lost)) => {
+                sync.lost(c, lost);
                 let sets = sync.push(c, frame, captured, Instant::now());
                 forward(sets, &sync);
             }
-            Ok(Delivery::End(c)) => {
+            Ok(Delivery::Lost(c, lost)) => {
+                sync.lost(c, lost);
+                shared.lock().sync = sync.stats();
+            }
+            Ok(Delivery::End(c, lost)) => {
+                sync.lost(c, lost);
                 let sets = sync.end_camera(c, Instant::now());
                 forward(sets, &sync);
                 shared.lock().sync = sync.stats();
