@@ -2,7 +2,9 @@
 //! the synthetic stage showing the quadruped): MJPEG decoding with the
 //! decoder vocap uses (`zune-jpeg` directly, `live::jpeg::decode_rgb`)
 //! against the `image` crate's JPEG decoding (which wraps the same
-//! decoder), the standard-Huffman-table insertion, a whole MJPEG buffer
+//! decoder), `jpeg-decoder` at full size and reduced in the DCT domain
+//! (1/2, 1/4: `--decode-scale`) against a full decode then box-filtered,
+//! the standard-Huffman-table insertion, a whole MJPEG buffer
 //! to frame (`frame_from_buffer`: insertion, payload copy, decoding), YUYV
 //! to RGB, and the recorder's JPEG encoding of a YUYV camera's frame at
 //! quality 90. At 30 fps a camera has 33 ms per frame; twenty cameras
@@ -13,7 +15,10 @@
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use image::RgbImage;
 use std::hint::black_box;
-use vocap::live::jpeg::{decode_rgb, encode_rgb, with_huffman_tables, yuyv_to_rgb};
+use vocap::live::decode::reduce;
+use vocap::live::jpeg::{
+    decode_rgb, decode_rgb_scaled, encode_rgb, with_huffman_tables, yuyv_to_rgb,
+};
 use vocap::live::v4l::format::PixelFormat;
 use vocap::live::v4l::frame_from_buffer;
 use vocap::source::synthetic::creature::{Creature, CreatureKind};
@@ -88,6 +93,26 @@ fn bench_jpeg(c: &mut Criterion) {
                     .to_rgb8(),
             )
         })
+    });
+    // Reduced decodes for `--decode-scale` (jpeg-decoder's scaled IDCT);
+    // factor 1 is jpeg-decoder at full size, for its own baseline.
+    for factor in [1u32, 2, 4] {
+        let name = format!("decode_jpeg_decoder_1_{factor}_640x480");
+        group.bench_function(name.as_str(), |b| {
+            b.iter(|| {
+                let mut d = jpeg_decoder::Decoder::new(black_box(jpeg.as_slice()));
+                d.read_info().expect("header");
+                d.scale((w / factor) as u16, (h / factor) as u16)
+                    .expect("scales");
+                black_box(d.decode().expect("decodes"))
+            })
+        });
+    }
+    group.bench_function("decode_scaled_1_2_640x480", |b| {
+        b.iter(|| black_box(decode_rgb_scaled(black_box(&jpeg), 2).expect("decodes")))
+    });
+    group.bench_function("decode_zune_then_reduce_1_2_640x480", |b| {
+        b.iter(|| black_box(reduce(&decode_rgb(black_box(&jpeg)).expect("decodes"), 2)))
     });
     group.bench_function("insert_huffman_tables_640x480", |b| {
         b.iter(|| black_box(with_huffman_tables(black_box(&mjpeg)).expect("valid").len()))

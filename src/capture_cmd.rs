@@ -17,6 +17,7 @@ use vocap::calib::solve::WandOptions;
 use vocap::geometry::rig::estimate_capture_volume;
 use vocap::live::calibrate::WandCapture;
 use vocap::live::control::IdleSessions;
+use vocap::live::decode::{DecodeScale, reduce_background};
 use vocap::live::http::{self, DEFAULT_LISTEN, LiveViews};
 use vocap::live::online_spine::{OnlineSpine, OnlineSpineConfig};
 use vocap::live::preview::{Preview, PreviewConfig};
@@ -68,6 +69,13 @@ pub struct CaptureArgs {
     /// check: frames are dropped, counted, never queued without bound).
     #[arg(long, requires = "replay")]
     rate: Option<f64>,
+    /// Replay: decode every frame reduced by this factor (1, 2, 4 or 8;
+    /// JPEG frames in the DCT domain, others box-filtered) and run the
+    /// stages on cameras reduced to match: 4x (16x) fewer pixels to
+    /// segment and carve, enough while a voxel projects to several pixels.
+    /// Not with --record or --calibrate (they need the full frames).
+    #[arg(long, value_name = "N", default_value_t = 1, requires = "replay")]
+    decode_scale: u32,
     /// Capture the in-memory synthetic stage showing this creature
     /// (starfish, quadruped, biped, tarantula): a loop of frame sets is
     /// rendered first, then delivered at --fps in real time.
@@ -389,11 +397,33 @@ fn prepare_replay(args: &CaptureArgs, dir: &Path) -> Result<Prepared> {
             )
         })?,
     };
+    let scale = DecodeScale::new(args.decode_scale).ok_or_else(|| {
+        anyhow::anyhow!(
+            "--decode-scale must be 1, 2, 4 or 8 (got {})",
+            args.decode_scale
+        )
+    })?;
     let backgrounds = if args.calibrate.is_some() {
         blank_backgrounds(&cameras)
     } else {
         session_backgrounds(&session)?
+            .iter()
+            .map(|b| reduce_background(b, scale))
+            .collect()
     };
+    // The stages see every image reduced: so must their cameras.
+    let cameras: Vec<_> = cameras
+        .iter()
+        .map(|c| c.downscaled(scale.factor()))
+        .collect();
+    if scale.is_reduced() {
+        tracing::info!(
+            "decoding at 1/{}: the stages see {}x{} images",
+            scale.factor(),
+            cameras.first().map_or(0, |c| c.width),
+            cameras.first().map_or(0, |c| c.height)
+        );
+    }
     let pacing = match (args.realtime, args.rate) {
         (true, _) => Pacing::Speed(1.0),
         (false, Some(r)) if r > 0.0 && r.is_finite() => Pacing::Speed(r),
@@ -404,7 +434,7 @@ fn prepare_replay(args: &CaptureArgs, dir: &Path) -> Result<Prepared> {
     let name = format!("capture-{}", session.manifest().session.name);
     let units = session.manifest().session.units.clone();
     let session = Arc::new(session);
-    let streams = replay_streams(session);
+    let streams = replay_streams(session, scale);
     let start_ns = streams
         .iter()
         .filter_map(|s| s.first_timestamp_ns())
@@ -612,6 +642,14 @@ pub fn capture(args: CaptureArgs, quiet: bool) -> Result<()> {
         .iter()
         .map(|s| parse_injection(s))
         .collect::<Result<_>>()?;
+    if args.decode_scale != 1
+        && (args.record.is_some() || args.record_root.is_some() || args.calibrate.is_some())
+    {
+        bail!(
+            "--decode-scale {} reduces the frames the stages see; --record, --record-root and --calibrate need them at full size: leave it out",
+            args.decode_scale
+        );
+    }
     if args.calibrate == Some(CalibrateKind::Checkerboard) {
         bail!(
             "--calibrate checkerboard needs the OpenCV corner detector (build with --features opencv); --calibrate wand works without it"
@@ -758,6 +796,9 @@ pub fn capture(args: CaptureArgs, quiet: bool) -> Result<()> {
         .or_else(|| args.record.as_deref().map(sibling_out));
 
     let mut stages = args.volume.options(false)?;
+    // The carve's sub-pixel margin is in the masks' pixels: keep it the
+    // same in full-size pixels when the stages see reduced images.
+    stages.carve.pixel_margin /= args.decode_scale.max(1) as f64;
     let mut skeleton_config = vocap::skeleton::SkeletonConfig::default();
     if let Some(r) = &rig_config {
         // The rig file's stage tables (the command line's volume flags are

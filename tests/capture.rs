@@ -498,6 +498,69 @@ fn replay_at_4x_realtime_stays_bounded_counts_every_set_and_answers() {
     assert!(out.contains("ring dropped"), "{out}");
 }
 
+#[test]
+fn replay_decoded_at_half_size_runs_the_stages_on_reduced_cameras() {
+    let tmp = tempfile::tempdir().unwrap();
+    let session = tmp.path().join("s");
+    synth(&session, 12);
+    let json = tmp.path().join("status.json");
+    let out = ok(&run(&[
+        "capture",
+        "--replay",
+        session.to_str().unwrap(),
+        "--decode-scale",
+        "2",
+        "--resolution",
+        "32",
+        "--no-skeleton",
+        "--listen",
+        "127.0.0.1:0",
+        "--status-json",
+        json.to_str().unwrap(),
+    ]));
+    assert!(out.contains("capture summary"), "{out}");
+    let s: Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    for c in s["cameras"].as_array().unwrap() {
+        // 80x60 frames against 80x60 cameras: none refused for its size.
+        assert_eq!(c["bad_frames"], 0, "{c}");
+        assert_eq!(c["frames"], 12, "{c}");
+    }
+    assert!(s["frames_processed"].as_u64().unwrap() >= 10, "{s}");
+    // The subject is segmented on the 80x60 images and carved.
+    assert!(s["preview"]["triangles"].as_u64().unwrap() > 0, "{s}");
+    let area = s["preview"]["silhouette_px"][0].as_u64().unwrap();
+    assert!(area > 0 && area < 80 * 60, "{s}");
+    // A recording needs the full frames: refused, naming both flags.
+    let refused = run(&[
+        "capture",
+        "--replay",
+        session.to_str().unwrap(),
+        "--decode-scale",
+        "2",
+        "--record",
+        tmp.path().join("rec").to_str().unwrap(),
+    ]);
+    assert!(!refused.status.success());
+    let err = String::from_utf8_lossy(&refused.stderr);
+    assert!(
+        err.contains("--decode-scale") && err.contains("--record"),
+        "{err}"
+    );
+    let bad = run(&[
+        "capture",
+        "--replay",
+        session.to_str().unwrap(),
+        "--decode-scale",
+        "3",
+    ]);
+    assert!(!bad.status.success());
+    assert!(
+        String::from_utf8_lossy(&bad.stderr).contains("1, 2, 4 or 8"),
+        "{}",
+        String::from_utf8_lossy(&bad.stderr)
+    );
+}
+
 /// The body of a JSON answer.
 fn json_body(r: &common::live::Running, path: &str) -> (u16, Value) {
     let (code, body) = request(r.addr, &format!("GET {path} HTTP/1.1\r\n\r\n"));

@@ -296,6 +296,36 @@ impl Camera {
             && px.y < self.height as f64 - 0.5
     }
 
+    /// The same camera seeing its images reduced by the integer `factor`
+    /// (1/2, 1/4, ... of the resolution, as a JPEG decoded with DCT scaling
+    /// or a box-filtered image): each reduced pixel is the mean of a
+    /// `factor` x `factor` block, so with pixel centres at integer
+    /// coordinates full-resolution `x` is reduced `(x + 0.5) / factor -
+    /// 0.5`. Focal lengths and skew divide by `factor`, the principal point
+    /// follows that map, the size is rounded up (a partial block is a
+    /// pixel); the lens model is unchanged, since it acts on normalized
+    /// coordinates. `factor` 0 or 1: the camera itself.
+    pub fn downscaled(&self, factor: u32) -> Camera {
+        if factor <= 1 {
+            return self.clone();
+        }
+        let f = factor as f64;
+        let mut matrix = self.matrix;
+        matrix[(0, 0)] /= f;
+        matrix[(0, 1)] /= f;
+        matrix[(1, 1)] /= f;
+        matrix[(0, 2)] = (self.cx() + 0.5) / f - 0.5;
+        matrix[(1, 2)] = (self.cy() + 0.5) / f - 0.5;
+        Camera {
+            name: self.name.clone(),
+            width: self.width.div_ceil(factor),
+            height: self.height.div_ceil(factor),
+            matrix,
+            lens: self.lens,
+            pose: self.pose,
+        }
+    }
+
     /// Depth of a world point along this camera's optical axis.
     pub fn depth(&self, world: &Point3) -> f64 {
         self.pose.apply(world).z
@@ -318,6 +348,36 @@ mod tests {
                 Vector3::new(0.1, 0.2, 2.0),
             ),
         }
+    }
+
+    #[test]
+    fn a_downscaled_camera_projects_to_the_reduced_pixel_of_the_same_point() {
+        let cam = camera(LensModel::Pinhole {
+            coefficients: [-0.2, 0.05, 0.001, -0.002, 0.01],
+        });
+        for factor in [2u32, 4] {
+            let small = cam.downscaled(factor);
+            let f = factor as f64;
+            assert_eq!(
+                (small.width, small.height),
+                (cam.width.div_ceil(factor), cam.height.div_ceil(factor))
+            );
+            for p in [
+                Point3::new(0.1, -0.2, 0.0),
+                Point3::new(-0.3, 0.25, 0.4),
+                Point3::new(0.0, 0.0, 0.2),
+            ] {
+                let full = cam.project(&p).unwrap();
+                let reduced = small.project(&p).unwrap();
+                assert!(((full.x + 0.5) / f - 0.5 - reduced.x).abs() < 1e-9);
+                assert!(((full.y + 0.5) / f - 0.5 - reduced.y).abs() < 1e-9);
+            }
+            // The reduced image's first pixel covers full pixels 0..factor.
+            let corner = small.unproject(&Point2::new(0.0, 0.0));
+            let same = cam.unproject(&Point2::new((f - 1.0) / 2.0, (f - 1.0) / 2.0));
+            assert!((corner.direction.into_inner() - same.direction.into_inner()).norm() < 1e-9);
+        }
+        assert_eq!(cam.downscaled(1), cam);
     }
 
     #[test]

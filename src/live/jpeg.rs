@@ -186,6 +186,51 @@ pub fn decode_rgb(jpeg: &[u8]) -> Result<RgbImage, JpegError> {
     })
 }
 
+/// Decode a JPEG (with Huffman tables) into 8-bit RGB reduced by
+/// `factor` (1, 2, 4 or 8) in the DCT domain, with `jpeg-decoder`'s scaled
+/// inverse DCTs: each output pixel the low-pass of its `factor` x `factor`
+/// block, size rounded up; no full-size image is made. `factor` 1 decodes
+/// at full size with `zune-jpeg` ([`decode_rgb`]).
+pub fn decode_rgb_scaled(jpeg: &[u8], factor: u32) -> Result<RgbImage, JpegError> {
+    if factor <= 1 {
+        return decode_rgb(jpeg);
+    }
+    if !matches!(factor, 2 | 4 | 8) {
+        return Err(JpegError::Decode(format!(
+            "a JPEG decodes at 1/2, 1/4 or 1/8 of its size, not 1/{factor}"
+        )));
+    }
+    let fail = |e: jpeg_decoder::Error| JpegError::Decode(e.to_string());
+    let mut decoder = jpeg_decoder::Decoder::new(jpeg);
+    decoder.read_info().map_err(fail)?;
+    let info = decoder
+        .info()
+        .ok_or_else(|| JpegError::Decode("no image information".into()))?;
+    let f = factor as u16;
+    let want = (info.width.div_ceil(f), info.height.div_ceil(f));
+    let got = decoder.scale(want.0, want.1).map_err(fail)?;
+    if got != want {
+        return Err(JpegError::Decode(format!(
+            "{}x{} at 1/{factor}: the decoder gave {}x{}",
+            info.width, info.height, got.0, got.1
+        )));
+    }
+    let pixels = decoder.decode().map_err(fail)?;
+    let (w, h) = (got.0 as u32, got.1 as u32);
+    let rgb = match info.pixel_format {
+        jpeg_decoder::PixelFormat::RGB24 => pixels,
+        jpeg_decoder::PixelFormat::L8 => pixels.iter().flat_map(|&l| [l, l, l]).collect(),
+        other => {
+            return Err(JpegError::Decode(format!(
+                "{other:?} JPEG: only RGB (YCbCr) and greyscale frames are decoded"
+            )));
+        }
+    };
+    RgbImage::from_raw(w, h, rgb).ok_or_else(|| {
+        JpegError::Decode(format!("{w}x{h} image: pixel buffer of the wrong length"))
+    })
+}
+
 /// Encode 8-bit RGB as baseline JPEG at `quality` (1-100; the recorder
 /// uses >= 90 for YUYV cameras), with the `image` crate's encoder.
 pub fn encode_rgb(image: &RgbImage, quality: u8) -> Result<Vec<u8>, JpegError> {

@@ -10,6 +10,8 @@
 //! - [`recorder`]: the session directory written while capturing;
 //! - [`jpeg`]: MJPEG frames (standard Huffman tables inserted), YUYV
 //!   conversion, JPEG encoding and decoding;
+//! - [`decode`]: decoding at a reduced resolution for the stages
+//!   ([`decode::DecodeScale`], `--decode-scale`);
 //! - [`stats`]: what is measured, [`LiveStatus`];
 //! - [`http`]: `GET /status`, `GET /metrics`, `POST /session/start|stop`,
 //!   the live page and its data (`/camera/<i>.png`, `/mesh`, `/spine`);
@@ -26,6 +28,7 @@
 
 pub mod calibrate;
 pub mod control;
+pub mod decode;
 pub mod http;
 pub mod jpeg;
 pub mod online_spine;

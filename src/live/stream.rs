@@ -8,6 +8,7 @@
 //! camera blocks in `next_frame` until the driver hands over a buffer.
 
 use crate::geometry::Camera;
+use crate::live::decode::{DecodeScale, decode_file};
 use crate::session::Session;
 use crate::source::synthetic::creature::Creature;
 use crate::source::synthetic::render::Renderer;
@@ -140,7 +141,8 @@ pub fn loop_streams(
 /// One camera of a recorded session, in the order it captured: with
 /// `timestamps.csv` its listed frames and their timestamps, otherwise
 /// every frame present at its nominal time. Frames are decoded on the
-/// capture thread (replay reports its own figures, decoding included).
+/// capture thread (replay reports its own figures, decoding included), at
+/// full size or reduced by the stream's [`DecodeScale`].
 pub struct ReplayStream {
     session: Arc<Session>,
     camera: usize,
@@ -148,11 +150,13 @@ pub struct ReplayStream {
     /// (frame index, timestamp, sequence), capture order.
     frames: Vec<(usize, u64, Option<u64>)>,
     next: usize,
+    scale: DecodeScale,
 }
 
 /// A stream per camera of `session`, leaving out its `empty_frames` (which
-/// are never processed, FORMATS.md 1).
-pub fn replay_streams(session: Arc<Session>) -> Vec<ReplayStream> {
+/// are never processed, FORMATS.md 1), decoding its frames at `scale`
+/// (the stages' cameras must be reduced to match).
+pub fn replay_streams(session: Arc<Session>, scale: DecodeScale) -> Vec<ReplayStream> {
     (0..session.camera_count())
         .map(|c| {
             let frames: Vec<_> = match session.timestamps() {
@@ -177,6 +181,7 @@ pub fn replay_streams(session: Arc<Session>) -> Vec<ReplayStream> {
                 camera: c,
                 frames,
                 next: 0,
+                scale,
             }
         })
         .collect()
@@ -199,6 +204,28 @@ impl CameraStream for ReplayStream {
             return Ok(None);
         };
         self.next += 1;
+        if self.scale.is_reduced() {
+            let path =
+                self.session
+                    .frame_path(self.camera, frame)
+                    .ok_or_else(|| SourceError::Frame {
+                        camera: self.name.clone(),
+                        frame,
+                        message: "file vanished".into(),
+                    })?;
+            let image = decode_file(path, self.scale).map_err(|e| SourceError::Frame {
+                camera: self.name.clone(),
+                frame,
+                message: e.to_string(),
+            })?;
+            return Ok(Some(CameraFrame {
+                image: Arc::new(image),
+                frame,
+                timestamp_ns,
+                sequence,
+                jpeg: None,
+            }));
+        }
         let image = self
             .session
             .load_frame(self.camera, frame)
