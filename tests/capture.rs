@@ -499,6 +499,41 @@ fn replay_at_4x_realtime_stays_bounded_counts_every_set_and_answers() {
 }
 
 #[test]
+fn unpaced_replay_loses_no_frame_while_sync_waits_for_the_workers() {
+    // One worker and a one-set ring: sync is blocked on the ring most of
+    // the time, the cameras' frames queued behind it. That time must not
+    // count against the 100 ms a set waits for its cameras (it did: sets
+    // went out incomplete, their frames counted late).
+    let tmp = tempfile::tempdir().unwrap();
+    let session = tmp.path().join("s");
+    synth(&session, 30);
+    let json = tmp.path().join("status.json");
+    ok(&run(&[
+        "capture",
+        "--replay",
+        session.to_str().unwrap(),
+        "--resolution",
+        "48",
+        "--ring",
+        "1",
+        "--workers",
+        "1",
+        "--sync-wait",
+        "100",
+        "--listen",
+        "127.0.0.1:0",
+        "--status-json",
+        json.to_str().unwrap(),
+    ]));
+    let s: Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    for c in s["cameras"].as_array().unwrap() {
+        assert_eq!(c["drops"], 0, "{c}");
+        assert_eq!(c["absent"], 0, "{c}");
+    }
+    assert_eq!(s["frames_processed"], 30, "{s}");
+}
+
+#[test]
 fn replay_decoded_at_half_size_runs_the_stages_on_reduced_cameras() {
     let tmp = tempfile::tempdir().unwrap();
     let session = tmp.path().join("s");

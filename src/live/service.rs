@@ -9,7 +9,9 @@
 //! counted overflow, the ring drops its oldest set, the recorder its
 //! newest frame, each counted. Unpaced replay (as fast as frames decode)
 //! has no clock to fall behind, so there capture waits for the workers and
-//! nothing is lost.
+//! nothing is lost: no camera runs more than a few frames ahead of the
+//! slowest, and the time sync waits on a full ring does not count against
+//! a set's wait for its cameras.
 
 mod threads;
 
@@ -178,6 +180,10 @@ struct Shared {
     state: Mutex<State>,
     stop: AtomicBool,
     running_captures: AtomicUsize,
+    /// Per camera, the clock (ns) of the frame its capture thread holds or
+    /// last delivered; `u64::MAX` once it ended or while it is down. Read
+    /// only when unpaced, to keep the cameras abreast.
+    progress: Vec<std::sync::atomic::AtomicU64>,
     running_workers: AtomicUsize,
     ring: Arc<RingCounters>,
     ring_rx: Receiver<SyncedSet>,
@@ -506,6 +512,9 @@ impl CaptureService {
             }),
             stop: AtomicBool::new(false),
             running_captures: AtomicUsize::new(n),
+            progress: (0..n)
+                .map(|_| std::sync::atomic::AtomicU64::new(0))
+                .collect(),
             running_workers: AtomicUsize::new(config.workers.max(1)),
             ring: ring.counters(),
             ring_rx: ring.receiver(),

@@ -84,6 +84,8 @@ impl Capture {
                         s.capture[c].down = true;
                         s.capture[c].last_error = Some(e.to_string());
                     }
+                    // Unpaced, the others do not wait for it meanwhile.
+                    self.shared.progress[c].store(u64::MAX, Ordering::Relaxed);
                     if !self.reconnect(stream.as_mut()) {
                         break;
                     }
@@ -143,6 +145,8 @@ impl Capture {
                 if due > now {
                     std::thread::sleep(due - now);
                 }
+            } else if !self.keep_pace_with_the_others(raw + pace_offset) {
+                break;
             }
             let captured = Instant::now();
             {
@@ -196,6 +200,8 @@ impl Capture {
                 lost = 0;
             }
         }
+        // Never hold the others back once this camera is done.
+        self.shared.progress[c].store(u64::MAX, Ordering::Relaxed);
         if ended {
             self.shared.lock().capture[c].ended = true;
             tracing::info!(
@@ -208,7 +214,41 @@ impl Capture {
     }
 }
 
+/// Unpaced, how far (frame periods) a camera may run ahead of the slowest:
+/// half of sync's pending ticks, so sync never has to give up on a camera
+/// that is only slower to decode.
+const UNPACED_LEAD_PERIODS: u64 = 8;
+
 impl Capture {
+    /// Unpaced replay: publish that this camera holds its frame at `t`
+    /// (its clock, ns), then wait while it is more than
+    /// [`UNPACED_LEAD_PERIODS`] ahead of another camera's published frame
+    /// (a camera that ended or is down publishes "never"), so no camera's
+    /// thread, starved of the CPU or of room in sync's queue, falls behind
+    /// until sync emits its sets without it. The camera holding the
+    /// earliest frame never waits. False when a stop was requested.
+    fn keep_pace_with_the_others(&self, t: u64) -> bool {
+        let progress = &self.shared.progress;
+        progress[self.index].store(t, Ordering::Relaxed);
+        let lead = UNPACED_LEAD_PERIODS * self.period_ns;
+        loop {
+            let slowest = progress
+                .iter()
+                .enumerate()
+                .filter(|&(o, _)| o != self.index)
+                .map(|(_, p)| p.load(Ordering::Relaxed))
+                .min()
+                .unwrap_or(u64::MAX);
+            if t <= slowest.saturating_add(lead) {
+                return true;
+            }
+            if self.shared.stop.load(Ordering::Relaxed) {
+                return false;
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    }
+
     /// Tell sync about `lost` frames (bad ones: nothing else goes to sync
     /// for them) without ever waiting when paced; what cannot be sent now
     /// goes with the next delivery.
@@ -275,6 +315,15 @@ pub(super) fn run_sync(
     ring: RingProducer<SyncedSet>,
     shared: &Shared,
 ) {
+    // Sync's clock for the sets' waits: wall time less the time sync spent
+    // blocked handing sets to a full ring (unpaced replay, where capture
+    // waits for the workers): the cameras' frames were queued behind sync
+    // meanwhile, so that time must not make them late.
+    let blocked = std::cell::Cell::new(Duration::ZERO);
+    let clock = || {
+        let now = Instant::now();
+        now.checked_sub(blocked.get()).unwrap_or(now)
+    };
     let forward = |sets: Vec<SyncedSet>, sync: &FrameSync| {
         if sets.is_empty() {
             return;
@@ -287,15 +336,19 @@ pub(super) fn run_sync(
                 s.last_spread_ns = last.spread_ns;
             }
         }
-        for set in sets {
+        for mut set in sets {
+            let t = Instant::now();
+            // On the wall clock: the queue latency is measured from here.
+            set.assembled = t;
             ring.push(set);
+            blocked.set(blocked.get() + t.elapsed());
         }
     };
     loop {
         match rx.recv_timeout(Duration::from_millis(5)) {
             Ok(Delivery::Frame(c, frame, captured, lost)) => {
                 sync.lost(c, lost);
-                let sets = sync.push(c, frame, captured, Instant::now());
+                let sets = sync.push(c, frame, captured, clock());
                 forward(sets, &sync);
             }
             Ok(Delivery::Lost(c, lost)) => {
@@ -304,18 +357,18 @@ pub(super) fn run_sync(
             }
             Ok(Delivery::End(c, lost)) => {
                 sync.lost(c, lost);
-                let sets = sync.end_camera(c, Instant::now());
+                let sets = sync.end_camera(c, clock());
                 forward(sets, &sync);
                 shared.lock().sync = sync.stats();
             }
             Err(RecvTimeoutError::Timeout) => {
-                let sets = sync.poll(Instant::now());
+                let sets = sync.poll(clock());
                 forward(sets, &sync);
             }
             Err(RecvTimeoutError::Disconnected) => break,
         }
     }
-    let sets = sync.finish(Instant::now());
+    let sets = sync.finish(clock());
     forward(sets, &sync);
     shared.lock().sync = sync.stats();
     // Dropping the ring's producer lets the workers drain and stop.
