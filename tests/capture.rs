@@ -213,6 +213,10 @@ fn wrong_size_frames_are_reported_skipped_and_the_session_goes_on() {
         "{error}"
     );
     assert_eq!(bad["frames"], 5, "only the right-size frames are delivered");
+    // Each skipped frame is one drop, not also a set "missing" the camera.
+    let n = |k: &str| bad[k].as_u64().unwrap();
+    assert_eq!(n("missing"), 0, "every absence is a bad frame: {bad}");
+    assert_eq!(n("drops"), 35 + n("late") + n("overflow"), "{bad}");
     assert!(s["frames_processed"].as_u64().unwrap() >= 30, "{s}");
 }
 
@@ -263,11 +267,23 @@ fn a_camera_that_stops_delivering_is_reported_reconnected_and_the_session_goes_o
             .contains("reconnected after"),
         "{cam}"
     );
-    // About 0.75 s away at 30 fps: its frames of the outage are missing from
-    // their sets and a gap in its sequence, and the others lost nothing.
-    let missed = cam["sequence_gaps"].as_u64().unwrap();
+    // About 0.75 s away at 30 fps: its frames of the outage are a gap in
+    // its sequence and absent from their sets, counted once as drops (the
+    // gap, not also "missing"), and the others lost nothing.
+    let n = |k: &str| cam[k].as_u64().unwrap();
+    let missed = n("sequence_gaps");
     assert!((10..=60).contains(&missed), "{cam}");
-    assert!(cam["missing"].as_u64().unwrap() >= 10, "{cam}");
+    assert!(n("absent") >= 10, "{cam}");
+    assert_eq!(
+        n("missing"),
+        0,
+        "every absence is a frame of the gap: {cam}"
+    );
+    assert_eq!(
+        n("drops"),
+        missed + n("late") + n("overflow") + n("bad_frames"),
+        "{cam}"
+    );
     let other = camera(&s, "cam00");
     assert_eq!(other["sequence_gaps"], 0, "{other}");
     assert_eq!(other["reconnects"], 0, "{other}");
@@ -480,6 +496,104 @@ fn replay_at_4x_realtime_stays_bounded_counts_every_set_and_answers() {
         .sum();
     assert_eq!(delivered, 4 * 90, "every recorded frame was delivered");
     assert!(out.contains("ring dropped"), "{out}");
+}
+
+#[test]
+fn unpaced_replay_loses_no_frame_while_sync_waits_for_the_workers() {
+    // One worker and a one-set ring: sync is blocked on the ring most of
+    // the time, the cameras' frames queued behind it. That time must not
+    // count against the 100 ms a set waits for its cameras (it did: sets
+    // went out incomplete, their frames counted late).
+    let tmp = tempfile::tempdir().unwrap();
+    let session = tmp.path().join("s");
+    synth(&session, 30);
+    let json = tmp.path().join("status.json");
+    ok(&run(&[
+        "capture",
+        "--replay",
+        session.to_str().unwrap(),
+        "--resolution",
+        "48",
+        "--ring",
+        "1",
+        "--workers",
+        "1",
+        "--sync-wait",
+        "100",
+        "--listen",
+        "127.0.0.1:0",
+        "--status-json",
+        json.to_str().unwrap(),
+    ]));
+    let s: Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    for c in s["cameras"].as_array().unwrap() {
+        assert_eq!(c["drops"], 0, "{c}");
+        assert_eq!(c["absent"], 0, "{c}");
+    }
+    assert_eq!(s["frames_processed"], 30, "{s}");
+}
+
+#[test]
+fn replay_decoded_at_half_size_runs_the_stages_on_reduced_cameras() {
+    let tmp = tempfile::tempdir().unwrap();
+    let session = tmp.path().join("s");
+    synth(&session, 12);
+    let json = tmp.path().join("status.json");
+    let out = ok(&run(&[
+        "capture",
+        "--replay",
+        session.to_str().unwrap(),
+        "--decode-scale",
+        "2",
+        "--resolution",
+        "32",
+        "--no-skeleton",
+        "--listen",
+        "127.0.0.1:0",
+        "--status-json",
+        json.to_str().unwrap(),
+    ]));
+    assert!(out.contains("capture summary"), "{out}");
+    let s: Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    for c in s["cameras"].as_array().unwrap() {
+        // 80x60 frames against 80x60 cameras: none refused for its size.
+        assert_eq!(c["bad_frames"], 0, "{c}");
+        assert_eq!(c["frames"], 12, "{c}");
+    }
+    assert!(s["frames_processed"].as_u64().unwrap() >= 10, "{s}");
+    // The subject is segmented on the 80x60 images and carved.
+    assert!(s["preview"]["triangles"].as_u64().unwrap() > 0, "{s}");
+    let area = s["preview"]["silhouette_px"][0].as_u64().unwrap();
+    assert!(area > 0 && area < 80 * 60, "{s}");
+    // A recording needs the full frames: refused, naming both flags.
+    let refused = run(&[
+        "capture",
+        "--replay",
+        session.to_str().unwrap(),
+        "--decode-scale",
+        "2",
+        "--record",
+        tmp.path().join("rec").to_str().unwrap(),
+    ]);
+    assert!(!refused.status.success());
+    let err = String::from_utf8_lossy(&refused.stderr);
+    assert!(
+        err.contains("--decode-scale") && err.contains("--record"),
+        "{err}"
+    );
+    let bad = run(&[
+        "capture",
+        "--replay",
+        session.to_str().unwrap(),
+        "--decode-scale",
+        "3",
+    ]);
+    assert!(!bad.status.success());
+    assert!(
+        String::from_utf8_lossy(&bad.stderr).contains("1, 2, 4 or 8"),
+        "{}",
+        String::from_utf8_lossy(&bad.stderr)
+    );
 }
 
 /// The body of a JSON answer.
