@@ -47,7 +47,7 @@ fn bench_plumbing(c: &mut Criterion) {
             let mut out = 0;
             for cam in 0..CAMERAS {
                 let f = CameraFrame {
-                    image: image.clone(),
+                    image: image.clone().into(),
                     frame: k as usize,
                     timestamp_ns: k * PERIOD_NS + cam as u64 * 1000,
                     sequence: Some(k),

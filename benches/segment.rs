@@ -30,7 +30,7 @@ fn bench_segment(c: &mut Criterion) {
         .into_iter()
         .map(|image| {
             Some(CameraFrame {
-                image: Arc::new(image),
+                image: Arc::new(image).into(),
                 frame: 7,
                 timestamp_ns: 0,
                 sequence: None,

@@ -120,7 +120,7 @@ fn main() -> anyhow::Result<()> {
                     .into_iter()
                     .map(|image| {
                         Some(CameraFrame {
-                            image: std::sync::Arc::new(image),
+                            image: std::sync::Arc::new(image).into(),
                             timestamp_ns: ts,
                             sequence: Some(i as u64),
                             jpeg: None,

@@ -95,7 +95,7 @@ fn main() -> anyhow::Result<()> {
                     .into_iter()
                     .map(|image| {
                         Some(CameraFrame {
-                            image: std::sync::Arc::new(image),
+                            image: std::sync::Arc::new(image).into(),
                             timestamp_ns: nominal_timestamp_ns(i, 30.0),
                             sequence: Some(i as u64),
                             jpeg: None,

@@ -498,6 +498,98 @@ fn replay_at_4x_realtime_stays_bounded_counts_every_set_and_answers() {
     assert!(out.contains("ring dropped"), "{out}");
 }
 
+/// `session` (written by `synth`) with every frame re-encoded as a JPEG
+/// (quality 90, as recorded) in place of its PNG: a recorded JPEG session.
+fn to_jpeg_session(session: &Path) {
+    for cam in std::fs::read_dir(session.join("frames")).unwrap() {
+        for f in std::fs::read_dir(cam.unwrap().path()).unwrap() {
+            let png = f.unwrap().path();
+            let image = image::open(&png).unwrap().into_rgb8();
+            let jpeg = vocap::live::jpeg::encode_rgb(&image, 90).unwrap();
+            std::fs::write(png.with_extension("jpg"), jpeg).unwrap();
+            std::fs::remove_file(&png).unwrap();
+        }
+    }
+}
+
+#[test]
+fn a_jpeg_replay_at_16x_realtime_decodes_only_the_sets_it_processes() {
+    // 4 cameras at 640x480 offered at 16 x 30 fps: 1920 frames/s, more
+    // than 2 cores decode while carving. Decoded on the capture threads (as
+    // before), the frames came past their sets' deadlines: 1 set of 90
+    // processed, 34 skipped with < 2 cameras, 261 frames late. Kept
+    // encoded until a worker takes their set, they arrive in time and the
+    // ring's drops cost nothing.
+    let tmp = tempfile::tempdir().unwrap();
+    let session = tmp.path().join("s");
+    ok(&run(&[
+        "synth",
+        "--creature",
+        "starfish",
+        "--cameras",
+        "4",
+        "--size",
+        "640x480",
+        "--frames",
+        "90",
+        "--out",
+        session.to_str().unwrap(),
+    ]));
+    to_jpeg_session(&session);
+    let json = tmp.path().join("status.json");
+    ok(&run(&[
+        "capture",
+        "--replay",
+        session.to_str().unwrap(),
+        "--rate",
+        "16",
+        "--workers",
+        "1",
+        "--ring",
+        "2",
+        "--resolution",
+        "48",
+        "--listen",
+        "127.0.0.1:0",
+        "--status-json",
+        json.to_str().unwrap(),
+    ]));
+    let s: Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let n = |v: &Value| v.as_u64().unwrap();
+    let (sets, processed, skipped, dropped) = (
+        n(&s["frame_sets"]),
+        n(&s["frames_processed"]),
+        n(&s["frames_skipped"]),
+        n(&s["queue"]["dropped"]),
+    );
+    assert_eq!(
+        processed + skipped + dropped,
+        sets,
+        "every frame set is processed, skipped or dropped by the ring, once: {s}"
+    );
+    for c in s["cameras"].as_array().unwrap() {
+        let k = |key: &str| n(&c[key]);
+        assert_eq!(k("frames"), 90, "every recorded frame delivered: {c}");
+        assert_eq!(k("bad_frames"), 0, "640x480 from the JPEG headers: {c}");
+        // Each frame is in one emitted set or lost under one cause.
+        assert_eq!(
+            k("frames"),
+            sets - k("absent") + k("late") + k("overflow"),
+            "{c}"
+        );
+        assert_eq!(
+            k("drops"),
+            k("late") + k("missing") + k("overflow") + k("bad_frames") + k("sequence_gaps"),
+            "{c}"
+        );
+        assert!(k("late") <= 30, "frames arrive in time for their sets: {c}");
+    }
+    assert!(
+        processed >= 3 && skipped <= 10,
+        "the worker processes what it takes: {processed} processed, {skipped} skipped: {s}"
+    );
+}
+
 #[test]
 fn unpaced_replay_loses_no_frame_while_sync_waits_for_the_workers() {
     // One worker and a one-set ring: sync is blocked on the ring most of

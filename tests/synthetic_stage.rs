@@ -66,7 +66,8 @@ fn every_creature_renders_its_truth_in_every_camera() {
                 let image = &set.frames[c]
                     .as_ref()
                     .expect("no drops in synthetic sessions")
-                    .image;
+                    .pixels()
+                    .expect("synthetic frames are decoded");
                 let plate = &plates[c];
                 let differs: Vec<bool> = image
                     .pixels()

@@ -32,7 +32,7 @@ pub struct CaptureArgs {
     /// camera, frames at their recorded timestamps).
     #[arg(long, value_name = "SESSION", conflicts_with = "synthetic")]
     pub(super) replay: Option<PathBuf>,
-    /// Pace the replay in real time (default: as fast as frames decode,
+    /// Pace the replay in real time (default: as fast as frames are read,
     /// waiting for the workers instead of dropping).
     #[arg(long, requires = "replay", conflicts_with = "rate")]
     pub(super) realtime: bool,
@@ -41,7 +41,8 @@ pub struct CaptureArgs {
     #[arg(long, requires = "replay")]
     pub(super) rate: Option<f64>,
     /// Replay: decode every frame reduced by this factor (1, 2, 4 or 8;
-    /// JPEG frames in the DCT domain, others box-filtered) and run the
+    /// JPEG frames in the DCT domain, by the worker that processes their
+    /// set; PNG frames on the capture thread, box-filtered) and run the
     /// stages on cameras reduced to match: 4x (16x) fewer pixels to
     /// segment and carve, enough while a voxel projects to several pixels.
     /// Not with --record or --calibrate (they need the full frames).
@@ -134,7 +135,7 @@ pub struct CaptureArgs {
     pub(super) ring: usize,
     /// Longest wait of sync for a set's late cameras, milliseconds
     /// (default: two frame periods when paced, 2000 unpaced); raise it for
-    /// replay whose decoding lags.
+    /// a PNG replay whose decoding (on the capture threads) lags.
     #[arg(long, value_name = "MS")]
     pub(super) sync_wait: Option<u64>,
     /// Stop each frame set at the surface: skip the per-frame skeleton

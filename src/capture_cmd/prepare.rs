@@ -1,6 +1,6 @@
 //! What `vocap capture` captures from, made ready for the service: the
 //! in-memory synthetic stage (a creature or a wand), a replayed session
-//! (decoded at `--decode-scale`), or the V4L2 cameras of a rig file; the
+//! (its JPEG frames decoded by the workers, at `--decode-scale`), or the V4L2 cameras of a rig file; the
 //! cameras, streams, backgrounds and volume of each, and the faults
 //! `--inject` wraps the streams in.
 
@@ -310,7 +310,9 @@ pub(super) fn prepare_rig(rig: &RigConfig) -> Result<Prepared> {
                     let mut errors = 0;
                     while images.len() < n {
                         match s.next_frame() {
-                            Ok(Some(f)) => images.push(f.image),
+                            Ok(Some(f)) => images.push(f.pixels().map_err(|e| {
+                                anyhow::anyhow!("camera {}, background frame: {e}", s.name())
+                            })?),
                             Ok(None) => bail!("camera {}: stream ended", s.name()),
                             Err(e) if errors < 10 => {
                                 errors += 1;

@@ -195,7 +195,12 @@ impl WandCapture {
         let found: Vec<Option<Result<WandDetection, Rejection>>> = set
             .frames
             .par_iter()
-            .map(|f| f.as_ref().map(|f| self.detector.process(&f.image)))
+            .map(|f| {
+                // A frame that cannot be decoded is as absent (the worker
+                // decoded, reported and left out those it could not).
+                let image = f.as_ref()?.pixels().ok()?;
+                Some(self.detector.process(&image))
+            })
             .collect();
         let seen: Vec<usize> = (0..found.len())
             .filter(|&c| matches!(found[c], Some(Ok(_))))

@@ -119,15 +119,19 @@ pub fn reduce_background(background: &Background, scale: DecodeScale) -> Backgro
     )
 }
 
+/// Whether a frame file is a JPEG, by its extension (`.jpg`, `.jpeg`, any
+/// case; FORMATS.md 1).
+pub fn is_jpeg_path(path: &Path) -> bool {
+    path.extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| e.eq_ignore_ascii_case("jpg") || e.eq_ignore_ascii_case("jpeg"))
+}
+
 /// Decode the frame file at `path` at `scale`: a JPEG (`.jpg`, `.jpeg`)
 /// with DCT scaling, any other image decoded and reduced. The caller
 /// checks the size against its (reduced) camera.
 pub fn decode_file(path: &Path, scale: DecodeScale) -> Result<RgbImage, DecodeError> {
-    let is_jpeg = path
-        .extension()
-        .and_then(|e| e.to_str())
-        .is_some_and(|e| e.eq_ignore_ascii_case("jpg") || e.eq_ignore_ascii_case("jpeg"));
-    if is_jpeg {
+    if is_jpeg_path(path) {
         let bytes = std::fs::read(path).map_err(|source| DecodeError::Read {
             path: path.to_path_buf(),
             source,

@@ -370,10 +370,11 @@ impl FrameTap for Preview {
         l.frame = Some(set.index);
         l.kept_at = Some(Instant::now());
         for (slot, frame) in l.kept.iter_mut().zip(&set.frames) {
-            if let Some(frame) = frame {
+            // The worker decoded the set before the taps see it.
+            if let Some(image) = frame.as_ref().and_then(|f| f.image.decoded()) {
                 *slot = Some(Kept {
                     frame: set.index,
-                    image: frame.image.clone(),
+                    image: image.clone(),
                     masks: masks.clone(),
                 });
             }

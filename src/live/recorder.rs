@@ -378,15 +378,16 @@ fn encode_frame(
     if let Some(jpeg) = &frame.jpeg {
         return Ok((std::borrow::Cow::Borrowed(jpeg), "jpg"));
     }
+    let image = frame.pixels().map_err(|e| e.to_string())?;
     if let Some(q) = jpeg_quality {
-        return super::jpeg::encode_rgb(&frame.image, q)
+        return super::jpeg::encode_rgb(&image, q)
             .map(|b| (b.into(), "jpg"))
             .map_err(|e| e.to_string());
     }
-    let (w, h) = frame.image.dimensions();
-    let mut bytes = Vec::with_capacity(frame.image.as_raw().len() / 2);
+    let (w, h) = image.dimensions();
+    let mut bytes = Vec::with_capacity(image.as_raw().len() / 2);
     PngEncoder::new_with_quality(&mut bytes, CompressionType::Fast, FilterType::Sub)
-        .write_image(frame.image.as_raw(), w, h, ExtendedColorType::Rgb8)
+        .write_image(image.as_raw(), w, h, ExtendedColorType::Rgb8)
         .map_err(|e| e.to_string())?;
     Ok((bytes.into(), "png"))
 }

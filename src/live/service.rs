@@ -7,7 +7,10 @@
 //! Capture threads never wait on anything downstream when paced (a live
 //! camera, or replay/synthetic in real time): a full sync queue is a
 //! counted overflow, the ring drops its oldest set, the recorder its
-//! newest frame, each counted. Unpaced replay (as fast as frames decode)
+//! newest frame, each counted. JPEG frames (MJPEG cameras, recorded
+//! `.jpg`) pass sync and the ring still encoded and are decoded by the
+//! worker that takes their set, so the sets dropped under overload cost no
+//! decode. Unpaced replay (as fast as frames are read)
 //! has no clock to fall behind, so there capture waits for the workers and
 //! nothing is lost: no camera runs more than a few frames ahead of the
 //! slowest, and the time sync waits on a full ring does not count against
@@ -76,8 +79,9 @@ pub struct ServiceConfig {
     pub workers: usize,
     /// Longest wall-clock wait of sync for a set's missing cameras; `None`
     /// (default): two frame periods of wall time when paced (at least
-    /// 20 ms), 2 s unpaced. Replay that decodes on the capture threads may
-    /// need more than a live camera.
+    /// 20 ms), 2 s unpaced. Replay of PNG frames, decoded on the capture
+    /// threads, may need more than a live camera (JPEG frames are decoded
+    /// by the workers, after sync).
     pub sync_wait: Option<Duration>,
     /// Consumers of every processed frame set (live page, online Spine,
     /// calibration capture); each adds its section to the status.

@@ -8,7 +8,7 @@
 //! camera blocks in `next_frame` until the driver hands over a buffer.
 
 use crate::geometry::Camera;
-use crate::live::decode::{DecodeScale, decode_file};
+use crate::live::decode::{DecodeScale, decode_file, is_jpeg_path};
 use crate::session::Session;
 use crate::source::synthetic::creature::Creature;
 use crate::source::synthetic::render::Renderer;
@@ -82,7 +82,7 @@ impl CameraStream for SyntheticStream {
         let k = self.next;
         self.next += 1;
         Ok(Some(CameraFrame {
-            image: self.images[k % self.images.len()].clone(),
+            image: self.images[k % self.images.len()].clone().into(),
             frame: k,
             timestamp_ns: nominal_timestamp_ns(k, self.fps),
             sequence: Some(k as u64),
@@ -140,9 +140,11 @@ pub fn loop_streams(
 
 /// One camera of a recorded session, in the order it captured: with
 /// `timestamps.csv` its listed frames and their timestamps, otherwise
-/// every frame present at its nominal time. Frames are decoded on the
-/// capture thread (replay reports its own figures, decoding included), at
-/// full size or reduced by the stream's [`DecodeScale`].
+/// every frame present at its nominal time. A JPEG frame is read but not
+/// decoded: it travels encoded (its bytes kept for the recorder, its size
+/// from its header) and the worker that takes its frame set decodes it, at
+/// full size or reduced by the stream's [`DecodeScale`], so frames the ring
+/// drops under overload cost no decode. Other frames (PNG) are decoded here.
 pub struct ReplayStream {
     session: Arc<Session>,
     camera: usize,
@@ -204,48 +206,41 @@ impl CameraStream for ReplayStream {
             return Ok(None);
         };
         self.next += 1;
-        if self.scale.is_reduced() {
-            let path =
-                self.session
-                    .frame_path(self.camera, frame)
-                    .ok_or_else(|| SourceError::Frame {
-                        camera: self.name.clone(),
-                        frame,
-                        message: "file vanished".into(),
-                    })?;
-            let image = decode_file(path, self.scale).map_err(|e| SourceError::Frame {
-                camera: self.name.clone(),
-                frame,
-                message: e.to_string(),
-            })?;
-            return Ok(Some(CameraFrame {
-                image: Arc::new(image),
+        let bad = |message: String| SourceError::Frame {
+            camera: self.name.clone(),
+            frame,
+            message,
+        };
+        let path = self
+            .session
+            .frame_path(self.camera, frame)
+            .ok_or_else(|| bad("file vanished".into()))?;
+        if is_jpeg_path(path) {
+            let bytes = std::fs::read(path).map_err(|e| bad(format!("{}: {e}", path.display())))?;
+            return CameraFrame::from_jpeg(
+                bytes.into(),
+                self.scale.factor(),
                 frame,
                 timestamp_ns,
                 sequence,
-                jpeg: None,
-            }));
+            )
+            .map(Some)
+            .map_err(|e| bad(format!("{}: {e}", path.display())));
         }
-        let image = self
-            .session
-            .load_frame(self.camera, frame)
-            .map_err(|e| SourceError::Frame {
-                camera: self.name.clone(),
-                frame,
-                message: e.to_string(),
-            })?
-            .ok_or_else(|| SourceError::Frame {
-                camera: self.name.clone(),
-                frame,
-                message: "file vanished".into(),
-            })?;
-        Ok(Some(CameraFrame {
-            image: Arc::new(image),
+        let image = if self.scale.is_reduced() {
+            decode_file(path, self.scale).map_err(|e| bad(e.to_string()))?
+        } else {
+            self.session
+                .load_frame(self.camera, frame)
+                .map_err(|e| bad(e.to_string()))?
+                .ok_or_else(|| bad("file vanished".into()))?
+        };
+        Ok(Some(CameraFrame::new(
+            Arc::new(image),
             frame,
             timestamp_ns,
             sequence,
-            jpeg: None,
-        }))
+        )))
     }
 }
 
@@ -341,8 +336,15 @@ impl CameraStream for FaultyStream {
         self.last_timestamp_ns = f.timestamp_ns;
         match self.fault {
             Fault::WrongSizeFrom(n) if k >= n => {
-                let (w, h) = f.image.dimensions();
-                f.image = Arc::new(image::imageops::thumbnail(&*f.image, w / 2, h / 2));
+                let image = f.pixels().map_err(|e| SourceError::Frame {
+                    camera: self.inner.name().to_string(),
+                    frame: f.frame,
+                    message: e.to_string(),
+                })?;
+                let (w, h) = image.dimensions();
+                f.image = Arc::new(image::imageops::thumbnail(&*image, w / 2, h / 2)).into();
+                // The camera's payload no longer is this image.
+                f.jpeg = None;
             }
             Fault::BackwardsAt(n) if k >= n => {
                 f.timestamp_ns = f.timestamp_ns.saturating_sub(1_000_000_000);
@@ -392,7 +394,7 @@ impl CameraStream for FaultyStream {
 /// Check a frame against its camera's calibrated size: `Err` names the
 /// camera, frame and both sizes.
 pub fn check_frame_size(camera: &Camera, frame: &CameraFrame) -> Result<(), String> {
-    let found = frame.image.dimensions();
+    let found = frame.dimensions();
     if found != (camera.width, camera.height) {
         return Err(format!(
             "camera {}, frame {}: {}x{} pixels, calibrated {}x{}; frame skipped",
@@ -426,10 +428,13 @@ mod tests {
         let frames: Vec<CameraFrame> = std::iter::from_fn(|| s[0].next_frame().unwrap()).collect();
         assert_eq!(frames.len(), 7);
         assert!(
-            Arc::ptr_eq(&frames[0].image, &frames[3].image),
+            Arc::ptr_eq(&frames[0].pixels().unwrap(), &frames[3].pixels().unwrap()),
             "a loop of 3"
         );
-        assert!(!Arc::ptr_eq(&frames[0].image, &frames[1].image));
+        assert!(!Arc::ptr_eq(
+            &frames[0].pixels().unwrap(),
+            &frames[1].pixels().unwrap()
+        ));
         assert!(
             frames
                 .windows(2)

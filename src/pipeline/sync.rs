@@ -411,7 +411,7 @@ mod tests {
 
     fn frame(ts: u64) -> CameraFrame {
         CameraFrame {
-            image: Arc::new(RgbImage::new(1, 1)),
+            image: Arc::new(RgbImage::new(1, 1)).into(),
             frame: 0,
             timestamp_ns: ts,
             sequence: None,

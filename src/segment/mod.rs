@@ -46,6 +46,16 @@ pub enum SegmentError {
         /// Frame height, pixels.
         found_height: u32,
     },
+    /// A frame still encoded as JPEG could not be decoded.
+    #[error("camera {camera}, frame {frame}: {message}")]
+    Decode {
+        /// Camera name.
+        camera: String,
+        /// The camera's own frame index.
+        frame: usize,
+        /// Why (the decoder's message).
+        message: String,
+    },
     /// The frame set has a different number of cameras than the segmenter
     /// has backgrounds.
     #[error(

@@ -136,7 +136,14 @@ impl Segmenter {
             .map(|(frame, background)| {
                 frame
                     .as_ref()
-                    .map(|f| self.segment(&f.image, background, f.frame))
+                    .map(|f| {
+                        let image = f.pixels().map_err(|e| SegmentError::Decode {
+                            camera: background.camera().to_string(),
+                            frame: f.frame,
+                            message: e.to_string(),
+                        })?;
+                        self.segment(&image, background, f.frame)
+                    })
                     .transpose()
             })
             .collect::<Result<Vec<_>, _>>()?;

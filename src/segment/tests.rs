@@ -28,7 +28,7 @@ fn frame_set(index: usize, images: Vec<Option<RgbImage>>) -> FrameSet {
             .into_iter()
             .map(|i| {
                 i.map(|image| CameraFrame {
-                    image: Arc::new(image),
+                    image: Arc::new(image).into(),
                     frame: index,
                     timestamp_ns: index as u64 * 1000,
                     sequence: None,

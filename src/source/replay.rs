@@ -352,7 +352,7 @@ impl FrameSource for ReplaySource {
                         message: e.to_string(),
                     })?;
                 Ok(image.map(|image| CameraFrame {
-                    image: Arc::new(image),
+                    image: Arc::new(image).into(),
                     frame: m.frame,
                     timestamp_ns: m.timestamp_ns,
                     sequence: m.sequence,
@@ -427,7 +427,7 @@ mod tests {
             assert_eq!(set.timestamp_ns, i as u64 * 100_000_000, "10 fps");
             for (c, frame) in set.frames.iter().enumerate() {
                 let frame = frame.as_ref().unwrap();
-                assert_eq!(testing::identify(&frame.image), (c, i));
+                assert_eq!(testing::identify(&frame.pixels().unwrap()), (c, i));
             }
         }
     }
@@ -521,7 +521,7 @@ mod tests {
         let sets = drain(&mut source);
         assert_eq!(sets[3].timestamp_ns, t0 + 300 * ms);
         let late = sets[1].frames[1].as_ref().unwrap();
-        assert_eq!(testing::identify(&late.image), (1, 0));
+        assert_eq!(testing::identify(&late.pixels().unwrap()), (1, 0));
         assert_eq!((late.timestamp_ns, late.sequence), (t0 + 130 * ms, Some(0)));
         assert_eq!(
             (sets[1].index, late.frame),

@@ -378,11 +378,41 @@ fn ms(d: Duration) -> f64 {
     d.as_secs_f64() * 1e3
 }
 
-/// Take frame sets from the ring and run the stages on them.
+/// Decode the frames of `synced` still encoded (JPEG frames travel encoded
+/// up to here, so the sets the ring dropped were never decoded); a frame
+/// that fails is left out of its set and counted as its camera's bad frame
+/// (it was counted nowhere else: sync had it in this set).
+fn decode_set(synced: &mut SyncedSet, shared: &Shared) {
+    let frames: Vec<Option<usize>> = synced
+        .set
+        .frames
+        .iter()
+        .map(|f| f.as_ref().map(|f| f.frame))
+        .collect();
+    let failed = synced.set.decode();
+    if failed.is_empty() {
+        return;
+    }
+    let mut s = shared.lock();
+    for (c, e) in failed {
+        let k = &mut s.capture[c];
+        k.bad += 1;
+        let message = format!(
+            "camera {}, frame {}: {e}; frame skipped",
+            k.name,
+            frames[c].unwrap_or_default()
+        );
+        tracing::warn!("{message}");
+        k.last_error = Some(message);
+    }
+}
+
+/// Take frame sets from the ring, decode them and run the stages on them.
 pub(super) fn run_worker(rx: &Receiver<SyncedSet>, worker: &FrameWorker, shared: &Shared) {
-    for synced in rx.iter() {
+    for mut synced in rx.iter() {
         let started = Instant::now();
         let queue_ms = ms(started.saturating_duration_since(synced.assembled));
+        decode_set(&mut synced, shared);
         if synced.set.present() < 2 {
             let mut s = shared.lock();
             s.skipped += 1;

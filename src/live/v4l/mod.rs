@@ -32,8 +32,10 @@ use usb::{CameraPlacement, UsbModel};
 /// Turn one filled driver buffer (`bytes`: its `bytesused` bytes) of a
 /// `width` x `height` stream into a frame: an MJPEG frame gets the standard
 /// Huffman tables where it lacks them, is kept as the recorded payload and
-/// decoded; a YUYV frame (`stride` bytes per row) is converted to RGB and
-/// left for the recorder to encode. The caller checks the decoded size.
+/// left encoded, its size read from its header (the worker that processes
+/// it decodes it, [`CameraFrame::from_jpeg`]); a YUYV frame (`stride` bytes
+/// per row) is converted to RGB and left for the recorder to encode. The
+/// caller checks the size.
 pub fn frame_from_buffer(
     format: PixelFormat,
     width: u32,
@@ -46,11 +48,8 @@ pub fn frame_from_buffer(
     match format {
         PixelFormat::Mjpeg => {
             let with_tables = jpeg::with_huffman_tables(bytes)?;
-            let image = jpeg::decode_rgb(&with_tables)?;
             let payload: Arc<[u8]> = Arc::from(with_tables.into_owned());
-            let mut f = CameraFrame::new(Arc::new(image), 0, timestamp_ns, Some(sequence));
-            f.jpeg = Some(payload);
-            Ok(f)
+            CameraFrame::from_jpeg(payload, 1, 0, timestamp_ns, Some(sequence))
         }
         PixelFormat::Yuyv => {
             let image = jpeg::yuyv_to_rgb(bytes, width, height, stride)?;
@@ -98,7 +97,7 @@ mod tests {
     use image::RgbImage;
 
     #[test]
-    fn an_mjpeg_buffer_without_tables_becomes_a_recordable_decoded_frame() {
+    fn an_mjpeg_buffer_without_tables_becomes_a_recordable_frame_decoded_later() {
         let picture =
             RgbImage::from_fn(32, 24, |x, y| image::Rgb([x as u8 * 8, y as u8 * 10, 128]));
         let encoded = jpeg::encode_rgb(&picture, 90).unwrap();
@@ -108,9 +107,13 @@ mod tests {
         let f = frame_from_buffer(PixelFormat::Mjpeg, 32, 24, 0, &stripped, 5, 7).unwrap();
         assert_eq!(f.image.dimensions(), (32, 24));
         assert_eq!((f.timestamp_ns, f.sequence), (5, Some(7)));
-        let payload = f.jpeg.expect("kept for the recorder");
+        let payload = f.jpeg.clone().expect("kept for the recorder");
         assert!(jpeg::has_huffman_tables(&payload).unwrap());
-        assert_eq!(*f.image, jpeg::decode_rgb(&encoded).unwrap());
+        assert!(
+            f.image.decoded().is_none(),
+            "decoded by the worker, not here"
+        );
+        assert_eq!(*f.pixels().unwrap(), jpeg::decode_rgb(&encoded).unwrap());
     }
 
     #[test]

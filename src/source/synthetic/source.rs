@@ -63,7 +63,7 @@ impl FrameSource for SyntheticSource {
             .into_iter()
             .map(|image| {
                 Some(CameraFrame {
-                    image: Arc::new(image),
+                    image: Arc::new(image).into(),
                     frame: index,
                     timestamp_ns,
                     sequence: Some(index as u64),
@@ -109,7 +109,10 @@ mod tests {
                 let frame = frame.as_ref().unwrap();
                 assert_eq!(frame.sequence, Some(seen as u64));
                 assert_eq!(frame.timestamp_ns, set.timestamp_ns);
-                assert!(*frame.image == *image, "same pose and seed, same image");
+                assert!(
+                    *frame.pixels().unwrap() == *image,
+                    "same pose and seed, same image"
+                );
             }
             seen += 1;
             assert_eq!(source.remaining(), Some(3 - seen));
