@@ -295,8 +295,15 @@ mod tests {
     #[test]
     fn a_frame_that_fails_to_decode_leaves_its_set_named() {
         let good = jpeg_of(16, 8);
-        // A valid header, then the scan cut short.
-        let cut: Arc<[u8]> = good[..good.len() * 2 / 3].to_vec().into();
+        // The same frame declared lossless (SOF3): its size reads, no
+        // decoder here decodes it.
+        let mut lossless = good.to_vec();
+        let sof = lossless
+            .windows(2)
+            .position(|w| w == [0xFF, 0xC0])
+            .expect("a baseline JPEG");
+        lossless[sof + 1] = 0xC3;
+        let cut: Arc<[u8]> = lossless.into();
         let mut set = FrameSet {
             index: 0,
             timestamp_ns: 0,
