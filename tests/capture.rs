@@ -513,7 +513,7 @@ fn to_jpeg_session(session: &Path) {
 }
 
 #[test]
-fn a_jpeg_replay_at_16x_realtime_decodes_only_the_sets_it_processes() {
+fn a_jpeg_replay_at_16x_realtime_processes_its_sets_and_counts_every_frame_once() {
     // 4 cameras at 640x480 offered at 16 x 30 fps: 1920 frames/s, more
     // than 2 cores decode while carving. Decoded on the capture threads (as
     // before), the frames came past their sets' deadlines: 1 set of 90

@@ -412,7 +412,10 @@ pub(super) fn run_worker(rx: &Receiver<SyncedSet>, worker: &FrameWorker, shared:
     for mut synced in rx.iter() {
         let started = Instant::now();
         let queue_ms = ms(started.saturating_duration_since(synced.assembled));
-        decode_set(&mut synced, shared);
+        // A set already short of cameras is skipped undecoded.
+        if synced.set.present() >= 2 {
+            decode_set(&mut synced, shared);
+        }
         if synced.set.present() < 2 {
             let mut s = shared.lock();
             s.skipped += 1;
