@@ -270,6 +270,18 @@ struct InspectArgs {
 
 fn main() {
     let cli = Cli::parse();
+    // Commands that print a report end quietly when their reader goes away
+    // (`vocap inspect S | head`) instead of panicking on the broken pipe:
+    // the default SIGPIPE action, as for any Unix tool. Not for capture,
+    // whose recording must outlive a closed terminal pipe.
+    #[cfg(unix)]
+    if !matches!(cli.command, Command::Capture(_)) {
+        // SAFETY: setting a signal's disposition to the default before any
+        // thread is started; no handler runs Rust code.
+        unsafe {
+            libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+        }
+    }
     init_logging(cli.verbose, cli.quiet);
     let result = match cli.command {
         Command::Demo(args) => demo(args, cli.quiet),
