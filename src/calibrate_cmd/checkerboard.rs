@@ -29,7 +29,7 @@ pub fn parse_board(text: &str) -> Result<BoardSpec, String> {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 #[cfg_attr(not(feature = "opencv"), allow(dead_code))]
 pub enum Method {
-    /// findChessboardCornersSB (sector based; sub-pixel by itself).
+    /// findChessboardCornersSB (sector based) + cornerSubPix.
     Sb,
     /// findChessboardCorners + cornerSubPix.
     Classic,
@@ -87,6 +87,11 @@ pub struct CheckerboardArgs {
     /// The corner detector.
     #[arg(long, value_enum, default_value = "sb")]
     method: Method,
+    /// With `--method sb`: search an image upsampled twice as well
+    /// (OpenCV's CALIB_CB_ACCURACY: about three times slower), for small
+    /// boards the plain search misses.
+    #[arg(long)]
+    upsample: bool,
     /// World frame of the result: `board` (the board's first well-seen
     /// pose: origin at its first inner corner, x along its columns, y
     /// along its rows, z = x cross y into the printed face) or

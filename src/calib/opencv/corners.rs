@@ -17,20 +17,23 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum FinderMethod {
-    /// `cv::findChessboardCornersSB` with `CALIB_CB_NORMALIZE_IMAGE |
-    /// CALIB_CB_EXHAUSTIVE | CALIB_CB_ACCURACY` (the default: it finds the
-    /// board in steeper views than the classic detector).
+    /// `cv::findChessboardCornersSB` with `CALIB_CB_NORMALIZE_IMAGE` (and
+    /// `CALIB_CB_EXHAUSTIVE`, `CALIB_CB_ACCURACY` where
+    /// [`FinderConfig::exhaustive`], [`FinderConfig::super_resolution`]
+    /// say so); the default: it finds the board in steeper views than the
+    /// classic detector.
     Sb,
     /// `cv::findChessboardCorners` with adaptive threshold, normalization
     /// and the fast check.
     Classic,
 }
 
-/// Configuration of [`OpencvCornerFinder`]. Defaults: the SB detector, then
-/// `cornerSubPix` with a half window of up to 5 pixels. On the synthetic
-/// stage's rendered board the refinement matters: SB alone is off by
-/// 0.05-0.4 px per view (worst in steep views), SB + `cornerSubPix` by
-/// about 0.05 px.
+/// Configuration of [`OpencvCornerFinder`]. Defaults: the SB detector
+/// with its exhaustive search and without super-resolution, then
+/// `cornerSubPix` with a half window of up to 5 pixels. On the synthetic stage's rendered
+/// board the refinement matters: SB alone is off by 0.05-0.4 px per view
+/// (worst in steep views), SB + `cornerSubPix` by about 0.05 px, and
+/// then SB's own super-resolution adds nothing but time.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct FinderConfig {
@@ -40,6 +43,18 @@ pub struct FinderConfig {
     /// per view at most 40% of the shortest distance between neighbouring
     /// corners; 0 skips the refinement).
     pub subpix_window: i32,
+    /// SB only: `CALIB_CB_EXHAUSTIVE`, try up to 100 seed corners instead
+    /// of 30 (default true: on 540 images of the synthetic stage's footage
+    /// the plain search found the same 171 boards at about the same time,
+    /// but one of them with a corner 2.3 px off; with it the worst corner
+    /// is 0.34 px off).
+    pub exhaustive: bool,
+    /// SB only: `CALIB_CB_ACCURACY`, search an image upsampled twice
+    /// (default false: about 3x the time per image, and `cornerSubPix`
+    /// refines the corners afterwards anyway: on the same 540 images with
+    /// it 172 boards, corners 0.057 px off on average, without it 171
+    /// boards, 0.056 px).
+    pub super_resolution: bool,
 }
 
 impl Default for FinderConfig {
@@ -47,7 +62,24 @@ impl Default for FinderConfig {
         Self {
             method: FinderMethod::Sb,
             subpix_window: 5,
+            exhaustive: true,
+            super_resolution: false,
         }
+    }
+}
+
+impl FinderConfig {
+    /// The flags of `cv::findChessboardCornersSB` this configuration asks
+    /// for.
+    fn sb_flags(&self) -> i32 {
+        let mut flags = calib3d::CALIB_CB_NORMALIZE_IMAGE;
+        if self.exhaustive {
+            flags |= calib3d::CALIB_CB_EXHAUSTIVE;
+        }
+        if self.super_resolution {
+            flags |= calib3d::CALIB_CB_ACCURACY;
+        }
+        flags
     }
 }
 
@@ -78,9 +110,7 @@ impl OpencvCornerFinder {
                 &mat,
                 size,
                 &mut corners,
-                calib3d::CALIB_CB_NORMALIZE_IMAGE
-                    | calib3d::CALIB_CB_EXHAUSTIVE
-                    | calib3d::CALIB_CB_ACCURACY,
+                self.config.sb_flags(),
             )?,
             FinderMethod::Classic => calib3d::find_chessboard_corners(
                 &mat,

@@ -61,6 +61,7 @@ pub fn run(args: CheckerboardArgs, quiet: bool) -> Result<()> {
             Method::Sb => FinderMethod::Sb,
             Method::Classic => FinderMethod::Classic,
         },
+        super_resolution: args.upsample,
         ..FinderConfig::default()
     });
     let spec = args.board;
