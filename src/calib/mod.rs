@@ -20,7 +20,8 @@
 //! adjustment, outlier rounds), `init` (pairwise essential matrices,
 //! chaining, wand triangulation), `graph` (co-observation graph), `ba` (the
 //! sparse Levenberg-Marquardt), `stats` and [`report`] (the figures),
-//! [`synthetic`] (observations with known truth for tests and benches).
+//! [`synthetic`] (observations with known truth for tests and benches),
+//! [`accuracy`] (a solved rig against the truth).
 
 pub mod board_detect;
 pub mod detect;
@@ -66,6 +67,7 @@ pub struct WandObservations {
     pub wand_length: f64,
 }
 
+pub mod accuracy;
 mod ba;
 pub mod board;
 mod error;
