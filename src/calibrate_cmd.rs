@@ -21,9 +21,7 @@ use vocap::calib::detect::{CameraDetections, DetectConfig, WandDetector, detect_
 use vocap::calib::solve::{WandOptions, WandSolution, WorldFrame, solve_wand};
 use vocap::geometry::Camera;
 use vocap::session::{Calibration, Session};
-use vocap::source::synthetic::wand::{
-    WandConfig, WandSynthOptions, WandSynthReport, synthesize_wand_session,
-};
+use vocap::source::synthetic::wand::{WandConfig, WandSynthOptions, synthesize_wand_session};
 
 /// Calibration footage `vocap synth` can render instead of a creature.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -58,7 +56,9 @@ pub struct FootageArgs {
     /// Put world-frame marks in the footage, the synthetic stage's own
     /// frame (floor at z = 0): for the wand, frames 0, 1, 2 hold it lying
     /// flat with its centre at the origin, on +x and on +y (then
-    /// `vocap calibrate wand --world wand-points:0,1,2`); for the
+    /// `vocap calibrate wand --world wand-points:0,1,2`) and frame 3 shows
+    /// the --board lying face up on the floor as below, without the wand
+    /// (then `--world floor-board:3 --board ...`); for the
     /// checkerboard, frame 0 shows the board lying face up on the floor,
     /// first inner corner at the origin, columns along +x (then
     /// `--world floor-board:0`).
@@ -223,6 +223,12 @@ fn synth_wand(args: &super::SynthArgs, quiet: bool) -> Result<()> {
             ..WandConfig::default()
         },
         floor_marks: args.calibration.floor_marks,
+        floor_board: args.calibration.floor_marks.then(|| {
+            vocap::source::synthetic::checkerboard::CheckerboardConfig {
+                spec: args.calibration.board,
+                ..Default::default()
+            }
+        }),
         ..WandSynthOptions::default()
     };
     super::prepare_out(&args.out, args.force)?;
@@ -232,9 +238,8 @@ fn synth_wand(args: &super::SynthArgs, quiet: bool) -> Result<()> {
         let _ = std::fs::remove_file(path);
     }
     let bar = progress(quiet, options.frames as u64, "rendering", "frame sets");
-    let report: WandSynthReport =
-        synthesize_wand_session(&options, &args.out, &|n| bar.set_position(n as u64))
-            .with_context(|| format!("writing synthetic wand session {}", args.out.display()))?;
+    let report = synthesize_wand_session(&options, &args.out, &|n| bar.set_position(n as u64))
+        .with_context(|| format!("writing synthetic wand session {}", args.out.display()))?;
     bar.finish_and_clear();
     println!("{report}");
     Ok(())

@@ -46,14 +46,14 @@ pub use motion::{BoardShot, board_motion, board_shot};
 use super::recording::SynthError;
 use super::stage::{StageConfig, stage_cameras};
 use super::truth::{TRUTH_FORMAT, Truth, TruthFrame, TruthTip};
-use super::wand::{FootagePlan, PriorError, write_calibration_footage};
+use super::wand::PriorError;
+use super::wand::footage::{FootagePlan, FootageReport, write_calibration_footage};
 use crate::calib::board::BoardSpec;
 use crate::geometry::{Aabb, Camera, Point2, Point3, RigidTransform, Vector3};
 use nalgebra::Rotation3;
 use render::BoardRenderer;
 use serde::{Deserialize, Serialize};
-use std::fmt;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// The creature name of a checkerboard truth file.
 pub const CHECKERBOARD_CREATURE: &str = "checkerboard";
@@ -268,72 +268,6 @@ impl Default for CheckerboardSynthOptions {
     }
 }
 
-/// What a checkerboard synthesis wrote, and how long it took.
-#[derive(Debug, Clone)]
-pub struct CheckerboardSynthReport {
-    /// The session directory.
-    pub session_dir: PathBuf,
-    /// The board truth (`<session>.truth.json`).
-    pub truth_path: PathBuf,
-    /// The true calibration (`<session>.calibration-truth.toml`).
-    pub calibration_truth_path: PathBuf,
-    /// Frame sets written.
-    pub frames: usize,
-    /// Cameras.
-    pub cameras: usize,
-    /// Image width, pixels.
-    pub width: u32,
-    /// Image height, pixels.
-    pub height: u32,
-    /// The board.
-    pub board: CheckerboardConfig,
-    /// Seconds spent rendering.
-    pub render_s: f64,
-    /// Seconds spent encoding and writing images.
-    pub write_s: f64,
-    /// Bytes of images written.
-    pub bytes: u64,
-}
-
-impl fmt::Display for CheckerboardSynthReport {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        writeln!(
-            f,
-            "synthetic checkerboard ({}x{} inner corners, {} m squares: --board {}x{}:{}): \
-             {} frame sets x {} cameras at {}x{}",
-            self.board.spec.cols,
-            self.board.spec.rows,
-            self.board.spec.square,
-            self.board.spec.cols,
-            self.board.spec.rows,
-            self.board.spec.square,
-            self.frames,
-            self.cameras,
-            self.width,
-            self.height
-        )?;
-        writeln!(
-            f,
-            "  render             {:>7.2} s  ({:.1} frame sets/s)",
-            self.render_s,
-            self.frames as f64 / self.render_s.max(1e-9)
-        )?;
-        writeln!(
-            f,
-            "  encode + write     {:>7.2} s  ({:.0} MB)",
-            self.write_s,
-            self.bytes as f64 / 1e6
-        )?;
-        writeln!(f, "  session            {}", self.session_dir.display())?;
-        writeln!(
-            f,
-            "  true calibration   {}",
-            self.calibration_truth_path.display()
-        )?;
-        write!(f, "  board truth        {}", self.truth_path.display())
-    }
-}
-
 /// Render a checkerboard moved through the stage into a new session
 /// directory `dir` (which must not hold a session yet), with the prior
 /// calibration inside and the true calibration and board truth beside it
@@ -343,7 +277,7 @@ pub fn synthesize_checkerboard_session(
     options: &CheckerboardSynthOptions,
     dir: &Path,
     on_frame: &dyn Fn(usize),
-) -> Result<CheckerboardSynthReport, SynthError> {
+) -> Result<FootageReport, SynthError> {
     options.board.validate(&options.stage.volume)?;
     let cameras = stage_cameras(&options.stage)?;
     let mut poses = board_motion(
@@ -357,10 +291,15 @@ pub fn synthesize_checkerboard_session(
         poses[FLOOR_BOARD_FRAME] = floor_board_pose();
     }
     let frames = &poses;
-    let written = write_calibration_footage(
+    let spec = &options.board.spec;
+    write_calibration_footage(
         &FootagePlan {
             what: "checkerboard",
             name: CHECKERBOARD_CREATURE,
+            title: format!(
+                "checkerboard ({}x{} inner corners, {} m squares: --board {}x{}:{})",
+                spec.cols, spec.rows, spec.square, spec.cols, spec.rows, spec.square
+            ),
             stage: &options.stage,
             prior: &options.prior,
             frames: options.frames,
@@ -371,23 +310,9 @@ pub fn synthesize_checkerboard_session(
             let renderer = BoardRenderer::new(cameras, options.board.clone(), seed);
             move |i| renderer.render_frame_set(&frames[i], i)
         },
+        |path| Ok(board_truth(&options.board, options.fps, &poses).save(path)?),
         on_frame,
-    )?;
-    let (truth_file, calibration_file) = (written.truth_path, written.calibration_truth_path);
-    board_truth(&options.board, options.fps, &poses).save(&truth_file)?;
-    Ok(CheckerboardSynthReport {
-        session_dir: dir.to_path_buf(),
-        truth_path: truth_file,
-        calibration_truth_path: calibration_file,
-        frames: options.frames,
-        cameras: written.cameras,
-        width: options.stage.width,
-        height: options.stage.height,
-        board: options.board.clone(),
-        render_s: written.render_s,
-        write_s: written.write_s,
-        bytes: written.bytes,
-    })
+    )
 }
 
 #[cfg(test)]

@@ -23,23 +23,29 @@
 //!   `vocap.truth/1` (FORMATS.md 4), creature `wand`: per frame, tips
 //!   `large` and `small` at the two ball centres (always visible) and bones
 //!   `large.1`, `small.1`, the two balls as capsules with `a = b`.
+//!
+//! With world-frame marks ([`WandSynthOptions::floor_marks`],
+//! [`WandSynthOptions::floor_board`]) the first frames hold the wand lying
+//! on the floor and then a checkerboard lying on the floor without the
+//! wand (its markers marked not visible there), the stage's own frame.
+
+pub mod footage;
+
+pub use footage::FootageReport;
 
 use super::Bone;
-use super::recording::{SynthError, beside, truth_path};
+use super::checkerboard::render::BoardRenderer;
+use super::checkerboard::{CheckerboardConfig, floor_board_pose};
+use super::recording::{SynthError, beside};
 use super::render::noise::{Stream, stream_key};
 use super::render::{BACKGROUND_MAX, NOISE_AMPLITUDE, Renderer};
-use super::stage::{StageConfig, stage_cameras};
+use super::stage::StageConfig;
 use super::truth::{TRUTH_FORMAT, Truth, TruthBone, TruthFrame, TruthTip};
 use crate::geometry::{Aabb, Camera, Capsule, Point3, RigidTransform, Vector3};
-use crate::session::{
-    Calibration, CalibrationMetadata, ManifestCamera, SessionError, SessionInfo, SessionManifest,
-    SessionWriter,
-};
+use footage::{FootagePlan, write_calibration_footage};
 use nalgebra::{Rotation3, Unit};
 use serde::{Deserialize, Serialize};
-use std::fmt;
 use std::path::{Path, PathBuf};
-use std::time::Instant;
 
 /// The creature name of a wand truth file.
 pub const WAND_CREATURE: &str = "wand";
@@ -302,8 +308,10 @@ pub fn calibration_truth_path(session_dir: &Path) -> Option<PathBuf> {
 }
 
 /// The truth file of a wand sequence (format `vocap.truth/1`, creature
-/// `wand`; see the module documentation).
-pub fn wand_truth(config: &WandConfig, fps: f64, poses: &[WandPose]) -> Truth {
+/// `wand`; see the module documentation). The markers are visible except
+/// in the frames `absent` (where the wand is out of the footage, e.g. the
+/// frame of a floor board); their positions are `poses`' all the same.
+pub fn wand_truth(config: &WandConfig, fps: f64, poses: &[WandPose], absent: &[usize]) -> Truth {
     let frames = poses
         .iter()
         .enumerate()
@@ -313,7 +321,7 @@ pub fn wand_truth(config: &WandConfig, fps: f64, poses: &[WandPose]) -> Truth {
                 .map(|i| TruthTip {
                     name: MARKER_NAMES[i].to_string(),
                     position: pose.markers[i].into(),
-                    visible: true,
+                    visible: !absent.contains(&frame),
                 })
                 .collect(),
             bones: (0..2)
@@ -355,7 +363,18 @@ pub struct WandSynthOptions {
     /// (origin, +x, xy-plane) instead of waving it, for a world frame
     /// from three wand points; needs at least 4 frames. Default false.
     pub floor_marks: bool,
+    /// Frame [`WAND_FLOOR_BOARD_FRAME`] shows this checkerboard lying on
+    /// the floor at [`floor_board_pose`] (the stage's own world frame)
+    /// and no wand, for a world frame from a floor board (`vocap
+    /// calibrate wand --world floor-board:3 --board ...`); needs at least
+    /// 5 frames. Default none.
+    pub floor_board: Option<CheckerboardConfig>,
 }
+
+/// The frame of the floor board in wand footage that has one
+/// ([`WandSynthOptions::floor_board`]): the one after the
+/// [`FLOOR_MARK_FRAMES`].
+pub const WAND_FLOOR_BOARD_FRAME: usize = 3;
 
 impl Default for WandSynthOptions {
     fn default() -> Self {
@@ -366,63 +385,8 @@ impl Default for WandSynthOptions {
             wand: WandConfig::default(),
             prior: PriorError::default(),
             floor_marks: false,
+            floor_board: None,
         }
-    }
-}
-
-/// What a wand synthesis wrote, and how long it took.
-#[derive(Debug, Clone)]
-pub struct WandSynthReport {
-    /// The session directory.
-    pub session_dir: PathBuf,
-    /// The wand truth (`<session>.truth.json`).
-    pub truth_path: PathBuf,
-    /// The true calibration (`<session>.calibration-truth.toml`).
-    pub calibration_truth_path: PathBuf,
-    /// Frame sets written.
-    pub frames: usize,
-    /// Cameras.
-    pub cameras: usize,
-    /// Image width, pixels.
-    pub width: u32,
-    /// Image height, pixels.
-    pub height: u32,
-    /// Wand length, metres.
-    pub length: f64,
-    /// Seconds spent rendering.
-    pub render_s: f64,
-    /// Seconds spent encoding and writing images.
-    pub write_s: f64,
-    /// Bytes of images written.
-    pub bytes: u64,
-}
-
-impl fmt::Display for WandSynthReport {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        writeln!(
-            f,
-            "synthetic wand ({} m): {} frame sets x {} cameras at {}x{}",
-            self.length, self.frames, self.cameras, self.width, self.height
-        )?;
-        writeln!(
-            f,
-            "  render             {:>7.2} s  ({:.1} frame sets/s)",
-            self.render_s,
-            self.frames as f64 / self.render_s.max(1e-9)
-        )?;
-        writeln!(
-            f,
-            "  encode + write     {:>7.2} s  ({:.0} MB)",
-            self.write_s,
-            self.bytes as f64 / 1e6
-        )?;
-        writeln!(f, "  session            {}", self.session_dir.display())?;
-        writeln!(
-            f,
-            "  true calibration   {}",
-            self.calibration_truth_path.display()
-        )?;
-        write!(f, "  wand truth         {}", self.truth_path.display())
     }
 }
 
@@ -435,7 +399,7 @@ pub fn synthesize_wand_session(
     options: &WandSynthOptions,
     dir: &Path,
     on_frame: &dyn Fn(usize),
-) -> Result<WandSynthReport, SynthError> {
+) -> Result<FootageReport, SynthError> {
     options.wand.validate(&options.stage.volume)?;
     let mut poses = wand_motion(
         &options.wand,
@@ -455,11 +419,31 @@ pub fn synthesize_wand_session(
             poses[*f] = mark;
         }
     }
+    let mut title = format!("wand ({} m)", options.wand.length);
+    let mut absent = Vec::new();
+    if let Some(board) = &options.floor_board {
+        board.validate(&options.stage.volume)?;
+        if options.frames < WAND_FLOOR_BOARD_FRAME + 2 {
+            return Err(SynthError::Options(format!(
+                "a floor board in frame {WAND_FLOOR_BOARD_FRAME} needs at least {} frames, not {}",
+                WAND_FLOOR_BOARD_FRAME + 2,
+                options.frames
+            )));
+        }
+        absent.push(WAND_FLOOR_BOARD_FRAME);
+        let spec = &board.spec;
+        title.push_str(&format!(
+            ", a floor board in frame {WAND_FLOOR_BOARD_FRAME}: --world \
+             floor-board:{WAND_FLOOR_BOARD_FRAME} --board {}x{}:{}",
+            spec.cols, spec.rows, spec.square
+        ));
+    }
     let frames = &poses;
-    let written = write_calibration_footage(
+    write_calibration_footage(
         &FootagePlan {
             what: "wand",
             name: WAND_CREATURE,
+            title,
             stage: &options.stage,
             prior: &options.prior,
             frames: options.frames,
@@ -467,153 +451,21 @@ pub fn synthesize_wand_session(
         },
         dir,
         |cameras, seed| {
+            let board = options
+                .floor_board
+                .as_ref()
+                .map(|b| BoardRenderer::new(cameras.clone(), b.clone(), seed));
             let renderer = Renderer::new(cameras, seed).emissive();
-            move |i| renderer.render_frame_set(&frames[i].bones(&options.wand), i)
+            move |i| match &board {
+                Some(board) if i == WAND_FLOOR_BOARD_FRAME => {
+                    board.render_frame_set(&floor_board_pose(), i)
+                }
+                _ => renderer.render_frame_set(&frames[i].bones(&options.wand), i),
+            }
         },
+        |path| Ok(wand_truth(&options.wand, options.fps, &poses, &absent).save(path)?),
         on_frame,
-    )?;
-    let (truth_file, calibration_file) = (written.truth_path, written.calibration_truth_path);
-    wand_truth(&options.wand, options.fps, &poses).save(&truth_file)?;
-    Ok(WandSynthReport {
-        session_dir: dir.to_path_buf(),
-        truth_path: truth_file,
-        calibration_truth_path: calibration_file,
-        frames: options.frames,
-        cameras: written.cameras,
-        width: options.stage.width,
-        height: options.stage.height,
-        length: options.wand.length,
-        render_s: written.render_s,
-        write_s: written.write_s,
-        bytes: written.bytes,
-    })
-}
-
-/// What a synthetic calibration session is: the target's name (in
-/// messages and the session name), the stage, how far the prior
-/// calibration is off, and the frame count and rate.
-pub(crate) struct FootagePlan<'a> {
-    /// The target in messages ("wand", "checkerboard").
-    pub what: &'a str,
-    /// The session is named `synthetic-<name>`.
-    pub name: &'a str,
-    /// The stage the footage is rendered on.
-    pub stage: &'a StageConfig,
-    /// How far the session's prior `calibration.toml` is off the truth.
-    pub prior: &'a PriorError,
-    /// Frame sets to render (at least 2).
-    pub frames: usize,
-    /// Frame rate, frames per second.
-    pub fps: f64,
-}
-
-/// What [`write_calibration_footage`] wrote, for the caller's report.
-pub(crate) struct FootageWritten {
-    /// Where the caller saves its target's truth (`DIR.truth.json`).
-    pub truth_path: PathBuf,
-    /// The true calibration, beside the session.
-    pub calibration_truth_path: PathBuf,
-    /// Number of cameras.
-    pub cameras: usize,
-    /// Seconds spent rendering and encoding + writing, bytes written.
-    pub render_s: f64,
-    pub write_s: f64,
-    pub bytes: u64,
-}
-
-/// The session part shared by every synthetic calibration footage (wand,
-/// checkerboard): checks the frame count and rate, writes the session with
-/// a perturbed *prior* calibration inside and the true calibration beside
-/// it, and writes the frame sets that `make_render(true cameras, seed)`
-/// renders, frame set by frame set. The caller validates its own target
-/// first and saves its target's truth at `truth_path` afterwards.
-pub(crate) fn write_calibration_footage<R, F>(
-    plan: &FootagePlan<'_>,
-    dir: &Path,
-    make_render: impl FnOnce(Vec<Camera>, u64) -> F,
-    on_frame: &dyn Fn(usize),
-) -> Result<FootageWritten, SynthError>
-where
-    F: Fn(usize) -> R,
-    R: AsRef<[image::RgbImage]>,
-{
-    if plan.frames < 2 {
-        return Err(SynthError::Options(format!(
-            "a {} calibration needs at least 2 frames, got {}",
-            plan.what, plan.frames
-        )));
-    }
-    if !(plan.fps.is_finite() && plan.fps > 0.0) {
-        return Err(SynthError::Options(format!(
-            "fps must be positive, got {}",
-            plan.fps
-        )));
-    }
-    plan.stage.validate()?;
-    let no_room = || SynthError::Options(format!("{} cannot hold a session", dir.display()));
-    let truth_file = truth_path(dir).ok_or_else(no_room)?;
-    let calibration_file = calibration_truth_path(dir).ok_or_else(no_room)?;
-
-    let truth_cameras = stage_cameras(plan.stage)?;
-    let seed = plan.stage.seed;
-    let prior = Calibration {
-        cameras: prior_cameras(&truth_cameras, plan.prior, seed),
-        metadata: CalibrationMetadata {
-            adjusted: Some(false),
-            error: None,
-            extra: Default::default(),
-        },
-    };
-    let manifest = SessionManifest {
-        session: SessionInfo {
-            name: format!("synthetic-{}", plan.name),
-            fps: plan.fps,
-            frames: Some(plan.frames),
-            units: "m".into(),
-            empty_frames: None,
-        },
-        cameras: truth_cameras.iter().map(ManifestCamera::of).collect(),
-        volume: Some(plan.stage.volume),
-    };
-    let writer = SessionWriter::create(dir, &manifest, &prior)?;
-    Calibration {
-        cameras: truth_cameras.clone(),
-        metadata: CalibrationMetadata {
-            adjusted: Some(false),
-            error: Some(0.0),
-            extra: Default::default(),
-        },
-    }
-    .save(&calibration_file)
-    .map_err(SessionError::from)?;
-    let cameras = truth_cameras.len();
-    let render = make_render(truth_cameras, seed);
-
-    let (mut render_s, mut write_s, mut bytes) = (0.0, 0.0, 0u64);
-    for i in 0..plan.frames {
-        let t = Instant::now();
-        let images = render(i);
-        render_s += t.elapsed().as_secs_f64();
-        let t = Instant::now();
-        bytes += writer.write_frame_set(i, images.as_ref())?;
-        write_s += t.elapsed().as_secs_f64();
-        on_frame(i + 1);
-    }
-    tracing::info!(
-        "wrote {} {} frame sets of {} cameras to {}",
-        plan.frames,
-        plan.what,
-        cameras,
-        dir.display()
-    );
-    Ok(FootageWritten {
-        truth_path: truth_file,
-        calibration_truth_path: calibration_file,
-        cameras,
-        render_s,
-        write_s,
-        bytes,
-    })
+    )
 }
 
 #[cfg(test)]

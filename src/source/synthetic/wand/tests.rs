@@ -2,6 +2,8 @@
 //! session written.
 
 use super::*;
+use crate::session::Calibration;
+use crate::source::synthetic::stage::stage_cameras;
 
 fn stage() -> StageConfig {
     StageConfig {
