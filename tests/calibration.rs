@@ -10,47 +10,19 @@
 //! full-size figures (20 cameras, 600 frames, 640x480) come from
 //! `cargo run --release --example wand_calibration`.
 
+mod common;
+
+use common::calibration::{frame, report};
+use common::{s, vocap, vocap_err, vocap_ok};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-use vocap::geometry::Point3;
-use vocap::geometry::align::umeyama;
+use vocap::calib::accuracy::{Alignment, RigAccuracy, rig_accuracy};
 use vocap::session::Calibration;
-
-fn vocap(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_vocap"))
-        .args(args)
-        .output()
-        .expect("vocap runs")
-}
-
-/// Run vocap and require success; returns stdout.
-fn ok(args: &[&str]) -> String {
-    let out = vocap(args);
-    assert!(
-        out.status.success(),
-        "vocap {args:?} failed:\n{}\n{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).into_owned()
-}
-
-/// Run vocap and require failure; returns stderr.
-fn fails(args: &[&str]) -> String {
-    let out = vocap(args);
-    assert!(
-        !out.status.success(),
-        "vocap {args:?} should fail:\n{}",
-        String::from_utf8_lossy(&out.stdout)
-    );
-    String::from_utf8_lossy(&out.stderr).into_owned()
-}
 
 /// A synthetic wand session `<tmp>/<name>` of `cameras` x `frames` at
 /// 320x240.
 fn wand_session(tmp: &Path, name: &str, cameras: usize, frames: usize) -> PathBuf {
     let dir = tmp.join(name);
-    ok(&[
+    vocap_ok(&[
         "synth",
         "--calibration",
         "wand",
@@ -61,44 +33,17 @@ fn wand_session(tmp: &Path, name: &str, cameras: usize, frames: usize) -> PathBu
         "--size",
         "320x240",
         "--out",
-        dir.to_str().unwrap(),
+        s(&dir),
         "-q",
     ]);
     dir
 }
 
-fn frame(dir: &Path, camera: &str, i: usize) -> PathBuf {
-    dir.join(format!("frames/{camera}/{i:06}.png"))
-}
-
-/// How a calibration compares with the truth: the largest and the mean
-/// camera-centre error after the best rigid alignment (Kabsch) of the
-/// solved centres onto the true ones, session units, and the largest
-/// relative focal length error.
-fn compare(solved: &Calibration, truth: &Calibration) -> (f64, f64, f64) {
-    let mut from = Vec::new();
-    let mut to = Vec::new();
-    let mut focal = 0.0f64;
-    for cam in &solved.cameras {
-        let t = truth.camera(&cam.name).expect("a true camera");
-        from.push(cam.centre());
-        to.push(t.centre());
-        focal = focal
-            .max((cam.fx() / t.fx() - 1.0).abs())
-            .max((cam.fy() / t.fy() - 1.0).abs());
-    }
-    let align = umeyama(&from, &to, false).expect("an alignment");
-    let errors: Vec<f64> = from
-        .iter()
-        .zip(&to)
-        .map(|(a, b): (&Point3, &Point3)| (align.apply(a) - b).norm())
-        .collect();
-    let mean = errors.iter().sum::<f64>() / errors.len() as f64;
-    (errors.iter().copied().fold(0.0, f64::max), mean, focal)
-}
-
-fn report(path: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+/// `solved` against `truth`, with the rigid alignment (Kabsch) of the
+/// solved camera centres onto the true ones unless `alignment` says
+/// otherwise.
+fn accuracy(solved: &Calibration, truth: &Calibration, alignment: Alignment) -> RigAccuracy {
+    rig_accuracy(&solved.cameras, &truth.cameras, alignment).expect("the truth's cameras")
 }
 
 #[test]
@@ -109,26 +54,27 @@ fn the_wand_recovers_the_stage_and_refining_intrinsics_recovers_the_focal_length
     assert!(tmp.path().join("wand.truth.json").is_file());
     // The session's own calibration is a prior, ~1% off in focal length.
     let prior = Calibration::load(dir.join("calibration.toml")).unwrap();
-    let (_, _, prior_focal) = compare(&prior, &truth);
+    let prior_focal = accuracy(&prior, &truth, Alignment::Rigid).focal_max;
     assert!(prior_focal > 0.008, "the prior is too good: {prior_focal}");
 
     let out = tmp.path().join("cal/calibration.toml");
-    let stdout = ok(&[
+    let stdout = vocap_ok(&[
         "calibrate",
         "wand",
-        dir.to_str().unwrap(),
+        s(&dir),
         "--length",
         "0.5",
         "--refine-intrinsics",
         "--out",
-        out.to_str().unwrap(),
+        s(&out),
         "-q",
     ]);
     assert!(stdout.contains("cam07"), "{stdout}");
     assert!(stdout.contains("wand score"), "{stdout}");
     let solved = Calibration::load(&out).unwrap();
     assert_eq!(solved.cameras.len(), 8);
-    let (centre, mean_centre, focal) = compare(&solved, &truth);
+    let fit = accuracy(&solved, &truth, Alignment::Rigid);
+    let (centre, mean_centre, focal) = (fit.centre_max, fit.centre_mean, fit.focal_max);
     let json = report(&tmp.path().join("cal/calibration.report.json"));
     let rms = json["solve"]["rms_px"].as_f64().unwrap();
     let validation = json["solve"]["validation_rms_px"].as_f64().unwrap();
@@ -174,14 +120,14 @@ fn a_camera_that_never_sees_the_wand_is_named_and_can_be_left_out() {
     let args = [
         "calibrate",
         "wand",
-        dir.to_str().unwrap(),
+        s(&dir),
         "--length",
         "0.5",
         "--out",
-        out.to_str().unwrap(),
+        s(&out),
         "-q",
     ];
-    let err = fails(&args);
+    let err = vocap_err(&args);
     assert!(
         err.contains("camera cam02: no wand found in any of 60 frames"),
         "{err}"
@@ -191,7 +137,7 @@ fn a_camera_that_never_sees_the_wand_is_named_and_can_be_left_out() {
     // With --exclude the other cameras are calibrated, cam02 is listed.
     let mut with_exclude = args.to_vec();
     with_exclude.push("--exclude");
-    let stdout = ok(&with_exclude);
+    let stdout = vocap_ok(&with_exclude);
     assert!(stdout.contains("cam02"), "{stdout}");
     let solved = Calibration::load(&out).unwrap();
     let names: Vec<&str> = solved.cameras.iter().map(|c| c.name.as_str()).collect();
@@ -222,17 +168,17 @@ fn frames_with_a_third_blob_are_counted_not_fatal_and_intrinsics_come_from_a_fil
     let mut args = vec![
         "calibrate",
         "wand",
-        dir.to_str().unwrap(),
+        s(&dir),
         "--length",
         "0.5",
         "--out",
-        out.to_str().unwrap(),
+        s(&out),
         "-q",
     ];
-    let err = fails(&args);
+    let err = vocap_err(&args);
     assert!(err.contains("--intrinsics"), "{err}");
-    args.extend(["--intrinsics", prior.to_str().unwrap()]);
-    ok(&args);
+    args.extend(["--intrinsics", s(&prior)]);
+    vocap_ok(&args);
     let json = report(&tmp.path().join("cal.report.json"));
     let cam01 = &json["detection"]["cameras"][1];
     assert_eq!(cam01["camera"], "cam01");
@@ -258,11 +204,11 @@ fn a_wand_held_still_and_images_of_mixed_sizes_are_refused() {
     let args = [
         "calibrate",
         "wand",
-        dir.to_str().unwrap(),
+        s(&dir),
         "--length",
         "0.5",
         "--out",
-        out.to_str().unwrap(),
+        s(&out),
         "-q",
     ];
     // Every camera shows frame 0 throughout: the wand never moved.
@@ -272,13 +218,13 @@ fn a_wand_held_still_and_images_of_mixed_sizes_are_refused() {
             std::fs::copy(frame(&dir, &cam, 0), frame(&dir, &cam, i)).unwrap();
         }
     }
-    let err = fails(&args);
+    let err = vocap_err(&args);
     assert!(err.contains("the wand hardly moved"), "{err}");
     // One frame of another size: named by camera and file.
     image::RgbImage::new(160, 120)
         .save(frame(&dir, "cam03", 7))
         .unwrap();
-    let err = fails(&args);
+    let err = vocap_err(&args);
     assert!(
         err.contains("cam03") && err.contains("000007.png") && err.contains("160x120"),
         "{err}"
@@ -290,30 +236,30 @@ fn a_wand_held_still_and_images_of_mixed_sizes_are_refused() {
 fn bad_options_are_refused_before_any_work() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join("w");
-    let err = fails(&[
+    let err = vocap_err(&[
         "synth",
         "--calibration",
         "wand",
         "--wand-length",
         "0.9",
         "--out",
-        dir.to_str().unwrap(),
+        s(&dir),
     ]);
     assert!(err.contains("does not fit the capture volume"), "{err}");
-    let err = fails(&[
+    let err = vocap_err(&[
         "calibrate",
         "wand",
-        dir.to_str().unwrap(),
+        s(&dir),
         "--length",
         "-1",
         "--out",
         "x.toml",
     ]);
     assert!(err.contains("--length must be a positive length"), "{err}");
-    let err = fails(&[
+    let err = vocap_err(&[
         "calibrate",
         "wand",
-        dir.to_str().unwrap(),
+        s(&dir),
         "--length",
         "0.5",
         "--out",
@@ -325,42 +271,11 @@ fn bad_options_are_refused_before_any_work() {
     );
 }
 
-/// How far a solved rig's frame is from the truth's: the largest
-/// camera-centre distance as they are (no alignment), and the rotation
-/// angle (radians) and translation of the best rigid alignment (Kabsch) of
-/// the solved centres onto the true ones, which is the identity when the
-/// two frames agree. (Camera rotations one by one are no measure of the
-/// frame: with refined intrinsics a principal point a few pixels off
-/// turns its camera by a few mrad.)
-fn frame_error(solved: &Calibration, truth: &Calibration) -> (f64, f64, f64) {
-    let (from, to): (Vec<Point3>, Vec<Point3>) = solved
-        .cameras
-        .iter()
-        .map(|c| {
-            (
-                c.centre(),
-                truth.camera(&c.name).expect("a true camera").centre(),
-            )
-        })
-        .unzip();
-    let centre = from
-        .iter()
-        .zip(&to)
-        .map(|(a, b)| (a - b).norm())
-        .fold(0.0, f64::max);
-    let align = umeyama(&from, &to, false).expect("an alignment");
-    (
-        centre,
-        align.rigid.rotation.angle(),
-        align.rigid.translation.norm(),
-    )
-}
-
 #[test]
 fn three_wand_points_on_the_floor_put_the_rig_in_the_stage_frame_without_alignment() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join("marks");
-    ok(&[
+    vocap_ok(&[
         "synth",
         "--calibration",
         "wand",
@@ -372,7 +287,7 @@ fn three_wand_points_on_the_floor_put_the_rig_in_the_stage_frame_without_alignme
         "--size",
         "320x240",
         "--out",
-        dir.to_str().unwrap(),
+        s(&dir),
         "-q",
     ]);
     let truth = Calibration::load(tmp.path().join("marks.calibration-truth.toml")).unwrap();
@@ -381,14 +296,14 @@ fn three_wand_points_on_the_floor_put_the_rig_in_the_stage_frame_without_alignme
         vocap(&[
             "calibrate",
             "wand",
-            dir.to_str().unwrap(),
+            s(&dir),
             "--length",
             "0.5",
             "--refine-intrinsics",
             "--world",
             world,
             "--out",
-            out.to_str().unwrap(),
+            s(&out),
             "-q",
         ])
     };
@@ -401,8 +316,13 @@ fn three_wand_points_on_the_floor_put_the_rig_in_the_stage_frame_without_alignme
     let stdout = String::from_utf8_lossy(&run.stdout);
     assert!(stdout.contains("wand points in frames 0, 1, 2"), "{stdout}");
     let solved = Calibration::load(&out).unwrap();
-    let (centre, angle, shift) = frame_error(&solved, &truth);
-    let (aligned, _, _) = compare(&solved, &truth);
+    let unaligned = accuracy(&solved, &truth, Alignment::None);
+    let (centre, angle, shift) = (
+        unaligned.centre_max,
+        unaligned.frame_angle,
+        unaligned.frame_shift,
+    );
+    let aligned = accuracy(&solved, &truth, Alignment::Rigid).centre_max;
     eprintln!(
         "wand points: centres within {:.2} mm of the truth unaligned ({:.2} mm after Kabsch); \
          the frame is {:.2} mrad and {:.2} mm from the truth's",
@@ -430,4 +350,94 @@ fn three_wand_points_on_the_floor_put_the_rig_in_the_stage_frame_without_alignme
     assert!(err.contains("three frames"), "{err}");
     let err = String::from_utf8_lossy(&calibrate("floor-board:0").stderr).into_owned();
     assert!(err.contains("--board"), "{err}");
+}
+
+#[cfg(feature = "opencv")]
+#[test]
+fn a_floor_board_in_the_wand_footage_puts_the_rig_in_the_stage_frame_without_alignment() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("floor");
+    // 640x480: at 320x240 the board's 5 cm squares on the floor are 2-4
+    // pixels wide.
+    let stdout = vocap_ok(&[
+        "synth",
+        "--calibration",
+        "wand",
+        "--floor-marks",
+        "--frames",
+        "160",
+        "--cameras",
+        "8",
+        "--size",
+        "640x480",
+        "--out",
+        s(&dir),
+        "-q",
+    ]);
+    assert!(
+        stdout.contains("--world floor-board:3 --board 9x6:0.05"),
+        "{stdout}"
+    );
+    let truth = Calibration::load(tmp.path().join("floor.calibration-truth.toml")).unwrap();
+    let out = tmp.path().join("cal.toml");
+    let stdout = vocap_ok(&[
+        "calibrate",
+        "wand",
+        s(&dir),
+        "--length",
+        "0.5",
+        "--refine-intrinsics",
+        "--world",
+        "floor-board:3",
+        "--board",
+        "9x6:0.05",
+        "--out",
+        s(&out),
+        "-q",
+    ]);
+    assert!(stdout.contains("the floor board in frame 3"), "{stdout}");
+    let solved = Calibration::load(&out).unwrap();
+    let unaligned = accuracy(&solved, &truth, Alignment::None);
+    let aligned = accuracy(&solved, &truth, Alignment::Rigid);
+    eprintln!(
+        "wand + floor board: centres within {:.2} mm of the truth unaligned ({:.2} mm after \
+         Kabsch); the frame is {:.2} mrad and {:.2} mm from the truth's",
+        unaligned.centre_max * 1e3,
+        aligned.centre_max * 1e3,
+        unaligned.frame_angle * 1e3,
+        unaligned.frame_shift * 1e3
+    );
+    // As for three wand points: the solver's own error at this size plus
+    // a little for the frame.
+    assert!(
+        unaligned.centre_max < 0.010,
+        "camera centres {} m from the truth",
+        unaligned.centre_max
+    );
+    assert!(
+        unaligned.frame_angle < 0.005,
+        "the frame is turned {} rad from the truth's",
+        unaligned.frame_angle
+    );
+    assert!(
+        unaligned.frame_shift < 0.005,
+        "the frame is moved {} m from the truth's",
+        unaligned.frame_shift
+    );
+    // A frame without the board is named.
+    let err = vocap_err(&[
+        "calibrate",
+        "wand",
+        s(&dir),
+        "--length",
+        "0.5",
+        "--world",
+        "floor-board:10",
+        "--board",
+        "9x6:0.05",
+        "--out",
+        s(&out),
+        "-q",
+    ]);
+    assert!(err.contains("frame 10"), "{err}");
 }

@@ -1,9 +1,10 @@
 //! Checkerboard calibration through the real CLI (issue 6): `vocap synth
 //! --calibration checkerboard` renders a 9x6 board moved through a reduced
-//! synthetic stage (6 cameras at 640x480, 40 frames), and `vocap calibrate
+//! synthetic stage (6 cameras at 640x480, 90 frames), and `vocap calibrate
 //! checkerboard` detects it (OpenCV findChessboardCornersSB), solves every
 //! camera's intrinsics (OpenCV calibrateCamera) and the extrinsics, checked
-//! against the truth written beside the session. Bad input: a camera that
+//! against the truth written beside the session, and vocap's refined focal
+//! lengths against OpenCV's to the issue's 0.1%. Bad input: a camera that
 //! never sees the board, no board anywhere, images of mixed sizes, a
 //! symmetric board, a build without OpenCV. The full twenty-camera figures
 //! come from `cargo run --release --features opencv --example
@@ -83,96 +84,40 @@ fn without_opencv_the_command_says_how_to_rebuild() {
 #[cfg(feature = "opencv")]
 mod with_opencv {
     use super::*;
-    use vocap::geometry::Point3;
-    use vocap::geometry::align::umeyama;
+    use common::calibration::{frame, report};
+    use vocap::calib::accuracy::{Alignment, RigAccuracy, focal_errors, rig_accuracy};
 
-    fn report(path: &Path) -> serde_json::Value {
-        serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+    /// `solved` against `truth`.
+    fn accuracy(solved: &Calibration, truth: &Calibration, alignment: Alignment) -> RigAccuracy {
+        rig_accuracy(&solved.cameras, &truth.cameras, alignment).expect("the truth's cameras")
     }
 
-    fn frame(dir: &Path, camera: &str, i: usize) -> PathBuf {
-        dir.join(format!("frames/{camera}/{i:06}.png"))
-    }
-
-    /// Largest relative focal-length error of `solved` against `truth`.
-    fn focal_error(solved: &Calibration, truth: &Calibration) -> f64 {
-        solved
-            .cameras
+    /// The largest relative disagreement of the rig's focal lengths (fx
+    /// and fy) with OpenCV's `calibrateCamera` on the same detections, as
+    /// the report beside the rig lists them (`intrinsics[].focal_px`).
+    fn opencv_disagreement(rig: &Calibration, json: &serde_json::Value) -> f64 {
+        let opencv = json["intrinsics"].as_array().unwrap();
+        rig.cameras
             .iter()
             .map(|c| {
-                let t = truth.camera(&c.name).expect("a true camera");
-                (c.fx() / t.fx() - 1.0)
-                    .abs()
-                    .max((c.fy() / t.fy() - 1.0).abs())
+                let o = opencv
+                    .iter()
+                    .find(|o| o["camera"] == c.name.as_str())
+                    .expect("OpenCV's intrinsics of every solved camera");
+                let f = |i: usize| o["focal_px"][i].as_f64().unwrap();
+                (c.fx() / f(0) - 1.0).abs().max((c.fy() / f(1) - 1.0).abs())
             })
             .fold(0.0, f64::max)
     }
 
-    /// Largest and mean camera-centre error after the best similarity
-    /// (Umeyama) of the solved centres onto the true ones, metres.
-    fn centre_errors(solved: &Calibration, truth: &Calibration) -> (f64, f64) {
-        let (from, to): (Vec<Point3>, Vec<Point3>) = solved
-            .cameras
-            .iter()
-            .map(|c| (c.centre(), truth.camera(&c.name).unwrap().centre()))
-            .unzip();
-        let align = umeyama(&from, &to, true).expect("an alignment");
-        let errors: Vec<f64> = from
-            .iter()
-            .zip(&to)
-            .map(|(a, b)| (align.apply(a) - b).norm())
-            .collect();
-        (
-            errors.iter().copied().fold(0.0, f64::max),
-            errors.iter().sum::<f64>() / errors.len() as f64,
-        )
-    }
-
     #[test]
-    fn intrinsics_and_the_rig_match_the_truth_from_a_session_and_intrinsics_from_a_folder() {
+    fn the_rig_matches_the_truth_and_refined_focal_lengths_agree_with_opencv() {
         let tmp = tempfile::tempdir().unwrap();
-        let dir = board_session(tmp.path(), "board", 6, 40, "640x480");
+        let dir = board_session(tmp.path(), "board", 6, 90, "640x480");
         let truth = Calibration::load(tmp.path().join("board.calibration-truth.toml")).unwrap();
-        let out = tmp.path().join("intr/calibration.toml");
-        let stdout = vocap_ok(&[
-            "calibrate",
-            "checkerboard",
-            s(&dir),
-            "--board",
-            "9x6:0.05",
-            "--intrinsics-only",
-            "--out",
-            s(&out),
-            "-q",
-        ]);
-        assert!(
-            stdout.contains("cam05") && stdout.contains("coverage"),
-            "{stdout}"
-        );
-        let solved = Calibration::load(&out).unwrap();
-        assert_eq!(solved.cameras.len(), 6);
-        let focal = focal_error(&solved, &truth);
-        let json = report(&tmp.path().join("intr/calibration.report.json"));
-        let rms = solved.metadata.error.unwrap();
-        eprintln!(
-            "intrinsics: focal within {:.3}%, rms {rms:.3} px",
-            100.0 * focal
-        );
-        assert!(focal < 0.005, "focal lengths off by {focal}");
-        assert!(rms < 0.2, "rms {rms} px");
-        let intrinsics = json["intrinsics"].as_array().unwrap();
-        assert_eq!(intrinsics.len(), 6);
-        for cam in intrinsics {
-            assert!(cam["views_used"].as_u64().unwrap() >= 5, "{cam}");
-            assert!(cam["coverage"].as_f64().unwrap() > 0.1, "{cam}");
-            assert_eq!(
-                cam["views"].as_array().unwrap().len() as u64,
-                cam["views_used"].as_u64().unwrap() + cam["views_rejected"].as_u64().unwrap()
-            );
-        }
-
-        // The whole rig: extrinsics from the board poses, intrinsics
-        // refined by vocap's bundle adjustment.
+        // The whole rig: OpenCV's intrinsics per camera, the extrinsics
+        // from the board poses, the intrinsics refined by vocap's bundle
+        // adjustment on the views OpenCV kept.
         let full = tmp.path().join("full/calibration.toml");
         let stdout = vocap_ok(&[
             "calibrate",
@@ -186,46 +131,53 @@ mod with_opencv {
             "-q",
         ]);
         assert!(
-            stdout.contains("world frame = the board in frame"),
+            stdout.contains("world frame = the board in frame") && stdout.contains("coverage"),
             "{stdout}"
         );
         let rig = Calibration::load(&full).unwrap();
         assert_eq!(rig.cameras.len(), 6);
-        let (centre, mean_centre) = centre_errors(&rig, &truth);
-        let rig_focal = focal_error(&rig, &truth);
-        // vocap's refined focal lengths against OpenCV's on the same
-        // detections.
-        let agree = rig
-            .cameras
-            .iter()
-            .map(|c| {
-                let o = solved.camera(&c.name).unwrap();
-                (c.fx() / o.fx() - 1.0)
-                    .abs()
-                    .max((c.fy() / o.fy() - 1.0).abs())
-            })
-            .fold(0.0, f64::max);
-        let rig_rms = rig.metadata.error.unwrap();
-        eprintln!(
-            "rig: centres within {:.2} mm (mean {:.2} mm), focal within {:.3}%, \
-             vs OpenCV {:.3}%, rms {rig_rms:.3} px",
-            centre * 1e3,
-            mean_centre * 1e3,
-            100.0 * rig_focal,
-            100.0 * agree
-        );
-        assert!(rig_rms < 0.2, "rms {rig_rms} px");
-        assert!(rig_focal < 0.005, "focal lengths off by {rig_focal}");
-        // The 2 mm target is for the full stage (the example); 6 cameras
-        // and 40 frames hold it to a few mm.
-        assert!(centre < 0.006, "camera centres off by up to {centre} m");
-        assert!(
-            agree < 0.005,
-            "refined focal lengths differ from OpenCV's by {agree}"
-        );
         let json = report(&tmp.path().join("full/calibration.report.json"));
         assert_eq!(json["method"], "checkerboard");
         assert_eq!(json["solve"]["cameras"].as_array().unwrap().len(), 6);
+        let intrinsics = json["intrinsics"].as_array().unwrap();
+        assert_eq!(intrinsics.len(), 6);
+        for cam in intrinsics {
+            assert!(cam["views_used"].as_u64().unwrap() >= 10, "{cam}");
+            assert!(cam["coverage"].as_f64().unwrap() > 0.3, "{cam}");
+            assert_eq!(
+                cam["views"].as_array().unwrap().len() as u64,
+                cam["views_used"].as_u64().unwrap() + cam["views_rejected"].as_u64().unwrap()
+            );
+        }
+        let fit = accuracy(&rig, &truth, Alignment::Similarity);
+        let agree = opencv_disagreement(&rig, &json);
+        let rig_rms = rig.metadata.error.unwrap();
+        eprintln!(
+            "rig: centres within {:.2} mm (mean {:.2} mm) after Umeyama, focal within {:.3}% \
+             of the truth, within {:.3}% of OpenCV's, rms {rig_rms:.3} px",
+            fit.centre_max * 1e3,
+            fit.centre_mean * 1e3,
+            100.0 * fit.focal_max,
+            100.0 * agree
+        );
+        assert!(rig_rms < 0.2, "rms {rig_rms} px");
+        assert!(
+            fit.focal_max < 0.005,
+            "focal lengths off by {}",
+            fit.focal_max
+        );
+        // The 2 mm target is for the full stage (the example); 6 cameras
+        // and 90 frames hold it to about a millimetre.
+        assert!(
+            fit.centre_max < 0.002,
+            "camera centres off by up to {} m",
+            fit.centre_max
+        );
+        // The issue's target, at the reduced size too.
+        assert!(
+            agree <= 0.001,
+            "refined focal lengths differ from OpenCV's by up to {agree}"
+        );
         let plot = image::open(tmp.path().join("full/calibration.png")).unwrap();
         assert!(plot.width() >= 800);
 
@@ -246,7 +198,18 @@ mod with_opencv {
         let single = Calibration::load(&out).unwrap();
         assert_eq!(single.cameras.len(), 1);
         assert_eq!(single.cameras[0].name, "cam02");
-        assert!(focal_error(&single, &truth) < 0.005);
+        let opencv = intrinsics.iter().find(|c| c["camera"] == "cam02").unwrap();
+        // The same images give about OpenCV's same focal length (they
+        // differ by 1e-5 of it: not chased).
+        assert!(focal_errors(&single.cameras, &truth.cameras).unwrap().0 < 0.005);
+        let (alone, in_rig) = (
+            single.cameras[0].fx(),
+            opencv["focal_px"][0].as_f64().unwrap(),
+        );
+        assert!(
+            (alone / in_rig - 1.0).abs() < 1e-4,
+            "cam02's focal length {alone} px from its folder, {in_rig} px in the session"
+        );
         // A folder holds one camera: extrinsics need a session.
         let err = vocap_err(&[
             "calibrate",
@@ -264,6 +227,7 @@ mod with_opencv {
     fn a_blind_camera_is_named_and_left_out_and_no_board_anywhere_is_an_error() {
         let tmp = tempfile::tempdir().unwrap();
         let dir = board_session(tmp.path(), "blind", 4, 30, "640x480");
+        let truth = Calibration::load(tmp.path().join("blind.calibration-truth.toml")).unwrap();
         // cam01 sees only its background.
         let blank = image::RgbImage::from_pixel(640, 480, image::Rgb([120, 120, 120]));
         for i in 0..30 {
@@ -288,6 +252,17 @@ mod with_opencv {
         let solved = Calibration::load(&out).unwrap();
         assert_eq!(solved.cameras.len(), 3);
         assert!(solved.camera("cam01").is_none());
+        let (focal, _) = focal_errors(&solved.cameras, &truth.cameras).unwrap();
+        let rms = solved.metadata.error.unwrap();
+        eprintln!(
+            "intrinsics only: focal within {:.3}%, rms {rms:.3} px",
+            100.0 * focal
+        );
+        assert!(focal < 0.005, "focal lengths off by {focal}");
+        assert!(rms < 0.2, "rms {rms} px");
+        let json = report(&tmp.path().join("cal.report.json"));
+        assert_eq!(json["method"], "checkerboard-intrinsics");
+        assert_eq!(json["intrinsics"].as_array().unwrap().len(), 3);
 
         // No board in any image.
         for c in 0..4 {
@@ -397,28 +372,18 @@ mod with_opencv {
             "{stdout}"
         );
         let rig = Calibration::load(&out).unwrap();
-        let (from, to): (Vec<Point3>, Vec<Point3>) = rig
-            .cameras
-            .iter()
-            .map(|c| (c.centre(), truth.camera(&c.name).unwrap().centre()))
-            .unzip();
-        let centre = from
-            .iter()
-            .zip(&to)
-            .map(|(a, b)| (a - b).norm())
-            .fold(0.0, f64::max);
-        // The best rigid alignment of the solved centres onto the true
-        // ones is the identity when the frames agree. (Camera rotations one
-        // by one are no measure of the frame: with refined intrinsics a
-        // principal point a few pixels off turns its camera by mrad.)
-        let align = umeyama(&from, &to, false).unwrap();
-        let (angle, shift) = (align.rigid.rotation.angle(), align.rigid.translation.norm());
-        let (aligned, _) = centre_errors(&rig, &truth);
+        let unaligned = accuracy(&rig, &truth, Alignment::None);
+        let aligned = accuracy(&rig, &truth, Alignment::Similarity);
+        let (centre, angle, shift) = (
+            unaligned.centre_max,
+            unaligned.frame_angle,
+            unaligned.frame_shift,
+        );
         eprintln!(
             "floor board: centres within {:.2} mm unaligned ({:.2} mm after Umeyama); the \
              frame is {:.2} mrad and {:.2} mm from the truth's",
             centre * 1e3,
-            aligned * 1e3,
+            aligned.centre_max * 1e3,
             angle * 1e3,
             shift * 1e3
         );

@@ -3,6 +3,7 @@
 
 #![allow(dead_code)]
 
+pub mod calibration;
 pub mod live;
 
 use std::path::Path;
