@@ -21,7 +21,9 @@ use vocap::calib::detect::{CameraDetections, DetectConfig, WandDetector, detect_
 use vocap::calib::solve::{WandOptions, WandSolution, WorldFrame, solve_wand};
 use vocap::geometry::Camera;
 use vocap::session::{Calibration, Session};
-use vocap::source::synthetic::wand::{WandConfig, WandSynthOptions, synthesize_wand_session};
+use vocap::source::synthetic::wand::{
+    FootageReport, WandConfig, WandSynthOptions, synthesize_wand_session,
+};
 
 /// Calibration footage `vocap synth` can render instead of a creature.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -208,12 +210,37 @@ pub fn synth(args: &super::SynthArgs, quiet: bool) -> Result<()> {
     }
 }
 
+/// What `vocap synth --calibration KIND` does for every KIND around the
+/// rendering `synthesize(on_frame)`: the frame count checked, the output
+/// directory prepared (with --force an earlier synthetic session is
+/// replaced, its true calibration beside it too), the progress bar and the
+/// summary.
+fn write_footage(
+    args: &super::SynthArgs,
+    quiet: bool,
+    what: &str,
+    synthesize: impl FnOnce(&dyn Fn(usize)) -> Result<FootageReport>,
+) -> Result<()> {
+    if args.stage.frames < 2 {
+        bail!("--frames must be at least 2 for calibration footage");
+    }
+    super::prepare_out(&args.out, args.force)?;
+    if args.force
+        && let Some(path) = vocap::source::synthetic::wand::calibration_truth_path(&args.out)
+    {
+        let _ = std::fs::remove_file(path);
+    }
+    let bar = progress(quiet, args.stage.frames as u64, "rendering", "frame sets");
+    let report = synthesize(&|n| bar.set_position(n as u64))
+        .with_context(|| format!("writing synthetic {what} session {}", args.out.display()))?;
+    bar.finish_and_clear();
+    println!("{report}");
+    Ok(())
+}
+
 /// `vocap synth --calibration wand`.
 fn synth_wand(args: &super::SynthArgs, quiet: bool) -> Result<()> {
     let stage = &args.stage;
-    if stage.frames < 2 {
-        bail!("--frames must be at least 2 for calibration footage");
-    }
     let options = WandSynthOptions {
         frames: stage.frames,
         fps: stage.fps,
@@ -231,18 +258,9 @@ fn synth_wand(args: &super::SynthArgs, quiet: bool) -> Result<()> {
         }),
         ..WandSynthOptions::default()
     };
-    super::prepare_out(&args.out, args.force)?;
-    if args.force
-        && let Some(path) = vocap::source::synthetic::wand::calibration_truth_path(&args.out)
-    {
-        let _ = std::fs::remove_file(path);
-    }
-    let bar = progress(quiet, options.frames as u64, "rendering", "frame sets");
-    let report = synthesize_wand_session(&options, &args.out, &|n| bar.set_position(n as u64))
-        .with_context(|| format!("writing synthetic wand session {}", args.out.display()))?;
-    bar.finish_and_clear();
-    println!("{report}");
-    Ok(())
+    write_footage(args, quiet, "wand", |on_frame| {
+        Ok(synthesize_wand_session(&options, &args.out, on_frame)?)
+    })
 }
 
 fn progress(quiet: bool, len: u64, what: &str, unit: &str) -> ProgressBar {

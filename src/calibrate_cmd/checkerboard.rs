@@ -10,7 +10,7 @@
 //! calibration `NAME.toml` (with `[metadata] error`), the report
 //! `NAME.report.json` and (for the full calibration) the plot `NAME.png`.
 
-use anyhow::{Context, Result, bail};
+use anyhow::Result;
 use clap::{Args, ValueEnum};
 use std::path::PathBuf;
 use vocap::calib::board::BoardSpec;
@@ -128,9 +128,6 @@ pub fn parse_board_world(text: &str) -> Result<BoardWorld, String> {
 /// `vocap synth --calibration checkerboard`.
 pub fn synth(args: &crate::SynthArgs, quiet: bool) -> Result<()> {
     let stage = &args.stage;
-    if stage.frames < 2 {
-        bail!("--frames must be at least 2 for calibration footage");
-    }
     let spec = &args.calibration.board;
     let options = CheckerboardSynthOptions {
         frames: stage.frames,
@@ -143,30 +140,17 @@ pub fn synth(args: &crate::SynthArgs, quiet: bool) -> Result<()> {
         floor_board: args.calibration.floor_marks,
         ..CheckerboardSynthOptions::default()
     };
-    crate::prepare_out(&args.out, args.force)?;
-    if args.force
-        && let Some(path) = vocap::source::synthetic::wand::calibration_truth_path(&args.out)
-    {
-        let _ = std::fs::remove_file(path);
-    }
-    let bar = super::progress(quiet, options.frames as u64, "rendering", "frame sets");
-    let report =
-        synthesize_checkerboard_session(&options, &args.out, &|n| bar.set_position(n as u64))
-            .with_context(|| {
-                format!(
-                    "writing synthetic checkerboard session {}",
-                    args.out.display()
-                )
-            })?;
-    bar.finish_and_clear();
-    println!("{report}");
-    Ok(())
+    super::write_footage(args, quiet, "checkerboard", |on_frame| {
+        Ok(synthesize_checkerboard_session(
+            &options, &args.out, on_frame,
+        )?)
+    })
 }
 
 /// `vocap calibrate checkerboard` without OpenCV.
 #[cfg(not(feature = "opencv"))]
 pub fn run(_args: CheckerboardArgs, _quiet: bool) -> Result<()> {
-    bail!(
+    anyhow::bail!(
         "this vocap was built without OpenCV, which `vocap calibrate checkerboard` needs \
          (corner detection and calibrateCamera): rebuild with `cargo build --release --features opencv` \
          (needs the system packages libopencv-dev, clang and libclang-dev)"
