@@ -60,25 +60,17 @@
 //! poses came out worse than 200; the RMS is the steadier figure.)
 
 use std::time::Instant;
+use vocap::calib::accuracy::{Alignment, focal_errors, rig_accuracy};
 use vocap::calib::board::{BoardOptions, BoardSolution, BoardSpec, solve_board};
 use vocap::calib::synthetic::{BoardMotion, synthesize_board};
 use vocap::geometry::Camera;
-use vocap::geometry::align::umeyama;
 use vocap::source::synthetic::stage::{StageConfig, stage_cameras};
 
 /// Camera-centre errors (max, RMS) after the similarity alignment, metres.
 fn centre_errors(solved: &[Camera], truth: &[Camera]) -> anyhow::Result<(f64, f64)> {
-    let from: Vec<_> = solved.iter().map(Camera::centre).collect();
-    let to: Vec<_> = truth.iter().map(Camera::centre).collect();
-    let s = umeyama(&from, &to, true).ok_or_else(|| anyhow::anyhow!("degenerate rig"))?;
-    let errors: Vec<f64> = from
-        .iter()
-        .zip(&to)
-        .map(|(a, b)| (s.apply(a) - b).norm())
-        .collect();
-    let max = errors.iter().copied().fold(0.0, f64::max);
-    let rms = (errors.iter().map(|e| e * e).sum::<f64>() / errors.len() as f64).sqrt();
-    Ok((max, rms))
+    let fit = rig_accuracy(solved, truth, Alignment::Similarity)
+        .ok_or_else(|| anyhow::anyhow!("degenerate rig"))?;
+    Ok((fit.centre_max, fit.centre_rms))
 }
 
 fn report(
@@ -100,12 +92,8 @@ fn report(
         .collect();
     let injected = noise * std::f64::consts::SQRT_2;
     let (max, rms) = centre_errors(&solution.cameras, &truth)?;
-    let focal = solution
-        .cameras
-        .iter()
-        .zip(&truth)
-        .flat_map(|(s, t)| [(s.fx() / t.fx() - 1.0).abs(), (s.fy() / t.fy() - 1.0).abs()])
-        .fold(0.0, f64::max);
+    let (focal, _) = focal_errors(&solution.cameras, &truth)
+        .ok_or_else(|| anyhow::anyhow!("a solved camera is not in the truth"))?;
     println!(
         "{label}: {} cameras, {} frames solved ({} held out); rms {:.4} px = {:.1}% of the \
          injected {:.4} px (target within 15%); validation {:.4} px; camera centres max {:.3} mm, \

@@ -18,6 +18,7 @@
 
 use rayon::prelude::*;
 use std::time::Instant;
+use vocap::calib::accuracy;
 use vocap::calib::board::{BoardObservations, BoardOptions, BoardSpec, BoardView, solve_board};
 use vocap::calib::board_detect::{ImageDetection, detect_image};
 use vocap::calib::opencv::{
@@ -35,21 +36,8 @@ use vocap::source::synthetic::stage::{StageConfig, parse_size, stage_cameras};
 /// Largest and mean relative focal error (fx and fy) of `solved` against
 /// the true camera of the same name.
 fn focal_errors<'a>(solved: impl Iterator<Item = &'a Camera>, truth: &[Camera]) -> (f64, f64) {
-    let errors: Vec<f64> = solved
-        .map(|s| {
-            let t = truth
-                .iter()
-                .find(|t| t.name == s.name)
-                .expect("true camera");
-            (s.fx() / t.fx() - 1.0)
-                .abs()
-                .max((s.fy() / t.fy() - 1.0).abs())
-        })
-        .collect();
-    (
-        errors.iter().copied().fold(0.0, f64::max),
-        errors.iter().sum::<f64>() / errors.len().max(1) as f64,
-    )
+    let solved: Vec<Camera> = solved.cloned().collect();
+    accuracy::focal_errors(&solved, truth).expect("every camera in the truth")
 }
 
 fn main() -> anyhow::Result<()> {
@@ -298,19 +286,8 @@ fn extrinsics(
             .collect();
         let (f_max, f_mean) = focal_errors(solution.cameras.iter(), truth);
         // vocap's refined focal lengths against OpenCV's calibrateCamera.
-        let agree = solution
-            .cameras
-            .iter()
-            .map(|s| {
-                let o = opencv
-                    .iter()
-                    .find(|o| o.name == s.name)
-                    .expect("opencv camera");
-                (s.fx() / o.fx() - 1.0)
-                    .abs()
-                    .max((s.fy() / o.fy() - 1.0).abs())
-            })
-            .fold(0.0, f64::max);
+        let (agree, _) =
+            accuracy::focal_errors(&solution.cameras, &opencv).expect("OpenCV's cameras");
         let r = &solution.report;
         println!(
             "  board solve{} {solve_s:>6.2} s: rms {:.3} px, validation {}; centres max {:.2} mm \

@@ -18,24 +18,35 @@ use std::path::{Path, PathBuf};
 use vocap::calib::accuracy::{Alignment, RigAccuracy, rig_accuracy};
 use vocap::session::Calibration;
 
-/// A synthetic wand session `<tmp>/<name>` of `cameras` x `frames` at
-/// 320x240.
-fn wand_session(tmp: &Path, name: &str, cameras: usize, frames: usize) -> PathBuf {
-    let dir = tmp.join(name);
-    vocap_ok(&[
+/// Render synthetic wand footage of `cameras` x `frames` at `size` into
+/// `dir` (with the world-frame marks when `floor_marks`); returns stdout.
+fn synth_wand(dir: &Path, cameras: usize, frames: usize, size: &str, floor_marks: bool) -> String {
+    let (frames, cameras) = (frames.to_string(), cameras.to_string());
+    let mut args = vec![
         "synth",
         "--calibration",
         "wand",
         "--frames",
-        &frames.to_string(),
+        &frames,
         "--cameras",
-        &cameras.to_string(),
+        &cameras,
         "--size",
-        "320x240",
+        size,
         "--out",
-        s(&dir),
+        s(dir),
         "-q",
-    ]);
+    ];
+    if floor_marks {
+        args.push("--floor-marks");
+    }
+    vocap_ok(&args)
+}
+
+/// A synthetic wand session `<tmp>/<name>` of `cameras` x `frames` at
+/// 320x240.
+fn wand_session(tmp: &Path, name: &str, cameras: usize, frames: usize) -> PathBuf {
+    let dir = tmp.join(name);
+    synth_wand(&dir, cameras, frames, "320x240", false);
     dir
 }
 
@@ -275,21 +286,7 @@ fn bad_options_are_refused_before_any_work() {
 fn three_wand_points_on_the_floor_put_the_rig_in_the_stage_frame_without_alignment() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join("marks");
-    vocap_ok(&[
-        "synth",
-        "--calibration",
-        "wand",
-        "--floor-marks",
-        "--frames",
-        "160",
-        "--cameras",
-        "8",
-        "--size",
-        "320x240",
-        "--out",
-        s(&dir),
-        "-q",
-    ]);
+    synth_wand(&dir, 8, 160, "320x240", true);
     let truth = Calibration::load(tmp.path().join("marks.calibration-truth.toml")).unwrap();
     let out = tmp.path().join("cal.toml");
     let calibrate = |world: &str| {
@@ -357,23 +354,9 @@ fn three_wand_points_on_the_floor_put_the_rig_in_the_stage_frame_without_alignme
 fn a_floor_board_in_the_wand_footage_puts_the_rig_in_the_stage_frame_without_alignment() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join("floor");
-    // 640x480: at 320x240 the board's 5 cm squares on the floor are 2-4
-    // pixels wide.
-    let stdout = vocap_ok(&[
-        "synth",
-        "--calibration",
-        "wand",
-        "--floor-marks",
-        "--frames",
-        "160",
-        "--cameras",
-        "8",
-        "--size",
-        "640x480",
-        "--out",
-        s(&dir),
-        "-q",
-    ]);
+    // 640x480: at 320x240 the board's 5 cm squares on the floor are about
+    // 4 pixels across, fewer along the line of sight (not tried).
+    let stdout = synth_wand(&dir, 8, 160, "640x480", true);
     assert!(
         stdout.contains("--world floor-board:3 --board 9x6:0.05"),
         "{stdout}"

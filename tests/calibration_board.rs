@@ -9,10 +9,10 @@
 //! `-- 200 32`).
 
 use std::path::Path;
+use vocap::calib::accuracy::{Alignment, RigAccuracy, focal_errors, rig_accuracy};
 use vocap::calib::board::{BoardOptions, BoardSolution, solve_board};
 use vocap::calib::synthetic::{BoardMotion, synthesize_board};
 use vocap::geometry::Camera;
-use vocap::geometry::align::umeyama;
 use vocap::session::Calibration;
 use vocap::source::synthetic::stage::{StageConfig, stage_cameras};
 
@@ -34,28 +34,9 @@ fn stage(cameras: usize) -> Vec<Camera> {
     .expect("valid stage")
 }
 
-/// Camera-centre errors (max, RMS) after the similarity alignment onto the
-/// truth, metres.
-fn centre_errors(solved: &[Camera], truth: &[Camera]) -> (f64, f64) {
-    let from: Vec<_> = solved.iter().map(Camera::centre).collect();
-    let to: Vec<_> = truth.iter().map(Camera::centre).collect();
-    let s = umeyama(&from, &to, true).expect("rig is not degenerate");
-    let errors: Vec<f64> = from
-        .iter()
-        .zip(&to)
-        .map(|(a, b)| (s.apply(a) - b).norm())
-        .collect();
-    let max = errors.iter().copied().fold(0.0, f64::max);
-    let rms = (errors.iter().map(|e| e * e).sum::<f64>() / errors.len() as f64).sqrt();
-    (max, rms)
-}
-
-fn focal_error(solved: &[Camera], truth: &[Camera]) -> f64 {
-    solved
-        .iter()
-        .zip(truth)
-        .flat_map(|(s, t)| [(s.fx() / t.fx() - 1.0).abs(), (s.fy() / t.fy() - 1.0).abs()])
-        .fold(0.0, f64::max)
+/// `solved` against `truth` after the similarity alignment (Umeyama).
+fn similarity(solved: &[Camera], truth: &[Camera]) -> RigAccuracy {
+    rig_accuracy(solved, truth, Alignment::Similarity).expect("the truth's cameras")
 }
 
 fn solve(cameras: usize, frames: usize, given: bool) -> (BoardSolution, Vec<Camera>) {
@@ -101,13 +82,19 @@ fn assert_rms_at_the_noise(solution: &BoardSolution, cameras: usize) {
 fn twenty_cameras_with_exact_intrinsics_are_within_two_millimetres() {
     let (solution, truth) = solve(20, 120, true);
     assert_rms_at_the_noise(&solution, 20);
-    let (max, _) = centre_errors(&solution.cameras, &truth);
+    let max = similarity(&solution.cameras, &truth).centre_max;
     assert!(
         max < 0.002,
         "camera centres off by up to {:.3} mm",
         max * 1e3
     );
-    assert_eq!(focal_error(&solution.cameras, &truth), 0.0, "kept as given");
+    assert_eq!(
+        focal_errors(&solution.cameras, &truth)
+            .expect("the truth's cameras")
+            .0,
+        0.0,
+        "kept as given"
+    );
 }
 
 #[test]
@@ -115,13 +102,15 @@ fn twenty_cameras_with_intrinsics_from_the_board_have_focal_lengths_within_half_
     let (solution, truth) = solve(20, 300, false);
     assert_rms_at_the_noise(&solution, 20);
     assert!(solution.report.refined_intrinsics);
-    let focal = focal_error(&solution.cameras, &truth);
+    let focal = focal_errors(&solution.cameras, &truth)
+        .expect("the truth's cameras")
+        .0;
     assert!(
         focal < 0.005,
         "focal lengths off by up to {:.3}%",
         focal * 100.0
     );
-    let (_, rms) = centre_errors(&solution.cameras, &truth);
+    let rms = similarity(&solution.cameras, &truth).centre_rms;
     assert!(
         rms < REFINED_CENTRE_RMS,
         "camera centres off by {:.3} mm RMS",
@@ -133,7 +122,7 @@ fn twenty_cameras_with_intrinsics_from_the_board_have_focal_lengths_within_half_
 fn thirty_two_cameras_with_exact_intrinsics_are_within_two_millimetres() {
     let (solution, truth) = solve(32, 100, true);
     assert_rms_at_the_noise(&solution, 32);
-    let (max, _) = centre_errors(&solution.cameras, &truth);
+    let max = similarity(&solution.cameras, &truth).centre_max;
     assert!(
         max < 0.002,
         "camera centres off by up to {:.3} mm",

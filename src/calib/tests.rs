@@ -1,11 +1,11 @@
 //! The wand solver's claims on the synthetic stage (reduced sizes; the full
 //! 20-camera x 600-frame figures come from `examples/wand_accuracy.rs`).
 
+use super::accuracy::{Alignment, focal_errors, rig_accuracy};
 use super::solve::{WandOptions, WandSolution, WorldFrame, solve_wand};
 use super::synthetic::{SyntheticWand, WandMotion, synthesize_wand, unposed_prior};
 use super::{CalibError, WandObservations};
 use crate::geometry::Camera;
-use crate::geometry::align::umeyama;
 use crate::source::synthetic::stage::{StageConfig, stage_cameras};
 
 /// Injected noise per axis, pixels.
@@ -31,27 +31,6 @@ fn wand(truth: &[Camera], frames: usize, swapped: usize) -> SyntheticWand {
     )
 }
 
-/// Largest camera-centre error after the best rigid alignment onto the
-/// truth, session units.
-fn centre_error(solved: &[Camera], truth: &[Camera]) -> f64 {
-    let from: Vec<_> = solved.iter().map(Camera::centre).collect();
-    let to: Vec<_> = truth.iter().map(Camera::centre).collect();
-    let s = umeyama(&from, &to, false).expect("rig is not degenerate");
-    from.iter()
-        .zip(&to)
-        .map(|(a, b)| (s.apply(a) - b).norm())
-        .fold(0.0, f64::max)
-}
-
-/// Largest relative focal-length error.
-fn focal_error(solved: &[Camera], truth: &[Camera]) -> f64 {
-    solved
-        .iter()
-        .zip(truth)
-        .flat_map(|(s, t)| [(s.fx() / t.fx() - 1.0).abs(), (s.fy() / t.fy() - 1.0).abs()])
-        .fold(0.0, f64::max)
-}
-
 /// The RMS a perfect solve leaves: the injected Euclidean noise RMS
 /// (`sigma sqrt 2`) reduced by the residual degrees of freedom,
 /// `sqrt(1 - parameters / residuals)`.
@@ -68,19 +47,6 @@ fn expected_rms(solution: &WandSolution, params_per_camera: usize) -> f64 {
 /// twice that; the full-size figures are in `examples/wand_accuracy.rs`.
 const REFINED_CENTRE_RMS: f64 = 0.004;
 
-/// RMS of the camera-centre errors after rigid alignment.
-fn centre_rms(solved: &[Camera], truth: &[Camera]) -> f64 {
-    let from: Vec<_> = solved.iter().map(Camera::centre).collect();
-    let to: Vec<_> = truth.iter().map(Camera::centre).collect();
-    let s = umeyama(&from, &to, false).expect("rig is not degenerate");
-    let sum: f64 = from
-        .iter()
-        .zip(&to)
-        .map(|(a, b)| (s.apply(a) - b).norm_squared())
-        .sum();
-    (sum / from.len() as f64).sqrt()
-}
-
 /// The RMS is within 15% of the noise a perfect solve leaves; with fixed
 /// intrinsics every camera centre is within 2 mm of the truth.
 fn assert_accurate(solution: &WandSolution, truth: &[Camera], params_per_camera: usize) {
@@ -94,20 +60,26 @@ fn assert_accurate(solution: &WandSolution, truth: &[Camera], params_per_camera:
         r.table()
     );
     if params_per_camera == 6 {
-        let centres = centre_error(&solution.cameras, truth);
+        let centres = rig_accuracy(&solution.cameras, truth, Alignment::Rigid)
+            .expect("the truth's cameras")
+            .centre_max;
         assert!(
             centres < 0.002,
             "camera centres off by up to {:.2} mm",
             centres * 1e3
         );
     } else {
-        let rms = centre_rms(&solution.cameras, truth);
+        let rms = rig_accuracy(&solution.cameras, truth, Alignment::Rigid)
+            .expect("the truth's cameras")
+            .centre_rms;
         assert!(
             rms < REFINED_CENTRE_RMS,
             "camera centres off by {:.2} mm RMS",
             rms * 1e3
         );
-        let focal = focal_error(&solution.cameras, truth);
+        let focal = focal_errors(&solution.cameras, truth)
+            .expect("the truth's cameras")
+            .0;
         assert!(
             focal < 0.005,
             "focal lengths off by up to {:.3}%",
@@ -122,7 +94,7 @@ fn twenty_cameras_are_recovered_to_the_noise_with_refined_intrinsics() {
     let synth = wand(&truth, 400, 0);
     let prior = unposed_prior(&truth, 0.01, 3.0, 7);
     assert!(
-        focal_error(&prior, &truth) > 0.005,
+        focal_errors(&prior, &truth).expect("the truth's cameras").0 > 0.005,
         "the prior really is off"
     );
     let options = WandOptions {

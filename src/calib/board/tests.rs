@@ -4,8 +4,8 @@
 use super::plane::{board_pose, focal_from_homographies, homography, plane_points};
 use super::{BoardOptions, BoardSolution, BoardSpec, solve_board};
 use crate::calib::CalibError;
+use crate::calib::accuracy::{Alignment, focal_errors, rig_accuracy};
 use crate::calib::synthetic::{BoardMotion, SyntheticBoard, synthesize_board};
-use crate::geometry::align::umeyama;
 use crate::geometry::{Camera, Point2, RigidTransform, Vector3};
 use crate::source::synthetic::stage::{StageConfig, stage_cameras};
 use nalgebra::{Rotation3, Vector2};
@@ -27,26 +27,6 @@ fn board(truth: &[Camera], frames: usize, noise_px: f64) -> SyntheticBoard {
             ..BoardMotion::default()
         },
     )
-}
-
-/// Largest camera-centre error after the best similarity alignment onto
-/// the truth, session units.
-fn centre_error(solved: &[Camera], truth: &[Camera]) -> f64 {
-    let from: Vec<_> = solved.iter().map(Camera::centre).collect();
-    let to: Vec<_> = truth.iter().map(Camera::centre).collect();
-    let s = umeyama(&from, &to, true).expect("rig is not degenerate");
-    from.iter()
-        .zip(&to)
-        .map(|(a, b)| (s.apply(a) - b).norm())
-        .fold(0.0, f64::max)
-}
-
-fn focal_error(solved: &[Camera], truth: &[Camera]) -> f64 {
-    solved
-        .iter()
-        .zip(truth)
-        .flat_map(|(s, t)| [(s.fx() / t.fx() - 1.0).abs(), (s.fy() / t.fy() - 1.0).abs()])
-        .fold(0.0, f64::max)
 }
 
 #[test]
@@ -145,14 +125,18 @@ fn assert_accurate(solution: &BoardSolution, truth: &[Camera], noise: f64, refin
         injected,
         r.table()
     );
-    let centres = centre_error(&solution.cameras, truth);
+    let centres = rig_accuracy(&solution.cameras, truth, Alignment::Similarity)
+        .expect("the truth's cameras")
+        .centre_max;
     assert!(
         centres < 0.002,
         "camera centres off by up to {:.2} mm",
         centres * 1e3
     );
     if refined {
-        let focal = focal_error(&solution.cameras, truth);
+        let focal = focal_errors(&solution.cameras, truth)
+            .expect("the truth's cameras")
+            .0;
         assert!(
             focal < 0.005,
             "focal lengths off by up to {:.3}%",
@@ -482,7 +466,9 @@ fn intrinsics_initialized_from_the_board_are_refined_to_the_truth() {
     assert!(r.refined_intrinsics && r.converged, "{}", r.table());
     let injected = 0.3 * std::f64::consts::SQRT_2;
     assert!((r.rms_px / injected - 1.0).abs() < 0.15, "{}", r.table());
-    let focal = focal_error(&solution.cameras, &truth);
+    let focal = focal_errors(&solution.cameras, &truth)
+        .expect("the truth's cameras")
+        .0;
     assert!(focal < 0.005, "focal off by up to {:.3}%", focal * 100.0);
     for (s, t) in solution.cameras.iter().zip(&truth) {
         assert!(
@@ -534,8 +520,12 @@ fn square_pixels_refine_one_focal_length_per_camera() {
     // One unknown fewer per camera, and the right one: the focal length
     // is no worse than with fx and fy apart.
     let (tied, apart) = (
-        focal_error(&solution.cameras, &truth),
-        focal_error(&free.cameras, &truth),
+        focal_errors(&solution.cameras, &truth)
+            .expect("the truth's cameras")
+            .0,
+        focal_errors(&free.cameras, &truth)
+            .expect("the truth's cameras")
+            .0,
     );
     // 80 poses of 12 cameras fix a focal to about half a percent (the
     // full-size figures: examples/board_accuracy.rs).
