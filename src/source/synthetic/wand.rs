@@ -419,7 +419,10 @@ pub fn synthesize_wand_session(
             poses[*f] = mark;
         }
     }
-    let mut title = format!("wand ({} m)", options.wand.length);
+    let mut title = format!("wand ({} m", options.wand.length);
+    if options.floor_marks {
+        title.push_str("; wand points on the floor: --world wand-points:0,1,2");
+    }
     let mut absent = Vec::new();
     if let Some(board) = &options.floor_board {
         board.validate(&options.stage.volume)?;
@@ -433,11 +436,11 @@ pub fn synthesize_wand_session(
         absent.push(WAND_FLOOR_BOARD_FRAME);
         let spec = &board.spec;
         title.push_str(&format!(
-            ", a floor board in frame {WAND_FLOOR_BOARD_FRAME}: --world \
-             floor-board:{WAND_FLOOR_BOARD_FRAME} --board {}x{}:{}",
+            "; a floor board: --world floor-board:{WAND_FLOOR_BOARD_FRAME} --board {}x{}:{}",
             spec.cols, spec.rows, spec.square
         ));
     }
+    title.push(')');
     let frames = &poses;
     write_calibration_footage(
         &FootagePlan {
