@@ -50,6 +50,13 @@ fn wand_session(tmp: &Path, name: &str, cameras: usize, frames: usize) -> PathBu
     dir
 }
 
+/// `vocap calibrate wand SESSION --length 0.5` and `extra`.
+fn wand_args<'a>(session: &'a Path, extra: &[&'a str]) -> Vec<&'a str> {
+    let mut args = vec!["calibrate", "wand", s(session), "--length", "0.5"];
+    args.extend_from_slice(extra);
+    args
+}
+
 /// `solved` against `truth`, with the rigid alignment (Kabsch) of the
 /// solved camera centres onto the true ones unless `alignment` says
 /// otherwise.
@@ -69,17 +76,10 @@ fn the_wand_recovers_the_stage_and_refining_intrinsics_recovers_the_focal_length
     assert!(prior_focal > 0.008, "the prior is too good: {prior_focal}");
 
     let out = tmp.path().join("cal/calibration.toml");
-    let stdout = vocap_ok(&[
-        "calibrate",
-        "wand",
-        s(&dir),
-        "--length",
-        "0.5",
-        "--refine-intrinsics",
-        "--out",
-        s(&out),
-        "-q",
-    ]);
+    let stdout = vocap_ok(&wand_args(
+        &dir,
+        &["--refine-intrinsics", "--out", s(&out), "-q"],
+    ));
     assert!(stdout.contains("cam07"), "{stdout}");
     assert!(stdout.contains("wand score"), "{stdout}");
     let solved = Calibration::load(&out).unwrap();
@@ -267,15 +267,7 @@ fn bad_options_are_refused_before_any_work() {
         "x.toml",
     ]);
     assert!(err.contains("--length must be a positive length"), "{err}");
-    let err = vocap_err(&[
-        "calibrate",
-        "wand",
-        s(&dir),
-        "--length",
-        "0.5",
-        "--out",
-        "x.toml",
-    ]);
+    let err = vocap_err(&wand_args(&dir, &["--out", "x.toml"]));
     assert!(
         err.contains("not a vocap session") || err.contains("cannot read"),
         "{err}"
@@ -290,19 +282,17 @@ fn three_wand_points_on_the_floor_put_the_rig_in_the_stage_frame_without_alignme
     let truth = Calibration::load(tmp.path().join("marks.calibration-truth.toml")).unwrap();
     let out = tmp.path().join("cal.toml");
     let calibrate = |world: &str| {
-        vocap(&[
-            "calibrate",
-            "wand",
-            s(&dir),
-            "--length",
-            "0.5",
-            "--refine-intrinsics",
-            "--world",
-            world,
-            "--out",
-            s(&out),
-            "-q",
-        ])
+        vocap(&wand_args(
+            &dir,
+            &[
+                "--refine-intrinsics",
+                "--world",
+                world,
+                "--out",
+                s(&out),
+                "-q",
+            ],
+        ))
     };
     let run = calibrate("wand-points:0,1,2");
     assert!(
@@ -363,21 +353,19 @@ fn a_floor_board_in_the_wand_footage_puts_the_rig_in_the_stage_frame_without_ali
     );
     let truth = Calibration::load(tmp.path().join("floor.calibration-truth.toml")).unwrap();
     let out = tmp.path().join("cal.toml");
-    let stdout = vocap_ok(&[
-        "calibrate",
-        "wand",
-        s(&dir),
-        "--length",
-        "0.5",
-        "--refine-intrinsics",
-        "--world",
-        "floor-board:3",
-        "--board",
-        "9x6:0.05",
-        "--out",
-        s(&out),
-        "-q",
-    ]);
+    let stdout = vocap_ok(&wand_args(
+        &dir,
+        &[
+            "--refine-intrinsics",
+            "--world",
+            "floor-board:3",
+            "--board",
+            "9x6:0.05",
+            "--out",
+            s(&out),
+            "-q",
+        ],
+    ));
     assert!(stdout.contains("the floor board in frame 3"), "{stdout}");
     let solved = Calibration::load(&out).unwrap();
     let unaligned = accuracy(&solved, &truth, Alignment::None);
@@ -408,19 +396,17 @@ fn a_floor_board_in_the_wand_footage_puts_the_rig_in_the_stage_frame_without_ali
         unaligned.frame_shift
     );
     // A frame without the board is named.
-    let err = vocap_err(&[
-        "calibrate",
-        "wand",
-        s(&dir),
-        "--length",
-        "0.5",
-        "--world",
-        "floor-board:10",
-        "--board",
-        "9x6:0.05",
-        "--out",
-        s(&out),
-        "-q",
-    ]);
+    let err = vocap_err(&wand_args(
+        &dir,
+        &[
+            "--world",
+            "floor-board:10",
+            "--board",
+            "9x6:0.05",
+            "--out",
+            s(&out),
+            "-q",
+        ],
+    ));
     assert!(err.contains("frame 10"), "{err}");
 }

@@ -64,20 +64,28 @@ fn synthetic_board_footage_is_a_session_with_a_prior_and_the_truth_beside_it() {
     assert!(err.contains("asymmetric"), "{err}");
 }
 
+/// `vocap calibrate checkerboard SESSION --board 9x6:0.05` and `extra`.
+fn board_args<'a>(session: &'a Path, extra: &[&'a str]) -> Vec<&'a str> {
+    let mut args = vec![
+        "calibrate",
+        "checkerboard",
+        s(session),
+        "--board",
+        "9x6:0.05",
+    ];
+    args.extend_from_slice(extra);
+    args
+}
+
 #[cfg(not(feature = "opencv"))]
 #[test]
 fn without_opencv_the_command_says_how_to_rebuild() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = board_session(tmp.path(), "board", 2, 2, "160x120");
-    let err = vocap_err(&[
-        "calibrate",
-        "checkerboard",
-        s(&dir),
-        "--board",
-        "9x6:0.05",
-        "--out",
-        s(&tmp.path().join("cal.toml")),
-    ]);
+    let err = vocap_err(&board_args(
+        &dir,
+        &["--out", s(&tmp.path().join("cal.toml"))],
+    ));
     assert!(err.contains("--features opencv"), "{err}");
 }
 
@@ -119,17 +127,10 @@ mod with_opencv {
         // from the board poses, the intrinsics refined by vocap's bundle
         // adjustment on the views OpenCV kept.
         let full = tmp.path().join("full/calibration.toml");
-        let stdout = vocap_ok(&[
-            "calibrate",
-            "checkerboard",
-            s(&dir),
-            "--board",
-            "9x6:0.05",
-            "--refine-intrinsics",
-            "--out",
-            s(&full),
-            "-q",
-        ]);
+        let stdout = vocap_ok(&board_args(
+            &dir,
+            &["--refine-intrinsics", "--out", s(&full), "-q"],
+        ));
         assert!(
             stdout.contains("world frame = the board in frame") && stdout.contains("coverage"),
             "{stdout}"
@@ -184,17 +185,10 @@ mod with_opencv {
         // One camera's frames as a plain folder of images.
         let folder = dir.join("frames/cam02");
         let out = tmp.path().join("cam02.toml");
-        vocap_ok(&[
-            "calibrate",
-            "checkerboard",
-            s(&folder),
-            "--board",
-            "9x6:0.05",
-            "--intrinsics-only",
-            "--out",
-            s(&out),
-            "-q",
-        ]);
+        vocap_ok(&board_args(
+            &folder,
+            &["--intrinsics-only", "--out", s(&out), "-q"],
+        ));
         let single = Calibration::load(&out).unwrap();
         assert_eq!(single.cameras.len(), 1);
         assert_eq!(single.cameras[0].name, "cam02");
@@ -211,15 +205,7 @@ mod with_opencv {
             "cam02's focal length {alone} px from its folder, {in_rig} px in the session"
         );
         // A folder holds one camera: extrinsics need a session.
-        let err = vocap_err(&[
-            "calibrate",
-            "checkerboard",
-            s(&folder),
-            "--board",
-            "9x6:0.05",
-            "--out",
-            s(&out),
-        ]);
+        let err = vocap_err(&board_args(&folder, &["--out", s(&out)]));
         assert!(err.contains("--intrinsics-only"), "{err}");
     }
 
@@ -234,17 +220,10 @@ mod with_opencv {
             blank.save(frame(&dir, "cam01", i)).unwrap();
         }
         let out = tmp.path().join("cal.toml");
-        let stdout = vocap_ok(&[
-            "calibrate",
-            "checkerboard",
-            s(&dir),
-            "--board",
-            "9x6:0.05",
-            "--intrinsics-only",
-            "--out",
-            s(&out),
-            "-q",
-        ]);
+        let stdout = vocap_ok(&board_args(
+            &dir,
+            &["--intrinsics-only", "--out", s(&out), "-q"],
+        ));
         assert!(
             stdout.contains("cam01") && stdout.contains("no board found"),
             "{stdout}"
@@ -270,16 +249,10 @@ mod with_opencv {
                 blank.save(frame(&dir, &format!("cam{c:02}"), i)).unwrap();
             }
         }
-        let err = vocap_err(&[
-            "calibrate",
-            "checkerboard",
-            s(&dir),
-            "--board",
-            "9x6:0.05",
-            "--out",
-            s(&tmp.path().join("none.toml")),
-            "-q",
-        ]);
+        let err = vocap_err(&board_args(
+            &dir,
+            &["--out", s(&tmp.path().join("none.toml")), "-q"],
+        ));
         assert!(err.contains("no 9x6 board found in any image"), "{err}");
     }
 
@@ -291,31 +264,17 @@ mod with_opencv {
             .save(frame(&dir, "cam01", 2))
             .unwrap();
         let out = tmp.path().join("cal.toml");
-        let err = vocap_err(&[
-            "calibrate",
-            "checkerboard",
-            s(&dir),
-            "--board",
-            "9x6:0.05",
-            "--out",
-            s(&out),
-        ]);
+        let err = vocap_err(&board_args(&dir, &["--out", s(&out)]));
         assert!(
             err.contains("cam01") && err.contains("000002.png") && err.contains("160x120"),
             "{err}"
         );
         // The same in a folder of one camera.
         let folder = dir.join("frames/cam01");
-        let err = vocap_err(&[
-            "calibrate",
-            "checkerboard",
-            s(&folder),
-            "--board",
-            "9x6:0.05",
-            "--intrinsics-only",
-            "--out",
-            s(&out),
-        ]);
+        let err = vocap_err(&board_args(
+            &folder,
+            &["--intrinsics-only", "--out", s(&out)],
+        ));
         assert!(
             err.contains("camera cam01") && err.contains("000002.png") && err.contains("160x120"),
             "{err}"
@@ -354,19 +313,17 @@ mod with_opencv {
         ]);
         let truth = Calibration::load(tmp.path().join("floor.calibration-truth.toml")).unwrap();
         let out = tmp.path().join("cal.toml");
-        let stdout = vocap_ok(&[
-            "calibrate",
-            "checkerboard",
-            s(&dir),
-            "--board",
-            "9x6:0.05",
-            "--refine-intrinsics",
-            "--world",
-            "floor-board:0",
-            "--out",
-            s(&out),
-            "-q",
-        ]);
+        let stdout = vocap_ok(&board_args(
+            &dir,
+            &[
+                "--refine-intrinsics",
+                "--world",
+                "floor-board:0",
+                "--out",
+                s(&out),
+                "-q",
+            ],
+        ));
         assert!(
             stdout.contains("world frame = the floor board in frame 0"),
             "{stdout}"
@@ -399,17 +356,10 @@ mod with_opencv {
             "the frame is moved {shift} m from the truth's"
         );
 
-        let err = vocap_err(&[
-            "calibrate",
-            "checkerboard",
-            s(&dir),
-            "--board",
-            "9x6:0.05",
-            "--world",
-            "floor-board:900",
-            "--out",
-            s(&out),
-        ]);
+        let err = vocap_err(&board_args(
+            &dir,
+            &["--world", "floor-board:900", "--out", s(&out)],
+        ));
         assert!(err.contains("frame 900"), "{err}");
     }
 }
