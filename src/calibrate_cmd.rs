@@ -22,7 +22,7 @@ use vocap::calib::solve::{WandOptions, WandSolution, WorldFrame, solve_wand};
 use vocap::geometry::Camera;
 use vocap::session::{Calibration, Session};
 use vocap::source::synthetic::wand::{
-    WandConfig, WandSynthOptions, WandSynthReport, synthesize_wand_session,
+    FootageReport, WandConfig, WandSynthOptions, synthesize_wand_session,
 };
 
 /// Calibration footage `vocap synth` can render instead of a creature.
@@ -58,7 +58,9 @@ pub struct FootageArgs {
     /// Put world-frame marks in the footage, the synthetic stage's own
     /// frame (floor at z = 0): for the wand, frames 0, 1, 2 hold it lying
     /// flat with its centre at the origin, on +x and on +y (then
-    /// `vocap calibrate wand --world wand-points:0,1,2`); for the
+    /// `vocap calibrate wand --world wand-points:0,1,2`) and frame 3 shows
+    /// the --board lying face up on the floor as below, without the wand
+    /// (then `--world floor-board:3 --board ...`); for the
     /// checkerboard, frame 0 shows the board lying face up on the floor,
     /// first inner corner at the origin, columns along +x (then
     /// `--world floor-board:0`).
@@ -208,12 +210,37 @@ pub fn synth(args: &super::SynthArgs, quiet: bool) -> Result<()> {
     }
 }
 
+/// What `vocap synth --calibration KIND` does for every KIND around the
+/// rendering `synthesize(on_frame)`: the frame count checked, the output
+/// directory prepared (with --force an earlier synthetic session is
+/// replaced, its true calibration beside it too), the progress bar and the
+/// summary.
+fn write_footage(
+    args: &super::SynthArgs,
+    quiet: bool,
+    what: &str,
+    synthesize: impl FnOnce(&dyn Fn(usize)) -> Result<FootageReport>,
+) -> Result<()> {
+    if args.stage.frames < 2 {
+        bail!("--frames must be at least 2 for calibration footage");
+    }
+    super::prepare_out(&args.out, args.force)?;
+    if args.force
+        && let Some(path) = vocap::source::synthetic::wand::calibration_truth_path(&args.out)
+    {
+        let _ = std::fs::remove_file(path);
+    }
+    let bar = progress(quiet, args.stage.frames as u64, "rendering", "frame sets");
+    let report = synthesize(&|n| bar.set_position(n as u64))
+        .with_context(|| format!("writing synthetic {what} session {}", args.out.display()))?;
+    bar.finish_and_clear();
+    println!("{report}");
+    Ok(())
+}
+
 /// `vocap synth --calibration wand`.
 fn synth_wand(args: &super::SynthArgs, quiet: bool) -> Result<()> {
     let stage = &args.stage;
-    if stage.frames < 2 {
-        bail!("--frames must be at least 2 for calibration footage");
-    }
     let options = WandSynthOptions {
         frames: stage.frames,
         fps: stage.fps,
@@ -223,21 +250,17 @@ fn synth_wand(args: &super::SynthArgs, quiet: bool) -> Result<()> {
             ..WandConfig::default()
         },
         floor_marks: args.calibration.floor_marks,
+        floor_board: args.calibration.floor_marks.then(|| {
+            vocap::source::synthetic::checkerboard::CheckerboardConfig {
+                spec: args.calibration.board,
+                ..Default::default()
+            }
+        }),
         ..WandSynthOptions::default()
     };
-    super::prepare_out(&args.out, args.force)?;
-    if args.force
-        && let Some(path) = vocap::source::synthetic::wand::calibration_truth_path(&args.out)
-    {
-        let _ = std::fs::remove_file(path);
-    }
-    let bar = progress(quiet, options.frames as u64, "rendering", "frame sets");
-    let report: WandSynthReport =
-        synthesize_wand_session(&options, &args.out, &|n| bar.set_position(n as u64))
-            .with_context(|| format!("writing synthetic wand session {}", args.out.display()))?;
-    bar.finish_and_clear();
-    println!("{report}");
-    Ok(())
+    write_footage(args, quiet, "wand", |on_frame| {
+        Ok(synthesize_wand_session(&options, &args.out, on_frame)?)
+    })
 }
 
 fn progress(quiet: bool, len: u64, what: &str, unit: &str) -> ProgressBar {
