@@ -11,6 +11,7 @@
 //! ```sh
 //! cargo run --release --example wand_accuracy -- [FRAMES] [CAMERAS] [--refine-intrinsics]
 //!     [--fixed-distortion] [--swapped N] [--noise PX] [--tolerance T] [--iterations N]
+//!     [--volume X0,Y0,Z0,X1,Y1,Z1]
 //! ```
 //! (defaults: 600 frames, 20 cameras).
 
@@ -51,15 +52,20 @@ fn main() -> anyhow::Result<()> {
         cameras,
         ..StageConfig::default()
     })?;
-    let synth = synthesize_wand(
-        &truth,
-        &WandMotion {
-            frames,
-            noise_px: noise,
-            swapped,
-            ..WandMotion::default()
-        },
-    );
+    let mut motion = WandMotion {
+        frames,
+        noise_px: noise,
+        swapped,
+        ..WandMotion::default()
+    };
+    // `--volume X0,Y0,Z0,X1,Y1,Z1`: where the wand's midpoint is waved
+    // (default the capture volume).
+    if let Some(v) = value("--volume") {
+        let v: Vec<f64> = v.split(',').map(str::parse).collect::<Result<_, _>>()?;
+        anyhow::ensure!(v.len() == 6, "--volume X0,Y0,Z0,X1,Y1,Z1");
+        motion.volume = vocap::geometry::Aabb::new([v[0], v[1], v[2]], [v[3], v[4], v[5]]);
+    }
+    let synth = synthesize_wand(&truth, &motion);
     let prior = if refine {
         unposed_prior(&truth, 0.01, 3.0, 7)
     } else {

@@ -120,6 +120,43 @@ fn twenty_cameras_are_recovered_to_the_noise_with_refined_intrinsics() {
     assert_eq!(cal.metadata.adjusted, Some(true));
 }
 
+/// Waved the way a rig is calibrated, over the cameras' fields of view and
+/// not only the capture volume (a 1.2 m x 1.2 m x 1 m region around the
+/// (75 cm)^3 volume: the markers cover 60-80% of each image instead of
+/// 26-57%), the wand pins the focal lengths down (0.09%) and with them the
+/// cameras' distances: the 2 mm holds for every camera with
+/// refined intrinsics at its 600 frames (inside the volume alone: 4.55 mm,
+/// `examples/wand_accuracy.rs`).
+#[test]
+fn a_wand_waved_over_the_fields_of_view_places_every_camera_within_two_millimetres_with_refined_intrinsics()
+ {
+    let truth = stage(20);
+    let synth = synthesize_wand(
+        &truth,
+        &WandMotion {
+            frames: 600,
+            noise_px: NOISE,
+            volume: crate::geometry::Aabb::new([-0.6, -0.6, 0.0], [0.6, 0.6, 1.0]),
+            ..WandMotion::default()
+        },
+    );
+    let prior = unposed_prior(&truth, 0.01, 3.0, 7);
+    let options = WandOptions {
+        refine_intrinsics: true,
+        ..WandOptions::default()
+    };
+    let solution = solve_wand(&synth.observations, &prior, &options).expect("solves");
+    assert_accurate(&solution, &truth, 12);
+    let centres = rig_accuracy(&solution.cameras, &truth, Alignment::Rigid)
+        .expect("the truth's cameras")
+        .centre_max;
+    assert!(
+        centres < 0.002,
+        "camera centres off by up to {:.2} mm",
+        centres * 1e3
+    );
+}
+
 #[test]
 fn twenty_cameras_are_placed_within_two_millimetres_with_known_intrinsics() {
     let truth = stage(20);
