@@ -154,36 +154,10 @@ fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
 /// it and interpolated (`observed: false`) where it is tucked.
 #[test]
 fn the_biped_keeps_its_tucking_arms_observed_only_when_extended() {
-    let tmp = tempfile::tempdir().unwrap();
-    let session = tmp.path().join("biped");
-    let out = tmp.path().join("out");
     // One animation cycle: each arm punches out twice and tucks twice.
-    let frames = BIPED_FRAMES;
-    let fps = frames as f64 / CYCLE_S;
-    vocap_ok(&[
-        "--quiet",
-        "synth",
-        "--creature",
-        "biped",
-        "--frames",
-        &frames.to_string(),
-        "--fps",
-        &fps.to_string(),
-        "--cameras",
-        "20",
-        "--size",
-        "320x240",
-        "--out",
-        s(&session),
-    ]);
-    vocap_ok(&["--quiet", "process", s(&session), "--out", s(&out)]);
-    let spine = read_spine_json(&out.join("spine.json")).unwrap();
-    let creature = Creature::new(CreatureKind::Biped, 1.0).unwrap();
-    let poses: Vec<_> = spine
-        .frame_indices
-        .iter()
-        .map(|&f| creature.pose(f as f64 / fps))
-        .collect();
+    let fps = BIPED_FRAMES as f64 / CYCLE_S;
+    let (spine, creature, poses) =
+        synth_and_process(CreatureKind::Biped, 1.0, BIPED_FRAMES, fps, "320x240");
     let visible: Vec<Vec<bool>> = poses
         .iter()
         .map(|p| p.tips.iter().map(|t| t.visible).collect())
@@ -192,25 +166,7 @@ fn the_biped_keeps_its_tucking_arms_observed_only_when_extended() {
     let score = score_spine(&spine, &poses, size, Some(&visible));
     eprintln!("biped: {score:?}");
     assert_eq!(score.tip_limbs, 5, "K: head, two arms, two legs");
-    assert!(
-        score.distinct,
-        "each limb is a different body part: {score:?}"
-    );
-    assert!(
-        score.identity_consistency >= 0.99,
-        "identity consistency {:.3}",
-        score.identity_consistency
-    );
-    assert!(
-        score.mean_tip_error <= 0.02,
-        "mean tip error {:.2}% of size",
-        100.0 * score.mean_tip_error
-    );
-    assert!(
-        score.mean_axis_error <= 0.2,
-        "Spine nodes {:.3} limb radii from the true axes",
-        score.mean_axis_error
-    );
+    assert_spine_targets(&score);
     // The tucking arms: observed exactly where extended, in most frames
     // (the frame an arm crosses the torso's surface may go either way).
     let arms: Vec<usize> = (0..poses[0].tips.len())
@@ -251,25 +207,52 @@ const TARANTULA_FRAMES: usize = 20;
 /// mm thick) its legs are 2-2.5 pixels wide at 640x480 on the built-in
 /// stage, as in the thesis' footage; at 1x they are under a pixel wide and
 /// the carving loses its feet (the issue note has both figures).
-const TARANTULA_SCALE: &str = "3";
+const TARANTULA_SCALE: f64 = 3.0;
 
 /// The 11-limbed creature end to end, the case the thesis' permutation
 /// matching could not integrate over time: every limb found and kept
 /// apart, tips and nodes on the true limbs.
 #[test]
 fn the_tarantulas_eleven_limbs_keep_their_identity_through_the_pipeline() {
+    let scale = TARANTULA_SCALE;
+    let (spine, creature, poses) = synth_and_process(
+        CreatureKind::Tarantula,
+        scale,
+        TARANTULA_FRAMES,
+        15.0,
+        "640x480",
+    );
+    let size = creature.rest_bounds().diagonal();
+    let score = score_spine(&spine, &poses, size, None);
+    eprintln!("tarantula x{scale}: {score:?}");
+    assert_eq!(score.tip_limbs, 11, "K: eight legs, two palps, abdomen");
+    assert_spine_targets(&score);
+}
+
+/// `vocap synth` of `kind` at `scale` (`frames` at `fps`, 20 cameras at
+/// `size`) and `vocap process`: the Spine, the creature and its true pose
+/// at each Spine frame.
+fn synth_and_process(
+    kind: CreatureKind,
+    scale: f64,
+    frames: usize,
+    fps: f64,
+    size: &str,
+) -> (
+    vocap::spine::Spine,
+    Creature,
+    Vec<vocap::source::synthetic::CreaturePose>,
+) {
     let tmp = tempfile::tempdir().unwrap();
-    let session = tmp.path().join("tarantula");
+    let session = tmp.path().join(kind.name());
     let out = tmp.path().join("out");
-    let frames = TARANTULA_FRAMES;
-    let fps = 15.0;
     vocap_ok(&[
         "--quiet",
         "synth",
         "--creature",
-        "tarantula",
+        kind.name(),
         "--scale",
-        TARANTULA_SCALE,
+        &scale.to_string(),
         "--frames",
         &frames.to_string(),
         "--fps",
@@ -277,24 +260,29 @@ fn the_tarantulas_eleven_limbs_keep_their_identity_through_the_pipeline() {
         "--cameras",
         "20",
         "--size",
-        "640x480",
+        size,
         "--out",
         s(&session),
     ]);
     vocap_ok(&["--quiet", "process", s(&session), "--out", s(&out)]);
     let spine = read_spine_json(&out.join("spine.json")).unwrap();
-    let scale: f64 = TARANTULA_SCALE.parse().unwrap();
-    let creature = Creature::new(CreatureKind::Tarantula, scale).unwrap();
-    let poses: Vec<_> = spine
+    let creature = Creature::new(kind, scale).unwrap();
+    let poses = spine
         .frame_indices
         .iter()
         .map(|&f| creature.pose(f as f64 / fps))
         .collect();
-    let size = creature.rest_bounds().diagonal();
-    let score = score_spine(&spine, &poses, size, None);
-    eprintln!("tarantula x{scale}: {score:?}");
-    assert_eq!(score.tip_limbs, 11, "K: eight legs, two palps, abdomen");
-    assert!(score.distinct, "each limb a different body part: {score:?}");
+    (spine, creature, poses)
+}
+
+/// The issue's targets for a Spine against the truth: tip limbs that are
+/// different body parts, identity on >= 99% of frames, mean tip error <=
+/// 2% of the creature's size, nodes <= 0.2 limb radii from the true axes.
+fn assert_spine_targets(score: &vocap::spine::synthetic::SpineScore) {
+    assert!(
+        score.distinct,
+        "each limb is a different body part: {score:?}"
+    );
     assert!(
         score.identity_consistency >= 0.99,
         "identity consistency {:.3}",

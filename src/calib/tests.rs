@@ -47,6 +47,18 @@ fn expected_rms(solution: &WandSolution, params_per_camera: usize) -> f64 {
 /// twice that; the full-size figures are in `examples/wand_accuracy.rs`.
 const REFINED_CENTRE_RMS: f64 = 0.004;
 
+/// Every camera centre within 2 mm of the truth after a rigid alignment.
+fn assert_centres_within_two_millimetres(solution: &WandSolution, truth: &[Camera]) {
+    let centres = rig_accuracy(&solution.cameras, truth, Alignment::Rigid)
+        .expect("the truth's cameras")
+        .centre_max;
+    assert!(
+        centres < 0.002,
+        "camera centres off by up to {:.2} mm",
+        centres * 1e3
+    );
+}
+
 /// The RMS is within 15% of the noise a perfect solve leaves; with fixed
 /// intrinsics every camera centre is within 2 mm of the truth.
 fn assert_accurate(solution: &WandSolution, truth: &[Camera], params_per_camera: usize) {
@@ -60,14 +72,7 @@ fn assert_accurate(solution: &WandSolution, truth: &[Camera], params_per_camera:
         r.table()
     );
     if params_per_camera == 6 {
-        let centres = rig_accuracy(&solution.cameras, truth, Alignment::Rigid)
-            .expect("the truth's cameras")
-            .centre_max;
-        assert!(
-            centres < 0.002,
-            "camera centres off by up to {:.2} mm",
-            centres * 1e3
-        );
+        assert_centres_within_two_millimetres(solution, truth);
     } else {
         let rms = rig_accuracy(&solution.cameras, truth, Alignment::Rigid)
             .expect("the truth's cameras")
@@ -147,14 +152,7 @@ fn a_wand_waved_over_the_fields_of_view_places_every_camera_within_two_millimetr
     };
     let solution = solve_wand(&synth.observations, &prior, &options).expect("solves");
     assert_accurate(&solution, &truth, 12);
-    let centres = rig_accuracy(&solution.cameras, &truth, Alignment::Rigid)
-        .expect("the truth's cameras")
-        .centre_max;
-    assert!(
-        centres < 0.002,
-        "camera centres off by up to {:.2} mm",
-        centres * 1e3
-    );
+    assert_centres_within_two_millimetres(&solution, &truth);
 }
 
 #[test]
