@@ -30,7 +30,10 @@ pub(super) struct Prepared {
     pub(super) pacing: Pacing,
 }
 
-pub(super) fn prepare_synthetic(args: &CaptureArgs, kind: CreatureKind) -> Result<Prepared> {
+/// The synthetic stage of `--cameras`, `--size` and `--seed`, after
+/// checking those, `--fps`, and `--loop-frames` (at least `min_loop`; `what`
+/// says for what, in the error).
+fn synthetic_stage(args: &CaptureArgs, min_loop: usize, what: &str) -> Result<StageConfig> {
     if !(2..=64).contains(&args.cameras) {
         bail!("--cameras must be between 2 and 64 (got {})", args.cameras);
     }
@@ -40,16 +43,20 @@ pub(super) fn prepare_synthetic(args: &CaptureArgs, kind: CreatureKind) -> Resul
             args.fps
         );
     }
-    if args.loop_frames == 0 {
-        bail!("--loop-frames must be at least 1");
+    if args.loop_frames < min_loop {
+        bail!("--loop-frames must be at least {min_loop}{what}");
     }
-    let stage = StageConfig {
+    Ok(StageConfig {
         cameras: args.cameras,
         width: args.size.0,
         height: args.size.1,
         seed: args.seed,
         ..StageConfig::default()
-    };
+    })
+}
+
+pub(super) fn prepare_synthetic(args: &CaptureArgs, kind: CreatureKind) -> Result<Prepared> {
+    let stage = synthetic_stage(args, 1, "")?;
     let cameras = stage_cameras(&stage)?;
     let renderer = Renderer::new(cameras.clone(), stage.seed);
     let creature = Creature::new(kind, 1.0)?;
@@ -99,25 +106,7 @@ pub(super) fn prepare_synthetic(args: &CaptureArgs, kind: CreatureKind) -> Resul
 }
 
 pub(super) fn prepare_synthetic_wand(args: &CaptureArgs) -> Result<Prepared> {
-    if !(2..=64).contains(&args.cameras) {
-        bail!("--cameras must be between 2 and 64 (got {})", args.cameras);
-    }
-    if !(args.fps > 0.0 && args.fps.is_finite() && args.fps <= 1000.0) {
-        bail!(
-            "--fps must be a positive number up to 1000 (got {})",
-            args.fps
-        );
-    }
-    if args.loop_frames < 2 {
-        bail!("--loop-frames must be at least 2 for a wand");
-    }
-    let stage = StageConfig {
-        cameras: args.cameras,
-        width: args.size.0,
-        height: args.size.1,
-        seed: args.seed,
-        ..StageConfig::default()
-    };
+    let stage = synthetic_stage(args, 2, " for a wand")?;
     let truth = stage_cameras(&stage)?;
     let wand = WandConfig {
         length: args.wand_length,
