@@ -11,7 +11,7 @@ use std::sync::Arc;
 use std::time::Instant;
 use vocap::geometry::rig::estimate_capture_volume;
 use vocap::live::decode::{DecodeScale, reduce_background};
-use vocap::live::stream::{loop_streams, replay_streams, synthetic_streams};
+use vocap::live::stream::{SyntheticStream, loop_streams, replay_streams, synthetic_streams};
 use vocap::live::{CameraStream, Fault, FaultyStream, LiveRig, Pacing, RigConfig};
 use vocap::pipeline::offline::session_backgrounds;
 use vocap::segment::Background;
@@ -79,30 +79,22 @@ pub(super) fn prepare_synthetic(args: &CaptureArgs, kind: CreatureKind) -> Resul
             Background::from_plate(cameras[c].name.clone(), renderer.clean_plate(c, stage.seed))
         })
         .collect();
-    Ok(Prepared {
-        calibration: Calibration {
-            cameras: cameras.clone(),
-            metadata: CalibrationMetadata {
-                adjusted: Some(false),
-                error: Some(0.0),
-                extra: Default::default(),
-            },
+    let calibration = Calibration {
+        cameras: cameras.clone(),
+        metadata: CalibrationMetadata {
+            adjusted: Some(false),
+            error: Some(0.0),
+            extra: Default::default(),
         },
-        rig: LiveRig {
-            cameras,
-            streams: streams
-                .into_iter()
-                .map(|s| Box::new(s) as Box<dyn CameraStream>)
-                .collect(),
-            backgrounds,
-            volume: stage.volume,
-            fps: args.fps,
-            start_ns: 0,
-        },
-        name: format!("capture-{kind}"),
-        units: "m".into(),
-        pacing: Pacing::Speed(1.0),
-    })
+    };
+    Ok(synthetic_prepared(
+        calibration,
+        streams,
+        backgrounds,
+        &stage,
+        args.fps,
+        format!("capture-{kind}"),
+    ))
 }
 
 pub(super) fn prepare_synthetic_wand(args: &CaptureArgs) -> Result<Prepared> {
@@ -132,33 +124,54 @@ pub(super) fn prepare_synthetic_wand(args: &CaptureArgs) -> Result<Prepared> {
     let streams = loop_streams(&truth, sets, args.fps, args.frames.map(|n| n as usize));
     let prior = prior_cameras(&truth, &PriorError::default(), stage.seed);
     let backgrounds = blank_backgrounds(&prior);
-    Ok(Prepared {
-        calibration: Calibration {
-            cameras: prior.clone(),
-            metadata: CalibrationMetadata {
-                adjusted: Some(false),
-                error: None,
-                extra: Default::default(),
-            },
+    let calibration = Calibration {
+        cameras: prior,
+        metadata: CalibrationMetadata {
+            adjusted: Some(false),
+            error: None,
+            extra: Default::default(),
         },
+    };
+    Ok(synthetic_prepared(
+        calibration,
+        streams,
+        backgrounds,
+        &stage,
+        args.fps,
+        "capture-wand".into(),
+    ))
+}
+
+/// A synthetic rig: the cameras of `calibration` (the truth for a creature,
+/// a perturbed prior for a wand) delivering `streams` in memory at `fps`,
+/// paced at real time.
+fn synthetic_prepared(
+    calibration: Calibration,
+    streams: Vec<SyntheticStream>,
+    backgrounds: Vec<Background>,
+    stage: &StageConfig,
+    fps: f64,
+    name: String,
+) -> Prepared {
+    Prepared {
         rig: LiveRig {
-            cameras: prior,
+            cameras: calibration.cameras.clone(),
             streams: streams
                 .into_iter()
                 .map(|s| Box::new(s) as Box<dyn CameraStream>)
                 .collect(),
             backgrounds,
             volume: stage.volume,
-            fps: args.fps,
+            fps,
             start_ns: 0,
         },
-        name: "capture-wand".into(),
+        calibration,
+        name,
         units: "m".into(),
         pacing: Pacing::Speed(1.0),
-    })
+    }
 }
 
-/// Black clean plates: calibration capture segments nothing.
 pub(super) fn blank_backgrounds(cameras: &[vocap::geometry::Camera]) -> Vec<Background> {
     cameras
         .iter()
