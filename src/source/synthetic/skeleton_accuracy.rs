@@ -132,14 +132,17 @@ impl SkeletonTruth {
         tips: impl Iterator<Item = (&'a str, Point3, bool)>,
     ) -> Self {
         let capsules: Vec<Capsule> = bones.iter().map(|(_, c)| *c).collect();
+        // The bones of limb `name` (`<name>.<k>`), with their k.
+        let limb_bones = |name: &str| {
+            let name = name.to_string();
+            bones.iter().filter_map(move |(bone, c)| {
+                let (part, k) = bone.rsplit_once('.')?;
+                (part == name).then(|| (k.parse::<u32>().unwrap_or(0), c))
+            })
+        };
         let tips: Vec<TrueTip> = tips
             .map(|(name, position, visible)| {
-                let last = bones
-                    .iter()
-                    .filter_map(|(bone, c)| {
-                        let (part, k) = bone.rsplit_once('.')?;
-                        (part == name).then(|| (k.parse::<u32>().unwrap_or(0), c))
-                    })
+                let last = limb_bones(name)
                     .max_by_key(|(k, _)| *k)
                     .map(|(_, c)| c.radius_b);
                 let radius = last.unwrap_or_else(|| nearest_axis(&capsules, &position).1);
@@ -169,14 +172,7 @@ impl SkeletonTruth {
             .iter()
             .filter_map(|tip| {
                 // The limb's root: the proximal end of its lowest bone.
-                let root = bones
-                    .iter()
-                    .filter_map(|(bone, c)| {
-                        let (part, k) = bone.rsplit_once('.')?;
-                        (part == tip.name).then(|| (k.parse::<u32>().unwrap_or(0), c))
-                    })
-                    .min_by_key(|(k, _)| *k)?
-                    .1;
+                let root = limb_bones(&tip.name).min_by_key(|(k, _)| *k)?.1;
                 let (at, radius) = body_bones
                     .iter()
                     .map(|c| {
@@ -189,11 +185,9 @@ impl SkeletonTruth {
             .collect();
         let mut tips = tips;
         for t in &mut tips {
-            let to_body = capsules
+            let to_body = body_bones
                 .iter()
-                .zip(&body)
-                .filter(|(_, b)| **b)
-                .map(|(c, _)| c.sdf(&t.position))
+                .map(|c| c.sdf(&t.position))
                 .fold(f64::INFINITY, f64::min);
             t.protrusion_radii = (to_body + t.radius) / t.radius;
         }
