@@ -207,9 +207,8 @@ fn main() -> anyhow::Result<()> {
     let n = spine.limbs.first().map_or(0, |l| l.samples);
     let mut by_node = vec![(0.0, 0usize); n];
     let (mut inside, mut outside) = ((0.0, 0usize), (0.0, 0usize));
-    for (k, pose) in poses.iter().enumerate() {
-        let body: Vec<_> = pose.bones.iter().filter(|b| b.limb.is_none()).collect();
-        let truth = SkeletonTruth::from_pose(pose);
+    let truths: Vec<SkeletonTruth> = poses.iter().map(SkeletonTruth::from_pose).collect();
+    for (k, truth) in truths.iter().enumerate() {
         for &id in &tip_limbs {
             let lp = &spine.poses[k].limbs[id];
             if !lp.observed {
@@ -220,7 +219,7 @@ fn main() -> anyhow::Result<()> {
                 let e = truth.axis_distance_radii(&p);
                 by_node[i].0 += e;
                 by_node[i].1 += 1;
-                let in_body = body.iter().any(|b| b.capsule.sdf(&p) < 0.0);
+                let in_body = !truth.outside_body(&p);
                 let slot = if in_body { &mut inside } else { &mut outside };
                 slot.0 += e;
                 slot.1 += 1;
@@ -244,13 +243,12 @@ fn main() -> anyhow::Result<()> {
         outside.1
     );
     // Per tip limb: the error by node, and the bone each node is nearest
-    // (by axis distance in radii) in the reference pose, to see which part
+    // (by distance to its surface) in the middle pose, to see which part
     // of the body a limb's proximal nodes cross.
     for &id in &tip_limbs {
         let mut by = vec![(0.0, 0usize); n];
-        for (k, pose) in poses.iter().enumerate() {
+        for (k, truth) in truths.iter().enumerate() {
             let lp = &spine.poses[k].limbs[id];
-            let truth = SkeletonTruth::from_pose(pose);
             if lp.observed {
                 for (i, q) in lp.nodes.iter().enumerate() {
                     by[i].0 += truth.axis_distance_radii(&Point3::from(*q));
