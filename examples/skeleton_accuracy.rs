@@ -14,9 +14,10 @@
 //! distance to the true bone axes in limb radii.
 //!
 //! ```sh
-//! cargo run --release --example skeleton_accuracy -- [POSES] [FRAMES] [CAMERAS] [WIDTHxHEIGHT]
+//! cargo run --release --example skeleton_accuracy -- [POSES] [FRAMES] [CAMERAS] [WIDTHxHEIGHT] [--set KEY=VALUE]...
 //! ```
 //! (defaults: 12 SDF poses, 24 carved frames, 20 cameras, 640x480; targets:
+//! `--set` overrides a `[skeleton]` setting, e.g. `--set agd_samples=6`;
 //! |E_t| right on >= 95% of frames, 90% for the tarantula; SDF meshes
 //! 0.1 / 0.1 / 0.25 radii, carved 0.2 / 0.2 / 0.4).
 
@@ -95,7 +96,9 @@ impl Row {
 }
 
 fn main() -> anyhow::Result<()> {
-    let args: Vec<String> = std::env::args().skip(1).collect();
+    let mut args: Vec<String> = std::env::args().skip(1).collect();
+    let (config, overrides) =
+        SkeletonConfig::from_set_args(&mut args).map_err(anyhow::Error::msg)?;
     let poses: usize = args.first().map(|s| s.parse()).transpose()?.unwrap_or(12);
     let frames: usize = args.get(1).map(|s| s.parse()).transpose()?.unwrap_or(24);
     let cameras: usize = args.get(2).map(|s| s.parse()).transpose()?.unwrap_or(20);
@@ -113,10 +116,10 @@ fn main() -> anyhow::Result<()> {
     };
     let cams = stage_cameras(&stage)?;
     let renderer = Arc::new(Renderer::new(cams.clone(), stage.seed));
-    let skeletonizer = Skeletonizer::new(SkeletonConfig::default())?;
+    let skeletonizer = Skeletonizer::new(config)?;
     println!(
         "skeletons of {poses} SDF poses and {frames} carved frames per creature over the {CYCLE_S} s cycle; \
-         carved: {cameras} cameras at {width}x{height}, default settings\n"
+         carved: {cameras} cameras at {width}x{height}, settings: defaults {overrides:?}\n"
     );
     println!(
         "{:<13} {:<7} {:>4} {:>7} {:<16} {:>4} {:>4} {:>4} {:>7} {:>7} {:>7} {:>7} {:>7} {:>8} {:>8}",

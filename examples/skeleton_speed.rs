@@ -7,11 +7,12 @@
 //! `benches/skeleton.rs`.
 //!
 //! ```sh
-//! cargo run --release --example skeleton_speed -- [CREATURE|MESH.ply] [TRIANGLES] [RUNS] [--write-ply FILE]
+//! cargo run --release --example skeleton_speed -- [CREATURE|MESH.ply] [TRIANGLES] [RUNS] [--write-ply FILE] [--out SKELETON.json] [--set KEY=VALUE]...
 //! ```
 //! (defaults: quadruped 100000 30; a `.ply` path skeletonizes that mesh
 //! instead, `--write-ply` saves the creature's mesh, so a profiler run
-//! need not mesh it again).
+//! need not mesh it again; `--out` writes the skeleton, `--set` overrides a `[skeleton]`
+//! setting).
 
 use std::path::Path;
 use std::time::Instant;
@@ -30,12 +31,24 @@ fn mesh_of(kind: CreatureKind, target: usize) -> Mesh {
 }
 
 fn main() {
+    // `RUST_LOG=vocap=debug` shows the tip candidates and the per-tip
+    // topologies.
+    tracing_subscriber::fmt()
+        .with_env_filter(tracing_subscriber::EnvFilter::from_default_env())
+        .with_writer(std::io::stderr)
+        .init();
     let mut args: Vec<String> = std::env::args().skip(1).collect();
     let save = args.iter().position(|a| a == "--write-ply").map(|i| {
         let path = args.get(i + 1).expect("--write-ply FILE").clone();
         args.drain(i..i + 2);
         path
     });
+    let out_path = args.iter().position(|a| a == "--out").map(|i| {
+        let path = args.get(i + 1).expect("--out FILE").clone();
+        args.drain(i..i + 2);
+        path
+    });
+    let (config, overrides) = SkeletonConfig::from_set_args(&mut args).expect("--set");
     let what = args.first().map_or("quadruped", String::as_str);
     let target: usize = args
         .get(1)
@@ -49,7 +62,7 @@ fn main() {
     if let Some(path) = save {
         write_ply(Path::new(&path), &mesh).expect("write the mesh");
     }
-    let stage = Skeletonizer::new(SkeletonConfig::default()).expect("default config");
+    let stage = Skeletonizer::new(config).expect("config");
     let mut split = SkeletonTimings::default();
     let mut times = Vec::with_capacity(runs);
     let mut tips = 0;
@@ -63,10 +76,14 @@ fn main() {
         split.per_tip_ms += out.timings.per_tip_ms / k;
         split.merge_ms += out.timings.merge_ms / k;
         tips = out.skeleton.tips.len();
+        if let Some(path) = &out_path {
+            let json = serde_json::to_string(&out.skeleton).expect("skeleton json");
+            std::fs::write(path, json).expect("write the skeleton");
+        }
     }
     times.sort_by(f64::total_cmp);
     println!(
-        "{what}: {} vertices, {} triangles, {tips} tips; {runs} runs: fastest {:.1} ms, median {:.1} ms; mean split graph {:.1} / tips {:.1} / per-tip {:.1} / merge {:.1} ms ({} rayon threads)",
+        "{what}: {} vertices, {} triangles, {tips} tips; {runs} runs: fastest {:.1} ms, median {:.1} ms; mean split graph {:.1} / tips {:.1} / per-tip {:.1} / merge {:.1} ms ({} rayon threads) {overrides:?}",
         mesh.vertices.len(),
         mesh.triangles.len(),
         times[0],

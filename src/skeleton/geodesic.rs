@@ -36,17 +36,21 @@ pub(crate) struct Dijkstra {
     /// beyond its limit).
     pub dist: Vec<f64>,
     /// The vertices whose distance the last run fixed, in order of
-    /// distance (ties by vertex index).
+    /// distance up to [`Dijkstra::slack`]: in the order their buckets were
+    /// emptied (so `dist` of a later vertex is never below an earlier
+    /// one's by `slack` or more), within a bucket in the order they were
+    /// fixed. Deterministic (one thread); a walk that needs every vertex
+    /// with `dist < s` takes vertices until one reaches `s + slack`.
     pub order: Vec<u32>,
+    /// The bucket width of the last run, session units: how far `order`
+    /// is from sorted (no exact sort: it cost a fifth of the search).
+    pub slack: f64,
     /// The search's own distances.
     d32: Vec<f32>,
     /// The distance each vertex was last relaxed at (`INFINITY`: never).
     relaxed: Vec<f32>,
     /// The circular bucket queue.
     buckets: Vec<Vec<u32>>,
-    /// The vertices fixed by the bucket being emptied, as sort keys
-    /// (distance bits, then vertex).
-    fixed: Vec<u64>,
 }
 
 impl Dijkstra {
@@ -95,32 +99,35 @@ impl Dijkstra {
                 queued += 1;
             }
         }
-        let inv = 1.0 / delta;
+        // (With a margin for the `f32` rounding of the bucket index.)
+        self.slack = delta * (1.0 + 1e-4);
+        let inv = (1.0 / delta) as f32;
+        // The bucket of a distance: one formula for pushes and pops.
+        let bucket = |d: f32| (d * inv) as u64;
         let stop = if limit.is_finite() {
-            (limit.max(0.0) * inv).floor() as u64
+            bucket(limit.max(0.0) as f32)
         } else {
             u64::MAX
         };
-        let (d32, relaxed, buckets, fixed) = (
+        let (d32, relaxed, buckets, order) = (
             &mut self.d32,
             &mut self.relaxed,
             &mut self.buckets,
-            &mut self.fixed,
+            &mut self.order,
         );
         let mut cur = 0u64;
         while queued > 0 && cur <= stop {
             let slot = (cur % nb as u64) as usize;
-            fixed.clear();
             while let Some(v) = buckets[slot].pop() {
                 queued -= 1;
                 let d = d32[v as usize];
                 // Stale: improved into an earlier bucket since, or
                 // already relaxed at this distance.
-                if (d as f64 * inv) as u64 != cur || relaxed[v as usize] == d {
+                if bucket(d) != cur || relaxed[v as usize] == d {
                     continue;
                 }
                 if relaxed[v as usize] == f32::INFINITY {
-                    fixed.push(v as u64);
+                    order.push(v);
                 }
                 relaxed[v as usize] = d;
                 for &arc in graph.arcs_of(v) {
@@ -128,18 +135,12 @@ impl Dijkstra {
                     let nd = d + arc.len;
                     if nd < d32[u] {
                         d32[u] = nd;
-                        let b = ((nd as f64 * inv) as u64).max(cur);
+                        let b = bucket(nd).max(cur);
                         buckets[(b % nb as u64) as usize].push(arc.to);
                         queued += 1;
                     }
                 }
             }
-            // Non-negative `f32` bits sort as the distances do.
-            for k in fixed.iter_mut() {
-                *k |= (d32[*k as usize].to_bits() as u64) << 32;
-            }
-            fixed.sort_unstable();
-            self.order.extend(fixed.iter().map(|&k| k as u32));
             cur += 1;
         }
         self.dist.clear();
@@ -227,7 +228,7 @@ mod tests {
     }
 
     #[test]
-    fn bucket_queue_distances_are_dijkstras_and_order_is_sorted() {
+    fn bucket_queue_distances_are_dijkstras_and_order_is_sorted_by_bucket() {
         let g = creature_graph();
         assert!(g.len() > 1000, "{} vertices", g.len());
         let mut dj = Dijkstra::default();
@@ -241,9 +242,12 @@ mod tests {
                     "vertex {v}: {got} vs {want}"
                 );
             }
-            for pair in dj.order.windows(2) {
-                let (a, b) = (dj.dist[pair[0] as usize], dj.dist[pair[1] as usize]);
-                assert!(a < b || (a == b && pair[0] < pair[1]), "order at {pair:?}");
+            // Sorted up to the slack: nothing later is a bucket below.
+            let mut high = 0.0f64;
+            for &v in &dj.order {
+                let d = dj.dist[v as usize];
+                assert!(d > high - dj.slack, "vertex {v} at {d} after {high}");
+                high = high.max(d);
             }
             // Bounded: exact within the limit, nothing far beyond it.
             let limit = 0.3 * want.iter().copied().fold(0.0, f64::max);

@@ -21,6 +21,7 @@
 //! tree keeps the edges whose costlier end is cheapest (Kruskal).
 
 use super::NodeInfo;
+use super::geodesic::Dijkstra;
 use super::graph::MeshGraph;
 use super::ring::RingAccum;
 use crate::geometry::Point3;
@@ -114,16 +115,16 @@ enum Side {
     Ring(u32),
 }
 
-/// The skeleton from tip `tips[own]`, given the geodesic distance `d` from
-/// it and the vertices in order of `d`.
+/// The skeleton from tip `tips[own]`, given the geodesic distance `field`
+/// from it (a whole, unbounded run).
 pub(crate) fn tip_skeleton(
     graph: &MeshGraph,
-    d: &[f64],
-    order: &[u32],
+    field: &Dijkstra,
     tips: &[u32],
     own: usize,
     params: &LevelParams,
 ) -> TipSkeleton {
+    let d = &field.dist[..];
     let n = graph.len();
     let dmax = d.iter().copied().fold(0.0, f64::max);
     let w = params.width.max(dmax * 1e-4).max(f64::MIN_POSITIVE);
@@ -343,7 +344,7 @@ pub(crate) fn tip_skeleton(
     let tip_vertex = tips[own];
     let tip_band = band[tip_vertex as usize] as usize;
     let (tip_pos, tip_info, tip_level) =
-        cap_centre_full(graph, d, order, tip_vertex, params.cap_factor);
+        cap_centre_full(graph, field, tip_vertex, params.cap_factor);
     let mut nodes = vec![SkelNode {
         pos: tip_pos,
         info: tip_info,
@@ -517,18 +518,18 @@ fn splice_inside_cap(skel: &mut TipSkeleton) {
 /// The centre of the end cap around the source of `d`: the centroid of
 /// the contour `d = s` for the smallest `s` (in steps of half an edge) with
 /// `s >= factor (pi / 2) r(s)` and `s >= 1.5` mean edges, `r` the
-/// contour's mean radius (the cap's equator for `factor = 1`). `order` lists the vertices by increasing
-/// `d`, exact up to `reach`; the search stops at `max_s`. Returns the
-/// position, the ring's info and `s`, or `None` when the condition is not
-/// met before `reach` (or `max_s`).
+/// contour's mean radius (the cap's equator for `factor = 1`), `d` the
+/// distance of `field`, exact up to `reach`; the search stops at `max_s`.
+/// Returns the position, the ring's info and `s`, or `None` when the
+/// condition is not met before `reach` (or `max_s`).
 pub(crate) fn cap_centre(
     graph: &MeshGraph,
-    d: &[f64],
-    order: &[u32],
+    field: &Dijkstra,
     factor: f64,
     reach: f64,
     max_s: f64,
 ) -> Option<(Point3, NodeInfo, f64)> {
+    let (d, order) = (&field.dist[..], &field.order[..]);
     let step = (0.5 * graph.mean_edge).max(f64::MIN_POSITIVE);
     let stop = max_s.min(reach - 2.0 * graph.max_edge);
     let half_pi = std::f64::consts::FRAC_PI_2;
@@ -539,7 +540,9 @@ pub(crate) fn cap_centre(
     let mut segs: Vec<(Point3, f64)> = Vec::new();
     let mut s = step;
     while s < stop {
-        while next < order.len() && d[order[next] as usize] < s {
+        // Every vertex below `s` (and some up to a bucket past it, whose
+        // triangles wait in `cands` for a later `s`).
+        while next < order.len() && d[order[next] as usize] < s + field.slack {
             let v = order[next] as usize;
             for k in graph.tri_offsets[v] as usize..graph.tri_offsets[v + 1] as usize {
                 let t = graph.vertex_tris[k] as usize;
@@ -596,13 +599,12 @@ pub(crate) fn cap_centre(
 /// contour (or the source vertex) when the condition is never met.
 fn cap_centre_full(
     graph: &MeshGraph,
-    d: &[f64],
-    order: &[u32],
+    field: &Dijkstra,
     tip: u32,
     factor: f64,
 ) -> (Point3, NodeInfo, f64) {
-    let dmax = d.iter().copied().fold(0.0, f64::max);
-    cap_centre(graph, d, order, factor, f64::INFINITY, 0.5 * dmax).unwrap_or_else(|| {
+    let dmax = field.dist.iter().copied().fold(0.0, f64::max);
+    cap_centre(graph, field, factor, f64::INFINITY, 0.5 * dmax).unwrap_or_else(|| {
         (
             graph.pos[tip as usize],
             NodeInfo {
@@ -618,15 +620,20 @@ fn cap_centre_full(
 /// The mean radius of the whole contour `d = s` around the source of `d`
 /// (every component together: the length-weighted mean distance of its
 /// segments from their common centroid), or `None` when no triangle crosses
-/// it. `order` lists the vertices by increasing `d`, exact beyond `s` by at
-/// least an edge. Near a limb's base the contour is the ring around the
-/// limb where it leaves the body: how thick the protrusion is there.
-pub(crate) fn contour_radius(graph: &MeshGraph, d: &[f64], order: &[u32], s: f64) -> Option<f64> {
+/// it; `d` the distance of `field`, exact beyond `s` by at least an edge.
+/// Near a limb's base the contour is the ring around the limb where it
+/// leaves the body: how thick the protrusion is there.
+pub(crate) fn contour_radius(graph: &MeshGraph, field: &Dijkstra, s: f64) -> Option<f64> {
+    let (d, order) = (&field.dist[..], &field.order[..]);
     let mut segs: Vec<(Point3, f64)> = Vec::new();
     let mut acc = RingAccum::default();
     for &v in order {
-        if d[v as usize] >= s {
+        if d[v as usize] >= s + field.slack {
             break;
+        }
+        if d[v as usize] >= s {
+            // A bucket past `s`: its triangles lie above the contour.
+            continue;
         }
         let v = v as usize;
         for k in graph.tri_offsets[v] as usize..graph.tri_offsets[v + 1] as usize {
@@ -651,9 +658,9 @@ pub(crate) fn contour_radius(graph: &MeshGraph, d: &[f64], order: &[u32], s: f64
     Some(acc.info().radius)
 }
 
-/// The vertex of `tri` of smallest `d` (ties: smallest index): the one a
-/// walk over the vertices in order of `d` reaches first, so a triangle is
-/// visited once, from it, without a set of visited triangles.
+/// The vertex of `tri` of smallest `d` (ties: smallest index): a walk over
+/// the vertices visits each triangle once, from it, without a set of
+/// visited triangles.
 #[inline]
 fn lowest_vertex(tri: &[u32; 3], d: &[f64]) -> u32 {
     let key = |v: u32| (d[v as usize], v);

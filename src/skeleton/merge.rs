@@ -127,11 +127,13 @@ fn topology(skel: &TipSkeleton, own: usize, ntips: usize, metanode: f64) -> Topo
                 .sum();
             // The limb's radius from its rings: a junction band's spread
             // (its vertices reach into every limb it joins) is no radius.
-            let rings = chain
+            let mut ring_radii: Vec<f64> = chain
                 .iter()
                 .filter(|&&x| skel.nodes[x as usize].kind == NodeKind::Ring)
                 .map(|&x| skel.nodes[x as usize].info.radius)
-                .fold(0.0, f64::max);
+                .collect();
+            ring_radii.sort_unstable_by(f64::total_cmp);
+            let rings = ring_radii.get(ring_radii.len() / 2).copied().unwrap_or(0.0);
             let radius = if rings > 0.0 {
                 rings
             } else {
@@ -235,6 +237,15 @@ pub(crate) fn merge(skels: &[TipSkeleton], metanode: f64) -> Merged {
             best = k;
             best_key = key;
         }
+    }
+    for (k, t) in topos.iter().enumerate() {
+        tracing::debug!(
+            tree = k,
+            signature = ?t.signature,
+            quality = total(t),
+            chosen = k == best,
+            "per-tip topology"
+        );
     }
     let reference = &topos[best];
     let rskel = &skels[best];

@@ -67,16 +67,15 @@ pub struct SkeletonConfig {
     /// farthest-point sampling (Hilaga et al. 2001; default 8).
     pub agd_samples: usize,
     /// Side of the grid cells that cluster the mesh for the AGD, in mean
-    /// edge lengths, or 0 (the default) to compute the AGD on the mesh
-    /// itself. With cells (2.5: about 8 vertices a cluster) the AGD's Dijkstras run on
-    /// an eighth of the vertices; each significant maximum is then moved
-    /// to its end cap's apex on the mesh, found from the limb's axis (the
+    /// edge lengths (default 2.5: about 8 vertices a cluster), or 0 to
+    /// compute the AGD on the mesh itself. The AGD's Dijkstras then run on
+    /// an eighth of the vertices, and each significant maximum is moved to
+    /// its end cap's apex on the mesh, found from the limb's axis (the
     /// carried-back AGD alone sits a few edges off the apex, which tilts
-    /// the level sets). On the SDF meshes of every
-    /// creature this finds the same tips as the mesh's own AGD, as close to
-    /// the axes, for about a seventh of the AGD's Dijkstra work; but with
-    /// the junction re-centring it merged the carved quadruped's front and
-    /// hind junctions on 2 of 4 test frames, so it is off by default.
+    /// the level sets). On the SDF, rough and carved meshes of every
+    /// creature this finds the same tips as the mesh's own AGD, nearer
+    /// the axes (the apex, not the AGD's maximum), for about a seventh of
+    /// the AGD's work.
     pub agd_cell_edges: f64,
     /// A limb tip's significance: the persistence of its AGD maximum (the
     /// AGD drop to the saddle where it joins a higher maximum, about the
@@ -115,7 +114,7 @@ impl Default for SkeletonConfig {
             levels: None,
             level_width_edges: 2.5,
             agd_samples: 8,
-            agd_cell_edges: 0.0,
+            agd_cell_edges: 2.5,
             tip_radii: 1.5,
             tip_body_fraction: 0.1,
             fragment: 0.2,
@@ -124,6 +123,39 @@ impl Default for SkeletonConfig {
             recentre: true,
             junction_ball: 1.25,
         }
+    }
+}
+
+impl SkeletonConfig {
+    /// The defaults with `key=value` overrides, each a line of the
+    /// `[skeleton]` table (`agd_samples=6`, `levels=30`), for examples and
+    /// experiments; unknown keys and bad values are errors naming them.
+    pub fn with_overrides<S: AsRef<str>>(pairs: &[S]) -> Result<Self, String> {
+        let table: String = pairs
+            .iter()
+            .map(|p| {
+                let p = p.as_ref();
+                match p.split_once('=') {
+                    Some((k, v)) => Ok(format!("{} = {}\n", k.trim(), v.trim())),
+                    None => Err(format!("`{p}` is not KEY=VALUE")),
+                }
+            })
+            .collect::<Result<_, _>>()?;
+        toml::from_str(&table).map_err(|e| format!("skeleton overrides: {e}"))
+    }
+
+    /// [`SkeletonConfig::with_overrides`] from every `--set KEY=VALUE` in a
+    /// command line, which are removed from `args`; also returns the pairs.
+    pub fn from_set_args(args: &mut Vec<String>) -> Result<(Self, Vec<String>), String> {
+        let mut sets = Vec::new();
+        while let Some(i) = args.iter().position(|a| a == "--set") {
+            if i + 1 >= args.len() {
+                return Err("--set needs KEY=VALUE".into());
+            }
+            sets.push(args.remove(i + 1));
+            args.remove(i);
+        }
+        Ok((Self::with_overrides(&sets)?, sets))
     }
 }
 
@@ -376,15 +408,8 @@ impl Skeletonizer {
         }
         let reach = 1.5 * APEX_AXIS_FACTOR * s + 2.0 * graph.max_edge;
         dj.run_bounded(graph, &[vertex], reach);
-        let (c1, _, s1) = levels::cap_centre(graph, &dj.dist, &dj.order, factor, reach, max_s)?;
-        let (c2, _, _) = levels::cap_centre(
-            graph,
-            &dj.dist,
-            &dj.order,
-            APEX_AXIS_FACTOR * factor,
-            reach,
-            max_s,
-        )?;
+        let (c1, _, s1) = levels::cap_centre(graph, dj, factor, reach, max_s)?;
+        let (c2, _, _) = levels::cap_centre(graph, dj, APEX_AXIS_FACTOR * factor, reach, max_s)?;
         let axis = (c1 - c2).try_normalize(1e-12)?;
         let mut best = (f64::NEG_INFINITY, vertex);
         for &v in &dj.order {
@@ -414,14 +439,9 @@ impl Skeletonizer {
         loop {
             dj.run_bounded(graph, &[vertex], reach);
             let max_s = 0.5 * diameter;
-            if let Some((_, info, s)) = levels::cap_centre(
-                graph,
-                &dj.dist,
-                &dj.order,
-                self.config.cap_factor,
-                reach,
-                max_s,
-            ) {
+            if let Some((_, info, s)) =
+                levels::cap_centre(graph, dj, self.config.cap_factor, reach, max_s)
+            {
                 return (info.radius, s);
             }
             if reach > diameter {
@@ -498,7 +518,7 @@ impl Skeletonizer {
                 let base = if cap > 0.0 && c.persistence < BASE_TEST * cfg.tip_radii * cap {
                     let s = s_cap + cap;
                     dj.run_bounded(&graph, &[vertex], s + 2.0 * graph.max_edge);
-                    levels::contour_radius(&graph, &dj.dist, &dj.order, s).unwrap_or(0.0)
+                    levels::contour_radius(&graph, dj, s).unwrap_or(0.0)
                 } else {
                     0.0
                 };
@@ -542,7 +562,7 @@ impl Skeletonizer {
             .into_par_iter()
             .map_init(Dijkstra::default, |dj, k| {
                 dj.run(&graph, &[tip_vertices[k]]);
-                levels::tip_skeleton(&graph, &dj.dist, &dj.order, &tip_vertices, k, &params)
+                levels::tip_skeleton(&graph, dj, &tip_vertices, k, &params)
             })
             .collect();
         let per_tip_ms = ms(t2);

@@ -203,8 +203,7 @@ fn the_starfish_has_five_tips_on_its_arm_axes() {
     let (agd, _) = tips::average_geodesic(&g, 8);
     for c in tips::persistent_maxima(&g, &agd).iter().take(7) {
         dj.run(&g, &[c.vertex]);
-        let (q, info, lev) =
-            levels::cap_centre(&g, &dj.dist, &dj.order, 1.1, f64::INFINITY, 1.0).unwrap();
+        let (q, info, lev) = levels::cap_centre(&g, &dj, 1.1, f64::INFINITY, 1.0).unwrap();
         eprintln!(
             "candidate {} at {} persistence {:.4}: cap centre {q} r {:.4} s {lev:.4}: {:.3} radii",
             c.vertex,
@@ -448,8 +447,7 @@ fn the_cap_centre_of_a_sharp_tip_lies_inside_it() {
     let (g, _) = graph::MeshGraph::build(&mesh).unwrap();
     let mut dj = geodesic::Dijkstra::default();
     dj.run(&g, &[0]);
-    let (q, info, s) =
-        levels::cap_centre(&g, &dj.dist, &dj.order, 1.1, f64::INFINITY, 0.5 * height).unwrap();
+    let (q, info, s) = levels::cap_centre(&g, &dj, 1.1, f64::INFINITY, 0.5 * height).unwrap();
     // The first contour accepted is 1.5 mean edges from the apex and
     // centred about as far down the axis; an extrapolation between two
     // contours that both meet the condition lands back at (or past) the
