@@ -529,17 +529,32 @@ pub(crate) fn cap_centre(
     reach: f64,
     max_s: f64,
 ) -> Option<(Point3, NodeInfo, f64)> {
+    let [found] = cap_centres(graph, field, [factor], reach, max_s);
+    found
+}
+
+/// [`cap_centre`] for several `factors` in one walk over the contours
+/// (each found at the first contour that meets its own condition).
+pub(crate) fn cap_centres<const K: usize>(
+    graph: &MeshGraph,
+    field: &Dijkstra,
+    factors: [f64; K],
+    reach: f64,
+    max_s: f64,
+) -> [Option<(Point3, NodeInfo, f64)>; K] {
     let (d, order) = (&field.dist[..], &field.order[..]);
     let step = (0.5 * graph.mean_edge).max(f64::MIN_POSITIVE);
     let stop = max_s.min(reach - 2.0 * graph.max_edge);
     let half_pi = std::f64::consts::FRAC_PI_2;
     let min_s = 1.5 * graph.mean_edge;
+    let mut found: [Option<(Point3, NodeInfo, f64)>; K] = std::array::from_fn(|_| None);
     let mut cands: Vec<(f64, f64, u32)> = Vec::new();
     let mut next = 0;
-    let mut prev: Option<(f64, Point3, f64)> = None;
+    // The previous contour's centroid and distance, and its g per factor.
+    let mut prev: Option<(Point3, f64, [f64; K])> = None;
     let mut segs: Vec<(Point3, f64)> = Vec::new();
     let mut s = step;
-    while s < stop {
+    while s < stop && found.iter().any(Option::is_none) {
         // Every vertex below `s` (and some up to a bucket past it, whose
         // triangles wait in `cands` for a later `s`).
         while next < order.len() && d[order[next] as usize] < s + field.slack {
@@ -571,28 +586,31 @@ pub(crate) fn cap_centre(
                 acc.dist += (m - c).norm() * len;
             }
             let info = acc.info();
-            let g = s - factor * half_pi * info.radius;
-            // Below ~1.5 edges the contour is a vertex fan, its radius
-            // meaningless.
-            if g >= 0.0 && s >= min_s {
+            let g = factors.map(|f| s - f * half_pi * info.radius);
+            for k in 0..K {
+                // Below ~1.5 edges the contour is a vertex fan, its radius
+                // meaningless.
+                if found[k].is_some() || g[k] < 0.0 || s < min_s {
+                    continue;
+                }
                 // Interpolate to the crossing g = 0 only from a contour
                 // below it: a previous contour skipped for `s < min_s` may
                 // already have g >= 0, and interpolating between two
                 // non-negative g would extrapolate the centre far outside
                 // (a thin limb's cap at under 1.5 edges).
-                return Some(match prev {
-                    Some((gp, cp, sp)) if gp < 0.0 => {
-                        let f = gp / (gp - g);
-                        (cp + (c - cp) * f, info, sp + (s - sp) * f)
+                found[k] = Some(match prev {
+                    Some((cp, sp, gp)) if gp[k] < 0.0 => {
+                        let f = gp[k] / (gp[k] - g[k]);
+                        (cp + (c - cp) * f, info.clone(), sp + (s - sp) * f)
                     }
-                    _ => (c, info, s),
+                    _ => (c, info.clone(), s),
                 });
             }
-            prev = Some((g, c, s));
+            prev = Some((c, s, g));
         }
         s += step;
     }
-    None
+    found
 }
 
 /// [`cap_centre`] with a full distance field, falling back to the last

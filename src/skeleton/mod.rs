@@ -388,28 +388,30 @@ impl Skeletonizer {
     /// contour further down the limb ([`APEX_AXIS_FACTOR`] times the cap's
     /// distance) to the cap contour's centroid. A planar cut of a
     /// cylinder, tilted or not, is centred on its axis, so the axis (and the
-    /// apex) do not depend on where in the cap `vertex` sits. `None` when
-    /// either contour is not found (no limb around `vertex`).
+    /// apex) do not depend on where in the cap `vertex` sits. `s` is the
+    /// distance of the cap contour around `vertex` ([`Skeletonizer::cap_of`]).
+    /// `None` when either contour is not found (no limb around `vertex`).
     fn apex_of(
         &self,
         graph: &MeshGraph,
         dj: &mut Dijkstra,
         vertex: u32,
+        s: f64,
         diameter: f64,
     ) -> Option<u32> {
         let factor = self.config.cap_factor;
         let max_s = 0.5 * diameter;
-        // The cap contour's distance, then one Dijkstra past the axial
-        // contour (where a limb has it: a body has none, and its search
+        // One Dijkstra past the axial contour, `s` being the cap contour's
+        // distance (where a limb has it: a body has none, and its search
         // must not grow to the whole mesh).
-        let (_, s) = self.cap_of(graph, dj, vertex, diameter);
         if s <= 0.0 {
             return None;
         }
         let reach = 1.5 * APEX_AXIS_FACTOR * s + 2.0 * graph.max_edge;
         dj.run_bounded(graph, &[vertex], reach);
-        let (c1, _, s1) = levels::cap_centre(graph, dj, factor, reach, max_s)?;
-        let (c2, _, _) = levels::cap_centre(graph, dj, APEX_AXIS_FACTOR * factor, reach, max_s)?;
+        let [cap, axial] =
+            levels::cap_centres(graph, dj, [factor, APEX_AXIS_FACTOR * factor], reach, max_s);
+        let ((c1, _, s1), (c2, _, _)) = (cap?, axial?);
         let axis = (c1 - c2).try_normalize(1e-12)?;
         let mut best = (f64::NEG_INFINITY, vertex);
         for &v in &dj.order {
@@ -427,25 +429,38 @@ impl Skeletonizer {
     /// The end-cap radius around `vertex` and the geodesic distance of its
     /// cap contour ([`levels::cap_centre`]), from a Dijkstra bounded to the
     /// cap (doubled until the cap's equator is inside); `(0, 0)` when no
-    /// contour meets the condition within the mesh.
+    /// contour meets the condition within the mesh. The search gives up
+    /// once the cap is known to be wider than `CAP_BOUND` times
+    /// `max_radius` (every contour up to `s` is below the condition, so
+    /// the cap's radius exceeds about `s / (cap_factor pi / 2)`): it then
+    /// returns that bound as the radius and `f64::INFINITY` as the
+    /// distance (a wide body part, whose search would grow into the body).
     fn cap_of(
         &self,
         graph: &MeshGraph,
         dj: &mut Dijkstra,
         vertex: u32,
         diameter: f64,
+        max_radius: f64,
     ) -> (f64, f64) {
+        let per_radius = self.config.cap_factor * std::f64::consts::FRAC_PI_2;
+        let give_up = CAP_BOUND * max_radius * per_radius;
+        let max_s = (0.5 * diameter).min(give_up);
         let mut reach = 24.0 * graph.mean_edge + 2.0 * graph.max_edge;
         loop {
-            dj.run_bounded(graph, &[vertex], reach);
-            let max_s = 0.5 * diameter;
+            let reach_now = reach.min(max_s + 2.0 * graph.max_edge);
+            dj.run_bounded(graph, &[vertex], reach_now);
             if let Some((_, info, s)) =
-                levels::cap_centre(graph, dj, self.config.cap_factor, reach, max_s)
+                levels::cap_centre(graph, dj, self.config.cap_factor, reach_now, max_s)
             {
                 return (info.radius, s);
             }
-            if reach > diameter {
-                return (0.0, 0.0);
+            if reach_now >= max_s + 2.0 * graph.max_edge {
+                return if give_up < 0.5 * diameter {
+                    (give_up / per_radius, f64::INFINITY)
+                } else {
+                    (0.0, 0.0)
+                };
             }
             reach *= 2.0;
         }
@@ -503,19 +518,33 @@ impl Skeletonizer {
         let caps: Vec<(u32, f64, f64)> = shortlist
             .par_iter()
             .map_init(Dijkstra::default, |dj, c| {
-                let vertex = if clustered {
-                    self.apex_of(&graph, dj, c.vertex, diameter)
-                        .unwrap_or(c.vertex)
-                } else {
-                    c.vertex
-                };
-                let (cap, s_cap) = self.cap_of(&graph, dj, vertex, diameter);
+                // Caps wider than the persistence allows are not searched
+                // for in full: such a candidate is no limb.
+                let max_radius = c.persistence / cfg.tip_radii;
+                let (mut vertex, (mut cap, mut s_cap)) = (
+                    c.vertex,
+                    self.cap_of(&graph, dj, c.vertex, diameter, max_radius),
+                );
+                // The clustered maximum is moved to its cap's apex, unless
+                // it is clearly no limb there already (a cap wider than
+                // twice the cap test allows), which spares the search past
+                // a wide cap.
+                if clustered && s_cap.is_finite() && cap <= 2.0 * max_radius {
+                    if let Some(apex) = self.apex_of(&graph, dj, vertex, s_cap, diameter) {
+                        vertex = apex;
+                        (cap, s_cap) = self.cap_of(&graph, dj, vertex, diameter, max_radius);
+                    }
+                }
                 // A short protrusion (persistence within BASE_TEST times the
                 // cap test) is also measured one cap radius past its cap:
                 // a limb keeps its girth there (or narrows, at a neck),
                 // while a bump on a wide body part (a hump, a rump) has its
                 // small cap on a contour that keeps growing into the body.
-                let base = if cap > 0.0 && c.persistence < BASE_TEST * cfg.tip_radii * cap {
+                let base = if s_cap.is_finite()
+                    && cap > 0.0
+                    && c.persistence >= cfg.tip_radii * cap
+                    && c.persistence < BASE_TEST * cfg.tip_radii * cap
+                {
                     let s = s_cap + cap;
                     dj.run_bounded(&graph, &[vertex], s + 2.0 * graph.max_edge);
                     levels::contour_radius(&graph, dj, s).unwrap_or(0.0)
@@ -622,6 +651,11 @@ impl Skeletonizer {
         })
     }
 }
+
+/// The end-cap search of a tip candidate stops once the cap is known to be
+/// this many times wider than the candidate's persistence allows
+/// ([`Skeletonizer::cap_of`]; a margin over the contour-by-contour bound).
+const CAP_BOUND: f64 = 2.0;
 
 /// The axial contour of [`Skeletonizer::apex_of`] lies this many times
 /// farther from the tip than the cap contour (about 1.6 limb radii past the
