@@ -17,6 +17,7 @@
 use super::levels::Dsu;
 use super::merge::Merged;
 use crate::geometry::{Point3, Vector3};
+use rayon::prelude::*;
 
 /// Gradient-ascent steps of [`inscribed_centre`].
 const STEPS: usize = 24;
@@ -137,7 +138,7 @@ fn start_points(
     normals: &[Vector3],
 ) -> Vec<(Point3, f64)> {
     junctions
-        .iter()
+        .par_iter()
         .map(|&j| {
             let own = (skel.nodes[j], depth(vertices, normals, &skel.nodes[j]));
             adj[j]
@@ -191,12 +192,16 @@ pub(crate) fn refine_junctions(
     let mut info = skel.info.clone();
     let mut radius = vec![0.0; n];
     let starts = start_points(&skel, &adj, &is_tip, &junctions, vertices, normals);
-    for (&j, &(start, depth)) in junctions.iter().zip(&starts) {
-        // The ascent climbs the medial ridge at most the start's own depth:
-        // far enough to reach the centre of the cross-section the split
-        // lies in, not so far that two junctions of one thick body (a
-        // quadruped's shoulders and hips) slide to the same widest ball.
-        let (c, r) = inscribed_centre(vertices, normals, start, depth, softness);
+    // The ascent climbs the medial ridge at most the start's own depth:
+    // far enough to reach the centre of the cross-section the split lies
+    // in, not so far that two junctions of one thick body (a quadruped's
+    // shoulders and hips) slide to the same widest ball. (Each junction on
+    // its own, in parallel, collected in order.)
+    let balls: Vec<(Point3, f64)> = starts
+        .par_iter()
+        .map(|&(start, depth)| inscribed_centre(vertices, normals, start, depth, softness))
+        .collect();
+    for (&j, &(c, r)) in junctions.iter().zip(&balls) {
         nodes[j] = c;
         radius[j] = r;
         info[j].radius = r;

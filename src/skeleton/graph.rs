@@ -197,132 +197,15 @@ impl MeshGraph {
     }
 
     /// The graph of `triangles` over `pos` (every index valid, no triangle
-    /// repeating a vertex).
+    /// repeating a vertex). The triangles around each vertex are listed
+    /// first (one counting sort); each vertex then gathers its neighbours
+    /// from them, in parallel over blocks of vertices (sorted, without
+    /// repeats), twice: once to count them, once to write them with their
+    /// lengths into the CSR. Every block's work is its own, so the graph is
+    /// the same whatever the thread count.
     pub fn from_triangles(pos: Vec<Point3>, triangles: Vec<[u32; 3]>) -> MeshGraph {
         let n = pos.len();
-        // Count directed half-edges per vertex (each triangle edge both ways).
-        let mut count = vec![0u32; n + 1];
-        for t in &triangles {
-            for &v in t {
-                count[v as usize] += 2;
-            }
-        }
-        let mut start = vec![0u32; n + 1];
-        for v in 0..n {
-            start[v + 1] = start[v] + count[v];
-        }
-        let mut fill = start.clone();
-        let mut raw = vec![0u32; start[n] as usize];
-        for t in &triangles {
-            for e in 0..3 {
-                let (a, b) = (t[e], t[(e + 1) % 3]);
-                raw[fill[a as usize] as usize] = b;
-                fill[a as usize] += 1;
-                raw[fill[b as usize] as usize] = a;
-                fill[b as usize] += 1;
-            }
-        }
-        // Sort and deduplicate each vertex's list in place, in parallel over
-        // blocks of vertices, then compact into the final CSR.
-        const BLOCK: usize = 2048;
-        let mut degree = vec![0u32; n];
-        {
-            let mut blocks = Vec::with_capacity(n / BLOCK + 1);
-            let (mut rest, mut degrees): (&mut [u32], &mut [u32]) = (&mut raw, &mut degree);
-            let mut v0 = 0;
-            while v0 < n {
-                let v1 = (v0 + BLOCK).min(n);
-                let (lists, r) =
-                    std::mem::take(&mut rest).split_at_mut((start[v1] - start[v0]) as usize);
-                let (degs, dr) = std::mem::take(&mut degrees).split_at_mut(v1 - v0);
-                blocks.push((v0, lists, degs));
-                (rest, degrees) = (r, dr);
-                v0 = v1;
-            }
-            let start = &start;
-            blocks.into_par_iter().for_each(|(v0, lists, degs)| {
-                let base = start[v0];
-                for (i, deg) in degs.iter_mut().enumerate() {
-                    let v = v0 + i;
-                    let list =
-                        &mut lists[(start[v] - base) as usize..(start[v + 1] - base) as usize];
-                    list.sort_unstable();
-                    let mut k = 0;
-                    for j in 0..list.len() {
-                        if k == 0 || list[j] != list[k - 1] {
-                            list[k] = list[j];
-                            k += 1;
-                        }
-                    }
-                    *deg = k as u32;
-                }
-            });
-        }
-        let mut offsets = Vec::with_capacity(n + 1);
-        let mut adj = Vec::with_capacity(raw.len() / 2);
-        offsets.push(0u32);
-        for v in 0..n {
-            let s0 = start[v] as usize;
-            adj.extend_from_slice(&raw[s0..s0 + degree[v] as usize]);
-            offsets.push(adj.len() as u32);
-        }
-        let points = &pos;
-        let weight: Vec<f64> = (0..n)
-            .into_par_iter()
-            .flat_map_iter(|v| {
-                let p = points[v];
-                adj[offsets[v] as usize..offsets[v + 1] as usize]
-                    .iter()
-                    .map(move |&u| (p - points[u as usize]).norm())
-            })
-            .collect();
-        let arcs = adj
-            .iter()
-            .zip(&weight)
-            .map(|(&to, &len)| Arc {
-                to,
-                len: len as f32,
-            })
-            .collect();
-        let mut edges = Vec::with_capacity(adj.len() / 2);
-        let mut total = 0.0;
-        for v in 0..n {
-            let range = offsets[v] as usize..offsets[v + 1] as usize;
-            for (&u, &w) in adj[range.clone()].iter().zip(&weight[range]) {
-                if (v as u32) < u {
-                    edges.push([v as u32, u]);
-                    total += w;
-                }
-            }
-        }
-        // Edge ids: edges are enumerated by (lo, hi) in CSR order, so the
-        // id of (lo, hi) is the rank of hi among lo's larger neighbours.
-        let mut first_edge = vec![0u32; n + 1];
-        for v in 0..n {
-            let larger = adj[offsets[v] as usize..offsets[v + 1] as usize]
-                .iter()
-                .filter(|&&u| u as usize > v)
-                .count() as u32;
-            first_edge[v + 1] = first_edge[v] + larger;
-        }
-        let edge_id = |a: u32, b: u32| -> u32 {
-            let (lo, hi) = (a.min(b), a.max(b));
-            let list = &adj[offsets[lo as usize] as usize..offsets[lo as usize + 1] as usize];
-            let split = list.partition_point(|&u| u <= lo);
-            let rank = list[split..].partition_point(|&u| u < hi);
-            first_edge[lo as usize] + rank as u32
-        };
-        let tri_edges = triangles
-            .par_iter()
-            .map(|t| {
-                [
-                    edge_id(t[0], t[1]),
-                    edge_id(t[1], t[2]),
-                    edge_id(t[2], t[0]),
-                ]
-            })
-            .collect();
-        let max_edge = weight.iter().copied().fold(0.0, f64::max);
+        // Triangles around each vertex, ascending (counting sort).
         let mut tri_offsets = vec![0u32; n + 1];
         for t in &triangles {
             for &v in t {
@@ -340,6 +223,116 @@ impl MeshGraph {
                 fill[v as usize] += 1;
             }
         }
+        drop(fill);
+        // The neighbours of `v` into `buf`: ascending, without repeats.
+        let gather = |v: usize, buf: &mut Vec<u32>| {
+            buf.clear();
+            for &t in &vertex_tris[tri_offsets[v] as usize..tri_offsets[v + 1] as usize] {
+                for &u in &triangles[t as usize] {
+                    if u as usize != v {
+                        buf.push(u);
+                    }
+                }
+            }
+            buf.sort_unstable();
+            buf.dedup();
+        };
+        const BLOCK: usize = 2048;
+        let blocks: Vec<usize> = (0..n.div_ceil(BLOCK)).collect();
+        // Pass 1: degrees, and how many neighbours are above each vertex
+        // (its undirected edges as the lower end).
+        let counts: Vec<(u32, u32)> = blocks
+            .par_iter()
+            .flat_map_iter(|&b| {
+                let mut buf = Vec::with_capacity(16);
+                (b * BLOCK..((b + 1) * BLOCK).min(n)).map(move |v| {
+                    gather(v, &mut buf);
+                    let above = buf.len() - buf.partition_point(|&u| (u as usize) < v);
+                    (buf.len() as u32, above as u32)
+                })
+            })
+            .collect();
+        let mut offsets = vec![0u32; n + 1];
+        let mut first_edge = vec![0u32; n + 1];
+        for (v, &(deg, above)) in counts.iter().enumerate() {
+            offsets[v + 1] = offsets[v] + deg;
+            first_edge[v + 1] = first_edge[v] + above;
+        }
+        drop(counts);
+        // Pass 2: the CSR, its arcs with their lengths and the undirected
+        // edges, each block into its own slices; per block the sum and the
+        // maximum of its edges' lengths (summed in block order below).
+        let mut adj = vec![0u32; offsets[n] as usize];
+        let mut arcs = vec![Arc { to: 0, len: 0.0 }; offsets[n] as usize];
+        let mut edges = vec![[0u32; 2]; first_edge[n] as usize];
+        let mut parts = Vec::with_capacity(blocks.len());
+        {
+            let (mut adj_rest, mut arc_rest, mut edge_rest): (
+                &mut [u32],
+                &mut [Arc],
+                &mut [[u32; 2]],
+            ) = (&mut adj, &mut arcs, &mut edges);
+            for &b in &blocks {
+                let (v0, v1) = (b * BLOCK, ((b + 1) * BLOCK).min(n));
+                let k = (offsets[v1] - offsets[v0]) as usize;
+                let e = (first_edge[v1] - first_edge[v0]) as usize;
+                let (a, ar) = std::mem::take(&mut adj_rest).split_at_mut(k);
+                let (c, cr) = std::mem::take(&mut arc_rest).split_at_mut(k);
+                let (d, dr) = std::mem::take(&mut edge_rest).split_at_mut(e);
+                parts.push((v0, v1, a, c, d));
+                (adj_rest, arc_rest, edge_rest) = (ar, cr, dr);
+            }
+        }
+        let points = &pos;
+        let sums: Vec<(f64, f64)> = parts
+            .into_par_iter()
+            .map(|(v0, v1, adj, arcs, edges)| {
+                let mut buf = Vec::with_capacity(16);
+                let (mut k, mut e, mut total, mut longest) = (0, 0, 0.0, 0.0f64);
+                for v in v0..v1 {
+                    gather(v, &mut buf);
+                    let p = points[v];
+                    for &u in &buf {
+                        let len = (p - points[u as usize]).norm();
+                        adj[k] = u;
+                        arcs[k] = Arc {
+                            to: u,
+                            len: len as f32,
+                        };
+                        k += 1;
+                        if (v as u32) < u {
+                            edges[e] = [v as u32, u];
+                            e += 1;
+                            total += len;
+                            longest = longest.max(len);
+                        }
+                    }
+                }
+                (total, longest)
+            })
+            .collect();
+        let total: f64 = sums.iter().map(|s| s.0).sum();
+        let max_edge = sums.iter().map(|s| s.1).fold(0.0, f64::max);
+        // Edge ids: edges are enumerated by (lo, hi) in CSR order, so the
+        // id of (lo, hi) is the rank of hi among lo's larger neighbours.
+        let edge_id = |a: u32, b: u32| -> u32 {
+            let (lo, hi) = (a.min(b), a.max(b));
+            let list = &adj[offsets[lo as usize] as usize..offsets[lo as usize + 1] as usize];
+            let above =
+                list.len() - (first_edge[lo as usize + 1] - first_edge[lo as usize]) as usize;
+            let rank = list[above..].iter().position(|&u| u == hi).unwrap_or(0);
+            first_edge[lo as usize] + rank as u32
+        };
+        let tri_edges = triangles
+            .par_iter()
+            .map(|t| {
+                [
+                    edge_id(t[0], t[1]),
+                    edge_id(t[1], t[2]),
+                    edge_id(t[2], t[0]),
+                ]
+            })
+            .collect();
         let mean_edge = if edges.is_empty() {
             0.0
         } else {

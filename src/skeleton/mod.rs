@@ -529,11 +529,13 @@ impl Skeletonizer {
                 // it is clearly no limb there already (a cap wider than
                 // twice the cap test allows), which spares the search past
                 // a wide cap.
-                if clustered && s_cap.is_finite() && cap <= 2.0 * max_radius {
-                    if let Some(apex) = self.apex_of(&graph, dj, vertex, s_cap, diameter) {
-                        vertex = apex;
-                        (cap, s_cap) = self.cap_of(&graph, dj, vertex, diameter, max_radius);
-                    }
+                if clustered
+                    && s_cap.is_finite()
+                    && cap <= 2.0 * max_radius
+                    && let Some(apex) = self.apex_of(&graph, dj, vertex, s_cap, diameter)
+                {
+                    vertex = apex;
+                    (cap, s_cap) = self.cap_of(&graph, dj, vertex, diameter, max_radius);
                 }
                 // A short protrusion (persistence within BASE_TEST times the
                 // cap test) is also measured one cap radius past its cap:
