@@ -7,6 +7,10 @@
 //! carving default of 128 voxels along its box's longest side, 30-56k
 //! triangles; `vocap capture` carves at that resolution).
 //!
+//! The process keeps freed memory, as the `vocap` binary does
+//! ([`vocap::memory::retain_freed_memory`]; `examples/skeleton_speed
+//! --fresh-memory` measures glibc's defaults).
+//!
 //! Run: `cargo bench --bench skeleton`.
 
 use criterion::{Criterion, criterion_group, criterion_main};
@@ -72,6 +76,9 @@ fn report(stage: &Skeletonizer, kind: CreatureKind, what: &str, mesh: &Mesh) {
 }
 
 fn bench(c: &mut Criterion) {
+    // As the `vocap` binary runs (vocap::memory): freed buffers kept, not
+    // faulted in again on every call.
+    vocap::memory::retain_freed_memory();
     let stage = Skeletonizer::new(SkeletonConfig::default()).expect("default config");
     for kind in [CreatureKind::Starfish, CreatureKind::Quadruped] {
         let mesh = mesh_of(kind, 100_000);

@@ -7,7 +7,7 @@
 //! `benches/skeleton.rs`.
 //!
 //! ```sh
-//! cargo run --release --example skeleton_speed -- [CREATURE|MESH.ply] [TRIANGLES] [RUNS] [--write-ply FILE] [--out SKELETON.json] [--set KEY=VALUE]...
+//! cargo run --release --example skeleton_speed -- [CREATURE|MESH.ply] [TRIANGLES] [RUNS] [--write-ply FILE] [--out SKELETON.json] [--set KEY=VALUE]... [--fresh-memory]
 //! ```
 //! (defaults: quadruped 100000 30; a `.ply` path skeletonizes that mesh
 //! instead, `--write-ply` saves the creature's mesh, so a profiler run
@@ -38,6 +38,13 @@ fn main() {
         .with_writer(std::io::stderr)
         .init();
     let mut args: Vec<String> = std::env::args().skip(1).collect();
+    // As the `vocap` binary does (vocap::memory); `--fresh-memory` leaves
+    // glibc's defaults, to measure what that costs.
+    let fresh = args.iter().any(|a| a == "--fresh-memory");
+    args.retain(|a| a != "--fresh-memory");
+    if !fresh {
+        vocap::memory::retain_freed_memory();
+    }
     let save = args.iter().position(|a| a == "--write-ply").map(|i| {
         let path = args.get(i + 1).expect("--write-ply FILE").clone();
         args.drain(i..i + 2);
@@ -83,7 +90,7 @@ fn main() {
     }
     times.sort_by(f64::total_cmp);
     println!(
-        "{what}: {} vertices, {} triangles, {tips} tips; {runs} runs: fastest {:.1} ms, median {:.1} ms; mean split graph {:.1} / tips {:.1} / per-tip {:.1} / merge {:.1} ms ({} rayon threads) {overrides:?}",
+        "{what}: {} vertices, {} triangles, {tips} tips; {runs} runs: fastest {:.1} ms, median {:.1} ms; mean split graph {:.1} / tips {:.1} / per-tip {:.1} / merge {:.1} ms ({} rayon threads{}) {overrides:?}",
         mesh.vertices.len(),
         mesh.triangles.len(),
         times[0],
@@ -92,6 +99,11 @@ fn main() {
         split.tips_ms,
         split.per_tip_ms,
         split.merge_ms,
-        rayon::current_num_threads()
+        rayon::current_num_threads(),
+        if fresh {
+            ", glibc's default allocator settings"
+        } else {
+            ""
+        }
     );
 }

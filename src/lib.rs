@@ -24,6 +24,7 @@
 //! - [`export`]: the Spine for other tools (BVH, TRC).
 //! - [`pipeline`]: the stages wired together (offline `vocap process`; sync,
 //!   ring buffer and per-frame worker for live capture).
+//! - [`memory`]: allocator settings for a long-running pipeline.
 //! - [`live`]: the live capture service (`vocap capture`): capture threads,
 //!   recording, status and the HTTP API.
 
@@ -32,6 +33,7 @@ pub mod carve;
 pub mod export;
 pub mod geometry;
 pub mod live;
+pub mod memory;
 pub mod pipeline;
 pub mod segment;
 pub mod session;

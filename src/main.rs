@@ -270,6 +270,9 @@ struct InspectArgs {
 
 fn main() {
     let cli = Cli::parse();
+    // Every frame frees and allocates the same large buffers: keep them
+    // (vocap::memory).
+    vocap::memory::retain_freed_memory();
     // Commands that print a report end quietly when their reader goes away
     // (`vocap inspect S | head`) instead of panicking on the broken pipe:
     // the default SIGPIPE action, as for any Unix tool. Not for capture,

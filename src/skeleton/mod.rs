@@ -67,15 +67,18 @@ pub struct SkeletonConfig {
     /// farthest-point sampling (Hilaga et al. 2001; default 8).
     pub agd_samples: usize,
     /// Side of the grid cells that cluster the mesh for the AGD, in mean
-    /// edge lengths (default 2.5: about 8 vertices a cluster), or 0 to
-    /// compute the AGD on the mesh itself. The AGD's Dijkstras then run on
-    /// an eighth of the vertices, and each significant maximum is moved to
-    /// its end cap's apex on the mesh, found from the limb's axis (the
-    /// carried-back AGD alone sits a few edges off the apex, which tilts
-    /// the level sets). On the SDF, rough and carved meshes of every
-    /// creature this finds the same tips as the mesh's own AGD, nearer
-    /// the axes (the apex, not the AGD's maximum), for about a seventh of
-    /// the AGD's work.
+    /// edge lengths, or 0 (the default) to compute the AGD on the mesh
+    /// itself. With cells (2.5: about 8 vertices a cluster) the AGD's
+    /// Dijkstras run on an eighth of the vertices, and each significant
+    /// maximum is moved to its end cap's apex on the mesh, found from the
+    /// limb's axis (the carried-back AGD alone sits a few edges off the
+    /// apex, which tilts the level sets). It finds the same tips on the
+    /// SDF, rough and carved meshes of every creature, nearer the axes, and
+    /// saves about 12 ms of a 100k-triangle skeleton's ~70 (the tips' 30);
+    /// but at full size (`examples/skeleton_accuracy -- 12 24`) the biped's
+    /// mean over all nodes grows from 0.094 to 0.130 limb radii on SDF
+    /// meshes (0.112 to 0.126 rough), over the 0.1, so it is off
+    /// by default.
     pub agd_cell_edges: f64,
     /// A limb tip's significance: the persistence of its AGD maximum (the
     /// AGD drop to the saddle where it joins a higher maximum, about the
@@ -114,7 +117,7 @@ impl Default for SkeletonConfig {
             levels: None,
             level_width_edges: 2.5,
             agd_samples: 8,
-            agd_cell_edges: 2.5,
+            agd_cell_edges: 0.0,
             tip_radii: 1.5,
             tip_body_fraction: 0.1,
             fragment: 0.2,
