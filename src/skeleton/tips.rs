@@ -96,8 +96,13 @@ pub(crate) fn mean_field(fields: &[Vec<f64>], n: usize) -> (Vec<f64>, f64) {
 /// ties by vertex index), most persistent first.
 pub(crate) fn persistent_maxima(graph: &MeshGraph, f: &[f64]) -> Vec<TipCandidate> {
     let n = graph.len();
-    let mut order: Vec<u32> = (0..n as u32).collect();
-    order.sort_unstable_by(|&a, &b| f[b as usize].total_cmp(&f[a as usize]).then(a.cmp(&b)));
+    // Decreasing `f`, ties by vertex: one integer key per vertex, ordered
+    // as `total_cmp` orders the values.
+    let mut keyed: Vec<(u64, u32)> = (0..n as u32)
+        .map(|v| (!key_bits(f[v as usize]), v))
+        .collect();
+    keyed.sort_unstable();
+    let order: Vec<u32> = keyed.into_iter().map(|(_, v)| v).collect();
     let mut rank = vec![0u32; n];
     for (r, &v) in order.iter().enumerate() {
         rank[v as usize] = r as u32;
@@ -160,10 +165,36 @@ pub(crate) fn persistent_maxima(graph: &MeshGraph, f: &[f64]) -> Vec<TipCandidat
     out
 }
 
+/// An unsigned key ordered as `x` by `f64::total_cmp`.
+#[inline]
+fn key_bits(x: f64) -> u64 {
+    let b = x.to_bits();
+    if b >> 63 == 0 { b | (1 << 63) } else { !b }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::geometry::Point3;
+
+    #[test]
+    fn keys_order_as_total_cmp() {
+        let xs = [
+            -2.5,
+            -0.0,
+            0.0,
+            1e-300,
+            0.5,
+            3.0,
+            f64::INFINITY,
+            -f64::INFINITY,
+        ];
+        for &a in &xs {
+            for &b in &xs {
+                assert_eq!(key_bits(a).cmp(&key_bits(b)), a.total_cmp(&b), "{a} {b}");
+            }
+        }
+    }
 
     /// A strip of triangles over a zig-zag of vertices `(i, i % 2)`.
     fn zigzag(n: usize) -> MeshGraph {
