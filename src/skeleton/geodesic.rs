@@ -22,7 +22,7 @@ use super::graph::MeshGraph;
 const DELTA_EDGES: f64 = 0.5;
 
 /// At most this many buckets in the circular queue (a mesh with an edge
-/// far longer than its mean gets wider buckets instead).
+/// far longer than its mean gets wider buckets instead); a power of two.
 const MAX_BUCKETS: usize = 1 << 12;
 
 /// Shortest edge path distances with reusable buffers. The search runs on
@@ -83,7 +83,11 @@ impl Dijkstra {
         let delta = (DELTA_EDGES * mean).max(longest / (MAX_BUCKETS - 2) as f64);
         // An arc spans at most `longest / delta + 1` buckets ahead of the
         // one being emptied.
-        let nb = ((longest / delta).ceil() as usize + 2).min(MAX_BUCKETS);
+        // (A power of two, so a bucket's slot is a mask, not a division.)
+        let nb = ((longest / delta).ceil() as usize + 2)
+            .next_power_of_two()
+            .min(MAX_BUCKETS);
+        let mask = nb as u64 - 1;
         if self.buckets.len() < nb {
             self.buckets.resize_with(nb, Vec::new);
         }
@@ -117,13 +121,15 @@ impl Dijkstra {
         );
         let mut cur = 0u64;
         while queued > 0 && cur <= stop {
-            let slot = (cur % nb as u64) as usize;
+            let slot = (cur & mask) as usize;
             while let Some(v) = buckets[slot].pop() {
                 queued -= 1;
                 let d = d32[v as usize];
-                // Stale: improved into an earlier bucket since, or
-                // already relaxed at this distance.
-                if bucket(d) != cur || relaxed[v as usize] == d {
+                // Stale: already relaxed at its distance (an entry left in
+                // a later bucket by an improvement was relaxed in the
+                // earlier one; distances only decrease, and never below
+                // the bucket being emptied).
+                if relaxed[v as usize] == d {
                     continue;
                 }
                 if relaxed[v as usize] == f32::INFINITY {
@@ -136,7 +142,7 @@ impl Dijkstra {
                     if nd < d32[u] {
                         d32[u] = nd;
                         let b = bucket(nd).max(cur);
-                        buckets[(b % nb as u64) as usize].push(arc.to);
+                        buckets[(b & mask) as usize].push(arc.to);
                         queued += 1;
                     }
                 }
