@@ -30,6 +30,17 @@ fn mesh_of(kind: CreatureKind, target: usize) -> Mesh {
     sdf_mesh_sized(&capsules, default_voxel(&pose), target)
 }
 
+/// Remove `flag FILE` from `args` and return FILE (None without the flag).
+fn take_value(args: &mut Vec<String>, flag: &str) -> Option<String> {
+    let i = args.iter().position(|a| a == flag)?;
+    let value = args
+        .get(i + 1)
+        .unwrap_or_else(|| panic!("{flag} FILE"))
+        .clone();
+    args.drain(i..i + 2);
+    Some(value)
+}
+
 fn main() {
     // `RUST_LOG=vocap=debug` shows the tip candidates and the per-tip
     // topologies.
@@ -45,16 +56,8 @@ fn main() {
     if !fresh {
         vocap::memory::retain_freed_memory();
     }
-    let save = args.iter().position(|a| a == "--write-ply").map(|i| {
-        let path = args.get(i + 1).expect("--write-ply FILE").clone();
-        args.drain(i..i + 2);
-        path
-    });
-    let out_path = args.iter().position(|a| a == "--out").map(|i| {
-        let path = args.get(i + 1).expect("--out FILE").clone();
-        args.drain(i..i + 2);
-        path
-    });
+    let save = take_value(&mut args, "--write-ply");
+    let out_path = take_value(&mut args, "--out");
     let (config, overrides) = SkeletonConfig::from_set_args(&mut args).expect("--set");
     let what = args.first().map_or("quadruped", String::as_str);
     let target: usize = args

@@ -344,7 +344,7 @@ pub(crate) fn tip_skeleton(
     let tip_vertex = tips[own];
     let tip_band = band[tip_vertex as usize] as usize;
     let (tip_pos, tip_info, tip_level) =
-        cap_centre_full(graph, field, tip_vertex, params.cap_factor);
+        cap_centre_full(graph, field, dmax, tip_vertex, params.cap_factor);
     let mut nodes = vec![SkelNode {
         pos: tip_pos,
         info: tip_info,
@@ -613,15 +613,16 @@ pub(crate) fn cap_centres<const K: usize>(
     found
 }
 
-/// [`cap_centre`] with a full distance field, falling back to the last
-/// contour (or the source vertex) when the condition is never met.
+/// [`cap_centre`] with a full distance field whose largest distance is
+/// `dmax`, falling back to the last contour (or the source vertex) when
+/// the condition is never met.
 fn cap_centre_full(
     graph: &MeshGraph,
     field: &Dijkstra,
+    dmax: f64,
     tip: u32,
     factor: f64,
 ) -> (Point3, NodeInfo, f64) {
-    let dmax = field.dist.iter().copied().fold(0.0, f64::max);
     cap_centre(graph, field, factor, f64::INFINITY, 0.5 * dmax).unwrap_or_else(|| {
         (
             graph.pos[tip as usize],
