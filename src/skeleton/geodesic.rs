@@ -64,6 +64,7 @@ impl Dijkstra {
     /// is fixed: their distances are exact (a few vertices a little beyond
     /// `limit` are too), farther vertices keep `f64::INFINITY`.
     pub fn run_bounded(&mut self, graph: &MeshGraph, sources: &[u32], limit: f64) -> &[f64] {
+        let t0 = std::time::Instant::now();
         let n = graph.len();
         self.d32.clear();
         self.d32.resize(n, f32::INFINITY);
@@ -119,11 +120,22 @@ impl Dijkstra {
             &mut self.buckets,
             &mut self.order,
         );
+        let (d32, relaxed) = (&mut d32[..], &mut relaxed[..]);
+        let (offsets, arcs) = (&graph.offsets[..], &graph.arcs[..]);
+        static PFL: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
+        let pfd = *PFL.get_or_init(|| std::env::var("PF").ok().and_then(|s| s.parse().ok()).unwrap_or(0usize));
+        let pf = pfd > 0;
         let mut cur = 0u64;
         while queued > 0 && cur <= stop {
             let slot = (cur & mask) as usize;
             while let Some(v) = buckets[slot].pop() {
                 queued -= 1;
+                if pf {
+                    let b = &buckets[slot];
+                    if let Some(&w) = b.len().checked_sub(pfd).and_then(|i| b.get(i)) {
+                        prefetch(arcs, offsets[w as usize] as usize);
+                    }
+                }
                 let d = d32[v as usize];
                 // Stale: already relaxed at its distance (an entry left in
                 // a later bucket by an improvement was relaxed in the
@@ -136,7 +148,8 @@ impl Dijkstra {
                     order.push(v);
                 }
                 relaxed[v as usize] = d;
-                for &arc in graph.arcs_of(v) {
+                let (a0, a1) = (offsets[v as usize] as usize, offsets[v as usize + 1] as usize);
+                for &arc in &arcs[a0..a1] {
                     let u = arc.to as usize;
                     let nd = d + arc.len;
                     if nd < d32[u] {
@@ -149,12 +162,28 @@ impl Dijkstra {
             }
             cur += 1;
         }
+        if limit == f64::INFINITY && std::env::var_os("DJT").is_some() { eprintln!("DJT {:.3}", t0.elapsed().as_secs_f64()*1e3); }
         self.dist.clear();
         self.dist.resize(n, f64::INFINITY);
         for &v in &self.order {
             self.dist[v as usize] = self.d32[v as usize] as f64;
         }
         &self.dist
+    }
+}
+
+/// Ask the CPU to bring the cache line of `arcs[i]` in (a hint: no effect
+/// on results; nothing where the target has no prefetch instruction).
+#[inline(always)]
+fn prefetch(arcs: &[super::graph::Arc], i: usize) {
+    #[cfg(target_arch = "x86_64")]
+    if let Some(a) = arcs.get(i) {
+        // SAFETY: a prefetch reads nothing and cannot fault.
+        unsafe {
+            std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(
+                (a as *const super::graph::Arc).cast(),
+            )
+        };
     }
 }
 

@@ -200,8 +200,8 @@ impl MeshGraph {
     /// repeating a vertex). The triangles around each vertex are listed
     /// first (one counting sort); each vertex then gathers its neighbours
     /// from them, in parallel over blocks of vertices (sorted, without
-    /// repeats), twice: once to count them, once to write them with their
-    /// lengths into the CSR. Every block's work is its own, so the graph is
+    /// repeats), and each block's lists are copied with their lengths into
+    /// the CSR. Every block's work is its own, so the graph is
     /// the same whatever the thread count.
     pub fn from_triangles(pos: Vec<Point3>, triangles: Vec<[u32; 3]>) -> MeshGraph {
         let n = pos.len();
@@ -238,63 +238,67 @@ impl MeshGraph {
             buf.dedup();
         };
         const BLOCK: usize = 2048;
-        let blocks: Vec<usize> = (0..n.div_ceil(BLOCK)).collect();
-        // Pass 1: degrees, and how many neighbours are above each vertex
-        // (its undirected edges as the lower end).
-        let counts: Vec<(u32, u32)> = blocks
-            .par_iter()
-            .flat_map_iter(|&b| {
+        // Pass 1, per block of vertices: each vertex's neighbours (the
+        // block's lists end to end), its degree and how many neighbours are
+        // above it (its undirected edges as the lower end).
+        let gathered: Vec<(Vec<u32>, Vec<(u32, u32)>)> = (0..n.div_ceil(BLOCK))
+            .into_par_iter()
+            .map(|b| {
+                let (v0, v1) = (b * BLOCK, ((b + 1) * BLOCK).min(n));
                 let mut buf = Vec::with_capacity(16);
-                (b * BLOCK..((b + 1) * BLOCK).min(n)).map(move |v| {
+                let mut lists = Vec::with_capacity(7 * (v1 - v0));
+                let mut counts = Vec::with_capacity(v1 - v0);
+                for v in v0..v1 {
                     gather(v, &mut buf);
                     let above = buf.len() - buf.partition_point(|&u| (u as usize) < v);
-                    (buf.len() as u32, above as u32)
-                })
+                    counts.push((buf.len() as u32, above as u32));
+                    lists.extend_from_slice(&buf);
+                }
+                (lists, counts)
             })
             .collect();
         let mut offsets = vec![0u32; n + 1];
         let mut first_edge = vec![0u32; n + 1];
-        for (v, &(deg, above)) in counts.iter().enumerate() {
+        for (v, &(deg, above)) in gathered.iter().flat_map(|g| &g.1).enumerate() {
             offsets[v + 1] = offsets[v] + deg;
             first_edge[v + 1] = first_edge[v] + above;
         }
-        drop(counts);
         // Pass 2: the CSR, its arcs with their lengths and the undirected
-        // edges, each block into its own slices; per block the sum and the
-        // maximum of its edges' lengths (summed in block order below).
+        // edges, each block copied into its own slices; per block the sum
+        // and the maximum of its edges' lengths (summed in block order
+        // below).
         let mut adj = vec![0u32; offsets[n] as usize];
         let mut arcs = vec![Arc { to: 0, len: 0.0 }; offsets[n] as usize];
         let mut edges = vec![[0u32; 2]; first_edge[n] as usize];
-        let mut parts = Vec::with_capacity(blocks.len());
+        let mut parts = Vec::with_capacity(gathered.len());
         {
             let (mut adj_rest, mut arc_rest, mut edge_rest): (
                 &mut [u32],
                 &mut [Arc],
                 &mut [[u32; 2]],
             ) = (&mut adj, &mut arcs, &mut edges);
-            for &b in &blocks {
+            for (b, block) in gathered.iter().enumerate() {
                 let (v0, v1) = (b * BLOCK, ((b + 1) * BLOCK).min(n));
                 let k = (offsets[v1] - offsets[v0]) as usize;
                 let e = (first_edge[v1] - first_edge[v0]) as usize;
                 let (a, ar) = std::mem::take(&mut adj_rest).split_at_mut(k);
                 let (c, cr) = std::mem::take(&mut arc_rest).split_at_mut(k);
                 let (d, dr) = std::mem::take(&mut edge_rest).split_at_mut(e);
-                parts.push((v0, v1, a, c, d));
+                parts.push((v0, block, a, c, d));
                 (adj_rest, arc_rest, edge_rest) = (ar, cr, dr);
             }
         }
         let points = &pos;
         let sums: Vec<(f64, f64)> = parts
             .into_par_iter()
-            .map(|(v0, v1, adj, arcs, edges)| {
-                let mut buf = Vec::with_capacity(16);
+            .map(|(v0, (lists, counts), adj, arcs, edges)| {
+                adj.copy_from_slice(lists);
                 let (mut k, mut e, mut total, mut longest) = (0, 0, 0.0, 0.0f64);
-                for v in v0..v1 {
-                    gather(v, &mut buf);
+                for (i, &(deg, _)) in counts.iter().enumerate() {
+                    let v = v0 + i;
                     let p = points[v];
-                    for &u in &buf {
+                    for &u in &lists[k..k + deg as usize] {
                         let len = (p - points[u as usize]).norm();
-                        adj[k] = u;
                         arcs[k] = Arc {
                             to: u,
                             len: len as f32,
@@ -311,6 +315,7 @@ impl MeshGraph {
                 (total, longest)
             })
             .collect();
+        drop(gathered);
         let total: f64 = sums.iter().map(|s| s.0).sum();
         let max_edge = sums.iter().map(|s| s.1).fold(0.0, f64::max);
         // Edge ids: edges are enumerated by (lo, hi) in CSR order, so the
