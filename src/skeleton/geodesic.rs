@@ -25,6 +25,11 @@ const DELTA_EDGES: f64 = 0.5;
 /// far longer than its mean gets wider buckets instead); a power of two.
 const MAX_BUCKETS: usize = 1 << 12;
 
+/// How many pops ahead [`Dijkstra::run_bounded`] asks for a queued
+/// vertex's arcs (full search on the 100k-triangle quadruped, one thread:
+/// 3.0 ms without, 2.6 ms at 2 to 16, least at 4).
+const PREFETCH: usize = 4;
+
 /// Shortest edge path distances with reusable buffers. The search runs on
 /// `f32` distances (half the memory traffic of `f64`), summed in `f32`
 /// along a path: about 1e-7 relative error per edge, below 1e-4 of an edge
@@ -64,7 +69,6 @@ impl Dijkstra {
     /// is fixed: their distances are exact (a few vertices a little beyond
     /// `limit` are too), farther vertices keep `f64::INFINITY`.
     pub fn run_bounded(&mut self, graph: &MeshGraph, sources: &[u32], limit: f64) -> &[f64] {
-        let t0 = std::time::Instant::now();
         let n = graph.len();
         self.d32.clear();
         self.d32.resize(n, f32::INFINITY);
@@ -115,26 +119,23 @@ impl Dijkstra {
             u64::MAX
         };
         let (d32, relaxed, buckets, order) = (
-            &mut self.d32,
-            &mut self.relaxed,
+            &mut self.d32[..],
+            &mut self.relaxed[..],
             &mut self.buckets,
             &mut self.order,
         );
-        let (d32, relaxed) = (&mut d32[..], &mut relaxed[..]);
         let (offsets, arcs) = (&graph.offsets[..], &graph.arcs[..]);
-        static PFL: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
-        let pfd = *PFL.get_or_init(|| std::env::var("PF").ok().and_then(|s| s.parse().ok()).unwrap_or(0usize));
-        let pf = pfd > 0;
         let mut cur = 0u64;
         while queued > 0 && cur <= stop {
             let slot = (cur & mask) as usize;
             while let Some(v) = buckets[slot].pop() {
                 queued -= 1;
-                if pf {
-                    let b = &buckets[slot];
-                    if let Some(&w) = b.len().checked_sub(pfd).and_then(|i| b.get(i)) {
-                        prefetch(arcs, offsets[w as usize] as usize);
-                    }
+                // The arcs of a vertex PREFETCH pops ahead, on their way
+                // into the cache while this one is relaxed (they are read
+                // in no order a hardware prefetcher could follow).
+                let b = &buckets[slot];
+                if let Some(&w) = b.len().checked_sub(PREFETCH).and_then(|i| b.get(i)) {
+                    prefetch(arcs, offsets[w as usize] as usize);
                 }
                 let d = d32[v as usize];
                 // Stale: already relaxed at its distance (an entry left in
@@ -162,7 +163,6 @@ impl Dijkstra {
             }
             cur += 1;
         }
-        if limit == f64::INFINITY && std::env::var_os("DJT").is_some() { eprintln!("DJT {:.3}", t0.elapsed().as_secs_f64()*1e3); }
         self.dist.clear();
         self.dist.resize(n, f64::INFINITY);
         for &v in &self.order {

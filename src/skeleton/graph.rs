@@ -92,12 +92,6 @@ impl MeshGraph {
             .collect()
     }
 
-    /// The arcs leaving `v` (neighbour and length).
-    #[inline]
-    pub fn arcs_of(&self, v: u32) -> &[Arc] {
-        &self.arcs[self.range(v)]
-    }
-
     /// The CSR range of `v`'s neighbours.
     #[inline]
     pub fn range(&self, v: u32) -> std::ops::Range<usize> {
