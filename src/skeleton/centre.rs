@@ -159,9 +159,15 @@ fn start_points(
         .collect()
 }
 
+/// A limb's nodes are searched for a fold back into its junction's ball
+/// out to this many ball radii from the junction
+/// ([`refine_junctions`]).
+const FOLD: f64 = 2.0;
+
 /// Re-centre every junction (node of three neighbours or more) of
 /// `skel` on its inscribed ball, drop the limb nodes inside the ball
-/// (`ball` scales its radius), and merge junctions joined by a limb no
+/// (`ball` scales its radius) and those before a limb folds back into it,
+/// and merge junctions joined by a limb no
 /// longer than `metanode` times the sum of their ball radii. Tips are
 /// never dropped.
 pub(crate) fn refine_junctions(
@@ -207,25 +213,39 @@ pub(crate) fn refine_junctions(
         info[j].radius = r;
     }
     // Drop limb nodes inside a junction's ball, walking out along each
-    // limb (through nodes another ball already dropped).
+    // limb (through nodes another ball already dropped), and any node
+    // before the last one inside: a limb whose first nodes lie just
+    // outside the re-centred ball and then fold back through it (the level
+    // sets of a torso continue to the crotch, where the legs part, below
+    // the hip junction's ball) starts where it leaves the ball for good.
     let mut removed = vec![false; n];
+    let mut chain = Vec::new();
     for &j in &junctions {
         for &first in &adj[j] {
             let (mut prev, mut v) = (j as u32, first);
+            chain.clear();
+            let mut last_inside = None;
             loop {
                 let vi = v as usize;
-                let inside = (nodes[vi] - nodes[j]).norm() < ball * radius[j];
-                if adj[vi].len() == 2 && !is_tip[vi] && (inside || removed[vi]) {
-                    removed[vi] = true;
-                    let next = if adj[vi][0] == prev {
-                        adj[vi][1]
-                    } else {
-                        adj[vi][0]
-                    };
-                    prev = v;
-                    v = next;
-                } else {
+                let dist = (nodes[vi] - nodes[j]).norm();
+                if adj[vi].len() != 2 || is_tip[vi] || dist >= FOLD * ball * radius[j] {
                     break;
+                }
+                if dist < ball * radius[j] || removed[vi] {
+                    last_inside = Some(chain.len());
+                }
+                chain.push(v);
+                let next = if adj[vi][0] == prev {
+                    adj[vi][1]
+                } else {
+                    adj[vi][0]
+                };
+                prev = v;
+                v = next;
+            }
+            if let Some(m) = last_inside {
+                for &x in &chain[..=m] {
+                    removed[x as usize] = true;
                 }
             }
         }
