@@ -115,9 +115,9 @@ fn within(value: f64, target: f64) -> bool {
 }
 
 /// What the issue's targets say of a summary: the failures, empty when
-/// every asserted target holds. The mean over nodes outside the body is
-/// held to the node target; `all` also asserts the mean over every node
-/// (body included) and the known misses.
+/// every asserted target holds. The means over every node (body
+/// included) and over nodes outside the body are held to the node target;
+/// `all` also asserts the known misses.
 fn misses(
     what: &str,
     kind: CreatureKind,
@@ -144,7 +144,7 @@ fn misses(
     if !within(sum.mean_junction(), targets.2) && !excused(what, kind, Figure::Junction, all) {
         out.push("junctions off-axis (or none)");
     }
-    if all && !within(sum.mean_node(), targets.0) {
+    if !within(sum.mean_node(), targets.0) {
         out.push("nodes (body included) off-axis");
     }
     out
@@ -211,7 +211,7 @@ fn every_creature_meshed_from_its_true_distance_has_its_tips_and_centred_nodes()
 }
 
 #[test]
-#[ignore = "issue 4 targets not all reached yet (KNOWN_MISSES; mean node over the body): run with --ignored"]
+#[ignore = "issue 4 targets not all reached yet (KNOWN_MISSES): run with --ignored"]
 fn every_creature_meshed_from_its_true_distance_meets_all_issue_targets() {
     let tmp = tempfile::tempdir().unwrap();
     check_creatures(&CreatureKind::ALL, "SDF mesh", SDF_TARGETS, true, |kind| {
