@@ -67,18 +67,18 @@ pub struct SkeletonConfig {
     /// farthest-point sampling (Hilaga et al. 2001; default 8).
     pub agd_samples: usize,
     /// Side of the grid cells that cluster the mesh for the AGD, in mean
-    /// edge lengths, or 0 (the default) to compute the AGD on the mesh
-    /// itself. With cells (2.5: about 8 vertices a cluster) the AGD's
-    /// Dijkstras run on an eighth of the vertices, and each significant
-    /// maximum is moved to its end cap's apex on the mesh, found from the
-    /// limb's axis (the carried-back AGD alone sits a few edges off the
-    /// apex, which tilts the level sets). It finds the same tips on the
-    /// SDF, rough and carved meshes of every creature, nearer the axes, and
-    /// saves about 12 ms of a 100k-triangle skeleton's ~70 (the tips' 30);
-    /// but at full size (`examples/skeleton_accuracy -- 12 24`) the biped's
-    /// mean over all nodes grows from 0.094 to 0.130 limb radii on SDF
-    /// meshes (0.112 to 0.126 rough), over the 0.1, so it is off
-    /// by default.
+    /// edge lengths (default 2.5: about 8 vertices a cluster), or 0 to
+    /// compute the AGD on the mesh itself. With cells the AGD's Dijkstras
+    /// run on an eighth of the vertices, and each significant maximum is
+    /// moved to its end cap's apex on the mesh, found from the limb's axis
+    /// (the carried-back AGD alone sits a few edges off the apex, which
+    /// tilts the level sets). It finds the same tips on the SDF, rough and
+    /// carved meshes of every creature, nearer the axes (full size,
+    /// `examples/skeleton_accuracy -- 12 1`: tips 0.006-0.035 limb radii
+    /// against 0.019-0.085), and halves the tips' time (a 100k-triangle
+    /// quadruped: ~15 ms against ~30); every node's mean stays within
+    /// 0.1 radii on SDF and rough meshes (quadruped rough 0.097 against
+    /// 0.083 on the mesh's own AGD, biped 0.038 against 0.031).
     pub agd_cell_edges: f64,
     /// A limb tip's significance: the persistence of its AGD maximum (the
     /// AGD drop to the saddle where it joins a higher maximum, about the
@@ -117,7 +117,7 @@ impl Default for SkeletonConfig {
             levels: None,
             level_width_edges: 2.5,
             agd_samples: 8,
-            agd_cell_edges: 0.0,
+            agd_cell_edges: 2.5,
             tip_radii: 1.5,
             tip_body_fraction: 0.1,
             fragment: 0.2,

@@ -347,8 +347,8 @@ fn the_skeleton_does_not_depend_on_the_thread_count() {
 
 #[test]
 fn the_clustered_agd_finds_the_mesh_agds_tips_on_the_axes() {
-    // The AGD on clustered cells (maxima placed on the mesh) and the AGD
-    // on the mesh itself (the default) find the same five arms, their tip nodes
+    // The AGD on clustered cells (the default: maxima placed on the mesh)
+    // and the AGD on the mesh itself find the same five arms, their tip nodes
     // as close to the true axes.
     let pose = Creature::new(CreatureKind::Starfish, 1.0)
         .unwrap()
