@@ -149,7 +149,10 @@ impl Dijkstra {
                     order.push(v);
                 }
                 relaxed[v as usize] = d;
-                let (a0, a1) = (offsets[v as usize] as usize, offsets[v as usize + 1] as usize);
+                let (a0, a1) = (
+                    offsets[v as usize] as usize,
+                    offsets[v as usize + 1] as usize,
+                );
                 for &arc in &arcs[a0..a1] {
                     let u = arc.to as usize;
                     let nd = d + arc.len;

@@ -532,7 +532,7 @@ impl Skeletonizer {
                 // it is clearly no limb there already (a cap wider than
                 // twice the cap test allows), which spares the search past
                 // a wide cap.
-                if clustered && std::env::var("NOAPEX").is_err()
+                if clustered
                     && s_cap.is_finite()
                     && cap <= 2.0 * max_radius
                     && let Some(apex) = self.apex_of(&graph, dj, vertex, s_cap, diameter)
