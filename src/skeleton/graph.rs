@@ -232,10 +232,13 @@ impl MeshGraph {
             buf.dedup();
         };
         const BLOCK: usize = 2048;
+        /// One block's neighbour lists end to end, and per vertex its
+        /// degree and its count of neighbours above it.
+        type Gathered = (Vec<u32>, Vec<(u32, u32)>);
         // Pass 1, per block of vertices: each vertex's neighbours (the
         // block's lists end to end), its degree and how many neighbours are
         // above it (its undirected edges as the lower end).
-        let gathered: Vec<(Vec<u32>, Vec<(u32, u32)>)> = (0..n.div_ceil(BLOCK))
+        let gathered: Vec<Gathered> = (0..n.div_ceil(BLOCK))
             .into_par_iter()
             .map(|b| {
                 let (v0, v1) = (b * BLOCK, ((b + 1) * BLOCK).min(n));
