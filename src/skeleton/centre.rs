@@ -164,6 +164,12 @@ fn start_points(
 /// ([`refine_junctions`]).
 const FOLD: f64 = 2.0;
 
+/// The neighbour of a two-neighbour node (`adj`, its neighbours) that is
+/// not `prev`: one step on along a limb.
+fn onward(adj: &[u32], prev: u32) -> u32 {
+    if adj[0] == prev { adj[1] } else { adj[0] }
+}
+
 /// Re-centre every junction (node of three neighbours or more) of
 /// `skel` on its inscribed ball, drop the limb nodes inside the ball
 /// (`ball` scales its radius) and those before a limb folds back into it,
@@ -235,13 +241,7 @@ pub(crate) fn refine_junctions(
                     last_inside = Some(chain.len());
                 }
                 chain.push(v);
-                let next = if adj[vi][0] == prev {
-                    adj[vi][1]
-                } else {
-                    adj[vi][0]
-                };
-                prev = v;
-                v = next;
+                (prev, v) = (v, onward(&adj[vi], prev));
             }
             if let Some(m) = last_inside {
                 for &x in &chain[..=m] {
@@ -269,14 +269,7 @@ pub(crate) fn refine_junctions(
             seen[v] = true;
             while removed[cur as usize] {
                 seen[cur as usize] = true;
-                let c = cur as usize;
-                let next = if adj[c][0] == prev {
-                    adj[c][1]
-                } else {
-                    adj[c][0]
-                };
-                prev = cur;
-                cur = next;
+                (prev, cur) = (cur, onward(&adj[cur as usize], prev));
             }
             *end = cur;
         }
@@ -301,11 +294,7 @@ pub(crate) fn refine_junctions(
             while adj2[v as usize].len() == 2 && !is_tip[v as usize] {
                 run.push(v);
                 let vi = v as usize;
-                let next = if adj2[vi][0] == prev {
-                    adj2[vi][1]
-                } else {
-                    adj2[vi][0]
-                };
+                let next = onward(&adj2[vi], prev);
                 length += (nodes[next as usize] - nodes[vi]).norm();
                 prev = v;
                 v = next;
