@@ -67,19 +67,26 @@ pub struct SkeletonConfig {
     /// farthest-point sampling (Hilaga et al. 2001; default 8).
     pub agd_samples: usize,
     /// Side of the grid cells that cluster the mesh for the AGD, in mean
-    /// edge lengths (default 2.5: about 8 vertices a cluster), or 0 to
-    /// compute the AGD on the mesh itself. With cells the AGD's Dijkstras
-    /// run on an eighth of the vertices, and each significant maximum is
-    /// moved to its end cap's apex on the mesh, found from the limb's axis
-    /// (the carried-back AGD alone sits a few edges off the apex, which
-    /// tilts the level sets). It finds the same tips on the SDF, rough and
-    /// carved meshes of every creature, nearer the axes (full size,
-    /// `examples/skeleton_accuracy -- 12 1`: tips 0.006-0.035 limb radii
-    /// against 0.019-0.085), and halves the tips' time (a 100k-triangle
-    /// quadruped: ~15 ms against ~30); every node's mean stays within
-    /// 0.1 radii on SDF and rough meshes (quadruped rough 0.097 against
-    /// 0.083 on the mesh's own AGD, biped 0.038 against 0.031).
+    /// edge lengths (2.5: about 8 vertices a cluster), or 0 to compute the
+    /// AGD on the mesh itself (the default). With cells the AGD's
+    /// Dijkstras run on an eighth of the vertices and each significant
+    /// maximum is carried back to a vertex of its cell. At 2.5 it finds the
+    /// same tips on the SDF, rough and carved meshes of every creature
+    /// (full size, `examples/skeleton_accuracy -- 12 24`), nearer the axes
+    /// with `tip_apex` (CI-size SDF meshes: starfish 0.015 against 0.053 limb
+    /// radii without the apex), and takes a 100k-triangle quadruped from
+    /// ~54 to ~48 ms (the tips phase ~20 to ~11 ms). It is off by default
+    /// because it moves the nodes of the carved biped's Spine
+    /// (`tests/spine_cli.rs`, mean over every node, target 0.2 radii) from
+    /// 0.195 to 0.201; 4 edges brings that to 0.197 but loses the biped's
+    /// half-tucked arm on 1 of 12 full-size SDF poses.
     pub agd_cell_edges: f64,
+    /// With clustered cells, move each significant maximum to its end
+    /// cap's apex on the mesh, found from the limb's axis (default true: the
+    /// carried-back maximum sits a few edges off the apex, which tilts the
+    /// level sets: a rod's middle ring 33 degrees off its axis). Costs ~3 ms
+    /// a 100k-triangle frame.
+    pub tip_apex: bool,
     /// A limb tip's significance: the persistence of its AGD maximum (the
     /// AGD drop to the saddle where it joins a higher maximum, about the
     /// limb's length beyond the body) must reach this many local limb radii
@@ -117,7 +124,8 @@ impl Default for SkeletonConfig {
             levels: None,
             level_width_edges: 2.5,
             agd_samples: 8,
-            agd_cell_edges: 2.5,
+            agd_cell_edges: 0.0,
+            tip_apex: true,
             tip_radii: 1.5,
             tip_body_fraction: 0.1,
             fragment: 0.2,
@@ -361,9 +369,9 @@ impl Skeletonizer {
     /// geodesic distance seen (a lower bound of the geodesic diameter).
     /// With `agd_cell_edges > 0` the AGD is computed on the clustered graph
     /// and each maximum placed on the mesh vertex of largest carried-back
-    /// AGD near it (the caller then moves it to its end cap's apex,
-    /// [`Skeletonizer::apex_of`]); with `agd_cell_edges = 0` the AGD is the
-    /// mesh's own.
+    /// AGD near it (with `tip_apex` the caller then moves it to its end
+    /// cap's apex, [`Skeletonizer::apex_of`]); with `agd_cell_edges = 0`
+    /// the AGD is the mesh's own.
     fn tip_candidates(&self, graph: &MeshGraph) -> (Vec<tips::TipCandidate>, f64) {
         let cfg = &self.config;
         if cfg.agd_cell_edges <= 0.0 {
@@ -528,11 +536,12 @@ impl Skeletonizer {
                     c.vertex,
                     self.cap_of(&graph, dj, c.vertex, diameter, max_radius),
                 );
-                // The clustered maximum is moved to its cap's apex, unless
-                // it is clearly no limb there already (a cap wider than
-                // twice the cap test allows), which spares the search past
-                // a wide cap.
+                // With `tip_apex`, the clustered maximum is moved to its
+                // cap's apex, unless it is clearly no limb there already (a
+                // cap wider than twice the cap test allows), which spares the
+                // search past a wide cap.
                 if clustered
+                    && cfg.tip_apex
                     && s_cap.is_finite()
                     && cap <= 2.0 * max_radius
                     && let Some(apex) = self.apex_of(&graph, dj, vertex, s_cap, diameter)

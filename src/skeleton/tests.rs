@@ -179,7 +179,11 @@ fn a_rod_has_two_tips_on_its_axis_and_a_clean_surface_has_no_flags() {
                 .total_cmp(&(s.node(b).x - 0.15).abs())
         })
         .unwrap();
-    assert!(Vector3::from(s.info[mid].frame[2]).x.abs() > 0.95);
+    assert!(
+        Vector3::from(s.info[mid].frame[2]).x.abs() > 0.95,
+        "{:?}",
+        s.info[mid].frame
+    );
     assert!(
         (s.info[mid].radius - 0.03).abs() < 0.005,
         "{}",
@@ -347,32 +351,29 @@ fn the_skeleton_does_not_depend_on_the_thread_count() {
 
 #[test]
 fn the_clustered_agd_finds_the_mesh_agds_tips_on_the_axes() {
-    // The AGD on clustered cells (the default: maxima placed on the mesh)
-    // and the AGD on the mesh itself find the same five arms, their tip nodes
-    // as close to the true axes.
+    // The AGD on clustered cells (the default: maxima carried back to a
+    // vertex of their cell, or moved to their cap's apex with `tip_apex`)
+    // and the AGD on the mesh itself find the same five arms, their tip
+    // nodes as close to the true axes; the apex brings them nearer still.
     let pose = Creature::new(CreatureKind::Starfish, 1.0)
         .unwrap()
         .pose(1.9);
     let capsules: Vec<Capsule> = pose.bones.iter().map(|b| b.capsule).collect();
     let mesh = sdf_mesh(&capsules, 1.5 * default_voxel(&pose));
-    let exact = Skeletonizer::new(SkeletonConfig {
-        agd_cell_edges: 0.0,
-        ..SkeletonConfig::default()
-    })
-    .unwrap()
-    .process(&mesh, 0)
-    .unwrap()
-    .skeleton;
-    let clustered = Skeletonizer::new(SkeletonConfig {
-        agd_cell_edges: 2.5,
-        ..SkeletonConfig::default()
-    })
-    .unwrap()
-    .process(&mesh, 0)
-    .unwrap()
-    .skeleton;
-    assert_eq!(exact.tips.len(), 5);
-    assert_eq!(clustered.tips.len(), 5);
+    let skeleton = |agd_cell_edges: f64, tip_apex: bool| {
+        Skeletonizer::new(SkeletonConfig {
+            agd_cell_edges,
+            tip_apex,
+            ..SkeletonConfig::default()
+        })
+        .unwrap()
+        .process(&mesh, 0)
+        .unwrap()
+        .skeleton
+    };
+    let exact = skeleton(0.0, false);
+    let clustered = skeleton(2.5, false);
+    let apex = skeleton(2.5, true);
     let tip_offset = |s: &Skeleton| {
         s.tips
             .iter()
@@ -380,24 +381,32 @@ fn the_clustered_agd_finds_the_mesh_agds_tips_on_the_axes() {
             .sum::<f64>()
             / s.tips.len() as f64
     };
-    let (e, c) = (tip_offset(&exact), tip_offset(&clustered));
-    assert!(
-        c < 0.1 && c <= e + 0.02,
-        "tips off the axes: clustered {c}, exact {e} radii"
+    let (e, c, a) = (
+        tip_offset(&exact),
+        tip_offset(&clustered),
+        tip_offset(&apex),
     );
-    // Every clustered tip is near one of the exact ones.
-    for &t in &clustered.tips {
-        let p = clustered.node(t as usize);
-        let near = exact
-            .tips
-            .iter()
-            .map(|&u| (exact.node(u as usize) - p).norm())
-            .fold(f64::INFINITY, f64::min);
+    for (what, s, off) in [("clustered", &clustered, c), ("apex", &apex, a)] {
+        assert_eq!(s.tips.len(), 5, "{what}");
         assert!(
-            near < 0.02,
-            "clustered tip {p} is {near} from every exact tip"
+            off < 0.1 && off <= e + 0.02,
+            "tips off the axes: {what} {off}, exact {e} radii"
         );
+        // Every clustered tip is near one of the exact ones.
+        for &t in &s.tips {
+            let p = s.node(t as usize);
+            let near = exact
+                .tips
+                .iter()
+                .map(|&u| (exact.node(u as usize) - p).norm())
+                .fold(f64::INFINITY, f64::min);
+            assert!(near < 0.02, "{what} tip {p} is {near} from every exact tip");
+        }
     }
+    assert!(
+        a <= c,
+        "the apex moved the tips off the axes: {a} against {c} radii"
+    );
 }
 
 /// A closed cone along +z: apex at `(0, 0, height)`, base circle of
