@@ -84,8 +84,9 @@ pub struct SkeletonConfig {
     /// With clustered cells, move each significant maximum to its end
     /// cap's apex on the mesh, found from the limb's axis (default true: the
     /// carried-back maximum sits a few edges off the apex, which tilts the
-    /// level sets: a rod's middle ring 33 degrees off its axis). Costs ~3 ms
-    /// a 100k-triangle frame.
+    /// level sets: a rod's middle ring 33 degrees off its axis). Costs
+    /// 0.3-3.6 ms a 100k-triangle quadruped (medians of 20 runs of
+    /// `examples/skeleton_speed`, with and without).
     pub tip_apex: bool,
     /// A limb tip's significance: the persistence of its AGD maximum (the
     /// AGD drop to the saddle where it joins a higher maximum, about the
