@@ -16,63 +16,78 @@
 
 use super::levels::Dsu;
 use super::merge::Merged;
-use crate::geometry::{Point3, Vector3};
+use crate::geometry::{Point3, PointGrid, Vector3};
 use rayon::prelude::*;
 
 /// Gradient-ascent steps of [`inscribed_centre`].
 const STEPS: usize = 24;
 
+/// The cells of the grid the distance field is sampled through
+/// ([`vertex_grid`]), in mean edge lengths (8: a query near a limb's axis
+/// visits a few hundred cells, empty inside the limb).
+const GRID_EDGES: f64 = 8.0;
+
+/// The mesh's vertices indexed for the nearest-vertex queries of
+/// [`refine_junctions`] (`mean_edge`: the mesh's mean edge length).
+pub(crate) fn vertex_grid(vertices: &[Point3], mean_edge: f64) -> PointGrid<'_> {
+    PointGrid::new(vertices, GRID_EDGES * mean_edge)
+}
+
 /// The centre and radius of the largest inscribed ball found by gradient
 /// ascent from `start`, moving at most `travel` (or the start's own
 /// distance to the surface, if larger) and never outside the surface
-/// (behind the outward `normals` of the nearest vertex), the distance field sampled at `vertices` (world
-/// frame, session units). `softness` (session units, about an edge
-/// length) blends the nearest vertices into the ascent direction.
+/// (behind the outward `normals` of the nearest vertex), the distance
+/// field sampled at the vertices of `grid` (world frame, session units).
+/// `softness` (session units, about an edge length) blends the nearest
+/// vertices into the ascent direction.
 pub(crate) fn inscribed_centre(
-    vertices: &[Point3],
+    grid: &PointGrid,
     normals: &[Vector3],
     start: Point3,
     travel: f64,
     softness: f64,
 ) -> (Point3, f64) {
-    // Distance to the nearest vertex, and whether `p` is behind that
-    // vertex's outward normal (inside the surface).
-    let nearest = |p: &Point3, set: &[(Point3, Vector3)]| {
-        let mut best = (f64::INFINITY, true);
-        for (v, n) in set {
-            let d = (v - p).norm_squared();
-            if d < best.0 {
-                best = (d, (p - v).dot(n) <= 0.0);
-            }
-        }
-        (best.0.sqrt(), best.1)
-    };
-    let r0 = vertices
-        .iter()
-        .map(|v| (v - start).norm_squared())
-        .fold(f64::INFINITY, f64::min)
-        .sqrt();
+    let vertices = grid.points();
+    let r0 = grid
+        .nearest(&start)
+        .map_or(f64::INFINITY, |(_, d2)| d2.sqrt());
     if !r0.is_finite() || r0 <= 0.0 {
         return (start, r0.max(0.0));
     }
     // Moves stay within `travel` (at least r0) of the start, so only
-    // vertices within r0 + 2 travel can be nearest to a point of the search.
+    // vertices within r0 + 2 travel can be nearest to a point of the search:
+    // the search sees the vertices within `reach` of the start.
     let travel = travel.max(r0);
     let reach = (r0 + 2.0 * travel + 2.0 * softness).powi(2);
-    let local: Vec<(Point3, Vector3)> = vertices
-        .iter()
-        .zip(normals)
-        .filter(|(v, _)| (*v - start).norm_squared() <= reach)
-        .map(|(v, n)| (*v, *n))
-        .collect();
+    let in_reach = |i: u32| (vertices[i as usize] - start).norm_squared() <= reach;
+    // Distance to the nearest vertex in reach (the lowest index of equals),
+    // and whether `q` is behind that vertex's outward normal (inside the
+    // surface).
+    let nearest = |q: &Point3| {
+        let (i, d2) = grid.nearest(q).unwrap_or((0, f64::INFINITY));
+        let (i, d2) = if in_reach(i as u32) {
+            (i, d2)
+        } else {
+            // (Only where rounding defeats the bound above.)
+            (0..vertices.len() as u32)
+                .filter(|&k| in_reach(k))
+                .map(|k| (k as usize, (vertices[k as usize] - q).norm_squared()))
+                .fold((0, f64::INFINITY), |b, c| if c.1 < b.1 { c } else { b })
+        };
+        let inside = d2.is_finite() && (q - vertices[i]).dot(&normals[i]) <= 0.0;
+        (d2.sqrt(), inside)
+    };
     let tau = softness.max(1e-12);
     let mut p = start;
     let mut r = r0;
     let mut step = 0.3 * travel;
+    let mut local = Vec::new();
+    grid.within(&start, reach, &mut local);
     for _ in 0..STEPS {
-        // Soft-min direction away from the nearest vertices.
+        // Soft-min direction away from the nearest vertices (ascending).
         let mut dir = Vector3::zeros();
-        for (v, _) in &local {
+        for &i in &local {
+            let v = &vertices[i as usize];
             let d = (p - v).norm();
             if d < r + 3.0 * tau && d > 0.0 {
                 dir += (p - v) / d * (-(d - r) / tau).exp();
@@ -86,7 +101,7 @@ pub(crate) fn inscribed_centre(
             step *= 0.5;
             continue;
         }
-        let (rq, inside) = nearest(&q, &local);
+        let (rq, inside) = nearest(&q);
         if rq > r && inside {
             p = q;
             r = rq;
@@ -100,22 +115,15 @@ pub(crate) fn inscribed_centre(
     (p, r)
 }
 
-/// Depth of `p` inside the surface sampled at `vertices`: the distance to
-/// the nearest vertex, negative when `p` is in front of that vertex's
-/// outward normal (outside).
-fn depth(vertices: &[Point3], normals: &[Vector3], p: &Point3) -> f64 {
-    let mut best = (f64::INFINITY, 0usize);
-    for (k, v) in vertices.iter().enumerate() {
-        let d = (v - p).norm_squared();
-        if d < best.0 {
-            best = (d, k);
-        }
-    }
-    if !best.0.is_finite() {
+/// Depth of `p` inside the surface sampled at the vertices of `grid`: the
+/// distance to the nearest vertex, negative when `p` is in front of that
+/// vertex's outward normal (outside).
+fn depth(grid: &PointGrid, normals: &[Vector3], p: &Point3) -> f64 {
+    let Some((k, d2)) = grid.nearest(p) else {
         return 0.0;
-    }
-    let d = best.0.sqrt();
-    if (p - vertices[best.1]).dot(&normals[best.1]) <= 0.0 {
+    };
+    let d = d2.sqrt();
+    if (p - grid.points()[k]).dot(&normals[k]) <= 0.0 {
         d
     } else {
         -d
@@ -134,19 +142,19 @@ fn start_points(
     adj: &[Vec<u32>],
     is_tip: &[bool],
     junctions: &[usize],
-    vertices: &[Point3],
+    grid: &PointGrid,
     normals: &[Vector3],
 ) -> Vec<(Point3, f64)> {
     junctions
         .par_iter()
         .map(|&j| {
-            let own = (skel.nodes[j], depth(vertices, normals, &skel.nodes[j]));
+            let own = (skel.nodes[j], depth(grid, normals, &skel.nodes[j]));
             adj[j]
                 .iter()
                 .filter(|&&u| !is_tip[u as usize])
                 .map(|&u| {
                     let p = skel.nodes[u as usize];
-                    (p, depth(vertices, normals, &p))
+                    (p, depth(grid, normals, &p))
                 })
                 .fold(own, |best, c| {
                     if c.1 > best.1 && own.1 < 0.5 * c.1 {
@@ -178,7 +186,7 @@ fn onward(adj: &[u32], prev: u32) -> u32 {
 /// never dropped.
 pub(crate) fn refine_junctions(
     skel: Merged,
-    vertices: &[Point3],
+    grid: &PointGrid,
     normals: &[Vector3],
     softness: f64,
     ball: f64,
@@ -203,7 +211,7 @@ pub(crate) fn refine_junctions(
     let mut nodes = skel.nodes.clone();
     let mut info = skel.info.clone();
     let mut radius = vec![0.0; n];
-    let starts = start_points(&skel, &adj, &is_tip, &junctions, vertices, normals);
+    let starts = start_points(&skel, &adj, &is_tip, &junctions, grid, normals);
     // The ascent climbs the medial ridge at most the start's own depth:
     // far enough to reach the centre of the cross-section the split lies
     // in, not so far that two junctions of one thick body (a quadruped's
@@ -211,7 +219,7 @@ pub(crate) fn refine_junctions(
     // its own, in parallel, collected in order.)
     let balls: Vec<(Point3, f64)> = starts
         .par_iter()
-        .map(|&(start, depth)| inscribed_centre(vertices, normals, start, depth, softness))
+        .map(|&(start, depth)| inscribed_centre(grid, normals, start, depth, softness))
         .collect();
     for (&j, &(c, r)) in junctions.iter().zip(&balls) {
         nodes[j] = c;
@@ -372,7 +380,8 @@ mod tests {
             }
         }
         let normals: Vec<Vector3> = pts.iter().map(|p| p.coords).collect();
-        let (c, r) = inscribed_centre(&pts, &normals, Point3::new(0.3, -0.2, 0.25), 0.1, 0.05);
+        let grid = PointGrid::new(&pts, 0.15);
+        let (c, r) = inscribed_centre(&grid, &normals, Point3::new(0.3, -0.2, 0.25), 0.1, 0.05);
         assert!(c.coords.norm() < 0.08, "{c}");
         assert!(r > 0.92, "{r}");
     }

@@ -50,10 +50,9 @@ pub(crate) struct Dijkstra {
     /// The bucket width of the last run, session units: how far `order`
     /// is from sorted (no exact sort: it cost a fifth of the search).
     pub slack: f64,
-    /// The search's own distances.
-    d32: Vec<f32>,
-    /// The distance each vertex was last relaxed at (`INFINITY`: never).
-    relaxed: Vec<f32>,
+    /// Per vertex: the search's own distance, and the distance it was last
+    /// relaxed at (`INFINITY`: never), side by side in one cache line.
+    state: Vec<[f32; 2]>,
     /// The circular bucket queue.
     buckets: Vec<Vec<u32>>,
 }
@@ -70,10 +69,8 @@ impl Dijkstra {
     /// `limit` are too), farther vertices keep `f64::INFINITY`.
     pub fn run_bounded(&mut self, graph: &MeshGraph, sources: &[u32], limit: f64) -> &[f64] {
         let n = graph.len();
-        self.d32.clear();
-        self.d32.resize(n, f32::INFINITY);
-        self.relaxed.clear();
-        self.relaxed.resize(n, f32::INFINITY);
+        self.state.clear();
+        self.state.resize(n, [f32::INFINITY; 2]);
         self.order.clear();
         let mean = if graph.mean_edge > 0.0 && graph.mean_edge.is_finite() {
             graph.mean_edge
@@ -102,8 +99,8 @@ impl Dijkstra {
         let mut queued = 0usize;
         for &s in sources {
             // A repeated source is queued once.
-            if self.d32[s as usize] != 0.0 {
-                self.d32[s as usize] = 0.0;
+            if self.state[s as usize][0] != 0.0 {
+                self.state[s as usize][0] = 0.0;
                 self.buckets[0].push(s);
                 queued += 1;
             }
@@ -118,12 +115,7 @@ impl Dijkstra {
         } else {
             u64::MAX
         };
-        let (d32, relaxed, buckets, order) = (
-            &mut self.d32[..],
-            &mut self.relaxed[..],
-            &mut self.buckets,
-            &mut self.order,
-        );
+        let (state, buckets, order) = (&mut self.state[..], &mut self.buckets, &mut self.order);
         let (offsets, arcs) = (&graph.offsets[..], &graph.arcs[..]);
         let mut cur = 0u64;
         while queued > 0 && cur <= stop {
@@ -137,18 +129,18 @@ impl Dijkstra {
                 if let Some(&w) = b.len().checked_sub(PREFETCH).and_then(|i| b.get(i)) {
                     prefetch(arcs, offsets[w as usize] as usize);
                 }
-                let d = d32[v as usize];
+                let [d, last] = state[v as usize];
                 // Stale: already relaxed at its distance (an entry left in
                 // a later bucket by an improvement was relaxed in the
                 // earlier one; distances only decrease, and never below
                 // the bucket being emptied).
-                if relaxed[v as usize] == d {
+                if last == d {
                     continue;
                 }
-                if relaxed[v as usize] == f32::INFINITY {
+                if last == f32::INFINITY {
                     order.push(v);
                 }
-                relaxed[v as usize] = d;
+                state[v as usize][1] = d;
                 let (a0, a1) = (
                     offsets[v as usize] as usize,
                     offsets[v as usize + 1] as usize,
@@ -156,8 +148,8 @@ impl Dijkstra {
                 for &arc in &arcs[a0..a1] {
                     let u = arc.to as usize;
                     let nd = d + arc.len;
-                    if nd < d32[u] {
-                        d32[u] = nd;
+                    if nd < state[u][0] {
+                        state[u][0] = nd;
                         let b = bucket(nd).max(cur);
                         buckets[(b & mask) as usize].push(arc.to);
                         queued += 1;
@@ -169,7 +161,7 @@ impl Dijkstra {
         self.dist.clear();
         self.dist.resize(n, f64::INFINITY);
         for &v in &self.order {
-            self.dist[v as usize] = self.d32[v as usize] as f64;
+            self.dist[v as usize] = self.state[v as usize][0] as f64;
         }
         &self.dist
     }

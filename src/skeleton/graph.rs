@@ -15,7 +15,7 @@ use rayon::prelude::*;
 pub(crate) const MIN_TRIANGLES: usize = 4;
 
 /// One CSR entry with its length, packed together so that Dijkstra's inner
-/// loop reads one stream (12 bytes an arc) instead of two.
+/// loop reads one stream (8 bytes an arc) instead of two.
 #[derive(Debug, Clone, Copy)]
 #[repr(C, packed(4))]
 pub(crate) struct Arc {

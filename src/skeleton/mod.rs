@@ -602,22 +602,40 @@ impl Skeletonizer {
         let tips_ms = ms(t1);
 
         let t2 = Instant::now();
-        let skels: Vec<TipSkeleton> = (0..tip_vertices.len())
-            .into_par_iter()
-            .map_init(Dijkstra::default, |dj, k| {
-                dj.run(&graph, &[tip_vertices[k]]);
-                levels::tip_skeleton(&graph, dj, &tip_vertices, k, &params)
-            })
-            .collect();
+        // The per-tip skeletons, one a task: with more tips than threads
+        // the last tasks leave threads idle, which the normals and the
+        // vertex grid of the junction re-centring (independent of the
+        // tips) fill.
+        let (skels, (normals, grid)): (Vec<TipSkeleton>, _) = rayon::join(
+            || {
+                (0..tip_vertices.len())
+                    .into_par_iter()
+                    .map_init(Dijkstra::default, |dj, k| {
+                        dj.run(&graph, &[tip_vertices[k]]);
+                        levels::tip_skeleton(&graph, dj, &tip_vertices, k, &params)
+                    })
+                    .collect()
+            },
+            || {
+                if cfg.recentre {
+                    (
+                        graph.vertex_normals(),
+                        Some(centre::vertex_grid(&graph.pos, graph.mean_edge)),
+                    )
+                } else {
+                    (Vec::new(), None)
+                }
+            },
+        );
         let per_tip_ms = ms(t2);
 
         let t3 = Instant::now();
         let merged = merge::merge(&skels, cfg.metanode_radii);
-        let merged = if cfg.recentre {
+        let merged = if let Some(grid) = &grid {
             centre::refine_junctions(
                 merged,
-                &graph.pos,
-                &graph.vertex_normals(),
+                grid,
+                &normals,
                 graph.mean_edge,
                 cfg.junction_ball,
                 cfg.metanode_radii,

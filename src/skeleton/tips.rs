@@ -99,18 +99,18 @@ pub(crate) fn persistent_maxima(graph: &MeshGraph, f: &[f64]) -> Vec<TipCandidat
     // Decreasing `f`, ties by vertex: one integer key per vertex, ordered
     // as `total_cmp` orders the values.
     let mut keyed: Vec<(u64, u32)> = (0..n as u32)
+        .into_par_iter()
         .map(|v| (!key_bits(f[v as usize]), v))
         .collect();
-    keyed.sort_unstable();
-    let order: Vec<u32> = keyed.into_iter().map(|(_, v)| v).collect();
-    let mut rank = vec![0u32; n];
-    for (r, &v) in order.iter().enumerate() {
-        rank[v as usize] = r as u32;
-    }
+    // (Keys are distinct, so the parallel sort is the serial one.)
+    keyed.par_sort_unstable();
+    let order: Vec<u32> = keyed.into_par_iter().map(|(_, v)| v).collect();
     const NONE: u32 = u32::MAX;
+    // Per vertex: its union-find parent (NONE until it is reached), and,
+    // at a root, the rank in `order` and the vertex of its component's
+    // peak, side by side (one cache line a lookup).
     let mut parent = vec![NONE; n];
-    // Per root: the vertex of its component's maximum.
-    let mut peak = vec![NONE; n];
+    let mut peak = vec![(0u32, NONE); n];
     fn find(parent: &mut [u32], mut v: u32) -> u32 {
         while parent[v as usize] != v {
             let up = parent[parent[v as usize] as usize];
@@ -121,24 +121,26 @@ pub(crate) fn persistent_maxima(graph: &MeshGraph, f: &[f64]) -> Vec<TipCandidat
     }
     let mut out = Vec::new();
     let fmin = order.last().map(|&v| f[v as usize]).unwrap_or(0.0);
-    for &v in &order {
+    for (r, &v) in order.iter().enumerate() {
         parent[v as usize] = v;
-        peak[v as usize] = v;
+        peak[v as usize] = (r as u32, v);
+        // The root of `v`'s component, kept current across its unions.
+        let mut rv = v;
         for k in graph.range(v) {
             let u = graph.adj[k];
             if parent[u as usize] == NONE {
                 continue;
             }
-            let (ru, rv) = (find(&mut parent, u), find(&mut parent, v));
+            let ru = find(&mut parent, u);
             if ru == rv {
                 continue;
             }
             let (pu, pv) = (peak[ru as usize], peak[rv as usize]);
             // The component whose peak came first (higher) survives.
-            let (keep, die, die_peak) = if rank[pu as usize] < rank[pv as usize] {
-                (ru, rv, pv)
+            let (keep, die, die_peak) = if pu.0 < pv.0 {
+                (ru, rv, pv.1)
             } else {
-                (rv, ru, pu)
+                (rv, ru, pu.1)
             };
             if die_peak != v {
                 out.push(TipCandidate {
@@ -148,6 +150,7 @@ pub(crate) fn persistent_maxima(graph: &MeshGraph, f: &[f64]) -> Vec<TipCandidat
                 });
             }
             parent[die as usize] = keep;
+            rv = keep;
         }
     }
     if let Some(&top) = order.first() {
