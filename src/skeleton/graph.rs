@@ -117,7 +117,7 @@ impl MeshGraph {
         }
         let usable: Vec<[u32; 3]> = mesh
             .triangles
-            .iter()
+            .par_iter()
             .copied()
             .filter(|t| t[0] != t[1] && t[1] != t[2] && t[0] != t[2])
             .collect();
@@ -129,34 +129,42 @@ impl MeshGraph {
         if usable.len() < mesh.triangles.len() {
             flags.push(SkeletonFlag::Degenerate);
         }
-        let mut used = vec![false; mesh.vertices.len()];
-        for t in &usable {
-            for &v in t {
-                used[v as usize] = true;
-            }
-        }
-        if used.iter().any(|&u| !u) {
+        let cleaned = Mesh::new(mesh.vertices.clone(), usable);
+        // The components (and unused vertices) are found while the graph of
+        // the whole mesh is built: the usual marching-cubes mesh is one
+        // component using every vertex, whose graph that is; any other is
+        // compacted and built again.
+        let ((components, isolated), whole) = rayon::join(
+            || {
+                let mut used = vec![false; cleaned.vertices.len()];
+                for t in &cleaned.triangles {
+                    for &v in t {
+                        used[v as usize] = true;
+                    }
+                }
+                (cleaned.components(), used.iter().any(|&u| !u))
+            },
+            || Self::from_triangles(cleaned.vertices.clone(), cleaned.triangles.clone()),
+        );
+        if isolated {
             flags.push(SkeletonFlag::IsolatedVertices);
         }
-        let cleaned = Mesh::new(mesh.vertices.clone(), usable);
-        let components = cleaned.components();
-        let kept = if components.count() > 1 {
+        let graph = if components.count() > 1 {
             flags.push(SkeletonFlag::Components);
             let largest = components.largest().unwrap_or(0);
-            cleaned.retain_triangles(|t| components.triangle_labels[t] == largest)
-        } else if flags.contains(&SkeletonFlag::IsolatedVertices) {
-            cleaned.retain_triangles(|_| true)
+            let kept = cleaned.retain_triangles(|t| components.triangle_labels[t] == largest);
+            if kept.triangles.len() < MIN_TRIANGLES {
+                return Err(SkeletonError::TooSmall {
+                    triangles: kept.triangles.len(),
+                });
+            }
+            Self::from_triangles(kept.vertices, kept.triangles)
+        } else if isolated {
+            let kept = cleaned.retain_triangles(|_| true);
+            Self::from_triangles(kept.vertices, kept.triangles)
         } else {
-            // One component using every vertex (the usual marching-cubes
-            // mesh): nothing to compact.
-            cleaned
+            whole
         };
-        if kept.triangles.len() < MIN_TRIANGLES {
-            return Err(SkeletonError::TooSmall {
-                triangles: kept.triangles.len(),
-            });
-        }
-        let graph = Self::from_triangles(kept.vertices, kept.triangles);
         // Edge uses: 1 = boundary, >= 3 = non-manifold.
         let mut uses = vec![0u32; graph.edges.len()];
         let mut degenerate = false;
