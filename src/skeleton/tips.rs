@@ -66,11 +66,13 @@ pub(crate) fn base_fields(graph: &MeshGraph, samples: usize) -> Vec<Vec<f64>> {
         .par_iter()
         .map_init(Dijkstra::default, |dj, &b| {
             dj.run(graph, &[b]);
-            // Unreachable vertices (other components) count as 0.
-            dj.dist
-                .iter()
-                .map(|&d| if d.is_finite() { d } else { 0.0 })
-                .collect()
+            // (The field moved out, not copied.) Unreachable vertices
+            // (other components) count as 0.
+            let mut field = std::mem::take(&mut dj.dist);
+            for d in field.iter_mut().filter(|d| !d.is_finite()) {
+                *d = 0.0;
+            }
+            field
         })
         .collect()
 }
@@ -78,16 +80,17 @@ pub(crate) fn base_fields(graph: &MeshGraph, samples: usize) -> Vec<Vec<f64>> {
 /// The mean of distance `fields` over `n` vertices, and their largest
 /// value.
 pub(crate) fn mean_field(fields: &[Vec<f64>], n: usize) -> (Vec<f64>, f64) {
-    let mut agd = vec![0.0; n];
-    let mut far = 0.0f64;
-    for field in fields {
-        for (a, &d) in agd.iter_mut().zip(field) {
-            *a += d;
-            far = far.max(d);
-        }
-    }
     let k = fields.len().max(1) as f64;
-    agd.iter_mut().for_each(|a| *a /= k);
+    // Per vertex, summed in field order (the same bits whatever the
+    // threads).
+    let agd: Vec<f64> = (0..n)
+        .into_par_iter()
+        .map(|v| fields.iter().fold(0.0, |a, field| a + field[v]) / k)
+        .collect();
+    let far = fields
+        .par_iter()
+        .map(|field| field.iter().copied().fold(0.0f64, f64::max))
+        .reduce(|| 0.0, f64::max);
     (agd, far)
 }
 
