@@ -115,15 +115,69 @@ enum Side {
     Ring(u32),
 }
 
-/// The skeleton from tip `tips[own]`, given the geodesic distance `field`
-/// from it (a whole, unbounded run).
-pub(crate) fn tip_skeleton(
+/// The level-set tree from one tip before the frame's other tips are
+/// known: its nodes and tree, and what places any vertex on a node.
+#[derive(Debug, Clone)]
+pub(crate) struct TipLevels {
+    nodes: Vec<SkelNode>,
+    adj: Vec<Vec<u32>>,
+    broke_cycles: bool,
+    /// Dense band of each vertex.
+    band: Vec<u32>,
+    /// Node of each band (`u32::MAX`: none).
+    band_node: Vec<u32>,
+    /// Per band, the first of its lower and of its upper rings
+    /// (`u32::MAX`: none).
+    first_lower: Vec<u32>,
+    first_upper: Vec<u32>,
+    /// Node of each ring (`u32::MAX`: a dissolved fragment).
+    ring_node: Vec<u32>,
+}
+
+impl TipLevels {
+    /// The node standing for vertex `v`: its band's node, else the ring
+    /// below, else the ring above.
+    fn node_of_vertex(&self, v: u32) -> u32 {
+        let b = self.band[v as usize] as usize;
+        if self.band_node[b] != u32::MAX {
+            self.band_node[b]
+        } else if self.first_lower[b] != u32::MAX {
+            self.ring_node[self.first_lower[b] as usize]
+        } else if self.first_upper[b] != u32::MAX {
+            self.ring_node[self.first_upper[b] as usize]
+        } else {
+            0
+        }
+    }
+
+    /// The skeleton, given the frame's tips (this one `tips[own]`): each
+    /// tip's node, and the ring nodes inside the own end cap spliced out.
+    pub fn finish(self, tips: &[u32], own: usize) -> TipSkeleton {
+        let tip_nodes: Vec<u32> = tips
+            .iter()
+            .enumerate()
+            .map(|(k, &v)| if k == own { 0 } else { self.node_of_vertex(v) })
+            .collect();
+        let mut skel = TipSkeleton {
+            nodes: self.nodes,
+            adj: self.adj,
+            tip_nodes,
+            broke_cycles: self.broke_cycles,
+        };
+        splice_inside_cap(&mut skel);
+        skel
+    }
+}
+
+/// The level-set tree from tip vertex `tip_vertex`, given the geodesic
+/// distance `field` from it (a whole, unbounded run); [`TipLevels::finish`]
+/// makes it the tip's skeleton once the frame's tips are known.
+pub(crate) fn tip_levels(
     graph: &MeshGraph,
     field: &Dijkstra,
-    tips: &[u32],
-    own: usize,
+    tip_vertex: u32,
     params: &LevelParams,
-) -> TipSkeleton {
+) -> TipLevels {
     let d = &field.dist[..];
     let n = graph.len();
     let dmax = d.iter().copied().fold(0.0, f64::max);
@@ -341,7 +395,6 @@ pub(crate) fn tip_skeleton(
     }
 
     // Nodes: the tip, kept rings, then bands that need one.
-    let tip_vertex = tips[own];
     let tip_band = band[tip_vertex as usize] as usize;
     let (tip_pos, tip_info, tip_level) =
         cap_centre_full(graph, field, dmax, tip_vertex, params.cap_factor);
@@ -417,34 +470,23 @@ pub(crate) fn tip_skeleton(
     edges.sort_unstable();
     edges.dedup();
 
-    // The node of each tip vertex: its band's node, else the ring below.
-    let node_of_vertex = |v: u32| -> u32 {
-        let b = band[v as usize] as usize;
-        if band_node[b] != u32::MAX {
-            band_node[b]
-        } else if let Some(&r) = lower[b].first() {
-            ring_node[r as usize]
-        } else if let Some(&r) = upper[b].first() {
-            ring_node[r as usize]
-        } else {
-            0
-        }
-    };
-    let tip_nodes: Vec<u32> = tips
-        .iter()
-        .enumerate()
-        .map(|(k, &v)| if k == own { 0 } else { node_of_vertex(v) })
-        .collect();
-
     let (adj, broke_cycles) = spanning_tree(&nodes, &edges);
-    let mut skel = TipSkeleton {
+    let first = |lists: &[Vec<u32>]| -> Vec<u32> {
+        lists
+            .iter()
+            .map(|l| l.first().copied().unwrap_or(u32::MAX))
+            .collect()
+    };
+    TipLevels {
         nodes,
         adj,
-        tip_nodes,
         broke_cycles,
-    };
-    splice_inside_cap(&mut skel);
-    skel
+        band,
+        band_node,
+        first_lower: first(&lower),
+        first_upper: first(&upper),
+        ring_node,
+    }
 }
 
 /// Keep the edges of a spanning forest, preferring edges whose costlier

@@ -44,7 +44,7 @@ mod tests;
 use crate::geometry::{Mesh, Point3, Vector3};
 use geodesic::Dijkstra;
 use graph::MeshGraph;
-use levels::{LevelParams, TipSkeleton};
+use levels::{LevelParams, TipLevels, TipSkeleton};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
@@ -241,9 +241,11 @@ impl Skeleton {
 pub struct SkeletonTimings {
     /// Building and validating the mesh graph.
     pub graph_ms: f64,
-    /// Finding the limb tips (AGD).
+    /// The AGD and its persistent maxima (the tip candidates).
     pub tips_ms: f64,
-    /// All per-tip level-set skeletons.
+    /// Each candidate's tests (end cap, girth past it) and every kept
+    /// tip's level-set skeleton, run together (a candidate's tree is built
+    /// in the task that tested it).
     pub per_tip_ms: f64,
     /// Merging them into one tree.
     pub merge_ms: f64,
@@ -518,63 +520,94 @@ impl Skeletonizer {
                 "tip candidate below the body floor"
             );
         }
-        let mut shortlist: Vec<tips::TipCandidate> = candidates
+        let shortlist: Vec<tips::TipCandidate> = candidates
             .iter()
             .copied()
             .filter(|c| c.persistence >= body_floor)
             .take(merge::MAX_TIPS)
             .collect();
+        let tips_ms = ms(t1);
+
+        let t2 = Instant::now();
         // Each candidate's end-cap radius (and, from the clustered AGD, its
-        // place on the mesh, then the cap again from there).
+        // place on the mesh, then the cap again from there), and, for a
+        // candidate that passes its tests, its level-set tree, in the same
+        // task: the trees, most of the work, then spread over the threads
+        // with the tests (a tree needs only its own tip; the other tips
+        // are only needed to finish it). The normals and the vertex grid of
+        // the junction re-centring (independent of the tips) are built
+        // beside them, in the time the last tasks leave a thread idle.
         let clustered = cfg.agd_cell_edges > 0.0;
-        let caps: Vec<(u32, f64, f64)> = shortlist
-            .par_iter()
-            .map_init(Dijkstra::default, |dj, c| {
-                // Caps wider than the persistence allows are not searched
-                // for in full: such a candidate is no limb.
-                let max_radius = c.persistence / cfg.tip_radii;
-                let (mut vertex, (mut cap, mut s_cap)) = (
-                    c.vertex,
-                    self.cap_of(&graph, dj, c.vertex, diameter, max_radius),
-                );
-                // With `tip_apex`, the clustered maximum is moved to its
-                // cap's apex, unless it is clearly no limb there already (a
-                // cap wider than twice the cap test allows), which spares the
-                // search past a wide cap.
-                if clustered
-                    && cfg.tip_apex
-                    && s_cap.is_finite()
-                    && cap <= 2.0 * max_radius
-                    && let Some(apex) = self.apex_of(&graph, dj, vertex, s_cap, diameter)
-                {
-                    vertex = apex;
-                    (cap, s_cap) = self.cap_of(&graph, dj, vertex, diameter, max_radius);
-                }
-                // A short protrusion (persistence within BASE_TEST times the
-                // cap test) is also measured one cap radius past its cap:
-                // a limb keeps its girth there (or narrows, at a neck),
-                // while a bump on a wide body part (a hump, a rump) has its
-                // small cap on a contour that keeps growing into the body.
-                let base = if s_cap.is_finite()
-                    && cap > 0.0
-                    && c.persistence >= cfg.tip_radii * cap
-                    && c.persistence < BASE_TEST * cfg.tip_radii * cap
-                {
-                    let s = s_cap + cap;
-                    dj.run_bounded(&graph, &[vertex], s + 2.0 * graph.max_edge);
-                    levels::contour_radius(&graph, dj, s).unwrap_or(0.0)
-                } else {
-                    0.0
-                };
-                (vertex, cap, base)
-            })
-            .collect();
+        // A candidate's own tests: persistence against its cap radius, and
+        // the girth one cap radius past its cap.
+        let passes = |persistence: f64, cap: f64, base: f64| {
+            persistence >= cfg.tip_radii * cap && base <= BASE_GROWTH * cap
+        };
+        type Tested = (u32, f64, f64, Option<TipLevels>);
+        let test_and_build = || -> Vec<Tested> {
+            shortlist
+                .par_iter()
+                .map_init(Dijkstra::default, |dj, c| {
+                    // Caps wider than the persistence allows are not searched
+                    // for in full: such a candidate is no limb.
+                    let max_radius = c.persistence / cfg.tip_radii;
+                    let (mut vertex, (mut cap, mut s_cap)) = (
+                        c.vertex,
+                        self.cap_of(&graph, dj, c.vertex, diameter, max_radius),
+                    );
+                    // With `tip_apex`, the clustered maximum is moved to its
+                    // cap's apex, unless it is clearly no limb there already (a
+                    // cap wider than twice the cap test allows), which spares the
+                    // search past a wide cap.
+                    if clustered
+                        && cfg.tip_apex
+                        && s_cap.is_finite()
+                        && cap <= 2.0 * max_radius
+                        && let Some(apex) = self.apex_of(&graph, dj, vertex, s_cap, diameter)
+                    {
+                        vertex = apex;
+                        (cap, s_cap) = self.cap_of(&graph, dj, vertex, diameter, max_radius);
+                    }
+                    // A short protrusion (persistence within BASE_TEST times the
+                    // cap test) is also measured one cap radius past its cap:
+                    // a limb keeps its girth there (or narrows, at a neck),
+                    // while a bump on a wide body part (a hump, a rump) has its
+                    // small cap on a contour that keeps growing into the body.
+                    let base = if s_cap.is_finite()
+                        && cap > 0.0
+                        && c.persistence >= cfg.tip_radii * cap
+                        && c.persistence < BASE_TEST * cfg.tip_radii * cap
+                    {
+                        let s = s_cap + cap;
+                        dj.run_bounded(&graph, &[vertex], s + 2.0 * graph.max_edge);
+                        levels::contour_radius(&graph, dj, s).unwrap_or(0.0)
+                    } else {
+                        0.0
+                    };
+                    let levels = passes(c.persistence, cap, base).then(|| {
+                        dj.run(&graph, &[vertex]);
+                        levels::tip_levels(&graph, dj, vertex, &params)
+                    });
+                    (vertex, cap, base, levels)
+                })
+                .collect()
+        };
+        let (tested, (normals, grid)) = rayon::join(test_and_build, || {
+            if cfg.recentre {
+                (
+                    graph.vertex_normals(),
+                    Some(centre::vertex_grid(&graph.pos, graph.mean_edge)),
+                )
+            } else {
+                (Vec::new(), None)
+            }
+        });
         let mut keep: Vec<tips::TipCandidate> = Vec::new();
-        for (c, (vertex, radius, base)) in shortlist.drain(..).zip(caps) {
+        let mut trees: Vec<TipLevels> = Vec::new();
+        for (c, (vertex, radius, base, tree)) in shortlist.iter().zip(tested) {
             let p = graph.pos[vertex as usize];
-            let kept = c.persistence >= cfg.tip_radii * radius
-                && base <= BASE_GROWTH * radius
-                && !keep.iter().any(|k| k.vertex == vertex);
+            let kept =
+                passes(c.persistence, radius, base) && !keep.iter().any(|k| k.vertex == vertex);
             tracing::debug!(
                 frame,
                 x = p.x,
@@ -587,8 +620,9 @@ impl Skeletonizer {
                 kept,
                 "tip candidate"
             );
-            if kept {
-                keep.push(tips::TipCandidate { vertex, ..c });
+            if kept && let Some(tree) = tree {
+                keep.push(tips::TipCandidate { vertex, ..*c });
+                trees.push(tree);
             }
         }
         // A surface always has its global AGD maximum: with no significant
@@ -597,36 +631,16 @@ impl Skeletonizer {
             && let Some(&top) = candidates.first()
         {
             keep.push(top);
+            let mut dj = Dijkstra::default();
+            dj.run(&graph, &[top.vertex]);
+            trees.push(levels::tip_levels(&graph, &dj, top.vertex, &params));
         }
         let tip_vertices: Vec<u32> = keep.iter().map(|c| c.vertex).collect();
-        let tips_ms = ms(t1);
-
-        let t2 = Instant::now();
-        // The per-tip skeletons, one a task: with more tips than threads
-        // the last tasks leave threads idle, which the normals and the
-        // vertex grid of the junction re-centring (independent of the
-        // tips) fill.
-        let (skels, (normals, grid)): (Vec<TipSkeleton>, _) = rayon::join(
-            || {
-                (0..tip_vertices.len())
-                    .into_par_iter()
-                    .map_init(Dijkstra::default, |dj, k| {
-                        dj.run(&graph, &[tip_vertices[k]]);
-                        levels::tip_skeleton(&graph, dj, &tip_vertices, k, &params)
-                    })
-                    .collect()
-            },
-            || {
-                if cfg.recentre {
-                    (
-                        graph.vertex_normals(),
-                        Some(centre::vertex_grid(&graph.pos, graph.mean_edge)),
-                    )
-                } else {
-                    (Vec::new(), None)
-                }
-            },
-        );
+        let skels: Vec<TipSkeleton> = trees
+            .into_iter()
+            .enumerate()
+            .map(|(k, tree)| tree.finish(&tip_vertices, k))
+            .collect();
         let per_tip_ms = ms(t2);
 
         let t3 = Instant::now();
