@@ -368,19 +368,15 @@ impl Skeletonizer {
         &self.config
     }
 
-    /// The AGD maxima of `graph`, most persistent first, and the largest
-    /// geodesic distance seen (a lower bound of the geodesic diameter).
-    /// With `agd_cell_edges > 0` the AGD is computed on the clustered graph
-    /// and each maximum placed on the mesh vertex of largest carried-back
-    /// AGD near it (with `tip_apex` the caller then moves it to its end
-    /// cap's apex, [`Skeletonizer::apex_of`]); with `agd_cell_edges = 0`
-    /// the AGD is the mesh's own.
+    /// With `agd_cell_edges > 0`: the AGD maxima of `graph`, most
+    /// persistent first, and the largest geodesic distance seen (a lower
+    /// bound of the geodesic diameter), the AGD computed on the clustered
+    /// graph and each maximum placed on the mesh vertex of largest
+    /// carried-back AGD near it (with `tip_apex` the candidate's test then
+    /// moves it to its end cap's apex, [`Skeletonizer::apex_of`]). (With
+    /// `agd_cell_edges = 0` the AGD is the mesh's own, in `process`.)
     fn tip_candidates(&self, graph: &MeshGraph) -> (Vec<tips::TipCandidate>, f64) {
         let cfg = &self.config;
-        if cfg.agd_cell_edges <= 0.0 {
-            let (agd, diameter) = tips::average_geodesic(graph, cfg.agd_samples);
-            return (tips::persistent_maxima(graph, &agd), diameter);
-        }
         let coarse = coarse::Coarse::build(graph, cfg.agd_cell_edges * graph.mean_edge);
         let fields = tips::base_fields(&coarse.graph, cfg.agd_samples);
         let (agd, diameter) = tips::mean_field(&fields, coarse.graph.len());
@@ -480,6 +476,69 @@ impl Skeletonizer {
         }
     }
 
+    /// A tip candidate's own tests and, when it passes them, its level-set
+    /// tree: its end-cap radius (and, from the clustered AGD, its place on
+    /// the mesh, then the cap again from there) and the girth one cap
+    /// radius past its cap. Returns the candidate's vertex, cap radius,
+    /// girth and tree.
+    fn test_candidate(
+        &self,
+        graph: &MeshGraph,
+        dj: &mut Dijkstra,
+        c: &tips::TipCandidate,
+        diameter: f64,
+        params: &LevelParams,
+    ) -> Tested {
+        let cfg = &self.config;
+        let clustered = cfg.agd_cell_edges > 0.0;
+        // Caps wider than the persistence allows are not searched for in
+        // full: such a candidate is no limb.
+        let max_radius = c.persistence / cfg.tip_radii;
+        let (mut vertex, (mut cap, mut s_cap)) = (
+            c.vertex,
+            self.cap_of(graph, dj, c.vertex, diameter, max_radius),
+        );
+        // With `tip_apex`, the clustered maximum is moved to its cap's apex,
+        // unless it is clearly no limb there already (a cap wider than twice
+        // the cap test allows), which spares the search past a wide cap.
+        if clustered
+            && cfg.tip_apex
+            && s_cap.is_finite()
+            && cap <= 2.0 * max_radius
+            && let Some(apex) = self.apex_of(graph, dj, vertex, s_cap, diameter)
+        {
+            vertex = apex;
+            (cap, s_cap) = self.cap_of(graph, dj, vertex, diameter, max_radius);
+        }
+        // A short protrusion (persistence within BASE_TEST times the cap
+        // test) is also measured one cap radius past its cap: a limb keeps
+        // its girth there (or narrows, at a neck), while a bump on a wide
+        // body part (a hump, a rump) has its small cap on a contour that
+        // keeps growing into the body.
+        let base = if s_cap.is_finite()
+            && cap > 0.0
+            && c.persistence >= cfg.tip_radii * cap
+            && c.persistence < BASE_TEST * cfg.tip_radii * cap
+        {
+            let s = s_cap + cap;
+            dj.run_bounded(graph, &[vertex], s + 2.0 * graph.max_edge);
+            levels::contour_radius(graph, dj, s).unwrap_or(0.0)
+        } else {
+            0.0
+        };
+        let tree = self.passes(c.persistence, cap, base).then(|| {
+            dj.run(graph, &[vertex]);
+            levels::tip_levels(graph, dj, vertex, params)
+        });
+        (vertex, cap, base, tree)
+    }
+
+    /// A candidate's own tests: persistence against its cap radius, and the
+    /// girth one cap radius past its cap.
+    fn passes(&self, persistence: f64, cap: f64, base: f64) -> bool {
+        persistence >= self.config.tip_radii * cap && base <= BASE_GROWTH * cap
+    }
+
     /// The skeleton of one frame's mesh (`frame` is copied into the
     /// result).
     pub fn process(&self, mesh: &Mesh, frame: usize) -> Result<SkeletonOutput, SkeletonError> {
@@ -489,8 +548,17 @@ impl Skeletonizer {
         let graph_ms = ms(t0);
 
         let t1 = Instant::now();
-        // Geodesic diameter estimate: the farthest distance from a base.
-        let (candidates, diameter) = self.tip_candidates(&graph);
+        // The AGD on the mesh (or the candidates of the clustered one) and
+        // the geodesic diameter estimate: the farthest distance from a base.
+        let agd =
+            (cfg.agd_cell_edges <= 0.0).then(|| tips::average_geodesic(&graph, cfg.agd_samples));
+        let (clustered_candidates, diameter) = match &agd {
+            Some((_, d)) => (None, *d),
+            None => {
+                let (c, d) = self.tip_candidates(&graph);
+                (Some(c), d)
+            }
+        };
         let width = match cfg.levels {
             Some(n) => diameter / n as f64,
             None => cfg.level_width_edges * graph.mean_edge,
@@ -504,6 +572,23 @@ impl Skeletonizer {
         // Significance: against the body first (cheap), then against the
         // tip's own end-cap radius.
         let body_floor = cfg.tip_body_fraction * 0.5 * diameter;
+        // The persistence sweep is one thread's; the global maximum, the
+        // first candidate whatever the sweep finds, is tested (and its tree
+        // built) on the other meanwhile.
+        let (candidates, mut early): (Vec<tips::TipCandidate>, Option<(u32, Tested)>) =
+            match (agd, clustered_candidates) {
+                (Some((agd, _)), _) => rayon::join(
+                    || tips::persistent_maxima(&graph, &agd),
+                    || {
+                        let top =
+                            tips::global_maximum(&agd).filter(|t| t.persistence >= body_floor)?;
+                        let mut dj = Dijkstra::default();
+                        let tested = self.test_candidate(&graph, &mut dj, &top, diameter, &params);
+                        Some((top.vertex, tested))
+                    },
+                ),
+                (None, c) => (c.unwrap_or_default(), None),
+            };
         for c in candidates
             .iter()
             .filter(|c| c.persistence < body_floor)
@@ -537,77 +622,39 @@ impl Skeletonizer {
         // are only needed to finish it). The normals and the vertex grid of
         // the junction re-centring (independent of the tips) are built
         // beside them, in the time the last tasks leave a thread idle.
-        let clustered = cfg.agd_cell_edges > 0.0;
-        // A candidate's own tests: persistence against its cap radius, and
-        // the girth one cap radius past its cap.
-        let passes = |persistence: f64, cap: f64, base: f64| {
-            persistence >= cfg.tip_radii * cap && base <= BASE_GROWTH * cap
-        };
-        type Tested = (u32, f64, f64, Option<TipLevels>);
-        let test_and_build = || -> Vec<Tested> {
+        let test_and_build = |skip: Option<u32>| -> Vec<Option<Tested>> {
             shortlist
                 .par_iter()
                 .map_init(Dijkstra::default, |dj, c| {
-                    // Caps wider than the persistence allows are not searched
-                    // for in full: such a candidate is no limb.
-                    let max_radius = c.persistence / cfg.tip_radii;
-                    let (mut vertex, (mut cap, mut s_cap)) = (
-                        c.vertex,
-                        self.cap_of(&graph, dj, c.vertex, diameter, max_radius),
-                    );
-                    // With `tip_apex`, the clustered maximum is moved to its
-                    // cap's apex, unless it is clearly no limb there already (a
-                    // cap wider than twice the cap test allows), which spares the
-                    // search past a wide cap.
-                    if clustered
-                        && cfg.tip_apex
-                        && s_cap.is_finite()
-                        && cap <= 2.0 * max_radius
-                        && let Some(apex) = self.apex_of(&graph, dj, vertex, s_cap, diameter)
-                    {
-                        vertex = apex;
-                        (cap, s_cap) = self.cap_of(&graph, dj, vertex, diameter, max_radius);
-                    }
-                    // A short protrusion (persistence within BASE_TEST times the
-                    // cap test) is also measured one cap radius past its cap:
-                    // a limb keeps its girth there (or narrows, at a neck),
-                    // while a bump on a wide body part (a hump, a rump) has its
-                    // small cap on a contour that keeps growing into the body.
-                    let base = if s_cap.is_finite()
-                        && cap > 0.0
-                        && c.persistence >= cfg.tip_radii * cap
-                        && c.persistence < BASE_TEST * cfg.tip_radii * cap
-                    {
-                        let s = s_cap + cap;
-                        dj.run_bounded(&graph, &[vertex], s + 2.0 * graph.max_edge);
-                        levels::contour_radius(&graph, dj, s).unwrap_or(0.0)
-                    } else {
-                        0.0
-                    };
-                    let levels = passes(c.persistence, cap, base).then(|| {
-                        dj.run(&graph, &[vertex]);
-                        levels::tip_levels(&graph, dj, vertex, &params)
-                    });
-                    (vertex, cap, base, levels)
+                    (Some(c.vertex) != skip)
+                        .then(|| self.test_candidate(&graph, dj, c, diameter, &params))
                 })
                 .collect()
         };
-        let (tested, (normals, grid)) = rayon::join(test_and_build, || {
-            if cfg.recentre {
-                (
-                    graph.vertex_normals(),
-                    Some(centre::vertex_grid(&graph.pos, graph.mean_edge)),
-                )
-            } else {
-                (Vec::new(), None)
-            }
-        });
+        let skip = early.as_ref().map(|e| e.0);
+        let (tested, (normals, grid)) = rayon::join(
+            || test_and_build(skip),
+            || {
+                if cfg.recentre {
+                    (
+                        graph.vertex_normals(),
+                        Some(centre::vertex_grid(&graph.pos, graph.mean_edge)),
+                    )
+                } else {
+                    (Vec::new(), None)
+                }
+            },
+        );
         let mut keep: Vec<tips::TipCandidate> = Vec::new();
         let mut trees: Vec<TipLevels> = Vec::new();
+        let tested = tested.into_iter().map(|t| {
+            t.or_else(|| early.take().map(|e| e.1))
+                .expect("the one candidate skipped was tested early")
+        });
         for (c, (vertex, radius, base, tree)) in shortlist.iter().zip(tested) {
             let p = graph.pos[vertex as usize];
-            let kept =
-                passes(c.persistence, radius, base) && !keep.iter().any(|k| k.vertex == vertex);
+            let kept = self.passes(c.persistence, radius, base)
+                && !keep.iter().any(|k| k.vertex == vertex);
             tracing::debug!(
                 frame,
                 x = p.x,
@@ -698,6 +745,10 @@ impl Skeletonizer {
         })
     }
 }
+
+/// A tip candidate tested ([`Skeletonizer::test_candidate`]): its vertex,
+/// cap radius, girth past the cap, and level-set tree if it passed.
+type Tested = (u32, f64, f64, Option<TipLevels>);
 
 /// The end-cap search of a tip candidate stops once the cap is known to be
 /// this many times wider than the candidate's persistence allows

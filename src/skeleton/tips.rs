@@ -171,6 +171,20 @@ pub(crate) fn persistent_maxima(graph: &MeshGraph, f: &[f64]) -> Vec<TipCandidat
     out
 }
 
+/// The first candidate of [`persistent_maxima`] without the sweep: the
+/// global maximum of `f` (ties: the lowest vertex) with the whole range of
+/// `f` as its persistence. `None` for no vertices.
+pub(crate) fn global_maximum(f: &[f64]) -> Option<TipCandidate> {
+    let key = |v: usize| (!key_bits(f[v]), v);
+    let top = (0..f.len()).min_by_key(|&v| key(v))?;
+    let bottom = (0..f.len()).max_by_key(|&v| key(v))?;
+    Some(TipCandidate {
+        vertex: top as u32,
+        agd: f[top],
+        persistence: f[top] - f[bottom],
+    })
+}
+
 /// An unsigned key ordered as `x` by `f64::total_cmp`.
 #[inline]
 fn key_bits(x: f64) -> u64 {
