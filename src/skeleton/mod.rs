@@ -74,8 +74,10 @@ pub struct SkeletonConfig {
     /// same tips on the SDF, rough and carved meshes of every creature
     /// (full size, `examples/skeleton_accuracy -- 12 24`), nearer the axes
     /// with `tip_apex` (CI-size SDF meshes: starfish 0.015 against 0.053 limb
-    /// radii without the apex), and takes a 100k-triangle quadruped from
-    /// ~54 to ~48 ms (the tips phase ~20 to ~11 ms). It is off by default
+    /// radii without the apex), and took a 100k-triangle quadruped from
+    /// ~54 to ~48 ms (the tips phase ~20 to ~11 ms) before the candidate
+    /// tests and tip trees ran together (the default takes ~47-49 ms since).
+    /// It is off by default
     /// because it moves the nodes of the carved biped's Spine
     /// (`tests/spine_cli.rs`, mean over every node, target 0.2 radii) from
     /// 0.195 to 0.201; 4 edges brings that to 0.197 but loses the biped's
