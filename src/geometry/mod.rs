@@ -8,6 +8,7 @@ pub mod align;
 pub mod basis;
 pub mod camera;
 pub mod capsule;
+pub mod groups;
 pub mod mesh;
 pub mod point_grid;
 pub mod polyhedron;

@@ -61,19 +61,7 @@ impl<'a> PointGrid<'a> {
             .iter()
             .map(|p| grid.flat(grid.coords(p)) as u32)
             .collect();
-        let mut start = vec![0u32; cells + 1];
-        for &c in &cell_of {
-            start[c as usize + 1] += 1;
-        }
-        for c in 0..cells {
-            start[c + 1] += start[c];
-        }
-        let mut fill = start.clone();
-        let mut items = vec![0u32; points.len()];
-        for (i, &c) in cell_of.iter().enumerate() {
-            items[fill[c as usize] as usize] = i as u32;
-            fill[c as usize] += 1;
-        }
+        let (start, items) = super::groups::group_by_key(&cell_of, cells);
         grid.start = start;
         grid.items = items;
         grid
@@ -182,22 +170,15 @@ impl<'a> PointGrid<'a> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::source::synthetic::render::noise::Stream;
 
     /// Points on a bumpy sphere plus a few on a grid (exact ties).
     fn cloud() -> Vec<Point3> {
         let mut pts = Vec::new();
-        let mut s = 7u64;
-        let mut rnd = || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rng = Stream::new(7);
         for _ in 0..3000 {
-            let (u, v) = (rnd() * std::f64::consts::TAU, rnd() * 2.0 - 1.0);
-            let r = 1.0 + 0.1 * rnd();
-            let w = (1.0 - v * v).sqrt();
-            pts.push(Point3::new(r * w * u.cos(), r * w * u.sin(), 0.6 * r * v));
+            let d = rng.unit_vector() * rng.range(1.0, 1.1);
+            pts.push(Point3::new(d.x, d.y, 0.6 * d.z));
         }
         for i in 0..5 {
             for j in 0..5 {

@@ -78,19 +78,7 @@ impl Coarse {
             .collect();
         // Vertices grouped by cluster (counting sort), then each cluster's
         // neighbour clusters, deduplicated with a stamp.
-        let mut start = vec![0u32; m + 1];
-        for &c in &cluster {
-            start[c as usize + 1] += 1;
-        }
-        for c in 0..m {
-            start[c + 1] += start[c];
-        }
-        let mut fill = start.clone();
-        let mut members = vec![0u32; n];
-        for (v, &c) in cluster.iter().enumerate() {
-            members[fill[c as usize] as usize] = v as u32;
-            fill[c as usize] += 1;
-        }
+        let (start, members) = crate::geometry::groups::group_by_key(&cluster, m);
         let mut offsets = Vec::with_capacity(m + 1);
         offsets.push(0u32);
         let mut adj = Vec::new();
