@@ -165,6 +165,47 @@ impl<'a> PointGrid<'a> {
         }
         out.sort_unstable();
     }
+
+    /// Into `out` (cleared), in cell order: every point `q` within the
+    /// ball `(q - p).norm_squared() <= r2` and the slab
+    /// `|(q - p) . normal| <= half` (`normal` a unit vector): the points
+    /// near a cross-section through `p`. Cells wholly outside the slab are
+    /// not visited.
+    pub fn within_slab(
+        &self,
+        p: &Point3,
+        r2: f64,
+        normal: &nalgebra::Vector3<f64>,
+        half: f64,
+        out: &mut Vec<u32>,
+    ) {
+        out.clear();
+        if self.points.is_empty() || r2.is_nan() || r2 < 0.0 || half.is_nan() || half < 0.0 {
+            return;
+        }
+        let r = r2.sqrt();
+        let lo = self.coords(&(p - nalgebra::Vector3::repeat(r)));
+        let hi = self.coords(&(p + nalgebra::Vector3::repeat(r)));
+        // A cell meets the slab only if its centre is within `half` plus
+        // its half-diagonal of the plane.
+        let reach = half + 0.5 * 3f64.sqrt() * self.cell;
+        for z in lo[2]..=hi[2] {
+            for y in lo[1]..=hi[1] {
+                for x in lo[0]..=hi[0] {
+                    let centre = self.lo
+                        + nalgebra::Vector3::new(x as f64 + 0.5, y as f64 + 0.5, z as f64 + 0.5)
+                            * self.cell;
+                    if (centre - p).dot(normal).abs() > reach {
+                        continue;
+                    }
+                    out.extend(self.cell_items([x, y, z]).iter().copied().filter(|&i| {
+                        let d = self.points[i as usize] - p;
+                        d.norm_squared() <= r2 && d.dot(normal).abs() <= half
+                    }));
+                }
+            }
+        }
+    }
 }
 
 #[cfg(test)]
@@ -187,6 +228,29 @@ mod tests {
             }
         }
         pts
+    }
+
+    #[test]
+    fn slab_queries_match_a_scan_over_every_point() {
+        let pts = cloud();
+        let mut out = Vec::new();
+        let n = nalgebra::Vector3::new(1.0, 2.0, -0.5).normalize();
+        for cell in [0.03, 0.2, 5.0] {
+            let grid = PointGrid::new(&pts, cell);
+            for q in [Point3::new(0.0, 0.0, 0.0), Point3::new(0.9, 0.1, 0.3)] {
+                for (r2, half) in [(0.04, 0.01), (0.5, 0.1), (9.0, 0.3), (0.3, 0.0)] {
+                    grid.within_slab(&q, r2, &n, half, &mut out);
+                    out.sort_unstable();
+                    let scan: Vec<u32> = (0..pts.len() as u32)
+                        .filter(|&i| {
+                            let d = pts[i as usize] - q;
+                            d.norm_squared() <= r2 && d.dot(&n).abs() <= half
+                        })
+                        .collect();
+                    assert_eq!(out, scan, "cell {cell} at {q} r2 {r2} half {half}");
+                }
+            }
+        }
     }
 
     #[test]

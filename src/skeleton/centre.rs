@@ -77,42 +77,84 @@ pub(crate) fn inscribed_centre(
         let inside = d2.is_finite() && (q - vertices[i]).dot(&normals[i]) <= 0.0;
         (d2.sqrt(), inside)
     };
-    let tau = softness.max(1e-12);
-    let mut p = start;
-    let mut r = r0;
-    let mut step = 0.3 * travel;
     let mut local = Vec::new();
     grid.within(&start, reach, &mut local);
-    for _ in 0..STEPS {
-        // Soft-min direction away from the nearest vertices (ascending).
-        let mut dir = Vector3::zeros();
-        for &i in &local {
-            let v = &vertices[i as usize];
-            let d = (p - v).norm();
-            if d < r + 3.0 * tau && d > 0.0 {
-                dir += (p - v) / d * (-(d - r) / tau).exp();
+    let ascent = Ascent {
+        vertices,
+        local: &local,
+        tau: softness.max(1e-12),
+        plane: None,
+        weight: |x: f64| (-x).exp(),
+        stop: 1e-3,
+    };
+    ascent.run(start, r0, travel, nearest)
+}
+
+/// A gradient ascent of the distance to a surface sampled at vertices
+/// (the junctions' inscribed balls, the limb nodes' cross-sections): each
+/// step moves away from the vertices `local` nearest the current point,
+/// weighted by `weight((d - r) / tau)` for those within `3 tau` of the
+/// nearest distance `r` (a soft minimum, so the step follows the medial
+/// ridge), held to the plane normal to `plane` when given; a step that
+/// does not increase the distance or leaves the surface is halved, and the
+/// ascent stops once it is below `stop` times the allowed travel.
+struct Ascent<'a, W: Fn(f64) -> f64> {
+    vertices: &'a [Point3],
+    local: &'a [u32],
+    tau: f64,
+    plane: Option<&'a Vector3>,
+    weight: W,
+    stop: f64,
+}
+
+impl<W: Fn(f64) -> f64> Ascent<'_, W> {
+    /// From `start` at distance `r0`, at most `travel` away from it;
+    /// `nearest(q)` is the distance from `q` to the surface and whether `q`
+    /// is inside. Returns the end point and its distance.
+    fn run(
+        &self,
+        start: Point3,
+        r0: f64,
+        travel: f64,
+        nearest: impl Fn(&Point3) -> (f64, bool),
+    ) -> (Point3, f64) {
+        let tau = self.tau;
+        let mut p = start;
+        let mut r = r0;
+        let mut step = 0.3 * travel;
+        for _ in 0..STEPS {
+            let mut dir = Vector3::zeros();
+            for &i in self.local {
+                let v = &self.vertices[i as usize];
+                let d = (p - v).norm();
+                if d < r + 3.0 * tau && d > 0.0 {
+                    dir += (p - v) / d * (self.weight)((d - r) / tau);
+                }
+            }
+            if let Some(n) = self.plane {
+                dir -= n * n.dot(&dir);
+            }
+            let Some(dir) = dir.try_normalize(1e-12) else {
+                break;
+            };
+            let q = p + dir * step;
+            if (q - start).norm() > travel {
+                step *= 0.5;
+                continue;
+            }
+            let (rq, inside) = nearest(&q);
+            if rq > r && inside {
+                p = q;
+                r = rq;
+            } else {
+                step *= 0.5;
+            }
+            if step < self.stop * travel {
+                break;
             }
         }
-        let Some(dir) = dir.try_normalize(1e-12) else {
-            break;
-        };
-        let q = p + dir * step;
-        if (q - start).norm() > travel {
-            step *= 0.5;
-            continue;
-        }
-        let (rq, inside) = nearest(&q);
-        if rq > r && inside {
-            p = q;
-            r = rq;
-        } else {
-            step *= 0.5;
-        }
-        if step < 1e-3 * travel {
-            break;
-        }
+        (p, r)
     }
-    (p, r)
 }
 
 /// Depth of `p` inside the surface sampled at the vertices of `grid`: the
@@ -359,6 +401,129 @@ pub(crate) fn refine_junctions(
     out.edges.dedup();
     out.tips = skel.tips.iter().map(|&t| id(t, &mut dsu)).collect();
     out
+}
+
+/// Limb nodes move at most this fraction of their ring's radius onto the
+/// medial axis ([`centre_limb_nodes`]): enough to undo the pull of a bulge
+/// or a skewed ring, not so much that a node by a junction slides into the
+/// body.
+pub(crate) const MEDIAL_SHIFT: f64 = 0.5;
+
+/// A limb node whose depth is within this fraction of its ring radius is
+/// taken as centred already ([`centre_limb_nodes`]).
+const CENTRED: f64 = 0.05;
+
+/// Move every limb node (two neighbours, not a tip) of `skel` to the
+/// centre of the largest ball inscribed in the surface whose centre lies
+/// in the node's cross-section: the plane through the node normal to the
+/// chain there (from the node before to the node after), within
+/// `shift` times the node's ring radius. A level-set ring's centroid
+/// follows the surface: a bulge, or a ring skewed where the surface
+/// bends, pulls it off the medial axis, which the inscribed ball does not
+/// follow (the thesis' rings approximate cross-sections, section 3.2; the
+/// medial axis is what they stand for, section 6.2). A node that is not
+/// inside the surface stays where it is. Returns how many nodes moved.
+pub(crate) fn centre_limb_nodes(
+    skel: &mut Merged,
+    grid: &PointGrid,
+    normals: &[Vector3],
+    softness: f64,
+    shift: f64,
+) -> usize {
+    let n = skel.nodes.len();
+    let mut adj = vec![Vec::new(); n];
+    for &[a, b] in &skel.edges {
+        adj[a as usize].push(b);
+        adj[b as usize].push(a);
+    }
+    let mut is_tip = vec![false; n];
+    for &t in &skel.tips {
+        is_tip[t as usize] = true;
+    }
+    let nodes = &skel.nodes;
+    let info = &skel.info;
+    let moved: Vec<Option<Point3>> = (0..n)
+        .into_par_iter()
+        .map(|v| {
+            if adj[v].len() != 2 || is_tip[v] {
+                return None;
+            }
+            let r = info[v].radius;
+            let axis = nodes[adj[v][1] as usize] - nodes[adj[v][0] as usize];
+            let axis = axis.try_normalize(1e-12)?;
+            let p = nodes[v];
+            // A node as deep as its ring is wide is at the centre of a
+            // round cross-section already (off it by `e`, the depth is
+            // about `r - e`).
+            let d = depth(grid, normals, &p);
+            if !(r > 0.0) || d <= 0.0 || d >= (1.0 - CENTRED) * r {
+                return None;
+            }
+            let c = cross_section_centre(grid, normals, p, &axis, shift * r, softness);
+            (c != p).then_some(c)
+        })
+        .collect();
+    let mut count = 0;
+    for (v, c) in moved.into_iter().enumerate() {
+        if let Some(c) = c {
+            skel.nodes[v] = c;
+            count += 1;
+        }
+    }
+    count
+}
+
+/// The centre of the largest ball inscribed in the surface whose centre
+/// lies in the plane through `start` normal to `axis` (unit), by gradient
+/// ascent from `start` moving at most `travel` in that plane and never
+/// outside the surface; `start` itself where it is not inside. Only the
+/// vertices near the plane are seen (a slab a third of the start's depth
+/// thick each side, the cross-section of a limb tapering by up to ~18
+/// degrees), each step measuring all of them: a few hundred for a limb, so
+/// one node costs about what one of its level sets did.
+fn cross_section_centre(
+    grid: &PointGrid,
+    normals: &[Vector3],
+    start: Point3,
+    axis: &Vector3,
+    travel: f64,
+    softness: f64,
+) -> Point3 {
+    let vertices = grid.points();
+    let Some((k0, d2)) = grid.nearest(&start) else {
+        return start;
+    };
+    let r0 = d2.sqrt();
+    if !(r0 > 0.0 && travel > 0.0) || (start - vertices[k0]).dot(&normals[k0]) > 0.0 {
+        return start;
+    }
+    let reach = r0 + 2.0 * travel + 2.0 * softness;
+    let slab = (r0 / 3.0).max(2.0 * softness);
+    let mut local = Vec::new();
+    grid.within_slab(&start, reach * reach, axis, slab, &mut local);
+    if local.is_empty() {
+        return start;
+    }
+    // Distance to the nearest seen vertex, and whether `q` is behind its
+    // outward normal (inside).
+    let nearest = |q: &Point3| {
+        let (i, d2) = local
+            .iter()
+            .map(|&i| (i as usize, (vertices[i as usize] - q).norm_squared()))
+            .fold((0, f64::INFINITY), |b, c| if c.1 < b.1 { c } else { b });
+        (d2.sqrt(), (q - vertices[i]).dot(&normals[i]) <= 0.0)
+    };
+    let ascent = Ascent {
+        vertices,
+        local: &local,
+        tau: softness.max(1e-12),
+        plane: Some(axis),
+        // A linear soft minimum: the exponential's cost for a look the
+        // cross-section does not need.
+        weight: |x: f64| 1.0 - x / 3.0,
+        stop: 1e-2,
+    };
+    ascent.run(start, nearest(&start).0, travel, nearest).0
 }
 
 #[cfg(test)]

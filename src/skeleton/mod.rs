@@ -122,6 +122,11 @@ pub struct SkeletonConfig {
     /// Limb nodes closer to a re-centred junction than this many ball radii
     /// are dropped (default 1.25: their rings cross the junction).
     pub junction_ball: f64,
+    /// Move each limb node onto the medial axis: to the centre of the
+    /// largest inscribed ball centred in its cross-section, at most this
+    /// many ring radii from the ring's centroid (default 0.5; 0 keeps the
+    /// centroids, the thesis' nodes). Needs `recentre`.
+    pub medial_shift: f64,
 }
 
 impl Default for SkeletonConfig {
@@ -139,6 +144,7 @@ impl Default for SkeletonConfig {
             metanode_radii: 1.0,
             recentre: true,
             junction_ball: 1.25,
+            medial_shift: centre::MEDIAL_SHIFT,
         }
     }
 }
@@ -348,6 +354,7 @@ impl Skeletonizer {
             ("fragment", config.fragment),
             ("metanode_radii", config.metanode_radii),
             ("junction_ball", config.junction_ball),
+            ("medial_shift", config.medial_shift),
         ];
         for (key, value) in non_negative {
             if !(value.is_finite() && value >= 0.0) {
@@ -527,14 +534,24 @@ impl Skeletonizer {
         let t3 = Instant::now();
         let merged = merge::merge(&skels, cfg.metanode_radii);
         let merged = if let Some(grid) = &grid {
-            centre::refine_junctions(
+            let mut refined = centre::refine_junctions(
                 merged,
                 grid,
                 &normals,
                 graph.mean_edge,
                 cfg.junction_ball,
                 cfg.metanode_radii,
-            )
+            );
+            if cfg.medial_shift > 0.0 {
+                centre::centre_limb_nodes(
+                    &mut refined,
+                    grid,
+                    &normals,
+                    graph.mean_edge,
+                    cfg.medial_shift,
+                );
+            }
+            refined
         } else {
             merged
         };
