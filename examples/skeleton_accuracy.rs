@@ -181,7 +181,7 @@ fn main() -> anyhow::Result<()> {
         let mut carver = Carver::new(CarveConfig::default(), cams.clone(), stage.volume)?;
         let surfacer = Surfacer::new(SurfaceConfig::default())?;
         let fps = frames as f64 / CYCLE_S;
-        let mut source = SyntheticSource::new(creature, renderer.clone(), fps, frames);
+        let mut source = SyntheticSource::new(creature.clone(), renderer.clone(), fps, frames);
         let mut carved = Row::new();
         while let Some(set) = source.next_frame_set()? {
             let pose = creature.pose(set.index as f64 / fps);

@@ -71,7 +71,11 @@ struct StageArgs {
     /// Creature: starfish (5 arms), quadruped (camel-like: 4 legs, neck and
     /// head, a hump that is not a limb), biped (arms punch and tuck: 4 or 5
     /// tips) or tarantula (8 legs, 2 pedipalps, abdomen: 11 tips, ~12 cm
-    /// across; try --scale 3).
+    /// across; try --scale 3). zoo:SEED (e.g. zoo:17) draws a random
+    /// creature from the seed, the same one every time: a 1-4 segment body
+    /// with optional humps, bellies, rumps or chests, 2-12 legs, arms,
+    /// tails, necks with heads and palps, 10 cm to 2 m, on a stage scaled
+    /// to fit it; its limbs, lengths and radii are printed.
     #[arg(long, default_value = "quadruped")]
     creature: CreatureKind,
     /// Number of frame sets to render.
@@ -382,6 +386,9 @@ fn synth(args: SynthArgs, quiet: bool) -> Result<()> {
     let options = synth_options(&args.stage)?;
     prepare_out(&args.out, args.force)?;
     let report = synthesize(&options, &args.out, quiet)?;
+    if let Some(spec) = &report.zoo {
+        println!("{spec}");
+    }
     println!("{report}");
     println!("{}", report.outputs());
     Ok(())
@@ -627,6 +634,9 @@ fn demo(args: DemoArgs, quiet: bool) -> Result<()> {
         options.frames
     );
     let report = synthesize(&options, &out, quiet)?;
+    if let Some(spec) = &report.zoo {
+        println!("{spec}");
+    }
 
     let session = Session::open(&out)?;
     println!("\n{}", SessionSummary::new(&session));

@@ -56,10 +56,16 @@ fn synthetic_stage(args: &CaptureArgs, min_loop: usize, what: &str) -> Result<St
 }
 
 pub(super) fn prepare_synthetic(args: &CaptureArgs, kind: CreatureKind) -> Result<Prepared> {
+    let creature = Creature::new(kind, 1.0)?;
     let stage = synthetic_stage(args, 1, "")?;
+    // A zoo creature gets a stage scaled to fit it.
+    let stage = if creature.zoo_spec().is_some() {
+        stage.fitted_to(&creature)
+    } else {
+        stage
+    };
     let cameras = stage_cameras(&stage)?;
     let renderer = Renderer::new(cameras.clone(), stage.seed);
-    let creature = Creature::new(kind, 1.0)?;
     let t = Instant::now();
     let streams = synthetic_streams(
         &creature,

@@ -2,6 +2,7 @@
 //! (FORMATS.md section 1) with its ground truth beside it (section 4):
 //! what `vocap synth` and `vocap demo` write.
 
+use super::creature::zoo::ZooSpec;
 use super::creature::{Creature, CreatureError, CreatureKind};
 use super::render::Renderer;
 use super::stage::{StageConfig, StageError, stage_cameras};
@@ -26,7 +27,10 @@ pub struct SynthOptions {
     pub frames: usize,
     /// Frames per second; frame i shows the pose at `i / fps` seconds.
     pub fps: f64,
-    /// The camera stage (count, resolution, ring, volume, seed).
+    /// The camera stage (count, resolution, ring, volume, seed). For a zoo
+    /// creature a stage whose volume, ring and camera heights are the
+    /// defaults is fitted to the creature ([`StageConfig::fitted_to`]);
+    /// any other stage is used as given.
     pub stage: StageConfig,
     /// Frames rendered with the subject absent: frames `0..empty_frames`
     /// show the empty stage and are listed as the manifest's `empty_frames`
@@ -123,6 +127,10 @@ pub struct SynthReport {
     pub write_s: f64,
     /// Bytes of images written (frames and clean plates).
     pub bytes: u64,
+    /// The capture volume of the stage used (fitted to a zoo creature).
+    pub volume: crate::geometry::Aabb,
+    /// What the zoo creature is made of (`None` for a built-in one).
+    pub zoo: Option<ZooSpec>,
 }
 
 impl SynthReport {
@@ -218,13 +226,28 @@ pub fn beside(session_dir: &Path, suffix: &str) -> Option<PathBuf> {
     Some(clean.with_file_name(format!("{name}{suffix}")))
 }
 
+/// The stage `options` ask for, fitted to `creature` when it is a zoo
+/// creature and the stage's volume, ring and camera heights are the
+/// defaults (see [`SynthOptions::stage`]).
+pub fn stage_for(options: &SynthOptions, creature: &Creature) -> StageConfig {
+    let defaults = StageConfig::default();
+    let untouched = options.stage.volume == defaults.volume
+        && options.stage.ring_diameter == defaults.ring_diameter
+        && options.stage.camera_heights == defaults.camera_heights;
+    if creature.zoo_spec().is_some() && untouched {
+        options.stage.fitted_to(creature)
+    } else {
+        options.stage.clone()
+    }
+}
+
 /// Check that every bone of `poses` stays inside `volume`; otherwise the
 /// error says where it leaves and the largest scale that fits.
 fn check_inside_volume(
     options: &SynthOptions,
+    volume: crate::geometry::Aabb,
     poses: &[(usize, super::CreaturePose)],
 ) -> Result<(), SynthError> {
-    let volume = options.stage.volume;
     let mut first: Option<(usize, String, String)> = None;
     let mut bounds = crate::geometry::Aabb::empty();
     for (i, pose) in poses {
@@ -313,11 +336,12 @@ pub fn synthesize_session(
         .ok_or_else(|| SynthError::Options(format!("{} cannot hold a session", dir.display())))?;
     let setup = Instant::now();
     let creature = Creature::new(options.creature, options.scale)?;
+    let stage = stage_for(options, &creature);
     let poses: Vec<(usize, super::CreaturePose)> = (0..options.frames)
         .map(|i| (i, creature.pose(i as f64 / options.fps)))
         .collect();
-    check_inside_volume(options, &poses[options.empty_frames..])?;
-    let cameras = stage_cameras(&options.stage)?;
+    check_inside_volume(options, stage.volume, &poses[options.empty_frames..])?;
+    let cameras = stage_cameras(&stage)?;
     let calibration = Calibration {
         cameras: cameras.clone(),
         metadata: CalibrationMetadata {
@@ -335,10 +359,10 @@ pub fn synthesize_session(
             empty_frames: (options.empty_frames > 0).then(|| [0, options.empty_frames - 1]),
         },
         cameras: cameras.iter().map(ManifestCamera::of).collect(),
-        volume: Some(options.stage.volume),
+        volume: Some(stage.volume),
     };
     let writer = SessionWriter::create(dir, &manifest, &calibration)?;
-    let renderer = Renderer::new(cameras, options.stage.seed);
+    let renderer = Renderer::new(cameras, stage.seed);
     let n_cams = renderer.cameras().len();
     let setup_s = setup.elapsed().as_secs_f64();
 
@@ -400,6 +424,8 @@ pub fn synthesize_session(
         render_s,
         write_s,
         bytes,
+        volume: stage.volume,
+        zoo: creature.zoo_spec().cloned(),
     })
 }
 

@@ -95,7 +95,7 @@ mod tests {
         };
         let renderer = Arc::new(Renderer::new(stage_cameras(&stage).unwrap(), 7));
         let creature = Creature::new(CreatureKind::Biped, 1.0).unwrap();
-        let mut source = SyntheticSource::new(creature, renderer.clone(), 25.0, 3);
+        let mut source = SyntheticSource::new(creature.clone(), renderer.clone(), 25.0, 3);
         assert_eq!(source.cameras().len(), 3);
         assert_eq!(source.remaining(), Some(3));
         let mut seen = 0;

@@ -12,8 +12,14 @@ use crate::geometry::{Aabb, Camera, LensModel, Point3, RigidTransform, Vector3};
 use nalgebra::Matrix3;
 use serde::{Deserialize, Serialize};
 
-/// Lowest and highest camera height above the floor, metres.
+/// Lowest and highest camera height above the floor, metres, on the
+/// default stage.
 const HEIGHT_RANGE: (f64, f64) = (0.4, 2.0);
+/// Side of the default (cubic) capture volume, metres.
+const DEFAULT_SIDE: f64 = 0.75;
+/// A fitted volume's side over the largest extent of the creature's cycle
+/// (about the default stage's room around its largest built-in creature).
+const FIT_ROOM: f64 = 1.15;
 /// Fraction of the half image left free around the projected volume.
 const MARGIN: f64 = 0.08;
 /// Largest principal-point offset from the image centre, pixels at 640
@@ -43,6 +49,9 @@ pub struct StageConfig {
     pub volume: Aabb,
     /// Seed of the camera heights, principal points and lenses (default 0).
     pub seed: u64,
+    /// Lowest and highest camera height above the floor, metres (default
+    /// 0.4 to 2.0).
+    pub camera_heights: [f64; 2],
 }
 
 impl Default for StageConfig {
@@ -54,6 +63,7 @@ impl Default for StageConfig {
             ring_diameter: 3.0,
             volume: Aabb::new([-0.375, -0.375, 0.0], [0.375, 0.375, 0.75]),
             seed: 0,
+            camera_heights: [HEIGHT_RANGE.0, HEIGHT_RANGE.1],
         }
     }
 }
@@ -79,6 +89,49 @@ fn invalid(field: &'static str, problem: impl Into<String>) -> StageError {
 }
 
 impl StageConfig {
+    /// This stage (cameras, resolution, seed kept) with its capture
+    /// volume, ring and camera heights scaled for `creature`, as a lab sets
+    /// up a bigger stage for a horse: the default stage enlarged about the
+    /// origin by `s / 0.75`, where `s` is 1.15 times the largest extent of
+    /// the creature's whole cycle (twice its reach from the vertical axis
+    /// through the origin along x or y, or its height), so the creature
+    /// fills the views as the built-in creatures fill the default stage
+    /// and every pose of the cycle stays inside the volume. The volume is
+    /// the cube `[-s/2, s/2]^2 x [0, s]`, the ring `4 s` across, the
+    /// cameras `(0.4, 2.0) s / 0.75` high. `vocap synth` and `vocap demo`
+    /// (through [`synthesize_session`](super::synthesize_session)) fit
+    /// the stage this way for zoo creatures; the built-in creatures keep
+    /// the stage they are given.
+    pub fn fitted_to(&self, creature: &super::creature::Creature) -> StageConfig {
+        self.fitted_to_bounds(&creature.cycle_bounds())
+    }
+
+    /// This stage fitted to a subject whose every pose lies in `bounds`
+    /// (world coordinates, metres), as [`StageConfig::fitted_to`].
+    pub fn fitted_to_bounds(&self, bounds: &Aabb) -> StageConfig {
+        let reach = [0, 1]
+            .iter()
+            .map(|&k| bounds.min[k].abs().max(bounds.max[k].abs()))
+            .fold(0.0, f64::max);
+        let side = FIT_ROOM * (2.0 * reach).max(bounds.max[2]);
+        let side = if side.is_finite() && side > 0.0 {
+            side
+        } else {
+            DEFAULT_SIDE
+        };
+        let k = side / DEFAULT_SIDE;
+        let defaults = StageConfig::default();
+        StageConfig {
+            ring_diameter: defaults.ring_diameter * k,
+            volume: Aabb::new(
+                [-0.5 * side, -0.5 * side, 0.0],
+                [0.5 * side, 0.5 * side, side],
+            ),
+            camera_heights: defaults.camera_heights.map(|h| h * k),
+            ..self.clone()
+        }
+    }
+
     /// Check the configuration: at least one camera, images of at least
     /// 16x16 pixels, a finite non-empty volume, and a ring wide enough that
     /// every camera is outside the volume with the whole volume in front.
@@ -93,6 +146,13 @@ impl StageConfig {
                     "{}x{} is too small (at least 16x16)",
                     self.width, self.height
                 ),
+            ));
+        }
+        let [low, high] = self.camera_heights;
+        if !(low.is_finite() && high.is_finite() && 0.0 <= low && low <= high) {
+            return Err(invalid(
+                "camera_heights",
+                format!("[{low}, {high}] must be finite, low first, from the floor up"),
             ));
         }
         let v = &self.volume;
@@ -116,7 +176,7 @@ impl StageConfig {
 
 /// The cameras of the stage, named `cam00`, `cam01`, ...: evenly spaced on
 /// the ring (camera `i` at azimuth `2 pi i / n` from +x), at heights between
-/// 0.4 m and 2.0 m interleaved so neighbours differ (low, eye-level and
+/// [`StageConfig::camera_heights`] (default 0.4 m and 2.0 m) interleaved so neighbours differ (low, eye-level and
 /// high views), each looking at the volume centre with world +z up in the
 /// image. One focal length for all (square pixels), chosen so the volume's
 /// corners project inside every image with a margin; it scales with the
@@ -138,7 +198,8 @@ pub fn stage_cameras(config: &StageConfig) -> Result<Vec<Camera>, StageError> {
         let azimuth = std::f64::consts::TAU * i as f64 / n as f64;
         // Golden-ratio interleaving spreads heights evenly whatever n is.
         let frac = (phase + i as f64 * 0.618_033_988_749_895).fract();
-        let height = HEIGHT_RANGE.0 + (HEIGHT_RANGE.1 - HEIGHT_RANGE.0) * frac;
+        let [low, high] = config.camera_heights;
+        let height = low + (high - low) * frac;
         let eye = Point3::new(radius * azimuth.cos(), radius * azimuth.sin(), height);
         let pose = RigidTransform::look_at(&eye, &target, &Vector3::z())
             .ok_or_else(|| invalid("volume", "a camera would look straight down"))?;
@@ -199,6 +260,17 @@ pub fn stage_cameras(config: &StageConfig) -> Result<Vec<Camera>, StageError> {
         })
         .collect();
     Ok(cameras)
+}
+
+/// The size of a pixel at the volume centre for the camera farthest from
+/// it (its distance over the focal length), session units: the coarsest
+/// any camera of the stage samples the subject's middle.
+pub fn centre_pixel_size(config: &StageConfig) -> Result<f64, StageError> {
+    let centre = config.volume.centre();
+    Ok(stage_cameras(config)?
+        .iter()
+        .map(|c| (c.centre() - centre).norm() / c.fx())
+        .fold(0.0, f64::max))
 }
 
 /// An image size written `WIDTHxHEIGHT` (`640x480`; 16 to 8192 pixels each
