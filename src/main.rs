@@ -15,7 +15,7 @@ use vocap::pipeline::{
 use vocap::session::{Session, SessionSummary};
 use vocap::skeleton::SkeletonConfig;
 use vocap::source::synthetic::creature::CreatureKind;
-use vocap::source::synthetic::stage::StageConfig;
+use vocap::source::synthetic::stage::{Rig, StageConfig};
 use vocap::source::synthetic::{SynthOptions, SynthReport, synthesize_session};
 
 /// Markerless volumetric motion capture for any articulated creature.
@@ -77,12 +77,18 @@ struct StageArgs {
     /// Number of frame sets to render.
     #[arg(long, default_value_t = 60)]
     frames: usize,
-    /// Number of cameras on the ring (the thesis' stage has 20).
-    #[arg(long, default_value_t = 20)]
-    cameras: usize,
-    /// Image size WIDTHxHEIGHT in pixels.
-    #[arg(long, default_value = "640x480", value_parser = vocap::source::synthetic::stage::parse_size)]
-    size: (u32, u32),
+    /// Camera rig: stage20 (the thesis' ring of 20 cameras at 640x480) or
+    /// sparse12 (12 cameras at 720x540 unevenly placed on one side of the
+    /// volume, like a real lab's calibration).
+    #[arg(long, default_value = "stage20")]
+    rig: Rig,
+    /// Number of cameras (default: the rig's, 20 or 12).
+    #[arg(long)]
+    cameras: Option<usize>,
+    /// Image size WIDTHxHEIGHT in pixels (default: the rig's, 640x480 or
+    /// 720x540).
+    #[arg(long, value_parser = vocap::source::synthetic::stage::parse_size)]
+    size: Option<(u32, u32)>,
     /// Enlarge the creature by this factor (e.g. 3 for a tarantula you can see).
     #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
     scale: f64,
@@ -340,18 +346,21 @@ impl StageArgs {
     /// camera count (2..=64) and the frame rate (shared by `synth` and
     /// `synth --calibration wand`).
     fn stage_config(&self) -> Result<StageConfig> {
-        if !(2..=64).contains(&self.cameras) {
-            bail!("--cameras must be between 2 and 64 (got {})", self.cameras);
+        let rig = self.rig.config();
+        let cameras = self.cameras.unwrap_or(rig.cameras);
+        if !(2..=64).contains(&cameras) {
+            bail!("--cameras must be between 2 and 64 (got {cameras})");
         }
+        let (width, height) = self.size.unwrap_or((rig.width, rig.height));
         if !(self.fps > 0.0 && self.fps.is_finite()) {
             bail!("--fps must be a positive number (got {})", self.fps);
         }
         Ok(StageConfig {
-            cameras: self.cameras,
-            width: self.size.0,
-            height: self.size.1,
+            cameras,
+            width,
+            height,
             seed: self.seed,
-            ..StageConfig::default()
+            ..rig
         })
     }
 }

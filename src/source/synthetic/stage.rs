@@ -6,6 +6,12 @@
 //! length that frames the whole volume with a margin, a principal point a
 //! few pixels off centre, and mild OpenCV distortion. Everything is a pure
 //! function of [`StageConfig`] (seed included).
+//!
+//! Two layouts ([`RigLayout`]): the thesis' even ring, and a sparse
+//! one-sided rig like a real lab's calibration (cameras bolted where the
+//! room allows: irregular azimuths over about half the circle, mixed heights
+//! and distances, each zoomed to its own framing). [`Rig`] names the two
+//! reference rigs, `stage20` and `sparse12`.
 
 use super::render::noise::{Stream, stream_key};
 use crate::geometry::{Aabb, Camera, LensModel, Point3, RigidTransform, Vector3};
@@ -23,6 +29,98 @@ const PRINCIPAL_JITTER_PX: f64 = 3.0;
 const MAX_K1: f64 = 0.06;
 const MAX_K2: f64 = 0.01;
 const MAX_P: f64 = 2e-4;
+
+/// Share of the full circle that the sparse layout's azimuths spread over
+/// (one side of the volume, "roughly half the circle").
+const SPARSE_SPAN: f64 = 0.55;
+/// Largest shift of a sparse camera's azimuth from its even slot, as a
+/// fraction of the slot (irregular gaps, never two cameras in one slot).
+const SPARSE_AZIMUTH_JITTER: f64 = 0.35;
+/// Distance range of the sparse cameras from the volume's vertical axis, as
+/// fractions of the ring radius.
+const SPARSE_DISTANCE: (f64, f64) = (0.85, 1.35);
+/// Largest offset of a sparse camera's aim point from the volume centre,
+/// as a fraction of the volume's smallest side (cameras aimed by hand).
+const SPARSE_AIM_JITTER: f64 = 0.08;
+/// Range of a sparse camera's zoom relative to the focal length that just
+/// frames the volume with the margin (below 1: a little wider).
+const SPARSE_ZOOM: (f64, f64) = (0.9, 1.0);
+
+/// How the cameras are placed around the capture volume.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RigLayout {
+    /// The thesis' stage (section 4.1): cameras evenly spaced on a circle
+    /// of [`StageConfig::ring_diameter`], heights interleaved, one focal
+    /// length for all.
+    #[default]
+    Ring,
+    /// A sparse one-sided rig, as a real lab's calibration looks: azimuths
+    /// irregularly spread over about half the circle (a seeded side),
+    /// distances from 0.85 to 1.35 ring radii, mixed heights, aim points a
+    /// little off the volume centre, and each camera's own focal length
+    /// framing the volume from where it stands.
+    Sparse,
+}
+
+/// The named reference rigs of the synthetic stage (`--rig`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash)]
+pub enum Rig {
+    /// The thesis' twenty-camera ring at 640x480 ([`StageConfig::default`]).
+    #[default]
+    Stage20,
+    /// Twelve cameras at 720x540 on one side of the volume
+    /// ([`RigLayout::Sparse`]), the sparse lab rig.
+    Sparse12,
+}
+
+impl Rig {
+    /// Every named rig, in a fixed order.
+    pub const ALL: [Rig; 2] = [Rig::Stage20, Rig::Sparse12];
+
+    /// The name `--rig` takes (`stage20`, `sparse12`).
+    pub fn name(&self) -> &'static str {
+        match self {
+            Rig::Stage20 => "stage20",
+            Rig::Sparse12 => "sparse12",
+        }
+    }
+
+    /// The stage configuration of this rig (seed 0, the default volume and
+    /// ring).
+    pub fn config(&self) -> StageConfig {
+        match self {
+            Rig::Stage20 => StageConfig::default(),
+            Rig::Sparse12 => StageConfig {
+                cameras: 12,
+                width: 720,
+                height: 540,
+                layout: RigLayout::Sparse,
+                ..StageConfig::default()
+            },
+        }
+    }
+}
+
+impl std::fmt::Display for Rig {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for Rig {
+    type Err = String;
+
+    /// Parse a rig name (`stage20`, `sparse12`; case and surrounding
+    /// whitespace ignored).
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let wanted = s.trim().to_ascii_lowercase();
+        Rig::ALL
+            .into_iter()
+            .find(|r| r.name() == wanted)
+            .ok_or_else(|| format!("unknown rig `{s}`: expected stage20 or sparse12"))
+    }
+}
 
 /// Configuration of the synthetic stage. Defaults: the thesis' stage of 20
 /// cameras at 640x480 on a ring of 3 m diameter around the (75 cm)^3
@@ -43,6 +141,8 @@ pub struct StageConfig {
     pub volume: Aabb,
     /// Seed of the camera heights, principal points and lenses (default 0).
     pub seed: u64,
+    /// How the cameras are placed (default [`RigLayout::Ring`]).
+    pub layout: RigLayout,
 }
 
 impl Default for StageConfig {
@@ -54,6 +154,7 @@ impl Default for StageConfig {
             ring_diameter: 3.0,
             volume: Aabb::new([-0.375, -0.375, 0.0], [0.375, 0.375, 0.75]),
             seed: 0,
+            layout: RigLayout::Ring,
         }
     }
 }
@@ -101,12 +202,18 @@ impl StageConfig {
         }
         let [sx, sy, _] = v.size();
         let needed = (sx * sx + sy * sy).sqrt() * 1.2;
-        if !(self.ring_diameter.is_finite() && self.ring_diameter > needed) {
+        // The nearest camera of the sparse layout stands inside the ring.
+        let nearest = match self.layout {
+            RigLayout::Ring => 1.0,
+            RigLayout::Sparse => SPARSE_DISTANCE.0,
+        };
+        if !(self.ring_diameter.is_finite() && self.ring_diameter * nearest > needed) {
             return Err(invalid(
                 "ring_diameter",
                 format!(
-                    "{} m must exceed 1.2x the volume's horizontal diagonal ({needed:.3} m)",
-                    self.ring_diameter
+                    "{} m must exceed 1.2x the volume's horizontal diagonal ({:.3} m)",
+                    self.ring_diameter,
+                    needed / nearest
                 ),
             ));
         }
@@ -114,17 +221,27 @@ impl StageConfig {
     }
 }
 
-/// The cameras of the stage, named `cam00`, `cam01`, ...: evenly spaced on
-/// the ring (camera `i` at azimuth `2 pi i / n` from +x), at heights between
+/// The cameras of the stage, named `cam00`, `cam01`, ..., placed by
+/// [`StageConfig::layout`]. On the ring ([`RigLayout::Ring`]): evenly
+/// spaced (camera `i` at azimuth `2 pi i / n` from +x), at heights between
 /// 0.4 m and 2.0 m interleaved so neighbours differ (low, eye-level and
 /// high views), each looking at the volume centre with world +z up in the
-/// image. One focal length for all (square pixels), chosen so the volume's
+/// image; one focal length for all (square pixels), chosen so the volume's
 /// corners project inside every image with a margin; it scales with the
-/// resolution. Principal points within 3 px (at 640 wide) of the image
-/// centre; OpenCV lenses with |k1| <= 0.06, |k2| <= 0.01, |p1|, |p2| <=
-/// 2e-4, k3 = 0.
+/// resolution. The sparse layout ([`RigLayout::Sparse`]) is described
+/// there. Principal points within 3 px (at 640 wide) of the image centre;
+/// OpenCV lenses with |k1| <= 0.06, |k2| <= 0.01, |p1|, |p2| <= 2e-4,
+/// k3 = 0.
 pub fn stage_cameras(config: &StageConfig) -> Result<Vec<Camera>, StageError> {
     config.validate()?;
+    match config.layout {
+        RigLayout::Ring => ring_cameras(config),
+        RigLayout::Sparse => sparse_cameras(config),
+    }
+}
+
+/// The even ring (see [`stage_cameras`]).
+fn ring_cameras(config: &StageConfig) -> Result<Vec<Camera>, StageError> {
     let n = config.cameras;
     let target = config.volume.centre();
     let radius = 0.5 * config.ring_diameter;
@@ -140,11 +257,80 @@ pub fn stage_cameras(config: &StageConfig) -> Result<Vec<Camera>, StageError> {
         let frac = (phase + i as f64 * 0.618_033_988_749_895).fract();
         let height = HEIGHT_RANGE.0 + (HEIGHT_RANGE.1 - HEIGHT_RANGE.0) * frac;
         let eye = Point3::new(radius * azimuth.cos(), radius * azimuth.sin(), height);
-        let pose = RigidTransform::look_at(&eye, &target, &Vector3::z())
-            .ok_or_else(|| invalid("volume", "a camera would look straight down"))?;
-        poses.push(pose);
+        poses.push(look_at(&eye, &target)?);
     }
-    let lenses: Vec<[f64; 5]> = (0..n)
+    let lenses = draw_lenses(&mut rng, n);
+
+    // Normalized half-extents of the volume over all cameras.
+    let (mut ex, mut ey) = (0.0f64, 0.0f64);
+    for pose in &poses {
+        let (px, py) = half_extents(pose, &config.volume)?;
+        ex = ex.max(px);
+        ey = ey.max(py);
+    }
+    let focal = fitted_focal(config, ex, ey);
+    let focals = vec![focal; n];
+    Ok(assemble(config, poses, lenses, &focals, &mut rng))
+}
+
+/// The sparse one-sided rig ([`RigLayout::Sparse`]): camera `i` in the
+/// `i`-th of `n` even slots over [`SPARSE_SPAN`] of the circle (the side
+/// is seeded), shifted up to [`SPARSE_AZIMUTH_JITTER`] of a slot; its
+/// distance from the volume's vertical axis drawn in [`SPARSE_DISTANCE`]
+/// ring radii, its height interleaved over 0.4-2.0 m (golden ratio, seeded
+/// phase, so neighbours differ) and jittered; aimed at a point up to
+/// [`SPARSE_AIM_JITTER`] of the volume's smallest side off its centre; its
+/// own focal length frames the volume with the ring's margin, times a zoom
+/// in [`SPARSE_ZOOM`]. A stream of its own: the ring is unchanged by it.
+fn sparse_cameras(config: &StageConfig) -> Result<Vec<Camera>, StageError> {
+    use std::f64::consts::TAU;
+    let n = config.cameras;
+    let centre = config.volume.centre();
+    let radius = 0.5 * config.ring_diameter;
+    let mut rng = Stream::new(stream_key(config.seed, &[0x57A6E, 0x5BA125E]));
+    let side = rng.unit() * TAU;
+    let phase = rng.unit();
+    let slot = SPARSE_SPAN * TAU / n as f64;
+    let start = side - 0.5 * SPARSE_SPAN * TAU;
+    let [sx, sy, sz] = config.volume.size();
+    let aim = SPARSE_AIM_JITTER * sx.min(sy).min(sz);
+    let mut poses = Vec::with_capacity(n);
+    for i in 0..n {
+        let shift = rng.range(-SPARSE_AZIMUTH_JITTER, SPARSE_AZIMUTH_JITTER);
+        let azimuth = start + slot * (i as f64 + 0.5 + shift);
+        let distance = radius * rng.range(SPARSE_DISTANCE.0, SPARSE_DISTANCE.1);
+        let frac =
+            (phase + i as f64 * 0.618_033_988_749_895 + rng.range(-0.1, 0.1)).rem_euclid(1.0);
+        let height = HEIGHT_RANGE.0 + (HEIGHT_RANGE.1 - HEIGHT_RANGE.0) * frac;
+        let eye = Point3::new(distance * azimuth.cos(), distance * azimuth.sin(), height);
+        let target = centre
+            + Vector3::new(
+                rng.range(-aim, aim),
+                rng.range(-aim, aim),
+                rng.range(-aim, aim),
+            );
+        poses.push(look_at(&eye, &target)?);
+    }
+    let lenses = draw_lenses(&mut rng, n);
+    let focals = poses
+        .iter()
+        .map(|pose| {
+            let (ex, ey) = half_extents(pose, &config.volume)?;
+            Ok(fitted_focal(config, ex, ey) * rng.range(SPARSE_ZOOM.0, SPARSE_ZOOM.1))
+        })
+        .collect::<Result<Vec<f64>, StageError>>()?;
+    Ok(assemble(config, poses, lenses, &focals, &mut rng))
+}
+
+/// A camera at `eye` looking at `target`, world +z up in the image.
+fn look_at(eye: &Point3, target: &Point3) -> Result<RigidTransform, StageError> {
+    RigidTransform::look_at(eye, target, &Vector3::z())
+        .ok_or_else(|| invalid("volume", "a camera would look straight down"))
+}
+
+/// `n` OpenCV lenses within the stage's bounds (k3 = 0).
+fn draw_lenses(rng: &mut Stream, n: usize) -> Vec<[f64; 5]> {
+    (0..n)
         .map(|_| {
             [
                 rng.range(-MAX_K1, MAX_K1),
@@ -154,23 +340,31 @@ pub fn stage_cameras(config: &StageConfig) -> Result<Vec<Camera>, StageError> {
                 0.0,
             ]
         })
-        .collect();
+        .collect()
+}
 
-    // Normalized half-extents of the volume over all cameras.
+/// Largest |x/z| and |y/z| of the volume's corners seen from `pose`
+/// (normalized image coordinates); refused when a corner is not in front.
+fn half_extents(pose: &RigidTransform, volume: &Aabb) -> Result<(f64, f64), StageError> {
     let (mut ex, mut ey) = (0.0f64, 0.0f64);
-    for pose in &poses {
-        for corner in config.volume.corners() {
-            let p = pose.apply(&corner);
-            if p.z <= 0.05 {
-                return Err(invalid(
-                    "ring_diameter",
-                    "the volume is not in front of every camera",
-                ));
-            }
-            ex = ex.max((p.x / p.z).abs());
-            ey = ey.max((p.y / p.z).abs());
+    for corner in volume.corners() {
+        let p = pose.apply(&corner);
+        if p.z <= 0.05 {
+            return Err(invalid(
+                "ring_diameter",
+                "the volume is not in front of every camera",
+            ));
         }
+        ex = ex.max((p.x / p.z).abs());
+        ey = ey.max((p.y / p.z).abs());
     }
+    Ok((ex, ey))
+}
+
+/// The focal length (pixels) that puts normalized half-extents `(ex, ey)`
+/// inside the image with the margin, whatever lens and principal point
+/// are drawn.
+fn fitted_focal(config: &StageConfig, ex: f64, ey: f64) -> f64 {
     // Worst-case growth of the distortion at the corners (radial plus
     // tangential terms), so the margin survives any generated lens.
     let r2 = ex * ex + ey * ey;
@@ -179,13 +373,26 @@ pub fn stage_cameras(config: &StageConfig) -> Result<Vec<Camera>, StageError> {
     let jitter = PRINCIPAL_JITTER_PX * w / 640.0;
     let half_w = 0.5 * w * (1.0 - MARGIN) - jitter;
     let half_h = 0.5 * h * (1.0 - MARGIN) - jitter;
-    let focal = (half_w / (ex * growth)).min(half_h / (ey * growth));
+    (half_w / (ex * growth)).min(half_h / (ey * growth))
+}
 
-    let cameras = poses
+/// The cameras from their poses, lenses and focal lengths, principal
+/// points drawn last from `rng`.
+fn assemble(
+    config: &StageConfig,
+    poses: Vec<RigidTransform>,
+    lenses: Vec<[f64; 5]>,
+    focals: &[f64],
+    rng: &mut Stream,
+) -> Vec<Camera> {
+    let (w, h) = (config.width as f64, config.height as f64);
+    let jitter = PRINCIPAL_JITTER_PX * w / 640.0;
+    poses
         .into_iter()
         .zip(lenses)
+        .zip(focals)
         .enumerate()
-        .map(|(i, (pose, coefficients))| {
+        .map(|(i, ((pose, coefficients), &focal))| {
             let cx = 0.5 * (w - 1.0) + rng.range(-jitter, jitter);
             let cy = 0.5 * (h - 1.0) + rng.range(-jitter, jitter);
             Camera {
@@ -197,8 +404,7 @@ pub fn stage_cameras(config: &StageConfig) -> Result<Vec<Camera>, StageError> {
                 pose,
             }
         })
-        .collect();
-    Ok(cameras)
+        .collect()
 }
 
 /// An image size written `WIDTHxHEIGHT` (`640x480`; 16 to 8192 pixels each
@@ -236,7 +442,7 @@ mod tests {
 
     #[test]
     fn every_corner_of_the_volume_is_seen_by_every_camera() {
-        for config in [small(), StageConfig::default()] {
+        for config in [small(), StageConfig::default(), Rig::Sparse12.config()] {
             let cameras = stage_cameras(&config).unwrap();
             assert_eq!(cameras.len(), config.cameras);
             // The margin is modest: the camera that sees the volume
@@ -320,6 +526,83 @@ mod tests {
         })
         .unwrap();
         assert!((small_cams[0].fx() * 4.0 - cameras[0].fx()).abs() < 1e-9);
+    }
+
+    #[test]
+    fn the_sparse_rig_stands_on_one_side_irregularly() {
+        let config = Rig::Sparse12.config();
+        assert_eq!(
+            (config.cameras, config.width, config.height),
+            (12, 720, 540)
+        );
+        let cameras = stage_cameras(&config).unwrap();
+        assert_eq!(cameras.len(), 12);
+        let centre = config.volume.centre();
+        // Azimuths relative to the first camera, unwrapped in order.
+        let azimuth = |c: &Camera| {
+            let p = c.centre();
+            p.y.atan2(p.x)
+        };
+        let first = azimuth(&cameras[0]);
+        let relative: Vec<f64> = cameras
+            .iter()
+            .map(|c| (azimuth(c) - first).rem_euclid(std::f64::consts::TAU))
+            .collect();
+        let span = relative.iter().copied().fold(0.0, f64::max);
+        // About half the circle: more than a third, well under the whole.
+        assert!(
+            (0.33..0.6).contains(&(span / std::f64::consts::TAU)),
+            "span {span}"
+        );
+        let gaps: Vec<f64> = relative.windows(2).map(|w| w[1] - w[0]).collect();
+        assert!(
+            gaps.iter().all(|&g| g > 0.0),
+            "cameras out of order: {gaps:?}"
+        );
+        let (lo, hi) = gaps
+            .iter()
+            .fold((f64::MAX, 0.0f64), |(lo, hi), &g| (lo.min(g), hi.max(g)));
+        assert!(hi > 1.5 * lo, "gaps too even: {gaps:?}");
+        // Mixed distances and heights, each camera zoomed to its own view.
+        let distances: Vec<f64> = cameras
+            .iter()
+            .map(|c| {
+                let p = c.centre();
+                (p.x * p.x + p.y * p.y).sqrt()
+            })
+            .collect();
+        let (dmin, dmax) = distances
+            .iter()
+            .fold((f64::MAX, 0.0f64), |(lo, hi), &d| (lo.min(d), hi.max(d)));
+        assert!(dmin >= 0.85 * 1.5 - 1e-9 && dmax <= 1.35 * 1.5 + 1e-9);
+        assert!(dmax - dmin > 0.25, "distances {distances:?}");
+        let heights: Vec<f64> = cameras.iter().map(|c| c.centre().z).collect();
+        assert!(heights.iter().any(|&z| z < 0.8) && heights.iter().any(|&z| z > 1.5));
+        assert!(cameras.iter().any(|c| c.fx() != cameras[0].fx()));
+        // Aimed by hand: near the centre, not exactly at it.
+        for cam in &cameras {
+            let px = cam.project(&centre).unwrap();
+            assert!(cam.in_image(&px), "{}", cam.name);
+        }
+        assert!(cameras.iter().any(|cam| {
+            let px = cam.project(&centre).unwrap();
+            (px.x - cam.cx()).abs() > 1.0
+        }));
+        // Deterministic, and another seed is another rig.
+        assert_eq!(cameras, stage_cameras(&config).unwrap());
+        let other = stage_cameras(&StageConfig { seed: 3, ..config }).unwrap();
+        assert_ne!(cameras, other);
+    }
+
+    #[test]
+    fn rigs_parse_by_name() {
+        for rig in Rig::ALL {
+            assert_eq!(rig.name().parse::<Rig>(), Ok(rig));
+        }
+        assert_eq!(" Sparse12 ".parse::<Rig>(), Ok(Rig::Sparse12));
+        assert_eq!(Rig::Stage20.config(), StageConfig::default());
+        let err = "ring7".parse::<Rig>().unwrap_err();
+        assert!(err.contains("ring7") && err.contains("sparse12"), "{err}");
     }
 
     #[test]
