@@ -38,6 +38,7 @@ pub mod source;
 pub mod stage;
 pub mod truth;
 pub mod wand;
+pub mod zoo_eval;
 
 pub use recording::{SynthOptions, SynthReport, synthesize_session};
 pub use source::SyntheticSource;
