@@ -3,7 +3,11 @@
 //! process`) and scored against its truth
 //! (`vocap::source::synthetic::zoo_eval`): one row per creature, the
 //! failure classes, the aggregate and each target of the rig as PASS or
-//! MISS.
+//! MISS. Columns: `|E|ok` frames whose |E_t| equals the visible tips,
+//! `lenient` allowing short tips either way, K / true K, identity, tip
+//! error (% of size), `tip<1r` Spine tip nodes within one tip radius of the
+//! true end, node-to-axis mean and p95 over every observed Spine node and
+//! (`out`, `out95`) over those outside the body solid, in limb radii.
 //!
 //! ```sh
 //! cargo run --release --example zoo -- --seeds 0..10 [--rig stage20|sparse12] \
@@ -209,7 +213,7 @@ fn main() -> Result<()> {
 /// The main figures, one row per creature.
 fn print_rows(runs: &[ZooRun]) {
     println!(
-        "\n{:<12} {:>7} {:>7} {:>6} {:>8} {:>8} {:>8} {:>6} {:>6} {:>7} {:>7}",
+        "\n{:<12} {:>7} {:>7} {:>6} {:>8} {:>8} {:>8} {:>6} {:>6} {:>6} {:>6} {:>7} {:>7}",
         "creature",
         "|E|ok",
         "lenient",
@@ -219,13 +223,15 @@ fn print_rows(runs: &[ZooRun]) {
         "tip<1r",
         "axis",
         "p95",
+        "out",
+        "out95",
         "synth s",
         "proc s"
     );
     for r in runs {
         let s = &r.score;
         println!(
-            "{:<12} {:>6.1}% {:>6.1}% {:>3}/{:<2} {:>7.1}% {:>7.2}% {:>7.1}% {:>6.3} {:>6.3} {:>7.1} {:>7.1}{}",
+            "{:<12} {:>6.1}% {:>6.1}% {:>3}/{:<2} {:>7.1}% {:>7.2}% {:>7.1}% {:>6.3} {:>6.3} {:>6.3} {:>6.3} {:>7.1} {:>7.1}{}",
             r.creature,
             100.0 * s.tip_count_fraction(),
             100.0 * s.tip_count_lenient as f64 / s.frames.max(1) as f64,
@@ -236,6 +242,8 @@ fn print_rows(runs: &[ZooRun]) {
             100.0 * s.within_radius_fraction(),
             s.axis_mean,
             s.axis_p95,
+            s.axis_outside_mean,
+            s.axis_outside_p95,
             r.synth_s,
             r.process_s,
             if s.k_right() { "" } else { "  K off" }
@@ -283,7 +291,7 @@ fn print_failures(runs: &[ZooRun]) {
 fn print_aggregate(a: &ZooAggregate) {
     println!(
         "\nall {} creatures, {} frames: |E_t| right {:.1}% (lenient {:.1}%), K right {} of {}, identity {:.1}%, tip error {:.2}%, \
-         tip nodes within 1 radius {:.1}%, node-to-axis {:.3} mean {:.3} p95, {:.1} s per creature",
+         tip nodes within 1 radius {:.1}%, node-to-axis {:.3} mean {:.3} p95 (outside the body {:.3} / {:.3}), {:.1} s per creature",
         a.creatures,
         a.frames,
         100.0 * a.tip_count,
@@ -295,6 +303,8 @@ fn print_aggregate(a: &ZooAggregate) {
         100.0 * a.tips_within_radius,
         a.axis_mean,
         a.axis_p95,
+        a.axis_outside_mean,
+        a.axis_outside_p95,
         a.seconds_per_creature
     );
     println!(

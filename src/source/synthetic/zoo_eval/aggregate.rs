@@ -9,7 +9,7 @@
 //! creatures (45 of 50), node-to-axis mean at most 0.25.
 
 use super::ZooRun;
-use super::score::{fraction, quantile};
+use super::score::{fraction, mean as mean_of, quantile};
 use serde::{Deserialize, Serialize};
 
 /// One target and whether the figures meet it.
@@ -54,6 +54,10 @@ pub struct ZooAggregate {
     pub axis_mean: f64,
     /// 95th percentile of the same.
     pub axis_p95: f64,
+    /// Mean node-to-axis over the nodes outside the body solid.
+    pub axis_outside_mean: f64,
+    /// 95th percentile of the same.
+    pub axis_outside_p95: f64,
     /// Sum of every creature's failure counts, classes (1), (2) and (4).
     pub extra_limbs: usize,
     /// Of the extra limbs, flickering ones.
@@ -93,6 +97,10 @@ pub fn aggregate(runs: &[ZooRun], rig: &str) -> ZooAggregate {
         .iter()
         .flat_map(|r| r.score.axis_distances.iter().copied())
         .collect();
+    let outside: Vec<f64> = runs
+        .iter()
+        .flat_map(|r| r.score.axis_outside_distances.iter().copied())
+        .collect();
     let worst = runs
         .iter()
         .map(|r| (r.creature.clone(), r.score.tip_count_fraction()))
@@ -120,12 +128,10 @@ pub fn aggregate(runs: &[ZooRun], rig: &str) -> ZooAggregate {
         } else {
             fraction(s(&|r| r.score.tips_within_radius), tip_nodes)
         },
-        axis_mean: if all.is_empty() {
-            f64::NAN
-        } else {
-            all.iter().sum::<f64>() / all.len() as f64
-        },
+        axis_mean: mean_of(&all),
         axis_p95: quantile(&all, 0.95),
+        axis_outside_mean: mean_of(&outside),
+        axis_outside_p95: quantile(&outside, 0.95),
         extra_limbs: s(&|r| r.score.failures.extra_limbs),
         flickering_limbs: s(&|r| r.score.failures.flickering_limbs),
         missing_limbs: s(&|r| r.score.failures.missing_limbs),
@@ -222,4 +228,88 @@ fn targets(a: &ZooAggregate, rig: &str) -> Vec<TargetCheck> {
             a.axis_p95 <= 0.6,
         ),
     ]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::source::synthetic::zoo_eval::ZooScore;
+
+    /// A run of 60 frames with `right` frames' |E_t| right and K right or
+    /// not.
+    fn run(name: &str, right: usize, k_right: bool) -> ZooRun {
+        ZooRun {
+            creature: name.into(),
+            rig: "stage20".into(),
+            cameras: 20,
+            width: 640,
+            height: 480,
+            size: 1.0,
+            score: ZooScore {
+                frames: 60,
+                tip_count_right: right,
+                k: 5,
+                true_k: if k_right { 5 } else { 6 },
+                identity: 1.0,
+                tip_error: 0.01,
+                tip_nodes: 300,
+                tips_within_radius: 300,
+                axis_distances: vec![0.1; 100],
+                ..ZooScore::default()
+            },
+            synth_s: 1.0,
+            process_s: 2.0,
+        }
+    }
+
+    fn pass(a: &ZooAggregate, prefix: &str) -> bool {
+        a.targets
+            .iter()
+            .find(|t| t.name.starts_with(prefix))
+            .map(|t| t.pass)
+            .unwrap()
+    }
+
+    #[test]
+    fn k_right_on_48_of_50_passes_and_47_misses() {
+        let mut runs: Vec<ZooRun> = (0..50)
+            .map(|i| run(&format!("zoo:{i}"), 60, i >= 2))
+            .collect();
+        let a = aggregate(&runs, "stage20");
+        assert_eq!(a.k_right, 48);
+        assert!(pass(&a, "K right"));
+        runs[2].score.true_k = 7;
+        assert!(!pass(&aggregate(&runs, "stage20"), "K right"));
+        // The sparse rig asks 45 of 50.
+        assert!(pass(&aggregate(&runs, "sparse12"), "K right"));
+    }
+
+    #[test]
+    fn one_poor_creature_misses_the_per_creature_target_only() {
+        let mut runs: Vec<ZooRun> = (0..10)
+            .map(|i| run(&format!("zoo:{i}"), 60, true))
+            .collect();
+        runs[3].score.tip_count_right = 50; // 83%: under 90% for one creature
+        let a = aggregate(&runs, "stage20");
+        assert!((a.tip_count - 590.0 / 600.0).abs() < 1e-12);
+        assert!(pass(&a, "tip count right"));
+        assert!(!pass(&a, "every creature's"));
+        assert_eq!(a.worst.as_ref().unwrap().0, "zoo:3");
+        assert!((a.seconds_per_creature - 3.0).abs() < 1e-12);
+        assert!(
+            a.targets.iter().filter(|t| !t.pass).count() == 1,
+            "{:?}",
+            a.targets
+        );
+    }
+
+    #[test]
+    fn pooled_percentiles_come_from_every_node() {
+        let mut runs = vec![run("a", 60, true), run("b", 60, true)];
+        runs[1].score.axis_distances = vec![1.0; 100];
+        let a = aggregate(&runs, "stage20");
+        assert!((a.axis_mean - 0.55).abs() < 1e-12);
+        assert_eq!(a.axis_p95, 1.0);
+        assert!(!pass(&a, "node-to-axis mean") && !pass(&a, "node-to-axis p95"));
+    }
 }

@@ -156,6 +156,13 @@ pub struct ZooScore {
     pub axis_mean: f64,
     /// 95th percentile of the same.
     pub axis_p95: f64,
+    /// Mean over the observed nodes outside the body solid, where the true
+    /// axis is unambiguous (inside the body the true bone axes do not say
+    /// where a skeleton must run: see
+    /// [`super::super::skeleton_accuracy`]), limb radii.
+    pub axis_outside_mean: f64,
+    /// 95th percentile of the same.
+    pub axis_outside_p95: f64,
     /// The failure classes.
     pub failures: FailureClasses,
     /// The true limbs (tip order).
@@ -163,6 +170,9 @@ pub struct ZooScore {
     /// Every observed node's distance, for pooled percentiles (not written).
     #[serde(skip)]
     pub axis_distances: Vec<f64>,
+    /// The distances of the nodes outside the body solid (not written).
+    #[serde(skip)]
+    pub axis_outside_distances: Vec<f64>,
 }
 
 impl ZooScore {
@@ -193,7 +203,7 @@ pub(super) fn fraction(n: usize, d: usize) -> f64 {
 }
 
 /// Mean of `v`; NaN when empty.
-fn mean(v: &[f64]) -> f64 {
+pub(super) fn mean(v: &[f64]) -> f64 {
     if v.is_empty() {
         f64::NAN
     } else {
@@ -299,7 +309,8 @@ pub fn score(
     let is_tip_limb: Vec<bool> = (0..spine.limbs.len())
         .map(|id| tip_limbs.contains(&id))
         .collect();
-    let (mut all, mut body, mut junction, mut limb) = (vec![], vec![], vec![], vec![]);
+    let (mut all, mut outside) = (vec![], vec![]);
+    let (mut body, mut junction, mut limb) = (vec![], vec![], vec![]);
     for (k, truth) in truths.iter().enumerate() {
         for lp in &spine.poses[k].limbs {
             if !lp.observed {
@@ -308,11 +319,15 @@ pub fn score(
             let n = lp.nodes.len();
             let tip = is_tip_limb.get(lp.id).copied().unwrap_or(false);
             for (i, q) in lp.nodes.iter().enumerate() {
-                let d = truth.axis_distance_radii(&Point3::from(*q));
+                let q = Point3::from(*q);
+                let d = truth.axis_distance_radii(&q);
                 if !d.is_finite() {
                     continue;
                 }
                 all.push(d);
+                if truth.outside_body(&q) {
+                    outside.push(d);
+                }
                 let near_junction = i < JUNCTION_SAMPLES || (!tip && i + JUNCTION_SAMPLES >= n);
                 if near_junction {
                     junction.push(d);
@@ -365,9 +380,12 @@ pub fn score(
         tips_within_radius: within,
         axis_mean: mean(&all),
         axis_p95: quantile(&all, 0.95),
+        axis_outside_mean: mean(&outside),
+        axis_outside_p95: quantile(&outside, 0.95),
         failures,
         limbs,
         axis_distances: all,
+        axis_outside_distances: outside,
     }
 }
 
@@ -378,4 +396,108 @@ fn nearest_bone_is_body(pose: &CreaturePose, p: &Point3) -> bool {
         .iter()
         .min_by(|a, b| a.capsule.sdf(p).total_cmp(&b.capsule.sdf(p)))
         .is_some_and(|b| b.limb.is_none())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::source::synthetic::creature::{Creature, CreatureKind};
+    use crate::spine::synthetic::{TruthSkeletonOptions, truth_skeleton};
+    use crate::spine::{SpineConfig, build_spine};
+
+    const FPS: f64 = 30.0;
+
+    /// Truth skeletons of `kind` over `frames` frames, their Spine, the
+    /// poses, the rest pose and the size.
+    fn scored(kind: CreatureKind, frames: usize, options: &TruthSkeletonOptions) -> ZooScore {
+        let creature = Creature::new(kind, 1.0).unwrap();
+        let poses: Vec<CreaturePose> = (0..frames).map(|f| creature.pose(f as f64 / FPS)).collect();
+        let skeletons: Vec<Skeleton> = poses
+            .iter()
+            .enumerate()
+            .map(|(f, p)| truth_skeleton(p, f, options).skeleton)
+            .collect();
+        let spine = build_spine(&skeletons, FPS, "m", &SpineConfig::default())
+            .unwrap()
+            .spine;
+        let size = creature.rest_bounds().diagonal();
+        score(&spine, &skeletons, &poses, &creature.pose(0.0), size)
+    }
+
+    #[test]
+    fn the_truth_itself_scores_every_target() {
+        let s = scored(CreatureKind::Starfish, 30, &TruthSkeletonOptions::default());
+        assert_eq!(s.frames, 30);
+        assert_eq!(s.tip_count_right, 30);
+        assert_eq!(s.tip_count_lenient, 30);
+        assert_eq!((s.k, s.true_k), (5, 5));
+        assert!(s.k_right());
+        assert!(s.identity >= 0.99, "identity {}", s.identity);
+        assert!(s.tip_error < 0.01, "tip error {}", s.tip_error);
+        assert_eq!(s.tips_within_radius, s.tip_nodes);
+        assert_eq!(s.tip_nodes, 30 * 5);
+        // Outside the body the truth is on its axes; inside, the disc's
+        // true axes are a pentagon of rim bones the truth skeleton crosses
+        // to the centre (the all-node 95th percentile is over 0.6).
+        assert!(s.axis_mean < 0.2, "{}", s.axis_mean);
+        assert!(s.axis_outside_p95 < 0.05, "{}", s.axis_outside_p95);
+        assert!(s.axis_outside_mean <= s.axis_mean);
+        let f = &s.failures;
+        assert_eq!((f.extra_limbs, f.missing_limbs, f.extra_tips), (0, 0, 0));
+        assert_eq!(f.other_missed + f.short_missed, 0);
+    }
+
+    #[test]
+    fn a_spurious_tip_off_the_body_is_an_extra_tip_at_the_body() {
+        let options = TruthSkeletonOptions {
+            spurious: 1.0,
+            ..TruthSkeletonOptions::default()
+        };
+        let s = scored(CreatureKind::Quadruped, 20, &options);
+        // Every frame's |E_t| is one too many.
+        assert_eq!(s.tip_count_right, 0);
+        let f = &s.failures;
+        assert_eq!((f.extra_tip_frames, f.extra_tips), (20, 20));
+        assert!(f.extra_tips_at_body > 0, "{f:?}");
+    }
+
+    #[test]
+    fn a_missing_limb_is_missed_on_every_frame() {
+        // Drop one visible limb in every frame (a different one each
+        // frame): each skeleton misses one tip.
+        let options = TruthSkeletonOptions {
+            drop: 1.0,
+            ..TruthSkeletonOptions::default()
+        };
+        let s = scored(CreatureKind::Starfish, 20, &options);
+        assert_eq!(s.tip_count_right, 0);
+        let f = &s.failures;
+        assert_eq!(f.other_missed + f.short_missed, 20);
+        assert_eq!(f.extra_tips, 0);
+    }
+
+    #[test]
+    fn limbs_are_measured_in_their_own_radii() {
+        let creature = Creature::new(CreatureKind::Starfish, 1.0).unwrap();
+        let shapes = limb_shapes(&creature.pose(0.0));
+        assert_eq!(shapes.len(), 5);
+        for s in &shapes {
+            // Tapering arms: long, no wider end part.
+            assert!(!s.end_part && !s.short(), "{s:?}");
+            assert!(s.length_radii > SHORT_LIMB_RADII);
+        }
+        // Scaling changes nothing in radii.
+        let big = Creature::new(CreatureKind::Starfish, 1.5).unwrap();
+        let scaled = limb_shapes(&big.pose(0.0));
+        assert!((scaled[0].length_radii - shapes[0].length_radii).abs() < 1e-9);
+    }
+
+    #[test]
+    fn quantiles_take_the_nearest_rank() {
+        let v: Vec<f64> = (1..=20).map(f64::from).collect();
+        assert_eq!(quantile(&v, 0.95), 19.0);
+        assert_eq!(quantile(&v, 1.0), 20.0);
+        assert_eq!(quantile(&v, 0.0), 1.0);
+        assert!(quantile(&[], 0.5).is_nan());
+    }
 }
