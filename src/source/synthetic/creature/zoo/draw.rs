@@ -64,7 +64,7 @@ fn sway(rng: &mut Stream, lo: f64, hi: f64) -> Oscillation {
 }
 
 /// The body chain, its carriage and undulation.
-fn draw_body(rng: &mut Stream) -> (BodyDesign, Carriage) {
+fn draw_body(rng: &mut Stream, limb_count: usize) -> (BodyDesign, Carriage) {
     let u = rng.unit();
     let (carriage, posture) = if u < 0.65 {
         (Carriage::Level, rng.range(-0.08, 0.12))
@@ -74,13 +74,16 @@ fn draw_body(rng: &mut Stream) -> (BodyDesign, Carriage) {
         (Carriage::Upright, FRAC_PI_2 - rng.range(0.0, 0.15))
     };
     let segments = rng.int(1, 4);
+    // Many limbs need a longer body to root apart (centipedes, spiders).
+    let crowd = 1.0 + 0.08 * limb_count.saturating_sub(6) as f64;
     let lengths: Vec<f64> = (0..segments)
         .map(|_| {
-            if segments == 1 {
-                rng.range(2.0, 4.5)
-            } else {
-                rng.range(0.9, 2.6)
-            }
+            crowd
+                * if segments == 1 {
+                    rng.range(2.0, 4.5)
+                } else {
+                    rng.range(0.9, 2.6)
+                }
         })
         .collect();
     let mut radii: Vec<f64> = (0..=segments).map(|_| rng.range(0.65, 1.0)).collect();
@@ -359,7 +362,7 @@ fn site_point(frames: &[SegmentFrame], segment: usize, s: f64, azimuth: f64) -> 
 /// centred, lifted or sized), or `None` when its limbs could not be
 /// rooted apart.
 pub(super) fn candidate(rng: &mut Stream, limb_count: usize) -> Option<Design> {
-    let (mut body, carriage) = draw_body(rng);
+    let (mut body, carriage) = draw_body(rng, limb_count);
     let upright = carriage == Carriage::Upright;
     let hue = rng.range(0.0, 360.0);
     let colour = |i: usize| palette(i, limb_count + 1, hue);
@@ -381,7 +384,7 @@ pub(super) fn candidate(rng: &mut Stream, limb_count: usize) -> Option<Design> {
     let mut sites: Vec<(Point3, f64)> = Vec::new();
     let mut limbs: Vec<LimbDesign> = Vec::new();
     let mut longest = 0.0f64;
-    let mut sized = Vec::new();
+    let mut sized: Vec<(LimbKind, bool, usize, Vec<f64>, f64, Option<EndDesign>)> = Vec::new();
     for &(kind, paired) in &kinds {
         let segments_of = match kind {
             LimbKind::Leg => rng.int(2, 3),
@@ -392,6 +395,24 @@ pub(super) fn candidate(rng: &mut Stream, limb_count: usize) -> Option<Design> {
         longest = longest.max(outside);
         sized.push((kind, paired, segments_of, radii, outside, end));
     }
+    // Crowded limbs are thinner: their roots (each about a square of its
+    // diameter) may cover at most a quarter of the body's side surface.
+    let side_area = 2.0 * PI * body_length + 4.0 * PI;
+    let roots: f64 = sized.iter().map(|x| (2.0 * x.3[0]).powi(2)).sum();
+    let thin = (0.25 * side_area / roots).sqrt().min(1.0);
+    if thin < 1.0 {
+        longest = 0.0;
+        for x in &mut sized {
+            let keep = (super::RADIUS_RANGE.0 / x.3[0]).min(1.0).max(thin);
+            x.3.iter_mut().for_each(|r| *r *= keep);
+            x.4 *= keep;
+            if let Some(e) = x.5.as_mut() {
+                e.radius *= keep;
+                e.length *= keep;
+            }
+            longest = longest.max(x.4);
+        }
+    }
     // The rule's gap, estimated from the creature's span (its default
     // voxel is about span / 128), three of them between root surfaces.
     let gap = 3.0 * (body_length + 2.0 + 2.0 * longest) / 128.0;
@@ -401,7 +422,7 @@ pub(super) fn candidate(rng: &mut Stream, limb_count: usize) -> Option<Design> {
     for (kind, paired, segments_of, radii, outside, mut end) in sized {
         let r = radii[0];
         let mut site = None;
-        for _ in 0..30 {
+        for _ in 0..60 {
             let (segment, s, azimuth) = draw_site(rng, kind, paired, segments, carriage);
             let mirrored: Vec<f64> = if paired {
                 vec![azimuth, -azimuth]
@@ -560,7 +581,19 @@ fn place_legs(rng: &mut Stream, design: &mut Design, carriage: Carriage, knees_o
             } else {
                 rng.range(0.25, 0.55)
             };
-        let stride = reach * rng.range(0.08, 0.18);
+        // Neighbouring feet swing half a step apart: a stride short of
+        // the room between their hips.
+        let room = design
+            .limbs
+            .iter()
+            .filter(|o| o.leg.is_some() && !std::ptr::eq(*o, limb))
+            .map(|o| {
+                let other = site_point(&frames, o.segment, o.s, o.azimuth);
+                let here = site_point(&frames, limb.segment, limb.s, limb.azimuth);
+                (other - here).norm() - o.radii[0] - limb.radii[0]
+            })
+            .fold(f64::INFINITY, f64::min);
+        let stride = (reach * rng.range(0.08, 0.18)).min(0.25 * room.max(0.0));
         let foot_r = limb
             .end
             .as_ref()
@@ -569,10 +602,14 @@ fn place_legs(rng: &mut Stream, design: &mut Design, carriage: Carriage, knees_o
             .max(0.0)
             .sqrt();
         lift = lift.min(drop + foot_r - hip.z);
+        // Spider-like knees up and out, or mammal-like: front knees
+        // forward, hind knees back (upright walkers: forward).
         let knee_toward = if knees_out && carriage != Carriage::Upright {
             outward + Vector3::z() * 0.8
-        } else {
+        } else if carriage == Carriage::Upright || hip.x >= 0.0 {
             Vector3::x()
+        } else {
+            -Vector3::x()
         };
         let foot = Point3::new(hip.x, hip.y, 0.0) + outward * spread + Vector3::z() * foot_r;
         let step_height = reach * rng.range(0.06, 0.14);

@@ -328,7 +328,17 @@ fn cycle_times(rate: f64) -> Vec<f64> {
 fn fair_at(design: &Design, base_radii: &[f64], times: &[f64]) -> bool {
     times.par_iter().all(|&t| {
         let r = measure::fairness(&pose_of(design, base_radii, t, 1.0, None));
-        r.limb_clearance > 0.0 && r.gap_voxels() >= GAP_VOXELS
+        let fair = r.limb_clearance > 0.0 && r.gap_voxels() >= GAP_VOXELS;
+        if !fair {
+            tracing::debug!(
+                "zoo design unfair at {t:.3} s: {:?} {:.2} voxels apart, {:?} clear by {:.2}",
+                r.closest,
+                r.gap_voxels(),
+                r.tightest,
+                r.limb_clearance / r.voxel
+            );
+        }
+        fair
     })
 }
 

@@ -135,10 +135,15 @@ pub(super) fn finish(
     ));
     design.metres = size / rest.diagonal();
     let spec = describe_design(seed, design, attempt);
-    let limbs_ok = spec.limbs.iter().all(|l| {
-        (LENGTH_RANGE.0..=LENGTH_RANGE.1).contains(&l.length_radii)
-            && l.visible_fraction >= 1.0 - MAX_HIDDEN
-    });
+    let lengths_ok = spec
+        .limbs
+        .iter()
+        .all(|l| (LENGTH_RANGE.0..=LENGTH_RANGE.1).contains(&l.length_radii));
+    let shown_ok = spec
+        .limbs
+        .iter()
+        .all(|l| l.visible_fraction >= 1.0 - MAX_HIDDEN);
+    let limbs_ok = lengths_ok && shown_ok;
     let radii = spec.base_radii();
     let times = cycle_times(CHECK_RATE);
     let coarse: Vec<f64> = times.iter().copied().step_by(8).collect();
