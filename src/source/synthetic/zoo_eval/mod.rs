@@ -27,7 +27,7 @@ pub mod aggregate;
 pub mod score;
 
 pub use aggregate::{TargetCheck, ZooAggregate, aggregate};
-pub use score::{FailureClasses, LimbShape, ZooScore, limb_shapes, score};
+pub use score::{FailureClasses, LimbShape, ZooScore, limb_shapes, pose_limb_shapes, score};
 
 use super::creature::Creature;
 use super::recording::{SynthError, SynthOptions, synthesize_session};
@@ -203,7 +203,7 @@ pub fn evaluate(
         .map(|&f| creature.pose(f as f64 / options.fps))
         .collect();
     let size = creature.rest_bounds().diagonal();
-    let score = score(&spine, &skeletons, &poses, &creature.pose(0.0), size);
+    let score = score(&spine, &skeletons, &poses, limb_shapes(creature), size);
     Ok(ZooRun {
         creature: name.to_string(),
         rig: options.rig.clone(),
