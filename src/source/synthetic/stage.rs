@@ -284,7 +284,8 @@ impl StageConfig {
 /// The cameras of the stage, named `cam00`, `cam01`, ..., placed by
 /// [`StageConfig::layout`]. On the ring ([`RigLayout::Ring`]): evenly
 /// spaced (camera `i` at azimuth `2 pi i / n` from +x), at heights between
-/// [`StageConfig::camera_heights`] (default 0.4 m and 2.0 m) interleaved so neighbours differ (low, eye-level and
+/// [`StageConfig::camera_heights`] (default 0.4 m and 2.0 m) interleaved so
+/// neighbours differ (low, eye-level and
 /// high views), each looking at the volume centre with world +z up in the
 /// image; one focal length for all (square pixels), chosen so the volume's
 /// corners project inside every image with a margin; it scales with the
@@ -338,7 +339,8 @@ fn ring_cameras(config: &StageConfig) -> Result<Vec<Camera>, StageError> {
 /// `i`-th of `n` even slots over [`SPARSE_SPAN`] of the circle (the side
 /// is seeded), shifted up to [`SPARSE_AZIMUTH_JITTER`] of a slot; its
 /// distance from the volume's vertical axis drawn in [`SPARSE_DISTANCE`]
-/// ring radii, its height interleaved over [`StageConfig::camera_heights`] (golden ratio, seeded
+/// ring radii, its height interleaved over [`StageConfig::camera_heights`]
+/// (golden ratio, seeded
 /// phase, so neighbours differ) and jittered; aimed at a point up to
 /// [`SPARSE_AIM_JITTER`] of the volume's smallest side off its centre; its
 /// own focal length frames the volume with the ring's margin, times a zoom

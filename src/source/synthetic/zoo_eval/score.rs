@@ -3,6 +3,7 @@
 //! (see the parent module).
 
 use super::super::CreaturePose;
+use super::super::creature::Creature;
 use super::super::skeleton_accuracy::{SkeletonTruth, skeleton_accuracy};
 use crate::geometry::Point3;
 use crate::skeleton::Skeleton;
@@ -46,10 +47,29 @@ impl LimbShape {
     }
 }
 
-/// The shape of every limb of `pose` (tip order): chain length and mean
-/// radius over the limb's bones, and whether the last bone widens past
+/// The shape of every limb of `creature` (tip order): a zoo creature's
+/// from its description ([`crate::source::synthetic::creature::zoo::LimbSpec`]:
+/// length outside the body in base radii, whether it has an end part), a
+/// built-in creature's from its rest pose ([`pose_limb_shapes`]).
+pub fn limb_shapes(creature: &Creature) -> Vec<LimbShape> {
+    match creature.zoo_spec() {
+        Some(spec) => spec
+            .limbs
+            .iter()
+            .map(|l| LimbShape {
+                name: l.name.clone(),
+                length_radii: l.length_radii,
+                end_part: l.end_part.is_some(),
+            })
+            .collect(),
+        None => pose_limb_shapes(&creature.pose(0.0)),
+    }
+}
+
+/// The shape of every limb of `pose` (tip order): chain length over the
+/// mean radius of the limb's bones, and whether the last bone widens past
 /// [`END_PART_WIDENING`] times the radius where the previous bone ends.
-pub fn limb_shapes(pose: &CreaturePose) -> Vec<LimbShape> {
+pub fn pose_limb_shapes(pose: &CreaturePose) -> Vec<LimbShape> {
     (0..pose.tips.len())
         .map(|k| {
             let bones: Vec<_> = pose.bones.iter().filter(|b| b.limb == Some(k)).collect();
@@ -224,20 +244,20 @@ pub fn quantile(v: &[f64], q: f64) -> f64 {
 
 /// Score `spine` and the per-frame `skeletons` (one per Spine pose, same
 /// order; fewer leaves the rest unscored for classes 2 and 4) against
-/// `poses` (one per Spine pose) of a creature whose rest pose is `rest`
-/// and whose size (rest-pose diagonal) is `size`.
+/// `poses` (one per Spine pose) of a creature whose limbs are `limbs`
+/// ([`limb_shapes`], tip order) and whose size (rest-pose diagonal) is
+/// `size`.
 pub fn score(
     spine: &Spine,
     skeletons: &[Skeleton],
     poses: &[CreaturePose],
-    rest: &CreaturePose,
+    limbs: Vec<LimbShape>,
     size: f64,
 ) -> ZooScore {
     let frames = poses.len().min(spine.poses.len());
     let poses = &poses[..frames];
-    let limbs = limb_shapes(rest);
     let truths: Vec<SkeletonTruth> = poses.iter().map(SkeletonTruth::from_pose).collect();
-    let n_tips = rest.tips.len();
+    let n_tips = poses.first().map_or(limbs.len(), |p| p.tips.len());
     let visible_frames: Vec<usize> = (0..n_tips)
         .map(|t| {
             poses
@@ -421,7 +441,7 @@ mod tests {
             .unwrap()
             .spine;
         let size = creature.rest_bounds().diagonal();
-        score(&spine, &skeletons, &poses, &creature.pose(0.0), size)
+        score(&spine, &skeletons, &poses, limb_shapes(&creature), size)
     }
 
     #[test]
@@ -479,7 +499,7 @@ mod tests {
     #[test]
     fn limbs_are_measured_in_their_own_radii() {
         let creature = Creature::new(CreatureKind::Starfish, 1.0).unwrap();
-        let shapes = limb_shapes(&creature.pose(0.0));
+        let shapes = limb_shapes(&creature);
         assert_eq!(shapes.len(), 5);
         for s in &shapes {
             // Tapering arms: long, no wider end part.
@@ -488,7 +508,7 @@ mod tests {
         }
         // Scaling changes nothing in radii.
         let big = Creature::new(CreatureKind::Starfish, 1.5).unwrap();
-        let scaled = limb_shapes(&big.pose(0.0));
+        let scaled = limb_shapes(&big);
         assert!((scaled[0].length_radii - shapes[0].length_radii).abs() < 1e-9);
     }
 
