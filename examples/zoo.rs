@@ -71,6 +71,10 @@ struct Args {
     /// Allow the held-out seeds 1000-1049 (final figures only).
     #[arg(long)]
     held_out: bool,
+    /// Override a `[skeleton]` setting, `KEY=VALUE` (repeatable), e.g.
+    /// `--set medial_shift=0` for the ring centroids.
+    #[arg(long = "set")]
+    sets: Vec<String>,
 }
 
 /// `A..B` or `A..=B`.
@@ -121,19 +125,21 @@ fn main() -> Result<()> {
         stage.width = w;
         stage.height = h;
     }
-    let options = EvalOptions {
+    let mut options = EvalOptions {
         frames: args.frames,
         stage,
         rig: args.rig.name().to_string(),
         ..EvalOptions::default()
     };
+    options.process.skeleton =
+        vocap::skeleton::SkeletonConfig::with_overrides(&args.sets).map_err(anyhow::Error::msg)?;
     let tmp = tempfile::tempdir()?;
     let work = args
         .work
         .clone()
         .unwrap_or_else(|| tmp.path().to_path_buf());
     println!(
-        "{} creatures, {} frames at {} fps, rig {} ({} cameras at {}x{}), default pipeline, {} at once",
+        "{} creatures, {} frames at {} fps, rig {} ({} cameras at {}x{}), skeleton settings {:?}, {} at once",
         creatures.len(),
         options.frames,
         options.fps,
@@ -141,6 +147,7 @@ fn main() -> Result<()> {
         options.stage.cameras,
         options.stage.width,
         options.stage.height,
+        args.sets,
         args.jobs.max(1)
     );
 
