@@ -1,5 +1,5 @@
 //! Checkerboard detection (`calib::board_detect` with the OpenCV corner
-//! finder, cargo feature `opencv`) per image at the full size: one
+//! finder, cargo feature `opencv`) per image at full size: one
 //! 640x480 image of the synthetic twenty-camera stage showing the whole 9x6
 //! board, searched by `findChessboardCornersSB` (the default: exhaustive
 //! search, no super-resolution), by SB with super-resolution as well

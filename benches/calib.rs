@@ -1,8 +1,8 @@
-//! Wand bundle adjustment at the issue's full size: the twenty-camera
+//! Wand bundle adjustment at full size: the twenty-camera
 //! synthetic stage, a wand waved for 600 frames (0.3 px noise), solved end
 //! to end by `solve_wand` (initialization, bundle adjustment, outlier
 //! rounds, report), with the prior's intrinsics fixed and refined from a
-//! prior off by up to 1% in focal length. Target: <= 5 s (issue 6).
+//! prior off by up to 1% in focal length. Target: <= 5 s.
 //!
 //! Run: `cargo bench --bench calib`.
 

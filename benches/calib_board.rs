@@ -1,10 +1,10 @@
-//! The checkerboard extrinsics solve at the size: the
+//! The checkerboard extrinsics solve at full size: the
 //! twenty-camera synthetic stage, an 8x6 board moved through 200 poses
 //! (0.3 px noise), solved end to end by `solve_board` (per-view poses,
 //! pose graph, bundle adjustment, outlier rounds, report), from the true
 //! intrinsics and with intrinsics initialized from the board and refined.
 //!
-//! Run: `cargo bench --bench calib_board`. Measured 2026-12-13 on the
+//! Run: `cargo bench --bench calib_board`. On the
 //! shared 2-core machine under load (load average ~18): 0.89 s from the
 //! true intrinsics, 1.98 s with intrinsics from the board.
 

@@ -1,4 +1,4 @@
-//! Benchmark of the live service's plumbing (issue 7): assembling frame sets
+//! Benchmark of the live service's plumbing: assembling frame sets
 //! of the thesis' twenty-camera stage by timestamp (sync), the drop-oldest
 //! ring buffer, and one frame set through the per-frame worker
 //! (segmentation -> carving -> surface) of the 20-camera 640x480 stage.

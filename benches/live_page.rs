@@ -1,4 +1,4 @@
-//! Benchmark of what the live page costs the service (issue 7): the frame
+//! Benchmark of what the live page costs the service: the frame
 //! taps run on the worker threads after every frame set, so they must stay
 //! small beside the stages' milliseconds. Measured on the thesis'
 //! twenty-camera 640x480 stage (a quadruped):

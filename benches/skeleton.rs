@@ -1,4 +1,4 @@
-//! Skeleton stage throughput (issue 4: a 100,000-triangle mesh in <= 50 ms
+//! Skeleton stage throughput (target: a 100,000-triangle mesh in <= 50 ms
 //! on the 2-core machine): the starfish and the quadruped meshed from their
 //! true signed distance at a voxel giving ~100k triangles, skeletonized
 //! whole (graph, tips, every per-tip level-set skeleton, merge). Prints the

@@ -1,4 +1,4 @@
-//! Wand marker detection (`calib::detect`) at the full size: one
+//! Wand marker detection (`calib::detect`) at full size: one
 //! frame set of the twenty-camera synthetic stage at 640x480 showing the
 //! wand, detected in every camera (rayon over cameras, as
 //! `detect_session` runs), and one camera alone; plus rendering a wand

@@ -1,5 +1,5 @@
 //! Accuracy and speed of the checkerboard extrinsics on the synthetic
-//! stage at full size (issue 6's figures for the checkerboard path): an
+//! stage at full size (the figures of the checkerboard path): an
 //! 8x6 board of 5 cm squares moved for FRAMES frames through the capture
 //! volume of the CAMERAS-camera stage (its front turned every way, views
 //! beyond 70 degrees or with a corner outside the image dropped), true
@@ -14,10 +14,10 @@
 //! cargo run --release --example board_accuracy -- [FRAMES] [CAMERAS] [--noise PX] [--board COLSxROWS:SQUARE]
 //!     [--volume X0,Y0,Z0,X1,Y1,Z1] [--elevation LO,HI] [--max-angle DEG] [--quiet]
 //! ```
-//! (defaults: 200 frames, 20 cameras; the issue's variants are 20 and 32
+//! (defaults: 200 frames, 20 cameras; the variants measured are 20 and 32
 //! cameras).
 //!
-//! Measured (2026-12-13, figures are deterministic; targets: RMS within
+//! Figures (deterministic; targets: RMS within
 //! 15% of the injected 0.424 px, centres within 2 mm, focal within 0.5%):
 //!
 //! | run | RMS px | centres max / RMS mm | focal max | rigidity mm |
@@ -33,7 +33,7 @@
 //! focal is ~1.5 mm at 1.5 m) and a 35 x 25 cm board in the middle of the
 //! volume constrains focal lengths to ~0.2-0.5%; more poses shrink it (600
 //! poses: 2.0 mm). What a calibration engineer does instead, measured
-//! (2026-12-14, 20 cameras, 200 poses, intrinsics from the board; C =
+//! (20 cameras, 200 poses, intrinsics from the board; C =
 //! coverage, `--volume -0.35,-0.35,0.1,0.35,0.35,0.7`: the board's centre
 //! over the whole volume, so its images reach the image borders and come
 //! closer to the cameras; T = tilt, `--elevation -45,70`: the board's

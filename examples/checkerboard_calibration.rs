@@ -1,4 +1,4 @@
-//! Checkerboard calibration on rendered footage at full size (issue 6):
+//! Checkerboard calibration on rendered footage at full size (thesis 4.2):
 //! render a 9x6 board moved through the synthetic stage (the footage of
 //! `vocap synth --calibration checkerboard`, kept in memory: PNG is
 //! lossless, the detector sees the same pixels), detect its corners in

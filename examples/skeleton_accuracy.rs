@@ -1,5 +1,5 @@
-//! Accuracy and speed of the per-frame skeleton (issue 4, "Numbers to
-//! reach") at full size, per creature, on three kinds of mesh:
+//! Accuracy and speed of the per-frame skeleton (thesis 3.2) at
+//! full size, per creature, on three kinds of mesh:
 //!
 //! - `sdf`: meshes made directly from the true signed distance (128 voxels
 //!   along the longest side of each frame's box, the carving default);

@@ -1,4 +1,4 @@
-//! Every junction of the per-frame skeleton (issue 4) beside the truth
+//! Every junction of the per-frame skeleton (thesis 3.2) beside the truth
 //! around it: where it sits, its degree, the nearest true bone axis (name,
 //! distance, radius there, the junction figure in radii), the bones whose
 //! solid holds it and its depth inside the true surface. The tool behind

@@ -1,4 +1,4 @@
-//! Quality and speed of the per-frame skeleton (issue 4) on the synthetic
+//! Quality and speed of the per-frame skeleton (thesis 3.2) on the synthetic
 //! creatures, meshed from their true signed distance (clean, and the
 //! starfish with eight non-limb bumps on its body plus vertex noise) at
 //! the pipeline's default voxel (longest side of the creature's box / 128),

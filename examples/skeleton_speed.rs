@@ -1,4 +1,4 @@
-//! Where the per-frame skeleton's time goes (issue 4's speed target: a
+//! Where the per-frame skeleton's time goes (the speed target: a
 //! 100,000-triangle mesh in <= 50 ms): a creature meshed from its true
 //! signed distance at about `TRIANGLES` triangles, skeletonized `RUNS`
 //! times; prints the fastest and median call and the mean split across

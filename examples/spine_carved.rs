@@ -1,4 +1,4 @@
-//! The Spine through the real pipeline (issue 5, "Numbers to reach"): for
+//! The Spine through the real pipeline (thesis 3.3-3.4): for
 //! each built-in creature, a synthetic walk on the 20-camera stage is
 //! rendered to a session (`vocap synth`), processed from footage to volume,
 //! mesh, per-frame skeleton and Spine (`vocap process`), and the Spine is
@@ -16,7 +16,7 @@
 //! Sessions are written to a temporary directory and removed afterwards.
 //!
 //! `CREATURE@SCALE` films the creature at that scale (`vocap synth
-//! --scale`). Measured 2026-12-18 (release build, 60 frames, 640x480;
+//! --scale`). Figures (release build, 60 frames, 640x480;
 //! identity = frames where every observed tip limb is nearest its own true
 //! tip; by limb = the same by the limb a tip lies on; axis err over every
 //! observed node, outside = over the nodes outside the body; observed =
@@ -34,7 +34,7 @@
 //!
 //! The biped's arms: observed in 39 and 38 of the frames they are
 //! extended, interpolated in all 19 frames each is tucked, interpolated in
-//! 2 and 3 extended frames (at the tuck transitions). Targets (issue 5):
+//! 2 and 3 extended frames (at the tuck transitions). Targets:
 //! identity >= 99%, tip error <= 2%, axis <= 0.2 radius: met by every
 //! creature but the tarantula at scale 1, whose legs are under a pixel wide
 //! at 640x480 and lose their feet in the carving.

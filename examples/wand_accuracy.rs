@@ -1,5 +1,5 @@
 //! Accuracy and speed of the wand calibration on the synthetic stage at
-//! full size (issue 6's figures): a wand of 0.3 m waved for FRAMES frames
+//! full size (the wand path's figures): a wand of 0.3 m waved for FRAMES frames
 //! through the capture volume of the CAMERAS-camera stage, true projections
 //! plus Gaussian noise of 0.3 px per axis, solved from a prior whose focal
 //! lengths are off by up to 1% and principal points by up to 3 px (with

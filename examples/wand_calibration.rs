@@ -1,4 +1,4 @@
-//! Wand calibration on rendered footage at full size (issue 6): render a
+//! Wand calibration on rendered footage at full size (thesis 4.2): render a
 //! wand waved on the synthetic stage (the footage of `vocap synth
 //! --calibration wand`, kept in memory), detect its markers in every frame, solve
 //! with the prior intrinsics kept and with `--refine-intrinsics`, and

@@ -1,5 +1,5 @@
 //! `vocap calibrate wand|checkerboard` and `vocap synth --calibration
-//! wand|checkerboard`: the command line of the calibrations (issue 6); the
+//! wand|checkerboard`: the command line of the calibrations (thesis 4.2); the
 //! checkerboard's half is the submodule `checkerboard`. Argument parsing, progress and
 //! reporting only: detection is `vocap::calib::detect`, the solve
 //! `vocap::calib::solve`, the footage `vocap::source::synthetic::wand`.

@@ -11,7 +11,7 @@
 //! - [`geometry`]: the camera model (OpenCV pinhole / fisheye), rigid
 //!   transforms, boxes and capsules: the geometry every stage shares.
 //! - [`session`]: the session directory and the anipose calibration file
-//!   (FORMATS.md sections 1 and 2).
+//!   (docs/FORMATS.md sections 1 and 2).
 //! - [`source`]: frame sources yielding synchronized [`source::FrameSet`]s:
 //!   replay of a session directory and the built-in synthetic stage.
 //! - [`segment`]: background segmentation into per-camera silhouettes.

@@ -50,7 +50,7 @@ enum Command {
     /// BVH (Blender, MotionBuilder) or TRC (OpenSim, Pose2Sim markers).
     Export(ExportArgs),
     /// The skeleton of one mesh (a PLY file): limb tips, level-set rings,
-    /// merged tree (thesis 3.2); writes FORMATS.md skeletons/<i>.json.
+    /// merged tree (thesis 3.2); writes docs/FORMATS.md skeletons/<i>.json.
     Skeleton(SkeletonArgs),
     /// Print a session's summary: cameras, resolution, frames present,
     /// missing and dropped by the driver per camera, calibration RMS,
@@ -210,7 +210,7 @@ struct SkeletonArgs {
     /// The mesh: a PLY file (binary little-endian or ASCII, triangles or
     /// polygons), e.g. a meshes/<i>.ply of `vocap process --save-meshes`.
     mesh: PathBuf,
-    /// Skeleton file to write (JSON, FORMATS.md skeletons/<i>.json).
+    /// Skeleton file to write (JSON, docs/FORMATS.md skeletons/<i>.json).
     #[arg(long)]
     out: PathBuf,
     /// Frame index written into the skeleton.

@@ -1,5 +1,5 @@
 //! Files vocap writes load unchanged in aniposelib and project the same
-//! (FORMATS.md section 2: "vocap's own must load in them").
+//! (docs/FORMATS.md section 2: "vocap's own must load in them").
 //!
 //! Needs a Python with aniposelib: `VOCAP_PYTHON` (default `python3`).
 //! `.ci/run` installs one; under `CI=true` a missing one fails the test.

@@ -1,4 +1,4 @@
-//! The live page in a real browser (issue 7, item 8): headless Chromium
+//! The live page in a real browser (the live service's page): headless Chromium
 //! loads the page of `vocap capture --synthetic` (4 cameras, 160x120),
 //! the test waits until the page's frame counter has advanced, saves a
 //! screenshot and checks its pixels: the WebGL view of the mesh and the

@@ -1,8 +1,8 @@
-//! Wand calibration through the real CLI (issue 6): `vocap synth
+//! Wand calibration through the real CLI (thesis 4.2): `vocap synth
 //! --calibration wand` renders a wand waved on a reduced synthetic stage,
 //! `vocap calibrate wand` detects its markers and bundle-adjusts the rig,
 //! and the result is compared with the true calibration written beside the
-//! session. Then every bad input the issue names: a camera that never sees
+//! session. Then every bad input a user can bring: a camera that never sees
 //! the wand, frames with a third bright blob, a wand held still, images of
 //! mixed sizes, missing intrinsics.
 //!
@@ -101,7 +101,7 @@ fn the_wand_recovers_the_stage_and_refining_intrinsics_recovers_the_focal_length
     assert!(rms < 0.2, "rms {rms} px");
     assert!(validation < 0.2, "validation rms {validation} px");
     assert_eq!(solved.metadata.error, Some(rms));
-    // The issue's target (0.5%) holds at this size.
+    // The focal-length target (0.5%) holds at this size.
     assert!(focal < 0.005, "focal lengths off by {focal}");
     // The 2 mm target is for the full stage (20 cameras, 600 frames,
     // 640x480: the example); at half the resolution with an eighth of the

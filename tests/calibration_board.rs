@@ -1,5 +1,5 @@
-//! Checkerboard extrinsics on the synthetic stage (issue 6, item 2 and
-//! the checkerboard solver's figures), through the library: true corner
+//! Checkerboard extrinsics on the synthetic stage (the
+//! checkerboard solver's figures), through the library: true corner
 //! projections plus 0.3 px Gaussian noise per axis, on the twenty-camera
 //! ring and the 32-camera variant. The CLI (`vocap calibrate
 //! checkerboard`) and rendered footage belong to the OpenCV side.

@@ -1,10 +1,10 @@
-//! Checkerboard calibration through the real CLI (issue 6): `vocap synth
+//! Checkerboard calibration through the real CLI (thesis 4.2): `vocap synth
 //! --calibration checkerboard` renders a 9x6 board moved through a reduced
 //! synthetic stage (6 cameras at 640x480, 90 frames), and `vocap calibrate
 //! checkerboard` detects it (OpenCV findChessboardCornersSB), solves every
 //! camera's intrinsics (OpenCV calibrateCamera) and the extrinsics, checked
 //! against the truth written beside the session, and vocap's refined focal
-//! lengths against OpenCV's to the issue's 0.1%. Bad input: a camera that
+//! lengths against OpenCV's to the 0.1% target. Bad input: a camera that
 //! never sees the board, no board anywhere, images of mixed sizes, a
 //! symmetric board, a build without OpenCV. The full twenty-camera figures
 //! come from `cargo run --release --features opencv --example
@@ -174,7 +174,7 @@ mod with_opencv {
             "camera centres off by up to {} m",
             fit.centre_max
         );
-        // The issue's target, at the reduced size too.
+        // The 0.1% target, at the reduced size too.
         assert!(
             agree <= 0.001,
             "refined focal lengths differ from OpenCV's by up to {agree}"

@@ -1,6 +1,6 @@
 //! `vocap capture` through the real CLI: the live service on the synthetic
 //! stage and on replayed sessions, its HTTP API, recording under `kill -9`
-//! and SIGINT, and the reliability checks of issue 7 (a camera ending, a
+//! and SIGINT, and the reliability checks (a camera ending, a
 //! camera that stops delivering and is reconnected, wrong-size frames, timestamps going backwards, a full disk, overload).
 //! Small sizes (4 cameras, 160x120, 32 voxels) so CI's 2 cores cope.
 

@@ -1,9 +1,9 @@
-//! The per-frame skeleton (issue 4) through the real CLI, against the
+//! The per-frame skeleton (thesis 3.2) through the real CLI, against the
 //! ground truth: `vocap skeleton` on meshes made from each creature's true
 //! signed distance (clean, and with non-limb bumps and vertex noise) and on
-//! the bad inputs of the issue; `vocap synth` + `vocap process` on small
-//! sessions for the carved meshes. The figures asserted are the issue's
-//! "Numbers to reach"; full-size figures come from
+//! bad inputs; `vocap synth` + `vocap process` on small
+//! sessions for the carved meshes. The figures asserted are the
+//! skeleton's targets; full-size figures come from
 //! `cargo run --release --example skeleton_accuracy`.
 
 mod common;
@@ -22,7 +22,7 @@ use vocap::source::synthetic::skeleton_accuracy::{
 use vocap::source::synthetic::truth::Truth;
 use vocap::surface::ply::write_ply;
 
-/// The issue's targets on meshes from the true signed distance: mean node,
+/// The targets on meshes from the true signed distance: mean node,
 /// tip and junction distance to the true axes, limb radii.
 const SDF_TARGETS: (f64, f64, f64) = (0.1, 0.1, 0.25);
 /// The same on meshes carved from 20-camera footage.
@@ -80,7 +80,7 @@ fn figures(what: &str, sum: &AccuracySummary) -> String {
     )
 }
 
-/// A figure the issue sets a target for.
+/// A figure with a target.
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Figure {
     /// |E_t| right on >= 95% (90%) of frames.
@@ -93,7 +93,7 @@ enum Figure {
 
 /// Targets the skeleton stage misses today, as measured by these tests
 /// (`test`, creature, figure, measured value): printed, and asserted only
-/// by the ignored `..._meets_all_issue_targets` test (`cargo test --test
+/// by the ignored `..._meets_all_targets` test (`cargo test --test
 /// skeleton -- --ignored`). Remove a line when the stage reaches it. The
 /// biped's left arm, half punched out at 3.16 s, clears the torso by 2.08
 /// of its radii (a long tip, just) but its AGD maximum persists only 0.025
@@ -114,7 +114,7 @@ fn within(value: f64, target: f64) -> bool {
     value <= target
 }
 
-/// What the issue's targets say of a summary: the failures, empty when
+/// What the targets say of a summary: the failures, empty when
 /// every asserted target holds. The means over every node (body
 /// included) and over nodes outside the body are held to the node target;
 /// `all` also asserts the known misses.
@@ -211,8 +211,8 @@ fn every_creature_meshed_from_its_true_distance_has_its_tips_and_centred_nodes()
 }
 
 #[test]
-#[ignore = "issue 4 targets not all reached yet (KNOWN_MISSES): run with --ignored"]
-fn every_creature_meshed_from_its_true_distance_meets_all_issue_targets() {
+#[ignore = "skeleton targets not all reached yet (KNOWN_MISSES): run with --ignored"]
+fn every_creature_meshed_from_its_true_distance_meets_all_targets() {
     let tmp = tempfile::tempdir().unwrap();
     check_creatures(&CreatureKind::ALL, "SDF mesh", SDF_TARGETS, true, |kind| {
         sdf_summary(kind, 3, tmp.path())

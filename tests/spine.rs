@@ -1,5 +1,5 @@
 //! The Spine stage through its files: per-frame skeletons written as
-//! FORMATS.md `skeletons/<i>.json` (what `vocap process` writes), read back,
+//! docs/FORMATS.md `skeletons/<i>.json` (what `vocap process` writes), read back,
 //! integrated into a Spine, written as `spine.json` and read back, then
 //! scored against the synthetic truth. The `vocap process` wiring of the
 //! Spine is the pipeline's; this checks the stage and its file contract.

@@ -1,5 +1,5 @@
 //! The whole pipeline through the CLI: `vocap synth` + `vocap process` give
-//! `spine.json` (FORMATS.md 3) whose tip limbs keep their identity against
+//! `spine.json` (docs/FORMATS.md 3) whose tip limbs keep their identity against
 //! the truth, and `vocap export` turns it into BVH and TRC; the biped's
 //! tucking arms are kept and flagged as the truth shows them.
 
@@ -148,7 +148,7 @@ fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
     ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
 }
 
-/// The biped's arms punch out and tuck into the torso (FORMATS.md 4:
+/// The biped's arms punch out and tuck into the torso (docs/FORMATS.md 4:
 /// `visible: false` while tucked): the Spine through the real pipeline
 /// keeps all 5 limbs, and a tucking arm is `observed` where the truth shows
 /// it and interpolated (`observed: false`) where it is tucked.
@@ -206,7 +206,7 @@ const TARANTULA_FRAMES: usize = 20;
 /// The tarantula's scale in the CI check: at 3x (36 cm across, legs 12-15
 /// mm thick) its legs are 2-2.5 pixels wide at 640x480 on the built-in
 /// stage, as in the thesis' footage; at 1x they are under a pixel wide and
-/// the carving loses its feet (the issue note has both figures).
+/// the carving loses its feet (the README's accuracy notes have both figures).
 const TARANTULA_SCALE: f64 = 3.0;
 
 /// The 11-limbed creature end to end, the case the thesis' permutation
@@ -275,7 +275,7 @@ fn synth_and_process(
     (spine, creature, poses)
 }
 
-/// The issue's targets for a Spine against the truth: tip limbs that are
+/// The targets for a Spine against the truth: tip limbs that are
 /// different body parts, identity on >= 99% of frames, mean tip error <=
 /// 2% of the creature's size, nodes <= 0.2 limb radii from the true axes.
 fn assert_spine_targets(score: &vocap::spine::synthetic::SpineScore) {

@@ -1,6 +1,6 @@
 //! The volume stages through the real CLI (`vocap process`) on small
 //! synthetic sessions, checked against the ground truth; and the bad inputs
-//! of the volume issue: a frame set with one camera, an all-background
+//! of carving: a frame set with one camera, an all-background
 //! frame, a miscalibrated camera.
 
 mod common;

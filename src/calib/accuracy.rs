@@ -1,4 +1,4 @@
-//! How a solved rig compares with the truth (issue 6, "Numbers to reach"):
+//! How a solved rig compares with the truth (the calibration figures):
 //! camera centres after a rigid (Kabsch) or similarity (Umeyama) alignment
 //! of the solved centres onto the true ones, relative focal-length errors,
 //! and how far the solved world frame itself is from the truth's. One

@@ -1,5 +1,5 @@
-//! Checkerboard detection over a session or a folder of images (issue 6,
-//! item 1): every image of every camera goes through a [`CornerFinder`]
+//! Checkerboard detection over a session or a folder of images (thesis
+//! 4.2): every image of every camera goes through a [`CornerFinder`]
 //! (OpenCV's `findChessboardCornersSB` with the cargo feature `opencv`,
 //! see `calib::opencv`), in parallel, and the corners it returns are put
 //! in the board's object-point order by [`orient_corners`], so corner `k`

@@ -1,4 +1,4 @@
-//! Wand marker detection (issue 6, item 3; thesis 4.2): the two bright
+//! Wand marker detection (thesis 4.2): the two bright
 //! markers of a calibration wand per camera per frame, as the input of the
 //! wand bundle adjustment ([`WandObservations`]).
 //!

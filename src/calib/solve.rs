@@ -1,4 +1,4 @@
-//! The wand calibration solver (issue 6, items 3 and 4): from every
+//! The wand calibration solver (thesis 4.2): from every
 //! camera's wand detections and prior intrinsics to calibrated cameras and a
 //! report. One round ([`super::round`]) initializes and bundle-adjusts a set
 //! of cameras; this module checks the input, flags cameras whose error

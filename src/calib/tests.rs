@@ -129,7 +129,7 @@ fn twenty_cameras_are_recovered_to_the_noise_with_refined_intrinsics() {
 /// not only the capture volume (a 1.2 m x 1.2 m x 1 m region around the
 /// (75 cm)^3 volume: the markers cover 60-80% of each image instead of
 /// 26-57%), the wand pins the focal lengths down (0.09%) and with them the
-/// cameras' distances: the 2 mm holds for every camera with
+/// cameras' distances: the 2 mm target holds for every camera with
 /// refined intrinsics at its 600 frames (inside the volume alone: 4.55 mm,
 /// `examples/wand_accuracy.rs`).
 #[test]

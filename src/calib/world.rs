@@ -1,5 +1,5 @@
-//! The world frame of a solved rig (issue 6, item 3: "the world frame set
-//! from a floor board, three wand points, or the first camera"). A solver
+//! The world frame of a solved rig (set
+//! from a floor board, three wand points, or the first camera). A solver
 //! works in a frame of its own (the first camera's, or the home board
 //! pose's); this module finds the frame the user asked for, in the
 //! solver's coordinates, and moves the cameras (and board poses) into it

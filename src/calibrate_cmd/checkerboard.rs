@@ -1,5 +1,5 @@
 //! `vocap calibrate checkerboard` and `vocap synth --calibration
-//! checkerboard` (issue 6, items 1, 2 and 5): argument parsing, progress
+//! checkerboard` (thesis 4.2): argument parsing, progress
 //! and reporting only. Detection is `vocap::calib::board_detect` with the
 //! OpenCV corner finder, the intrinsics `vocap::calib::opencv`, the
 //! extrinsics `vocap::calib::board`, the footage

@@ -1,5 +1,5 @@
-//! The calibration plot `NAME.png` (issue 6, item 4: "because users look
-//! before they read"): on the left, each camera's RMS reprojection error
+//! The calibration plot `NAME.png` (users look
+//! before they read): on the left, each camera's RMS reprojection error
 //! as a bar (flagged cameras red), with the rig's 2 x median line (grey)
 //! and the `--max-rms` line (orange); on the right, the camera layout seen
 //! from above: camera centres with their viewing directions, and the

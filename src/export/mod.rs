@@ -1,4 +1,4 @@
-//! Exports of a [`Spine`](crate::spine::Spine) for other tools (FORMATS.md
+//! Exports of a [`Spine`](crate::spine::Spine) for other tools (docs/FORMATS.md
 //! section 3, "Exports"; `vocap export DIR --format F [--out FILE]`,
 //! default `DIR/spine.<ext>`):
 //!

@@ -54,7 +54,7 @@ impl Aabb {
         [0, 1, 2].map(|i| self.max[i] - self.min[i])
     }
 
-    /// Length of the diagonal (the creature-size normalizer of FORMATS.md 4).
+    /// Length of the diagonal (the creature-size normalizer of docs/FORMATS.md 4).
     pub fn diagonal(&self) -> f64 {
         let s = self.size();
         (s[0] * s[0] + s[1] * s[1] + s[2] * s[2]).sqrt()

@@ -1,7 +1,7 @@
 //! The camera model: OpenCV's pinhole with the 5-coefficient distortion
 //! model (k1 k2 p1 p2 k3), or OpenCV's fisheye model (k1..k4), with a
 //! world-to-camera rigid pose. This is the model anipose / aniposelib /
-//! FreeMoCap write to `calibration.toml` (FORMATS.md section 2), used by
+//! FreeMoCap write to `calibration.toml` (docs/FORMATS.md section 2), used by
 //! rendering, carving and calibration alike.
 
 use super::{Point2, Point3, RigidTransform, Vector3};
@@ -189,7 +189,7 @@ impl Ray {
 
 /// A calibrated camera: name, image size, camera matrix, lens model and
 /// world-to-camera pose, exactly the content of one `[cam_N]` table of an
-/// anipose `calibration.toml` (FORMATS.md section 2).
+/// anipose `calibration.toml` (docs/FORMATS.md section 2).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Camera {
     /// Camera name (`name` key); frames live in `frames/<name>/`.

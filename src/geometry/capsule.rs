@@ -1,6 +1,6 @@
 //! Tapered capsules: the primitive the synthetic creatures are built from
 //! (DESIGN.md, the synthetic stage) and the bones of the ground truth
-//! (FORMATS.md section 4).
+//! (docs/FORMATS.md section 4).
 //!
 //! A tapered capsule ("round cone") is the convex hull of two spheres. It is
 //! also the union of the spheres swept along its axis with a linearly
@@ -60,7 +60,7 @@ impl Capsule {
     /// (the orthogonal projection onto the segment `a -> b`, clamped; `0`
     /// for an axis of no length). With [`Capsule::axis_point`] and
     /// [`Capsule::radius_at`] it gives the distance from a point to a bone
-    /// axis in bone radii (FORMATS.md 4).
+    /// axis in bone radii (docs/FORMATS.md 4).
     pub fn nearest_axis_parameter(&self, p: &Point3) -> f64 {
         let ba = self.b - self.a;
         let l2 = ba.norm_squared();
@@ -72,7 +72,7 @@ impl Capsule {
 
     /// Radius of the swept sphere centred at axis parameter `t` (clamped to
     /// `[0, 1]`): `radius_a + t (radius_b - radius_a)`. This is the bone
-    /// radius of FORMATS.md 4 ("the bone radius at the nearest axis point").
+    /// radius of docs/FORMATS.md 4 ("the bone radius at the nearest axis point").
     pub fn radius_at(&self, t: f64) -> f64 {
         let t = t.clamp(0.0, 1.0);
         self.radius_a + t * (self.radius_b - self.radius_a)

@@ -27,7 +27,7 @@ pub use polyhedron::{ConvexPolyhedron, HalfSpace};
 pub use rigid::RigidTransform;
 pub use rigid_fit::{RigidFit, fit_rigid};
 
-/// World point, in session units (FORMATS.md: `units`, usually metres).
+/// World point, in session units (docs/FORMATS.md: `units`, usually metres).
 pub type Point3 = nalgebra::Point3<f64>;
 /// 3-vector in session units.
 pub type Vector3 = nalgebra::Vector3<f64>;

@@ -1,6 +1,6 @@
 //! Geometry of a whole rig of cameras: the region they look at together,
 //! used as the capture volume when a session does not give one
-//! (FORMATS.md 1: `[volume]` is optional, "otherwise estimated").
+//! (docs/FORMATS.md 1: `[volume]` is optional, "otherwise estimated").
 
 use super::{Aabb, Camera, Point3};
 use nalgebra::Matrix3;

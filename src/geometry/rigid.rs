@@ -1,6 +1,6 @@
 //! Rigid transforms with OpenCV's conventions: a camera pose is the
 //! world-to-camera transform `x_cam = R x_world + t`, with R stored as a
-//! Rodrigues vector in calibration files (FORMATS.md section 2).
+//! Rodrigues vector in calibration files (docs/FORMATS.md section 2).
 
 use super::{Point3, Vector3};
 use nalgebra::{Matrix3, Rotation3};

@@ -11,7 +11,8 @@
 //! `calibration.toml` with its report.
 //!
 //! Checkerboard capture needs the OpenCV corner detector (the `opencv`
-//! feature, another issue); `--calibrate checkerboard` says so.
+//! feature, not wired into the live service); `--calibrate checkerboard`
+//! says so.
 
 use super::tap::FrameTap;
 use crate::calib::detect::{CameraDetections, DetectConfig, Rejection, WandDetector};

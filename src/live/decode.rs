@@ -1,6 +1,6 @@
-//! Decoding at a reduced resolution for segmentation and preview (issue 7:
-//! "decode only for segmentation and preview, at reduced resolution where
-//! that suffices"). When a voxel of the carve projects to several pixels
+//! Decoding at a reduced resolution for segmentation and preview (frames are
+//! decoded only for segmentation and preview, at reduced resolution where
+//! that suffices). When a voxel of the carve projects to several pixels
 //! anyway, the stages lose nothing by seeing every image at 1/2 or 1/4 of
 //! its size, and they then segment and carve 4 or 16 times fewer pixels.
 //!
@@ -120,7 +120,7 @@ pub fn reduce_background(background: &Background, scale: DecodeScale) -> Backgro
 }
 
 /// Whether a frame file is a JPEG, by its extension (`.jpg`, `.jpeg`, any
-/// case; FORMATS.md 1).
+/// case; docs/FORMATS.md 1).
 pub fn is_jpeg_path(path: &Path) -> bool {
     path.extension()
         .and_then(|e| e.to_str())

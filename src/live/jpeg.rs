@@ -1,5 +1,5 @@
 //! JPEG handling for live capture: the MJPEG frames UVC cameras deliver,
-//! recorded as they arrive (FORMATS.md 1: `frames/<cam>/<i>.jpg`), and the
+//! recorded as they arrive (docs/FORMATS.md 1: `frames/<cam>/<i>.jpg`), and the
 //! YUYV frames, converted to RGB and JPEG-encoded by the recorder.
 //!
 //! Many UVC cameras send MJPEG frames without a DHT segment: the Motion-JPEG

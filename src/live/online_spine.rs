@@ -441,7 +441,7 @@ impl OnlineSpine {
 
     /// The final offline Spine of `skeletons` (thesis 3.3-3.4, the very
     /// stage `vocap process` runs), written as `out/spine.json` with each
-    /// frame's `out/skeletons/<i>.json` (FORMATS.md 3), so `vocap export
+    /// frame's `out/skeletons/<i>.json` (docs/FORMATS.md 3), so `vocap export
     /// out` reads it.
     pub fn write_final(
         &self,

@@ -1,5 +1,5 @@
 //! Recording while capturing (`vocap capture --record DIR`): every frame
-//! each camera delivered is written to the session directory of FORMATS.md
+//! each camera delivered is written to the session directory of docs/FORMATS.md
 //! section 1 under the camera's own capture counter, with its line in
 //! `timestamps.csv`, by writer threads of their own: capture only offers a
 //! frame to a bounded queue and never waits (a full queue is a counted

@@ -89,7 +89,7 @@ pub enum RigError {
 pub struct RigInfo {
     /// The rig's name (recorded sessions are named `capture-<name>`).
     pub name: String,
-    /// The calibration file (anipose `calibration.toml`, FORMATS.md 2),
+    /// The calibration file (anipose `calibration.toml`, docs/FORMATS.md 2),
     /// relative to the rig file's directory; every camera must be in it,
     /// at the same resolution.
     pub calibration: PathBuf,

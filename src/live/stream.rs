@@ -156,7 +156,7 @@ pub struct ReplayStream {
 }
 
 /// A stream per camera of `session`, leaving out its `empty_frames` (which
-/// are never processed, FORMATS.md 1), decoding its frames at `scale`
+/// are never processed, docs/FORMATS.md 1), decoding its frames at `scale`
 /// (the stages' cameras must be reduced to match).
 pub fn replay_streams(session: Arc<Session>, scale: DecodeScale) -> Vec<ReplayStream> {
     (0..session.camera_count())

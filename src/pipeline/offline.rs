@@ -1,7 +1,7 @@
 //! `vocap process`: a recorded (or synthetic) session through segmentation
 //! -> carving -> surface -> skeleton, frame set by frame set, with
 //! `skeletons/<i>.json`, meshes and `report.json` written to an output
-//! directory (FORMATS.md section 3).
+//! directory (docs/FORMATS.md section 3).
 //!
 //! Frame sets are decoded in order and handled in batches: segmentation,
 //! surfaces, skeletons and writing run in parallel across the frames of a batch

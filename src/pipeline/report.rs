@@ -1,4 +1,4 @@
-//! `report.json` (FORMATS.md section 3): per-stage timings, frames skipped
+//! `report.json` (docs/FORMATS.md section 3): per-stage timings, frames skipped
 //! and why, the camera consistency report, and each frame's skeleton
 //! (|E_t|, flags, the skeleton stage's own timings).
 
@@ -74,7 +74,7 @@ pub struct FrameSkeletonReport {
     /// Genus of the surface's kept component (from its Euler
     /// characteristic).
     pub genus: i64,
-    /// What was repaired (FORMATS.md `flags`).
+    /// What was repaired (docs/FORMATS.md `flags`).
     pub flags: Vec<SkeletonFlag>,
     /// Time per step of the skeleton stage, milliseconds.
     pub timings: SkeletonTimings,

@@ -1,4 +1,4 @@
-//! Skeleton files: `skeletons/<i>.json` (FORMATS.md section 3) written by
+//! Skeleton files: `skeletons/<i>.json` (docs/FORMATS.md section 3) written by
 //! `vocap process`, and the skeleton of a single mesh file read from PLY
 //! (`vocap skeleton MESH.ply --out skel.json`).
 
@@ -13,7 +13,7 @@ pub fn skeleton_path(out: &Path, frame: usize) -> PathBuf {
     out.join("skeletons").join(format!("{frame:06}.json"))
 }
 
-/// Write `skeleton` as JSON (FORMATS.md `skeletons/<i>.json`) to `path`.
+/// Write `skeleton` as JSON (docs/FORMATS.md `skeletons/<i>.json`) to `path`.
 pub fn write_skeleton(path: &Path, skeleton: &Skeleton) -> Result<(), PipelineError> {
     let json = serde_json::to_vec(skeleton).map_err(|e| PipelineError::Write {
         path: path.to_path_buf(),

@@ -1,7 +1,7 @@
 //! Frame-set synchronization for live capture (DESIGN.md, data flow:
 //! source -> sync): cameras deliver frames independently, each with its
 //! capture timestamp; sync assembles them into [`FrameSet`]s by timestamp,
-//! with the same rule as replay of a recorded session (FORMATS.md section
+//! with the same rule as replay of a recorded session (docs/FORMATS.md section
 //! 1, `source::replay`): a tick every `1 / fps` from the first timestamp
 //! seen, and each camera contributes its frame nearest the tick within
 //! half a frame period (`tick - T/2 <= t < tick + T/2`).

@@ -1,6 +1,6 @@
 //! The background of one camera (thesis 4.2): what the camera sees with
 //! the subject absent, either a clean plate or the per-pixel, per-channel
-//! temporal median of several empty frames (FORMATS.md 1: `background/`
+//! temporal median of several empty frames (docs/FORMATS.md 1: `background/`
 //! or `empty_frames`). The median ignores anything that crosses the view
 //! in fewer than half of the frames, and averages sensor noise down.
 

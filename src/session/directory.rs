@@ -1,4 +1,4 @@
-//! Opening a session directory (FORMATS.md section 1): the manifest, the
+//! Opening a session directory (docs/FORMATS.md section 1): the manifest, the
 //! calibration when present, the frame files of every camera, the clean
 //! plates and `timestamps.csv`, all checked against each other before any
 //! frame is decoded.

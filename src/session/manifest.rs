@@ -1,4 +1,4 @@
-//! `session.toml`, the session manifest (FORMATS.md section 1): the
+//! `session.toml`, the session manifest (docs/FORMATS.md section 1): the
 //! session's name, frame rate, frame count, length unit, the range of
 //! empty frames, its cameras and the optional capture volume.
 //!
@@ -250,7 +250,7 @@ impl SessionManifest {
         self.cameras.iter().position(|c| c.name == name)
     }
 
-    /// The manifest as TOML, in the layout of FORMATS.md section 1.
+    /// The manifest as TOML, in the layout of docs/FORMATS.md section 1.
     pub fn to_toml_string(&self) -> String {
         let s = &self.session;
         let q = |x: &str| toml::Value::String(x.to_string()).to_string();

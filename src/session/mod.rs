@@ -1,4 +1,4 @@
-//! The session directory (FORMATS.md section 1) and its calibration file
+//! The session directory (docs/FORMATS.md section 1) and its calibration file
 //! (section 2):
 //!
 //! - [`manifest`]: `session.toml` ([`SessionManifest`]);
@@ -136,7 +136,7 @@ pub enum SessionError {
     /// The session has no calibration, which processing requires.
     #[error(
         "{} not found: processing needs the camera calibration \
-         (anipose calibration.toml, FORMATS.md section 2)",
+         (anipose calibration.toml, docs/FORMATS.md section 2)",
         path.display()
     )]
     NoCalibration {

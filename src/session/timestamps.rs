@@ -1,4 +1,4 @@
-//! `timestamps.csv` (FORMATS.md section 1): the capture clock of every
+//! `timestamps.csv` (docs/FORMATS.md section 1): the capture clock of every
 //! recorded frame, `camera,frame,timestamp_ns,sequence` with a header line.
 //! `frame` is the camera's own capture counter (the `i` of
 //! `frames/<cam>/<i>.png`), `timestamp_ns` the capture time on the session

@@ -1,4 +1,4 @@
-//! Recording a session directory (FORMATS.md section 1): the manifest and
+//! Recording a session directory (docs/FORMATS.md section 1): the manifest and
 //! calibration first, then frames, clean plates and timestamps as they
 //! come. Every method takes `&self` and touches only its own file, so
 //! cameras and frames can be written from many threads at once (rayon).

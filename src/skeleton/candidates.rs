@@ -1,5 +1,5 @@
-//! A tip candidate's tests (thesis 3.2; issue 4 item 3: "kept when the
-//! protrusion is significant relative to the body size"): its end-cap
+//! A tip candidate's tests (thesis 3.2: a tip is kept when its
+//! protrusion is significant relative to the body size): its end-cap
 //! radius against its AGD persistence, and, for a short protrusion, its
 //! girth one cap radius past the cap; from the clustered AGD, its place on
 //! the mesh first. A candidate that passes has its level-set tree built in

@@ -1,5 +1,5 @@
-//! Re-centring junctions with the distance field (issue 4, "re-centring
-//! tip and junction nodes with the distance field").
+//! Re-centring junctions with the distance field (tip and junction nodes
+//! moved toward the medial axis by the distance to the surface).
 //!
 //! A level set through a junction is no cross-section of any limb, so the
 //! band centroid a junction starts from lies off every axis. The junction

@@ -1,6 +1,6 @@
 //! A coarse copy of the mesh graph for the average geodesic distance
-//! (issue 4: "approximate with Dijkstra on a coarsened graph (vertex
-//! clustering) and refine locally").
+//! (Dijkstra approximated on a coarsened graph by vertex clustering, then
+//! refined locally).
 //!
 //! Vertices are clustered by a grid of cubic cells (a few edge lengths on
 //! a side), split into the connected pieces of the mesh inside each cell so

@@ -1,4 +1,4 @@
-//! Geodesic distance on the mesh graph (issue 4 item 2): single-source
+//! Geodesic distance on the mesh graph (thesis 3.2): single-source
 //! shortest edge paths over the CSR adjacency, by a bucket queue
 //! (Dial 1969; with buckets wider than the shortest edge it is the
 //! label-correcting "delta-stepping" of Meyer & Sanders 2003 run on one

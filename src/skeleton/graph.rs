@@ -1,4 +1,4 @@
-//! The mesh as a graph (thesis 3.2; issue 4 item 1): vertices are nodes,
+//! The mesh as a graph (thesis 3.2): vertices are nodes,
 //! edges are weighted by their Euclidean length, stored as a compact CSR
 //! adjacency built straight from the triangle list. Building the graph also
 //! validates the mesh: input that cannot be a surface is an error, flaws a

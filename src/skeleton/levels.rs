@@ -1,4 +1,4 @@
-//! The skeleton seen from one limb tip (thesis 3.2; issue 4 item 4).
+//! The skeleton seen from one limb tip (thesis 3.2).
 //!
 //! The geodesic distance `d` from the tip is cut at the iso-values
 //! `c_j = j w` (`w` the band width, the mesh's geodesic diameter / N),

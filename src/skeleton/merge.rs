@@ -1,5 +1,4 @@
-//! Merging the per-tip skeletons into the frame's skeleton S_t (thesis 3.2;
-//! issue 4 item 5).
+//! Merging the per-tip skeletons into the frame's skeleton S_t (thesis 3.2).
 //!
 //! Each per-tip tree is first pruned to the paths between limb tips (the
 //! rest are level-set ends that are no limb: bumps, noise islands). Its

@@ -11,7 +11,7 @@
 //! This file is the contract between the stage and its users (the pipeline,
 //! the CLI, the Spine): [`Skeletonizer::process`] turns a [`Mesh`] into a
 //! [`Skeleton`]; [`Skeleton`] serializes as `skeletons/<i>.json`
-//! (FORMATS.md). The steps live in submodules:
+//! (docs/FORMATS.md). The steps live in submodules:
 //!
 //! - `graph`: the CSR mesh graph and the validation of the mesh (flags).
 //! - `geodesic`: Dijkstra with reused buffers (bounded or whole).
@@ -96,8 +96,8 @@ pub struct SkeletonConfig {
     /// A limb tip's significance: the persistence of its AGD maximum (the
     /// AGD drop to the saddle where it joins a higher maximum, about the
     /// limb's length beyond the body) must reach this many local limb radii
-    /// (the radius of the tip's end cap; default 1.5: the issue's "limbs
-    /// shorter than ~2 local radii are no limbs", the AGD growing a little
+    /// (the radius of the tip's end cap; default 1.5: limbs
+    /// shorter than ~2 local radii are no limbs, the AGD growing a little
     /// slower than the distance along a limb). The quadruped's hump scores
     /// below 0.6, the biped's head about 1.9.
     pub tip_radii: f64,
@@ -177,7 +177,7 @@ impl SkeletonConfig {
 }
 
 /// What was wrong with a frame's surface and repaired before or while its
-/// skeleton was built (FORMATS.md `flags`).
+/// skeleton was built (docs/FORMATS.md `flags`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum SkeletonFlag {
@@ -212,7 +212,7 @@ pub struct NodeInfo {
 }
 
 /// One frame's skeleton S_t: a tree of 3D nodes whose leaves are the limb
-/// tips E_t. Serializes as FORMATS.md `skeletons/<i>.json` (`info` is an
+/// tips E_t. Serializes as docs/FORMATS.md `skeletons/<i>.json` (`info` is an
 /// optional extension readers may ignore).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Skeleton {

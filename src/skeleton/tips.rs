@@ -1,4 +1,4 @@
-//! Limb tip candidates E_t (thesis 3.2; issue 4 item 3): the extrema of
+//! Limb tip candidates E_t (thesis 3.2): the extrema of
 //! the average geodesic distance (AGD, Hilaga et al. 2001), approximated
 //! from a handful of well-spread base points chosen by farthest-point
 //! sampling, as Hilaga et al. and the thesis did.

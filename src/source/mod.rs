@@ -18,7 +18,7 @@ use std::sync::Arc;
 /// [`FrameImage::Jpeg`], still encoded, through sync and the ring buffer;
 /// only the worker that takes its frame set decodes it
 /// ([`FrameSet::decode`]), so under overload the frames the ring drops are
-/// never decoded (issue 7: decode only for segmentation and preview).
+/// never decoded (frames are decoded only for segmentation and preview).
 #[derive(Debug, Clone)]
 pub enum FrameImage {
     /// Decoded 8-bit RGB, shared so stages can hold it cheaply.
@@ -180,7 +180,7 @@ impl CameraFrame {
     }
 }
 
-/// The frames of all cameras that belong to one instant (FORMATS.md 1:
+/// The frames of all cameras that belong to one instant (docs/FORMATS.md 1:
 /// frame set i). `frames[c]` is camera `c`'s frame, `None` when that camera
 /// dropped it (it then does not vote for this frame set).
 #[derive(Debug, Clone)]
@@ -225,7 +225,7 @@ impl FrameSet {
 
 /// Nominal capture time of frame set `index` at `fps` frames per second,
 /// nanoseconds from the first frame: the clock of synchronous sessions
-/// (FORMATS.md 1: no timestamps.csv) and of the synthetic stage.
+/// (docs/FORMATS.md 1: no timestamps.csv) and of the synthetic stage.
 pub fn nominal_timestamp_ns(index: usize, fps: f64) -> u64 {
     (index as f64 * 1e9 / fps).round() as u64
 }

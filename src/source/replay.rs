@@ -1,5 +1,5 @@
 //! Replay of a recorded session directory as a [`FrameSource`]
-//! (FORMATS.md section 1).
+//! (docs/FORMATS.md section 1).
 //!
 //! Without `timestamps.csv` the cameras are synchronous: frame set `i` is
 //! frame `i` of every camera, at nominal time `i / fps`. With it, each
@@ -30,7 +30,7 @@ pub struct ReplayOptions {
     /// default false (as fast as frames decode).
     pub pace: bool,
     /// Leave out the frame sets of the manifest's `empty_frames`; default
-    /// true (FORMATS.md: they are never processed). Like `frames`, this
+    /// true (docs/FORMATS.md: they are never processed). Like `frames`, this
     /// applies to frame set indices: with timestamps.csv, the tick index.
     pub skip_empty_frames: bool,
     /// Only frame sets whose index lies in this range; default all.

@@ -23,7 +23,7 @@
 //!    point of three branches) and resampled by arc length to `samples`
 //!    nodes with least-rotation node frames ([`resample`]); where a limb was
 //!    not seen it is interpolated and marked `observed: false`.
-//! 4. [`Spine`] serializes exactly as FORMATS.md section 3, `spine.json`
+//! 4. [`Spine`] serializes exactly as docs/FORMATS.md section 3, `spine.json`
 //!    (`vocap.spine/1`); [`write_spine_json`] and [`read_spine_json`].
 //!
 //! Input: the skeletons of the frames that have one, in increasing frame
@@ -128,7 +128,7 @@ impl SpineConfig {
     }
 }
 
-/// The Spine of a sequence: FORMATS.md section 3, `spine.json`
+/// The Spine of a sequence: docs/FORMATS.md section 3, `spine.json`
 /// (`vocap.spine/1`). Positions are world coordinates in `units`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]

@@ -3,7 +3,7 @@
 //! `samples` nodes; frames where it is not seen (its tip missing, tucked, or
 //! its end points merged) get nodes interpolated between the nearest frames
 //! that saw it, in the body frame (moved with the body's rigid motion), and
-//! `observed: false`. Node frames follow FORMATS.md: the central axis is the
+//! `observed: false`. Node frames follow docs/FORMATS.md: the central axis is the
 //! distal tangent, and v1 is carried along the limb, and from each frame to
 //! the next, by the least rotation (parallel transport), so frames neither
 //! flip nor spin where rings are round.

@@ -412,7 +412,7 @@ pub struct SpineScore {
     /// The same over the nodes outside the body solid only (the union of
     /// the bones of no limb,
     /// [`crate::source::synthetic::skeleton_accuracy::SkeletonTruth::outside_body`]):
-    /// the per-frame skeleton issue's "limb node" figure, where the true
+    /// the per-frame skeleton's "limb node" figure, where the true
     /// axis is unambiguous. Inside the body a leg's axis starts in the
     /// torso and torso nodes beside it are divided by the thin leg's
     /// radius, so the all-node mean is not comparable with it.

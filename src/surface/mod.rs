@@ -6,7 +6,7 @@
 //! shared vertices; the largest connected component is kept (small
 //! fragments are carving noise).
 //!
-//! [`ply`] reads and writes meshes as PLY (FORMATS.md: `meshes/<i>.ply`).
+//! [`ply`] reads and writes meshes as PLY (docs/FORMATS.md: `meshes/<i>.ply`).
 
 pub mod filter;
 pub mod march;

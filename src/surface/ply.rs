@@ -1,4 +1,4 @@
-//! PLY meshes on disk (FORMATS.md: `meshes/<i>.ply`, "binary little-endian
+//! PLY meshes on disk (docs/FORMATS.md: `meshes/<i>.ply`, "binary little-endian
 //! or ASCII PLY, triangles"; the format of Turk, Stanford 1994).
 //!
 //! The writer emits binary little-endian PLY: `element vertex` with

@@ -1,4 +1,4 @@
-//! Checkerboard extrinsics (thesis 4.2; issue 6, item 2), pure Rust: every
+//! Checkerboard extrinsics (thesis 4.2), pure Rust: every
 //! camera's views of a planar checkerboard moved through the volume give
 //! per-view board poses (a planar solvePnP, `plane`), a pose graph over
 //! cameras and board poses whose home pose is the world frame, transforms

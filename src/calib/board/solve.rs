@@ -1,4 +1,4 @@
-//! The board solve (issue 6, items 2 and 4): check the views, initialize
+//! The board solve (thesis 4.2): check the views, initialize
 //! intrinsics where none are given, then one round per camera set (hold
 //! out validation frames, per-view poses, home frame, pose graph, chaining,
 //! adjustment, outlier views, figures); cameras flagged at twice the rig's

@@ -1,5 +1,5 @@
 //! Checkerboard corners and per-camera intrinsics through the system
-//! OpenCV (cargo feature `opencv`; issue 6, item 1; thesis 4.2:
+//! OpenCV (cargo feature `opencv`; thesis 4.2:
 //! "intrinsics from a checkerboard with OpenCV").
 //!
 //! - [`OpencvCornerFinder`]: `cv::findChessboardCornersSB` (default; or the

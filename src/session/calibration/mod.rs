@@ -1,5 +1,5 @@
 //! `calibration.toml` in the anipose / aniposelib / FreeMoCap format
-//! (FORMATS.md section 2): one `[cam_N]` table per camera (OpenCV pinhole
+//! (docs/FORMATS.md section 2): one `[cam_N]` table per camera (OpenCV pinhole
 //! k1 k2 p1 p2 k3, or `fisheye = true` with k1..k4; Rodrigues rotation and
 //! translation, world -> camera) and an optional `[metadata]` table.
 //!

@@ -1,6 +1,6 @@
 //! Accuracy of a reconstruction against the synthetic ground truth: how far
 //! mesh vertices lie from the true surface and how well the carved volume
-//! overlaps the true solid (the figures of the volume issue, normalized by
+//! overlaps the true solid (the volume figures, normalized by
 //! the voxel size as the thesis sized its grid by voxels across a limb).
 
 use crate::carve::Occupancy;

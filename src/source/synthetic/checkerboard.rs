@@ -1,4 +1,4 @@
-//! Synthetic checkerboard calibration footage (issue 6, item 5; thesis
+//! Synthetic checkerboard calibration footage (thesis
 //! 4.2: "intrinsics from a checkerboard with OpenCV; extrinsics from one
 //! checkerboard pose as the home frame"): a printed checkerboard moved and
 //! turned through the stage's capture volume, rendered through the real,
@@ -27,13 +27,13 @@
 //!
 //! What `vocap synth --calibration checkerboard` writes:
 //!
-//! - `<session>/`: an ordinary session directory (FORMATS.md 1) whose
+//! - `<session>/`: an ordinary session directory (docs/FORMATS.md 1) whose
 //!   `calibration.toml` holds a PRIOR calibration, never the truth (the
 //!   wand footage's [`PriorError`]: about 1% in focal length, 3 px in
 //!   principal point, a degree or two and a few cm in pose).
 //! - `<session>.calibration-truth.toml`: the true calibration (anipose).
 //! - `<session>.truth.json`: the board's truth in `vocap.truth/1`
-//!   (FORMATS.md 4), creature `checkerboard`: per frame one tip per inner
+//!   (docs/FORMATS.md 4), creature `checkerboard`: per frame one tip per inner
 //!   corner, named `r<row>c<col>`, in object-point order, at its world
 //!   position (`visible` is always true: whether a camera sees it is the
 //!   camera's business), and no bones.

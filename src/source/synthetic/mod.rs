@@ -9,7 +9,7 @@
 //!
 //! - `creature`: the creatures and their animation (kinematic trees of
 //!   tapered capsules), with named limb tips.
-//! - `truth`: the ground truth file `<session>.truth.json` (FORMATS.md 4).
+//! - `truth`: the ground truth file `<session>.truth.json` (docs/FORMATS.md 4).
 //! - `stage`: the ring of cameras around the capture volume.
 //! - `render`: ray casting the capsules through the distorted camera model
 //!   over a cluttered, noisy background.
@@ -59,7 +59,7 @@ pub struct Bone {
     pub limb: Option<usize>,
 }
 
-/// A named limb tip in one frame (FORMATS.md 4: the centre of the tip's
+/// A named limb tip in one frame (docs/FORMATS.md 4: the centre of the tip's
 /// end cap).
 #[derive(Debug, Clone, PartialEq)]
 pub struct LimbTip {

@@ -1,5 +1,5 @@
 //! Recording the synthetic stage as an ordinary session directory
-//! (FORMATS.md section 1) with its ground truth beside it (section 4):
+//! (docs/FORMATS.md section 1) with its ground truth beside it (section 4):
 //! what `vocap synth` and `vocap demo` write.
 
 use super::creature::{Creature, CreatureError, CreatureKind};
@@ -190,7 +190,7 @@ impl SynthReport {
 }
 
 /// The truth file of a session directory: `<dir>.truth.json` beside it
-/// (FORMATS.md 4: never inside the session). Relative paths such as `.`
+/// (docs/FORMATS.md 4: never inside the session). Relative paths such as `.`
 /// are resolved against the working directory first; `None` for a
 /// directory without a name (the filesystem root).
 pub fn truth_path(session_dir: &Path) -> Option<PathBuf> {

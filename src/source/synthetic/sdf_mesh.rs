@@ -1,6 +1,6 @@
 //! Meshes made directly from a creature's true signed distance: the
-//! reference surfaces of the skeleton issue ("meshes made directly from the
-//! true signed distance, clean and with bumps + noise"), free of
+//! reference surfaces of the skeleton's accuracy figures (meshes made
+//! directly from the true signed distance, clean and with bumps + noise), free of
 //! visual-hull fattening. The SDF is sampled on a regular lattice and its
 //! zero level set extracted by the same marching cubes as the volume
 //! pipeline ([`crate::surface::march`]), so the mesh has the density and
@@ -98,8 +98,8 @@ fn field_mesh(bounds: &Aabb, voxel: f64, sdf: impl Fn(&Point3) -> f64 + Sync) ->
 }
 
 /// What [`rough_sdf_mesh`] adds to a creature's true surface: bumps that are
-/// body, not limbs (the issue's "starfish with 8 non-limb bumps and vertex
-/// noise"), and noise on every vertex. All of it is a pure function of
+/// body, not limbs (a starfish with 8 non-limb bumps and vertex
+/// noise), and noise on every vertex. All of it is a pure function of
 /// `seed`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Roughness {

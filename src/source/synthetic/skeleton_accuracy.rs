@@ -1,10 +1,10 @@
 //! Accuracy of a per-frame skeleton S_t (thesis 3.2) against the synthetic
-//! ground truth of its frame: the figures of the skeleton issue ("Numbers to
-//! reach").
+//! ground truth of its frame: the skeleton's accuracy figures (distances in
+//! limb radii, |E_t| per frame).
 //!
 //! - **Centring**: for every node, the distance to the nearest point of the
 //!   true bone axes (every bone, body included), divided by that bone's
-//!   radius at that point (FORMATS.md 4: accuracy in limb radii). Means are
+//!   radius at that point (docs/FORMATS.md 4: accuracy in limb radii). Means are
 //!   kept for all nodes, for tip nodes and for junction nodes (degree >= 3),
 //!   and for the nodes outside the body solid ("limb nodes"). Inside the
 //!   body the true axes do not say where a skeleton must run: a starfish's
@@ -15,7 +15,7 @@
 //! - **Tips**: |E_t| against the true number of visible tips. A visible
 //!   tip whose end cap clears the body by less than [`LIMB_MIN_RADII`] of
 //!   its radii is *short*: the truth marks a tip visible from one radius
-//!   of protrusion, while the issue's rule is that a protrusion shorter
+//!   of protrusion, while the limb rule is that a protrusion shorter
 //!   than ~2 local radii is no limb (a bump protrudes one radius), so for a
 //!   short tip either answer agrees with one of the two rules and |E_t| is
 //!   right anywhere from the long tips to all visible ones. Skeleton tips
@@ -39,7 +39,7 @@ use std::collections::BTreeMap;
 pub const TIP_MATCH_RADII: f64 = 4.0;
 
 /// A visible tip whose end cap reaches less than this many of its radii
-/// beyond the body is short (see the module doc): the issue's "limbs
+/// beyond the body is short (see the module doc): the "limbs
 /// shorter than ~2 local radii" that a skeleton may prune.
 pub const LIMB_MIN_RADII: f64 = 2.0;
 
@@ -500,7 +500,7 @@ fn assignment(cost: &[Vec<f64>]) -> Vec<(usize, usize)> {
 }
 
 /// Figures of many frames (a sequence, or a set of reference meshes): the
-/// issue's "|E_t| correct on >= 95% of frames" and the mean distances, with
+/// targets "|E_t| correct on >= 95% of frames" and the mean distances, with
 /// every node, tip and junction weighted equally.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct AccuracySummary {

@@ -1,5 +1,5 @@
 //! The synthetic ground truth file `<session>.truth.json`, format
-//! `vocap.truth/1` (FORMATS.md section 4): per frame, every limb tip (centre
+//! `vocap.truth/1` (docs/FORMATS.md section 4): per frame, every limb tip (centre
 //! of its end cap, and whether it is visible or tucked) and every bone (a
 //! tapered capsule), in world coordinates. `vocap synth` writes it beside
 //! the session directory, never inside it.
@@ -65,7 +65,7 @@ pub enum TruthError {
     },
 }
 
-/// The ground truth of a synthetic sequence (FORMATS.md 4).
+/// The ground truth of a synthetic sequence (docs/FORMATS.md 4).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Truth {
     /// Always [`TRUTH_FORMAT`].

@@ -1,4 +1,4 @@
-//! Synthetic wand calibration footage (issue 6, item 5; thesis 4.2: "a
+//! Synthetic wand calibration footage (thesis 4.2: "a
 //! Levenberg-Marquardt optimization of a wand waved in front of all
 //! cameras"): a two-marker wand waved through the stage's capture volume,
 //! rendered through the real camera model by the stage's own renderer, with
@@ -13,14 +13,14 @@
 //!
 //! What `vocap synth --calibration wand` writes:
 //!
-//! - `<session>/`: an ordinary session directory (FORMATS.md 1) whose
+//! - `<session>/`: an ordinary session directory (docs/FORMATS.md 1) whose
 //!   `calibration.toml` holds a PRIOR calibration, never the truth:
 //!   intrinsics off as a prior board calibration would leave them (about 1%
 //!   in focal length, 3 px in principal point) and extrinsics off as a rough
 //!   rig prior (a few cm, a degree or two); see [`PriorError`].
 //! - `<session>.calibration-truth.toml`: the true calibration (anipose).
 //! - `<session>.truth.json`: the wand's truth in the creature truth format
-//!   `vocap.truth/1` (FORMATS.md 4), creature `wand`: per frame, tips
+//!   `vocap.truth/1` (docs/FORMATS.md 4), creature `wand`: per frame, tips
 //!   `large` and `small` at the two ball centres (always visible) and bones
 //!   `large.1`, `small.1`, the two balls as capsules with `a = b`.
 //!

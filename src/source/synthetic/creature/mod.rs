@@ -226,7 +226,7 @@ impl Creature {
 
     /// The box of the rest pose, the pose at time 0 where every animation
     /// starts (world coordinates, metres). Its diagonal is the creature
-    /// size that accuracy figures are normalized by (FORMATS.md 4).
+    /// size that accuracy figures are normalized by (docs/FORMATS.md 4).
     pub fn rest_bounds(&self) -> Aabb {
         measure::pose_bounds(&self.pose(0.0))
     }

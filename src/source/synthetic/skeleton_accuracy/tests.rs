@@ -245,7 +245,7 @@ fn a_tip_protruding_less_than_two_radii_may_be_found_or_pruned() {
     // The body ball (radius 0.2) with the long arm to x = 1 and a stub
     // along +y whose end cap (radius 0.05, centre at y = 0.22) clears the
     // body by 1.4 radii: visible by the truth's rule, no limb by the
-    // issue's.
+    // two-radii rule.
     let mut t = truth();
     let mut frame_bones = t.bones.clone();
     frame_bones.push(Capsule::new(
