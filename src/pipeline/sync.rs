@@ -172,6 +172,16 @@ impl CameraState {
         }
     }
 
+    /// Whether a lost frame not yet matched to a set lies at tick `k`:
+    /// reported lost between two delivered frames around `k`, or after the
+    /// camera's latest delivered frame.
+    fn has_lost_frame_for(&self, k: usize) -> bool {
+        self.lost_between
+            .iter()
+            .any(|(lo, hi, n)| *n > 0 && lo.is_none_or(|lo| k > lo) && k < *hi)
+            || (self.lost_open > 0 && self.after_latest(k))
+    }
+
     /// A lost frame explains hole `k`: it is no longer missing.
     fn explain(&mut self, at: usize) {
         self.holes.remove(at);
@@ -376,7 +386,13 @@ impl FrameSync {
                     lo = lo.min(f.timestamp_ns);
                     hi = hi.max(f.timestamp_ns);
                 }
-                None if !s.ended => self.cameras[c].absent_from(k),
+                // A camera that ended is no longer expected, unless it
+                // lost this set's frame before it ended (capture discarded
+                // its last frames when sync's queue was full): that set
+                // went without it like any other.
+                None if !s.ended || self.cameras[c].has_lost_frame_for(k) => {
+                    self.cameras[c].absent_from(k)
+                }
                 None => {}
             }
         }
@@ -528,6 +544,35 @@ mod tests {
             c.missing, 0,
             "ticks 1-2 are the lost frames, tick 3 the late one"
         );
+    }
+
+    #[test]
+    fn frames_lost_just_before_a_camera_ends_still_leave_their_sets_without_it() {
+        // Camera 1 delivers tick 0, loses its frames of ticks 1 and 2 (sync's
+        // queue full), and its stream ends; camera 0 delivers all three.
+        let mut s = sync(2);
+        let t = Instant::now();
+        s.push(0, frame(0), t, t);
+        s.push(1, frame(0), t, t);
+        s.push(0, frame(T), t, t);
+        s.push(0, frame(2 * T), t, t);
+        s.lost(1, 2);
+        let mut out = s.end_camera(1, t);
+        out.extend(s.finish(t));
+        assert_eq!(s.emitted(), 3);
+        let c = &s.stats()[1];
+        assert_eq!((c.used, c.absent), (1, 2), "ticks 1 and 2 went without it");
+        assert_eq!(c.missing, 0, "the two lost frames, counted once");
+        // Its frames are each in one set or lost once: used + lost = 3.
+        assert_eq!(s.emitted() - c.absent + 2, 3);
+        // A camera that simply ended is not absent from the later sets.
+        let mut s = sync(2);
+        s.push(0, frame(0), t, t);
+        s.push(1, frame(0), t, t);
+        s.end_camera(1, t);
+        s.push(0, frame(T), t, t);
+        s.finish(t);
+        assert_eq!((s.stats()[1].absent, s.stats()[1].missing), (0, 0));
     }
 
     #[test]
