@@ -4,6 +4,8 @@
 //! Needs a Python with aniposelib: `VOCAP_PYTHON` (default `python3`).
 //! `.ci/run` installs one; under `CI=true` a missing one fails the test.
 
+mod common;
+
 use nalgebra::Matrix3;
 use std::io::Write;
 use std::process::{Command, Stdio};
@@ -22,10 +24,7 @@ fn python() -> Option<String> {
     }
     let msg =
         format!("{python} cannot import aniposelib (set VOCAP_PYTHON or `pip install aniposelib`)");
-    if std::env::var("CI").is_ok_and(|v| v == "true") {
-        panic!("{msg}");
-    }
-    eprintln!("skipping: {msg}");
+    common::skip_unless_ci(&msg);
     None
 }
 

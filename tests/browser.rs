@@ -125,11 +125,9 @@ fn rect(v: &Value) -> Rect {
 #[test]
 fn the_live_page_shows_a_3d_view_and_distinct_camera_thumbnails_in_chromium() {
     let Some(browser) = chromium() else {
-        assert!(
-            std::env::var("CI").as_deref() != Ok("true"),
-            "CI=true but no chromium: install Debian's `chromium` (.ci/run does) or set VOCAP_CHROMIUM"
+        common::skip_unless_ci(
+            "no chromium (install Debian's `chromium`, as .ci/run does, or set VOCAP_CHROMIUM)",
         );
-        eprintln!("skipping: no chromium (set VOCAP_CHROMIUM or install Debian's `chromium`)");
         return;
     };
     let r: Running = start(&[SMALL, &["--duration", "300"]].concat());

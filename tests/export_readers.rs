@@ -63,12 +63,9 @@ fn spine() -> Spine {
     read_spine_json(&processed().join("spine.json")).unwrap()
 }
 
-/// Skip (print why) or, under `CI=true`, fail.
+/// Skip (saying why) or, under `CI=true`, fail.
 fn missing(msg: String) -> Option<String> {
-    if std::env::var("CI").is_ok_and(|v| v == "true") {
-        panic!("{msg}");
-    }
-    eprintln!("skipping: {msg}");
+    common::skip_unless_ci(&msg);
     None
 }
 

@@ -6,10 +6,30 @@
 pub mod calibration;
 pub mod live;
 
+use std::io::Write;
 use std::path::Path;
 use std::process::{Command, Output};
 use vocap::geometry::basis::perpendicular_pair;
 use vocap::geometry::{Camera, Capsule, Point2};
+
+/// A test needs an outside tool (a browser, a Python package, a validator)
+/// that is missing. Under `CI=true`, where `.ci/run` installs every such
+/// tool, that is a failure (panics with `why`). Elsewhere the test is
+/// skipped and says so: the line `SKIPPED <test>: <why>` goes straight to
+/// the terminal, past the test harness' output capture, so a plain
+/// `cargo test` shows it (the harness still reports the test `ok`).
+pub fn skip_unless_ci(why: &str) {
+    if std::env::var("CI").is_ok_and(|v| v == "true") {
+        panic!("CI=true and {why}");
+    }
+    let test = std::thread::current()
+        .name()
+        .filter(|n| *n != "main")
+        .unwrap_or("a test")
+        .to_string();
+    // `eprintln!` would be captured; a direct write to stderr is not.
+    let _ = writeln!(std::io::stderr(), "SKIPPED {test}: {why}");
+}
 
 /// Run the real `vocap` binary with `args`; panics with its output when it
 /// fails and `expect_success` is set.
