@@ -16,7 +16,7 @@ mod prepare;
 pub use args::CaptureArgs;
 
 use anyhow::{Context, Result, bail};
-use finish::{calibrate_at_stop, final_spine, progress_line, sibling_out};
+use finish::{calibrate_at_stop, final_spine, progress_line, sibling_out, spine_line};
 use prepare::{prepare_replay, prepare_rig, prepare_synthetic, prepare_synthetic_wand};
 use serde_json::Value;
 use std::path::Path;
@@ -245,9 +245,9 @@ pub fn capture(args: CaptureArgs, quiet: bool) -> Result<()> {
         }
     };
     // The line tests and scripts wait for.
+    let addr = server.local_addr();
     eprintln!(
-        "vocap capture: {cameras} cameras; status on http://{}/status",
-        server.local_addr()
+        "vocap capture: {cameras} cameras; live page on http://{addr}/, status on http://{addr}/status"
     );
 
     let interrupted = Arc::new(AtomicBool::new(false));
@@ -300,8 +300,7 @@ pub fn capture(args: CaptureArgs, quiet: bool) -> Result<()> {
     server.shutdown();
     println!("{}", status.summary_table());
     if let (Some(o), Some(out)) = (&online, &spine_out) {
-        let done = final_spine(o, out);
-        println!("  final Spine: {done}");
+        println!("  final Spine: {}", spine_line(&final_spine(o, out)));
     }
     if let (Some(w), Some(out)) = (&wand, &args.calibration_out) {
         calibrate_at_stop(w, out)?;

@@ -28,9 +28,12 @@ struct Cli {
     /// More log output (-v: info, -vv: debug, -vvv: trace). RUST_LOG overrides.
     #[arg(short, long, action = clap::ArgAction::Count, global = true)]
     verbose: u8,
-    /// Only errors, no progress bars.
-    #[arg(short, long, global = true)]
-    quiet: bool,
+    /// Quieter: -q drops the progress bars and every log line below errors
+    /// (the summary still prints); -qq also drops the summary on stdout,
+    /// leaving only errors (`inspect` still prints its table: that is its
+    /// output). The output files are written either way.
+    #[arg(short, long, action = clap::ArgAction::Count, global = true)]
+    quiet: u8,
     #[command(subcommand)]
     command: Command,
 }
@@ -47,7 +50,8 @@ enum Command {
     /// and report.json (and meshes/<i>.ply with --save-meshes).
     Process(ProcessArgs),
     /// Export a processed session's Spine (DIR/spine.json) for other tools:
-    /// BVH (Blender, MotionBuilder) or TRC (OpenSim, Pose2Sim markers).
+    /// BVH (Blender, MotionBuilder), TRC or C3D (OpenSim, Pose2Sim and
+    /// biomechanics markers) or glTF binary (3D viewers).
     Export(ExportArgs),
     /// The skeleton of one mesh (a PLY file): limb tips, level-set rings,
     /// merged tree (thesis 3.2); writes docs/FORMATS.md skeletons/<i>.json.
@@ -109,7 +113,8 @@ struct DemoArgs {
     volume: VolumeArgs,
     #[command(flatten)]
     levels: LevelsArg,
-    /// Session directory to write (default: <temp>/vocap-demo, replaced).
+    /// Session directory to write (default: <temp>/vocap-demo-<user>,
+    /// replaced by the next demo; the results go to <OUT>-out).
     #[arg(long)]
     out: Option<PathBuf>,
 }
@@ -285,16 +290,26 @@ fn main() {
             libc::signal(libc::SIGPIPE, libc::SIG_DFL);
         }
     }
-    init_logging(cli.verbose, cli.quiet);
+    let quiet = cli.quiet > 0;
+    init_logging(cli.verbose, quiet);
+    let silenced = if cli.quiet >= 2 && !matches!(cli.command, Command::Inspect(_)) {
+        silence_stdout()
+    } else {
+        Ok(())
+    };
+    if let Err(e) = silenced {
+        eprintln!("error: {}", one_line(&e));
+        std::process::exit(1);
+    }
     let result = match cli.command {
-        Command::Demo(args) => demo(args, cli.quiet),
-        Command::Synth(args) => synth(args, cli.quiet),
-        Command::Process(args) => process(args, cli.quiet),
+        Command::Demo(args) => demo(args, quiet),
+        Command::Synth(args) => synth(args, quiet),
+        Command::Process(args) => process(args, quiet),
         Command::Skeleton(args) => skeleton(&args),
         Command::Inspect(args) => inspect(&args.session),
-        Command::Export(args) => export(args, cli.quiet),
-        Command::Calibrate(args) => calibrate_cmd::run(args, cli.quiet),
-        Command::Capture(args) => capture_cmd::capture(*args, cli.quiet),
+        Command::Export(args) => export(args, quiet),
+        Command::Calibrate(args) => calibrate_cmd::run(args, quiet),
+        Command::Capture(args) => capture_cmd::capture(*args, quiet),
     };
     if let Err(e) = result {
         eprintln!("error: {}", one_line(&e));
@@ -314,6 +329,34 @@ fn one_line(e: &anyhow::Error) -> String {
         }
     }
     line
+}
+
+/// `-qq`: the commands' summaries on stdout go to /dev/null; errors
+/// (stderr) still show.
+#[cfg(unix)]
+fn silence_stdout() -> Result<()> {
+    use std::io::Write;
+    use std::os::fd::AsRawFd;
+    let null = std::fs::OpenOptions::new()
+        .write(true)
+        .open("/dev/null")
+        .context("opening /dev/null for -qq")?;
+    let _ = std::io::stdout().flush();
+    // SAFETY: both descriptors are open (`null` until the end of this
+    // function); dup2 only makes descriptor 1 a copy of it.
+    if unsafe { libc::dup2(null.as_raw_fd(), libc::STDOUT_FILENO) } < 0 {
+        bail!(
+            "-qq: cannot redirect stdout: {}",
+            std::io::Error::last_os_error()
+        );
+    }
+    Ok(())
+}
+
+/// `-qq` elsewhere: summaries are printed as with `-q`.
+#[cfg(not(unix))]
+fn silence_stdout() -> Result<()> {
+    Ok(())
 }
 
 fn init_logging(verbose: u8, quiet: bool) {
@@ -611,9 +654,7 @@ fn export(args: ExportArgs, quiet: bool) -> Result<()> {
 fn demo(args: DemoArgs, quiet: bool) -> Result<()> {
     let started = Instant::now();
     let options = synth_options(&args.stage)?;
-    let out = args
-        .out
-        .unwrap_or_else(|| std::env::temp_dir().join("vocap-demo"));
+    let out = args.out.unwrap_or_else(default_demo_dir);
     if out.exists() {
         // A previous demo (a synthetic session) is replaced; nothing else.
         remove_synthetic_session(&out)?;
@@ -671,11 +712,49 @@ fn demo(args: DemoArgs, quiet: bool) -> Result<()> {
             "none (see the warnings above)".to_string()
         }
     );
+    let vocap = invoked_as();
     println!(
-        "\nNext: `vocap inspect {}` shows this table again; `vocap skeleton {} --out skel.json` skeletonizes one mesh; `vocap export {} --format bvh` writes the Spine for Blender (`--format trc` or `c3d` for OpenSim and biomechanics tools, `gltf` for 3D viewers).",
+        "\nNext: `{vocap} inspect {}` shows this table again; `{vocap} skeleton {} --out skel.json` skeletonizes one mesh; `{vocap} export {} --format bvh` writes the Spine for Blender (`--format trc` or `c3d` for OpenSim and biomechanics tools, `gltf` for 3D viewers).",
         out.display(),
         processed.join("meshes").join("000000.ply").display(),
         processed.display()
     );
     Ok(())
+}
+
+/// The demo's default session directory: `vocap-demo-<user>` in the
+/// temporary directory, so two users of one machine do not replace each
+/// other's demo.
+fn default_demo_dir() -> PathBuf {
+    let user = ["USER", "LOGNAME", "USERNAME"]
+        .iter()
+        .find_map(|v| std::env::var(v).ok())
+        .filter(|u| {
+            !u.is_empty()
+                && u.chars()
+                    .all(|c| c.is_ascii_alphanumeric() || "._-".contains(c))
+        })
+        .unwrap_or_else(|| "user".to_string());
+    std::env::temp_dir().join(format!("vocap-demo-{user}"))
+}
+
+/// How to run this binary again, for the hints printed after a command:
+/// `vocap` when the running binary is the one on PATH, else its full path
+/// (e.g. `target/release/vocap` after `cargo run --release`).
+fn invoked_as() -> String {
+    let Ok(exe) = std::env::current_exe().and_then(|e| e.canonicalize()) else {
+        return "vocap".to_string();
+    };
+    let on_path = std::env::var_os("PATH").is_some_and(|p| {
+        std::env::split_paths(&p).any(|d| {
+            d.join("vocap")
+                .canonicalize()
+                .is_ok_and(|found| found == exe)
+        })
+    });
+    if on_path {
+        "vocap".to_string()
+    } else {
+        exe.display().to_string()
+    }
 }

@@ -936,3 +936,22 @@ fn checkerboard_capture_says_it_needs_opencv() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("opencv"), "{err}");
 }
+
+#[test]
+fn a_host_name_is_a_listen_address_and_the_live_page_url_is_printed() {
+    let mut args: Vec<&str> = vec!["capture"];
+    args.extend_from_slice(SMALL);
+    let i = args.iter().position(|a| *a == "--listen").unwrap();
+    args[i + 1] = "localhost:0";
+    args.extend_from_slice(&["--frames", "2"]);
+    let out = run(&args);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains("live page on http://127.0.0.1:"), "{err}");
+    // Not a host name: refused, saying what is expected.
+    args[i + 1] = "localhost";
+    let out = run(&args);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(err.contains("HOST:PORT"), "{err}");
+}

@@ -209,3 +209,37 @@ fn inspect_names_the_culprit_of_bad_sessions() {
         fs::write(d.join("frames/cam02/000001.png"), b"not a png at all").unwrap()
     });
 }
+
+#[test]
+fn one_q_keeps_the_summary_and_two_drop_it() {
+    let tmp = tempfile::tempdir().unwrap();
+    let args = |q: &'static str, out: &Path| {
+        let mut a: Vec<String> = vec![q.into(), "synth".into()];
+        for x in ["--frames", "1", "--cameras", "3", "--size", "64x48", "--out"] {
+            a.push(x.into());
+        }
+        a.push(s(out).into());
+        a
+    };
+    let one = tmp.path().join("one");
+    let a = args("-q", &one);
+    let stdout = vocap_ok(&a.iter().map(String::as_str).collect::<Vec<_>>());
+    assert!(stdout.contains(s(&one)), "-q still says where: {stdout}");
+    let two = tmp.path().join("two");
+    let a = args("-qq", &two);
+    let stdout = vocap_ok(&a.iter().map(String::as_str).collect::<Vec<_>>());
+    assert!(stdout.is_empty(), "-qq prints nothing: {stdout}");
+    assert!(two.join("session.toml").is_file(), "but writes the session");
+}
+
+#[test]
+fn the_help_names_every_export_format() {
+    let help = vocap_ok(&["--help"]);
+    let line = help
+        .lines()
+        .find(|l| l.trim_start().starts_with("export"))
+        .expect("an export line");
+    for f in ["BVH", "TRC", "C3D", "glTF"] {
+        assert!(line.contains(f), "{line}");
+    }
+}

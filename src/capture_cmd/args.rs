@@ -3,7 +3,7 @@
 
 use anyhow::{Result, bail};
 use clap::{ArgGroup, Args, ValueEnum};
-use std::net::SocketAddr;
+use std::net::{SocketAddr, ToSocketAddrs};
 use std::path::PathBuf;
 use vocap::live::Fault;
 use vocap::source::synthetic::creature::CreatureKind;
@@ -113,9 +113,11 @@ pub struct CaptureArgs {
     /// YUYV cameras always are (its `record.jpeg_quality`).
     #[arg(long, value_name = "QUALITY", num_args = 0..=1, default_missing_value = "90", requires = "record")]
     pub(super) record_jpeg: Option<u8>,
-    /// Serve GET /status, GET /metrics, POST /session/start|stop here
-    /// (default 127.0.0.1:8750, or the rig file's `rig.listen`).
-    #[arg(long, value_name = "ADDR:PORT")]
+    /// Serve the live page (GET /), GET /status, GET /metrics and POST
+    /// /session/start|stop here: HOST:PORT, HOST an address or a name such
+    /// as localhost (default 127.0.0.1:8750, or the rig file's
+    /// `rig.listen`).
+    #[arg(long, value_name = "HOST:PORT", value_parser = parse_listen)]
     pub(super) listen: Option<SocketAddr>,
     /// Bearer token the control endpoints demand (required to listen on a
     /// non-loopback address).
@@ -169,6 +171,25 @@ pub struct CaptureArgs {
 pub(super) enum Injection {
     Camera(String, Fault),
     DiskFull(usize),
+}
+
+/// `--listen HOST:PORT`: a socket address, or a host name resolved to its
+/// first address (IPv4 first, so `localhost` is 127.0.0.1).
+pub(super) fn parse_listen(s: &str) -> Result<SocketAddr, String> {
+    if let Ok(addr) = s.parse::<SocketAddr>() {
+        return Ok(addr);
+    }
+    let hint = "expected HOST:PORT, e.g. 127.0.0.1:8750, localhost:8750 or 0.0.0.0:8750";
+    let addrs: Vec<SocketAddr> = s
+        .to_socket_addrs()
+        .map_err(|e| format!("{s}: {e} ({hint})"))?
+        .collect();
+    addrs
+        .iter()
+        .find(|a| a.is_ipv4())
+        .or(addrs.first())
+        .copied()
+        .ok_or_else(|| format!("{s}: no address ({hint})"))
 }
 
 pub(super) fn parse_injection(s: &str) -> Result<Injection> {

@@ -56,6 +56,18 @@ pub(super) fn final_spine(online: &OnlineSpine, out: &Path) -> Value {
     }
 }
 
+/// What [`final_spine`] wrote, as one line for the capture summary.
+pub(super) fn spine_line(done: &Value) -> String {
+    let dir = done["dir"].as_str().unwrap_or("?");
+    match done["error"].as_str() {
+        Some(e) => format!("none written to {dir}: {e}"),
+        None => format!(
+            "K = {} limb tips, {} limbs in G, {} frames, in {dir} (`vocap export {dir} --format bvh`)",
+            done["k"], done["limbs"], done["frames"]
+        ),
+    }
+}
+
 /// Solve the wand calibration from what was captured and write it.
 pub(super) fn calibrate_at_stop(wand: &WandCapture, out: &Path) -> Result<()> {
     let live = wand.summary();
