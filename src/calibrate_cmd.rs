@@ -517,6 +517,14 @@ fn wand(args: WandArgs, quiet: bool) -> Result<()> {
             args.out.display()
         );
     }
+    if !args.refine_intrinsics {
+        eprintln!(
+            "warning: the intrinsics (focal lengths, principal points, distortion) were kept from \
+             {source}; any error in them moves the cameras (on the synthetic stage a prior 1.15% \
+             off in focal length leaves the centres 23 mm off, 1 mm refined): give \
+             --refine-intrinsics unless they come from a board calibration of these cameras"
+        );
+    }
     println!("  calibration        {}", args.out.display());
     println!("  report             {}", report_path.display());
     println!("  plot               {}", plot_path.display());

@@ -8,9 +8,9 @@
 //! view is from above whatever the calibration's world frame (e.g. the
 //! first camera's); the first camera lies towards the bottom of the panel.
 //!
-//! Drawn with the `image` crate alone (no fonts on CI): numbers are drawn
-//! with a built-in 3x5 pixel digit font (camera indices under the bars,
-//! the error scale's gridlines in pixels).
+//! Drawn with the `image` crate alone (no fonts on CI): text is drawn with
+//! a built-in 3x5 pixel font of digits and capitals (camera indices, the
+//! error scale's gridlines in pixels, axis titles and the legends).
 
 use image::{Rgb, RgbImage};
 use vocap::calib::WandObservations;
@@ -31,9 +31,10 @@ const INK: Rgb<u8> = Rgb([40, 40, 40]);
 const MEDIAN: Rgb<u8> = Rgb([120, 120, 120]);
 const CLOUD: Rgb<u8> = Rgb([90, 150, 90]);
 
-/// The 3x5 glyphs of `0-9` and `.`, one row per `u8` (bit 2 = left).
+/// The 3x5 glyphs of `0-9`, `A-Z` (either case), `.`, `-` and `+`, one
+/// row per `u8` (bit 2 = left); `None` (a space) for anything else.
 fn glyph(c: char) -> Option<[u8; 5]> {
-    Some(match c {
+    Some(match c.to_ascii_uppercase() {
         '0' => [7, 5, 5, 5, 7],
         '1' => [2, 6, 2, 2, 7],
         '2' => [7, 1, 7, 4, 7],
@@ -45,6 +46,34 @@ fn glyph(c: char) -> Option<[u8; 5]> {
         '8' => [7, 5, 7, 5, 7],
         '9' => [7, 5, 7, 1, 7],
         '.' => [0, 0, 0, 0, 2],
+        '-' => [0, 0, 7, 0, 0],
+        '+' => [0, 2, 7, 2, 0],
+        'A' => [2, 5, 7, 5, 5],
+        'B' => [6, 5, 6, 5, 6],
+        'C' => [3, 4, 4, 4, 3],
+        'D' => [6, 5, 5, 5, 6],
+        'E' => [7, 4, 6, 4, 7],
+        'F' => [7, 4, 6, 4, 4],
+        'G' => [3, 4, 5, 5, 3],
+        'H' => [5, 5, 7, 5, 5],
+        'I' => [7, 2, 2, 2, 7],
+        'J' => [1, 1, 1, 5, 2],
+        'K' => [5, 5, 6, 5, 5],
+        'L' => [4, 4, 4, 4, 7],
+        'M' => [5, 7, 7, 5, 5],
+        'N' => [6, 5, 5, 5, 5],
+        'O' => [2, 5, 5, 5, 2],
+        'P' => [6, 5, 6, 4, 4],
+        'Q' => [2, 5, 5, 6, 3],
+        'R' => [6, 5, 6, 5, 5],
+        'S' => [3, 4, 2, 1, 6],
+        'T' => [7, 2, 2, 2, 2],
+        'U' => [5, 5, 5, 5, 7],
+        'V' => [5, 5, 5, 5, 2],
+        'W' => [5, 5, 7, 7, 5],
+        'X' => [5, 5, 2, 5, 5],
+        'Y' => [5, 5, 2, 2, 2],
+        'Z' => [7, 1, 2, 4, 7],
         _ => return None,
     })
 }
@@ -107,7 +136,7 @@ impl Canvas {
         }
     }
 
-    /// `text` (digits and `.`) with its top-left corner at (x, y), each
+    /// `text` (see [`glyph`]) with its top-left corner at (x, y), each
     /// font pixel `scale` pixels wide.
     fn text(&mut self, x: i64, y: i64, text: &str, scale: i64, colour: Rgb<u8>) {
         let mut cx = x;
@@ -250,6 +279,32 @@ fn bars(canvas: &mut Canvas, report: &CalibrationReport, max_rms: Option<f64>) {
             canvas.line((left as f64, y + dy), (right as f64, y + dy), LIMIT, false);
         }
     }
+    // Axis titles and the legend (what each colour and line means).
+    canvas.text(8, 6, "RMS PX", 2, INK);
+    let title = "CAMERA";
+    canvas.text(
+        (left + right) / 2 - Canvas::text_width(title, 2) / 2,
+        bottom + 26,
+        title,
+        2,
+        INK,
+    );
+    let mut x = left + 90;
+    let mut key = |canvas: &mut Canvas, swatch: &dyn Fn(&mut Canvas, i64), name: &str| {
+        swatch(canvas, x);
+        canvas.text(x + 20, 6, name, 2, INK);
+        x += 20 + Canvas::text_width(name, 2) + 18;
+    };
+    key(canvas, &|c, x| c.rect(x, 6, x + 12, 15, BAR), "RMS");
+    key(canvas, &|c, x| c.rect(x, 6, x + 12, 15, FLAGGED), "FLAGGED");
+    key(
+        canvas,
+        &|c, x| c.line((x as f64, 11.0), ((x + 14) as f64, 11.0), MEDIAN, true),
+        "2X MEDIAN",
+    );
+    if max_rms.is_some() {
+        key(canvas, &|c, x| c.rect(x, 10, x + 14, 12, LIMIT), "MAX-RMS");
+    }
 }
 
 /// The wand markers, triangulated by the solved cameras.
@@ -318,6 +373,20 @@ fn layout(canvas: &mut Canvas, report: &CalibrationReport, cameras: &[Camera], c
         GRID,
         false,
     );
+    canvas.text(PANEL + 20, 6, "RIG FROM ABOVE", 2, INK);
+    let legend_y = HEIGHT as i64 - 22;
+    canvas.disc((PANEL + 26) as f64, (legend_y + 5) as f64, 5.0, BAR, 1.0);
+    canvas.text(PANEL + 40, legend_y, "CAMERA + VIEW", 2, INK);
+    canvas.disc(
+        (PANEL + 200) as f64,
+        (legend_y + 5) as f64,
+        5.0,
+        FLAGGED,
+        1.0,
+    );
+    canvas.text(PANEL + 214, legend_y, "FLAGGED", 2, INK);
+    canvas.disc((PANEL + 320) as f64, (legend_y + 5) as f64, 3.0, CLOUD, 0.6);
+    canvas.text(PANEL + 332, legend_y, "TARGET POINTS", 2, INK);
     for p in cloud {
         let g = ground(&p.coords);
         let (x, y) = to_px(g[0], g[1]);
@@ -385,6 +454,15 @@ mod tests {
         assert!(close(grid_step(0.9), 0.5));
         assert_eq!(label(0.2, 0.1), "0.2");
         assert_eq!(label(2.0, 1.0), "2");
+    }
+
+    #[test]
+    fn every_letter_of_the_labels_has_a_glyph() {
+        for c in ('A'..='Z').chain('0'..='9').chain(['.', '-', '+']) {
+            assert!(glyph(c).is_some_and(|g| g.iter().any(|r| *r != 0)), "{c}");
+        }
+        assert_eq!(glyph('x'), glyph('X'));
+        assert_eq!(glyph(' '), None);
     }
 
     #[test]
