@@ -1,5 +1,5 @@
-//! The exports read by outside readers (issue 5: "check it with a reader
-//! you did not write"): a small synthetic session goes through the CLI
+//! The exports read by outside readers (a format is checked with a reader
+//! vocap did not write): a small synthetic session goes through the CLI
 //! (`vocap synth`, `vocap process`, `vocap export`), then
 //!
 //! - the C3D is read by `ezc3d` and by the `c3d` package (Python): marker
