@@ -3,8 +3,9 @@
 //! The `opencv` feature binds the system OpenCV 4.x through libclang, and
 //! the `v4l` feature generates the V4L2 bindings with bindgen (libclang and
 //! the kernel's `linux/videodev2.h`). Without those packages the bindings'
-//! own build scripts fail late (after most of a build) with a panic that
-//! names no package; this check fails at once and names them. Only on
+//! own build scripts fail with a panic that names no package; this check
+//! names them. (Cargo does not promise to run it before the bindings'
+//! scripts, so the README lists the packages too.) Only on
 //! Linux, where the package names are known; `VOCAP_SKIP_SYSTEM_CHECK=1`
 //! turns it off (libraries installed somewhere the check does not look;
 //! `LIBCLANG_PATH`, `OPENCV_INCLUDE_PATHS` and `OPENCV_LINK_LIBS` are
