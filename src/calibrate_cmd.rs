@@ -517,7 +517,9 @@ fn wand(args: WandArgs, quiet: bool) -> Result<()> {
             args.out.display()
         );
     }
-    if !args.refine_intrinsics {
+    if args.refine_intrinsics {
+        warn_low_coverage(&solution.report);
+    } else {
         eprintln!(
             "warning: the intrinsics (focal lengths, principal points, distortion) were kept from \
              {source}; any error in them moves the cameras (on the synthetic stage a prior 1.15% \
@@ -529,6 +531,32 @@ fn wand(args: WandArgs, quiet: bool) -> Result<()> {
     println!("  report             {}", report_path.display());
     println!("  plot               {}", plot_path.display());
     Ok(())
+}
+
+/// Refined intrinsics are constrained only where a camera saw the wand:
+/// below this coverage (of the 10 x 10 image grid) its distortion can
+/// wander (k2 reached +1.04 at 18-31% on the synthetic stage) and its
+/// centre with it (refined from markers on 26-57% of each image the
+/// centres were 4.6 mm off, from 61-81% 1.2 mm).
+const LOW_COVERAGE: f64 = 0.5;
+
+/// Say which cameras refined their intrinsics from too little of the image.
+fn warn_low_coverage(report: &vocap::calib::report::CalibrationReport) {
+    let low: Vec<String> = report
+        .cameras
+        .iter()
+        .filter(|c| c.coverage < LOW_COVERAGE)
+        .map(|c| format!("{} ({:.0}%)", c.name, 100.0 * c.coverage))
+        .collect();
+    if !low.is_empty() {
+        eprintln!(
+            "warning: {} saw the wand on under {:.0}% of the image: refined intrinsics \
+             (distortion most) are poorly constrained there; wave the wand over each camera's \
+             whole field of view",
+            low.join(", "),
+            100.0 * LOW_COVERAGE
+        );
+    }
 }
 
 /// How the report line names the world frame.

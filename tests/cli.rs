@@ -215,7 +215,15 @@ fn one_q_keeps_the_summary_and_two_drop_it() {
     let tmp = tempfile::tempdir().unwrap();
     let args = |q: &'static str, out: &Path| {
         let mut a: Vec<String> = vec![q.into(), "synth".into()];
-        for x in ["--frames", "1", "--cameras", "3", "--size", "64x48", "--out"] {
+        for x in [
+            "--frames",
+            "1",
+            "--cameras",
+            "3",
+            "--size",
+            "64x48",
+            "--out",
+        ] {
             a.push(x.into());
         }
         a.push(s(out).into());
