@@ -229,7 +229,8 @@ struct SkeletonArgs {
 struct ProcessArgs {
     /// Session directory (holding session.toml and calibration.toml).
     session: PathBuf,
-    /// Output directory (created; report.json, meshes/).
+    /// Output directory (created): spine.json, skeletons/, report.json,
+    /// and meshes/ with --save-meshes.
     #[arg(long)]
     out: PathBuf,
     /// Write every frame's surface as meshes/<i>.ply (binary PLY).
