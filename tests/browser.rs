@@ -1,4 +1,4 @@
-//! The live page in a real browser (issue 7, item 8): headless Chromium
+//! The live page in a real browser (the live service's page): headless Chromium
 //! loads the page of `vocap capture --synthetic` (4 cameras, 160x120),
 //! the test waits until the page's frame counter has advanced, saves a
 //! screenshot and checks its pixels: the WebGL view of the mesh and the
@@ -125,11 +125,9 @@ fn rect(v: &Value) -> Rect {
 #[test]
 fn the_live_page_shows_a_3d_view_and_distinct_camera_thumbnails_in_chromium() {
     let Some(browser) = chromium() else {
-        assert!(
-            std::env::var("CI").as_deref() != Ok("true"),
-            "CI=true but no chromium: install Debian's `chromium` (.ci/run does) or set VOCAP_CHROMIUM"
+        common::skip_unless_ci(
+            "no chromium (install Debian's `chromium`, as .ci/run does, or set VOCAP_CHROMIUM)",
         );
-        eprintln!("skipping: no chromium (set VOCAP_CHROMIUM or install Debian's `chromium`)");
         return;
     };
     let r: Running = start(&[SMALL, &["--duration", "300"]].concat());

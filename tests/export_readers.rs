@@ -1,5 +1,5 @@
-//! The exports read by outside readers (issue 5: "check it with a reader
-//! you did not write"): a small synthetic session goes through the CLI
+//! The exports read by outside readers (a format is checked with a reader
+//! vocap did not write): a small synthetic session goes through the CLI
 //! (`vocap synth`, `vocap process`, `vocap export`), then
 //!
 //! - the C3D is read by `ezc3d` and by the `c3d` package (Python): marker
@@ -63,12 +63,9 @@ fn spine() -> Spine {
     read_spine_json(&processed().join("spine.json")).unwrap()
 }
 
-/// Skip (print why) or, under `CI=true`, fail.
+/// Skip (saying why) or, under `CI=true`, fail.
 fn missing(msg: String) -> Option<String> {
-    if std::env::var("CI").is_ok_and(|v| v == "true") {
-        panic!("{msg}");
-    }
-    eprintln!("skipping: {msg}");
+    common::skip_unless_ci(&msg);
     None
 }
 
