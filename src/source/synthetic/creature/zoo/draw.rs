@@ -514,6 +514,9 @@ pub(super) fn candidate(rng: &mut Stream, limb_count: usize) -> Option<Design> {
             leg_pair += 1;
         }
     }
+    if !ends_rounded(&design.body.lengths, &design.body.radii, &limbs) {
+        return None;
+    }
     name_limbs(&mut limbs);
     for (k, limb) in limbs.iter_mut().enumerate() {
         limb.colour = colour(k + 1);
@@ -533,6 +536,33 @@ pub(super) fn candidate(rng: &mut Stream, limb_count: usize) -> Option<Design> {
         }
     });
     Some(design)
+}
+
+/// How far, in its own radii, a body end may reach beyond the nearest
+/// limb root (from the root's edge to the end's apex, along the body
+/// axis): short of the visibility rule's [`super::VISIBLE_RADII`] with a margin,
+/// so a body end is a rounded rump or chest, never a protrusion that by
+/// its shape is a limb (a body running on for several radii past its last
+/// limb is, to any shape-based method, a thick tail, which the truth would
+/// not list as a tip).
+pub(super) const END_REACH: f64 = 1.5;
+
+/// Whether both body ends reach at most [`END_REACH`] of their radii
+/// beyond the nearest limb root (`lengths` and `radii` of the body's
+/// segments and joints; roots by segment and parameter along it).
+fn ends_rounded(lengths: &[f64], radii: &[f64], limbs: &[LimbDesign]) -> bool {
+    let total: f64 = lengths.iter().sum();
+    let arc = |segment: usize, s: f64| -> f64 {
+        lengths[..segment].iter().sum::<f64>() + s.clamp(0.0, 1.0) * lengths[segment]
+    };
+    let (rear, front) = (radii[0], radii[radii.len() - 1]);
+    let reach = |end: f64, radius: f64| {
+        limbs
+            .iter()
+            .map(|l| (arc(l.segment, l.s) - end).abs() - l.radii[0] + radius)
+            .fold(f64::INFINITY, f64::min)
+    };
+    reach(0.0, rear) <= END_REACH * rear && reach(total, front) <= END_REACH * front
 }
 
 /// Tip names: `<kind>_<side><n>` for limbs off the midline (`leg_l1`,

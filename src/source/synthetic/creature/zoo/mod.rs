@@ -22,8 +22,10 @@
 //! default voxels outside the body, a limb's thinnest radius is under one
 //! default voxel or under a pixel at 640x480 on the stage fitted to it
 //! ([`StageConfig::fitted_to`](super::super::stage::StageConfig::fitted_to)),
-//! a limb's outside length leaves 3-15 base radii, or a limb is tucked
-//! (not visible) on more than half the cycle.
+//! a limb's outside length leaves 3-15 base radii, a limb is tucked
+//! (not visible) on more than half the cycle, or a body end reaches more
+//! than 1.5 of its radii past the nearest limb root (a body running on past
+//! its limbs is, by its shape, a limb the truth would not list).
 //!
 //! Visibility (the truth's `visible`): a tip is visible when its limb
 //! protrudes at least two of its own (base) radii beyond the body's
