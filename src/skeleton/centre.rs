@@ -456,7 +456,7 @@ pub(crate) fn centre_limb_nodes(
             // round cross-section already (off it by `e`, the depth is
             // about `r - e`).
             let d = depth(grid, normals, &p);
-            if !(r > 0.0) || d <= 0.0 || d >= (1.0 - CENTRED) * r {
+            if r.is_nan() || r <= 0.0 || d <= 0.0 || d >= (1.0 - CENTRED) * r {
                 return None;
             }
             let c = cross_section_centre(grid, normals, p, &axis, shift * r, softness);

@@ -102,7 +102,13 @@ pub struct SkeletonConfig {
     /// below 0.6, the biped's head about 1.9.
     pub tip_radii: f64,
     /// ... and this fraction of the mesh's geodesic radius (half its
-    /// geodesic diameter; default 0.1), so noise on a fat body is no limb.
+    /// geodesic diameter; default 0.02): a noise floor only. Whether a
+    /// protrusion is a limb is told by its own radii (`tip_radii`, and the
+    /// girth past its cap), never by the size of the whole creature: a
+    /// floor of a tenth of the geodesic radius lost legs three of their
+    /// radii long on a long low body (on the zoo's development seeds 0-7
+    /// at 640x480, 30 frames: 52 of 89 such tips missed at 0.1, 1 at 0.02;
+    /// frames with the right |E_t| 62.9% -> 87.1%).
     pub tip_body_fraction: f64,
     /// Rings shorter than this fraction of the median ring length are
     /// fragments (noise islands) merged into their band (default 0.2).
@@ -138,7 +144,7 @@ impl Default for SkeletonConfig {
             agd_cell_edges: 0.0,
             tip_apex: true,
             tip_radii: 1.5,
-            tip_body_fraction: 0.1,
+            tip_body_fraction: 0.02,
             fragment: 0.2,
             cap_factor: 1.1,
             metanode_radii: 1.0,
