@@ -57,13 +57,11 @@ fn synth_draws_a_zoo_creature_writes_its_session_and_truth_and_describes_it() {
     for frame in &truth.frames {
         for bone in &frame.bones {
             for (p, r) in [(bone.a, bone.radius_a), (bone.b, bone.radius_b)] {
-                for k in 0..3 {
-                    assert!(
-                        p[k] - r >= volume.min[k] - 1e-9 && p[k] + r <= volume.max[k] + 1e-9,
-                        "{} leaves the volume",
-                        bone.name
-                    );
-                }
+                let inside = p
+                    .iter()
+                    .zip(volume.min.iter().zip(&volume.max))
+                    .all(|(x, (lo, hi))| x - r >= lo - 1e-9 && x + r <= hi + 1e-9);
+                assert!(inside, "{} leaves the volume", bone.name);
             }
         }
     }

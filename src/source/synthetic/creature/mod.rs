@@ -180,6 +180,26 @@ pub enum CreatureError {
     BadScale(f64),
 }
 
+/// The zoo creature of `seed`, drawn once per process: the first 256
+/// seeds asked for are kept, so building the same zoo creature again
+/// (for the truth, the stage, an evaluation) does not redraw it.
+fn drawn_zoo(seed: u64) -> Arc<ZooSpec> {
+    use std::collections::HashMap;
+    use std::sync::{Mutex, OnceLock};
+    static DRAWN: OnceLock<Mutex<HashMap<u64, Arc<ZooSpec>>>> = OnceLock::new();
+    let drawn = DRAWN.get_or_init(Default::default);
+    if let Some(spec) = drawn.lock().ok().and_then(|d| d.get(&seed).cloned()) {
+        return spec;
+    }
+    let spec = Arc::new(ZooSpec::draw(seed));
+    if let Ok(mut d) = drawn.lock()
+        && d.len() < 256
+    {
+        d.insert(seed, spec.clone());
+    }
+    spec
+}
+
 /// An animated synthetic creature: a kind and a uniform scale about its
 /// centre on the floor (the world origin); for a zoo creature, also its
 /// drawn description (shared, cheap to clone).
@@ -201,7 +221,7 @@ impl Creature {
         if !(scale > 0.0 && scale.is_finite()) {
             return Err(CreatureError::BadScale(scale));
         }
-        let zoo = kind.zoo_seed().map(|seed| Arc::new(ZooSpec::draw(seed)));
+        let zoo = kind.zoo_seed().map(drawn_zoo);
         Ok(Self { kind, scale, zoo })
     }
 

@@ -352,6 +352,16 @@ fn fold_fits(lengths: &[f64], end: &Option<EndDesign>, direction: f64, room: (f6
     -lo <= room.0 && hi <= room.1
 }
 
+/// A limb (or mirrored pair) drawn but not yet rooted.
+struct Sized {
+    kind: LimbKind,
+    paired: bool,
+    segments: usize,
+    radii: Vec<f64>,
+    outside: f64,
+    end: Option<EndDesign>,
+}
+
 /// The surface point of a root site at rest.
 fn site_point(frames: &[SegmentFrame], segment: usize, s: f64, azimuth: f64) -> Point3 {
     let f = &frames[segment];
@@ -384,7 +394,7 @@ pub(super) fn candidate(rng: &mut Stream, limb_count: usize) -> Option<Design> {
     let mut sites: Vec<(Point3, f64)> = Vec::new();
     let mut limbs: Vec<LimbDesign> = Vec::new();
     let mut longest = 0.0f64;
-    let mut sized: Vec<(LimbKind, bool, usize, Vec<f64>, f64, Option<EndDesign>)> = Vec::new();
+    let mut sized: Vec<Sized> = Vec::new();
     for &(kind, paired) in &kinds {
         let segments_of = match kind {
             LimbKind::Leg => rng.int(2, 3),
@@ -393,24 +403,31 @@ pub(super) fn candidate(rng: &mut Stream, limb_count: usize) -> Option<Design> {
         };
         let (radii, outside, end) = draw_sizes(rng, kind, segments_of);
         longest = longest.max(outside);
-        sized.push((kind, paired, segments_of, radii, outside, end));
+        sized.push(Sized {
+            kind,
+            paired,
+            segments: segments_of,
+            radii,
+            outside,
+            end,
+        });
     }
     // Crowded limbs are thinner: their roots (each about a square of its
     // diameter) may cover at most a quarter of the body's side surface.
     let side_area = 2.0 * PI * body_length + 4.0 * PI;
-    let roots: f64 = sized.iter().map(|x| (2.0 * x.3[0]).powi(2)).sum();
+    let roots: f64 = sized.iter().map(|x| (2.0 * x.radii[0]).powi(2)).sum();
     let thin = (0.25 * side_area / roots).sqrt().min(1.0);
     if thin < 1.0 {
         longest = 0.0;
         for x in &mut sized {
-            let keep = (super::RADIUS_RANGE.0 / x.3[0]).min(1.0).max(thin);
-            x.3.iter_mut().for_each(|r| *r *= keep);
-            x.4 *= keep;
-            if let Some(e) = x.5.as_mut() {
+            let keep = (super::RADIUS_RANGE.0 / x.radii[0]).min(1.0).max(thin);
+            x.radii.iter_mut().for_each(|r| *r *= keep);
+            x.outside *= keep;
+            if let Some(e) = x.end.as_mut() {
                 e.radius *= keep;
                 e.length *= keep;
             }
-            longest = longest.max(x.4);
+            longest = longest.max(x.outside);
         }
     }
     // The rule's gap, estimated from the creature's span (its default
@@ -419,10 +436,32 @@ pub(super) fn candidate(rng: &mut Stream, limb_count: usize) -> Option<Design> {
     let gait_steps = rng.int(2, 4) as u32;
     let knees_out = rng.chance(0.6);
     let mut leg_pair = 0usize;
-    for (kind, paired, segments_of, radii, outside, mut end) in sized {
-        let r = radii[0];
+    for Sized {
+        kind,
+        paired,
+        segments: segments_of,
+        radii,
+        outside,
+        mut end,
+    } in sized
+    {
+        let mut radii = radii;
+        let mut outside = outside;
+        let mut r = radii[0];
         let mut site = None;
-        for _ in 0..60 {
+        for attempt in 0..60 {
+            // A limb that finds no room is drawn thinner (down to the
+            // thinnest allowed), every 15 tries.
+            if attempt > 0 && attempt % 15 == 0 && r > super::RADIUS_RANGE.0 {
+                let keep = (0.8f64).max(super::RADIUS_RANGE.0 / r);
+                radii.iter_mut().for_each(|x| *x *= keep);
+                outside *= keep;
+                if let Some(e) = end.as_mut() {
+                    e.radius *= keep;
+                    e.length *= keep;
+                }
+                r = radii[0];
+            }
             let (segment, s, azimuth) = draw_site(rng, kind, paired, segments, carriage);
             let mirrored: Vec<f64> = if paired {
                 vec![azimuth, -azimuth]

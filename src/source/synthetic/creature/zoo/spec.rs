@@ -109,10 +109,16 @@ pub(super) fn finish(
     size: f64,
     attempt: usize,
 ) -> Result<ZooSpec, Option<Box<ZooSpec>>> {
-    place(&mut design);
+    // A first look at 16 instants (fairness does not depend on where the
+    // creature stands or on its size) rejects most unfair designs cheaply.
+    let early: Vec<f64> = cycle_times(4.0);
+    if !fair_at(&design, &vec![0.0; design.limbs.len()], &early) {
+        return Err(None);
+    }
+    place(&mut design, ESTIMATE_RATE);
     // The thinnest limb: at least a default voxel and a pixel (at 640x480
     // on the stage fitted to it) in radius, i.e. two across.
-    let bounds = cycle_bounds(&design);
+    let bounds = cycle_bounds(&design, ESTIMATE_RATE);
     let fitted = StageConfig::default().fitted_to_bounds(&bounds);
     let pixel = centre_pixel_size(&fitted).map_err(|_| None)?;
     let size_max = bounds.size().iter().copied().fold(0.0, f64::max);
@@ -125,7 +131,7 @@ pub(super) fn finish(
             return Err(None);
         }
     }
-    place(&mut design);
+    place(&mut design, BOUNDS_RATE);
     let rest = measure::pose_bounds(&pose_of(
         &design,
         &vec![0.0; design.limbs.len()],
@@ -145,25 +151,27 @@ pub(super) fn finish(
         .all(|l| l.visible_fraction >= 1.0 - MAX_HIDDEN);
     let limbs_ok = lengths_ok && shown_ok;
     let radii = spec.base_radii();
-    let times = cycle_times(CHECK_RATE);
-    let coarse: Vec<f64> = times.iter().copied().step_by(8).collect();
-    if limbs_ok && fair_at(&spec.design, &radii, &coarse) && fair_at(&spec.design, &radii, &times) {
+    if limbs_ok && fair_at(&spec.design, &radii, &cycle_times(CHECK_RATE)) {
         Ok(spec)
     } else {
         Err(Some(Box::new(spec)))
     }
 }
 
+/// Samples per second of the first, estimated placement (before the
+/// thinnest limbs are thickened).
+const ESTIMATE_RATE: f64 = 60.0;
+
 /// Centre the rest pose over the origin and lift the cycle's lowest point
-/// onto the floor (design units).
-fn place(design: &mut Design) {
+/// (sampled `rate` times a second) onto the floor (design units).
+fn place(design: &mut Design, rate: f64) {
     design.offset = Vector3::zeros();
     let m = design.metres;
     let rest = bounds_of(&design.bones(0.0, None));
     let centre = rest.centre();
     design.offset.x = -centre.x / m;
     design.offset.y = -centre.y / m;
-    let lowest = cycle_bounds(design).min[2];
+    let lowest = cycle_bounds(design, rate).min[2];
     design.offset.z = -lowest / m;
 }
 
@@ -178,10 +186,10 @@ fn bounds_of(bones: &[Bone]) -> Aabb {
     b
 }
 
-/// The box of every pose of the cycle, sampled at 600 Hz.
-fn cycle_bounds(design: &Design) -> Aabb {
+/// The box of every pose of the cycle, sampled `rate` times a second.
+fn cycle_bounds(design: &Design, rate: f64) -> Aabb {
     let mut b = Aabb::empty();
-    for t in cycle_times(BOUNDS_RATE) {
+    for t in cycle_times(rate) {
         let one = bounds_of(&design.bones(t, None));
         b.grow(&Point3::from(one.min));
         b.grow(&Point3::from(one.max));
@@ -315,7 +323,7 @@ fn describe_design(seed: u64, design: Design, attempt: usize) -> ZooSpec {
             motions.push(kind);
         }
     }
-    let cycle_bounds = cycle_bounds(&design);
+    let cycle_bounds = cycle_bounds(&design, BOUNDS_RATE);
     ZooSpec {
         seed,
         size,

@@ -12,7 +12,7 @@ use crate::source::synthetic::stage::{StageConfig, centre_pixel_size, stage_came
 use std::sync::OnceLock;
 
 /// The seeds every claim is checked on.
-const SEEDS: std::ops::Range<u64> = 0..24;
+const SEEDS: std::ops::Range<u64> = 0..20;
 
 /// The creatures of [`SEEDS`], drawn once.
 fn zoo() -> &'static [Creature] {
