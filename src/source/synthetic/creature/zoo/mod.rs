@@ -32,10 +32,13 @@
 //! least `2 r_base`. Bulges are body, never tips.
 //!
 //! - `draw`: one candidate design from a random stream.
+//! - `parts`: its legs' gaits and foot targets, and its bulges.
 //! - `motion`: the design and its pose at any time.
+//! - `spec`: the public description, and finishing and checking a design.
 
 mod draw;
 mod motion;
+mod parts;
 mod spec;
 
 #[cfg(test)]
