@@ -192,6 +192,13 @@ fn main() -> Result<()> {
     for f in &failed {
         println!("FAILED {f}");
     }
+    if !failed.is_empty() {
+        println!(
+            "{} of {} creatures failed and are not in the aggregate",
+            failed.len(),
+            creatures.len()
+        );
+    }
     if let Some(path) = &args.json {
         let doc = serde_json::json!({
             "format": "vocap.zoo-eval/1",

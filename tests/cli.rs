@@ -209,3 +209,67 @@ fn inspect_names_the_culprit_of_bad_sessions() {
         fs::write(d.join("frames/cam02/000001.png"), b"not a png at all").unwrap()
     });
 }
+
+#[test]
+fn synth_films_the_sparse_rig_from_one_side() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("sparse");
+    vocap_ok(&[
+        "synth",
+        "--rig",
+        "sparse12",
+        "--creature",
+        "starfish",
+        "--frames",
+        "1",
+        "--out",
+        s(&out),
+        "--quiet",
+    ]);
+    let session = vocap::session::Session::open(&out).unwrap();
+    let cameras = session.cameras().unwrap();
+    assert_eq!(cameras.len(), 12);
+    assert!(cameras.iter().all(|c| (c.width, c.height) == (720, 540)));
+    // One side of the volume: the widest empty arc between neighbouring
+    // cameras is over a third of the circle.
+    let mut azimuths: Vec<f64> = cameras
+        .iter()
+        .map(|c| {
+            let p = c.centre();
+            p.y.atan2(p.x)
+        })
+        .collect();
+    azimuths.sort_by(f64::total_cmp);
+    let tau = std::f64::consts::TAU;
+    let widest = azimuths
+        .windows(2)
+        .map(|w| w[1] - w[0])
+        .chain([azimuths[0] + tau - azimuths[11]])
+        .fold(0.0, f64::max);
+    assert!(widest > tau / 3.0, "widest gap {widest}");
+    // --cameras and --size still override the rig's.
+    let small = tmp.path().join("small");
+    vocap_ok(&[
+        "synth",
+        "--rig",
+        "sparse12",
+        "--cameras",
+        "5",
+        "--size",
+        "96x72",
+        "--frames",
+        "1",
+        "--out",
+        s(&small),
+        "--quiet",
+    ]);
+    let cameras = vocap::session::Session::open(&small)
+        .unwrap()
+        .cameras()
+        .unwrap()
+        .to_vec();
+    assert_eq!(cameras.len(), 5);
+    assert!(cameras.iter().all(|c| (c.width, c.height) == (96, 72)));
+    let err = vocap_err(&["synth", "--rig", "ring7", "--out", s(&small)]);
+    assert!(err.contains("ring7") && err.contains("sparse12"), "{err}");
+}

@@ -513,6 +513,20 @@ mod tests {
     }
 
     #[test]
+    fn a_zoo_creature_s_limbs_come_from_its_description() {
+        let creature = Creature::new("zoo:3".parse().unwrap(), 1.0).unwrap();
+        let spec = creature.zoo_spec().unwrap();
+        let shapes = limb_shapes(&creature);
+        assert_eq!(shapes.len(), spec.limbs.len());
+        assert_eq!(shapes.len(), creature.pose(0.0).tips.len());
+        for (shape, limb) in shapes.iter().zip(&spec.limbs) {
+            assert_eq!(shape.name, limb.name);
+            assert_eq!(shape.length_radii, limb.length_radii);
+            assert_eq!(shape.end_part, limb.end_part.is_some());
+        }
+    }
+
+    #[test]
     fn quantiles_take_the_nearest_rank() {
         let v: Vec<f64> = (1..=20).map(f64::from).collect();
         assert_eq!(quantile(&v, 0.95), 19.0);
