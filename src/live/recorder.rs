@@ -12,22 +12,28 @@
 //! off the capture threads: PNG by default (lossless), or JPEG at
 //! [`RecorderConfig::jpeg_quality`] (the rig's YUYV cameras: quality 90).
 //!
-//! Crash safety: `session.toml` (without `frames`, so the count is the
-//! highest index present + 1), `calibration.toml` and the clean plates are
-//! written first; each frame goes to a temporary name, is flushed to disk
-//! and renamed; only then is its `timestamps.csv` line appended and the
-//! file flushed. After `kill -9` (or power loss) the directory is a valid
-//! session holding every frame written before: at worst a renamed frame
-//! lacks its line (replay skips it, with a warning) or a `.partial` file is
-//! left (ignored as a stray file). A write error (disk full) stops the
-//! recording with a message naming the file; earlier frames stay intact and
-//! capture goes on. All file writes go through a [`RecordSink`], so tests
-//! inject a full disk.
+//! Crash safety: `calibration.toml`, the clean plates and the
+//! `timestamps.csv` header are written first and `session.toml` (without
+//! `frames`, so the count is the highest index present + 1) last, so a
+//! crash during setup leaves a directory that is not yet a session (it can
+//! be recorded into again), never one that fails to open. Each frame goes
+//! to a temporary name, is flushed to disk and renamed, its directory is
+//! flushed (so the rename survives a power cut); only then is its
+//! `timestamps.csv` line appended, whole or not at all (a failed append is
+//! cut back), and the file flushed. After `kill -9` (or power loss) the
+//! directory is a valid session holding every frame written before: at
+//! worst a renamed frame lacks its line (replay skips it, with a warning)
+//! or a `.partial` file is left (ignored as a stray file). A write error
+//! (disk full) stops the recording with a message naming the file; earlier
+//! frames stay intact and capture goes on. All file writes go through a
+//! [`RecordSink`], so tests inject a full disk.
 
 use crate::segment::Background;
+use crate::session::durable;
 use crate::session::timestamps::TIMESTAMPS_HEADER;
 use crate::session::{
-    Calibration, MANIFEST_FILE, SessionError, SessionManifest, SessionWriter, TIMESTAMPS_FILE,
+    Calibration, FRAMES_DIR, MANIFEST_FILE, SessionError, SessionManifest, SessionWriter,
+    TIMESTAMPS_FILE,
 };
 use crate::source::CameraFrame;
 use crossbeam_channel::{Receiver, Sender, TrySendError, bounded};
@@ -42,19 +48,26 @@ use std::thread::JoinHandle;
 /// Where a recorder's bytes go: the disk, or a test double that fails.
 pub trait RecordSink: Send + Sync {
     /// Create `path` holding `bytes`, crash-safely: write `path.partial`,
-    /// flush it to disk, rename it to `path`.
+    /// flush it to disk, rename it to `path`. The rename is made durable by
+    /// a later [`RecordSink::sync_dir`] of its directory.
     fn write_file(&self, path: &Path, bytes: &[u8]) -> std::io::Result<()>;
 
-    /// Append `bytes` to `path` (created when missing) and flush it to disk.
+    /// Append whole lines `bytes` to `path` (created when missing) and
+    /// flush it to disk: all of them or none (a failed write is cut back).
     fn append(&self, path: &Path, bytes: &[u8]) -> std::io::Result<()>;
+
+    /// Flush directory `dir`'s entries (the renames of
+    /// [`RecordSink::write_file`]) to disk.
+    fn sync_dir(&self, dir: &Path) -> std::io::Result<()>;
 }
 
 /// The real disk.
 #[derive(Debug, Clone, Copy)]
 pub struct DiskSink {
-    /// Flush every file to stable storage (fsync) before renaming it, and
-    /// `timestamps.csv` after every append (default true: survives power
-    /// loss; false survives a killed process only).
+    /// Flush every file and directory to stable storage (fsync) before a
+    /// frame's line is appended, and `timestamps.csv` after every append
+    /// (default true: survives power loss; false survives a killed process
+    /// only).
     pub fsync: bool,
 }
 
@@ -66,48 +79,52 @@ impl Default for DiskSink {
 
 impl RecordSink for DiskSink {
     fn write_file(&self, path: &Path, bytes: &[u8]) -> std::io::Result<()> {
-        let mut tmp = path.as_os_str().to_owned();
-        tmp.push(".partial");
-        let tmp = PathBuf::from(tmp);
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(bytes)?;
-        if self.fsync {
-            f.sync_data()?;
-        }
-        drop(f);
-        std::fs::rename(&tmp, path)
+        durable::write_renamed(path, bytes, self.fsync)
     }
 
     fn append(&self, path: &Path, bytes: &[u8]) -> std::io::Result<()> {
-        let mut f = std::fs::OpenOptions::new()
-            .create(true)
-            .append(true)
-            .open(path)?;
         // One write call per batch of whole lines.
-        f.write_all(bytes)?;
+        durable::append_whole(path, bytes, self.fsync, |f, b| f.write_all(b))
+    }
+
+    fn sync_dir(&self, dir: &Path) -> std::io::Result<()> {
         if self.fsync {
-            f.sync_data()?;
+            durable::sync_dir(dir)?;
         }
         Ok(())
     }
 }
 
 /// A disk that fills up: the first `files` frame files are written, every
-/// later write fails with ENOSPC ("No space left on device"), as a full
-/// disk does.
+/// later file fails with ENOSPC ("No space left on device"), and, once
+/// full, an append fits only up to the end of the file's last block (as
+/// on a real file system, whose last block has room left): a longer one
+/// stops there, mid-line, and fails.
 #[derive(Debug)]
 pub struct DiskFullAfter {
     inner: DiskSink,
     left: AtomicUsize,
+    block: u64,
 }
 
 impl DiskFullAfter {
-    /// A disk with room for `files` more files.
+    /// A disk with room for `files` more files, in blocks of 4096 bytes.
     pub fn new(inner: DiskSink, files: usize) -> Self {
         Self {
             inner,
             left: AtomicUsize::new(files),
+            block: 4096,
         }
+    }
+
+    /// The same disk with blocks of `block` bytes (at least 1).
+    pub fn with_block(mut self, block: u64) -> Self {
+        self.block = block.max(1);
+        self
+    }
+
+    fn full(&self) -> bool {
+        self.left.load(Ordering::SeqCst) == 0
     }
 }
 
@@ -128,9 +145,23 @@ impl RecordSink for DiskFullAfter {
     }
 
     fn append(&self, path: &Path, bytes: &[u8]) -> std::io::Result<()> {
-        // Lines of frames already written still fit: the full disk
-        // refuses new frames, so none of their lines come.
-        self.inner.append(path, bytes)
+        if !self.full() {
+            return self.inner.append(path, bytes);
+        }
+        let block = self.block;
+        durable::append_whole(path, bytes, self.inner.fsync, |f, b| {
+            let len = f.metadata()?.len();
+            let room = ((block - len % block) % block) as usize;
+            if b.len() <= room {
+                return f.write_all(b);
+            }
+            f.write_all(&b[..room])?;
+            Err(enospc())
+        })
+    }
+
+    fn sync_dir(&self, dir: &Path) -> std::io::Result<()> {
+        self.inner.sync_dir(dir)
     }
 }
 
@@ -251,16 +282,21 @@ impl Recorder {
     ) -> Result<Self, RecordError> {
         let mut manifest = manifest.clone();
         manifest.session.frames = None;
-        let writer = SessionWriter::create(dir, &manifest, calibration)?;
+        // Everything but session.toml first, so that a crash during setup
+        // leaves a directory that is not yet a session (and records again).
+        let writer = SessionWriter::prepare(dir, &manifest, calibration)?;
         for (c, b) in backgrounds.iter().enumerate() {
             writer.write_background(c, b.image())?;
         }
         let csv = dir.join(TIMESTAMPS_FILE);
-        sink.append(&csv, format!("{TIMESTAMPS_HEADER}\n").as_bytes())
-            .map_err(|source| RecordError::Write {
-                path: csv.clone(),
-                source,
-            })?;
+        let csv_error = |source| RecordError::Write {
+            path: csv.clone(),
+            source,
+        };
+        // Replaces the header of an earlier setup cut short.
+        sink.write_file(&csv, format!("{TIMESTAMPS_HEADER}\n").as_bytes())
+            .map_err(csv_error)?;
+        writer.commit()?;
         let n = manifest.cameras.len();
         let shared = Arc::new(Shared {
             dir: dir.to_path_buf(),
@@ -348,10 +384,11 @@ impl Recorder {
         if frames > 0 {
             manifest.session.frames = Some(frames);
             let path = self.shared.dir.join(MANIFEST_FILE);
-            if let Err(source) = self
+            let written = self
                 .sink
                 .write_file(&path, manifest.to_toml_string().as_bytes())
-            {
+                .and_then(|()| self.sink.sync_dir(&self.shared.dir));
+            if let Err(source) = written {
                 // The manifest without `frames` stays valid.
                 self.shared.fail(format!("{}: {source}", path.display()));
             }
@@ -443,6 +480,20 @@ fn write_loop(
         if lines.is_empty() {
             continue;
         }
+        // A line only once its frame's rename is on disk: flush the
+        // directories of the frames first.
+        let mut cameras: Vec<usize> = done.iter().map(|&(c, _)| c).collect();
+        cameras.sort_unstable();
+        cameras.dedup();
+        if let Some(e) = cameras.iter().find_map(|&c| {
+            let dir = shared.dir.join(FRAMES_DIR).join(&shared.names[c]);
+            sink.sync_dir(&dir)
+                .err()
+                .map(|e| format!("{}: {e}", dir.display()))
+        }) {
+            shared.fail(e);
+            continue;
+        }
         let appended = {
             let _guard = shared.csv.lock().unwrap_or_else(|e| e.into_inner());
             sink.append(&csv, lines.as_bytes())
@@ -493,6 +544,76 @@ mod tests {
             i as u64 * 33_000_000,
             Some(i as u64),
         )
+    }
+
+    #[test]
+    fn a_disk_that_fills_mid_line_leaves_whole_rows_for_every_frame_acknowledged() {
+        let dir = tempfile::tempdir().unwrap();
+        let root = dir.path().join("rec");
+        // Blocks of 64 bytes: the batch's lines after the disk filled
+        // overrun the last block and the write stops mid-line.
+        let sink = DiskFullAfter::new(DiskSink { fsync: false }, 20).with_block(64);
+        let config = RecorderConfig {
+            threads: 1,
+            ..RecorderConfig::default()
+        };
+        let r = Recorder::start(
+            &root,
+            &manifest(2, None),
+            &calibration(2),
+            &[],
+            Arc::new(sink),
+            &config,
+        )
+        .unwrap();
+        for i in 0..15 {
+            for c in 0..2 {
+                r.offer(c, &frame(c, i));
+            }
+        }
+        let status = r.finish().unwrap();
+        assert!(status.failed.is_some(), "{status:?}");
+        let csv = std::fs::read_to_string(root.join(TIMESTAMPS_FILE)).unwrap();
+        assert!(csv.ends_with('\n'), "a torn line is cut back: {csv:?}");
+        assert_eq!(
+            csv.lines().count() as u64 - 1,
+            status.total_written(),
+            "a line for every frame acknowledged, no more"
+        );
+        let s = Session::open(&root).unwrap();
+        let listed: usize = (0..2)
+            .map(|c| s.timestamps().unwrap().camera(c).len())
+            .sum();
+        assert_eq!(listed as u64, status.total_written());
+    }
+
+    #[test]
+    fn a_setup_cut_short_is_not_yet_a_session_and_records_again() {
+        let dir = tempfile::tempdir().unwrap();
+        let root = dir.path().join("rec");
+        // The state a kill during setup leaves: everything but the manifest,
+        // and a header cut short.
+        SessionWriter::prepare(&root, &manifest(2, None), &calibration(2)).unwrap();
+        std::fs::write(root.join(TIMESTAMPS_FILE), "camera,fr").unwrap();
+        assert!(matches!(
+            Session::open(&root),
+            Err(SessionError::NotASession { .. })
+        ));
+        let r = Recorder::start(
+            &root,
+            &manifest(2, None),
+            &calibration(2),
+            &[],
+            Arc::new(DiskSink { fsync: true }),
+            &RecorderConfig::default(),
+        )
+        .unwrap();
+        assert!(r.offer(0, &frame(0, 0)));
+        let status = r.finish().unwrap();
+        assert_eq!(status.total_written(), 1);
+        let s = Session::open(&root).unwrap();
+        assert_eq!(s.frame_count(), 1);
+        assert_eq!(s.timestamps().unwrap().camera(0).len(), 1);
     }
 
     #[test]

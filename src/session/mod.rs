@@ -7,10 +7,12 @@
 //! - [`directory`]: opening a recorded session and loading its frames
 //!   ([`Session`]);
 //! - [`writer`]: recording one ([`SessionWriter`]), usable from many threads;
+//! - [`durable`]: crash- and power-safe writes (rename, flush, whole appends);
 //! - [`summary`]: what `vocap inspect` prints ([`SessionSummary`]).
 
 pub mod calibration;
 pub mod directory;
+pub mod durable;
 pub mod manifest;
 pub mod summary;
 pub mod timestamps;

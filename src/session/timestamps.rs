@@ -55,8 +55,24 @@ impl Timestamps {
     /// wrong header, non-numeric fields and a frame listed twice, naming the
     /// line. Lines of cameras that are not in `cameras` are ignored with a
     /// warning (as unknown `frames/` directories are), so a camera removed
-    /// from `session.toml` leaves the session openable.
+    /// from `session.toml` leaves the session openable. Every row ends with
+    /// a newline: a last row without one is a row cut short (a crash or a
+    /// full disk stopped its write) and is ignored with a warning naming
+    /// the file and line, keeping every complete row (its frame, if
+    /// written, then lacks a timestamp and is skipped like any such frame).
     pub fn parse(text: &str, path: &Path, cameras: &[&str]) -> Result<Self, SessionError> {
+        let text = match text.rfind('\n') {
+            Some(end) if end + 1 < text.len() => {
+                let line = text[..end].matches('\n').count() + 2;
+                tracing::warn!(
+                    "{}: line {line} has no newline at its end: a row cut short \
+                     (a crash or a full disk stopped its write); ignored",
+                    path.display()
+                );
+                &text[..end + 1]
+            }
+            _ => text,
+        };
         let err = |line: usize, problem: String| SessionError::Timestamps {
             path: path.to_path_buf(),
             line,
@@ -262,6 +278,20 @@ mod tests {
         let t = parse(&to_csv(&records)).unwrap();
         assert_eq!(t.get(0, 0), Some(&records[0].stamp));
         assert_eq!(t.get(1, 3), Some(&records[1].stamp));
+    }
+
+    #[test]
+    fn a_row_cut_short_at_the_end_is_dropped_and_every_complete_row_kept() {
+        let h = "camera,frame,timestamp_ns,sequence\n";
+        // Cut inside a number: the piece would parse as a wrong timestamp.
+        for torn in ["a,2,30", "a,2,", "a", "\0\0\0"] {
+            let t = parse(&format!("{h}a,0,10,1\nb,0,11,\na,1,20,2\n{torn}")).unwrap();
+            assert_eq!(t.camera(0).len(), 2, "{torn:?}");
+            assert_eq!(t.camera(1).len(), 1);
+            assert_eq!(t.get(0, 2), None);
+        }
+        // Only the header, unterminated: a header still.
+        assert_eq!(parse(h.trim_end()).unwrap().camera(0).len(), 0);
     }
 
     #[test]

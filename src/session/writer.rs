@@ -6,6 +6,7 @@
 //! leaves a truncated frame under a valid name.
 
 use super::directory::match_calibration;
+use super::durable;
 use super::timestamps::{TimestampRecord, to_csv};
 use super::{
     BACKGROUND_DIR, CALIBRATION_FILE, Calibration, FRAMES_DIR, MANIFEST_FILE, MAX_FRAMES,
@@ -32,11 +33,30 @@ fn write_error(path: &Path) -> impl FnOnce(std::io::Error) -> SessionError + '_ 
 
 impl SessionWriter {
     /// Create the session directory `dir` (and `frames/<camera>/`,
-    /// `background/`), write `session.toml` and `calibration.toml`. The
-    /// manifest is validated and must agree with the calibration (every
-    /// camera calibrated at its image size). Refuses a directory that
-    /// already holds a `session.toml`.
+    /// `background/`), write `calibration.toml` and `session.toml`: the
+    /// [`SessionWriter::prepare`] and [`SessionWriter::commit`] of a
+    /// session that needs nothing else before it opens.
     pub fn create(
+        dir: impl AsRef<Path>,
+        manifest: &SessionManifest,
+        calibration: &Calibration,
+    ) -> Result<Self, SessionError> {
+        let writer = Self::prepare(dir, manifest, calibration)?;
+        writer.commit()?;
+        Ok(writer)
+    }
+
+    /// Set up the session directory `dir` without making it a session yet:
+    /// create it (and `frames/<camera>/`, `background/`) and write
+    /// `calibration.toml` durably; `session.toml` comes last, with
+    /// [`SessionWriter::commit`]. Whatever else must be there before the
+    /// session opens (clean plates, the `timestamps.csv` header) is written
+    /// in between, so a crash during setup leaves a directory that is not
+    /// yet a session (and can be set up again), never one that fails to
+    /// open. The manifest is validated and must agree with the calibration
+    /// (every camera calibrated at its image size). Refuses a directory
+    /// that already holds a `session.toml`.
+    pub fn prepare(
         dir: impl AsRef<Path>,
         manifest: &SessionManifest,
         calibration: &Calibration,
@@ -57,18 +77,48 @@ impl SessionWriter {
         }
         let d = root.join(BACKGROUND_DIR);
         std::fs::create_dir_all(&d).map_err(write_error(&d))?;
-        calibration.save(&calibration_path)?;
-        std::fs::write(&manifest_path, manifest.to_toml_string())
-            .map_err(write_error(&manifest_path))?;
-        tracing::info!(
-            "created session {} ({} cameras)",
-            root.display(),
-            manifest.cameras.len()
-        );
+        durable::write_atomically(
+            &calibration_path,
+            calibration.to_toml_string().as_bytes(),
+            true,
+        )
+        .map_err(write_error(&calibration_path))?;
         Ok(Self {
             root,
             manifest: manifest.clone(),
         })
+    }
+
+    /// Write `session.toml` (to a temporary name, flushed, renamed) and
+    /// flush the directories that lead to it: from here on the directory
+    /// opens as a session, after a crash or a power cut too.
+    pub fn commit(&self) -> Result<(), SessionError> {
+        let manifest_path = self.root.join(MANIFEST_FILE);
+        if manifest_path.exists() {
+            return Err(SessionError::AlreadyExists {
+                path: manifest_path,
+            });
+        }
+        let frames = self.root.join(FRAMES_DIR);
+        for d in [frames.as_path(), self.root.join(BACKGROUND_DIR).as_path()] {
+            durable::sync_dir(d).map_err(write_error(d))?;
+        }
+        durable::write_atomically(
+            &manifest_path,
+            self.manifest.to_toml_string().as_bytes(),
+            true,
+        )
+        .map_err(write_error(&manifest_path))?;
+        // The session directory's own entry, in its parent.
+        if let Some(parent) = self.root.parent().filter(|p| !p.as_os_str().is_empty()) {
+            durable::sync_dir(parent).map_err(write_error(parent))?;
+        }
+        tracing::info!(
+            "created session {} ({} cameras)",
+            self.root.display(),
+            self.manifest.cameras.len()
+        );
+        Ok(())
     }
 
     /// The session directory.
@@ -129,7 +179,7 @@ impl SessionWriter {
     ) -> Result<PathBuf, SessionError> {
         self.check_frame(camera, frame)?;
         let path = self.frame_path(camera, frame)?;
-        self.write_png(camera, &path, image)?;
+        self.write_png(camera, &path, image, false)?;
         Ok(path)
     }
 
@@ -173,11 +223,12 @@ impl SessionWriter {
                 .into_dimensions()
                 .map_err(image_error)?;
         mc.check_size(&path, found)?;
-        self.write_atomically(&path, jpeg)?;
+        durable::write_atomically(&path, jpeg, false).map_err(write_error(&path))?;
         Ok(path)
     }
 
-    /// Write camera `camera`'s clean plate `background/<camera>.png`.
+    /// Write camera `camera`'s clean plate `background/<camera>.png`
+    /// (flushed to disk: a session has one per camera).
     pub fn write_background(
         &self,
         camera: usize,
@@ -185,7 +236,7 @@ impl SessionWriter {
     ) -> Result<PathBuf, SessionError> {
         let name = self.camera_name(camera)?;
         let path = self.root.join(BACKGROUND_DIR).join(format!("{name}.png"));
-        self.write_png(camera, &path, image)?;
+        self.write_png(camera, &path, image, true)?;
         Ok(path)
     }
 
@@ -208,7 +259,13 @@ impl SessionWriter {
         Ok(path)
     }
 
-    fn write_png(&self, camera: usize, path: &Path, image: &RgbImage) -> Result<(), SessionError> {
+    fn write_png(
+        &self,
+        camera: usize,
+        path: &Path,
+        image: &RgbImage,
+        fsync: bool,
+    ) -> Result<(), SessionError> {
         let mc = &self.manifest.cameras[camera];
         mc.check_size(path, image.dimensions())?;
         // Encode in memory, then one write: every I/O error is reported
@@ -221,15 +278,6 @@ impl SessionWriter {
                 path: path.to_path_buf(),
                 source,
             })?;
-        self.write_atomically(path, &bytes)
-    }
-
-    /// Write `bytes` to `path.partial`, then rename it to `path`.
-    fn write_atomically(&self, path: &Path, bytes: &[u8]) -> Result<(), SessionError> {
-        let mut tmp = path.as_os_str().to_owned();
-        tmp.push(".partial");
-        let tmp = PathBuf::from(tmp);
-        std::fs::write(&tmp, bytes).map_err(write_error(&tmp))?;
-        std::fs::rename(&tmp, path).map_err(write_error(path))
+        durable::write_atomically(path, &bytes, fsync).map_err(write_error(path))
     }
 }

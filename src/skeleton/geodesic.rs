@@ -16,7 +16,7 @@
 //! marching-cubes mesh; the level sets built on them are what the thesis
 //! used.
 
-use super::graph::MeshGraph;
+use super::graph::{Arc, MeshGraph};
 
 /// Bucket width as a fraction of the mesh's mean edge length.
 const DELTA_EDGES: f64 = 0.5;
@@ -24,6 +24,15 @@ const DELTA_EDGES: f64 = 0.5;
 /// At most this many buckets in the circular queue (a mesh with an edge
 /// far longer than its mean gets wider buckets instead); a power of two.
 const MAX_BUCKETS: usize = 1 << 12;
+
+/// Meshes whose mean edge lies in this range (session units) are searched
+/// as they are. Any other (coordinates scaled far from a physical unit: at
+/// 1e-37 the inverse bucket width overflows `f32` and every vertex falls
+/// into one bucket) is searched with its lengths scaled by a power of two,
+/// which brings the mean edge near 1 and is exact in floating point, so
+/// the search works at any coordinate scale and normal meshes are searched
+/// exactly as before.
+const PLAIN_MEAN_EDGE: std::ops::RangeInclusive<f64> = 1e-12..=1e12;
 
 /// How many pops ahead [`Dijkstra::run_bounded`] asks for a queued
 /// vertex's arcs (full search on the 100k-triangle quadruped, one thread:
@@ -55,6 +64,21 @@ pub(crate) struct Dijkstra {
     state: Vec<[f32; 2]>,
     /// The circular bucket queue.
     buckets: Vec<Vec<u32>>,
+    /// The arcs of a mesh far from unit scale, their lengths scaled (see
+    /// [`PLAIN_MEAN_EDGE`]), and what they were built for: the graph's
+    /// arcs (address and count) and the scale.
+    scaled: Vec<Arc>,
+    scaled_for: Option<(usize, usize, u64)>,
+}
+
+/// The power of two that brings a mean edge `mean` near 1 (1 for a mean in
+/// [`PLAIN_MEAN_EDGE`]).
+fn search_scale(mean: f64) -> f64 {
+    if PLAIN_MEAN_EDGE.contains(&mean) {
+        1.0
+    } else {
+        2f64.powi((-mean.log2().round()).clamp(-1000.0, 1000.0) as i32)
+    }
 }
 
 impl Dijkstra {
@@ -77,8 +101,14 @@ impl Dijkstra {
         } else {
             1.0
         };
+        let scale = search_scale(mean);
+        if scale != 1.0 {
+            self.scale_arcs(graph, scale);
+        }
+        let mean = mean * scale;
+        let limit = limit * scale;
         let longest = if graph.max_edge.is_finite() {
-            graph.max_edge.max(0.0)
+            graph.max_edge.max(0.0) * scale
         } else {
             mean
         };
@@ -106,7 +136,7 @@ impl Dijkstra {
             }
         }
         // (With a margin for the `f32` rounding of the bucket index.)
-        self.slack = delta * (1.0 + 1e-4);
+        self.slack = delta / scale * (1.0 + 1e-4);
         let inv = (1.0 / delta) as f32;
         // The bucket of a distance: one formula for pushes and pops.
         let bucket = |d: f32| (d * inv) as u64;
@@ -116,7 +146,12 @@ impl Dijkstra {
             u64::MAX
         };
         let (state, buckets, order) = (&mut self.state[..], &mut self.buckets, &mut self.order);
-        let (offsets, arcs) = (&graph.offsets[..], &graph.arcs[..]);
+        let offsets = &graph.offsets[..];
+        let arcs: &[Arc] = if scale == 1.0 {
+            &graph.arcs
+        } else {
+            &self.scaled
+        };
         let mut cur = 0u64;
         while queued > 0 && cur <= stop {
             let slot = (cur & mask) as usize;
@@ -161,22 +196,45 @@ impl Dijkstra {
         self.dist.clear();
         self.dist.resize(n, f64::INFINITY);
         for &v in &self.order {
-            self.dist[v as usize] = self.state[v as usize][0] as f64;
+            self.dist[v as usize] = self.state[v as usize][0] as f64 / scale;
         }
         &self.dist
+    }
+
+    /// The arcs of `graph` with lengths times `scale`, from the `f64`
+    /// positions (its `f32` lengths may have lost their digits to
+    /// underflow); kept for the next run on the same graph.
+    fn scale_arcs(&mut self, graph: &MeshGraph, scale: f64) {
+        let key = (
+            graph.arcs.as_ptr() as usize,
+            graph.arcs.len(),
+            scale.to_bits(),
+        );
+        if self.scaled_for != Some(key) {
+            self.scaled.clear();
+            for v in 0..graph.len() {
+                let (a0, a1) = (graph.offsets[v] as usize, graph.offsets[v + 1] as usize);
+                self.scaled.extend(graph.arcs[a0..a1].iter().map(|a| {
+                    let to = a.to;
+                    let d = (graph.pos[v] * scale - graph.pos[to as usize] * scale).norm();
+                    Arc { to, len: d as f32 }
+                }));
+            }
+            self.scaled_for = Some(key);
+        }
     }
 }
 
 /// Ask the CPU to bring the cache line of `arcs[i]` in (a hint: no effect
 /// on results; nothing where the target has no prefetch instruction).
 #[inline(always)]
-fn prefetch(arcs: &[super::graph::Arc], i: usize) {
+fn prefetch(arcs: &[Arc], i: usize) {
     #[cfg(target_arch = "x86_64")]
     if let Some(a) = arcs.get(i) {
         // SAFETY: a prefetch reads nothing and cannot fault.
         unsafe {
             std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(
-                (a as *const super::graph::Arc).cast(),
+                (a as *const Arc).cast(),
             )
         };
     }
@@ -255,6 +313,38 @@ mod tests {
         let voxel = crate::source::synthetic::creature::measure::default_voxel(&pose);
         let mesh = sdf_mesh(&caps, voxel);
         MeshGraph::build(&mesh).expect("graph").0
+    }
+
+    /// The strip scaled by `k`, its `f32` arc lengths as the graph rounds
+    /// them.
+    fn scaled_strip(n: usize, k: f64) -> MeshGraph {
+        let g = strip(n);
+        let pos = g.pos.iter().map(|p| p * k).collect();
+        MeshGraph::from_triangles(pos, g.triangles.clone())
+    }
+
+    #[test]
+    fn distances_are_the_same_at_any_coordinate_scale() {
+        let want = Dijkstra::default().run(&strip(5), &[0]).to_vec();
+        for k in [1e-37, 1e-30, 1e-13, 1e13, 1e30, 1e37] {
+            let g = scaled_strip(5, k);
+            let mut dj = Dijkstra::default();
+            let got = dj.run(&g, &[0]).to_vec();
+            assert_eq!(dj.order.len(), g.len(), "scale {k}: every vertex reached");
+            for (v, (&got, &want)) in got.iter().zip(&want).enumerate() {
+                assert!(
+                    (got / k - want).abs() <= 1e-6 * want.max(1.0),
+                    "scale {k}, vertex {v}: {} vs {want}",
+                    got / k
+                );
+            }
+            // Bounded at 2.5 strip widths: the vertices within are fixed.
+            dj.run_bounded(&g, &[0], 2.5 * k);
+            assert!(
+                dj.dist[4].is_finite() && dj.dist[10].is_infinite(),
+                "scale {k}"
+            );
+        }
     }
 
     #[test]

@@ -143,6 +143,15 @@ impl Scalar {
         }
     }
 
+    /// The fewest bytes one value takes: its size in binary, one
+    /// character in ASCII.
+    fn min_bytes(self, format: Format) -> usize {
+        match format {
+            Format::Ascii => 1,
+            Format::BinaryLittleEndian => self.size(),
+        }
+    }
+
     fn decode(self, b: &[u8]) -> f64 {
         match self {
             Self::I8 => b[0] as i8 as f64,
@@ -168,6 +177,18 @@ struct Element {
     name: String,
     count: usize,
     properties: Vec<Property>,
+}
+
+impl Element {
+    /// The fewest bytes one item takes (lists empty).
+    fn min_item_bytes(&self, format: Format) -> usize {
+        self.properties
+            .iter()
+            .map(|p| match p {
+                Property::Scalar(_, ty) | Property::List(_, ty, _) => ty.min_bytes(format),
+            })
+            .sum()
+    }
 }
 
 /// The body's encoding.
@@ -311,6 +332,30 @@ pub fn parse_ply(bytes: &[u8], path: &Path) -> Result<Mesh, PlyError> {
         }
     }
     let vertex_count = vertex_element.count;
+    // Counts are checked against the bytes present before anything is
+    // allocated: a corrupt count is an error, not a huge allocation.
+    let room = bytes.len() - pos;
+    let mut needed = 0usize;
+    for element in &elements {
+        let at_least = element
+            .count
+            .checked_mul(element.min_item_bytes(format))
+            .and_then(|n| n.checked_add(needed));
+        match at_least {
+            Some(n) if n <= room => needed = n,
+            _ => {
+                return Err(PlyError::Data {
+                    path: path.to_owned(),
+                    element: element.name.clone(),
+                    item: 0,
+                    message: format!(
+                        "the header declares {} items, more than the {room} bytes of data hold",
+                        element.count
+                    ),
+                });
+            }
+        }
+    }
 
     let mut body = Body { bytes, pos, format };
     let mut mesh = Mesh::default();
@@ -324,8 +369,12 @@ pub fn parse_ply(bytes: &[u8], path: &Path) -> Result<Mesh, PlyError> {
         };
         let is_vertex = element.name == "vertex";
         let is_face = element.name == "face";
+        if element.properties.is_empty() {
+            // Items of no properties take no bytes: nothing to read.
+            continue;
+        }
         if is_vertex {
-            mesh.vertices.reserve(element.count.min(1 << 24));
+            mesh.vertices.reserve(element.count);
         }
         for item in 0..element.count {
             let mut xyz = [0.0; 3];
@@ -346,6 +395,13 @@ pub fn parse_ply(bytes: &[u8], path: &Path) -> Result<Mesh, PlyError> {
                         let n = body.value(*count_ty).map_err(|m| data_err(item, m))?;
                         if n < 0.0 || n.fract() != 0.0 {
                             return Err(data_err(item, format!("list length {n} is not a count")));
+                        }
+                        let left = bytes.len() - body.pos;
+                        if n > (left / item_ty.min_bytes(format)) as f64 {
+                            return Err(data_err(
+                                item,
+                                format!("list length {n} is more than the {left} bytes left hold"),
+                            ));
                         }
                         let mut indices = Vec::with_capacity(n as usize);
                         for _ in 0..n as usize {
@@ -381,6 +437,12 @@ pub fn parse_ply(bytes: &[u8], path: &Path) -> Result<Mesh, PlyError> {
                 }
             }
             if is_vertex {
+                if let Some(axis) = (0..3).find(|&a| !xyz[a].is_finite()) {
+                    return Err(data_err(
+                        item,
+                        format!("coordinate {} is {}", ["x", "y", "z"][axis], xyz[axis]),
+                    ));
+                }
                 mesh.vertices.push(Point3::new(xyz[0], xyz[1], xyz[2]));
             }
             if is_face {
@@ -474,6 +536,62 @@ mod tests {
             matches!(err, PlyError::Data { ref element, .. } if element == "face"),
             "{err}"
         );
+    }
+
+    #[test]
+    fn huge_counts_are_errors_before_any_allocation() {
+        let name = Path::new("meshes/000004.ply");
+        let head = "ply\nformat binary_little_endian 1.0\n\
+            element vertex 3\nproperty float x\nproperty float y\nproperty float z\n";
+        let mut body = Vec::new();
+        for _ in 0..9 {
+            body.extend_from_slice(&0f32.to_le_bytes());
+        }
+        let cases: [(String, Vec<u8>, &str); 4] = [
+            // A face list of 2^31 indices in a file of a few bytes.
+            (
+                format!(
+                    "{head}element face 1\nproperty list uint int vertex_indices\nend_header\n"
+                ),
+                [&body[..], &(1u32 << 31).to_le_bytes()[..], &[0; 12]].concat(),
+                "list length 2147483648",
+            ),
+            // An element of 2^64-1 items of no properties.
+            (
+                format!("{head}element junk 18446744073709551615\nend_header\n"),
+                body.clone(),
+                "",
+            ),
+            // 2^62 vertices.
+            (
+                head.replace("vertex 3", "vertex 4611686018427387904") + "end_header\n",
+                body.clone(),
+                "4611686018427387904 items",
+            ),
+            // A float list count of 1e300.
+            (
+                format!(
+                    "{head}element face 1\nproperty list double int vertex_indices\nend_header\n"
+                ),
+                [&body[..], &1e300f64.to_le_bytes()[..]].concat(),
+                "list length 1",
+            ),
+        ];
+        for (header, data, expected) in cases {
+            let bytes = [header.as_bytes(), &data[..]].concat();
+            match parse_ply(&bytes, name) {
+                Ok(mesh) => assert!(expected.is_empty(), "{expected}: {mesh:?}"),
+                Err(e) => {
+                    let text = e.to_string();
+                    assert!(text.starts_with("meshes/000004.ply: "), "{text}");
+                    assert!(!expected.is_empty() && text.contains(expected), "{text}");
+                }
+            }
+        }
+        let nan = "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\n\
+            property float y\nproperty float z\nend_header\n0 nan 0\n";
+        let text = parse_ply(nan.as_bytes(), name).unwrap_err().to_string();
+        assert!(text.contains("coordinate y is NaN"), "{text}");
     }
 
     #[test]
