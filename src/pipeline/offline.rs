@@ -105,6 +105,20 @@ pub enum PipelineError {
         /// Session directory.
         session: PathBuf,
     },
+    /// No frame set of the session reached the stages (none recorded, all
+    /// listed as empty, or each with fewer than 2 cameras): there is no
+    /// Spine, and a run that writes none is a failure, not a success
+    /// without its output.
+    #[error(
+        "{}: no frame set to process ({reason}); no spine.json written",
+        session.display()
+    )]
+    NothingToProcess {
+        /// Session directory.
+        session: PathBuf,
+        /// Why none could be.
+        reason: String,
+    },
     /// Writing an output failed.
     #[error("cannot write {}: {message}", path.display())]
     Write {
@@ -252,6 +266,7 @@ pub fn process_session(
     // few hundred nodes each).
     let mut skeletons: Vec<Skeleton> = Vec::new();
 
+    let session_root = session.root().to_path_buf();
     let mut source = ReplaySource::new(
         session,
         ReplayOptions {
@@ -262,6 +277,12 @@ pub fn process_session(
         },
     )?;
     let total = source.remaining().unwrap_or(0);
+    if total == 0 {
+        return Err(PipelineError::NothingToProcess {
+            session: session_root,
+            reason: "no frame set in the range asked for, outside the empty frames".into(),
+        });
+    }
     let mut frames = Vec::new();
     let mut skipped = Vec::new();
     let mut rejected: Vec<Vec<f64>> = vec![Vec::new(); cameras.len()];
@@ -472,5 +493,15 @@ pub fn process_session(
     let path = out.join("report.json");
     let json = serde_json::to_string_pretty(&report).expect("report serializes");
     std::fs::write(&path, json).map_err(|e| write_err(&path, &e))?;
+    if report.frames.is_empty() {
+        return Err(PipelineError::NothingToProcess {
+            session: session_root,
+            reason: format!(
+                "all {} frame sets were skipped, see {}",
+                report.skipped.len(),
+                path.display()
+            ),
+        });
+    }
     Ok(report)
 }

@@ -260,7 +260,7 @@ impl Session {
             None
         };
 
-        let session = Self {
+        let mut session = Self {
             root,
             manifest,
             calibration,
@@ -274,24 +274,42 @@ impl Session {
         Ok(session)
     }
 
-    /// Read the header of every frame and background file (in parallel)
-    /// and refuse the first whose size is not its camera's.
-    fn check_image_sizes(&self) -> Result<(), SessionError> {
-        let files: Vec<(usize, &Path)> = (0..self.camera_count())
+    /// Read the header of every frame and background file (in parallel).
+    /// A frame whose header does not decode or gives another size than its
+    /// camera's is damaged: it is dropped with a warning naming camera and
+    /// file (as a frame whose body does not decode is, when loaded), so one
+    /// damaged frame never makes the session unopenable. A camera none of
+    /// whose frames fit, or a clean plate that does not, is refused with
+    /// the first such error: that is a wrong manifest, not damage.
+    fn check_image_sizes(&mut self) -> Result<(), SessionError> {
+        for (c, b) in self.backgrounds.iter().enumerate() {
+            if let Some(b) = b {
+                self.check_header(c, b)?;
+            }
+        }
+        let files: Vec<(usize, usize, &Path)> = (0..self.camera_count())
             .flat_map(|c| {
                 self.frames[c]
-                    .values()
-                    .chain(self.backgrounds[c].iter())
-                    .map(move |p| (c, p.as_path()))
+                    .iter()
+                    .map(move |(&i, p)| (c, i, p.as_path()))
             })
             .collect();
-        match files
+        let bad: Vec<(usize, usize, SessionError)> = files
             .par_iter()
-            .find_map_first(|&(c, path)| self.check_header(c, path).err())
-        {
-            Some(e) => Err(e),
-            None => Ok(()),
+            .filter_map(|&(c, i, path)| self.check_header(c, path).err().map(|e| (c, i, e)))
+            .collect();
+        let mut bad_per_camera = vec![0usize; self.camera_count()];
+        for (c, _, _) in &bad {
+            bad_per_camera[*c] += 1;
         }
+        for (c, i, e) in bad {
+            if bad_per_camera[c] == self.frames[c].len() {
+                return Err(e);
+            }
+            tracing::warn!("{e}; frame {i} of camera {:?} dropped", self.camera_name(c));
+            self.frames[c].remove(&i);
+        }
+        Ok(())
     }
 
     fn check_header(&self, camera: usize, path: &Path) -> Result<(), SessionError> {

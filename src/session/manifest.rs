@@ -8,7 +8,9 @@
 
 use super::calibration::parse::line_of;
 use super::calibration::write::fmt_f64;
-use super::{MAX_FRAMES, SessionError, plain_serde_message, valid_camera_name};
+use super::{
+    FPS_RANGE, MAX_COORDINATE, MAX_FRAMES, SessionError, plain_serde_message, valid_camera_name,
+};
 use crate::geometry::Aabb;
 use serde::{Deserialize, Serialize};
 use std::collections::HashSet;
@@ -44,8 +46,25 @@ pub struct SessionInfo {
     /// Inclusive range `[a, b]` of frames with the subject absent: never
     /// processed; their temporal median is the background when
     /// `background/` is missing.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "inclusive_range"
+    )]
     pub empty_frames: Option<[usize; 2]>,
+}
+
+/// `empty_frames = [a, b]`: exactly two frame indices (an array of three
+/// is refused, not read as its first two).
+fn inclusive_range<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<[usize; 2]>, D::Error> {
+    let v = Vec::<usize>::deserialize(d)?;
+    match v[..] {
+        [a, b] => Ok(Some([a, b])),
+        _ => Err(serde::de::Error::custom(format!(
+            "expected an inclusive range [a, b] of two frame indices, found {} values",
+            v.len()
+        ))),
+    }
 }
 
 /// One `[[cameras]]` entry.
@@ -146,9 +165,10 @@ impl SessionManifest {
         Ok((manifest, unknown))
     }
 
-    /// Check the values: `fps > 0`, image sizes > 0, unique camera names that
+    /// Check the values: `fps` in [`FPS_RANGE`], image sizes > 0, unique camera names that
     /// can name a directory, at least one camera, `empty_frames` a <= b
-    /// (within `frames` when given), `volume` finite with min < max.
+    /// (within `frames` when given), `volume` finite with min < max and
+    /// within [`MAX_COORDINATE`].
     /// `source` names the file in errors.
     pub fn validate(&self, source: &Path) -> Result<(), SessionError> {
         let err = |key: String, problem: String| SessionError::Manifest {
@@ -158,11 +178,13 @@ impl SessionManifest {
             problem,
         };
         let s = &self.session;
-        if !(s.fps.is_finite() && s.fps > 0.0) {
+        if !FPS_RANGE.contains(&s.fps) {
             return Err(err(
                 "session.fps".into(),
                 format!(
-                    "must be a positive number of frames per second, found {}",
+                    "must be a number of frames per second from {} to {}, found {}",
+                    FPS_RANGE.start(),
+                    FPS_RANGE.end(),
                     s.fps
                 ),
             ));
@@ -226,6 +248,15 @@ impl SessionManifest {
                     return Err(err(
                         "volume".into(),
                         format!("min[{axis}] = {lo} must be finite and below max[{axis}] = {hi}"),
+                    ));
+                }
+                if lo.abs().max(hi.abs()) > MAX_COORDINATE {
+                    return Err(err(
+                        "volume".into(),
+                        format!(
+                            "min[{axis}] = {lo}, max[{axis}] = {hi}: beyond the physical range \
+                             (magnitude at most {MAX_COORDINATE} session units)"
+                        ),
                     ));
                 }
             }

@@ -50,6 +50,17 @@ pub fn frame_file_name(frame: usize, ext: &str) -> String {
 /// and frame sets are planned over the whole index range.
 pub const MAX_FRAMES: usize = 10_000_000;
 
+/// The largest magnitude of a world coordinate, session units (a camera
+/// translation in `calibration.toml`, a corner of `[volume]` in
+/// `session.toml`): 10^9, a thousand kilometres in millimetres. Beyond it
+/// a value is a typo or corruption, and the grids sized from it would not
+/// fit in memory.
+pub const MAX_COORDINATE: f64 = 1e9;
+
+/// The frame rates a session may have, frames per second: from one frame
+/// in 1000 s (time-lapse) to a million per second (high-speed cameras).
+pub const FPS_RANGE: std::ops::RangeInclusive<f64> = 1e-3..=1e6;
+
 /// Why `name` cannot name a camera, or `Ok` when it can. A camera name
 /// names `frames/<name>/` and `background/<name>.png` and is the first
 /// field of `timestamps.csv`, so it must be non-empty, must not be `.` or

@@ -132,14 +132,35 @@ fn the_same_frame_as_png_and_jpg_is_refused() {
 }
 
 #[test]
-fn an_image_of_the_wrong_size_is_refused_naming_camera_and_file() {
+fn a_damaged_frame_is_dropped_and_the_session_opens() {
     let dir = tempfile::tempdir().unwrap();
     let w = testing::write(dir.path(), 3, 5);
-    let bad = w.frame_path(2, 3).unwrap();
-    image::RgbImage::new(W + 1, H).save(&bad).unwrap();
+    // A header of another size, and a header that does not decode.
+    image::RgbImage::new(W + 1, H)
+        .save(w.frame_path(2, 3).unwrap())
+        .unwrap();
+    let garbled = w.frame_path(1, 0).unwrap();
+    let mut bytes = std::fs::read(&garbled).unwrap();
+    bytes[12..20].fill(0xff);
+    std::fs::write(&garbled, bytes).unwrap();
+    let s = Session::open(dir.path()).unwrap();
+    assert!(!s.has_frame(2, 3) && !s.has_frame(1, 0));
+    assert_eq!((s.frames_present(0), s.frames_present(1)), (5, 4));
+    assert_eq!(s.frame_count(), 5);
+}
+
+#[test]
+fn a_camera_none_of_whose_frames_fit_is_refused_naming_camera_and_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let w = testing::write(dir.path(), 3, 2);
+    for i in 0..2 {
+        image::RgbImage::new(W + 1, H)
+            .save(w.frame_path(2, i).unwrap())
+            .unwrap();
+    }
     let msg = open_err(dir.path());
     assert!(
-        msg.contains("\"cam02\"") && msg.contains("cam02/000003.png"),
+        msg.contains("\"cam02\"") && msg.contains("cam02/000000.png"),
         "{msg}"
     );
     assert!(msg.contains("9x6") && msg.contains("8x6"), "{msg}");

@@ -134,6 +134,24 @@ pub enum CalibrationError {
         /// The shape found.
         found: String,
     },
+    /// A number beyond the physical range of its key (a focal length of
+    /// 1e300, a rotation of 1e308 radians).
+    #[error(
+        "{}: [{table}] key `{key}`: {value} is beyond the physical range (magnitude at most {bound})",
+        path.display()
+    )]
+    OutOfRange {
+        /// The calibration file.
+        path: PathBuf,
+        /// The table.
+        table: String,
+        /// The key, with element index.
+        key: String,
+        /// The largest magnitude allowed.
+        bound: f64,
+        /// The value read.
+        value: f64,
+    },
     /// `inf` or `nan` where a finite number is required.
     #[error("{}: [{table}] key `{key}`: {value} is not a finite number", path.display())]
     NonFinite {

@@ -19,6 +19,18 @@ const CAMERA_KEYS: [&str; 7] = [
     "fisheye",
 ];
 
+/// The largest magnitude of a focal length, skew or principal point
+/// coordinate, pixels: far beyond any lens (a focal length of 1e300
+/// overflows every projection), so a larger one is a typo or corruption.
+const MAX_PIXELS: f64 = 1e7;
+
+/// The largest magnitude of a distortion coefficient.
+const MAX_DISTORTION: f64 = 1e6;
+
+/// The largest magnitude of a Rodrigues rotation component, radians (a
+/// rotation needs at most pi; far beyond, the rotation loses its digits).
+const MAX_ROTATION: f64 = 1e3;
+
 /// The 1-based line holding byte offset `offset` of `text`.
 pub(crate) fn line_of(text: &str, offset: usize) -> usize {
     text.as_bytes()[..offset.min(text.len())]
@@ -148,6 +160,21 @@ impl Ctx<'_> {
         }
     }
 
+    /// Refuse a value of `values` (the elements of `key`) beyond
+    /// `bound` in magnitude.
+    fn within(&self, key: &str, values: &[f64], bound: f64) -> Result<(), CalibrationError> {
+        match values.iter().position(|x| x.abs() > bound) {
+            Some(i) => Err(CalibrationError::OutOfRange {
+                path: self.path.to_path_buf(),
+                table: self.table.to_string(),
+                key: format!("{key}[{i}]"),
+                bound,
+                value: values[i],
+            }),
+            None => Ok(()),
+        }
+    }
+
     fn boolean(&self, key: &str, v: &Value) -> Result<bool, CalibrationError> {
         v.as_bool()
             .ok_or_else(|| self.wrong_type(key, "a boolean", v))
@@ -220,6 +247,10 @@ impl Ctx<'_> {
                 return Err(self.non_positive(key, "focal length must be positive", m[(i, i)]));
             }
         }
+        for r in 0..2 {
+            let row = [m[(r, 0)], m[(r, 1)], m[(r, 2)]];
+            self.within(&format!("matrix[{r}]"), &row, MAX_PIXELS)?;
+        }
         Ok(m)
     }
 
@@ -256,6 +287,7 @@ impl Ctx<'_> {
             None => false,
         };
         let d = self.number_list("distortions", self.get(t, "distortions")?)?;
+        self.within("distortions", &d, MAX_DISTORTION)?;
         let lens = match (fisheye, d.len()) {
             (false, 5) => LensModel::Pinhole {
                 coefficients: [d[0], d[1], d[2], d[3], d[4]],
@@ -273,7 +305,9 @@ impl Ctx<'_> {
             }
         };
         let rotation = self.numbers::<3>("rotation", self.get(t, "rotation")?)?;
+        self.within("rotation", &rotation, MAX_ROTATION)?;
         let translation = self.numbers::<3>("translation", self.get(t, "translation")?)?;
+        self.within("translation", &translation, crate::session::MAX_COORDINATE)?;
         Ok(Camera {
             name,
             width,
