@@ -84,7 +84,8 @@ pub struct IdleSessions {
 
 impl IdleSessions {
     /// Sessions on the service of `handle`, recording under `root` when
-    /// given (directories `<prefix>-001`, ...).
+    /// given (directories `<prefix>-001`, ...; `prefix` made a safe path
+    /// component by [`crate::session::directory_name`], with a warning).
     pub fn new(
         handle: StatusHandle,
         root: Option<PathBuf>,
@@ -93,10 +94,16 @@ impl IdleSessions {
         begin: Box<BeginSession>,
         finish: Box<FinishSession>,
     ) -> Self {
+        let safe = crate::session::directory_name(prefix);
+        if safe != prefix {
+            tracing::warn!(
+                "session name {prefix:?} cannot name a directory under the record root: using {safe:?}"
+            );
+        }
         Self {
             handle,
             root,
-            prefix: prefix.to_string(),
+            prefix: safe,
             make_recorder,
             begin,
             finish,

@@ -22,9 +22,12 @@
 //! Binding a non-loopback address needs a token; with one, the control
 //! endpoints (`POST`) demand `Authorization: Bearer <token>` (401 without).
 //! Unknown paths are 404, wrong methods 405, malformed requests 400: none
-//! stops the service.
+//! stops the service. Connections are bounded in number and idle time
+//! ([`connections`](super::connections)), so idle clients cannot take the
+//! file descriptors the recording needs.
 
 use super::calibrate::WandCapture;
+use super::connections::{BoundedListener, IDLE_TIMEOUT, MAX_CONNECTIONS};
 use super::control::{ControlError, SessionControl};
 use super::online_spine::OnlineSpine;
 use super::preview::Preview;
@@ -164,6 +167,7 @@ pub fn serve(
         .name("vocap-http".into())
         .spawn(move || {
             runtime.block_on(async move {
+                let listener = BoundedListener::new(listener, MAX_CONNECTIONS, IDLE_TIMEOUT);
                 let served = axum::serve(listener, app)
                     .with_graceful_shutdown(async {
                         let _ = stop_rx.await;

@@ -27,6 +27,7 @@
 //! (`sync`, `ring`, `worker`), beside offline processing.
 
 pub mod calibrate;
+pub mod connections;
 pub mod control;
 pub mod decode;
 pub mod http;

@@ -587,6 +587,54 @@ mod tests {
         assert_eq!(listed as u64, status.total_written());
     }
 
+    /// The disk, logging what is done to it.
+    struct Logged(Mutex<Vec<String>>);
+
+    impl RecordSink for Logged {
+        fn write_file(&self, path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+            DiskSink { fsync: false }.write_file(path, bytes)
+        }
+        fn append(&self, path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+            self.0.lock().unwrap().push("append".into());
+            DiskSink { fsync: false }.append(path, bytes)
+        }
+        fn sync_dir(&self, dir: &Path) -> std::io::Result<()> {
+            let name = dir.file_name().unwrap().to_string_lossy().into_owned();
+            self.0.lock().unwrap().push(format!("sync {name}"));
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn a_frame_directory_is_flushed_before_its_lines_are_appended() {
+        let dir = tempfile::tempdir().unwrap();
+        let log = Arc::new(Logged(Mutex::new(Vec::new())));
+        let r = Recorder::start(
+            &dir.path().join("rec"),
+            &manifest(2, None),
+            &calibration(2),
+            &[],
+            log.clone(),
+            &RecorderConfig::default(),
+        )
+        .unwrap();
+        for i in 0..6 {
+            r.offer(i % 2, &frame(i % 2, i / 2));
+        }
+        r.finish().unwrap();
+        let log = log.0.lock().unwrap();
+        let mut synced = Vec::new();
+        for op in log.iter() {
+            if op == "append" {
+                assert!(!synced.is_empty(), "an append before any flush: {log:?}");
+                synced.clear();
+            } else {
+                synced.push(op.clone());
+            }
+        }
+        assert!(log.iter().any(|op| op == "sync cam01"), "{log:?}");
+    }
+
     #[test]
     fn a_setup_cut_short_is_not_yet_a_session_and_records_again() {
         let dir = tempfile::tempdir().unwrap();

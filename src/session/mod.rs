@@ -61,6 +61,33 @@ pub const MAX_COORDINATE: f64 = 1e9;
 /// in 1000 s (time-lapse) to a million per second (high-speed cameras).
 pub const FPS_RANGE: std::ops::RangeInclusive<f64> = 1e-3..=1e6;
 
+/// `name` (a session's name) made into one safe path component, for the
+/// directories named after it (`--idle --record-root ROOT` records session
+/// `n` into `ROOT/<name>-<nnn>`): path separators, control characters and
+/// a leading dot become `_`, so the directory never leaves its root (a
+/// name `x/../../escaped` gives `x_.._.._escaped`); an empty name gives
+/// `session`.
+pub fn directory_name(name: &str) -> String {
+    let mut out: String = name
+        .trim()
+        .chars()
+        .map(|c| {
+            if c == '/' || c == '\\' || c.is_control() {
+                '_'
+            } else {
+                c
+            }
+        })
+        .collect();
+    if out.starts_with('.') {
+        out.replace_range(..1, "_");
+    }
+    if out.is_empty() {
+        out.push_str("session");
+    }
+    out
+}
+
 /// Why `name` cannot name a camera, or `Ok` when it can. A camera name
 /// names `frames/<name>/` and `background/<name>.png` and is the first
 /// field of `timestamps.csv`, so it must be non-empty, must not be `.` or

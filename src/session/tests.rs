@@ -574,3 +574,19 @@ fn a_session_opens_from_its_manifest_path_and_other_directories_are_named() {
         )
     );
 }
+
+#[test]
+fn a_session_name_makes_one_directory_that_stays_under_its_root() {
+    for (name, want) in [
+        ("camel-walk", "camel-walk"),
+        ("x/../../../escaped", "x_.._.._.._escaped"),
+        ("..", "_."),
+        ("a\\b\n", "a_b"),
+        ("", "session"),
+    ] {
+        let got = super::directory_name(name);
+        assert_eq!(got, want, "{name:?}");
+        let path = Path::new("/root").join(format!("{got}-001"));
+        assert_eq!(path.parent(), Some(Path::new("/root")), "{name:?}");
+    }
+}

@@ -46,9 +46,15 @@ pub struct Running {
 
 /// Start `vocap capture ARGS` and wait until it serves.
 pub fn start(args: &[&str]) -> Running {
-    let mut child = vocap()
-        .arg("capture")
-        .args(args)
+    let mut command = vocap();
+    command.arg("capture").args(args);
+    start_command(command)
+}
+
+/// Start `command` (a `vocap capture`, perhaps through a shell that sets
+/// limits first) and wait until it serves.
+pub fn start_command(mut command: Command) -> Running {
+    let mut child = command
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
