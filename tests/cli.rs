@@ -200,12 +200,25 @@ fn inspect_names_the_culprit_of_bad_sessions() {
             format!("{}{}", &t[..start], &t[end..])
         })
     });
-    case("size", &["cam01", "000000.png", "32x24"], &|d| {
+    // A damaged frame (of another size, or not an image) costs that frame
+    // only: the session opens, with a warning naming camera and file.
+    let dropped = |name: &str, expect: &[&str], spoil: &dyn Fn(&Path)| {
+        let dir = tmp.path().join(name);
+        small_session(&dir);
+        spoil(&dir);
+        let out = common::vocap(&["inspect", s(&dir)]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(out.status.success(), "{name}: {err}");
+        for e in expect.iter().chain(&["dropped"]) {
+            assert!(err.contains(e), "{name}: expected `{e}` in: {err}");
+        }
+    };
+    dropped("size", &["cam01", "000000.png", "32x24"], &|d| {
         image::RgbImage::new(32, 24)
             .save(d.join("frames/cam01/000000.png"))
             .unwrap()
     });
-    case("garbage", &["cam02", "000001.png"], &|d| {
+    dropped("garbage", &["cam02", "000001.png"], &|d| {
         fs::write(d.join("frames/cam02/000001.png"), b"not a png at all").unwrap()
     });
 }
