@@ -95,8 +95,9 @@ impl RecordSink for DiskSink {
     }
 }
 
-/// A disk that fills up: the first `files` frame files are written, every
-/// later file fails with ENOSPC ("No space left on device"), and, once
+/// A disk that fills up: the first `files` frame files are written (other
+/// files while room is left), every later file fails with ENOSPC ("No
+/// space left on device"), and, once
 /// full, an append fits only up to the end of the file's last block (as
 /// on a real file system, whose last block has room left): a longer one
 /// stops there, mid-line, and fails.
@@ -134,10 +135,20 @@ fn enospc() -> std::io::Error {
 
 impl RecordSink for DiskFullAfter {
     fn write_file(&self, path: &Path, bytes: &[u8]) -> std::io::Result<()> {
-        let ok = self
-            .left
-            .fetch_update(Ordering::SeqCst, Ordering::SeqCst, |n| n.checked_sub(1))
-            .is_ok();
+        // Frame files (`frames/<cam>/<i>.*`) take the room; the few others
+        // (the `timestamps.csv` header, the manifest) fit while any is left.
+        let is_frame = path
+            .parent()
+            .and_then(Path::parent)
+            .and_then(Path::file_name)
+            == Some(FRAMES_DIR.as_ref());
+        let ok = if is_frame {
+            self.left
+                .fetch_update(Ordering::SeqCst, Ordering::SeqCst, |n| n.checked_sub(1))
+                .is_ok()
+        } else {
+            !self.full()
+        };
         if !ok {
             return Err(enospc());
         }
