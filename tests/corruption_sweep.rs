@@ -102,6 +102,9 @@ fn variants(seed: &[u8], text: bool, n: usize, rng: &mut Rng) -> Vec<Vec<u8>> {
     out
 }
 
+/// A reader's entry point on a file's bytes: `Err` holds its message.
+type Reader = fn(&[u8]) -> Result<(), String>;
+
 /// Tally of one reader's sweep.
 #[derive(Debug, Default)]
 struct Tally {
@@ -342,11 +345,11 @@ fn no_reader_panics_on_a_corrupted_file_and_every_refusal_names_it() {
 #[test]
 fn the_committed_corpus_replays_without_a_panic_and_names_its_files() {
     let corpus = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/corpus");
-    let readers: [(&str, &str, &dyn Fn(&[u8]) -> Result<(), String>); 4] = [
-        ("session", "sweep/session.toml", &manifest_reader),
-        ("calibration", "sweep/calibration.toml", &calibration_reader),
-        ("timestamps", "sweep/timestamps.csv", &timestamps_reader),
-        ("ply", "sweep/mesh.ply", &ply_reader),
+    let readers: [(&str, &str, Reader); 4] = [
+        ("session", "sweep/session.toml", manifest_reader),
+        ("calibration", "sweep/calibration.toml", calibration_reader),
+        ("timestamps", "sweep/timestamps.csv", timestamps_reader),
+        ("ply", "sweep/mesh.ply", ply_reader),
     ];
     let mut files = 0;
     for (dir, name, read) in readers {

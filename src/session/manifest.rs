@@ -182,7 +182,7 @@ impl SessionManifest {
             return Err(err(
                 "session.fps".into(),
                 format!(
-                    "must be a number of frames per second from {} to {}, found {}",
+                    "must be a number of frames per second from {:e} to {:e}, found {:?}",
                     FPS_RANGE.start(),
                     FPS_RANGE.end(),
                     s.fps
@@ -254,8 +254,8 @@ impl SessionManifest {
                     return Err(err(
                         "volume".into(),
                         format!(
-                            "min[{axis}] = {lo}, max[{axis}] = {hi}: beyond the physical range \
-                             (magnitude at most {MAX_COORDINATE} session units)"
+                            "min[{axis}] = {lo:?}, max[{axis}] = {hi:?}: beyond the physical \
+                             range (magnitude at most {MAX_COORDINATE:e} session units)"
                         ),
                     ));
                 }

@@ -400,7 +400,9 @@ pub fn parse_ply(bytes: &[u8], path: &Path) -> Result<Mesh, PlyError> {
                         if n > (left / item_ty.min_bytes(format)) as f64 {
                             return Err(data_err(
                                 item,
-                                format!("list length {n} is more than the {left} bytes left hold"),
+                                format!(
+                                    "list length {n:?} is more than the {left} bytes left hold"
+                                ),
                             ));
                         }
                         let mut indices = Vec::with_capacity(n as usize);

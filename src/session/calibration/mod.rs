@@ -137,7 +137,7 @@ pub enum CalibrationError {
     /// A number beyond the physical range of its key (a focal length of
     /// 1e300, a rotation of 1e308 radians).
     #[error(
-        "{}: [{table}] key `{key}`: {value} is beyond the physical range (magnitude at most {bound})",
+        "{}: [{table}] key `{key}`: {value:?} is beyond the physical range (magnitude at most {bound:e})",
         path.display()
     )]
     OutOfRange {
