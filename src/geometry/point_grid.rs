@@ -27,8 +27,7 @@ pub struct PointGrid<'a> {
 
 impl<'a> PointGrid<'a> {
     /// Index `points` (finite coordinates) in cells of side about `cell`
-    /// (session units; widened so no axis has more than 1024 cells and the
-    /// grid no more than 8 cells a point, or 2^20 cells).
+    /// (session units; widened so no axis has more than 1024 cells).
     pub fn new(points: &'a [Point3], cell: f64) -> Self {
         let mut lo = Point3::new(f64::INFINITY, f64::INFINITY, f64::INFINITY);
         let mut hi = -lo;
@@ -47,20 +46,6 @@ impl<'a> PointGrid<'a> {
         }
         .max(extent / (MAX_DIM - 1) as f64)
         .max(f64::MIN_POSITIVE);
-        // At most a few cells a point (and at least 2^20): a point set
-        // spread thinly over a huge box gets wider cells, not a cell array
-        // beyond memory.
-        let budget = (8 * points.len()).max(1 << 20) as f64;
-        let mut cell = cell;
-        let count = |cell: f64| {
-            [0, 1, 2]
-                .map(|k| ((hi[k] - lo[k]) / cell).floor() + 1.0)
-                .iter()
-                .product::<f64>()
-        };
-        while count(cell) > budget {
-            cell *= 2.0;
-        }
         let dims = [0, 1, 2].map(|k| ((hi[k] - lo[k]) / cell) as usize + 1);
         let mut grid = Self {
             points,
@@ -202,27 +187,6 @@ mod tests {
             }
         }
         pts
-    }
-
-    #[test]
-    fn a_few_points_in_a_huge_box_get_a_grid_that_fits_in_memory() {
-        // Corners of a cube 2e100 wide, cells of a millimetre asked for.
-        let pts: Vec<Point3> = (0..8)
-            .map(|i| {
-                let c = |b: usize| if i & b == 0 { -1e100 } else { 1e100 };
-                Point3::new(c(1), c(2), c(4))
-            })
-            .collect();
-        let grid = PointGrid::new(&pts, 1e-3);
-        assert!(
-            grid.dims.iter().product::<usize>() <= 1 << 20,
-            "{:?}",
-            grid.dims
-        );
-        assert_eq!(
-            grid.nearest(&Point3::new(9e99, 9e99, 9e99)).map(|n| n.0),
-            Some(7)
-        );
     }
 
     #[test]
