@@ -7,10 +7,12 @@
 //! - [`directory`]: opening a recorded session and loading its frames
 //!   ([`Session`]);
 //! - [`writer`]: recording one ([`SessionWriter`]), usable from many threads;
+//! - [`durable`]: crash- and power-safe writes (rename, flush, whole appends);
 //! - [`summary`]: what `vocap inspect` prints ([`SessionSummary`]).
 
 pub mod calibration;
 pub mod directory;
+pub mod durable;
 pub mod manifest;
 pub mod summary;
 pub mod timestamps;
@@ -47,6 +49,44 @@ pub fn frame_file_name(frame: usize, ext: &str) -> String {
 /// file name with a higher index is refused: it is a typo or a stray file,
 /// and frame sets are planned over the whole index range.
 pub const MAX_FRAMES: usize = 10_000_000;
+
+/// The largest magnitude of a world coordinate, session units (a camera
+/// translation in `calibration.toml`, a corner of `[volume]` in
+/// `session.toml`): 10^9, a thousand kilometres in millimetres. Beyond it
+/// a value is a typo or corruption, and the grids sized from it would not
+/// fit in memory.
+pub const MAX_COORDINATE: f64 = 1e9;
+
+/// The frame rates a session may have, frames per second: from one frame
+/// in 1000 s (time-lapse) to a million per second (high-speed cameras).
+pub const FPS_RANGE: std::ops::RangeInclusive<f64> = 1e-3..=1e6;
+
+/// `name` (a session's name) made into one safe path component, for the
+/// directories named after it (`--idle --record-root ROOT` records session
+/// `n` into `ROOT/<name>-<nnn>`): path separators, control characters and
+/// a leading dot become `_`, so the directory never leaves its root (a
+/// name `x/../../escaped` gives `x_.._.._escaped`); an empty name gives
+/// `session`.
+pub fn directory_name(name: &str) -> String {
+    let mut out: String = name
+        .trim()
+        .chars()
+        .map(|c| {
+            if c == '/' || c == '\\' || c.is_control() {
+                '_'
+            } else {
+                c
+            }
+        })
+        .collect();
+    if out.starts_with('.') {
+        out.replace_range(..1, "_");
+    }
+    if out.is_empty() {
+        out.push_str("session");
+    }
+    out
+}
 
 /// Why `name` cannot name a camera, or `Ok` when it can. A camera name
 /// names `frames/<name>/` and `background/<name>.png` and is the first
