@@ -442,7 +442,11 @@ pub fn parse_ply(bytes: &[u8], path: &Path) -> Result<Mesh, PlyError> {
                 if let Some(axis) = (0..3).find(|&a| !xyz[a].is_finite()) {
                     return Err(data_err(
                         item,
-                        format!("coordinate {} is {}", ["x", "y", "z"][axis], xyz[axis]),
+                        format!(
+                            "coordinate {} is non-finite ({})",
+                            ["x", "y", "z"][axis],
+                            xyz[axis]
+                        ),
                     ));
                 }
                 mesh.vertices.push(Point3::new(xyz[0], xyz[1], xyz[2]));
@@ -593,7 +597,7 @@ mod tests {
         let nan = "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\n\
             property float y\nproperty float z\nend_header\n0 nan 0\n";
         let text = parse_ply(nan.as_bytes(), name).unwrap_err().to_string();
-        assert!(text.contains("coordinate y is NaN"), "{text}");
+        assert!(text.contains("coordinate y is non-finite (NaN)"), "{text}");
     }
 
     #[test]
