@@ -208,7 +208,7 @@ fn frames_with_a_third_blob_are_counted_not_fatal_and_intrinsics_come_from_a_fil
 }
 
 #[test]
-fn a_wand_held_still_and_images_of_mixed_sizes_are_refused() {
+fn a_wand_held_still_is_refused_and_a_frame_of_another_size_dropped() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = wand_session(tmp.path(), "still", 4, 30);
     let out = tmp.path().join("cal.toml");
@@ -231,15 +231,19 @@ fn a_wand_held_still_and_images_of_mixed_sizes_are_refused() {
     }
     let err = vocap_err(&args);
     assert!(err.contains("the wand hardly moved"), "{err}");
-    // One frame of another size: named by camera and file.
+    // One frame of another size is damage, not a wrong manifest: it is
+    // dropped with a warning naming the camera and file, and the wand is
+    // still found to have never moved.
     image::RgbImage::new(160, 120)
         .save(frame(&dir, "cam03", 7))
         .unwrap();
-    let err = vocap_err(&args);
+    let loud: Vec<&str> = args.iter().copied().filter(|a| *a != "-q").collect();
+    let err = vocap_err(&loud);
     assert!(
         err.contains("cam03") && err.contains("000007.png") && err.contains("160x120"),
         "{err}"
     );
+    assert!(err.contains("the wand hardly moved"), "{err}");
     assert!(!out.exists());
 }
 
