@@ -152,15 +152,15 @@ impl TipLevels {
 
     /// The skeleton, given the frame's tips (this one `tips[own]`): each
     /// tip's node, and the ring nodes inside the own end cap spliced out.
-    pub fn finish(self, tips: &[u32], own: usize) -> TipSkeleton {
+    pub fn finish(&self, tips: &[u32], own: usize) -> TipSkeleton {
         let tip_nodes: Vec<u32> = tips
             .iter()
             .enumerate()
             .map(|(k, &v)| if k == own { 0 } else { self.node_of_vertex(v) })
             .collect();
         let mut skel = TipSkeleton {
-            nodes: self.nodes,
-            adj: self.adj,
+            nodes: self.nodes.clone(),
+            adj: self.adj.clone(),
             tip_nodes,
             broke_cycles: self.broke_cycles,
         };

@@ -37,6 +37,7 @@ mod geodesic;
 mod graph;
 mod levels;
 mod merge;
+mod protrusion;
 mod ring;
 mod tips;
 
@@ -110,6 +111,13 @@ pub struct SkeletonConfig {
     /// at 640x480, 30 frames: 52 of 89 such tips missed at 0.1, 1 at 0.02;
     /// frames with the right |E_t| 62.9% -> 87.1%).
     pub tip_body_fraction: f64,
+    /// ... and, on the merged skeleton, the tip must protrude this many of
+    /// its own ring radii beyond the inscribed ball of the junction it
+    /// hangs from (`protrusion`): a rounded body end or a rump past the
+    /// last limb root, whose AGD persistence is the body's length, reaches
+    /// only about one body radius past that ball. 0 turns the test off.
+    /// Needs `recentre`.
+    pub tip_protrusion: f64,
     /// Rings shorter than this fraction of the median ring length are
     /// fragments (noise islands) merged into their band (default 0.2).
     pub fragment: f64,
@@ -145,6 +153,7 @@ impl Default for SkeletonConfig {
             tip_apex: true,
             tip_radii: 1.5,
             tip_body_fraction: 0.02,
+            tip_protrusion: protrusion::TIP_PROTRUSION,
             fragment: 0.2,
             cap_factor: 1.1,
             metanode_radii: 1.0,
@@ -356,6 +365,7 @@ impl Skeletonizer {
         }
         let non_negative = [
             ("tip_body_fraction", config.tip_body_fraction),
+            ("tip_protrusion", config.tip_protrusion),
             ("agd_cell_edges", config.agd_cell_edges),
             ("fragment", config.fragment),
             ("metanode_radii", config.metanode_radii),
@@ -529,18 +539,32 @@ impl Skeletonizer {
             dj.run(&graph, &[top.vertex]);
             trees.push(levels::tip_levels(&graph, &dj, top.vertex, &params));
         }
-        let tip_vertices: Vec<u32> = keep.iter().map(|c| c.vertex).collect();
-        let skels: Vec<TipSkeleton> = trees
-            .into_iter()
-            .enumerate()
-            .map(|(k, tree)| tree.finish(&tip_vertices, k))
-            .collect();
+        // The merged skeleton of the tips still standing; with
+        // `tip_protrusion`, the tip that protrudes least beyond its
+        // junction's ball, if under the limit, is no limb: it is dropped
+        // and the rest merged again, until every tip protrudes enough.
         let per_tip_ms = ms(t2);
-
         let t3 = Instant::now();
-        let merged = merge::merge(&skels, cfg.metanode_radii);
-        let merged = if let Some(grid) = &grid {
-            let mut refined = centre::refine_junctions(
+        let mut alive = vec![true; keep.len()];
+        let (skels, mut refined) = loop {
+            let tip_vertices: Vec<u32> = keep
+                .iter()
+                .zip(&alive)
+                .filter(|(_, a)| **a)
+                .map(|(c, _)| c.vertex)
+                .collect();
+            let skels: Vec<TipSkeleton> = trees
+                .iter()
+                .zip(&alive)
+                .filter(|(_, a)| **a)
+                .enumerate()
+                .map(|(k, (tree, _))| tree.finish(&tip_vertices, k))
+                .collect();
+            let merged = merge::merge(&skels, cfg.metanode_radii);
+            let Some(grid) = &grid else {
+                break (skels, merged);
+            };
+            let refined = centre::refine_junctions(
                 merged,
                 grid,
                 &normals,
@@ -548,19 +572,44 @@ impl Skeletonizer {
                 cfg.junction_ball,
                 cfg.metanode_radii,
             );
-            if cfg.medial_shift > 0.0 {
-                centre::centre_limb_nodes(
-                    &mut refined,
-                    grid,
-                    &normals,
-                    graph.mean_edge,
-                    cfg.medial_shift,
-                );
+            let standing: Vec<usize> = (0..keep.len()).filter(|&k| alive[k]).collect();
+            let worst = protrusion::protrusions(&refined)
+                .into_iter()
+                .enumerate()
+                .filter_map(|(i, p)| {
+                    let p = p?;
+                    let at = refined.nodes[refined.tips[i] as usize];
+                    tracing::debug!(
+                        frame,
+                        x = at.x,
+                        y = at.y,
+                        z = at.z,
+                        beyond_ball = p.beyond_ball,
+                        radius = p.radius,
+                        radii = p.radii(),
+                        "tip protrusion"
+                    );
+                    Some((standing[i], p.radii()))
+                })
+                .filter(|&(_, r)| r < cfg.tip_protrusion)
+                .min_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)));
+            match worst {
+                Some((k, _)) => alive[k] = false,
+                None => break (skels, refined),
             }
-            refined
-        } else {
-            merged
         };
+        if let Some(grid) = &grid
+            && cfg.medial_shift > 0.0
+        {
+            centre::centre_limb_nodes(
+                &mut refined,
+                grid,
+                &normals,
+                graph.mean_edge,
+                cfg.medial_shift,
+            );
+        }
+        let merged = refined;
         let mut flags = report.flags.clone();
         if report.genus > 0 || skels.iter().any(|s| s.broke_cycles) {
             flags.push(SkeletonFlag::Loop);
