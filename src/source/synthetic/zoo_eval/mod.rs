@@ -191,19 +191,8 @@ pub fn evaluate(
     )?;
     let process_s = start.elapsed().as_secs_f64();
 
-    let spine = read_spine_json(&out.join("spine.json"))?;
-    let skeletons = spine
-        .frame_indices
-        .iter()
-        .map(|&f| read_skeleton(&skeleton_path(&out, f)))
-        .collect::<Result<Vec<_>, _>>()?;
-    let poses: Vec<_> = spine
-        .frame_indices
-        .iter()
-        .map(|&f| creature.pose(f as f64 / options.fps))
-        .collect();
     let size = creature.rest_bounds().diagonal();
-    let score = score(&spine, &skeletons, &poses, limb_shapes(creature), size);
+    let score = score_outputs(creature, &out, options.fps)?;
     Ok(ZooRun {
         creature: name.to_string(),
         rig: options.rig.clone(),
@@ -215,6 +204,31 @@ pub fn evaluate(
         synth_s,
         process_s,
     })
+}
+
+/// Score the outputs of `vocap process` in `out` (`spine.json` and the
+/// per-frame skeletons it names) against the truth of `creature`, filmed
+/// at `fps` from time 0.
+pub fn score_outputs(creature: &Creature, out: &Path, fps: f64) -> Result<ZooScore, ZooEvalError> {
+    let spine = read_spine_json(&out.join("spine.json"))?;
+    let skeletons = spine
+        .frame_indices
+        .iter()
+        .map(|&f| read_skeleton(&skeleton_path(out, f)))
+        .collect::<Result<Vec<_>, _>>()?;
+    let poses: Vec<_> = spine
+        .frame_indices
+        .iter()
+        .map(|&f| creature.pose(f as f64 / fps))
+        .collect();
+    let size = creature.rest_bounds().diagonal();
+    Ok(score(
+        &spine,
+        &skeletons,
+        &poses,
+        limb_shapes(creature),
+        size,
+    ))
 }
 
 /// One `skeletons/<i>.json` (FORMATS.md 3).
