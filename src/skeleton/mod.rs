@@ -521,6 +521,7 @@ impl Skeletonizer {
                 radius,
                 base,
                 body_floor,
+                mean_edge = graph.mean_edge,
                 kept,
                 "tip candidate"
             );

@@ -172,8 +172,13 @@ fn place(design: &mut Design, rate: f64) {
     design.offset.x = -centre.x / m;
     design.offset.y = -centre.y / m;
     let lowest = cycle_bounds(design, rate).min[2];
-    design.offset.z = -lowest / m;
+    // Lifted by a nanometre-scale margin: the pose recomputed from the
+    // offset must not round to just below the floor.
+    design.offset.z = -lowest / m + FLOOR_MARGIN;
 }
+
+/// [`place`]'s lift above the floor, design units.
+const FLOOR_MARGIN: f64 = 1e-9;
 
 /// The box of `bones`.
 fn bounds_of(bones: &[Bone]) -> Aabb {
