@@ -386,12 +386,28 @@ pub fn track(trees: &[FrameTree], config: &SpineConfig, report: &mut SpineReport
             }
         }
     }
+    for (j, cand) in candidates.iter().enumerate() {
+        let seen: String = cand
+            .observed
+            .iter()
+            .map(|&o| if o { '#' } else { '.' })
+            .collect();
+        tracing::debug!(candidate = j, %seen, "limb candidate");
+    }
     let c = count::consolidate(
         &candidates,
         config.reacquire_gate * size,
         config.min_run,
+        config.max_gap,
         MAX_LIMBS,
     );
+    for &(j, k) in &c.dropped {
+        for slot in assigned[k].iter_mut() {
+            if *slot == Some(j) {
+                *slot = None;
+            }
+        }
+    }
     if tracks.len() > MAX_LIMBS && c.kept == MAX_LIMBS {
         report.warnings.push(format!(
             "more than {MAX_LIMBS} consistent limbs: the {MAX_LIMBS} most observed are kept"

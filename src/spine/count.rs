@@ -131,19 +131,29 @@ pub struct Consolidation {
     pub joined: usize,
     /// Candidates culled.
     pub culled: usize,
+    /// Sightings `(candidate, frame)` given up where a candidate was joined
+    /// to one seen in the same frame (the less observed one's sighting there
+    /// is a stray tip, not the limb).
+    pub dropped: Vec<(usize, usize)>,
 }
 
-/// Join candidates that are one limb lost and found again (never observed
-/// in the same frame, closer than `join_distance` in the body frame by
-/// [`limb_distance`]: tip to tip, or one's tip to the other's limb chain;
-/// closest pairs first), then keep every joined limb tracked for at least
-/// `min_run` consecutive frames (capped at the number of frames), at most
-/// `max_limbs` of them (the most observed). Labels follow the body-frame
+/// Join candidates that are one limb lost and found again (closer than
+/// `join_distance` in the body frame by [`limb_distance`]: tip to tip, or
+/// one's tip to the other's limb chain; closest pairs first), then keep
+/// every joined limb tracked for at least `min_run` consecutive frames
+/// (capped at the number of frames), at most `max_limbs` of them (the most
+/// observed). Two candidates seen in the same frames are two limbs, unless
+/// they share at most `max_overlap` frames and fewer than half of either's
+/// sightings: a stray tip next to a limb started a track that then took
+/// the limb over (a tip from one frame must not make a limb). They are
+/// joined, and in the shared frames the less observed one's sightings are
+/// given up ([`Consolidation::dropped`]). Labels follow the body-frame
 /// position of each kept limb (x, then y, then z).
 pub fn consolidate(
     candidates: &[Candidate],
     join_distance: f64,
     min_run: usize,
+    max_overlap: usize,
     max_limbs: usize,
 ) -> Consolidation {
     let n = candidates.len();
@@ -169,14 +179,27 @@ pub fn consolidate(
         v
     };
     let mut joined = 0;
+    let mut dropped = Vec::new();
+    let seen = |m: &[bool]| m.iter().filter(|o| **o).count();
     for (_, a, b) in pairs {
         let (ra, rb) = (find(&group, a), find(&group, b));
         if ra == rb {
             continue;
         }
-        let overlap = mask[ra].iter().zip(&mask[rb]).any(|(x, y)| *x && *y);
-        if overlap {
+        let shared: Vec<usize> = (0..frames)
+            .filter(|&f| mask[ra][f] && mask[rb][f])
+            .collect();
+        let (na, nb) = (seen(&mask[ra]), seen(&mask[rb]));
+        if !shared.is_empty() && (shared.len() > max_overlap || 2 * shared.len() >= na.min(nb)) {
             continue;
+        }
+        // The less observed group gives up its sightings in the shared
+        // frames (ties: the later root).
+        let minor = if (nb, rb) < (na, ra) { rb } else { ra };
+        for &f in &shared {
+            for v in (0..n).filter(|&v| find(&group, v) == minor && candidates[v].observed[f]) {
+                dropped.push((v, f));
+            }
         }
         let (keep, gone) = (ra.min(rb), ra.max(rb));
         group[gone] = keep;
@@ -217,6 +240,7 @@ pub fn consolidate(
         kept: roots.len(),
         joined,
         culled: groups - roots.len(),
+        dropped,
     }
 }
 
@@ -265,7 +289,7 @@ mod tests {
             candidate(1.05, "......#..."), // seen together with nobody: joined too
             candidate(5.0, "..#.#....."),  // flicker: culled
         ];
-        let r = consolidate(&c, 0.5, 3, 128);
+        let r = consolidate(&c, 0.5, 3, 0, 128);
         assert_eq!(r.kept, 2);
         assert_eq!(r.label, vec![Some(0), Some(1), Some(1), Some(1), None]);
         assert_eq!((r.joined, r.culled), (2, 1));
@@ -286,15 +310,32 @@ mod tests {
     }
 
     #[test]
+    fn a_stray_tip_that_took_a_limb_over_is_one_limb() {
+        let c = [
+            candidate(0.0, "##########...."),
+            // A stray tip beside the limb at frame 8, whose track then
+            // carries the limb on: one limb, the stray sighting given up.
+            candidate(0.05, "........#.####"),
+            candidate(3.0, "##############"),
+        ];
+        let r = consolidate(&c, 0.5, 3, 3, 128);
+        assert_eq!(r.kept, 2);
+        assert_eq!(r.label[0], r.label[1]);
+        assert_eq!(r.dropped, vec![(1, 8)]);
+        // Without the overlap allowance they stay two limbs.
+        assert_eq!(consolidate(&c, 0.5, 3, 0, 128).kept, 3);
+    }
+
+    #[test]
     fn limbs_seen_together_are_never_joined() {
         let c = [candidate(0.0, "####"), candidate(0.01, "..##")];
-        let r = consolidate(&c, 0.5, 2, 128);
+        let r = consolidate(&c, 0.5, 2, 3, 128);
         assert_eq!(r.label, vec![Some(0), Some(1)]);
         // A single frame: every candidate is a run of one, and kept.
         let c = [candidate(0.0, "#"), candidate(3.0, "#")];
-        assert_eq!(consolidate(&c, 0.5, 5, 128).kept, 2);
+        assert_eq!(consolidate(&c, 0.5, 5, 3, 128).kept, 2);
         // The limb cap keeps the most observed.
         let c = [candidate(0.0, "##.."), candidate(3.0, "####")];
-        assert_eq!(consolidate(&c, 0.5, 1, 1).label, vec![None, Some(0)]);
+        assert_eq!(consolidate(&c, 0.5, 1, 0, 1).label, vec![None, Some(0)]);
     }
 }
