@@ -6,12 +6,14 @@
 //! `--refine-intrinsics`; without it, from the true intrinsics). Prints
 //! the report, the RMS against the injected noise, camera-centre errors
 //! after a rigid (and a similarity) alignment onto the truth, focal-length
-//! errors and the solve time.
+//! errors and the solve time. `--markers equal`: a wand of two equal
+//! markers, each detection's marker order drawn at random per camera and
+//! per frame (Argus / easyWand style; the solver resolves the labels).
 //!
 //! ```sh
 //! cargo run --release --example wand_accuracy -- [FRAMES] [CAMERAS] [--refine-intrinsics]
 //!     [--fixed-distortion] [--swapped N] [--noise PX] [--tolerance T] [--iterations N]
-//!     [--volume X0,Y0,Z0,X1,Y1,Z1]
+//!     [--volume X0,Y0,Z0,X1,Y1,Z1] [--markers sized|equal]
 //! ```
 //! (defaults: 600 frames, 20 cameras).
 
@@ -58,6 +60,11 @@ fn main() -> anyhow::Result<()> {
         swapped,
         ..WandMotion::default()
     };
+    match value("--markers").as_deref() {
+        None | Some("sized") => {}
+        Some("equal") => motion.equal_markers = true,
+        Some(other) => anyhow::bail!("--markers {other}: expected sized or equal"),
+    }
     // `--volume X0,Y0,Z0,X1,Y1,Z1`: where the wand's midpoint is waved
     // (default the capture volume).
     if let Some(v) = value("--volume") {

@@ -8,13 +8,19 @@
 //!
 //! ```sh
 //! cargo run --release --example wand_calibration -- [FRAMES] [CAMERAS] [WIDTHxHEIGHT]
+//!     [--markers sized|equal] [--wand-length L]
 //! ```
-//! (defaults: 600 frames, 20 cameras, 640x480).
+//! (defaults: 600 frames, 20 cameras, 640x480, the two-size wand of 0.5 m).
+//! `--markers equal` renders two equal balls (`vocap synth --calibration
+//! wand --markers equal`) and detects and solves them as such. The RMS is
+//! also given against the detection error's RMS (the noise the solve
+//! sees).
 
 use rayon::prelude::*;
 use std::time::Instant;
 use vocap::calib::WandObservations;
-use vocap::calib::detect::WandDetector;
+use vocap::calib::MarkerKind;
+use vocap::calib::detect::{DetectConfig, WandDetector};
 use vocap::calib::solve::{WandOptions, solve_wand};
 use vocap::geometry::align::umeyama;
 use vocap::geometry::{Camera, Point2, Point3};
@@ -73,7 +79,23 @@ fn compare(solved: &[Camera], truth: &[Camera]) -> (f64, f64, f64) {
 }
 
 fn main() -> anyhow::Result<()> {
-    let args: Vec<String> = std::env::args().skip(1).collect();
+    let all: Vec<String> = std::env::args().skip(1).collect();
+    let value = |flag: &str| -> Option<String> {
+        let i = all.iter().position(|a| a == flag)?;
+        all.get(i + 1).cloned()
+    };
+    let equal = match value("--markers").as_deref() {
+        None | Some("sized") => false,
+        Some("equal") => true,
+        Some(other) => anyhow::bail!("--markers {other}: expected sized or equal"),
+    };
+    let wand_length: Option<f64> = value("--wand-length").map(|v| v.parse()).transpose()?;
+    let args: Vec<String> = all
+        .iter()
+        .enumerate()
+        .filter(|(i, a)| !a.starts_with("--") && (*i == 0 || !all[i - 1].starts_with("--")))
+        .map(|(_, a)| a.clone())
+        .collect();
     let frames: usize = args.first().map(|s| s.parse()).transpose()?.unwrap_or(600);
     let cameras: usize = args.get(1).map(|s| s.parse()).transpose()?.unwrap_or(20);
     let (width, height) = args
@@ -88,12 +110,24 @@ fn main() -> anyhow::Result<()> {
         height,
         ..StageConfig::default()
     };
-    let options = WandSynthOptions {
+    let mut options = WandSynthOptions {
         frames,
         stage: stage.clone(),
         ..WandSynthOptions::default()
     };
-    println!("wand calibration: {frames} frames, {cameras} cameras at {width}x{height}");
+    options.wand.equal_markers = equal;
+    if let Some(l) = wand_length {
+        options.wand.length = l;
+    }
+    println!(
+        "wand calibration: {frames} frames, {cameras} cameras at {width}x{height}, {} m wand of {}",
+        options.wand.length,
+        if equal {
+            "two equal markers"
+        } else {
+            "two marker sizes"
+        }
+    );
     // The footage `vocap synth --calibration wand` writes, rendered in
     // memory (PNG is lossless: the detector sees the same pixels) to spare
     // the disk ~10 MB per frame set.
@@ -101,7 +135,15 @@ fn main() -> anyhow::Result<()> {
     let prior = prior_cameras(&truth, &options.prior, stage.seed);
     let poses = wand_motion(&options.wand, &stage.volume, frames, stage.seed);
     let renderer = Renderer::new(truth.clone(), stage.seed).emissive();
-    let detector = WandDetector::default();
+    let markers = if equal {
+        MarkerKind::Equal
+    } else {
+        MarkerKind::BySize
+    };
+    let detector = WandDetector::new(DetectConfig {
+        markers,
+        ..DetectConfig::default()
+    });
     let (mut render_s, mut detect_s) = (0.0, 0.0);
     let mut detections = vec![Vec::with_capacity(frames); cameras];
     for (i, pose) in poses.iter().enumerate() {
@@ -124,6 +166,7 @@ fn main() -> anyhow::Result<()> {
         frames: (0..frames).collect(),
         detections,
         wand_length: options.wand.length,
+        markers,
     };
     let detected: usize = observations.detections.iter().flatten().flatten().count();
     println!(
@@ -134,6 +177,7 @@ fn main() -> anyhow::Result<()> {
 
     // Detection error against the true projections of the ball centres.
     let (mut sum, mut worst, mut n, mut swapped) = (0.0, 0.0f64, 0usize, 0usize);
+    let mut sum_sq = 0.0;
     for (c, cam) in truth.iter().enumerate() {
         for (k, det) in observations.detections[c].iter().enumerate() {
             let Some(det) = det else { continue };
@@ -150,12 +194,15 @@ fn main() -> anyhow::Result<()> {
                 (e(0, 0), e(1, 1))
             };
             sum += e0 + e1;
+            sum_sq += e0 * e0 + e1 * e1;
             worst = worst.max(e0).max(e1);
             n += 2;
         }
     }
+    let detection_rms = (sum_sq / n.max(1) as f64).sqrt();
     println!(
-        "  detection error vs true ball centres: mean {:.3} px, max {worst:.3} px, {swapped} swapped pairs",
+        "  detection error vs true ball centres: mean {:.3} px, rms {detection_rms:.3} px, max {worst:.3} px, \
+         {swapped} swapped pairs",
         sum / n.max(1) as f64
     );
     let (prior_c, _, prior_f) = compare(&prior, &truth);
@@ -179,10 +226,12 @@ fn main() -> anyhow::Result<()> {
         let (max_c, mean_c, focal) = compare(&solution.cameras, &truth);
         let r = &solution.report;
         println!(
-            "  solve{}  {solve_s:>7.2} s: rms {:.3} px, validation {}, wand score {}; centres max {:.2} mm \
-             (mean {:.2} mm), focal max {:.3}%",
+            "  solve{}  {solve_s:>7.2} s: {} of {cameras} cameras, rms {:.3} px ({:+.1}% of the detection rms), \
+             validation {}, wand score {}; centres max {:.2} mm (mean {:.2} mm), focal max {:.3}%",
             if refine { " (refine) " } else { "          " },
+            solution.cameras.len(),
             r.rms_px,
+            100.0 * (r.rms_px / detection_rms - 1.0),
             r.validation_rms_px
                 .map_or("n/a".into(), |v| format!("{v:.3} px")),
             r.wand_score.map_or("n/a".into(), |v| format!("{v:.3}")),

@@ -17,6 +17,7 @@ use clap::{Args, Subcommand, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
+use vocap::calib::MarkerKind;
 use vocap::calib::detect::{CameraDetections, DetectConfig, WandDetector, detect_session};
 use vocap::calib::solve::{WandOptions, WandSolution, WorldFrame, solve_wand};
 use vocap::geometry::Camera;
@@ -36,6 +37,26 @@ pub enum Footage {
     Checkerboard,
 }
 
+/// How the wand's two markers can be told apart (`--markers`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Markers {
+    /// Markers of different sizes (the larger is marker A); the size is a
+    /// hint, checked against the geometry.
+    Sized,
+    /// Two equal markers (Argus / easyWand style): identities come from
+    /// continuity within each camera and epipolar geometry between them.
+    Equal,
+}
+
+impl Markers {
+    fn kind(self) -> MarkerKind {
+        match self {
+            Markers::Sized => MarkerKind::BySize,
+            Markers::Equal => MarkerKind::Equal,
+        }
+    }
+}
+
 /// The calibration options of `vocap synth`.
 #[derive(Args, Clone)]
 pub struct FootageArgs {
@@ -51,6 +72,11 @@ pub struct FootageArgs {
     /// Distance between the wand's two ball centres, metres.
     #[arg(long, default_value_t = 0.5, value_name = "L")]
     pub wand_length: f64,
+    /// The wand's balls: `sized` (50 mm and 25 mm) or `equal` (two 50 mm
+    /// balls, nothing in the image tells them apart; calibrate with
+    /// `vocap calibrate wand --markers equal`).
+    #[arg(long, value_enum, default_value_t = Markers::Sized, value_name = "KIND")]
+    pub markers: Markers,
     /// The checkerboard of `--calibration checkerboard`: COLSxROWS:SQUARE
     /// (inner corners, square side in metres); asymmetric.
     #[arg(long, default_value = "9x6:0.05", value_name = "COLSxROWS:SQUARE", value_parser = checkerboard::parse_board)]
@@ -151,6 +177,13 @@ struct WandArgs {
     /// Distance between the wand's two marker centres, session units.
     #[arg(long, allow_negative_numbers = true)]
     length: f64,
+    /// The wand's markers: `sized` (of different sizes: the larger blob is
+    /// taken as marker A, a hint the solver checks) or `equal` (two equal
+    /// markers, Argus / easyWand style: their identities are tracked over
+    /// time in each camera and matched between cameras by epipolar
+    /// geometry).
+    #[arg(long, value_enum, default_value_t = Markers::Sized, value_name = "KIND")]
+    markers: Markers,
     /// Prior intrinsics (anipose calibration.toml; its rotation and
     /// translation are ignored); default: the session's own calibration.toml.
     #[arg(long, value_name = "FILE")]
@@ -247,6 +280,7 @@ fn synth_wand(args: &super::SynthArgs, quiet: bool) -> Result<()> {
         stage: stage.stage_config()?,
         wand: WandConfig {
             length: args.calibration.wand_length,
+            equal_markers: args.calibration.markers == Markers::Equal,
             ..WandConfig::default()
         },
         floor_marks: args.calibration.floor_marks,
@@ -443,6 +477,7 @@ fn wand(args: WandArgs, quiet: bool) -> Result<()> {
     let (prior, source) = prior_cameras(&session, args.intrinsics.as_deref())?;
     let detector = WandDetector::new(DetectConfig {
         threshold: args.threshold,
+        markers: args.markers.kind(),
         ..DetectConfig::default()
     });
     let bar = progress(quiet, 0, "detecting", "frames");

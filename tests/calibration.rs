@@ -119,6 +119,86 @@ fn the_wand_recovers_the_stage_and_refining_intrinsics_recovers_the_focal_length
     assert!(plot.width() >= 800 && plot.height() >= 400);
 }
 
+/// Two equal balls (Argus / easyWand style): nothing in the image says
+/// which is which, so the detector's order is arbitrary per camera and per
+/// frame; `--markers equal` resolves the labels (continuity within each
+/// camera, epipolar geometry between cameras, re-decided in the bundle
+/// adjustment) and the stage comes back as well as from the two-size wand.
+#[test]
+fn a_wand_of_two_equal_markers_recovers_the_stage() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("equal");
+    let stdout = vocap_ok(&[
+        "synth",
+        "--calibration",
+        "wand",
+        "--markers",
+        "equal",
+        "--frames",
+        "160",
+        "--cameras",
+        "8",
+        "--size",
+        "320x240",
+        "--out",
+        s(&dir),
+        "-q",
+    ]);
+    assert!(stdout.contains("--markers equal"), "{stdout}");
+    let truth_json: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(tmp.path().join("equal.truth.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(
+        truth_json["tip_names"],
+        serde_json::json!(["marker0", "marker1"])
+    );
+    let truth = Calibration::load(tmp.path().join("equal.calibration-truth.toml")).unwrap();
+    let out = tmp.path().join("cal/calibration.toml");
+    vocap_ok(&wand_args(
+        &dir,
+        &[
+            "--markers",
+            "equal",
+            "--refine-intrinsics",
+            "--out",
+            s(&out),
+            "-q",
+        ],
+    ));
+    let solved = Calibration::load(&out).unwrap();
+    assert_eq!(solved.cameras.len(), 8);
+    let fit = accuracy(&solved, &truth, Alignment::Rigid);
+    let json = report(&tmp.path().join("cal/calibration.report.json"));
+    let rms = json["solve"]["rms_px"].as_f64().unwrap();
+    eprintln!(
+        "equal markers: rms {rms:.3} px, centres within {:.2} mm (mean {:.2} mm), focal within {:.3}%",
+        fit.centre_max * 1e3,
+        fit.centre_mean * 1e3,
+        fit.focal_max * 100.0
+    );
+    // The bounds of the two-size wand at this size (see above).
+    assert!(rms < 0.2, "rms {rms} px");
+    assert!(
+        fit.focal_max < 0.005,
+        "focal lengths off by {}",
+        fit.focal_max
+    );
+    assert!(
+        fit.centre_max < 0.008,
+        "centres off by up to {} m",
+        fit.centre_max
+    );
+    assert!(
+        fit.centre_mean < 0.004,
+        "centres off by {} m on average",
+        fit.centre_mean
+    );
+    // An arbitrary order is no outlier.
+    let outliers = json["solve"]["outliers"].as_u64().unwrap();
+    assert!(outliers * 100 < 8 * 160 * 2, "{outliers} outliers");
+}
+
 #[test]
 fn a_camera_that_never_sees_the_wand_is_named_and_can_be_left_out() {
     let tmp = tempfile::tempdir().unwrap();

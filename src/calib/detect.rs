@@ -10,15 +10,17 @@
 //! is weighted by `whiteness - threshold + 1`, sub-pixel. A frame showing
 //! exactly two blobs, none larger than [`DetectConfig::max_area_fraction`] of
 //! the image, is a detection, with the markers ordered larger blob first
-//! (the synthetic wand's balls differ 2:1 in diameter; the solver still
-//! tolerates a swapped pair). Any other frame is rejected and counted per
+//! (the synthetic wand's balls differ 2:1 in diameter; the solver takes the
+//! order as a hint and still tolerates a swapped pair) or, for a wand of
+//! two equal markers ([`MarkerKind::Equal`]), in image order, their
+//! identities left to the solver ([`super::identity`]). Any other frame is rejected and counted per
 //! camera by reason ([`Rejection`], [`CameraDetections`]).
 //!
 //! [`detect_session`] runs the detector over a session directory's frame
 //! sets (by index, or by timestamp with `timestamps.csv` as replay forms
 //! them), decoding frames in parallel.
 
-use super::{WandDetection, WandObservations};
+use super::{MarkerKind, WandDetection, WandObservations};
 use crate::segment::components::Runs;
 use crate::session::{Session, SessionError};
 use crate::source::replay::{ReplayOptions, ReplaySource};
@@ -43,6 +45,10 @@ pub struct DetectConfig {
     /// A blob larger than this fraction of the image (a window, a lamp)
     /// rejects the frame (default 0.01).
     pub max_area_fraction: f64,
+    /// Whether the wand's markers differ in size (the larger blob is put
+    /// first, default) or are equal (the blobs are left in image order,
+    /// first row first, and the solver resolves their identities).
+    pub markers: MarkerKind,
 }
 
 impl Default for DetectConfig {
@@ -51,6 +57,7 @@ impl Default for DetectConfig {
             threshold: 200,
             min_area: 3,
             max_area_fraction: 0.01,
+            markers: MarkerKind::BySize,
         }
     }
 }
@@ -136,8 +143,10 @@ impl WandDetector {
             .collect()
     }
 
-    /// The wand in `image`: exactly two blobs, none above the area limit,
-    /// the larger first (equal areas: the one higher in the image).
+    /// The wand in `image`: exactly two blobs, none above the area limit;
+    /// with markers told apart by size the larger first (equal areas: the
+    /// one higher in the image), with equal markers the one higher in the
+    /// image first.
     pub fn process(&self, image: &RgbImage) -> Result<WandDetection, Rejection> {
         let mut blobs = self.blobs(image);
         let limit = self.config.max_area_fraction * image.width() as f64 * image.height() as f64;
@@ -149,7 +158,9 @@ impl WandDetector {
             1 => Err(Rejection::OneBlob),
             2 => {
                 // Stable: equal areas keep the first row's blob first.
-                blobs.sort_by_key(|b| std::cmp::Reverse(b.area));
+                if self.config.markers == MarkerKind::BySize {
+                    blobs.sort_by_key(|b| std::cmp::Reverse(b.area));
+                }
                 Ok(WandDetection {
                     markers: [blobs[0].centroid, blobs[1].centroid],
                 })
@@ -320,6 +331,7 @@ impl WandFootage {
                 frames: o.frames.clone(),
                 detections: keep.iter().map(|&c| o.detections[c].clone()).collect(),
                 wand_length: o.wand_length,
+                markers: o.markers,
             },
             cameras: keep.iter().map(|&c| self.cameras[c].clone()).collect(),
         }
@@ -475,6 +487,7 @@ pub fn detect_session(
             frames: plan.iter().map(|(i, _)| *i).collect(),
             detections,
             wand_length,
+            markers: detector.config().markers,
         },
         cameras,
     })

@@ -13,8 +13,13 @@ use crate::geometry::{Camera, LensModel, Point2, RigidTransform, Vector3};
 use crate::source::synthetic::render::noise::{Stream, stream_key};
 use nalgebra::{Matrix3, Rotation3, SMatrix, SymmetricEigen, Vector2};
 
-/// Eight-point samples tried by [`relative_pose`]'s RANSAC.
+/// Eight-point samples with the detectors' marker labelling tried by
+/// [`relative_pose`]'s RANSAC.
 const RANSAC_SAMPLES: usize = 200;
+/// Eight-point samples with a random labelling per labelling key tried
+/// after those: a sample of four frames of four keys is labelled right
+/// with probability 1/16, so about 60 of them are.
+const AMBIGUOUS_SAMPLES: usize = 1000;
 
 /// One shared observation of a camera pair: the same marker's undistorted
 /// normalized coordinates in the first and the second camera.
@@ -160,66 +165,138 @@ fn cheirality(rel: &RigidTransform, corr: &[Correspondence]) -> usize {
         .count()
 }
 
-/// The relative pose `x_second = R x_first + t` with `|t| = 1` from shared
-/// observations. Robust to mismatched correspondences (swapped markers):
-/// a deterministic RANSAC over eight-point samples keeps the essential
-/// matrix with the most correspondences within `threshold` (Sampson
-/// distance, normalized units), which is then refit on its inliers.
+/// One frame shared by a camera pair: the two markers' correspondences in
+/// the detectors' order (`markers[m]`: the first camera's marker `m` and
+/// the second camera's marker `m`), and the frame's labelling key: frames
+/// with the same key share one relative labelling (the same run of both
+/// cameras' marker tracks, [`super::identity`]), frames with different
+/// keys may differ.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct PairFrame {
+    /// The correspondences as detected.
+    pub markers: [Correspondence; 2],
+    /// The labelling key.
+    pub key: usize,
+}
+
+impl PairFrame {
+    /// The frame's correspondences, with the second camera's markers
+    /// swapped when `swapped`.
+    pub fn labelled(&self, swapped: bool) -> [Correspondence; 2] {
+        if swapped {
+            [
+                (self.markers[0].0, self.markers[1].1),
+                (self.markers[1].0, self.markers[0].1),
+            ]
+        } else {
+            self.markers
+        }
+    }
+}
+
+/// The relative pose `x_second = R x_first + t` with `|t| = 1` from the
+/// shared frames of a camera pair, and per frame whether the second
+/// camera's markers are taken as swapped.
+///
+/// Marker labels are not trusted (two equal markers, or a detector that
+/// confuses them now and then): a deterministic RANSAC over eight-point
+/// samples of four frames draws, for the first [`RANSAC_SAMPLES`] samples,
+/// the detectors' labelling (the hint: marker size, or continuity within
+/// a camera), then [`AMBIGUOUS_SAMPLES`] more with a random labelling per
+/// labelling key. Each candidate essential matrix is scored with every
+/// frame in its better labelling (the most markers within `threshold`,
+/// Sampson distance in normalized units); the best is refit on its
+/// inliers until the set settles.
 pub(crate) fn relative_pose(
-    corr: &[Correspondence],
+    frames: &[PairFrame],
     threshold: f64,
-) -> Result<RigidTransform, String> {
-    if corr.len() < 8 {
+) -> Result<(RigidTransform, Vec<bool>), String> {
+    let total = 2 * frames.len();
+    if total < 8 {
         return Err(format!(
-            "only {} shared marker observations (at least 8)",
-            corr.len()
+            "only {total} shared marker observations (at least 8)"
         ));
     }
-    let inliers = |e: &Matrix3<f64>| -> Vec<Correspondence> {
-        corr.iter()
-            .filter(|c| sampson(e, c) <= threshold)
-            .copied()
-            .collect()
+    // Per frame, the labelling with more inliers (ties: the smaller sum of
+    // distances), and the inliers of that labelling.
+    let label = |e: &Matrix3<f64>| -> (Vec<bool>, Vec<Correspondence>) {
+        let mut swaps = Vec::with_capacity(frames.len());
+        let mut kept = Vec::new();
+        for f in frames {
+            let score = |swapped: bool| {
+                let d = f.labelled(swapped).map(|c| sampson(e, &c));
+                let n = d.iter().filter(|&&d| d <= threshold).count();
+                (n, d[0].min(threshold) + d[1].min(threshold))
+            };
+            let (a, b) = (score(false), score(true));
+            let swapped = b.0 > a.0 || (b.0 == a.0 && b.1 < a.1);
+            swaps.push(swapped);
+            kept.extend(
+                f.labelled(swapped)
+                    .into_iter()
+                    .filter(|c| sampson(e, c) <= threshold),
+            );
+        }
+        (swaps, kept)
     };
-    let mut rng = Stream::new(stream_key(corr.len() as u64, &[0xE55E]));
-    let mut best: Vec<Correspondence> = Vec::new();
-    if let Some(e) = essential_eight_point(corr) {
-        best = inliers(&e);
+    let mut rng = Stream::new(stream_key(frames.len() as u64, &[0xE55E]));
+    let mut best: (Vec<bool>, Vec<Correspondence>) = (Vec::new(), Vec::new());
+    let hinted: Vec<Correspondence> = frames.iter().flat_map(|f| f.markers).collect();
+    if let Some(e) = essential_eight_point(&hinted) {
+        best = label(&e);
     }
-    for _ in 0..RANSAC_SAMPLES {
-        if best.len() == corr.len() {
+    for sample in 0..RANSAC_SAMPLES + AMBIGUOUS_SAMPLES {
+        if best.1.len() == total {
             break;
         }
-        let sample: Vec<Correspondence> = (0..8)
-            .map(|_| corr[(rng.next_u64() % corr.len() as u64) as usize])
+        let picked: Vec<&PairFrame> = (0..4)
+            .map(|_| &frames[(rng.next_u64() % frames.len() as u64) as usize])
             .collect();
-        if let Some(e) = essential_eight_point(&sample) {
-            let found = inliers(&e);
-            if found.len() > best.len() {
+        // One random bit per labelling key of the sample (none: the hint).
+        let mut bits: Vec<(usize, bool)> = Vec::new();
+        let corr: Vec<Correspondence> = picked
+            .iter()
+            .flat_map(|f| {
+                let swapped = sample >= RANSAC_SAMPLES
+                    && match bits.iter().find(|(k, _)| *k == f.key) {
+                        Some(&(_, b)) => b,
+                        None => {
+                            let b = rng.next_u64() & 1 == 1;
+                            bits.push((f.key, b));
+                            b
+                        }
+                    };
+                f.labelled(swapped)
+            })
+            .collect();
+        if let Some(e) = essential_eight_point(&corr) {
+            let found = label(&e);
+            if found.1.len() > best.1.len() {
                 best = found;
             }
         }
     }
     // Refit on the inliers until the set settles.
     for _ in 0..3 {
-        let e = essential_eight_point(&best)
+        let e = essential_eight_point(&best.1)
             .ok_or("fewer than 8 correspondences agree on one epipolar geometry")?;
-        let refit = inliers(&e);
-        if refit.len() < 8 || refit == best {
+        let refit = label(&e);
+        if refit.1.len() < 8 || refit.1 == best.1 {
             break;
         }
         best = refit;
     }
-    if best.len() * 2 < corr.len() {
+    let (swaps, kept) = best;
+    if kept.len() * 2 < total {
         return Err(format!(
-            "only {} of {} shared marker observations agree on one epipolar geometry",
-            best.len(),
-            corr.len()
+            "only {} of {} shared marker observations agree on one epipolar geometry \
+             (with either labelling of the two markers)",
+            kept.len(),
+            total
         ));
     }
     let e =
-        essential_eight_point(&best).ok_or("the inliers do not determine an essential matrix")?;
-    let kept = best;
+        essential_eight_point(&kept).ok_or("the inliers do not determine an essential matrix")?;
     let best = decompositions(&e)
         .into_iter()
         .map(|rel| (cheirality(&rel, &kept), rel))
@@ -232,7 +309,7 @@ pub(crate) fn relative_pose(
             kept.len()
         ));
     }
-    Ok(best.1)
+    Ok((best.1, swaps))
 }
 
 /// The metric scale of a unit-baseline relative pose: the wand length over
@@ -279,9 +356,14 @@ pub(crate) fn metric_scale(
 pub(crate) type WandTriangulation = ([nalgebra::Point3<f64>; 2], Vec<Option<bool>>);
 
 /// Triangulate a frame's wand from `views` (camera, detected marker
-/// pixels). Marker order per view is re-decided against a first estimate
-/// (a view whose swapped order reprojects better is taken as swapped) and
-/// views far off the consensus are dropped before the final estimate.
+/// pixels). The first view's marker order is the reference; every other
+/// view starts in the order that fits the reference view better (its
+/// detected order unless the swapped one reprojects at least twice as
+/// well from the two views' triangulation: the detected order is only a
+/// hint). Marker order per view is then re-decided against the estimate
+/// from all views (a view whose swapped order reprojects better is taken
+/// as swapped) and views far off the consensus are dropped before the
+/// final estimate.
 /// Returns the two marker positions and, per view, whether it was taken as
 /// swapped (`None` for a dropped view).
 pub(crate) fn triangulate_wand(views: &[(&Camera, [Point2; 2])]) -> Option<WandTriangulation> {
@@ -298,6 +380,26 @@ pub(crate) fn triangulate_wand(views: &[(&Camera, [Point2; 2])]) -> Option<WandT
         Some([marker(0)?, marker(1)?])
     };
     let mut labels: Vec<Option<bool>> = vec![Some(false); views.len()];
+    if let Some(&(reference, ref_px)) = views.first() {
+        for ((cam, px), label) in views.iter().zip(labels.iter_mut()).skip(1) {
+            let two_view = |swapped: bool| -> f64 {
+                (0..2)
+                    .map(|m| {
+                        let other = px[m ^ usize::from(swapped)];
+                        let pair = [(reference, ref_px[m]), (*cam, other)];
+                        triangulate_linear(&pair)
+                            .and_then(|x| {
+                                let a = reference.project(&x)?;
+                                let b = cam.project(&x)?;
+                                Some((a - ref_px[m]).norm().max((b - other).norm()))
+                            })
+                            .unwrap_or(f64::INFINITY)
+                    })
+                    .fold(0.0, f64::max)
+            };
+            *label = Some(two_view(true) < 0.5 * two_view(false));
+        }
+    }
     let mut points = solve(&labels)?;
     for _ in 0..2 {
         let mut errors = Vec::with_capacity(views.len());
@@ -340,12 +442,14 @@ mod tests {
     use super::*;
     use nalgebra::Point3;
 
-    fn scene() -> (RigidTransform, Vec<Correspondence>) {
+    /// 40 points seen by two cameras as 20 two-marker frames, each its
+    /// own labelling key.
+    fn scene() -> (RigidTransform, Vec<PairFrame>) {
         let rel = RigidTransform::from_rodrigues(
             Vector3::new(0.1, -0.6, 0.05),
             Vector3::new(1.2, 0.1, 0.4),
         );
-        let corr = (0..40)
+        let corr: Vec<Correspondence> = (0..40)
             .map(|i| {
                 let f = i as f64;
                 let p = Point3::new(
@@ -360,33 +464,66 @@ mod tests {
                 )
             })
             .collect();
-        (rel, corr)
+        let frames = corr
+            .chunks(2)
+            .enumerate()
+            .map(|(key, c)| PairFrame {
+                markers: [c[0], c[1]],
+                key,
+            })
+            .collect();
+        (rel, frames)
+    }
+
+    fn rotation_error(est: &RigidTransform, rel: &RigidTransform) -> f64 {
+        (est.rotation.matrix() - rel.rotation.matrix()).norm()
     }
 
     #[test]
     fn the_relative_pose_of_exact_correspondences_is_recovered_up_to_scale() {
-        let (rel, corr) = scene();
-        let est = relative_pose(&corr, 1e-6).expect("well posed");
-        let dr = (est.rotation.matrix() - rel.rotation.matrix()).norm();
+        let (rel, frames) = scene();
+        let (est, swaps) = relative_pose(&frames, 1e-6).expect("well posed");
+        let dr = rotation_error(&est, &rel);
         assert!(dr < 1e-9, "rotation off by {dr}");
         assert!((est.translation - rel.translation.normalize()).norm() < 1e-9);
+        assert!(swaps.iter().all(|s| !s), "{swaps:?}");
     }
 
     #[test]
     fn a_few_mismatched_correspondences_are_trimmed() {
-        let (rel, mut corr) = scene();
-        for i in [3, 17, 29] {
-            let other = corr[(i + 5) % corr.len()].1;
-            corr[i].1 = other;
+        let (rel, mut frames) = scene();
+        for i in [3, 11, 17] {
+            let other = frames[(i + 5) % frames.len()].markers[1].1;
+            frames[i].markers[0].1 = other;
         }
-        let est = relative_pose(&corr, 1e-6).expect("well posed");
-        let dr = (est.rotation.matrix() - rel.rotation.matrix()).norm();
+        let (est, _) = relative_pose(&frames, 1e-6).expect("well posed");
+        let dr = rotation_error(&est, &rel);
         assert!(dr < 1e-6, "rotation off by {dr}");
     }
 
     #[test]
+    fn equal_markers_labelled_at_random_are_relabelled_by_the_epipolar_geometry() {
+        let (rel, mut frames) = scene();
+        // Half of the frames (in no pattern) have the second camera's
+        // markers the other way round, as two equal markers would.
+        let flipped: Vec<bool> = (0..frames.len())
+            .map(|i| (i * 7 + 3) % 5 < 2 || i % 2 == 1)
+            .collect();
+        for (f, &flip) in frames.iter_mut().zip(&flipped) {
+            if flip {
+                f.markers = f.labelled(true);
+            }
+        }
+        assert!(flipped.iter().filter(|f| **f).count() * 3 > frames.len());
+        let (est, swaps) = relative_pose(&frames, 1e-6).expect("well posed");
+        let dr = rotation_error(&est, &rel);
+        assert!(dr < 1e-9, "rotation off by {dr}");
+        assert_eq!(swaps, flipped);
+    }
+
+    #[test]
     fn too_few_correspondences_are_refused() {
-        let (_, corr) = scene();
-        assert!(relative_pose(&corr[..7], 1e-6).is_err());
+        let (_, frames) = scene();
+        assert!(relative_pose(&frames[..3], 1e-6).is_err());
     }
 }

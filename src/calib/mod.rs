@@ -65,6 +65,34 @@ pub struct WandObservations {
     pub detections: Vec<Vec<Option<WandDetection>>>,
     /// Distance between the two markers' centres, session units.
     pub wand_length: f64,
+    /// Whether the two markers can be told apart in an image (by size)
+    /// or not (equal markers); absent in older files: by size.
+    #[serde(default)]
+    pub markers: MarkerKind,
+}
+
+/// How the two markers of a wand can be told apart, which decides what
+/// the detector's marker order means to the solver.
+///
+/// Either way the solver never trusts the order blindly (see [`identity`]):
+/// it tests both labellings of every frame against each camera pair's
+/// epipolar geometry at initialization and re-decides every detection's
+/// order in the bundle adjustment, as Argus / easyWand do for wands of two
+/// equal markers (Theriault et al. 2014, "A protocol and calibration method
+/// for accurate multi-camera field videography", J. Exp. Biol.).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MarkerKind {
+    /// Markers of different sizes: the detector puts the larger blob
+    /// first, and that order is the solver's starting hint in every frame
+    /// of every camera (the default: vocap's synthetic wand, 50 and 25 mm).
+    #[default]
+    BySize,
+    /// Two equal markers (Argus / easyWand style): the detector's order is
+    /// arbitrary per camera and per frame; the solver keeps identities
+    /// within each camera by continuity over time and decides between
+    /// cameras by epipolar geometry.
+    Equal,
 }
 
 pub mod accuracy;
@@ -72,6 +100,7 @@ mod ba;
 pub mod board;
 mod error;
 mod graph;
+pub mod identity;
 mod init;
 pub mod report;
 mod round;

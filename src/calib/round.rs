@@ -9,11 +9,12 @@ use super::ba::{
     self, CAM_PARAMS, FIRST_DISTORTION, FIRST_INTRINSIC, Observation, Settings, WandPose,
 };
 use super::graph::CoObservations;
-use super::init::{self, Correspondence};
+use super::identity::track_markers;
+use super::init::{self, Correspondence, PairFrame};
 use super::report::CalibrationReport;
 use super::solve::WandOptions;
 use super::stats;
-use super::{CalibError, WandObservations};
+use super::{CalibError, MarkerKind, WandObservations};
 use crate::geometry::{Camera, Point2, RigidTransform};
 
 /// Median Euclidean norm of a 2D Gaussian residual over its per-axis
@@ -39,6 +40,11 @@ pub(crate) struct Prepared<'a> {
     pub detections: Vec<Vec<Option<[Point2; 2]>>>,
     /// Detections dropped for non-finite coordinates.
     pub dropped: usize,
+    /// With equal markers, `runs[c][k]`: the run of camera `c`'s marker
+    /// tracks frame `k` belongs to ([`super::identity`]; labels agree
+    /// within a run); `None` with markers told apart by size, whose
+    /// detected order is a hint in every frame.
+    pub runs: Option<Vec<Vec<Option<usize>>>>,
 }
 
 impl<'a> Prepared<'a> {
@@ -97,10 +103,28 @@ impl<'a> Prepared<'a> {
                 .collect();
             detections.push(row);
         }
+        let runs = match obs.markers {
+            MarkerKind::BySize => None,
+            MarkerKind::Equal => {
+                let mut runs = Vec::with_capacity(n);
+                for (c, row) in detections.iter_mut().enumerate() {
+                    let tracks = track_markers(row, &obs.frames);
+                    tracing::debug!(
+                        camera = %obs.cameras[c],
+                        runs = tracks.run_count(),
+                        "equal markers tracked"
+                    );
+                    *row = tracks.detections;
+                    runs.push(tracks.runs);
+                }
+                Some(runs)
+            }
+        };
         Ok(Self {
             obs,
             detections,
             dropped,
+            runs,
         })
     }
 
@@ -212,15 +236,23 @@ pub(crate) fn solve_round(
     let prior_cams: Vec<&Camera> = active.iter().map(|&c| &prior[c]).collect();
     let mut poses = vec![RigidTransform::identity(); active.len()];
     for (parent, child) in graph.spanning_tree(root, min_shared) {
-        let frames: Vec<[Correspondence; 2]> = solve_frames
+        let frames: Vec<PairFrame> = solve_frames
             .iter()
             .filter_map(|&k| {
                 let (a, b) = (dets[parent][k]?, dets[child][k]?);
                 let u = |cam: &Camera, p: &Point2| cam.undistort_pixel(p);
-                Some([0, 1].map(|m| (u(prior_cams[parent], &a[m]), u(prior_cams[child], &b[m]))))
+                let markers =
+                    [0, 1].map(|m| (u(prior_cams[parent], &a[m]), u(prior_cams[child], &b[m])));
+                let key = match &prep.runs {
+                    None => k,
+                    Some(runs) => {
+                        let (ra, rb) = (runs[active[parent]][k]?, runs[active[child]][k]?);
+                        ra * n_frames + rb
+                    }
+                };
+                Some(PairFrame { markers, key })
             })
             .collect();
-        let corr: Vec<Correspondence> = frames.iter().flatten().copied().collect();
         let pair_error = |problem: String| CalibError::RelativePose {
             first: names[parent].clone(),
             second: names[child].clone(),
@@ -232,9 +264,14 @@ pub(crate) fn solve_round(
                 + prior_cams[child].fx()
                 + prior_cams[child].fy());
         let threshold = EPIPOLAR_THRESHOLD_PX / focal;
-        let mut rel = init::relative_pose(&corr, threshold).map_err(pair_error)?;
+        let (mut rel, swaps) = init::relative_pose(&frames, threshold).map_err(pair_error)?;
+        let labelled: Vec<[Correspondence; 2]> = frames
+            .iter()
+            .zip(swaps)
+            .map(|(f, swapped)| f.labelled(swapped))
+            .collect();
         rel.translation *=
-            init::metric_scale(&rel, &frames, obs.wand_length).map_err(pair_error)?;
+            init::metric_scale(&rel, &labelled, obs.wand_length).map_err(pair_error)?;
         poses[child] = rel.compose(&poses[parent]);
     }
     let mut cams: Vec<Camera> = prior_cams
@@ -320,7 +357,8 @@ pub(crate) fn solve_round(
         huber_px: options.huber_px,
         max_iterations: options.max_iterations,
         tolerance: options.tolerance,
-        resolve_swaps: options.resolve_swaps,
+        // Equal markers have no order to keep: always re-decided.
+        resolve_swaps: options.resolve_swaps || obs.markers == MarkerKind::Equal,
     };
     let length = obs.wand_length;
     let run = |frames: &mut Vec<Vec<Observation>>,
@@ -385,8 +423,10 @@ pub(crate) fn solve_round(
     })
 }
 
-/// Refuse a wand that hardly moved: the markers' RMS distance from their
-/// mean position, median over cameras, under [`MIN_MOTION`] of the image
+/// Refuse a wand that hardly moved: each marker's RMS distance from its
+/// own mean position (each detection labelled the way nearer the camera's
+/// first detection, so that an arbitrary marker order counts as no
+/// motion), median over cameras, under [`MIN_MOTION`] of the image
 /// diagonal.
 fn check_motion(
     names: &[String],
@@ -397,17 +437,34 @@ fn check_motion(
 ) -> Result<(), CalibError> {
     let mut spreads: Vec<(f64, f64)> = Vec::new();
     for (c, d) in dets.iter().enumerate() {
-        let pts: Vec<Point2> = frames.iter().filter_map(|&k| d[k]).flatten().collect();
-        if pts.is_empty() {
+        let seen: Vec<[Point2; 2]> = frames.iter().filter_map(|&k| d[k]).collect();
+        let Some(&first) = seen.first() else {
             continue;
-        }
-        let mean = pts.iter().map(|p| p.coords).sum::<nalgebra::Vector2<f64>>() / pts.len() as f64;
-        let spread = (pts
+        };
+        let labelled: Vec<[Point2; 2]> = seen
             .iter()
-            .map(|p| (p.coords - mean).norm_squared())
-            .sum::<f64>()
-            / pts.len() as f64)
-            .sqrt();
+            .map(|p| {
+                let keep = (p[0] - first[0]).norm() + (p[1] - first[1]).norm();
+                let swap = (p[1] - first[0]).norm() + (p[0] - first[1]).norm();
+                if swap < keep { [p[1], p[0]] } else { *p }
+            })
+            .collect();
+        let n = labelled.len() as f64;
+        let variance: f64 = (0..2)
+            .map(|m| {
+                let mean = labelled
+                    .iter()
+                    .map(|p| p[m].coords)
+                    .sum::<nalgebra::Vector2<f64>>()
+                    / n;
+                labelled
+                    .iter()
+                    .map(|p| (p[m].coords - mean).norm_squared())
+                    .sum::<f64>()
+                    / n
+            })
+            .sum();
+        let spread = (0.5 * variance).sqrt();
         let cam = &prior[active[c]];
         let diag = ((cam.width as f64).powi(2) + (cam.height as f64).powi(2)).sqrt();
         spreads.push((spread, diag));

@@ -9,7 +9,7 @@
 //! Beside the wand: a checkerboard moved through the volume
 //! ([`synthesize_board`]), its corners seen by the cameras it faces.
 
-use super::{WandDetection, WandObservations};
+use super::{MarkerKind, WandDetection, WandObservations};
 use crate::geometry::{Aabb, Camera, Point3, RigidTransform, Vector3};
 use crate::source::synthetic::render::noise::{Stream, stream_key};
 use crate::source::synthetic::wand::{FLOOR_MARK_FRAMES, PriorError, floor_marks, prior_cameras};
@@ -31,6 +31,11 @@ pub struct WandMotion {
     /// Number of detections (spread over cameras and frames) whose two
     /// markers are reported in the wrong order (default 0).
     pub swapped: usize,
+    /// Two equal markers (Argus / easyWand style): every detection's
+    /// marker order is drawn at random, per camera and per frame, and the
+    /// observations say [`MarkerKind::Equal`] (default false: marker 0 is
+    /// the larger and comes first).
+    pub equal_markers: bool,
     /// Seed of positions, orientations, noise and swaps (default 1).
     pub seed: u64,
     /// Frames `FLOOR_MARK_FRAMES` (0, 1, 2) hold the wand at the floor
@@ -48,6 +53,7 @@ impl Default for WandMotion {
             noise_px: 0.3,
             volume: Aabb::new([-0.375, -0.375, 0.0], [0.375, 0.375, 0.75]),
             swapped: 0,
+            equal_markers: false,
             seed: 1,
             floor_marks: false,
         }
@@ -63,7 +69,8 @@ pub struct SyntheticWand {
     pub observations: WandObservations,
     /// True world positions of marker 0 and marker 1, per frame.
     pub markers: Vec<[Point3; 2]>,
-    /// `(camera, frame)` of every detection reported swapped.
+    /// `(camera, frame)` of every detection reported swapped (with
+    /// `equal_markers`, every detection drawn in the reverse order).
     pub swapped: Vec<(usize, usize)>,
 }
 
@@ -118,7 +125,16 @@ pub fn synthesize_wand(cameras: &[Camera], motion: &WandMotion) -> SyntheticWand
         .filter(|&(c, k)| detections[c][k].is_some())
         .collect();
     let mut swapped = Vec::new();
-    if !present.is_empty() {
+    if motion.equal_markers {
+        for &(c, k) in &present {
+            if rng.next_u64() & 1 == 1
+                && let Some(d) = detections[c][k].as_mut()
+            {
+                d.markers.swap(0, 1);
+                swapped.push((c, k));
+            }
+        }
+    } else if !present.is_empty() {
         let stride = (present.len() / motion.swapped.max(1)).max(1);
         for i in 0..motion.swapped.min(present.len()) {
             let offset = (rng.next_u64() % stride as u64) as usize;
@@ -136,6 +152,11 @@ pub fn synthesize_wand(cameras: &[Camera], motion: &WandMotion) -> SyntheticWand
             frames: (0..motion.frames).collect(),
             detections,
             wand_length: motion.length,
+            markers: if motion.equal_markers {
+                MarkerKind::Equal
+            } else {
+                MarkerKind::BySize
+            },
         },
         markers,
         swapped,

@@ -343,6 +343,7 @@ impl WandCapture {
             frames: s.frames.clone(),
             detections: s.detections.clone(),
             wand_length: self.wand_length,
+            markers: crate::calib::MarkerKind::BySize,
         }
     }
 

@@ -231,6 +231,7 @@ fn a_wand_held_still_is_degenerate_motion() {
             frames: (0..30).collect(),
             detections: vec![vec![Some(still); 30]; 2],
             wand_length: 0.5,
+            markers: crate::calib::MarkerKind::BySize,
         },
         cameras: Vec::new(),
     };

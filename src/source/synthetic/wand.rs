@@ -5,7 +5,9 @@
 //! its exact truth beside the session.
 //!
 //! The wand is two self-lit, near-white balls of different diameters (the
-//! detector tells them apart by blob size: the larger first), their centres
+//! detector tells them apart by blob size: the larger first) or, with
+//! [`WandConfig::equal_markers`], of one diameter (Argus / easyWand style:
+//! nothing in the image tells them apart), their centres
 //! [`WandConfig::length`] apart. The balls are rendered as [`Bone`]s whose
 //! capsule has `a = b` (a sphere), unshaded ([`Renderer::emissive`]) over
 //! the stage's muted, cluttered background (every background channel is at
@@ -51,6 +53,9 @@ use std::path::{Path, PathBuf};
 pub const WAND_CREATURE: &str = "wand";
 /// Tip (and bone `<tip>.1`) names of the two markers, larger first.
 pub const MARKER_NAMES: [&str; 2] = ["large", "small"];
+/// Tip (and bone `<tip>.1`) names of the two markers of a wand of equal
+/// markers ([`WandConfig::equal_markers`]).
+pub const EQUAL_MARKER_NAMES: [&str; 2] = ["marker0", "marker1"];
 
 /// The wand: two balls, centres `length` apart. Defaults: 0.5 m, balls of
 /// 50 mm and 25 mm diameter (a 2:1 ratio keeps the larger ball's image the
@@ -67,6 +72,10 @@ pub struct WandConfig {
     pub small_diameter: f64,
     /// Colour of both balls, 8-bit RGB (default near-white 250, 250, 250).
     pub colour: [u8; 3],
+    /// Two equal balls of `large_diameter` (Argus / easyWand style: the
+    /// detector cannot tell them apart; `small_diameter` is unused) instead
+    /// of a large and a small one. Default false.
+    pub equal_markers: bool,
 }
 
 impl Default for WandConfig {
@@ -76,6 +85,7 @@ impl Default for WandConfig {
             large_diameter: 0.05,
             small_diameter: 0.025,
             colour: [250, 250, 250],
+            equal_markers: false,
         }
     }
 }
@@ -96,14 +106,14 @@ impl WandConfig {
                 self.length, self.large_diameter, self.small_diameter
             ));
         }
-        if self.small_diameter >= self.large_diameter {
+        if !self.equal_markers && self.small_diameter >= self.large_diameter {
             return bad(format!(
                 "the small ball ({} m) must be smaller than the large one ({} m): \
                  the detector tells the markers apart by size",
                 self.small_diameter, self.large_diameter
             ));
         }
-        if self.length <= 0.5 * (self.large_diameter + self.small_diameter) {
+        if self.length <= self.radius(0) + self.radius(1) {
             return bad(format!(
                 "length {} m leaves the balls ({} m, {} m) touching",
                 self.length, self.large_diameter, self.small_diameter
@@ -128,9 +138,20 @@ impl WandConfig {
         Ok(())
     }
 
-    /// Radius of marker `i` (0: large, 1: small), metres.
+    /// Tip names of the two markers: [`MARKER_NAMES`], or
+    /// [`EQUAL_MARKER_NAMES`] for equal markers.
+    pub fn marker_names(&self) -> [&'static str; 2] {
+        if self.equal_markers {
+            EQUAL_MARKER_NAMES
+        } else {
+            MARKER_NAMES
+        }
+    }
+
+    /// Radius of marker `i` (0: large, 1: small; both `large_diameter`
+    /// with equal markers), metres.
     pub fn radius(&self, i: usize) -> f64 {
-        0.5 * if i == 0 {
+        0.5 * if i == 0 || self.equal_markers {
             self.large_diameter
         } else {
             self.small_diameter
@@ -151,7 +172,7 @@ impl WandPose {
     pub fn bones(&self, config: &WandConfig) -> Vec<Bone> {
         (0..2)
             .map(|i| Bone {
-                name: format!("{}.1", MARKER_NAMES[i]),
+                name: format!("{}.1", config.marker_names()[i]),
                 capsule: Capsule::new(
                     self.markers[i],
                     self.markers[i],
@@ -319,14 +340,14 @@ pub fn wand_truth(config: &WandConfig, fps: f64, poses: &[WandPose], absent: &[u
             frame,
             tips: (0..2)
                 .map(|i| TruthTip {
-                    name: MARKER_NAMES[i].to_string(),
+                    name: config.marker_names()[i].to_string(),
                     position: pose.markers[i].into(),
                     visible: !absent.contains(&frame),
                 })
                 .collect(),
             bones: (0..2)
                 .map(|i| TruthBone {
-                    name: format!("{}.1", MARKER_NAMES[i]),
+                    name: format!("{}.1", config.marker_names()[i]),
                     a: pose.markers[i].into(),
                     b: pose.markers[i].into(),
                     radius_a: config.radius(i),
@@ -340,7 +361,11 @@ pub fn wand_truth(config: &WandConfig, fps: f64, poses: &[WandPose], absent: &[u
         creature: WAND_CREATURE.to_string(),
         units: "m".to_string(),
         fps,
-        tip_names: MARKER_NAMES.iter().map(|s| s.to_string()).collect(),
+        tip_names: config
+            .marker_names()
+            .iter()
+            .map(|s| s.to_string())
+            .collect(),
         frames,
     }
 }
@@ -420,6 +445,9 @@ pub fn synthesize_wand_session(
         }
     }
     let mut title = format!("wand ({} m", options.wand.length);
+    if options.wand.equal_markers {
+        title.push_str("; two equal markers: calibrate with --markers equal");
+    }
     if options.floor_marks {
         title.push_str("; wand points on the floor: --world wand-points:0,1,2");
     }
