@@ -9,11 +9,14 @@
 //! errors and the solve time. `--markers equal`: a wand of two equal
 //! markers, each detection's marker order drawn at random per camera and
 //! per frame (Argus / easyWand style; the solver resolves the labels).
+//! `--middle S`: a three-marker wand, its middle marker S from marker 0
+//! along the 0.3 m rod (with `--markers equal` its ends in arbitrary
+//! order).
 //!
 //! ```sh
 //! cargo run --release --example wand_accuracy -- [FRAMES] [CAMERAS] [--refine-intrinsics]
 //!     [--fixed-distortion] [--swapped N] [--noise PX] [--tolerance T] [--iterations N]
-//!     [--volume X0,Y0,Z0,X1,Y1,Z1] [--markers sized|equal]
+//!     [--volume X0,Y0,Z0,X1,Y1,Z1] [--markers sized|equal] [--middle S]
 //! ```
 //! (defaults: 600 frames, 20 cameras).
 
@@ -64,6 +67,9 @@ fn main() -> anyhow::Result<()> {
         None | Some("sized") => {}
         Some("equal") => motion.equal_markers = true,
         Some(other) => anyhow::bail!("--markers {other}: expected sized or equal"),
+    }
+    if let Some(m) = value("--middle") {
+        motion.middle = Some(m.parse()?);
     }
     // `--volume X0,Y0,Z0,X1,Y1,Z1`: where the wand's midpoint is waved
     // (default the capture volume).

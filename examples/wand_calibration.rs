@@ -8,18 +8,21 @@
 //!
 //! ```sh
 //! cargo run --release --example wand_calibration -- [FRAMES] [CAMERAS] [WIDTHxHEIGHT]
-//!     [--markers sized|equal] [--wand-length L]
+//!     [--markers sized|equal] [--wand-length L] [--wand P0,P1,P2]
 //! ```
 //! (defaults: 600 frames, 20 cameras, 640x480, the two-size wand of 0.5 m).
 //! `--markers equal` renders two equal balls (`vocap synth --calibration
-//! wand --markers equal`) and detects and solves them as such. The RMS is
+//! wand --markers equal`) and detects and solves them as such; `--wand
+//! 0,0.15,0.5` three equal balls in a line at those positions along the
+//! rod (metres; `vocap synth --calibration wand --wand ...`), detected and
+//! solved as a three-marker wand. The RMS is
 //! also given against the detection error's RMS (the noise the solve
 //! sees).
 
 use rayon::prelude::*;
 use std::time::Instant;
-use vocap::calib::WandObservations;
 use vocap::calib::MarkerKind;
+use vocap::calib::WandObservations;
 use vocap::calib::detect::{DetectConfig, WandDetector};
 use vocap::calib::solve::{WandOptions, solve_wand};
 use vocap::geometry::align::umeyama;
@@ -90,6 +93,18 @@ fn main() -> anyhow::Result<()> {
         Some(other) => anyhow::bail!("--markers {other}: expected sized or equal"),
     };
     let wand_length: Option<f64> = value("--wand-length").map(|v| v.parse()).transpose()?;
+    // `--wand P0,P1,P2`: three markers at these positions along the rod.
+    let three: Option<(f64, f64)> = match value("--wand") {
+        None => None,
+        Some(v) => {
+            let p: Vec<f64> = v.split(',').map(str::parse).collect::<Result<_, _>>()?;
+            anyhow::ensure!(
+                p.len() == 3 && p[0] < p[1] && p[1] < p[2],
+                "--wand P0,P1,P2: three increasing positions along the rod"
+            );
+            Some((p[2] - p[0], p[1] - p[0]))
+        }
+    };
     let args: Vec<String> = all
         .iter()
         .enumerate()
@@ -115,17 +130,21 @@ fn main() -> anyhow::Result<()> {
         stage: stage.clone(),
         ..WandSynthOptions::default()
     };
-    options.wand.equal_markers = equal;
+    options.wand.equal_markers = equal || three.is_some();
     if let Some(l) = wand_length {
         options.wand.length = l;
+    }
+    if let Some((length, middle)) = three {
+        options.wand.length = length;
+        options.wand.middle = Some(middle);
     }
     println!(
         "wand calibration: {frames} frames, {cameras} cameras at {width}x{height}, {} m wand of {}",
         options.wand.length,
-        if equal {
-            "two equal markers"
-        } else {
-            "two marker sizes"
+        match (three, equal) {
+            (Some(_), _) => "three markers in a line",
+            (None, true) => "two equal markers",
+            (None, false) => "two marker sizes",
         }
     );
     // The footage `vocap synth --calibration wand` writes, rendered in
@@ -138,12 +157,15 @@ fn main() -> anyhow::Result<()> {
     let markers = if equal {
         MarkerKind::Equal
     } else {
-        MarkerKind::BySize
+        MarkerKind::Ordered
     };
-    let detector = WandDetector::new(DetectConfig {
+    let config = DetectConfig {
         markers,
+        middle_fraction: three.map(|(length, middle)| middle / length),
         ..DetectConfig::default()
-    });
+    };
+    let markers = config.marker_kind();
+    let detector = WandDetector::new(config);
     let (mut render_s, mut detect_s) = (0.0, 0.0);
     let mut detections = vec![Vec::with_capacity(frames); cameras];
     for (i, pose) in poses.iter().enumerate() {
@@ -166,6 +188,7 @@ fn main() -> anyhow::Result<()> {
         frames: (0..frames).collect(),
         detections,
         wand_length: options.wand.length,
+        middle: options.wand.middle,
         markers,
     };
     let detected: usize = observations.detections.iter().flatten().flatten().count();
@@ -181,8 +204,9 @@ fn main() -> anyhow::Result<()> {
     for (c, cam) in truth.iter().enumerate() {
         for (k, det) in observations.detections[c].iter().enumerate() {
             let Some(det) = det else { continue };
-            let px: Vec<Point2> = poses[k]
-                .markers
+            let px: Vec<Point2> = options
+                .wand
+                .ball_centres(&poses[k])
                 .iter()
                 .map(|m| cam.project(m).expect("in front"))
                 .collect();
@@ -197,6 +221,13 @@ fn main() -> anyhow::Result<()> {
             sum_sq += e0 * e0 + e1 * e1;
             worst = worst.max(e0).max(e1);
             n += 2;
+            if let (Some(m), Some(truth)) = (det.middle_marker(), px.get(2)) {
+                let e2 = (m - truth).norm();
+                sum += e2;
+                sum_sq += e2 * e2;
+                worst = worst.max(e2);
+                n += 1;
+            }
         }
     }
     let detection_rms = (sum_sq / n.max(1) as f64).sqrt();

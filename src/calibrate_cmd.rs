@@ -11,13 +11,18 @@
 mod checkerboard;
 mod floor;
 mod plot;
+mod wand_spec;
+mod world;
+
+pub use wand_spec::{Markers, WandSpec, parse_wand};
+pub use world::{World, parse_world};
+use world::{require_frame, world_name};
 
 use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
-use vocap::calib::MarkerKind;
 use vocap::calib::detect::{CameraDetections, DetectConfig, WandDetector, detect_session};
 use vocap::calib::solve::{WandOptions, WandSolution, WorldFrame, solve_wand};
 use vocap::geometry::Camera;
@@ -35,26 +40,6 @@ pub enum Footage {
     /// A printed checkerboard (--board, default 9x6 inner corners of 5 cm)
     /// moved and turned through the capture volume.
     Checkerboard,
-}
-
-/// How the wand's two markers can be told apart (`--markers`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum Markers {
-    /// Markers of different sizes (the larger is marker A); the size is a
-    /// hint, checked against the geometry.
-    Sized,
-    /// Two equal markers (Argus / easyWand style): identities come from
-    /// continuity within each camera and epipolar geometry between them.
-    Equal,
-}
-
-impl Markers {
-    fn kind(self) -> MarkerKind {
-        match self {
-            Markers::Sized => MarkerKind::BySize,
-            Markers::Equal => MarkerKind::Equal,
-        }
-    }
 }
 
 /// The calibration options of `vocap synth`.
@@ -77,6 +62,13 @@ pub struct FootageArgs {
     /// `vocap calibrate wand --markers equal`).
     #[arg(long, value_enum, default_value_t = Markers::Sized, value_name = "KIND")]
     pub markers: Markers,
+    /// A wand by its markers' positions along the rod, metres, from the
+    /// large ball: `0,0.5` (two balls, as --wand-length 0.5) or three
+    /// (`0,0.15,0.5`: three equal 50 mm balls in a line, the middle one
+    /// 0.15 m from the first; the common optical mocap wand). Replaces
+    /// --wand-length.
+    #[arg(long, value_name = "POSITIONS", value_parser = parse_wand)]
+    pub wand: Option<WandSpec>,
     /// The checkerboard of `--calibration checkerboard`: COLSxROWS:SQUARE
     /// (inner corners, square side in metres); asymmetric.
     #[arg(long, default_value = "9x6:0.05", value_name = "COLSxROWS:SQUARE", value_parser = checkerboard::parse_board)]
@@ -120,63 +112,23 @@ enum CalibrateCommand {
     Checkerboard(checkerboard::CheckerboardArgs),
 }
 
-/// The world frame of a wand calibration (`--world`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum World {
-    /// `first-camera`: the first calibrated camera's frame (anipose's
-    /// convention).
-    FirstCamera,
-    /// `prior`: the prior calibration's frame, the solved rig moved rigidly
-    /// onto the prior's camera centres.
-    Prior,
-    /// `wand-points:F1,F2,F3`: the wand's centre in frame F1 is the
-    /// origin, in F2 a point on +x, in F3 a point in the xy-plane; z up
-    /// toward the cameras.
-    WandPoints([usize; 3]),
-    /// `floor-board:FRAME`: a checkerboard (--board) lying on the floor in
-    /// frame FRAME.
-    FloorBoard(usize),
-}
-
-/// Parse `--world` of `vocap calibrate wand`.
-pub fn parse_world(text: &str) -> Result<World, String> {
-    let frame = |s: &str| {
-        s.trim()
-            .parse::<usize>()
-            .map_err(|_| format!("`{s}` is not a frame index (a whole number)"))
-    };
-    match text.trim().split_once(':') {
-        None if text.trim() == "first-camera" => Ok(World::FirstCamera),
-        None if text.trim() == "prior" => Ok(World::Prior),
-        Some(("floor-board", f)) => Ok(World::FloorBoard(frame(f)?)),
-        Some(("wand-points", list)) => {
-            let frames: Vec<usize> = list.split(',').map(frame).collect::<Result<_, _>>()?;
-            let [a, b, c] = frames[..] else {
-                return Err(format!(
-                    "wand-points needs three frames (origin, +x, xy-plane), got {}",
-                    frames.len()
-                ));
-            };
-            if a == b || b == c || a == c {
-                return Err(format!(
-                    "wand-points:{a},{b},{c}: the three frames must differ"
-                ));
-            }
-            Ok(World::WandPoints([a, b, c]))
-        }
-        _ => Err(format!(
-            "`{text}`: expected first-camera, prior, wand-points:F1,F2,F3 or floor-board:FRAME"
-        )),
-    }
-}
-
 #[derive(Args)]
 struct WandArgs {
     /// Session directory whose frames show the wand waved through the volume.
     session: PathBuf,
-    /// Distance between the wand's two marker centres, session units.
+    /// Distance between the wand's two marker centres, session units
+    /// (or give --wand).
     #[arg(long, allow_negative_numbers = true)]
-    length: f64,
+    length: Option<f64>,
+    /// The wand's markers' positions along the rod, session units, in
+    /// order from marker 0: two (`0,0.5`, as --length 0.5) or three for a
+    /// three-marker wand (`0,0.15,0.5`: the middle marker 0.15 from the
+    /// first; identified by its place between the others, the ends by the
+    /// spacing, and used in the bundle adjustment as a second known
+    /// length). Three markers with the middle one at the centre leave the
+    /// ends alike: they are then resolved as `--markers equal` does.
+    #[arg(long, value_name = "POSITIONS", value_parser = parse_wand, conflicts_with = "length")]
+    wand: Option<WandSpec>,
     /// The wand's markers: `sized` (of different sizes: the larger blob is
     /// taken as marker A, a hint the solver checks) or `equal` (two equal
     /// markers, Argus / easyWand style: their identities are tracked over
@@ -279,8 +231,14 @@ fn synth_wand(args: &super::SynthArgs, quiet: bool) -> Result<()> {
         fps: stage.fps,
         stage: stage.stage_config()?,
         wand: WandConfig {
-            length: args.calibration.wand_length,
-            equal_markers: args.calibration.markers == Markers::Equal,
+            length: args
+                .calibration
+                .wand
+                .map_or(args.calibration.wand_length, |w| w.length),
+            // A three-marker wand's balls are all alike, as mocap wands'.
+            equal_markers: args.calibration.markers == Markers::Equal
+                || args.calibration.wand.is_some_and(|w| w.middle.is_some()),
+            middle: args.calibration.wand.and_then(|w| w.middle),
             ..WandConfig::default()
         },
         floor_marks: args.calibration.floor_marks,
@@ -382,6 +340,9 @@ struct ReportFile<'a> {
     session: String,
     intrinsics_from: &'a str,
     wand_length: f64,
+    /// A three-marker wand's middle marker, from marker 0, session units.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    wand_middle: Option<f64>,
     refine_intrinsics: bool,
     max_rms_px: Option<f64>,
     detection: Detection<'a>,
@@ -395,33 +356,58 @@ struct Detection<'a> {
     cameras: &'a [CameraDetections],
 }
 
-/// The per-camera detection table.
+/// The per-camera detection table (with the three-marker wand's columns
+/// `two` and `bent` when any camera counted such frames).
 fn detection_table(cameras: &[CameraDetections]) -> String {
-    let mut out = format!(
-        "{:<12} {:>7} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8}\n",
-        "camera", "frames", "wand", "none", "one", "3+", "large", "dropped"
-    );
+    let three = cameras.iter().any(|c| c.too_few + c.not_in_line > 0);
+    let row = |cells: [String; 10]| {
+        let mut line = format!(
+            "{:<12} {:>7} {:>8} {:>8} {:>8} {:>8}",
+            cells[0], cells[1], cells[2], cells[3], cells[4], cells[5]
+        );
+        if three {
+            line.push_str(&format!(" {:>8} {:>8}", cells[6], cells[7]));
+        }
+        line.push_str(&format!(" {:>8} {:>8}\n", cells[8], cells[9]));
+        line
+    };
+    let mut out = row([
+        "camera", "frames", "wand", "none", "one", "many", "two", "bent", "large", "dropped",
+    ]
+    .map(String::from));
     for c in cameras {
-        out.push_str(&format!(
-            "{:<12} {:>7} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8}\n",
-            c.camera,
-            c.frames,
-            c.detected,
-            c.no_blob,
-            c.one_blob,
-            c.too_many,
-            c.too_large,
-            c.dropped
-        ));
+        out.push_str(&row([
+            c.camera.clone(),
+            c.frames.to_string(),
+            c.detected.to_string(),
+            c.no_blob.to_string(),
+            c.one_blob.to_string(),
+            c.too_many.to_string(),
+            c.too_few.to_string(),
+            c.not_in_line.to_string(),
+            c.too_large.to_string(),
+            c.dropped.to_string(),
+        ]));
     }
     out
 }
 
 fn wand(args: WandArgs, quiet: bool) -> Result<()> {
-    if !(args.length.is_finite() && args.length > 0.0) {
+    let wand = match (args.wand, args.length) {
+        (Some(spec), _) => spec,
+        (None, Some(length)) => WandSpec {
+            length,
+            middle: None,
+        },
+        (None, None) => bail!(
+            "give the wand: --length L (the distance between its two markers) or --wand \
+             POSITIONS (its markers' positions along the rod, e.g. 0,0.15,0.5)"
+        ),
+    };
+    if !(wand.length.is_finite() && wand.length > 0.0) {
         bail!(
             "--length must be a positive length in session units (got {})",
-            args.length
+            wand.length
         );
     }
     if args.out.is_dir() {
@@ -478,10 +464,11 @@ fn wand(args: WandArgs, quiet: bool) -> Result<()> {
     let detector = WandDetector::new(DetectConfig {
         threshold: args.threshold,
         markers: args.markers.kind(),
+        middle_fraction: wand.middle_fraction(),
         ..DetectConfig::default()
     });
     let bar = progress(quiet, 0, "detecting", "frames");
-    let footage = detect_session(&session, &detector, args.length, &|done, total| {
+    let footage = detect_session(&session, &detector, wand.length, &|done, total| {
         bar.set_length(total as u64);
         bar.set_position(done as u64);
     })?;
@@ -521,7 +508,8 @@ fn wand(args: WandArgs, quiet: bool) -> Result<()> {
         method: "wand",
         session: session.root().display().to_string(),
         intrinsics_from: &source,
-        wand_length: args.length,
+        wand_length: wand.length,
+        wand_middle: wand.middle,
         refine_intrinsics: args.refine_intrinsics,
         max_rms_px: args.max_rms,
         detection: Detection {
@@ -592,26 +580,4 @@ fn warn_low_coverage(report: &vocap::calib::report::CalibrationReport) {
             100.0 * LOW_COVERAGE
         );
     }
-}
-
-/// How the report line names the world frame.
-fn world_name(world: &World) -> String {
-    match world {
-        World::FirstCamera => "the first camera".into(),
-        World::Prior => "the prior calibration's".into(),
-        World::WandPoints([a, b, c]) => format!("wand points in frames {a}, {b}, {c}"),
-        World::FloorBoard(f) => format!("the floor board in frame {f}"),
-    }
-}
-
-/// Refuse a `--world` frame beyond the session's frames before any work.
-fn require_frame(session: &Session, frame: usize, what: &str) -> Result<()> {
-    if frame >= session.frame_count() {
-        bail!(
-            "--world: frame {frame} ({what}) is not in {} (frames 0..{})",
-            session.root().display(),
-            session.frame_count()
-        );
-    }
-    Ok(())
 }

@@ -20,6 +20,7 @@
 //! sets (by index, or by timestamp with `timestamps.csv` as replay forms
 //! them), decoding frames in parallel.
 
+use super::identity::{SYMMETRIC_MIDDLE, order_three};
 use super::{MarkerKind, WandDetection, WandObservations};
 use crate::segment::components::Runs;
 use crate::session::{Session, SessionError};
@@ -49,6 +50,16 @@ pub struct DetectConfig {
     /// first, default) or are equal (the blobs are left in image order,
     /// first row first, and the solver resolves their identities).
     pub markers: MarkerKind,
+    /// A three-marker wand: the middle marker's distance from marker 0
+    /// as a fraction of the end markers' distance (strictly between 0 and
+    /// 1). A frame must then show three blobs on a line; marker 0 is the
+    /// end whose image distance to the middle blob, as a fraction of the
+    /// ends' distance, is nearer this fraction (perspective changes image
+    /// ratios, so this order is a hint the solver checks; within
+    /// [`SYMMETRIC_MIDDLE`] of 0.5 the ends are left in image order;
+    /// [`order_three`]).
+    /// Default `None`: a two-marker wand.
+    pub middle_fraction: Option<f64>,
 }
 
 impl Default for DetectConfig {
@@ -57,7 +68,22 @@ impl Default for DetectConfig {
             threshold: 200,
             min_area: 3,
             max_area_fraction: 0.01,
-            markers: MarkerKind::BySize,
+            markers: MarkerKind::Ordered,
+            middle_fraction: None,
+        }
+    }
+}
+
+impl DetectConfig {
+    /// What the detector's marker order means: for a three-marker wand
+    /// [`MarkerKind::Ordered`] unless its middle marker is within
+    /// [`SYMMETRIC_MIDDLE`] of the centre ([`MarkerKind::Equal`]: the ends
+    /// look alike), whatever the markers' sizes; else `markers`.
+    pub fn marker_kind(&self) -> MarkerKind {
+        match self.middle_fraction {
+            Some(f) if (f - 0.5).abs() < SYMMETRIC_MIDDLE => MarkerKind::Equal,
+            Some(_) => MarkerKind::Ordered,
+            None => self.markers,
         }
     }
 }
@@ -83,9 +109,18 @@ pub enum Rejection {
     /// (the wand pointing at the camera).
     #[error("one bright blob")]
     OneBlob,
-    /// Three or more blobs (another bright object in view).
+    /// More blobs than the wand has markers (another bright object in
+    /// view).
     #[error("{0} bright blobs")]
     TooMany(usize),
+    /// A three-marker wand with only two blobs (a marker hidden or two
+    /// merged).
+    #[error("{0} bright blobs, fewer than the wand's markers")]
+    TooFew(usize),
+    /// A three-marker wand's three blobs are not on one line
+    /// ([`super::identity::MAX_BEND`]).
+    #[error("three bright blobs not on one line")]
+    NotInLine,
     /// A blob larger than the area limit (a window, a lamp).
     #[error("a bright blob of {0} pixels, above the area limit")]
     TooLarge(usize),
@@ -153,20 +188,36 @@ impl WandDetector {
         if let Some(big) = blobs.iter().find(|b| b.area as f64 > limit) {
             return Err(Rejection::TooLarge(big.area));
         }
+        let expected = if self.config.middle_fraction.is_some() {
+            3
+        } else {
+            2
+        };
         match blobs.len() {
             0 => Err(Rejection::NoBlob),
             1 => Err(Rejection::OneBlob),
-            2 => {
+            n if n < expected => Err(Rejection::TooFew(n)),
+            n if n > expected => Err(Rejection::TooMany(n)),
+            3 => self.three_in_line(&blobs),
+            _ => {
                 // Stable: equal areas keep the first row's blob first.
-                if self.config.markers == MarkerKind::BySize {
+                if self.config.markers == MarkerKind::Ordered {
                     blobs.sort_by_key(|b| std::cmp::Reverse(b.area));
                 }
-                Ok(WandDetection {
-                    markers: [blobs[0].centroid, blobs[1].centroid],
-                })
+                Ok(WandDetection::pair([blobs[0].centroid, blobs[1].centroid]))
             }
-            n => Err(Rejection::TooMany(n)),
         }
+    }
+
+    /// A three-marker wand from three blobs ([`order_three`]).
+    fn three_in_line(&self, blobs: &[Blob]) -> Result<WandDetection, Rejection> {
+        let fraction = self.config.middle_fraction.unwrap_or(0.5);
+        let centroids = [blobs[0].centroid, blobs[1].centroid, blobs[2].centroid];
+        let [first, second, mid] = order_three(&centroids, fraction).ok_or(Rejection::NotInLine)?;
+        Ok(WandDetection {
+            markers: [centroids[first], centroids[second]],
+            middle: Some(centroids[mid]),
+        })
     }
 }
 
@@ -186,8 +237,14 @@ pub struct CameraDetections {
     pub no_blob: usize,
     /// Frames with one bright blob.
     pub one_blob: usize,
-    /// Frames with three or more bright blobs.
+    /// Frames with more bright blobs than the wand's markers.
     pub too_many: usize,
+    /// Frames of a three-marker wand with two bright blobs.
+    #[serde(default)]
+    pub too_few: usize,
+    /// Frames of a three-marker wand whose three blobs are not on a line.
+    #[serde(default)]
+    pub not_in_line: usize,
     /// Frames with a blob above the area limit.
     pub too_large: usize,
 }
@@ -195,7 +252,12 @@ pub struct CameraDetections {
 impl CameraDetections {
     /// Frames rejected for a wrong blob count or size.
     pub fn rejected(&self) -> usize {
-        self.no_blob + self.one_blob + self.too_many + self.too_large
+        self.no_blob
+            + self.one_blob
+            + self.too_many
+            + self.too_few
+            + self.not_in_line
+            + self.too_large
     }
 
     /// Count one frame set's outcome: `None` when the camera had no frame,
@@ -208,6 +270,8 @@ impl CameraDetections {
             Some(Err(Rejection::NoBlob)) => self.no_blob += 1,
             Some(Err(Rejection::OneBlob)) => self.one_blob += 1,
             Some(Err(Rejection::TooMany(_))) => self.too_many += 1,
+            Some(Err(Rejection::TooFew(_))) => self.too_few += 1,
+            Some(Err(Rejection::NotInLine)) => self.not_in_line += 1,
             Some(Err(Rejection::TooLarge(_))) => self.too_large += 1,
         }
     }
@@ -302,7 +366,9 @@ impl WandFootage {
         for (n, what) in [
             (c.no_blob, "no bright blob"),
             (c.one_blob, "one blob"),
-            (c.too_many, "3 or more blobs"),
+            (c.too_many, "too many blobs"),
+            (c.too_few, "two blobs"),
+            (c.not_in_line, "three blobs not in line"),
             (c.too_large, "a blob too large"),
             (c.dropped, "dropped"),
         ] {
@@ -331,6 +397,7 @@ impl WandFootage {
                 frames: o.frames.clone(),
                 detections: keep.iter().map(|&c| o.detections[c].clone()).collect(),
                 wand_length: o.wand_length,
+                middle: o.middle,
                 markers: o.markers,
             },
             cameras: keep.iter().map(|&c| self.cameras[c].clone()).collect(),
@@ -487,7 +554,8 @@ pub fn detect_session(
             frames: plan.iter().map(|(i, _)| *i).collect(),
             detections,
             wand_length,
-            markers: detector.config().markers,
+            middle: detector.config().middle_fraction.map(|f| f * wand_length),
+            markers: detector.config().marker_kind(),
         },
         cameras,
     })

@@ -1,6 +1,14 @@
-//! Marker identity within one camera over time: which of a frame's two
-//! detected markers is the wand's marker 0 when the image alone cannot say
-//! (two equal markers, Argus / easyWand style; Theriault et al. 2014).
+//! Marker identity: which detected blob is which marker of the wand.
+//!
+//! A three-marker wand's blobs ([`order_three`]): the middle one by its
+//! place between the others on a line, the ends by the spacing along the
+//! rod (the order of the markers plus their known spacings; the common
+//! optical mocap wand).
+//!
+//! Within one camera over time ([`track_markers`]): which of a frame's two
+//! detected (end) markers is the wand's marker 0 when the image alone
+//! cannot say (two equal markers, Argus / easyWand style; Theriault et al.
+//! 2014).
 //!
 //! Nearest-neighbour tracking of the two blobs from frame to frame, with a
 //! constant-velocity prediction once a track has two frames: a frame
@@ -20,6 +28,47 @@ use crate::geometry::Point2;
 /// distance to the predicted positions is under this fraction of the
 /// other assignment's.
 pub const DECISIVE_RATIO: f64 = 0.5;
+
+/// A middle marker within this fraction of the rod's centre leaves the two
+/// ends of a three-marker wand indistinguishable.
+pub const SYMMETRIC_MIDDLE: f64 = 0.05;
+
+/// Three blobs are on one line when the middle one is at most this
+/// fraction of the ends' distance away from the line through them.
+pub const MAX_BEND: f64 = 0.1;
+
+/// The three blobs of a three-marker wand, `[first end, second end,
+/// middle]` as indices into `centroids` (pixels): the middle is the blob
+/// that adds least to the path between the other two, and must lie within
+/// [`MAX_BEND`] of the line through them; the first end is the one whose
+/// image distance to the middle, as a fraction of the ends' distance, is
+/// nearer `middle_fraction` (the middle marker's place along the rod from
+/// marker 0, 0 to 1; within [`SYMMETRIC_MIDDLE`] of 0.5 the ends keep
+/// their order in `centroids`). Image ratios are not those of the rod
+/// under perspective, so the order is a hint for the solver, which
+/// re-decides it from the geometry. `None` when the blobs are not in line.
+pub fn order_three(centroids: &[[f64; 2]; 3], middle_fraction: f64) -> Option<[usize; 3]> {
+    let p = |i: usize| Point2::new(centroids[i][0], centroids[i][1]);
+    let d = |i: usize, j: usize| (p(i) - p(j)).norm();
+    let detour = |(m, a, b): (usize, usize, usize)| d(a, m) + d(m, b) - d(a, b);
+    let (mid, a, b) = [(0, 1, 2), (1, 0, 2), (2, 0, 1)]
+        .into_iter()
+        .min_by(|x, y| detour(*x).total_cmp(&detour(*y)))?;
+    let span = d(a, b);
+    if !(span.is_finite() && span > 0.0) {
+        return None;
+    }
+    let axis = (p(b) - p(a)) / span;
+    let off = p(mid) - p(a);
+    let bend = (off.x * axis.y - off.y * axis.x).abs();
+    if bend > MAX_BEND * span {
+        return None;
+    }
+    let from_a = d(a, mid) / span;
+    let keep = (middle_fraction - 0.5).abs() < SYMMETRIC_MIDDLE
+        || (from_a - middle_fraction).abs() <= (1.0 - from_a - middle_fraction).abs();
+    Some(if keep { [a, b, mid] } else { [b, a, mid] })
+}
 
 /// One camera's detections, reordered so that marker labels agree within
 /// each run, and the run of each frame.
@@ -156,6 +205,34 @@ mod tests {
             let first = straight(&tracks, &truth, ks[0]);
             assert!(ks.iter().all(|&k| straight(&tracks, &truth, k) == first));
         }
+    }
+
+    #[test]
+    fn three_blobs_in_line_are_told_apart_by_their_spacing_in_any_order() {
+        // Marker 0 at (100, 100), the middle a third of the way to marker
+        // 1 at (400, 250).
+        let m0 = [100.0, 100.0];
+        let mid = [200.0, 150.0];
+        let m1 = [400.0, 250.0];
+        for (blobs, expect) in [
+            ([m0, mid, m1], [0, 2, 1]),
+            ([m1, m0, mid], [1, 0, 2]),
+            ([mid, m1, m0], [2, 1, 0]),
+        ] {
+            let order = order_three(&blobs, 1.0 / 3.0).expect("in line");
+            assert_eq!(order, expect, "{blobs:?}");
+        }
+        // Seen the other way round (marker 0 a third of the way from the
+        // far end), the spacing still names the ends.
+        assert_eq!(order_three(&[m0, mid, m1], 2.0 / 3.0), Some([2, 0, 1]));
+    }
+
+    #[test]
+    fn three_blobs_off_a_line_are_no_wand_and_a_centred_middle_keeps_the_order() {
+        let bent = [[100.0, 100.0], [250.0, 190.0], [400.0, 100.0]];
+        assert_eq!(order_three(&bent, 0.3), None);
+        let centred = [[400.0, 250.0], [250.0, 175.0], [100.0, 100.0]];
+        assert_eq!(order_three(&centred, 0.5), Some([0, 2, 1]));
     }
 
     #[test]

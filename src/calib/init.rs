@@ -432,6 +432,27 @@ pub(crate) fn triangulate_wand(views: &[(&Camera, [Point2; 2])]) -> Option<WandT
     Some((points, labels))
 }
 
+/// Whether a three-marker wand's middle marker, triangulated from
+/// `views` (camera, middle marker pixel), lies nearer the place `offset`
+/// from the midpoint against `wand.direction` than along it: then the
+/// wand's marker 0 is the other end. False when the middle does not
+/// triangulate or sits at the midpoint.
+pub(crate) fn reversed_by_middle(
+    wand: &WandPose,
+    views: &[(&Camera, Point2)],
+    offset: f64,
+) -> bool {
+    if views.len() < 2 || offset == 0.0 {
+        return false;
+    }
+    let Some(x) = crate::geometry::triangulate::triangulate(views) else {
+        return false;
+    };
+    let along = (x - (wand.midpoint + wand.direction * offset)).norm();
+    let against = (x - (wand.midpoint - wand.direction * offset)).norm();
+    against < along
+}
+
 /// The wand of a frame from its triangulated markers.
 pub(crate) fn wand_from_markers(m: &[nalgebra::Point3<f64>; 2]) -> Option<WandPose> {
     WandPose::through(&m[0], &m[1])

@@ -36,16 +36,37 @@ use serde::{Deserialize, Serialize};
 /// known from the image alone; the solver must match the two markers across
 /// cameras itself (or the detector orders them consistently, e.g. by
 /// marker size or colour, and says so).
+///
+/// A three-marker wand (markers in a line at known positions along the
+/// rod, the common optical mocap wand) is detected as its two end markers
+/// in `markers` and its middle marker in `middle`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct WandDetection {
-    /// The two marker centroids, pixels `[x, y]`.
+    /// The two (end) marker centroids, pixels `[x, y]`.
     pub markers: [[f64; 2]; 2],
+    /// The middle marker's centroid of a three-marker wand, pixels
+    /// `[x, y]`; absent for a two-marker wand.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub middle: Option<[f64; 2]>,
 }
 
 impl WandDetection {
+    /// A two-marker detection.
+    pub fn pair(markers: [[f64; 2]; 2]) -> Self {
+        Self {
+            markers,
+            middle: None,
+        }
+    }
+
     /// Marker `i` (0 or 1) as a pixel point.
     pub fn marker(&self, i: usize) -> Point2 {
         Point2::new(self.markers[i][0], self.markers[i][1])
+    }
+
+    /// The middle marker as a pixel point (three-marker wands).
+    pub fn middle_marker(&self) -> Option<Point2> {
+        self.middle.map(|m| Point2::new(m[0], m[1]))
     }
 }
 
@@ -63,8 +84,13 @@ pub struct WandObservations {
     /// `None` when the wand was not found (or the frame had the wrong blob
     /// count and was rejected).
     pub detections: Vec<Vec<Option<WandDetection>>>,
-    /// Distance between the two markers' centres, session units.
+    /// Distance between the two (end) markers' centres, session units.
     pub wand_length: f64,
+    /// A three-marker wand's middle marker: its distance from marker 0
+    /// along the rod, session units (between 0 and `wand_length`); absent
+    /// for a two-marker wand.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub middle: Option<f64>,
     /// Whether the two markers can be told apart in an image (by size)
     /// or not (equal markers); absent in older files: by size.
     #[serde(default)]
@@ -83,15 +109,18 @@ pub struct WandObservations {
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum MarkerKind {
-    /// Markers of different sizes: the detector puts the larger blob
-    /// first, and that order is the solver's starting hint in every frame
-    /// of every camera (the default: vocap's synthetic wand, 50 and 25 mm).
+    /// The detector orders the markers in every frame: by size (the
+    /// larger blob first) for two markers of different sizes, by spacing
+    /// for a three-marker wand whose middle marker is off centre. That
+    /// order is the solver's starting hint in every frame of every camera
+    /// (the default: vocap's synthetic wand, 50 and 25 mm).
     #[default]
-    BySize,
-    /// Two equal markers (Argus / easyWand style): the detector's order is
-    /// arbitrary per camera and per frame; the solver keeps identities
-    /// within each camera by continuity over time and decides between
-    /// cameras by epipolar geometry.
+    Ordered,
+    /// Two equal markers (Argus / easyWand style), or the end markers of
+    /// a three-marker wand whose middle marker is at the centre: the
+    /// detector's order is arbitrary per camera and per frame; the solver
+    /// keeps identities within each camera by continuity over time and
+    /// decides between cameras by epipolar geometry.
     Equal,
 }
 
@@ -102,6 +131,7 @@ mod error;
 mod graph;
 pub mod identity;
 mod init;
+mod prepare;
 pub mod report;
 mod round;
 pub mod solve;

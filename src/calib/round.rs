@@ -1,4 +1,5 @@
-//! One round of the wand calibration over a chosen set of cameras: hold
+//! One round of the wand calibration over a chosen set of cameras (the
+//! input checked by [`super::prepare`]): hold
 //! out validation frames, build the co-observation graph and refuse a split
 //! rig, screen for a wand that hardly moved, initialize ([`super::init`]),
 //! bundle-adjust ([`super::ba`]) the extrinsics and then, if asked, the
@@ -6,15 +7,15 @@
 //! and measure the result ([`super::stats`]).
 
 use super::ba::{
-    self, CAM_PARAMS, FIRST_DISTORTION, FIRST_INTRINSIC, Observation, Settings, WandPose,
+    self, CAM_PARAMS, FIRST_DISTORTION, FIRST_INTRINSIC, Middle, Observation, Settings, WandPose,
 };
 use super::graph::CoObservations;
-use super::identity::track_markers;
 use super::init::{self, Correspondence, PairFrame};
+use super::prepare::Prepared;
 use super::report::CalibrationReport;
 use super::solve::WandOptions;
 use super::stats;
-use super::{CalibError, MarkerKind, WandObservations};
+use super::{CalibError, MarkerKind};
 use crate::geometry::{Camera, Point2, RigidTransform};
 
 /// Median Euclidean norm of a 2D Gaussian residual over its per-axis
@@ -31,141 +32,6 @@ const OUTLIER_ROUNDS: usize = 3;
 /// A wand whose markers move less than this fraction of the image diagonal
 /// (RMS about their mean, median over cameras) counts as held still.
 const MIN_MOTION: f64 = 0.02;
-
-/// The checked input: detections with non-finite ones dropped.
-pub(crate) struct Prepared<'a> {
-    /// The observations as given.
-    pub obs: &'a WandObservations,
-    /// `detections[c][k]`: camera `c`'s marker pixels in frame `k`.
-    pub detections: Vec<Vec<Option<[Point2; 2]>>>,
-    /// Detections dropped for non-finite coordinates.
-    pub dropped: usize,
-    /// With equal markers, `runs[c][k]`: the run of camera `c`'s marker
-    /// tracks frame `k` belongs to ([`super::identity`]; labels agree
-    /// within a run); `None` with markers told apart by size, whose
-    /// detected order is a hint in every frame.
-    pub runs: Option<Vec<Vec<Option<usize>>>>,
-}
-
-impl<'a> Prepared<'a> {
-    /// Check shapes, the wand length and the prior intrinsics; drop (and
-    /// warn about) detections with non-finite coordinates.
-    pub fn new(obs: &'a WandObservations, prior: &[Camera]) -> Result<Self, CalibError> {
-        let n = obs.cameras.len();
-        let inconsistent = |msg: String| Err(CalibError::Inconsistent(msg));
-        if prior.len() != n {
-            return inconsistent(format!(
-                "{n} cameras observed but {} prior cameras given",
-                prior.len()
-            ));
-        }
-        if obs.image_sizes.len() != n || obs.detections.len() != n {
-            return inconsistent(format!(
-                "{n} cameras but {} image sizes and {} detection rows",
-                obs.image_sizes.len(),
-                obs.detections.len()
-            ));
-        }
-        if !(obs.wand_length.is_finite() && obs.wand_length > 0.0) {
-            return Err(CalibError::WandLength(obs.wand_length));
-        }
-        let mut detections = Vec::with_capacity(n);
-        let mut dropped = 0;
-        for (c, name) in obs.cameras.iter().enumerate() {
-            let cam = &prior[c];
-            if obs.detections[c].len() != obs.frames.len() {
-                return inconsistent(format!(
-                    "camera {name}: {} detections for {} frames",
-                    obs.detections[c].len(),
-                    obs.frames.len()
-                ));
-            }
-            if (cam.width, cam.height) != obs.image_sizes[c] {
-                return inconsistent(format!(
-                    "camera {name}: images are {}x{} but the prior calibration is for {}x{}",
-                    obs.image_sizes[c].0, obs.image_sizes[c].1, cam.width, cam.height
-                ));
-            }
-            check_intrinsics(name, cam)?;
-            let row: Vec<Option<[Point2; 2]>> = obs.detections[c]
-                .iter()
-                .zip(&obs.frames)
-                .map(|(d, frame)| {
-                    let d = d.as_ref()?;
-                    if d.markers.iter().flatten().all(|v| v.is_finite()) {
-                        Some([d.marker(0), d.marker(1)])
-                    } else {
-                        tracing::warn!(camera = %name, frame, "non-finite wand detection dropped");
-                        dropped += 1;
-                        None
-                    }
-                })
-                .collect();
-            detections.push(row);
-        }
-        let runs = match obs.markers {
-            MarkerKind::BySize => None,
-            MarkerKind::Equal => {
-                let mut runs = Vec::with_capacity(n);
-                for (c, row) in detections.iter_mut().enumerate() {
-                    let tracks = track_markers(row, &obs.frames);
-                    tracing::debug!(
-                        camera = %obs.cameras[c],
-                        runs = tracks.run_count(),
-                        "equal markers tracked"
-                    );
-                    *row = tracks.detections;
-                    runs.push(tracks.runs);
-                }
-                Some(runs)
-            }
-        };
-        Ok(Self {
-            obs,
-            detections,
-            dropped,
-            runs,
-        })
-    }
-
-    /// Number of usable detections of camera `c`.
-    pub fn detection_count(&self, c: usize) -> usize {
-        self.detections[c].iter().flatten().count()
-    }
-}
-
-/// Refuse NaN, infinite or non-positive focal lengths and non-finite
-/// principal points or distortion (anipose's isolated-camera failure).
-pub(crate) fn check_intrinsics(name: &str, cam: &Camera) -> Result<(), CalibError> {
-    let problem =
-        if !(cam.fx().is_finite() && cam.fy().is_finite() && cam.fx() > 0.0 && cam.fy() > 0.0) {
-            Some(format!(
-                "focal lengths fx = {}, fy = {} are not positive",
-                cam.fx(),
-                cam.fy()
-            ))
-        } else if !(cam.cx().is_finite() && cam.cy().is_finite() && cam.skew().is_finite()) {
-            Some(format!(
-                "principal point ({}, {}) is not finite",
-                cam.cx(),
-                cam.cy()
-            ))
-        } else if !cam.lens.coefficients().iter().all(|k| k.is_finite()) {
-            Some(format!(
-                "distortion {:?} is not finite",
-                cam.lens.coefficients()
-            ))
-        } else {
-            None
-        };
-    match problem {
-        Some(problem) => Err(CalibError::Intrinsics {
-            camera: name.to_string(),
-            problem,
-        }),
-        None => Ok(()),
-    }
-}
 
 /// The outcome of one round.
 pub(crate) struct Round {
@@ -285,7 +151,10 @@ pub(crate) fn solve_round(
         })
         .collect();
 
-    // Wands triangulated by the initial cameras.
+    // Wands triangulated by the initial cameras. A three-marker wand's
+    // middle marker sits `middle_offset` from the midpoint along the
+    // direction (marker 1 to marker 0).
+    let middle_offset = obs.middle.map(|s| 0.5 * obs.wand_length - s);
     let mut frames = Vec::with_capacity(solve_frames.len());
     let mut wands = Vec::with_capacity(solve_frames.len());
     let mut frame_ids = Vec::with_capacity(solve_frames.len());
@@ -304,9 +173,21 @@ pub(crate) fn solve_round(
             );
             continue;
         };
-        let Some(wand) = init::wand_from_markers(&markers) else {
+        let Some(mut wand) = init::wand_from_markers(&markers) else {
             continue;
         };
+        let mut labels = labels;
+        let middles: Vec<(&Camera, Point2)> = seen
+            .iter()
+            .filter_map(|&c| Some((&cams[c], prep.middles[active[c]][k]?)))
+            .collect();
+        if let Some(offset) = middle_offset
+            && init::reversed_by_middle(&wand, &middles, offset)
+        {
+            // The middle marker says marker 0 is the other end.
+            wand.direction = -wand.direction;
+            labels.iter_mut().flatten().for_each(|l| *l = !*l);
+        }
         let observations: Vec<Observation> = seen
             .iter()
             .zip(labels)
@@ -314,7 +195,13 @@ pub(crate) fn solve_round(
                 Some(Observation {
                     camera: c,
                     pixels: dets[c][k]?,
-                    active: [true; 2],
+                    middle: middle_offset.and_then(|offset| {
+                        Some(Middle {
+                            pixel: prep.middles[active[c]][k]?,
+                            offset,
+                        })
+                    }),
+                    active: [true; 3],
                     swapped: label.unwrap_or(false),
                 })
             })
@@ -496,7 +383,7 @@ fn reject_outliers(
     let mut norms: Vec<f64> = Vec::new();
     for (obs, wand) in frames.iter().zip(wands) {
         for o in obs {
-            for slot in 0..2 {
+            for slot in o.slots() {
                 if o.active[slot]
                     && let Some(r) = ba::slot_residual(&cams[o.camera], wand, length, o, slot)
                 {
@@ -514,7 +401,7 @@ fn reject_outliers(
     let mut rejected = 0;
     for (obs, wand) in frames.iter_mut().zip(wands) {
         for o in obs.iter_mut() {
-            for slot in 0..2 {
+            for slot in o.slots() {
                 if !o.active[slot] {
                     continue;
                 }

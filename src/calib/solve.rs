@@ -6,8 +6,9 @@
 //! thesis' cut being 0.2 px, section 4.2) and, with `exclude`, drops them
 //! and solves again.
 
+use super::prepare::Prepared;
 use super::report::CalibrationReport;
-use super::round::{Prepared, solve_round};
+use super::round::solve_round;
 use super::world::{move_cameras, wand_points_frame};
 use super::{CalibError, WandObservations};
 use crate::geometry::Camera;

@@ -95,7 +95,7 @@ pub(crate) fn measure(input: &Input) -> CalibrationReport {
         for o in obs {
             swapped += usize::from(o.swapped);
             let cam = &input.cams[o.camera];
-            for slot in 0..2 {
+            for slot in o.slots() {
                 if !o.active[slot] {
                     outliers[o.camera] += 1;
                     continue;
@@ -103,7 +103,11 @@ pub(crate) fn measure(input: &Input) -> CalibrationReport {
                 if let Some(r) = ba::slot_residual(cam, wand, input.length, o, slot) {
                     errors[o.camera].push(r.norm());
                 }
-                cells[o.camera].add(cam, &o.pixels[slot]);
+                let pixel = match (slot, o.middle) {
+                    (2, Some(m)) => m.pixel,
+                    _ => o.pixels[slot],
+                };
+                cells[o.camera].add(cam, &pixel);
             }
         }
     }

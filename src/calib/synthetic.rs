@@ -36,6 +36,10 @@ pub struct WandMotion {
     /// observations say [`MarkerKind::Equal`] (default false: marker 0 is
     /// the larger and comes first).
     pub equal_markers: bool,
+    /// A three-marker wand: the middle marker's distance from marker 0
+    /// along the rod, session units (between 0 and `length`); it must be
+    /// in the image too for a detection. Default `None`: two markers.
+    pub middle: Option<f64>,
     /// Seed of positions, orientations, noise and swaps (default 1).
     pub seed: u64,
     /// Frames `FLOOR_MARK_FRAMES` (0, 1, 2) hold the wand at the floor
@@ -54,6 +58,7 @@ impl Default for WandMotion {
             volume: Aabb::new([-0.375, -0.375, 0.0], [0.375, 0.375, 0.75]),
             swapped: 0,
             equal_markers: false,
+            middle: None,
             seed: 1,
             floor_marks: false,
         }
@@ -106,15 +111,26 @@ pub fn synthesize_wand(cameras: &[Camera], motion: &WandMotion) -> SyntheticWand
                     if !px.iter().all(|p| cam.in_image(p)) {
                         return None;
                     }
-                    let mut d = WandDetection {
-                        markers: [[0.0; 2]; 2],
+                    let middle = match motion.middle {
+                        Some(s) => {
+                            let x = m[0] + (m[1] - m[0]) * (s / motion.length);
+                            Some(cam.project(&x).filter(|p| cam.in_image(p))?)
+                        }
+                        None => None,
                     };
+                    let mut d = WandDetection::pair([[0.0; 2]; 2]);
                     for (slot, p) in px.iter().enumerate() {
                         d.markers[slot] = [
                             p.x + motion.noise_px * rng.gaussian(),
                             p.y + motion.noise_px * rng.gaussian(),
                         ];
                     }
+                    d.middle = middle.map(|p| {
+                        [
+                            p.x + motion.noise_px * rng.gaussian(),
+                            p.y + motion.noise_px * rng.gaussian(),
+                        ]
+                    });
                     Some(d)
                 })
                 .collect()
@@ -152,10 +168,11 @@ pub fn synthesize_wand(cameras: &[Camera], motion: &WandMotion) -> SyntheticWand
             frames: (0..motion.frames).collect(),
             detections,
             wand_length: motion.length,
+            middle: motion.middle,
             markers: if motion.equal_markers {
                 MarkerKind::Equal
             } else {
-                MarkerKind::BySize
+                MarkerKind::Ordered
             },
         },
         markers,

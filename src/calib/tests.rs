@@ -200,99 +200,6 @@ fn swapped_markers_in_some_detections_are_taken_back() {
     assert_eq!(r.outliers, 0, "a swap is no outlier");
 }
 
-/// The same wand twice: as detected with markers told apart by size, and
-/// as two equal markers whose order is drawn at random per camera and per
-/// frame (the wand's positions independent from frame to frame, so no
-/// continuity helps: every label comes from the geometry). The noise is
-/// the same in both.
-fn sized_and_equal(truth: &[Camera], motion: WandMotion) -> (SyntheticWand, SyntheticWand) {
-    let sized = synthesize_wand(truth, &motion);
-    let equal = synthesize_wand(
-        truth,
-        &WandMotion {
-            equal_markers: true,
-            ..motion
-        },
-    );
-    assert_eq!(equal.observations.markers, super::MarkerKind::Equal);
-    let detections: usize = equal
-        .observations
-        .detections
-        .iter()
-        .flatten()
-        .flatten()
-        .count();
-    let reversed = equal.swapped.len();
-    assert!(
-        reversed * 3 > detections && reversed * 3 < 2 * detections,
-        "{reversed} of {detections} detections reversed"
-    );
-    (sized, equal)
-}
-
-/// Largest distance between the camera centres of two solves, metres.
-fn largest_centre_difference(a: &WandSolution, b: &WandSolution) -> f64 {
-    a.cameras
-        .iter()
-        .zip(&b.cameras)
-        .map(|(x, y)| (x.centre() - y.centre()).norm())
-        .fold(0.0, f64::max)
-}
-
-#[test]
-fn a_wand_of_two_equal_markers_in_arbitrary_order_solves_as_if_they_were_labelled() {
-    let truth = stage(8);
-    let (sized, equal) = sized_and_equal(
-        &truth,
-        WandMotion {
-            frames: 200,
-            noise_px: NOISE,
-            ..WandMotion::default()
-        },
-    );
-    let prior = unposed_prior(&truth, 0.0, 0.0, 7);
-    let options = WandOptions::default();
-    let labelled = solve_wand(&sized.observations, &prior, &options).expect("solves");
-    let solution = solve_wand(&equal.observations, &prior, &options).expect("solves");
-    assert_accurate(&solution, &truth, 6);
-    let r = &solution.report;
-    assert!(r.excluded.is_empty() && r.cameras.iter().all(|c| !c.flagged));
-    assert_eq!(r.outliers, labelled.report.outliers, "{}", r.table());
-    let d = largest_centre_difference(&solution, &labelled);
-    assert!(d < 1e-6, "centres differ from the labelled solve by {d} m");
-}
-
-/// The equal-marker wand at the figures' size (20 cameras, 300 frames, a
-/// prior 1% off in focal length, waved over the fields of view): every
-/// camera solved, RMS within 15% of the noise, focal lengths within 0.5%,
-/// and the same cameras as the labelled wand (whose centres are within
-/// 2 mm at 600 frames, above; 300 frames of 0.3 px noise leave up to
-/// 2.8 mm, `examples/wand_accuracy.rs`).
-#[test]
-fn twenty_cameras_are_recovered_from_equal_markers_with_refined_intrinsics() {
-    let truth = stage(20);
-    let (sized, equal) = sized_and_equal(
-        &truth,
-        WandMotion {
-            frames: 300,
-            noise_px: NOISE,
-            volume: crate::geometry::Aabb::new([-0.6, -0.6, 0.0], [0.6, 0.6, 1.0]),
-            ..WandMotion::default()
-        },
-    );
-    let prior = unposed_prior(&truth, 0.01, 3.0, 7);
-    let options = WandOptions {
-        refine_intrinsics: true,
-        ..WandOptions::default()
-    };
-    let solution = solve_wand(&equal.observations, &prior, &options).expect("solves");
-    assert_eq!(solution.cameras.len(), 20);
-    assert_accurate(&solution, &truth, 12);
-    let labelled = solve_wand(&sized.observations, &prior, &options).expect("solves");
-    let d = largest_centre_difference(&solution, &labelled);
-    assert!(d < 1e-6, "centres differ from the labelled solve by {d} m");
-}
-
 #[test]
 fn the_prior_world_frame_puts_cameras_where_they_are() {
     let truth = stage(6);
@@ -496,3 +403,5 @@ fn the_solve_is_deterministic() {
     let b = solve_wand(&obs, &prior, &WandOptions::default()).expect("solves");
     assert_eq!(a, b);
 }
+
+mod markers;

@@ -343,7 +343,8 @@ impl WandCapture {
             frames: s.frames.clone(),
             detections: s.detections.clone(),
             wand_length: self.wand_length,
-            markers: crate::calib::MarkerKind::BySize,
+            middle: None,
+            markers: crate::calib::MarkerKind::Ordered,
         }
     }
 

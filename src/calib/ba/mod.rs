@@ -16,7 +16,7 @@
 
 mod wand;
 
-pub(crate) use wand::{Observation, Settings, WandPose, adjust, slot_residual};
+pub(crate) use wand::{Middle, Observation, Settings, WandPose, adjust, slot_residual};
 
 use crate::geometry::{Camera, LensModel, Point2, Point3, Vector3};
 use nalgebra::{

@@ -1,8 +1,9 @@
 //! The wand as a [`Structure`] of the shared bundle adjustment: five
 //! parameters per wand frame (the midpoint and a unit direction, so the
-//! marker distance is the wand length exactly and fixes metric scale), and
-//! the re-decision of each detection's marker order against the current
-//! estimate.
+//! marker distance is the wand length exactly and fixes metric scale; a
+//! three-marker wand's middle marker sits at its known place on the same
+//! line, a second known length), and the re-decision of each detection's
+//! marker order against the current estimate.
 
 use super::{
     CAM_PARAMS, FrameBlocks, LmSettings, MIN_DEPTH, Outcome, Structure, huber, levenberg_marquardt,
@@ -27,12 +28,6 @@ pub(crate) struct WandPose {
 }
 
 impl WandPose {
-    /// World position of marker `i` (0 or 1) for a wand of `length`.
-    pub fn marker(&self, i: usize, length: f64) -> Point3 {
-        let sign = if i == 0 { 0.5 } else { -0.5 };
-        self.midpoint + self.direction * (sign * length)
-    }
-
     /// The wand through two (triangulated) marker positions, `None` when
     /// they coincide.
     pub fn through(m0: &Point3, m1: &Point3) -> Option<Self> {
@@ -44,24 +39,59 @@ impl WandPose {
     }
 }
 
+/// The middle marker of a three-marker wand as one camera saw it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Middle {
+    /// The detected pixel.
+    pub pixel: Point2,
+    /// Where the marker sits on the wand: its signed distance from the
+    /// wand's midpoint along [`WandPose::direction`], session units.
+    pub offset: f64,
+}
+
 /// One camera's detection of the wand in one frame, as the solver uses it.
 #[derive(Debug, Clone, PartialEq)]
 pub(crate) struct Observation {
     /// Index of the camera in the solve.
     pub camera: usize,
-    /// The detected marker pixels, in detector order.
+    /// The detected (end) marker pixels, in detector order.
     pub pixels: [Point2; 2],
-    /// False for a marker rejected as an outlier.
-    pub active: [bool; 2],
+    /// A three-marker wand's middle marker (detection slot 2).
+    pub middle: Option<Middle>,
+    /// False for a marker (slot 0, 1, or 2 the middle) rejected as an
+    /// outlier.
+    pub active: [bool; 3],
     /// True when the detector's order is taken as swapped (slot 0 is the
     /// wand's marker 1).
     pub swapped: bool,
 }
 
 impl Observation {
-    /// The wand marker seen in detection slot `slot`.
+    /// The wand marker seen in detection slot `slot` (0 or 1).
     pub fn marker_of_slot(&self, slot: usize) -> usize {
         slot ^ usize::from(self.swapped)
+    }
+
+    /// The detection slots: 0 and 1 (the end markers), and 2 for a
+    /// three-marker wand's middle marker.
+    pub fn slots(&self) -> std::ops::Range<usize> {
+        0..2 + usize::from(self.middle.is_some())
+    }
+
+    /// Slot `slot`'s detected pixel and the signed distance of its marker
+    /// from the wand's midpoint along the wand's direction.
+    fn slot_target(&self, slot: usize, length: f64) -> (Point2, f64) {
+        match (slot, self.middle) {
+            (2, Some(m)) => (m.pixel, m.offset),
+            _ => {
+                let sign = if self.marker_of_slot(slot) == 0 {
+                    0.5
+                } else {
+                    -0.5
+                };
+                (self.pixels[slot], sign * length)
+            }
+        }
     }
 }
 
@@ -94,12 +124,13 @@ pub(crate) fn slot_residual(
     obs: &Observation,
     slot: usize,
 ) -> Option<Vector2<f64>> {
-    let x = wand.marker(obs.marker_of_slot(slot), length);
+    let (pixel, along) = obs.slot_target(slot, length);
+    let x = wand.midpoint + wand.direction * along;
     let pc = cam.pose.apply(&x);
     if pc.z <= MIN_DEPTH {
         return None;
     }
-    Some(cam.project_camera_point(&pc)? - obs.pixels[slot])
+    Some(cam.project_camera_point(&pc)? - pixel)
 }
 
 /// The wand frames of a solve as a [`Structure`].
@@ -115,7 +146,7 @@ impl Structure<WAND_PARAMS> for Wand<'_> {
     fn frame_cost(&self, k: usize, cams: &[Camera], wand: &WandPose, huber_px: f64) -> f64 {
         let mut cost = 0.0;
         for o in &self.frames[k] {
-            for slot in 0..2 {
+            for slot in o.slots() {
                 if !o.active[slot] {
                     continue;
                 }
@@ -141,20 +172,16 @@ impl Structure<WAND_PARAMS> for Wand<'_> {
         let mut blocks = FrameBlocks::with_capacity(obs.len());
         for o in obs {
             blocks.begin_camera(o.camera);
-            for slot in 0..2 {
+            for slot in o.slots() {
                 if !o.active[slot] {
                     continue;
                 }
-                let sign = if o.marker_of_slot(slot) == 0 {
-                    0.5 * self.length
-                } else {
-                    -0.5 * self.length
-                };
+                let (pixel, sign) = o.slot_target(slot, self.length);
                 let x = wand.midpoint + wand.direction * sign;
                 let Some(view) = view_point(&cams[o.camera], &x, &free[o.camera]) else {
                     continue;
                 };
-                let r = view.pixel - o.pixels[slot];
+                let r = view.pixel - pixel;
                 let (_, weight) = huber(r.norm_squared(), huber_px);
                 let mut jw = SMatrix::<f64, 2, WAND_PARAMS>::zeros();
                 jw.fixed_view_mut::<2, 3>(0, 0).copy_from(&view.jx);
@@ -206,6 +233,8 @@ pub(crate) fn resolve_swaps(
                         swapped: k == 1,
                         ..o.clone()
                     };
+                    // The middle marker's error does not depend on the
+                    // ends' order.
                     for slot in 0..2 {
                         *c += match slot_residual(&cams[o.camera], wand, length, &trial, slot) {
                             Some(r) => huber(r.norm_squared(), huber_px).0,

@@ -49,6 +49,45 @@ fn the_larger_marker_comes_first_wherever_it_is() {
 }
 
 #[test]
+fn a_three_marker_wand_is_three_blobs_in_line_ordered_by_their_spacing() {
+    let d = WandDetector::new(DetectConfig {
+        middle_fraction: Some(0.3),
+        ..DetectConfig::default()
+    });
+    assert_eq!(d.config().marker_kind(), MarkerKind::Ordered);
+    // Marker 0 at the right, the middle 0.3 of the way to marker 1.
+    let balls = [(20.0, 20.0, 3.0), (86.0, 53.0, 3.0), (110.0, 65.0, 3.0)];
+    let w = d.process(&discs(128, 96, &balls, [250; 3])).unwrap();
+    assert!((w.markers[0][0] - 110.0).abs() < 1e-9, "{w:?}");
+    assert!((w.markers[1][0] - 20.0).abs() < 1e-9, "{w:?}");
+    assert!(
+        (w.middle.expect("a middle")[0] - 86.0).abs() < 1e-9,
+        "{w:?}"
+    );
+    let white = [255; 3];
+    assert_eq!(
+        d.process(&discs(128, 96, &balls[..2], white)),
+        Err(Rejection::TooFew(2))
+    );
+    let bent = [(20.0, 20.0, 3.0), (60.0, 70.0, 3.0), (110.0, 20.0, 3.0)];
+    assert_eq!(
+        d.process(&discs(128, 96, &bent, white)),
+        Err(Rejection::NotInLine)
+    );
+    let four = [balls[0], balls[1], balls[2], (60.0, 80.0, 3.0)];
+    assert_eq!(
+        d.process(&discs(128, 96, &four, white)),
+        Err(Rejection::TooMany(4))
+    );
+    // A centred middle marker leaves the ends alike.
+    let centred = DetectConfig {
+        middle_fraction: Some(0.5),
+        ..DetectConfig::default()
+    };
+    assert_eq!(centred.marker_kind(), MarkerKind::Equal);
+}
+
+#[test]
 fn frames_with_the_wrong_blob_count_are_rejected_by_reason() {
     let d = WandDetector::default();
     let white = [255; 3];
@@ -221,9 +260,7 @@ fn a_session_gives_one_observation_per_camera_and_frame_set_and_counts_the_rest(
 
 #[test]
 fn a_wand_held_still_is_degenerate_motion() {
-    let still = WandDetection {
-        markers: [[100.0, 80.0], [140.0, 90.0]],
-    };
+    let still = WandDetection::pair([[100.0, 80.0], [140.0, 90.0]]);
     let footage = WandFootage {
         observations: WandObservations {
             cameras: vec!["a".into(), "b".into()],
@@ -231,7 +268,8 @@ fn a_wand_held_still_is_degenerate_motion() {
             frames: (0..30).collect(),
             detections: vec![vec![Some(still); 30]; 2],
             wand_length: 0.5,
-            markers: crate::calib::MarkerKind::BySize,
+            middle: None,
+            markers: crate::calib::MarkerKind::Ordered,
         },
         cameras: Vec::new(),
     };

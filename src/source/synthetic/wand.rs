@@ -76,6 +76,11 @@ pub struct WandConfig {
     /// detector cannot tell them apart; `small_diameter` is unused) instead
     /// of a large and a small one. Default false.
     pub equal_markers: bool,
+    /// A three-marker wand: a third ball, of the small ball's diameter (the
+    /// large one's with `equal_markers`), this far from the large ball's
+    /// centre towards the small one's, metres (the common optical mocap
+    /// wand: three markers in a line at unequal spacing). Default `None`.
+    pub middle: Option<f64>,
 }
 
 impl Default for WandConfig {
@@ -86,6 +91,7 @@ impl Default for WandConfig {
             small_diameter: 0.025,
             colour: [250, 250, 250],
             equal_markers: false,
+            middle: None,
         }
     }
 }
@@ -119,6 +125,16 @@ impl WandConfig {
                 self.length, self.large_diameter, self.small_diameter
             ));
         }
+        if let Some(m) = self.middle
+            && !(m.is_finite()
+                && m > self.radius(0) + self.radius(2)
+                && self.length - m > self.radius(1) + self.radius(2))
+        {
+            return bad(format!(
+                "a middle ball {m} m from the first of a {} m wand touches an end ball",
+                self.length
+            ));
+        }
         let side = volume.size().iter().copied().fold(f64::INFINITY, f64::min);
         if self.length + self.large_diameter >= side {
             return bad(format!(
@@ -148,8 +164,29 @@ impl WandConfig {
         }
     }
 
-    /// Radius of marker `i` (0: large, 1: small; both `large_diameter`
-    /// with equal markers), metres.
+    /// Names of the balls: [`WandConfig::marker_names`], then `middle`
+    /// for a three-marker wand.
+    pub fn ball_names(&self) -> Vec<&'static str> {
+        let mut names = self.marker_names().to_vec();
+        if self.middle.is_some() {
+            names.push("middle");
+        }
+        names
+    }
+
+    /// The ball centres of the wand at `pose`: the two of `pose`, then the
+    /// middle ball of a three-marker wand.
+    pub fn ball_centres(&self, pose: &WandPose) -> Vec<Point3> {
+        let [a, b] = pose.markers;
+        let mut centres = vec![a, b];
+        if let Some(m) = self.middle {
+            centres.push(a + (b - a) * (m / self.length));
+        }
+        centres
+    }
+
+    /// Radius of ball `i` (0: large, 1: small, 2: the middle, of the
+    /// small's size; all `large_diameter` with equal markers), metres.
     pub fn radius(&self, i: usize) -> f64 {
         0.5 * if i == 0 || self.equal_markers {
             self.large_diameter
@@ -170,15 +207,12 @@ impl WandPose {
     /// The two balls as bones (capsules with `a = b`), named `large.1` and
     /// `small.1`, for the renderer and the truth.
     pub fn bones(&self, config: &WandConfig) -> Vec<Bone> {
-        (0..2)
+        let centres = config.ball_centres(self);
+        let names = config.ball_names();
+        (0..centres.len())
             .map(|i| Bone {
-                name: format!("{}.1", config.marker_names()[i]),
-                capsule: Capsule::new(
-                    self.markers[i],
-                    self.markers[i],
-                    config.radius(i),
-                    config.radius(i),
-                ),
+                name: format!("{}.1", names[i]),
+                capsule: Capsule::new(centres[i], centres[i], config.radius(i), config.radius(i)),
                 colour: config.colour,
                 limb: Some(i),
             })
@@ -336,24 +370,28 @@ pub fn wand_truth(config: &WandConfig, fps: f64, poses: &[WandPose], absent: &[u
     let frames = poses
         .iter()
         .enumerate()
-        .map(|(frame, pose)| TruthFrame {
-            frame,
-            tips: (0..2)
-                .map(|i| TruthTip {
-                    name: config.marker_names()[i].to_string(),
-                    position: pose.markers[i].into(),
-                    visible: !absent.contains(&frame),
-                })
-                .collect(),
-            bones: (0..2)
-                .map(|i| TruthBone {
-                    name: format!("{}.1", config.marker_names()[i]),
-                    a: pose.markers[i].into(),
-                    b: pose.markers[i].into(),
-                    radius_a: config.radius(i),
-                    radius_b: config.radius(i),
-                })
-                .collect(),
+        .map(|(frame, pose)| {
+            let centres = config.ball_centres(pose);
+            let names = config.ball_names();
+            TruthFrame {
+                frame,
+                tips: (0..centres.len())
+                    .map(|i| TruthTip {
+                        name: names[i].to_string(),
+                        position: centres[i].into(),
+                        visible: !absent.contains(&frame),
+                    })
+                    .collect(),
+                bones: (0..centres.len())
+                    .map(|i| TruthBone {
+                        name: format!("{}.1", names[i]),
+                        a: centres[i].into(),
+                        b: centres[i].into(),
+                        radius_a: config.radius(i),
+                        radius_b: config.radius(i),
+                    })
+                    .collect(),
+            }
         })
         .collect();
     Truth {
@@ -361,11 +399,7 @@ pub fn wand_truth(config: &WandConfig, fps: f64, poses: &[WandPose], absent: &[u
         creature: WAND_CREATURE.to_string(),
         units: "m".to_string(),
         fps,
-        tip_names: config
-            .marker_names()
-            .iter()
-            .map(|s| s.to_string())
-            .collect(),
+        tip_names: config.ball_names().iter().map(|s| s.to_string()).collect(),
         frames,
     }
 }
@@ -445,8 +479,15 @@ pub fn synthesize_wand_session(
         }
     }
     let mut title = format!("wand ({} m", options.wand.length);
-    if options.wand.equal_markers {
-        title.push_str("; two equal markers: calibrate with --markers equal");
+    match options.wand.middle {
+        Some(m) => title.push_str(&format!(
+            "; three markers: calibrate with --wand 0,{m},{}",
+            options.wand.length
+        )),
+        None if options.wand.equal_markers => {
+            title.push_str("; two equal markers: calibrate with --markers equal")
+        }
+        None => {}
     }
     if options.floor_marks {
         title.push_str("; wand points on the floor: --world wand-points:0,1,2");
