@@ -61,7 +61,8 @@ pub struct WandOptions {
     pub tolerance: f64,
     /// Decide each detection's marker order against the current estimate
     /// (tolerates detectors that swap the two markers now and then).
-    /// Default true.
+    /// Default true; always on for equal markers
+    /// ([`super::MarkerKind::Equal`]), whose order no detector gives.
     pub resolve_swaps: bool,
 }
 
@@ -278,6 +279,17 @@ pub fn solve_wand(
         report,
         excluded,
     })
+}
+
+/// One frame's two wand markers triangulated from `views` (solved camera,
+/// detected marker pixels): each view's marker order is decided against
+/// the others (never taken from the detector: equal markers have none),
+/// and views far off the consensus are left out. `None` when fewer than
+/// two views agree.
+pub fn triangulate_wand_markers(
+    views: &[(&Camera, [crate::geometry::Point2; 2])],
+) -> Option<[crate::geometry::Point3; 2]> {
+    super::init::triangulate_wand(views).map(|(markers, _)| markers)
 }
 
 /// Move the solved rig rigidly onto the prior's camera centres.

@@ -15,9 +15,9 @@
 use image::{Rgb, RgbImage};
 use vocap::calib::WandObservations;
 use vocap::calib::report::CalibrationReport;
-use vocap::calib::solve::WandSolution;
+use vocap::calib::solve::{WandSolution, triangulate_wand_markers};
 use vocap::geometry::triangulate::triangulate;
-use vocap::geometry::{Camera, Point2, Point3, Vector3};
+use vocap::geometry::{Camera, Point3, Vector3};
 
 const WIDTH: u32 = 1200;
 const HEIGHT: u32 = 520;
@@ -307,7 +307,9 @@ fn bars(canvas: &mut Canvas, report: &CalibrationReport, max_rms: Option<f64>) {
     }
 }
 
-/// The wand markers, triangulated by the solved cameras.
+/// The wand markers, triangulated by the solved cameras (each camera's
+/// marker order decided against the others', as equal markers have none;
+/// a three-marker wand's middle marker too).
 fn wand_cloud(solution: &WandSolution, obs: &WandObservations) -> Vec<Point3> {
     let index: Vec<Option<usize>> = obs
         .cameras
@@ -316,24 +318,29 @@ fn wand_cloud(solution: &WandSolution, obs: &WandObservations) -> Vec<Point3> {
         .collect();
     let mut cloud = Vec::new();
     for k in 0..obs.frames.len() {
-        for m in 0..2 {
-            let views: Vec<_> = obs
-                .detections
-                .iter()
-                .zip(&index)
-                .filter_map(|(dets, idx)| {
-                    let d = dets[k]?;
-                    Some((
-                        &solution.cameras[(*idx)?],
-                        Point2::new(d.markers[m][0], d.markers[m][1]),
-                    ))
-                })
-                .collect();
-            if views.len() >= 2
-                && let Some(p) = triangulate(&views)
-            {
-                cloud.push(p);
-            }
+        let seen: Vec<_> = obs
+            .detections
+            .iter()
+            .zip(&index)
+            .filter_map(|(dets, idx)| Some((&solution.cameras[(*idx)?], dets[k]?)))
+            .collect();
+        let ends: Vec<_> = seen
+            .iter()
+            .map(|(cam, d)| (*cam, [d.marker(0), d.marker(1)]))
+            .collect();
+        if ends.len() >= 2
+            && let Some(markers) = triangulate_wand_markers(&ends)
+        {
+            cloud.extend(markers);
+        }
+        let middles: Vec<_> = seen
+            .iter()
+            .filter_map(|(cam, d)| Some((*cam, d.middle_marker()?)))
+            .collect();
+        if middles.len() >= 2
+            && let Some(p) = triangulate(&middles)
+        {
+            cloud.push(p);
         }
     }
     cloud
