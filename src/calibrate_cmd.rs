@@ -343,6 +343,8 @@ struct ReportFile<'a> {
     /// A three-marker wand's middle marker, from marker 0, session units.
     #[serde(skip_serializing_if = "Option::is_none")]
     wand_middle: Option<f64>,
+    /// What the detector's marker order meant to the solver.
+    markers: vocap::calib::MarkerKind,
     refine_intrinsics: bool,
     max_rms_px: Option<f64>,
     detection: Detection<'a>,
@@ -510,6 +512,7 @@ fn wand(args: WandArgs, quiet: bool) -> Result<()> {
         intrinsics_from: &source,
         wand_length: wand.length,
         wand_middle: wand.middle,
+        markers: footage.observations.markers,
         refine_intrinsics: args.refine_intrinsics,
         max_rms_px: args.max_rms,
         detection: Detection {

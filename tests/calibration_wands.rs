@@ -114,6 +114,7 @@ fn a_wand_of_two_equal_markers_recovers_the_stage() {
     assert_eq!(truth_tips(&dir), serde_json::json!(["marker0", "marker1"]));
     let (fit, json) = calibrate(&dir, &["--length", "0.5", "--markers", "equal"]);
     assert_eq!(json["detection"]["config"]["markers"], "equal");
+    assert_eq!(json["markers"], "equal");
     assert_like_the_two_size_wand("equal markers", &fit, &json);
 }
 
@@ -133,6 +134,7 @@ fn a_three_marker_wand_recovers_the_stage_with_every_marker_in_the_solve() {
     let (fit, json) = calibrate(&dir, &["--wand", "0,0.15,0.5"]);
     assert_eq!(json["wand_length"], 0.5);
     assert_eq!(json["wand_middle"], 0.15);
+    assert_eq!(json["markers"], "ordered");
     assert_like_the_two_size_wand("three markers", &fit, &json);
     // Three marker observations per detection.
     let detected: u64 = json["detection"]["cameras"]
@@ -161,5 +163,6 @@ fn a_three_marker_wand_with_a_centred_middle_marker_recovers_the_stage() {
     let dir = tmp.path().join("centred");
     synth(&dir, &["--wand", "0,0.25,0.5"]);
     let (fit, json) = calibrate(&dir, &["--wand", "0,0.25,0.5"]);
+    assert_eq!(json["markers"], "equal");
     assert_like_the_two_size_wand("three markers, centred", &fit, &json);
 }
