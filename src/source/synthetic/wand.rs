@@ -24,7 +24,9 @@
 //! - `<session>.truth.json`: the wand's truth in the creature truth format
 //!   `vocap.truth/1` (docs/FORMATS.md 4), creature `wand`: per frame, tips
 //!   `large` and `small` at the two ball centres (always visible) and bones
-//!   `large.1`, `small.1`, the two balls as capsules with `a = b`.
+//!   `large.1`, `small.1`, the two balls as capsules with `a = b`
+//!   (`marker0`, `marker1` for equal balls; a three-marker wand's third
+//!   tip and bone are `middle`, `middle.1`).
 //!
 //! With world-frame marks ([`WandSynthOptions::floor_marks`],
 //! [`WandSynthOptions::floor_board`]) the first frames hold the wand lying
