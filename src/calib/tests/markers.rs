@@ -64,6 +64,12 @@ fn a_wand_of_two_equal_markers_in_arbitrary_order_solves_as_if_they_were_labelle
     assert_eq!(r.outliers, labelled.report.outliers, "{}", r.table());
     let d = largest_centre_difference(&solution, &labelled);
     assert!(d < 1e-6, "centres differ from the labelled solve by {d} m");
+    // Declared ordered (the size a hint in every frame), the arbitrary
+    // order is caught all the same: the order is never the only cue.
+    let mut declared = equal.observations.clone();
+    declared.markers = crate::calib::MarkerKind::Ordered;
+    let solution = solve_wand(&declared, &prior, &options).expect("solves");
+    assert_accurate(&solution, &truth, 6);
 }
 
 /// The equal-marker wand at the figures' size (20 cameras, 300 frames, a
