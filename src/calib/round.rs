@@ -1,4 +1,5 @@
-//! One round of the wand calibration over a chosen set of cameras: hold
+//! One round of the wand calibration over a chosen set of cameras (the
+//! input checked by [`super::prepare`]): hold
 //! out validation frames, build the co-observation graph and refuse a split
 //! rig, screen for a wand that hardly moved, initialize ([`super::init`]),
 //! bundle-adjust ([`super::ba`]) the extrinsics and then, if asked, the
@@ -6,14 +7,15 @@
 //! and measure the result ([`super::stats`]).
 
 use super::ba::{
-    self, CAM_PARAMS, FIRST_DISTORTION, FIRST_INTRINSIC, Observation, Settings, WandPose,
+    self, CAM_PARAMS, FIRST_DISTORTION, FIRST_INTRINSIC, Middle, Observation, Settings, WandPose,
 };
 use super::graph::CoObservations;
-use super::init::{self, Correspondence};
+use super::init::{self, Correspondence, PairFrame};
+use super::prepare::Prepared;
 use super::report::CalibrationReport;
 use super::solve::WandOptions;
 use super::stats;
-use super::{CalibError, WandObservations};
+use super::{CalibError, MarkerKind};
 use crate::geometry::{Camera, Point2, RigidTransform};
 
 /// Median Euclidean norm of a 2D Gaussian residual over its per-axis
@@ -30,118 +32,6 @@ const OUTLIER_ROUNDS: usize = 3;
 /// A wand whose markers move less than this fraction of the image diagonal
 /// (RMS about their mean, median over cameras) counts as held still.
 const MIN_MOTION: f64 = 0.02;
-
-/// The checked input: detections with non-finite ones dropped.
-pub(crate) struct Prepared<'a> {
-    /// The observations as given.
-    pub obs: &'a WandObservations,
-    /// `detections[c][k]`: camera `c`'s marker pixels in frame `k`.
-    pub detections: Vec<Vec<Option<[Point2; 2]>>>,
-    /// Detections dropped for non-finite coordinates.
-    pub dropped: usize,
-}
-
-impl<'a> Prepared<'a> {
-    /// Check shapes, the wand length and the prior intrinsics; drop (and
-    /// warn about) detections with non-finite coordinates.
-    pub fn new(obs: &'a WandObservations, prior: &[Camera]) -> Result<Self, CalibError> {
-        let n = obs.cameras.len();
-        let inconsistent = |msg: String| Err(CalibError::Inconsistent(msg));
-        if prior.len() != n {
-            return inconsistent(format!(
-                "{n} cameras observed but {} prior cameras given",
-                prior.len()
-            ));
-        }
-        if obs.image_sizes.len() != n || obs.detections.len() != n {
-            return inconsistent(format!(
-                "{n} cameras but {} image sizes and {} detection rows",
-                obs.image_sizes.len(),
-                obs.detections.len()
-            ));
-        }
-        if !(obs.wand_length.is_finite() && obs.wand_length > 0.0) {
-            return Err(CalibError::WandLength(obs.wand_length));
-        }
-        let mut detections = Vec::with_capacity(n);
-        let mut dropped = 0;
-        for (c, name) in obs.cameras.iter().enumerate() {
-            let cam = &prior[c];
-            if obs.detections[c].len() != obs.frames.len() {
-                return inconsistent(format!(
-                    "camera {name}: {} detections for {} frames",
-                    obs.detections[c].len(),
-                    obs.frames.len()
-                ));
-            }
-            if (cam.width, cam.height) != obs.image_sizes[c] {
-                return inconsistent(format!(
-                    "camera {name}: images are {}x{} but the prior calibration is for {}x{}",
-                    obs.image_sizes[c].0, obs.image_sizes[c].1, cam.width, cam.height
-                ));
-            }
-            check_intrinsics(name, cam)?;
-            let row: Vec<Option<[Point2; 2]>> = obs.detections[c]
-                .iter()
-                .zip(&obs.frames)
-                .map(|(d, frame)| {
-                    let d = d.as_ref()?;
-                    if d.markers.iter().flatten().all(|v| v.is_finite()) {
-                        Some([d.marker(0), d.marker(1)])
-                    } else {
-                        tracing::warn!(camera = %name, frame, "non-finite wand detection dropped");
-                        dropped += 1;
-                        None
-                    }
-                })
-                .collect();
-            detections.push(row);
-        }
-        Ok(Self {
-            obs,
-            detections,
-            dropped,
-        })
-    }
-
-    /// Number of usable detections of camera `c`.
-    pub fn detection_count(&self, c: usize) -> usize {
-        self.detections[c].iter().flatten().count()
-    }
-}
-
-/// Refuse NaN, infinite or non-positive focal lengths and non-finite
-/// principal points or distortion (anipose's isolated-camera failure).
-pub(crate) fn check_intrinsics(name: &str, cam: &Camera) -> Result<(), CalibError> {
-    let problem =
-        if !(cam.fx().is_finite() && cam.fy().is_finite() && cam.fx() > 0.0 && cam.fy() > 0.0) {
-            Some(format!(
-                "focal lengths fx = {}, fy = {} are not positive",
-                cam.fx(),
-                cam.fy()
-            ))
-        } else if !(cam.cx().is_finite() && cam.cy().is_finite() && cam.skew().is_finite()) {
-            Some(format!(
-                "principal point ({}, {}) is not finite",
-                cam.cx(),
-                cam.cy()
-            ))
-        } else if !cam.lens.coefficients().iter().all(|k| k.is_finite()) {
-            Some(format!(
-                "distortion {:?} is not finite",
-                cam.lens.coefficients()
-            ))
-        } else {
-            None
-        };
-    match problem {
-        Some(problem) => Err(CalibError::Intrinsics {
-            camera: name.to_string(),
-            problem,
-        }),
-        None => Ok(()),
-    }
-}
 
 /// The outcome of one round.
 pub(crate) struct Round {
@@ -212,15 +102,23 @@ pub(crate) fn solve_round(
     let prior_cams: Vec<&Camera> = active.iter().map(|&c| &prior[c]).collect();
     let mut poses = vec![RigidTransform::identity(); active.len()];
     for (parent, child) in graph.spanning_tree(root, min_shared) {
-        let frames: Vec<[Correspondence; 2]> = solve_frames
+        let frames: Vec<PairFrame> = solve_frames
             .iter()
             .filter_map(|&k| {
                 let (a, b) = (dets[parent][k]?, dets[child][k]?);
                 let u = |cam: &Camera, p: &Point2| cam.undistort_pixel(p);
-                Some([0, 1].map(|m| (u(prior_cams[parent], &a[m]), u(prior_cams[child], &b[m]))))
+                let markers =
+                    [0, 1].map(|m| (u(prior_cams[parent], &a[m]), u(prior_cams[child], &b[m])));
+                let key = match &prep.runs {
+                    None => k,
+                    Some(runs) => {
+                        let (ra, rb) = (runs[active[parent]][k]?, runs[active[child]][k]?);
+                        ra * n_frames + rb
+                    }
+                };
+                Some(PairFrame { markers, key })
             })
             .collect();
-        let corr: Vec<Correspondence> = frames.iter().flatten().copied().collect();
         let pair_error = |problem: String| CalibError::RelativePose {
             first: names[parent].clone(),
             second: names[child].clone(),
@@ -232,9 +130,14 @@ pub(crate) fn solve_round(
                 + prior_cams[child].fx()
                 + prior_cams[child].fy());
         let threshold = EPIPOLAR_THRESHOLD_PX / focal;
-        let mut rel = init::relative_pose(&corr, threshold).map_err(pair_error)?;
+        let (mut rel, swaps) = init::relative_pose(&frames, threshold).map_err(pair_error)?;
+        let labelled: Vec<[Correspondence; 2]> = frames
+            .iter()
+            .zip(swaps)
+            .map(|(f, swapped)| f.labelled(swapped))
+            .collect();
         rel.translation *=
-            init::metric_scale(&rel, &frames, obs.wand_length).map_err(pair_error)?;
+            init::metric_scale(&rel, &labelled, obs.wand_length).map_err(pair_error)?;
         poses[child] = rel.compose(&poses[parent]);
     }
     let mut cams: Vec<Camera> = prior_cams
@@ -248,7 +151,10 @@ pub(crate) fn solve_round(
         })
         .collect();
 
-    // Wands triangulated by the initial cameras.
+    // Wands triangulated by the initial cameras. A three-marker wand's
+    // middle marker sits `middle_offset` from the midpoint along the
+    // direction (marker 1 to marker 0).
+    let middle_offset = obs.middle.map(|s| 0.5 * obs.wand_length - s);
     let mut frames = Vec::with_capacity(solve_frames.len());
     let mut wands = Vec::with_capacity(solve_frames.len());
     let mut frame_ids = Vec::with_capacity(solve_frames.len());
@@ -267,9 +173,21 @@ pub(crate) fn solve_round(
             );
             continue;
         };
-        let Some(wand) = init::wand_from_markers(&markers) else {
+        let Some(mut wand) = init::wand_from_markers(&markers) else {
             continue;
         };
+        let mut labels = labels;
+        let middles: Vec<(&Camera, Point2)> = seen
+            .iter()
+            .filter_map(|&c| Some((&cams[c], prep.middles[active[c]][k]?)))
+            .collect();
+        if let Some(offset) = middle_offset
+            && init::reversed_by_middle(&wand, &middles, offset)
+        {
+            // The middle marker says marker 0 is the other end.
+            wand.direction = -wand.direction;
+            labels.iter_mut().flatten().for_each(|l| *l = !*l);
+        }
         let observations: Vec<Observation> = seen
             .iter()
             .zip(labels)
@@ -277,7 +195,13 @@ pub(crate) fn solve_round(
                 Some(Observation {
                     camera: c,
                     pixels: dets[c][k]?,
-                    active: [true; 2],
+                    middle: middle_offset.and_then(|offset| {
+                        Some(Middle {
+                            pixel: prep.middles[active[c]][k]?,
+                            offset,
+                        })
+                    }),
+                    active: [true; 3],
                     swapped: label.unwrap_or(false),
                 })
             })
@@ -320,7 +244,8 @@ pub(crate) fn solve_round(
         huber_px: options.huber_px,
         max_iterations: options.max_iterations,
         tolerance: options.tolerance,
-        resolve_swaps: options.resolve_swaps,
+        // Equal markers have no order to keep: always re-decided.
+        resolve_swaps: options.resolve_swaps || obs.markers == MarkerKind::Equal,
     };
     let length = obs.wand_length;
     let run = |frames: &mut Vec<Vec<Observation>>,
@@ -385,8 +310,10 @@ pub(crate) fn solve_round(
     })
 }
 
-/// Refuse a wand that hardly moved: the markers' RMS distance from their
-/// mean position, median over cameras, under [`MIN_MOTION`] of the image
+/// Refuse a wand that hardly moved: each marker's RMS distance from its
+/// own mean position (each detection labelled the way nearer the camera's
+/// first detection, so that an arbitrary marker order counts as no
+/// motion), median over cameras, under [`MIN_MOTION`] of the image
 /// diagonal.
 fn check_motion(
     names: &[String],
@@ -397,17 +324,34 @@ fn check_motion(
 ) -> Result<(), CalibError> {
     let mut spreads: Vec<(f64, f64)> = Vec::new();
     for (c, d) in dets.iter().enumerate() {
-        let pts: Vec<Point2> = frames.iter().filter_map(|&k| d[k]).flatten().collect();
-        if pts.is_empty() {
+        let seen: Vec<[Point2; 2]> = frames.iter().filter_map(|&k| d[k]).collect();
+        let Some(&first) = seen.first() else {
             continue;
-        }
-        let mean = pts.iter().map(|p| p.coords).sum::<nalgebra::Vector2<f64>>() / pts.len() as f64;
-        let spread = (pts
+        };
+        let labelled: Vec<[Point2; 2]> = seen
             .iter()
-            .map(|p| (p.coords - mean).norm_squared())
-            .sum::<f64>()
-            / pts.len() as f64)
-            .sqrt();
+            .map(|p| {
+                let keep = (p[0] - first[0]).norm() + (p[1] - first[1]).norm();
+                let swap = (p[1] - first[0]).norm() + (p[0] - first[1]).norm();
+                if swap < keep { [p[1], p[0]] } else { *p }
+            })
+            .collect();
+        let n = labelled.len() as f64;
+        let variance: f64 = (0..2)
+            .map(|m| {
+                let mean = labelled
+                    .iter()
+                    .map(|p| p[m].coords)
+                    .sum::<nalgebra::Vector2<f64>>()
+                    / n;
+                labelled
+                    .iter()
+                    .map(|p| (p[m].coords - mean).norm_squared())
+                    .sum::<f64>()
+                    / n
+            })
+            .sum();
+        let spread = (0.5 * variance).sqrt();
         let cam = &prior[active[c]];
         let diag = ((cam.width as f64).powi(2) + (cam.height as f64).powi(2)).sqrt();
         spreads.push((spread, diag));
@@ -439,7 +383,7 @@ fn reject_outliers(
     let mut norms: Vec<f64> = Vec::new();
     for (obs, wand) in frames.iter().zip(wands) {
         for o in obs {
-            for slot in 0..2 {
+            for slot in o.slots() {
                 if o.active[slot]
                     && let Some(r) = ba::slot_residual(&cams[o.camera], wand, length, o, slot)
                 {
@@ -457,7 +401,7 @@ fn reject_outliers(
     let mut rejected = 0;
     for (obs, wand) in frames.iter_mut().zip(wands) {
         for o in obs.iter_mut() {
-            for slot in 0..2 {
+            for slot in o.slots() {
                 if !o.active[slot] {
                     continue;
                 }

@@ -6,8 +6,9 @@
 //! thesis' cut being 0.2 px, section 4.2) and, with `exclude`, drops them
 //! and solves again.
 
+use super::prepare::Prepared;
 use super::report::CalibrationReport;
-use super::round::{Prepared, solve_round};
+use super::round::solve_round;
 use super::world::{move_cameras, wand_points_frame};
 use super::{CalibError, WandObservations};
 use crate::geometry::Camera;
@@ -60,7 +61,8 @@ pub struct WandOptions {
     pub tolerance: f64,
     /// Decide each detection's marker order against the current estimate
     /// (tolerates detectors that swap the two markers now and then).
-    /// Default true.
+    /// Default true; always on for equal markers
+    /// ([`super::MarkerKind::Equal`]), whose order no detector gives.
     pub resolve_swaps: bool,
 }
 
@@ -277,6 +279,17 @@ pub fn solve_wand(
         report,
         excluded,
     })
+}
+
+/// One frame's two wand markers triangulated from `views` (solved camera,
+/// detected marker pixels): each view's marker order is decided against
+/// the others (never taken from the detector: equal markers have none),
+/// and views far off the consensus are left out. `None` when fewer than
+/// two views agree.
+pub fn triangulate_wand_markers(
+    views: &[(&Camera, [crate::geometry::Point2; 2])],
+) -> Option<[crate::geometry::Point3; 2]> {
+    super::init::triangulate_wand(views).map(|(markers, _)| markers)
 }
 
 /// Move the solved rig rigidly onto the prior's camera centres.

@@ -403,3 +403,5 @@ fn the_solve_is_deterministic() {
     let b = solve_wand(&obs, &prior, &WandOptions::default()).expect("solves");
     assert_eq!(a, b);
 }
+
+mod markers;

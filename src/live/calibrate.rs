@@ -343,6 +343,8 @@ impl WandCapture {
             frames: s.frames.clone(),
             detections: s.detections.clone(),
             wand_length: self.wand_length,
+            middle: None,
+            markers: crate::calib::MarkerKind::Ordered,
         }
     }
 

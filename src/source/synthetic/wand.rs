@@ -5,7 +5,9 @@
 //! its exact truth beside the session.
 //!
 //! The wand is two self-lit, near-white balls of different diameters (the
-//! detector tells them apart by blob size: the larger first), their centres
+//! detector tells them apart by blob size: the larger first) or, with
+//! [`WandConfig::equal_markers`], of one diameter (Argus / easyWand style:
+//! nothing in the image tells them apart), their centres
 //! [`WandConfig::length`] apart. The balls are rendered as [`Bone`]s whose
 //! capsule has `a = b` (a sphere), unshaded ([`Renderer::emissive`]) over
 //! the stage's muted, cluttered background (every background channel is at
@@ -22,7 +24,9 @@
 //! - `<session>.truth.json`: the wand's truth in the creature truth format
 //!   `vocap.truth/1` (docs/FORMATS.md 4), creature `wand`: per frame, tips
 //!   `large` and `small` at the two ball centres (always visible) and bones
-//!   `large.1`, `small.1`, the two balls as capsules with `a = b`.
+//!   `large.1`, `small.1`, the two balls as capsules with `a = b`
+//!   (`marker0`, `marker1` for equal balls; a three-marker wand's third
+//!   tip and bone are `middle`, `middle.1`).
 //!
 //! With world-frame marks ([`WandSynthOptions::floor_marks`],
 //! [`WandSynthOptions::floor_board`]) the first frames hold the wand lying
@@ -51,6 +55,9 @@ use std::path::{Path, PathBuf};
 pub const WAND_CREATURE: &str = "wand";
 /// Tip (and bone `<tip>.1`) names of the two markers, larger first.
 pub const MARKER_NAMES: [&str; 2] = ["large", "small"];
+/// Tip (and bone `<tip>.1`) names of the two markers of a wand of equal
+/// markers ([`WandConfig::equal_markers`]).
+pub const EQUAL_MARKER_NAMES: [&str; 2] = ["marker0", "marker1"];
 
 /// The wand: two balls, centres `length` apart. Defaults: 0.5 m, balls of
 /// 50 mm and 25 mm diameter (a 2:1 ratio keeps the larger ball's image the
@@ -67,6 +74,15 @@ pub struct WandConfig {
     pub small_diameter: f64,
     /// Colour of both balls, 8-bit RGB (default near-white 250, 250, 250).
     pub colour: [u8; 3],
+    /// Two equal balls of `large_diameter` (Argus / easyWand style: the
+    /// detector cannot tell them apart; `small_diameter` is unused) instead
+    /// of a large and a small one. Default false.
+    pub equal_markers: bool,
+    /// A three-marker wand: a third ball, of the small ball's diameter (the
+    /// large one's with `equal_markers`), this far from the large ball's
+    /// centre towards the small one's, metres (the common optical mocap
+    /// wand: three markers in a line at unequal spacing). Default `None`.
+    pub middle: Option<f64>,
 }
 
 impl Default for WandConfig {
@@ -76,6 +92,8 @@ impl Default for WandConfig {
             large_diameter: 0.05,
             small_diameter: 0.025,
             colour: [250, 250, 250],
+            equal_markers: false,
+            middle: None,
         }
     }
 }
@@ -96,17 +114,27 @@ impl WandConfig {
                 self.length, self.large_diameter, self.small_diameter
             ));
         }
-        if self.small_diameter >= self.large_diameter {
+        if !self.equal_markers && self.small_diameter >= self.large_diameter {
             return bad(format!(
                 "the small ball ({} m) must be smaller than the large one ({} m): \
                  the detector tells the markers apart by size",
                 self.small_diameter, self.large_diameter
             ));
         }
-        if self.length <= 0.5 * (self.large_diameter + self.small_diameter) {
+        if self.length <= self.radius(0) + self.radius(1) {
             return bad(format!(
                 "length {} m leaves the balls ({} m, {} m) touching",
                 self.length, self.large_diameter, self.small_diameter
+            ));
+        }
+        if let Some(m) = self.middle
+            && !(m.is_finite()
+                && m > self.radius(0) + self.radius(2)
+                && self.length - m > self.radius(1) + self.radius(2))
+        {
+            return bad(format!(
+                "a middle ball {m} m from the first of a {} m wand touches an end ball",
+                self.length
             ));
         }
         let side = volume.size().iter().copied().fold(f64::INFINITY, f64::min);
@@ -128,9 +156,41 @@ impl WandConfig {
         Ok(())
     }
 
-    /// Radius of marker `i` (0: large, 1: small), metres.
+    /// Tip names of the two markers: [`MARKER_NAMES`], or
+    /// [`EQUAL_MARKER_NAMES`] for equal markers.
+    pub fn marker_names(&self) -> [&'static str; 2] {
+        if self.equal_markers {
+            EQUAL_MARKER_NAMES
+        } else {
+            MARKER_NAMES
+        }
+    }
+
+    /// Names of the balls: [`WandConfig::marker_names`], then `middle`
+    /// for a three-marker wand.
+    pub fn ball_names(&self) -> Vec<&'static str> {
+        let mut names = self.marker_names().to_vec();
+        if self.middle.is_some() {
+            names.push("middle");
+        }
+        names
+    }
+
+    /// The ball centres of the wand at `pose`: the two of `pose`, then the
+    /// middle ball of a three-marker wand.
+    pub fn ball_centres(&self, pose: &WandPose) -> Vec<Point3> {
+        let [a, b] = pose.markers;
+        let mut centres = vec![a, b];
+        if let Some(m) = self.middle {
+            centres.push(a + (b - a) * (m / self.length));
+        }
+        centres
+    }
+
+    /// Radius of ball `i` (0: large, 1: small, 2: the middle, of the
+    /// small's size; all `large_diameter` with equal markers), metres.
     pub fn radius(&self, i: usize) -> f64 {
-        0.5 * if i == 0 {
+        0.5 * if i == 0 || self.equal_markers {
             self.large_diameter
         } else {
             self.small_diameter
@@ -149,15 +209,12 @@ impl WandPose {
     /// The two balls as bones (capsules with `a = b`), named `large.1` and
     /// `small.1`, for the renderer and the truth.
     pub fn bones(&self, config: &WandConfig) -> Vec<Bone> {
-        (0..2)
+        let centres = config.ball_centres(self);
+        let names = config.ball_names();
+        (0..centres.len())
             .map(|i| Bone {
-                name: format!("{}.1", MARKER_NAMES[i]),
-                capsule: Capsule::new(
-                    self.markers[i],
-                    self.markers[i],
-                    config.radius(i),
-                    config.radius(i),
-                ),
+                name: format!("{}.1", names[i]),
+                capsule: Capsule::new(centres[i], centres[i], config.radius(i), config.radius(i)),
                 colour: config.colour,
                 limb: Some(i),
             })
@@ -315,24 +372,28 @@ pub fn wand_truth(config: &WandConfig, fps: f64, poses: &[WandPose], absent: &[u
     let frames = poses
         .iter()
         .enumerate()
-        .map(|(frame, pose)| TruthFrame {
-            frame,
-            tips: (0..2)
-                .map(|i| TruthTip {
-                    name: MARKER_NAMES[i].to_string(),
-                    position: pose.markers[i].into(),
-                    visible: !absent.contains(&frame),
-                })
-                .collect(),
-            bones: (0..2)
-                .map(|i| TruthBone {
-                    name: format!("{}.1", MARKER_NAMES[i]),
-                    a: pose.markers[i].into(),
-                    b: pose.markers[i].into(),
-                    radius_a: config.radius(i),
-                    radius_b: config.radius(i),
-                })
-                .collect(),
+        .map(|(frame, pose)| {
+            let centres = config.ball_centres(pose);
+            let names = config.ball_names();
+            TruthFrame {
+                frame,
+                tips: (0..centres.len())
+                    .map(|i| TruthTip {
+                        name: names[i].to_string(),
+                        position: centres[i].into(),
+                        visible: !absent.contains(&frame),
+                    })
+                    .collect(),
+                bones: (0..centres.len())
+                    .map(|i| TruthBone {
+                        name: format!("{}.1", names[i]),
+                        a: centres[i].into(),
+                        b: centres[i].into(),
+                        radius_a: config.radius(i),
+                        radius_b: config.radius(i),
+                    })
+                    .collect(),
+            }
         })
         .collect();
     Truth {
@@ -340,7 +401,7 @@ pub fn wand_truth(config: &WandConfig, fps: f64, poses: &[WandPose], absent: &[u
         creature: WAND_CREATURE.to_string(),
         units: "m".to_string(),
         fps,
-        tip_names: MARKER_NAMES.iter().map(|s| s.to_string()).collect(),
+        tip_names: config.ball_names().iter().map(|s| s.to_string()).collect(),
         frames,
     }
 }
@@ -420,6 +481,16 @@ pub fn synthesize_wand_session(
         }
     }
     let mut title = format!("wand ({} m", options.wand.length);
+    match options.wand.middle {
+        Some(m) => title.push_str(&format!(
+            "; three markers: calibrate with --wand 0,{m},{}",
+            options.wand.length
+        )),
+        None if options.wand.equal_markers => {
+            title.push_str("; two equal markers: calibrate with --markers equal")
+        }
+        None => {}
+    }
     if options.floor_marks {
         title.push_str("; wand points on the floor: --world wand-points:0,1,2");
     }
