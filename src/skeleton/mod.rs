@@ -23,7 +23,10 @@
 //!   fragments, junction and end bands, end-cap centres, cycle breaking).
 //! - `ring`: ring cost, radius and frame from the scatter matrix.
 //! - `merge`: topology matching of the per-tip trees into one.
-//! - `centre`: junctions re-centred on the inscribed ball.
+//! - `centre`: junctions re-centred on the inscribed ball, limb nodes on
+//!   the medial axis.
+//! - `protrusion`: a tip's protrusion beyond its junction's ball in its own
+//!   radii (a body end or a rump is no limb).
 //!
 //! Determinism: every parallel step (AGD base points, tip candidates,
 //! per-tip skeletons) computes independent results collected in index
