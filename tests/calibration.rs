@@ -272,10 +272,7 @@ fn bad_options_are_refused_before_any_work() {
     ]);
     assert!(err.contains("--length must be a positive length"), "{err}");
     let err = vocap_err(&wand_args(&dir, &["--out", "x.toml"]));
-    assert!(
-        err.contains("not a vocap session") || err.contains("cannot read"),
-        "{err}"
-    );
+    assert!(err.contains("no such session directory"), "{err}");
 }
 
 #[test]

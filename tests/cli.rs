@@ -152,8 +152,15 @@ fn inspect_names_the_culprit_of_bad_sessions() {
     // No such directory / no manifest.
     let missing = tmp.path().join("nope");
     let err = vocap_err(&["inspect", s(&missing)]);
-    assert!(err.contains("session.toml"), "{err}");
+    assert!(
+        err.contains("nope") && err.contains("no such session directory"),
+        "{err}"
+    );
     assert_eq!(err.trim().lines().count(), 1, "one line: {err}");
+    let empty = tmp.path().join("empty");
+    std::fs::create_dir(&empty).unwrap();
+    let err = vocap_err(&["inspect", s(&empty)]);
+    assert!(err.contains("session.toml"), "{err}");
 
     // Each case: a small session broken one way; `inspect` must fail with
     // one line naming every culprit.

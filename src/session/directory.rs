@@ -180,6 +180,9 @@ impl Session {
             _ => given.to_path_buf(),
         };
         let manifest_path = root.join(MANIFEST_FILE);
+        if !root.exists() {
+            return Err(SessionError::NoSuchSession { path: root });
+        }
         if root.is_dir() && !manifest_path.exists() {
             return Err(SessionError::NotASession { path: root });
         }

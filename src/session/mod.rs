@@ -276,6 +276,12 @@ pub enum SessionError {
         /// The session's frame count.
         frames: usize,
     },
+    /// A session path that does not exist.
+    #[error("{}: no such session directory", path.display())]
+    NoSuchSession {
+        /// The path given.
+        path: PathBuf,
+    },
     /// A directory without `session.toml`.
     #[error("{} is not a vocap session directory (no {})", path.display(), MANIFEST_FILE)]
     NotASession {
