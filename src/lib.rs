@@ -21,13 +21,18 @@
 //! - [`skeleton`]: the per-frame exploratory skeleton of a mesh.
 //! - [`spine`]: the Spine over time: tip correspondence, the single graph G,
 //!   resampled limbs, `spine.json`.
-//! - [`export`]: the Spine for other tools (BVH, TRC).
+//! - [`articulate`]: the articulated skeleton fitted to the Spine: rigid
+//!   bones of constant length, joint centres, hinge or ball joints,
+//!   rotations per frame, `articulated.json`.
+//! - [`export`]: the Spine and the articulated skeleton for other tools
+//!   (BVH, TRC, C3D, glTF).
 //! - [`pipeline`]: the stages wired together (offline `vocap process`; sync,
 //!   ring buffer and per-frame worker for live capture).
 //! - [`memory`]: allocator settings for a long-running pipeline.
 //! - [`live`]: the live capture service (`vocap capture`): capture threads,
 //!   recording, status and the HTTP API.
 
+pub mod articulate;
 pub mod calib;
 pub mod carve;
 pub mod export;

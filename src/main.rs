@@ -3,6 +3,7 @@
 
 mod calibrate_cmd;
 mod capture_cmd;
+mod export_cmd;
 
 use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand};
@@ -46,13 +47,18 @@ enum Command {
     /// Write a synthetic session (and its ground truth beside it).
     Synth(SynthArgs),
     /// Reconstruct every frame set of a session: segmentation -> carving ->
-    /// surface -> skeleton -> Spine; writes skeletons/<i>.json, spine.json
-    /// and report.json (and meshes/<i>.ply with --save-meshes).
+    /// surface -> skeleton -> Spine -> articulated skeleton; writes
+    /// skeletons/<i>.json, spine.json, articulated.json and report.json (and meshes/<i>.ply with --save-meshes).
     Process(ProcessArgs),
-    /// Export a processed session's Spine (DIR/spine.json) for other tools:
-    /// BVH (Blender, MotionBuilder), TRC or C3D (OpenSim, Pose2Sim and
-    /// biomechanics markers) or glTF binary (3D viewers).
-    Export(ExportArgs),
+    /// Fit the articulated skeleton (rigid bones of constant length, joint
+    /// centres, hinge or ball joints) to a processed session's Spine
+    /// (DIR/spine.json); writes DIR/articulated.json.
+    Articulate(export_cmd::ArticulateArgs),
+    /// Export a processed session for other tools: the articulated
+    /// skeleton (DIR/articulated.json) as BVH (Blender, MotionBuilder),
+    /// glTF binary (3D viewers), TRC or C3D joint centres (OpenSim,
+    /// biomechanics); or the Spine's nodes (DIR/spine.json, `*-nodes`).
+    Export(export_cmd::ExportArgs),
     /// The skeleton of one mesh (a PLY file): limb tips, level-set rings,
     /// merged tree (thesis 3.2); writes docs/FORMATS.md skeletons/<i>.json.
     Skeleton(SkeletonArgs),
@@ -239,8 +245,8 @@ struct SkeletonArgs {
 struct ProcessArgs {
     /// Session directory (holding session.toml and calibration.toml).
     session: PathBuf,
-    /// Output directory (created): spine.json, skeletons/, report.json,
-    /// and meshes/ with --save-meshes.
+    /// Output directory (created): spine.json, articulated.json,
+    /// skeletons/, report.json, and meshes/ with --save-meshes.
     #[arg(long)]
     out: PathBuf,
     /// Write every frame's surface as meshes/<i>.ply (binary PLY).
@@ -250,32 +256,6 @@ struct ProcessArgs {
     volume: VolumeArgs,
     #[command(flatten)]
     levels: LevelsArg,
-}
-
-#[derive(Args)]
-struct ExportArgs {
-    /// A `vocap process` output directory (holding spine.json).
-    dir: PathBuf,
-    /// Output format.
-    #[arg(long, value_enum)]
-    format: ExportFormat,
-    /// Output file (default DIR/spine.<ext>).
-    #[arg(long)]
-    out: Option<PathBuf>,
-}
-
-/// Formats of `vocap export`.
-#[derive(Clone, Copy, clap::ValueEnum)]
-enum ExportFormat {
-    /// BioVision hierarchy: a joint per Spine node following G.
-    Bvh,
-    /// OpenSim / Pose2Sim markers: every Spine node a named marker.
-    Trc,
-    /// C3D (biomechanics binary markers): the same named markers, float
-    /// data, residual 0 where a limb was interpolated.
-    C3d,
-    /// glTF 2.0 binary (.glb): a node per Spine node following G, animated.
-    Gltf,
 }
 
 #[derive(Args)]
@@ -318,7 +298,8 @@ fn main() {
         Command::Process(args) => process(args, quiet),
         Command::Skeleton(args) => skeleton(&args),
         Command::Inspect(args) => inspect(&args.session),
-        Command::Export(args) => export(args, quiet),
+        Command::Articulate(args) => export_cmd::articulate(&args, quiet),
+        Command::Export(args) => export_cmd::export(args, quiet),
         Command::Calibrate(args) => calibrate_cmd::run(args, quiet),
         Command::Capture(args) => capture_cmd::capture(*args, quiet),
     };
@@ -622,49 +603,6 @@ fn skeleton(args: &SkeletonArgs) -> Result<()> {
 fn inspect(dir: &Path) -> Result<()> {
     let session = Session::open(dir)?;
     println!("{}", SessionSummary::new(&session));
-    Ok(())
-}
-
-fn export(args: ExportArgs, quiet: bool) -> Result<()> {
-    let spine_path = args.dir.join("spine.json");
-    if !spine_path.is_file() {
-        bail!(
-            "{} has no spine.json: run `vocap process SESSION --out {}` first",
-            args.dir.display(),
-            args.dir.display()
-        );
-    }
-    let spine = vocap::spine::read_spine_json(&spine_path)?;
-    let ext = match args.format {
-        ExportFormat::Bvh => "bvh",
-        ExportFormat::Trc => "trc",
-        ExportFormat::C3d => "c3d",
-        ExportFormat::Gltf => "glb",
-    };
-    let out = args
-        .out
-        .unwrap_or_else(|| args.dir.join(format!("spine.{ext}")));
-    let bytes = match args.format {
-        ExportFormat::Bvh => vocap::export::bvh::to_bvh(&spine)?.into_bytes(),
-        ExportFormat::Trc => {
-            let name = out
-                .file_name()
-                .map(|n| n.to_string_lossy().into_owned())
-                .unwrap_or_else(|| "spine.trc".to_string());
-            vocap::export::trc::to_trc(&spine, &name)?.into_bytes()
-        }
-        ExportFormat::C3d => vocap::export::c3d::to_c3d(&spine)?,
-        ExportFormat::Gltf => vocap::export::gltf::to_glb(&spine)?,
-    };
-    vocap::export::write_export(&out, &bytes)?;
-    if !quiet {
-        println!(
-            "wrote {} ({} limbs, {} frames)",
-            out.display(),
-            spine.limbs.len(),
-            spine.frame_indices.len()
-        );
-    }
     Ok(())
 }
 

@@ -8,8 +8,11 @@
 //! - the .glb is validated by the Khronos glTF validator (npm
 //!   `gltf-validator`, `validateBytes`): zero errors, one animation whose
 //!   channels drive a node per Spine node over the Spine's time range;
-//! - the BVH is read by the `bvh` package (Python): joints, frames and
-//!   frame time.
+//! - the BVH of the Spine's nodes (`bvh-nodes`) is read by the `bvh`
+//!   package (Python): joints, frames and frame time; the articulated
+//!   skeleton's BVH (`bvh`) too, and forward kinematics over the values it
+//!   reads gives every bone the same length in every frame, the length in
+//!   articulated.json.
 //!
 //! Tools: `VOCAP_PYTHON` (default `python3`) with `ezc3d`, `c3d` and `bvh`;
 //! `node` (or `VOCAP_NODE`) with `gltf-validator` in `VOCAP_NODE_MODULES`
@@ -23,6 +26,8 @@ use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::sync::OnceLock;
+use vocap::articulate::{Articulated, read_articulated_json};
+use vocap::export::MarkerSet;
 use vocap::spine::{Spine, read_spine_json};
 
 /// Frames of the session (the starfish's whole cycle at this rate).
@@ -52,7 +57,7 @@ fn processed() -> &'static Path {
             s(&session),
         ]);
         vocap_ok(&["--quiet", "process", s(&session), "--out", s(&out)]);
-        for format in ["c3d", "gltf", "bvh"] {
+        for format in ["c3d-nodes", "gltf-nodes", "bvh-nodes", "bvh", "c3d", "gltf"] {
             vocap_ok(&["--quiet", "export", s(&out), "--format", format]);
         }
         out
@@ -61,6 +66,10 @@ fn processed() -> &'static Path {
 
 fn spine() -> Spine {
     read_spine_json(&processed().join("spine.json")).unwrap()
+}
+
+fn articulated() -> Articulated {
+    read_articulated_json(&processed().join("articulated.json")).unwrap()
 }
 
 /// Skip (saying why) or, under `CI=true`, fail.
@@ -113,20 +122,19 @@ fn run_json(
     })
 }
 
-/// What a C3D reader saw, compared with the Spine: labels, rate, units,
-/// frames and every position; residuals follow `observed`.
-fn check_c3d_reading(reader: &str, seen: &Value, spine: &Spine) {
-    let names: Vec<String> = vocap::export::markers(spine)
-        .iter()
-        .map(|m| m.name())
-        .collect();
+/// What a C3D reader saw, compared with the markers vocap meant to write
+/// (the Spine's nodes or the articulated skeleton's joint centres):
+/// labels, rate, units, frames and every position; residuals follow
+/// `observed`.
+fn check_c3d_reading(reader: &str, seen: &Value, want: &MarkerSet) {
+    let names = &want.names;
     let labels: Vec<String> = seen["labels"]
         .as_array()
         .unwrap()
         .iter()
         .map(|l| l.as_str().unwrap().trim().to_string())
         .collect();
-    assert_eq!(labels, names, "{reader}: labels are the Spine nodes");
+    assert_eq!(&labels, names, "{reader}: labels");
     assert_eq!(
         seen["used"].as_u64().unwrap() as usize,
         names.len(),
@@ -134,48 +142,41 @@ fn check_c3d_reading(reader: &str, seen: &Value, spine: &Spine) {
     );
     assert_eq!(
         seen["rate"].as_f64().unwrap(),
-        spine.fps,
+        want.fps,
         "{reader}: rate = fps"
     );
     assert_eq!(
         seen["units"].as_str().unwrap().trim(),
-        spine.units,
+        want.units,
         "{reader}: units"
     );
     assert_eq!(
         seen["first_frame"].as_u64().unwrap() as usize,
-        spine.frame_indices[0] + 1,
+        want.frames[0].frame + 1,
         "{reader}: first frame"
     );
     let points = seen["points"].as_array().unwrap();
     let residuals = seen["residuals"].as_array().unwrap();
-    assert_eq!(points.len(), spine.poses.len(), "{reader}: every frame");
+    assert_eq!(points.len(), want.frames.len(), "{reader}: every frame");
     let mut interpolated = 0;
-    for (k, pose) in spine.poses.iter().enumerate() {
+    for (k, f) in want.frames.iter().enumerate() {
         let frame = &points[k].as_array().unwrap();
         assert_eq!(frame.len(), names.len());
-        for (i, m) in vocap::export::markers(spine).iter().enumerate() {
-            let want = pose.limbs[m.limb].nodes[m.node];
+        for (i, name) in names.iter().enumerate() {
             let got = &frame[i];
             for a in 0..3 {
                 let v = got[a].as_f64().unwrap();
                 assert!(
-                    (v - want[a]).abs() < 1e-5,
-                    "{reader}: frame {k} {} axis {a}: {v} vs {}",
-                    m.name(),
-                    want[a]
+                    (v - f.positions[i][a]).abs() < 1e-5,
+                    "{reader}: frame {k} {name} axis {a}: {v} vs {}",
+                    f.positions[i][a]
                 );
             }
             let r = residuals[k][i].as_f64().unwrap();
-            if pose.limbs[m.limb].observed {
-                assert!(r > 0.0, "{reader}: observed {} has residual {r}", m.name());
+            if f.observed[i] {
+                assert!(r > 0.0, "{reader}: observed {name} has residual {r}");
             } else {
-                assert_eq!(
-                    r,
-                    0.0,
-                    "{reader}: interpolated {} is a modelled point",
-                    m.name()
-                );
+                assert_eq!(r, 0.0, "{reader}: interpolated {name} is a modelled point");
                 interpolated += 1;
             }
         }
@@ -233,7 +234,31 @@ fn ezc3d_reads_every_spine_node_as_a_named_marker() {
     let spine = spine();
     let path = processed().join("spine.c3d");
     let seen = run_json(&python, "-c", EZC3D_SCRIPT, &[s(&path)], &[]);
-    check_c3d_reading("ezc3d", &seen, &spine);
+    check_c3d_reading("ezc3d", &seen, &MarkerSet::of_spine(&spine));
+}
+
+#[test]
+fn ezc3d_and_the_c3d_package_read_the_joint_centres_as_named_markers() {
+    let art = articulated();
+    let want = MarkerSet::of_articulated(&art);
+    // A marker per joint (the root's and every bone's) and per limb end.
+    let ends = (1..art.bones.len())
+        .filter(|&b| !art.bones.iter().any(|c| c.parent == Some(b)))
+        .count();
+    assert_eq!(want.names.len(), art.bones.len() + ends);
+    assert!(
+        want.names.iter().any(|n| n == "LIMB00_JOINT01"),
+        "{:?}",
+        want.names
+    );
+    let path = processed().join("articulated.c3d");
+    for (module, script) in [("ezc3d", EZC3D_SCRIPT), ("c3d", C3D_SCRIPT)] {
+        let Some(python) = python_with(module) else {
+            continue;
+        };
+        let seen = run_json(&python, "-c", script, &[s(&path)], &[]);
+        check_c3d_reading(module, &seen, &want);
+    }
 }
 
 #[test]
@@ -244,7 +269,7 @@ fn the_c3d_package_reads_every_spine_node_as_a_named_marker() {
     let spine = spine();
     let path = processed().join("spine.c3d");
     let seen = run_json(&python, "-c", C3D_SCRIPT, &[s(&path)], &[]);
-    check_c3d_reading("c3d", &seen, &spine);
+    check_c3d_reading("c3d", &seen, &MarkerSet::of_spine(&spine));
 }
 
 const VALIDATOR_SCRIPT: &str = r#"
@@ -256,8 +281,9 @@ validator.validateBytes(bytes, { maxIssues: 100 }).then(
   (err) => { console.error(String(err)); process.exit(1); });
 "#;
 
-#[test]
-fn the_khronos_validator_finds_no_error_in_the_glb() {
+/// The Khronos validator's report on `path` (zero errors asserted), or
+/// `None` where the validator is missing.
+fn validated(path: &Path) -> Option<Value> {
     let node = std::env::var("VOCAP_NODE").unwrap_or_else(|_| "node".into());
     let modules = std::env::var("VOCAP_NODE_MODULES").unwrap_or_else(|_| {
         format!(
@@ -275,15 +301,13 @@ fn the_khronos_validator_finds_no_error_in_the_glb() {
         missing(format!(
             "{node} cannot load gltf-validator from {modules} (set VOCAP_NODE_MODULES or `npm install gltf-validator`)"
         ));
-        return;
+        return None;
     }
-    let spine = spine();
-    let path = processed().join("spine.glb");
     let report = run_json(
         &node,
         "-e",
         VALIDATOR_SCRIPT,
-        &[s(&path)],
+        &[s(path)],
         &[("NODE_PATH", &modules)],
     );
     let issues = &report["issues"];
@@ -298,13 +322,77 @@ fn the_khronos_validator_finds_no_error_in_the_glb() {
         issues["numErrors"], issues["numWarnings"], issues["numInfos"], issues["numHints"]
     );
     assert_eq!(report["info"]["animationCount"].as_u64(), Some(1));
+    Some(report)
+}
+
+/// The JSON chunk of a .glb.
+fn glb_document(path: &Path) -> Value {
+    let glb = std::fs::read(path).unwrap();
+    let json_len = u32::from_le_bytes(glb[12..16].try_into().unwrap()) as usize;
+    serde_json::from_slice(&glb[20..20 + json_len]).unwrap()
+}
+
+#[test]
+fn the_khronos_validator_finds_no_error_in_the_articulated_glb() {
+    let path = processed().join("articulated.glb");
+    if validated(&path).is_none() {
+        return;
+    }
+    let art = articulated();
+    let doc = glb_document(&path);
+    let nodes = doc["nodes"].as_array().unwrap();
+    assert_eq!(nodes.len(), art.bones.len(), "a node per bone");
+    assert!(doc.get("skins").is_none(), "a skin-less node tree");
+    for (b, bone) in art.bones.iter().enumerate() {
+        assert_eq!(nodes[b]["name"], bone.name.as_str());
+        let children: Vec<u64> = nodes[b]["children"]
+            .as_array()
+            .map(|c| c.iter().map(|v| v.as_u64().unwrap()).collect())
+            .unwrap_or_default();
+        let want: Vec<u64> = (0..art.bones.len())
+            .filter(|&c| art.bones[c].parent == Some(b))
+            .map(|c| c as u64)
+            .collect();
+        assert_eq!(children, want, "{}: children", bone.name);
+        // Along a limb, a bone's node sits its parent's constant length
+        // from the parent's node (metres).
+        if let Some(p) = bone.parent.filter(|&p| art.bones[p].limb == bone.limb) {
+            let t: Vec<f64> = (0..3)
+                .map(|i| nodes[b]["translation"][i].as_f64().unwrap())
+                .collect();
+            let len = (t[0] * t[0] + t[1] * t[1] + t[2] * t[2]).sqrt();
+            assert!((len - art.bones[p].length).abs() < 1e-5, "{}", bone.name);
+        }
+    }
+    // Rotation channels for every bone, translation only for the root.
+    let anim = &doc["animations"][0];
+    for c in anim["channels"].as_array().unwrap() {
+        let node = c["target"]["node"].as_u64().unwrap();
+        if c["target"]["path"] == "translation" {
+            assert_eq!(node, 0, "only the root moves by translation");
+        }
+    }
+    let rotated = anim["channels"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|c| c["target"]["path"] == "rotation")
+        .count();
+    assert_eq!(rotated, art.bones.len());
+}
+
+#[test]
+fn the_khronos_validator_finds_no_error_in_the_glb() {
+    let spine = spine();
+    let path = processed().join("spine.glb");
+    if validated(&path).is_none() {
+        return;
+    }
 
     // The document itself (the validator has checked that the accessors'
     // min/max match their data): a node per Spine node plus the root,
     // all animated, over the Spine's time range.
-    let glb = std::fs::read(&path).unwrap();
-    let json_len = u32::from_le_bytes(glb[12..16].try_into().unwrap()) as usize;
-    let doc: Value = serde_json::from_slice(&glb[20..20 + json_len]).unwrap();
+    let doc = glb_document(&path);
     let spine_nodes: usize = spine.limbs.iter().map(|l| l.samples).sum();
     assert_eq!(doc["nodes"].as_array().unwrap().len(), spine_nodes + 1);
     let anim = &doc["animations"][0];
@@ -354,6 +442,7 @@ fn the_bvh_package_reads_a_joint_per_spine_node() {
     };
     let spine = spine();
     let path = processed().join("spine.bvh");
+    assert!(path.is_file(), "`--format bvh-nodes` writes spine.bvh");
     let seen = run_json(&python, "-c", BVH_SCRIPT, &[s(&path)], &[]);
     let names: Vec<String> = vocap::export::markers(&spine)
         .iter()
@@ -379,5 +468,131 @@ fn the_bvh_package_reads_a_joint_per_spine_node() {
         seen["row"].as_u64().unwrap() as usize,
         channels,
         "every motion row complete"
+    );
+}
+
+/// Joints, offsets and end sites as the `bvh` package reads them, and the
+/// distance of each joint (and end site) from its parent in every frame by
+/// forward kinematics over the channel values it reads (`Rz Rx Ry`,
+/// degrees, composed in channel order).
+const ARTICULATED_BVH_SCRIPT: &str = r#"
+import json, math, sys
+from bvh import Bvh
+with open(sys.argv[1]) as f:
+    m = Bvh(f.read())
+names = m.get_joints_names()
+def rot(axis, deg):
+    a = math.radians(deg); c, s = math.cos(a), math.sin(a)
+    if axis == "X": return [[1,0,0],[0,c,-s],[0,s,c]]
+    if axis == "Y": return [[c,0,s],[0,1,0],[-s,0,c]]
+    return [[c,-s,0],[s,c,0],[0,0,1]]
+def mul(a, b): return [[sum(a[i][k]*b[k][j] for k in range(3)) for j in range(3)] for i in range(3)]
+def app(a, v): return [sum(a[i][k]*v[k] for k in range(3)) for i in range(3)]
+parent = {n: (m.joint_parent(n).name if m.joint_parent(n) else None) for n in names}
+end = {}
+for n in names:
+    for c in m.get_joint(n).children:
+        if c.value and c.value[0] == "End":
+            end[n] = [float(x) for x in c.children[0].value[1:]]
+lengths = {n: [] for n in names}
+ends = {n: [] for n in end}
+for k in range(m.nframes):
+    pos, R = {}, {}
+    for n in names:
+        chans = m.joint_channels(n)
+        vals = m.frame_joint_channels(k, n, chans)
+        r = [[1,0,0],[0,1,0],[0,0,1]]
+        t = list(m.joint_offset(n))
+        for c, v in zip(chans, vals):
+            if c.endswith("position"): t["XYZ".index(c[0])] = v
+            else: r = mul(r, rot(c[0], v))
+        p = parent[n]
+        if p is None:
+            pos[n], R[n] = t, r
+        else:
+            o = app(R[p], t)
+            pos[n] = [pos[p][i] + o[i] for i in range(3)]
+            R[n] = mul(R[p], r)
+            lengths[n].append(math.dist(pos[n], pos[p]))
+        if n in end:
+            e = app(R[n], end[n])
+            ends[n].append(math.dist([pos[n][i] + e[i] for i in range(3)], pos[n]))
+print(json.dumps({
+    "joints": names,
+    "parents": [parent[n] for n in names],
+    "frames": m.nframes,
+    "frame_time": m.frame_time,
+    "to_parent": [lengths[n] for n in names],
+    "end_sites": {n: ends[n] for n in end},
+}))
+"#;
+
+#[test]
+fn the_bvh_package_reads_the_articulated_skeleton_with_constant_bone_lengths() {
+    let Some(python) = python_with("bvh") else {
+        return;
+    };
+    let art = read_articulated_json(&processed().join("articulated.json")).unwrap();
+    let path = processed().join("articulated.bvh");
+    let seen = run_json(&python, "-c", ARTICULATED_BVH_SCRIPT, &[s(&path)], &[]);
+    let joints: Vec<&str> = seen["joints"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|j| j.as_str().unwrap())
+        .collect();
+    let mut names: Vec<&str> = art.bones.iter().map(|b| b.name.as_str()).collect();
+    assert_eq!(joints[0], "root");
+    let mut sorted = joints.clone();
+    sorted.sort();
+    names.sort();
+    assert_eq!(sorted, names, "a joint per bone");
+    assert_eq!(seen["frames"].as_u64().unwrap() as usize, art.frames.len());
+    assert!((seen["frame_time"].as_f64().unwrap() - 1.0 / art.fps).abs() < 1e-6);
+    let bone = |name: &str| art.bones.iter().find(|b| b.name == name).unwrap();
+    let mut checked = 0;
+    for (j, name) in joints.iter().enumerate() {
+        let b = bone(name);
+        let Some(p) = seen["parents"][j].as_str() else {
+            continue;
+        };
+        assert_eq!(Some(p), b.parent.map(|i| art.bones[i].name.as_str()));
+        let parent = bone(p);
+        let lengths: Vec<f64> = seen["to_parent"][j]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .collect();
+        assert_eq!(lengths.len(), art.frames.len());
+        let (lo, hi) = lengths
+            .iter()
+            .fold((f64::INFINITY, 0.0f64), |(lo, hi), &l| {
+                (lo.min(l), hi.max(l))
+            });
+        assert!(hi - lo < 1e-5, "{name}: distance to {p} varies {lo}..{hi}");
+        // Within a limb, the joint sits at its parent bone's tail.
+        if parent.limb.is_some() && parent.limb == b.limb {
+            assert!(
+                (lo - parent.length).abs() < 1e-5,
+                "{p}: {lo} vs {}",
+                parent.length
+            );
+            checked += 1;
+        }
+    }
+    for (name, lengths) in seen["end_sites"].as_object().unwrap() {
+        let b = bone(name);
+        for l in lengths.as_array().unwrap() {
+            assert!(
+                (l.as_f64().unwrap() - b.length).abs() < 1e-5,
+                "{name} end site"
+            );
+            checked += 1;
+        }
+    }
+    assert!(
+        checked >= art.bones.len() - 1,
+        "every bone's length read back"
     );
 }

@@ -120,7 +120,7 @@ fn process_gives_a_spine_whose_limbs_keep_their_identity_and_it_exports() {
     );
 
     // Exports.
-    vocap_ok(&["export", s(&out), "--format", "bvh"]);
+    vocap_ok(&["export", s(&out), "--format", "bvh-nodes"]);
     let bvh = fs::read_to_string(out.join("spine.bvh")).unwrap();
     assert!(bvh.starts_with("HIERARCHY"), "{}", &bvh[..40]);
     assert!(
@@ -128,7 +128,14 @@ fn process_gives_a_spine_whose_limbs_keep_their_identity_and_it_exports() {
         "BVH has every frame"
     );
     let trc_path = tmp.path().join("markers.trc");
-    vocap_ok(&["export", s(&out), "--format", "trc", "--out", s(&trc_path)]);
+    vocap_ok(&[
+        "export",
+        s(&out),
+        "--format",
+        "trc-nodes",
+        "--out",
+        s(&trc_path),
+    ]);
     let trc = fs::read_to_string(&trc_path).unwrap();
     let header: Vec<&str> = trc.lines().nth(2).unwrap().split('\t').collect();
     assert_eq!(header[2], frames.to_string(), "TRC NumFrames");

@@ -168,24 +168,24 @@ fn write_children(
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::source::synthetic::creature::{Creature, CreatureKind};
     use crate::spine::synthetic::{TruthSkeletonOptions, truth_skeleton};
     use crate::spine::{SpineConfig, build_spine};
 
     /// A BVH joint as a reader sees it.
-    struct Joint {
-        name: String,
-        parent: Option<usize>,
-        offset: Vector3,
-        channels: Vec<String>,
+    pub(crate) struct Joint {
+        pub(crate) name: String,
+        pub(crate) parent: Option<usize>,
+        pub(crate) offset: Vector3,
+        pub(crate) channels: Vec<String>,
     }
 
     /// A minimal BVH reader: the hierarchy, then per frame the world
     /// position of every joint by forward kinematics (channel order as
     /// listed, rotations composed left to right).
-    fn read(text: &str) -> (Vec<Joint>, Vec<Vec<Vector3>>) {
+    pub(crate) fn read(text: &str) -> (Vec<Joint>, Vec<Vec<Vector3>>) {
         let mut tokens = text.split_whitespace().peekable();
         let mut joints: Vec<Joint> = Vec::new();
         let mut stack: Vec<Option<usize>> = Vec::new();

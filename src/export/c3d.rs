@@ -41,7 +41,7 @@
 //!   produced no mesh): every marker `0 0 0 -1`, the invalid point; C3D
 //!   frames are uniformly spaced, so the gap stays a gap in time.
 
-use super::{ExportError, Marker, check_exportable, markers};
+use super::{ExportError, MarkerSet, check_exportable};
 use crate::spine::Spine;
 
 /// C3D block size, bytes.
@@ -65,22 +65,35 @@ pub const RESIDUAL_INVALID: f32 = -1.0;
 /// header's 16-bit frame numbers (session frame 65534).
 pub fn to_c3d(spine: &Spine) -> Result<Vec<u8>, ExportError> {
     check_exportable(spine, "c3d")?;
+    markers_to_c3d(&MarkerSet::of_spine(spine))
+}
+
+/// Any named markers over time (the Spine's nodes, the articulated
+/// skeleton's joint centres) as a C3D file, laid out as the module doc says;
+/// a marker's `observed: false` is the modelled residual 0.
+pub fn markers_to_c3d(set: &MarkerSet) -> Result<Vec<u8>, ExportError> {
+    if set.frames.is_empty() || set.names.is_empty() {
+        return Err(ExportError::Unsupported {
+            format: "c3d",
+            what: format!(
+                "{} markers in {} frames: nothing to write",
+                set.names.len(),
+                set.frames.len()
+            ),
+        });
+    }
     let unsupported = |what: String| ExportError::Unsupported {
         format: "c3d",
         what,
     };
-    let markers = markers(spine);
-    let count = u16::try_from(markers.len()).map_err(|_| {
+    let count = u16::try_from(set.names.len()).map_err(|_| {
         unsupported(format!(
             "{} markers: C3D counts at most 65535",
-            markers.len()
+            set.names.len()
         ))
     })?;
-    let (first, last) = (
-        spine.poses[0].frame,
-        spine.poses[spine.poses.len() - 1].frame,
-    );
-    if spine.poses.windows(2).any(|w| w[1].frame <= w[0].frame) {
+    let (first, last) = (set.frames[0].frame, set.frames[set.frames.len() - 1].frame);
+    if set.frames.windows(2).any(|w| w[1].frame <= w[0].frame) {
         return Err(unsupported(
             "pose frames are not in increasing order".into(),
         ));
@@ -92,10 +105,10 @@ pub fn to_c3d(spine: &Spine) -> Result<Vec<u8>, ExportError> {
         ))
     })?;
     let span = last1 - first1 + 1;
-    let fps = spine.fps as f32;
-    let scale = -residual_unit(&spine.units);
+    let fps = set.fps as f32;
+    let scale = -residual_unit(&set.units);
 
-    let (mut params, data_start_at) = parameters(spine, &markers, span, fps, scale, first1, last1)?;
+    let (mut params, data_start_at) = parameters(set, span, fps, scale, first1, last1)?;
     let param_blocks = params.len() / BLOCK;
     let data_start = 2 + param_blocks;
     let data_start_u16 = u16::try_from(data_start)
@@ -123,21 +136,21 @@ pub fn to_c3d(spine: &Spine) -> Result<Vec<u8>, ExportError> {
     out.resize(data_start_to_offset(data_start), 0);
 
     let mut pose_at = vec![None; span];
-    for (k, pose) in spine.poses.iter().enumerate() {
-        pose_at[pose.frame - first] = Some(k);
+    for (k, f) in set.frames.iter().enumerate() {
+        pose_at[f.frame - first] = Some(k);
     }
-    out.reserve(span * markers.len() * 16);
+    out.reserve(span * set.names.len() * 16);
     for slot in &pose_at {
-        for m in &markers {
+        for m in 0..set.names.len() {
             let (p, r) = match slot {
                 Some(k) => {
-                    let lp = &spine.poses[*k].limbs[m.limb];
-                    let r = if lp.observed {
+                    let f = &set.frames[*k];
+                    let r = if f.observed[m] {
                         RESIDUAL_OBSERVED
                     } else {
                         RESIDUAL_INTERPOLATED
                     };
-                    (lp.nodes[m.node].map(|v| v as f32), r)
+                    (f.positions[m].map(|v| v as f32), r)
                 }
                 None => ([0.0; 3], RESIDUAL_INVALID),
             };
@@ -282,8 +295,7 @@ const MANUFACTURER: i8 = 4;
 /// The parameter section in whole blocks, with `POINT:DATA_START` zero,
 /// and the byte offset of that value.
 fn parameters(
-    spine: &Spine,
-    markers: &[Marker],
+    set: &MarkerSet,
     span: usize,
     fps: f32,
     scale: f32,
@@ -294,20 +306,20 @@ fn parameters(
         format: "c3d",
         what,
     };
-    if spine.units.is_empty() || spine.units.len() > 255 || !spine.units.is_ascii() {
+    if set.units.is_empty() || set.units.len() > 255 || !set.units.is_ascii() {
         return Err(unsupported(format!(
             "units `{}` must be 1 to 255 ASCII characters",
-            spine.units
+            set.units
         )));
     }
     let mut s = Section::new();
-    s.group(POINT, "POINT", "3D point parameters: the Spine nodes");
+    s.group(POINT, "POINT", "3D point parameters: the markers");
     // USED and FRAMES are read as unsigned 16-bit words.
     s.param(
         POINT,
         "USED",
         "markers per frame",
-        Value::int16(markers.len() as u16 as i16),
+        Value::int16(set.names.len() as u16 as i16),
     );
     s.param(POINT, "FRAMES", "frames", Value::int16(span as u16 as i16));
     s.param(
@@ -323,23 +335,10 @@ fn parameters(
         Value::float(scale),
     );
     s.param(POINT, "RATE", "frames per second", Value::float(fps));
-    s.param(POINT, "UNITS", "length unit", Value::text(&spine.units));
+    s.param(POINT, "UNITS", "length unit", Value::text(&set.units));
     s.param(POINT, "X_SCREEN", "world x to the right", Value::text("+X"));
     s.param(POINT, "Y_SCREEN", "world z up", Value::text("+Z"));
-    let names: Vec<String> = markers.iter().map(Marker::name).collect();
-    let descriptions: Vec<String> = markers
-        .iter()
-        .map(|m| {
-            let limb = &spine.limbs[m.limb];
-            let from = limb
-                .parent
-                .map_or("root".to_string(), |p| format!("limb {p}"));
-            format!(
-                "limb {} node {} of {} (from {from})",
-                m.limb, m.node, limb.samples
-            )
-        })
-        .collect();
+    let (names, descriptions) = (&set.names, &set.descriptions);
     for (i, (labels, descs)) in names
         .chunks(LABELS_PER_PARAMETER)
         .zip(descriptions.chunks(LABELS_PER_PARAMETER))

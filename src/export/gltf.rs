@@ -61,7 +61,7 @@ pub fn metres_per_unit(units: &str) -> Option<f64> {
 }
 
 /// The Spine's z-up world to glTF's y-up: (x, y, z) -> (x, z, -y).
-fn z_up_to_y_up() -> Matrix3<f64> {
+pub(crate) fn z_up_to_y_up() -> Matrix3<f64> {
     Matrix3::new(1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, -1.0, 0.0)
 }
 
@@ -207,10 +207,77 @@ pub fn to_glb(spine: &Spine) -> Result<Vec<u8>, ExportError> {
         }
     }
 
+    let tree = NodeTree {
+        names: joints.iter().map(|j| j.name.clone()).collect(),
+        parents: joints.iter().map(|j| j.parent).collect(),
+        animate_translation: vec![true; joints.len()],
+        translations,
+        rotations,
+        times: spine
+            .poses
+            .iter()
+            .map(|p| (p.frame as f64 / spine.fps) as f32)
+            .collect(),
+        radius: marker_radius(spine, metres) as f32,
+        name: "spine",
+        generator: concat!(
+            "vocap ",
+            env!("CARGO_PKG_VERSION"),
+            " (vocap export --format gltf-nodes)"
+        ),
+        extras: json!({
+            "format": spine.format,
+            "units": spine.units,
+            "fps": spine.fps,
+            "frame_indices": spine.frame_indices,
+        }),
+    };
+    node_tree_glb(&tree)
+}
+
+/// A tree of animated nodes, what [`node_tree_glb`] writes: glTF axes (+Y
+/// up) and metres, local transforms relative to the parent node.
+pub(crate) struct NodeTree {
+    /// Node names.
+    pub names: Vec<String>,
+    /// Parent of each node (parents first; node 0 the one root).
+    pub parents: Vec<Option<usize>>,
+    /// Per node, per frame: local translation.
+    pub translations: Vec<Vec<[f32; 3]>>,
+    /// Per node, per frame: local rotation `[x, y, z, w]`.
+    pub rotations: Vec<Vec<[f32; 4]>>,
+    /// Per node: whether its translation is animated (else it is the first
+    /// frame's, constant); the root's rotation is always animated when
+    /// this is true for it.
+    pub animate_translation: Vec<bool>,
+    /// Time of each frame, seconds.
+    pub times: Vec<f32>,
+    /// Radius of the octahedron drawn at every node but the root, metres.
+    pub radius: f32,
+    /// Scene and animation name.
+    pub name: &'static str,
+    /// `asset.generator`.
+    pub generator: &'static str,
+    /// `extras.vocap`.
+    pub extras: Value,
+}
+
+/// The `.glb` of a node tree: a node per entry, the octahedron mesh at each
+/// non-root node, one animation with a rotation channel per node (the root's
+/// too when its translation is animated) and a translation channel where
+/// asked.
+pub(crate) fn node_tree_glb(tree: &NodeTree) -> Result<Vec<u8>, ExportError> {
+    let unsupported = |what: String| ExportError::Unsupported {
+        format: "gltf",
+        what,
+    };
+    let frames = tree.times.len();
+    let translations = &tree.translations;
+    let rotations = &tree.rotations;
     let mut bin = Binary::default();
     let mut accessors: Vec<Value> = Vec::new();
     // The marker mesh: an octahedron.
-    let radius = marker_radius(spine, metres) as f32;
+    let radius = tree.radius;
     let vertices: Vec<[f32; 3]> = vec![
         [radius, 0.0, 0.0],
         [-radius, 0.0, 0.0],
@@ -238,12 +305,8 @@ pub fn to_glb(spine: &Spine) -> Result<Vec<u8>, ExportError> {
 
     // Animation data: one view, accessors at offsets into it.
     let mut animation = Vec::new();
-    let times: Vec<f32> = spine
-        .poses
-        .iter()
-        .map(|p| (p.frame as f64 / spine.fps) as f32)
-        .collect();
-    animation.extend_from_slice(&times);
+    let times = &tree.times;
+    animation.extend_from_slice(times);
     let time_accessor = accessors.len();
     accessors.push(json!({
         "bufferView": ANIMATION_VIEW, "byteOffset": 0, "componentType": FLOAT,
@@ -252,12 +315,15 @@ pub fn to_glb(spine: &Spine) -> Result<Vec<u8>, ExportError> {
     }));
     let mut channels = Vec::new();
     let mut samplers = Vec::new();
-    for (j, joint) in joints.iter().enumerate() {
+    for j in 0..tree.names.len() {
         let mut outputs: Vec<(&str, &str, usize)> = Vec::new();
-        let offset = 4 * animation.len();
-        animation.extend(translations[j].iter().flatten());
-        outputs.push(("translation", "VEC3", offset));
-        if joint.parent.is_some() {
+        if tree.animate_translation[j] {
+            let offset = 4 * animation.len();
+            animation.extend(translations[j].iter().flatten());
+            outputs.push(("translation", "VEC3", offset));
+        }
+        if tree.parents[j].is_some() || tree.rotations[j].iter().any(|q| q != &[0.0, 0.0, 0.0, 1.0])
+        {
             let offset = 4 * animation.len();
             animation.extend(rotations[j].iter().flatten());
             outputs.push(("rotation", "VEC4", offset));
@@ -280,19 +346,16 @@ pub fn to_glb(spine: &Spine) -> Result<Vec<u8>, ExportError> {
     let animation_view = bin.view(animation.iter().copied(), None);
     debug_assert_eq!(animation_view, ANIMATION_VIEW);
 
-    let nodes: Vec<Value> = joints
-        .iter()
-        .enumerate()
-        .map(|(j, joint)| {
-            let children: Vec<usize> = (0..joints.len())
-                .filter(|&c| joints[c].parent == Some(j))
-                .collect();
+    let count = tree.names.len();
+    let nodes: Vec<Value> = (0..count)
+        .map(|j| {
+            let children: Vec<usize> = (0..count).filter(|&c| tree.parents[c] == Some(j)).collect();
             let mut node = json!({
-                "name": joint.name,
+                "name": tree.names[j],
                 "translation": translations[j][0],
+                "rotation": rotations[j][0],
             });
-            if joint.parent.is_some() {
-                node["rotation"] = json!(rotations[j][0]);
+            if tree.parents[j].is_some() {
                 node["mesh"] = json!(0);
             }
             if !children.is_empty() {
@@ -304,27 +367,20 @@ pub fn to_glb(spine: &Spine) -> Result<Vec<u8>, ExportError> {
     let document = json!({
         "asset": {
             "version": "2.0",
-            "generator": concat!("vocap ", env!("CARGO_PKG_VERSION"), " (vocap export --format gltf)"),
+            "generator": tree.generator,
         },
         "scene": 0,
-        "scenes": [{"name": "spine", "nodes": [0]}],
+        "scenes": [{"name": tree.name, "nodes": [0]}],
         "nodes": nodes,
         "meshes": [{
-            "name": "spine node",
+            "name": "marker",
             "primitives": [{"attributes": {"POSITION": 0}, "indices": 1, "mode": 4}],
         }],
-        "animations": [{"name": "spine", "channels": channels, "samplers": samplers}],
+        "animations": [{"name": tree.name, "channels": channels, "samplers": samplers}],
         "accessors": accessors,
         "bufferViews": bin.views,
         "buffers": [{"byteLength": bin.bytes.len()}],
-        "extras": {
-            "vocap": {
-                "format": spine.format,
-                "units": spine.units,
-                "fps": spine.fps,
-                "frame_indices": spine.frame_indices,
-            }
-        },
+        "extras": {"vocap": tree.extras},
     });
     let json_text = serde_json::to_vec(&document).map_err(|e| unsupported(e.to_string()))?;
     Ok(glb(json_text, bin.bytes))

@@ -18,11 +18,14 @@
 //! order and names, the check that there is something to export) lives
 //! here once.
 
+pub mod articulated_bvh;
+pub mod articulated_gltf;
 pub mod bvh;
 pub mod c3d;
 pub mod gltf;
 pub mod trc;
 
+use crate::articulate::Articulated;
 use crate::geometry::Vector3;
 use crate::geometry::basis::perpendicular_pair;
 use crate::spine::Spine;
@@ -81,6 +84,136 @@ pub fn markers(spine: &Spine) -> Vec<Marker> {
         .iter()
         .flat_map(|l| (0..l.samples).map(move |node| Marker { limb: l.id, node }))
         .collect()
+}
+
+/// Named markers over time: what the marker formats (TRC, C3D) write, made
+/// from the Spine's nodes ([`MarkerSet::of_spine`]) or the articulated
+/// skeleton's joint centres ([`MarkerSet::of_articulated`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct MarkerSet {
+    /// Length unit of the positions.
+    pub units: String,
+    /// Frames per second.
+    pub fps: f64,
+    /// Marker names, in the order of every frame's positions.
+    pub names: Vec<String>,
+    /// One line per marker saying what it is.
+    pub descriptions: Vec<String>,
+    /// One entry per pose, in increasing session frame order.
+    pub frames: Vec<MarkerFrame>,
+}
+
+/// The markers in one frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MarkerFrame {
+    /// Session frame index.
+    pub frame: usize,
+    /// Position of every marker (world, `units`).
+    pub positions: Vec<[f64; 3]>,
+    /// Per marker: false where it was interpolated (modelled).
+    pub observed: Vec<bool>,
+}
+
+impl MarkerSet {
+    /// Every Spine node as a marker ([`markers`] order and names), observed
+    /// where its limb was.
+    pub fn of_spine(spine: &Spine) -> Self {
+        let markers = markers(spine);
+        Self {
+            units: spine.units.clone(),
+            fps: spine.fps,
+            names: markers.iter().map(Marker::name).collect(),
+            descriptions: markers
+                .iter()
+                .map(|m| {
+                    let limb = &spine.limbs[m.limb];
+                    let from = limb
+                        .parent
+                        .map_or("root".to_string(), |p| format!("limb {p}"));
+                    format!(
+                        "limb {} node {} of {} (from {from})",
+                        m.limb, m.node, limb.samples
+                    )
+                })
+                .collect(),
+            frames: spine
+                .poses
+                .iter()
+                .map(|pose| MarkerFrame {
+                    frame: pose.frame,
+                    positions: markers
+                        .iter()
+                        .map(|m| pose.limbs[m.limb].nodes[m.node])
+                        .collect(),
+                    observed: markers
+                        .iter()
+                        .map(|m| pose.limbs[m.limb].observed)
+                        .collect(),
+                })
+                .collect(),
+        }
+    }
+
+    /// The articulated skeleton's joint centres as markers: `ROOT` (the
+    /// root joint), then per bone its head, `LIMB<L>_JOINT<k>` (the joint at
+    /// the head of `LIMB<L>_BONE<k>`), and after the last bone of a limb
+    /// with no child its tail, `LIMB<L>_END` (the end effector); positions
+    /// by forward kinematics ([`Articulated::world_pose`]), observed where
+    /// the bone's limb was.
+    pub fn of_articulated(art: &Articulated) -> Self {
+        let mut names = vec!["ROOT".to_string()];
+        let mut descriptions = vec!["the root joint (root junction)".to_string()];
+        // (bone, tail instead of head)
+        let mut points = vec![(0usize, false)];
+        for (b, bone) in art.bones.iter().enumerate().skip(1) {
+            let limb = bone.limb.unwrap_or(0);
+            let k = bone.name.rsplit("_BONE").next().unwrap_or("00");
+            names.push(format!("LIMB{limb:02}_JOINT{k}"));
+            descriptions.push(format!(
+                "{} joint at the head of {}",
+                serde_json::to_string(&bone.joint)
+                    .unwrap_or_default()
+                    .trim_matches('"'),
+                bone.name
+            ));
+            points.push((b, false));
+            if !art.bones.iter().any(|c| c.parent == Some(b)) {
+                names.push(format!("LIMB{limb:02}_END"));
+                descriptions.push(format!("end of {} (limb tip)", bone.name));
+                points.push((b, true));
+            }
+        }
+        let frames = (0..art.frames.len())
+            .map(|k| {
+                let pose = art.world_pose(k);
+                let f = &art.frames[k];
+                MarkerFrame {
+                    frame: f.frame,
+                    positions: points
+                        .iter()
+                        .map(|&(b, tail)| {
+                            let p = if tail { pose[b].tail } else { pose[b].head };
+                            [p.x, p.y, p.z]
+                        })
+                        .collect(),
+                    observed: points
+                        .iter()
+                        .map(|&(b, _)| match art.bones[b].limb {
+                            Some(l) => f.observed.get(l).copied().unwrap_or(true),
+                            None => f.observed.iter().any(|&o| o),
+                        })
+                        .collect(),
+                }
+            })
+            .collect();
+        Self {
+            units: art.units.clone(),
+            fps: art.fps,
+            names,
+            descriptions,
+            frames,
+        }
+    }
 }
 
 /// Refuse a Spine that no export can express: no poses, no limbs, or a

@@ -13,7 +13,7 @@
 //! Positions are the Spine's world coordinates (z up) in its `units`;
 //! interpolated nodes (`observed: false`) are written like the others.
 
-use super::{ExportError, check_exportable, markers};
+use super::{ExportError, MarkerSet, check_exportable};
 use crate::spine::Spine;
 use std::fmt::Write;
 
@@ -22,32 +22,46 @@ use std::fmt::Write;
 /// or limbs ([`check_exportable`]).
 pub fn to_trc(spine: &Spine, file_name: &str) -> Result<String, ExportError> {
     check_exportable(spine, "trc")?;
-    let markers = markers(spine);
-    let frames = spine.poses.len();
-    let fps = spine.fps;
+    markers_to_trc(&MarkerSet::of_spine(spine), file_name)
+}
+
+/// Any named markers over time (the Spine's nodes, the articulated
+/// skeleton's joint centres) as TRC text, laid out as the module doc says.
+pub fn markers_to_trc(set: &MarkerSet, file_name: &str) -> Result<String, ExportError> {
+    if set.frames.is_empty() || set.names.is_empty() {
+        return Err(ExportError::Unsupported {
+            format: "trc",
+            what: format!(
+                "{} markers in {} frames: nothing to write",
+                set.names.len(),
+                set.frames.len()
+            ),
+        });
+    }
+    let frames = set.frames.len();
+    let fps = set.fps;
     let mut text = String::new();
     let _ = writeln!(text, "PathFileType\t4\t(X/Y/Z)\t{file_name}");
     text.push_str("DataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\tOrigDataRate\tOrigDataStartFrame\tOrigNumFrames\n");
-    let start = spine.frame_indices.first().copied().unwrap_or(0) + 1;
+    let start = set.frames[0].frame + 1;
     let _ = writeln!(
         text,
         "{fps:.2}\t{fps:.2}\t{frames}\t{}\t{}\t{fps:.2}\t{start}\t{frames}",
-        markers.len(),
-        spine.units
+        set.names.len(),
+        set.units
     );
     text.push_str("Frame#\tTime");
-    for m in &markers {
-        let _ = write!(text, "\t{}\t\t", m.name());
+    for name in &set.names {
+        let _ = write!(text, "\t{name}\t\t");
     }
     text.push_str("\n\t");
-    for i in 1..=markers.len() {
+    for i in 1..=set.names.len() {
         let _ = write!(text, "\tX{i}\tY{i}\tZ{i}");
     }
     text.push_str("\n\n");
-    for (row, pose) in spine.poses.iter().enumerate() {
-        let _ = write!(text, "{}\t{:.6}", row + 1, pose.frame as f64 / fps);
-        for m in &markers {
-            let p = pose.limbs[m.limb].nodes[m.node];
+    for (row, f) in set.frames.iter().enumerate() {
+        let _ = write!(text, "{}\t{:.6}", row + 1, f.frame as f64 / fps);
+        for p in &f.positions {
             let _ = write!(text, "\t{:.6}\t{:.6}\t{:.6}", p[0], p[1], p[2]);
         }
         text.push('\n');

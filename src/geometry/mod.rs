@@ -1,5 +1,5 @@
 //! Geometry shared by every stage: the camera model, rigid transforms,
-//! axis-aligned boxes, convex polyhedra, tapered capsules and triangle meshes. Written once here and reused
+//! axis-aligned boxes, convex polyhedra, tapered capsules, fitted lines and triangle meshes. Written once here and reused
 //! (STYLE.md); conventions are OpenCV calib3d's (world-to-camera R, t;
 //! x right, y down, z forward; pixel centres at integer coordinates).
 
@@ -9,6 +9,7 @@ pub mod basis;
 pub mod camera;
 pub mod capsule;
 pub mod groups;
+pub mod line_fit;
 pub mod mesh;
 pub mod point_grid;
 pub mod polyhedron;

@@ -9,10 +9,11 @@
 //! session lattice and its lookup tables, and parallelizes inside.
 
 use super::report::{
-    CameraConsistencyReport, FrameReport, FrameSkeletonReport, ProcessReport, SkippedFrame,
-    SpineSummary, StageTimes,
+    ArticulatedSummary, CameraConsistencyReport, FrameReport, FrameSkeletonReport, ProcessReport,
+    SkippedFrame, SpineSummary, StageTimes,
 };
 use super::skeleton_file::{skeleton_path, write_skeleton};
+use crate::articulate::{ArticulateConfig, articulate, write_articulated_json};
 use crate::carve::{CarveConfig, CarveError, Carver, inconsistency_threshold};
 use crate::geometry::rig::estimate_capture_volume;
 use crate::segment::{Background, SegmentConfig, SegmentError, Segmenter};
@@ -40,6 +41,8 @@ pub struct ProcessOptions {
     pub skeleton: SkeletonConfig,
     /// The Spine over the whole sequence (samples per limb, tracking gates).
     pub spine: SpineConfig,
+    /// The articulated skeleton fitted to the Spine (`articulated.json`).
+    pub articulate: ArticulateConfig,
     /// Write `meshes/<i>.ply`.
     pub save_meshes: bool,
     /// Leave out cameras that the consistency report flags on the first
@@ -452,6 +455,7 @@ pub fn process_session(
     // correspondence, the single graph G, resampled limbs.
     skeletons.sort_by_key(|s| s.frame);
     let t = Instant::now();
+    let mut articulated = None;
     let spine = if skeletons.is_empty() {
         run_warnings.push("no frame has a skeleton: no Spine".to_string());
         None
@@ -463,6 +467,26 @@ pub fn process_session(
                 for w in &built.report.warnings {
                     run_warnings.push(format!("spine: {w}"));
                 }
+                // The articulated skeleton over the same sequence.
+                let started = Instant::now();
+                articulated = match articulate(&built.spine, &options.articulate) {
+                    Ok(art) => {
+                        let path = out.join("articulated.json");
+                        write_articulated_json(&path, &art.articulated)
+                            .map_err(|e| write_err(&path, &e))?;
+                        for w in &art.report.warnings {
+                            run_warnings.push(format!("articulate: {w}"));
+                        }
+                        Some(ArticulatedSummary {
+                            seconds: started.elapsed().as_secs_f64(),
+                            report: art.report,
+                        })
+                    }
+                    Err(e) => {
+                        run_warnings.push(format!("no articulated skeleton: {e}"));
+                        None
+                    }
+                };
                 Some(SpineSummary {
                     limbs: built.spine.limbs.len(),
                     tip_limbs: built.spine.tip_limbs().len(),
@@ -489,6 +513,7 @@ pub fn process_session(
         wall_s: started.elapsed().as_secs_f64(),
         warnings: run_warnings,
         spine,
+        articulated,
     };
     let path = out.join("report.json");
     let json = serde_json::to_string_pretty(&report).expect("report serializes");

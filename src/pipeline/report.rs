@@ -134,6 +134,18 @@ pub struct ProcessReport {
     /// The Spine over the sequence (`spine.json`); `None` when no frame had
     /// a skeleton or the Spine stage refused the sequence (see `warnings`).
     pub spine: Option<SpineSummary>,
+    /// The articulated skeleton (`articulated.json`); `None` without a
+    /// Spine or when the stage refused it (see `warnings`).
+    pub articulated: Option<ArticulatedSummary>,
+}
+
+/// What the articulation stage made of the Spine.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ArticulatedSummary {
+    /// Time of the stage, seconds.
+    pub seconds: f64,
+    /// Bones, joint kinds, residual.
+    pub report: crate::articulate::ArticulateReport,
 }
 
 /// What the Spine stage made of the sequence (thesis 3.3-3.4).
@@ -262,6 +274,17 @@ impl fmt::Display for ProcessReport {
                 sp.report.mode,
                 sp.report.reference_frame,
                 sp.seconds
+            )?;
+        }
+        if let Some(a) = &self.articulated {
+            writeln!(
+                f,
+                "  articulated        {} bones ({} hinge, {} ball joints), mean residual {:.4} in {:.2} s",
+                a.report.bones - 1,
+                a.report.hinges,
+                a.report.balls,
+                a.report.mean_residual,
+                a.seconds
             )?;
         }
         let flagged = self
