@@ -15,13 +15,15 @@
 //! ```
 //!
 //! Options: `--frames N` (default 60, at 30 fps), `--size WxH` (default
-//! 640x480), `--truth` (Spines from the truth's skeletons with the carved
-//! stage's noise, `TruthSkeletonOptions::carved`, instead of rendering and
-//! carving: seconds instead of minutes), `--joint-penalty X` and
+//! 640x480), `--truth` (Spines from noisy truth skeletons,
+//! `TruthSkeletonOptions::noisy`, instead of rendering and carving: seconds
+//! instead of minutes), `--joint-penalty X` and
 //! `--min-bone-length X` (the stage's settings), `--keep DIR` (keep the
 //! sessions and outputs in DIR and reuse a processed one on the next run).
 //! Creatures: the built-in ones and `zoo:SEED` (default: the four built-in
-//! creatures and zoo:0, zoo:1, zoo:2).
+//! creatures and zoo:0, zoo:1, zoo:2). Figures: docs/ACCURACY.md.
+//! `ARTICULATE_DEBUG=1` also lists the missed and unpaired joints,
+//! `ARTICULATE_DEBUG_BONES=1` the bones and the first frame's pose.
 
 use std::path::PathBuf;
 use std::time::Instant;
