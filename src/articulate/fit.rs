@@ -14,6 +14,7 @@
 //! line in every frame, so any point on the line is fixed) where the
 //! nodes are.
 
+use super::joint::{classify, interpolate_unobserved, swing};
 use super::segment::segment_limb;
 use super::{
     ArticulateConfig, ArticulateOutput, ArticulateReport, Articulated, ArticulatedBone,
@@ -22,17 +23,12 @@ use super::{
 use crate::geometry::line_fit::{PointSums, fit_line};
 use crate::geometry::{Point3, RigidTransform, Vector3, fit_rigid};
 use crate::spine::Spine;
-use nalgebra::{DMatrix, DVector, Matrix3, UnitQuaternion};
+use nalgebra::{DMatrix, DVector, UnitQuaternion};
 use rayon::prelude::*;
 
 /// Total weight of the prior toward the meeting node, against the data's
 /// squared residuals summed over frames (it is spread over the frames).
 const PRIOR_WEIGHT: f64 = 0.25;
-/// A joint is a hinge when the RMS angle of its directions off their best
-/// great circle is at most this fraction of their spread along it...
-const HINGE_RATIO: f64 = 0.3;
-/// ... and at most this (radians, 2 degrees) at any spread.
-const HINGE_FLOOR: f64 = 0.035;
 /// A limb's first segment whose direction in its parent's frame spreads
 /// less than this (RMS, radians: 8 degrees) and less than `FUSED_RATIO`
 /// times the next segment's is fused into the parent.
@@ -152,21 +148,6 @@ fn solve_joint(
         None => Vector3::new(z[0], z[1], z[2]),
     };
     (offset, z[m - 1])
-}
-
-/// The least rotation taking unit `from` to unit `to`.
-fn swing(from: &Vector3, to: &Vector3) -> UnitQuaternion<f64> {
-    UnitQuaternion::rotation_between(from, to).unwrap_or_else(|| {
-        if from.dot(to) > 0.0 {
-            UnitQuaternion::identity()
-        } else {
-            let (e1, _) = crate::geometry::basis::perpendicular_pair(from);
-            UnitQuaternion::from_axis_angle(
-                &nalgebra::Unit::new_normalize(e1),
-                std::f64::consts::PI,
-            )
-        }
-    })
 }
 
 /// Distance from `p` to the segment `a`-`b`.
@@ -532,78 +513,6 @@ pub(super) fn fit(spine: &Spine, config: &ArticulateConfig) -> Option<Articulate
         articulated,
         report,
     })
-}
-
-/// Replace bone `b`'s rotation in frames where it was not observed by the
-/// slerp between the nearest observed frames before and after (the nearest
-/// one at the ends; unchanged if it is never observed).
-fn interpolate_unobserved(
-    spine: &Spine,
-    rotations: &mut [Vec<UnitQuaternion<f64>>],
-    observed: &[Vec<bool>],
-    b: usize,
-) {
-    let seen: Vec<usize> = (0..rotations.len()).filter(|&t| observed[t][b]).collect();
-    if seen.is_empty() || seen.len() == rotations.len() {
-        return;
-    }
-    let frame = |t: usize| spine.poses[t].frame as f64;
-    for t in 0..rotations.len() {
-        if observed[t][b] {
-            continue;
-        }
-        let after = seen.partition_point(|&s| s < t);
-        let q = match (after.checked_sub(1).map(|i| seen[i]), seen.get(after)) {
-            (Some(a), Some(&c)) => {
-                let u = (frame(t) - frame(a)) / (frame(c) - frame(a));
-                rotations[a][b]
-                    .try_slerp(&rotations[c][b], u, 1e-12)
-                    .unwrap_or(rotations[a][b])
-            }
-            (Some(a), None) => rotations[a][b],
-            (None, Some(&c)) => rotations[c][b],
-            (None, None) => continue,
-        };
-        rotations[t][b] = q;
-    }
-}
-
-/// Hinge or ball from unit directions (module doc of [`super`]): the
-/// second moment `M = mean u u^T`; its smallest eigenvalue is the mean
-/// squared distance of the directions from their best plane through the
-/// origin (a great circle), the middle one their spread along it. Returns
-/// the kind, a hinge's axis (the plane's normal) and the RMS angle of the
-/// directions from their mean.
-fn classify(dirs: &[Vector3]) -> (JointKind, Option<Vector3>, f64) {
-    if dirs.is_empty() {
-        return (JointKind::Ball, None, 0.0);
-    }
-    let n = dirs.len() as f64;
-    let m: Matrix3<f64> = dirs.iter().map(|u| u * u.transpose()).sum::<Matrix3<f64>>() / n;
-    let mean = dirs
-        .iter()
-        .sum::<Vector3>()
-        .try_normalize(1e-12)
-        .unwrap_or_else(Vector3::z);
-    let range = (dirs
-        .iter()
-        .map(|u| u.dot(&mean).clamp(-1.0, 1.0).acos().powi(2))
-        .sum::<f64>()
-        / n)
-        .sqrt();
-    let eig = m.symmetric_eigen();
-    let mut idx = [0usize, 1, 2];
-    idx.sort_by(|&a, &b| eig.eigenvalues[b].total_cmp(&eig.eigenvalues[a]));
-    let (mid, low) = (
-        eig.eigenvalues[idx[1]].max(0.0).sqrt(),
-        eig.eigenvalues[idx[2]].max(0.0).sqrt(),
-    );
-    if low <= HINGE_FLOOR && low <= HINGE_RATIO * mid {
-        let axis: Vector3 = eig.eigenvectors.column(idx[2]).into();
-        (JointKind::Hinge, Some(axis.normalize()), range)
-    } else {
-        (JointKind::Ball, None, range)
-    }
 }
 
 /// RMS distance of frame `t`'s observed Spine nodes (all nodes if none

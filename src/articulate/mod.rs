@@ -42,6 +42,7 @@
 pub mod evaluate;
 pub mod file;
 pub mod fit;
+mod joint;
 pub mod segment;
 
 #[cfg(test)]
