@@ -672,7 +672,7 @@ fn demo(args: DemoArgs, quiet: bool) -> Result<()> {
     );
     let vocap = invoked_as();
     println!(
-        "\nNext: `{vocap} inspect {}` shows this table again; `{vocap} skeleton {} --out skel.json` skeletonizes one mesh; `{vocap} export {} --format bvh` writes the Spine for Blender (`--format trc` or `c3d` for OpenSim and biomechanics tools, `gltf` for 3D viewers).",
+        "\nNext: `{vocap} inspect {}` shows this table again; `{vocap} skeleton {} --out skel.json` skeletonizes one mesh; `{vocap} export {} --format bvh` writes the articulated skeleton for Blender (`--format trc` or `c3d` for OpenSim and biomechanics tools, `gltf` for 3D viewers, `bvh-nodes` for the Spine's nodes).",
         out.display(),
         processed.join("meshes").join("000000.ply").display(),
         processed.display()

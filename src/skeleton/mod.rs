@@ -543,26 +543,19 @@ impl Skeletonizer {
             dj.run(&graph, &[top.vertex]);
             trees.push(levels::tip_levels(&graph, &dj, top.vertex, &params));
         }
+        let per_tip_ms = ms(t2);
+        let t3 = Instant::now();
         // The merged skeleton of the tips still standing; with
         // `tip_protrusion`, the tip that protrudes least beyond its
         // junction's ball, if under the limit, is no limb: it is dropped
         // and the rest merged again, until every tip protrudes enough.
-        let per_tip_ms = ms(t2);
-        let t3 = Instant::now();
-        let mut alive = vec![true; keep.len()];
+        let mut standing: Vec<usize> = (0..keep.len()).collect();
         let (skels, mut refined) = loop {
-            let tip_vertices: Vec<u32> = keep
+            let tip_vertices: Vec<u32> = standing.iter().map(|&k| keep[k].vertex).collect();
+            let skels: Vec<TipSkeleton> = standing
                 .iter()
-                .zip(&alive)
-                .filter(|(_, a)| **a)
-                .map(|(c, _)| c.vertex)
-                .collect();
-            let skels: Vec<TipSkeleton> = trees
-                .iter()
-                .zip(&alive)
-                .filter(|(_, a)| **a)
                 .enumerate()
-                .map(|(k, (tree, _))| tree.finish(&tip_vertices, k))
+                .map(|(i, &k)| trees[k].finish(&tip_vertices, i))
                 .collect();
             let merged = merge::merge(&skels, cfg.metanode_radii);
             let Some(grid) = &grid else {
@@ -576,7 +569,9 @@ impl Skeletonizer {
                 cfg.junction_ball,
                 cfg.metanode_radii,
             );
-            let standing: Vec<usize> = (0..keep.len()).filter(|&k| alive[k]).collect();
+            if cfg.tip_protrusion <= 0.0 {
+                break (skels, refined);
+            }
             let worst = protrusion::protrusions(&refined)
                 .into_iter()
                 .enumerate()
@@ -593,12 +588,14 @@ impl Skeletonizer {
                         radii = p.radii(),
                         "tip protrusion"
                     );
-                    Some((standing[i], p.radii()))
+                    Some((i, p.radii()))
                 })
                 .filter(|&(_, r)| r < cfg.tip_protrusion)
                 .min_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)));
             match worst {
-                Some((k, _)) => alive[k] = false,
+                Some((i, _)) => {
+                    standing.remove(i);
+                }
                 None => break (skels, refined),
             }
         };

@@ -386,13 +386,15 @@ pub fn track(trees: &[FrameTree], config: &SpineConfig, report: &mut SpineReport
             }
         }
     }
-    for (j, cand) in candidates.iter().enumerate() {
-        let seen: String = cand
-            .observed
-            .iter()
-            .map(|&o| if o { '#' } else { '.' })
-            .collect();
-        tracing::debug!(candidate = j, %seen, "limb candidate");
+    if tracing::enabled!(tracing::Level::DEBUG) {
+        for (j, cand) in candidates.iter().enumerate() {
+            let seen: String = cand
+                .observed
+                .iter()
+                .map(|&o| if o { '#' } else { '.' })
+                .collect();
+            tracing::debug!(candidate = j, %seen, "limb candidate");
+        }
     }
     let c = count::consolidate(
         &candidates,
